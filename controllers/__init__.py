@@ -1,0 +1,2 @@
+"""Controllers: behaviours, the transport task, the Q(λ) learner and the communication
+strategies. Imports only hal."""

@@ -1,0 +1,33 @@
+"""The controller contract (as small as Gymnasium's ``Env``).
+
+A controller is a plain object bound to one :class:`~hal.robot.Robot`. Each tick the runner
+calls ``step(now)``: read the latest samples, decide, command. It owns no loop, no thread, no
+wall clock and no global random state: its randomness comes from the generator it was built
+with, so the same seed gives the same run.
+
+A controller factory has the signature ``factory(robot, rng, options) -> Controller``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from hal.robot import Robot
+
+
+@runtime_checkable
+class Controller(Protocol):
+    def step(self, now: float) -> None:
+        """Read sensors, decide and command; ``now`` is the backend clock's time in seconds."""
+        ...
+
+
+ControllerFactory = Callable[[Robot, np.random.Generator, Mapping[str, Any]], Controller]
+
+
+def robot_rngs(seed: int, count: int) -> list[np.random.Generator]:
+    """One independent generator per robot, derived from the run seed (numpy SeedSequence)."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(count)]

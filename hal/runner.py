@@ -1,0 +1,147 @@
+"""The run loop. Controllers own no loop; the runner does.
+
+* :class:`LockstepRunner` — simulation and replay: step the backend one tick, then step every
+  controller in robot order. Deterministic for a seed.
+* :class:`FixedRateRunner` — hardware: step the controllers at a fixed rate against wall time
+  while drivers update samples from their own reader threads.
+
+If a controller raises, every robot is stopped (backend ``deactivate``) and a
+:class:`~hal.errors.ControllerError` names the robot and the time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import structlog
+
+from hal.backend import Backend, SteppedBackend
+from hal.clock import WallClock
+from hal.controller import Controller
+from hal.errors import ControllerError, PshalError
+from hal.robot import Robot
+
+log = structlog.get_logger(__name__)
+
+#: Called after every tick with the time in seconds; return ``True`` to stop the run.
+TickHook = Callable[[float], bool | None]
+
+
+@dataclass
+class Timing:
+    """Where the wall time went: seconds spent in the backend and in the controllers."""
+
+    backend_s: float = 0.0
+    controllers_s: float = 0.0
+    ticks: int = 0
+    sections: dict[str, float] = field(default_factory=dict)
+
+
+def _step_controllers(
+    robots: Sequence[Robot], controllers: Sequence[Controller], now: float, backend: Backend
+) -> None:
+    for robot, controller in zip(robots, controllers, strict=True):
+        try:
+            controller.step(now)
+        except PshalError:
+            backend.deactivate()
+            raise
+        except Exception as exc:
+            backend.deactivate()
+            raise ControllerError(robot.name, now, exc) from exc
+
+
+class LockstepRunner:
+    """Run a stepped backend and its controllers tick by tick."""
+
+    def __init__(
+        self,
+        backend: SteppedBackend,
+        controllers: Sequence[Controller],
+        on_tick: TickHook | None = None,
+    ) -> None:
+        if len(controllers) != len(backend.robots):
+            raise ValueError(
+                f"{len(controllers)} controllers for {len(backend.robots)} robots"
+            )
+        self.backend = backend
+        self.controllers = list(controllers)
+        self.on_tick = on_tick
+        self.timing = Timing()
+
+    def run(self, duration_s: float | None = None, max_ticks: int | None = None) -> int:
+        """Run until ``duration_s`` of backend time, ``max_ticks``, or the hook says stop.
+        Returns the number of ticks run."""
+        if duration_s is None and max_ticks is None and self.on_tick is None:
+            raise ValueError("a run needs a duration, a tick limit or a stopping hook")
+        backend, robots = self.backend, self.backend.robots
+        ticks_limit = max_ticks
+        if duration_s is not None:
+            by_time = round(duration_s / backend.dt_s)
+            ticks_limit = by_time if ticks_limit is None else min(ticks_limit, by_time)
+        perf = time.perf_counter
+        done = 0
+        try:
+            while ticks_limit is None or done < ticks_limit:
+                t0 = perf()
+                backend.step()
+                t1 = perf()
+                now = backend.clock.now()
+                _step_controllers(robots, self.controllers, now, backend)
+                t2 = perf()
+                self.timing.backend_s += t1 - t0
+                self.timing.controllers_s += t2 - t1
+                done += 1
+                if self.on_tick is not None and self.on_tick(now):
+                    break
+        except BaseException:
+            backend.deactivate()
+            raise
+        self.timing.ticks += done
+        return done
+
+
+class FixedRateRunner:
+    """Run controllers at ``rate_hz`` against wall time (hardware)."""
+
+    def __init__(
+        self,
+        backend: Backend,
+        controllers: Sequence[Controller],
+        rate_hz: float = 10.0,
+        on_tick: TickHook | None = None,
+        clock: WallClock | None = None,
+    ) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"rate must be positive; got {rate_hz!r} Hz")
+        self.backend = backend
+        self.controllers = list(controllers)
+        self.period_s = 1.0 / rate_hz
+        self.on_tick = on_tick
+        self.clock = clock or WallClock()
+        self.overruns = 0
+
+    def run(self, duration_s: float | None = None, max_ticks: int | None = None) -> int:
+        backend, robots = self.backend, self.backend.robots
+        start = self.clock.now()
+        done = 0
+        try:
+            while max_ticks is None or done < max_ticks:
+                now = self.clock.now()
+                if duration_s is not None and now - start >= duration_s:
+                    break
+                backend.check()
+                _step_controllers(robots, self.controllers, backend.clock.now(), backend)
+                done += 1
+                if self.on_tick is not None and self.on_tick(now):
+                    break
+                deadline = start + done * self.period_s
+                if self.clock.now() > deadline:
+                    self.overruns += 1
+                self.clock.sleep_until(deadline)
+        except BaseException:
+            backend.deactivate()
+            raise
+        return done

@@ -1,0 +1,1 @@
+"""The Stage-like simulator backend: pymunk bodies and contacts, numpy sensors."""

@@ -1,0 +1,1 @@
+"""The pshal command and everything a user sees: parsing, logging, progress, files, plots."""
