@@ -70,7 +70,7 @@ class ConfigNode:
         return self.value
 
     # -- structure --------------------------------------------------------------------------
-    def keys(self) -> list[str]:
+    def key_list(self) -> list[str]:
         return [str(k) for k in self._mapping()]
 
     def has(self, key: str) -> bool:
