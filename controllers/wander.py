@@ -1,0 +1,58 @@
+"""Laser wander with obstacle avoidance: drive forward, turn away from the nearest obstacle.
+
+Options (all optional): ``speed`` m/s (0.3), ``turn`` rad/s (0.8), ``safe_m`` (0.6) distance
+at which the robot starts turning away, ``stop_m`` (0.35) distance at which it stops advancing.
+The turn direction while blocked is held until the way is clear, so the robot does not dither.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from hal.robot import Robot
+
+
+class Wander:
+    def __init__(self, robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
+                 ) -> None:
+        self.position = robot.position2d()
+        self.laser = robot.laser()
+        self.rng = rng
+        self.speed = float(options.get("speed", 0.3))
+        self.turn = float(options.get("turn", 0.8))
+        self.safe_m = float(options.get("safe_m", 0.6))
+        self.stop_m = float(options.get("stop_m", 0.35))
+        self._escape_sign = 0.0
+        self._powered = False
+
+    def step(self, now: float) -> None:
+        if not self._powered:
+            self.position.set_motor_power(True)
+            self._powered = True
+        scan = self.laser.latest()
+        if scan is None:
+            self.position.set_cmd_vel(0.0, 0.0)
+            return
+        ranges = scan.ranges
+        bearings = scan.bearings
+        front = np.abs(bearings) < 0.6
+        nearest_front = float(ranges[front].min()) if front.any() else float(scan.max_range)
+        if nearest_front < self.safe_m:
+            if self._escape_sign == 0.0:
+                left = float(ranges[bearings > 0].mean()) if (bearings > 0).any() else 0.0
+                right = float(ranges[bearings < 0].mean()) if (bearings < 0).any() else 0.0
+                self._escape_sign = 1.0 if left >= right else -1.0
+            vx = 0.0 if nearest_front < self.stop_m else self.speed * 0.3
+            self.position.set_cmd_vel(vx, self._escape_sign * self.turn)
+            return
+        self._escape_sign = 0.0
+        # A little seeded jitter so robots do not all trace the same line.
+        va = float(self.rng.normal(0.0, 0.15))
+        self.position.set_cmd_vel(self.speed, va)
+
+
+def make_wander(robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]) -> Wander:
+    return Wander(robot, rng, options)
