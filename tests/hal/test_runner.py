@@ -1,0 +1,134 @@
+"""The runner steps backends and controllers; robots stop whatever goes wrong."""
+
+from collections.abc import Sequence
+
+import pytest
+
+from hal.backend import running
+from hal.clock import SimClock, WallClock
+from hal.errors import ControllerError
+from hal.robot import Robot
+from hal.runner import FixedRateRunner, LockstepRunner
+
+
+class FakeBackend:
+    def __init__(self, n: int = 2) -> None:
+        self._robots = [Robot(f"r{i}", i, {}) for i in range(n)]
+        self._clock = SimClock(0.1)
+        self.events: list[str] = []
+        self.deactivations = 0
+
+    @property
+    def robots(self) -> Sequence[Robot]:
+        return self._robots
+
+    @property
+    def clock(self) -> SimClock:
+        return self._clock
+
+    @property
+    def dt_s(self) -> float:
+        return 0.1
+
+    def configure(self) -> None:
+        self.events.append("configure")
+
+    def activate(self) -> None:
+        self.events.append("activate")
+
+    def deactivate(self) -> None:
+        self.deactivations += 1
+        self.events.append("deactivate")
+
+    def close(self) -> None:
+        self.events.append("close")
+
+    def check(self) -> None:
+        pass
+
+    def step(self) -> None:
+        self._clock.tick()
+        self.events.append("step")
+
+
+class Recorder:
+    def __init__(self, name: str, log: list[str], fail_at: float | None = None,
+                 exc: BaseException | None = None) -> None:
+        self.name, self.log, self.fail_at = name, log, fail_at
+        self.exc = exc or RuntimeError("boom")
+
+    def step(self, now: float) -> None:
+        if self.fail_at is not None and now >= self.fail_at - 1e-9:
+            raise self.exc
+        self.log.append(f"{self.name}@{now:.1f}")
+
+
+def test_lockstep_steps_world_then_controllers_in_order() -> None:
+    backend = FakeBackend()
+    log: list[str] = []
+    runner = LockstepRunner(backend, [Recorder("a", log), Recorder("b", log)])
+    assert runner.run(duration_s=0.3) == 3
+    assert log == ["a@0.1", "b@0.1", "a@0.2", "b@0.2", "a@0.3", "b@0.3"]
+    assert backend.events.count("step") == 3
+
+
+def test_controller_that_raises_stops_all_robots_and_names_itself() -> None:
+    backend = FakeBackend()
+    log: list[str] = []
+    runner = LockstepRunner(backend, [Recorder("a", log), Recorder("b", log, fail_at=0.2)])
+    with pytest.raises(ControllerError) as err:
+        runner.run(duration_s=1.0)
+    assert err.value.robot == "r1"
+    assert "t=0.2" in str(err.value) and "boom" in str(err.value)
+    assert backend.deactivations >= 1
+
+
+def test_ctrl_c_stops_the_robots_and_propagates() -> None:
+    backend = FakeBackend()
+    runner = LockstepRunner(
+        backend, [Recorder("a", [], fail_at=0.1, exc=KeyboardInterrupt()), Recorder("b", [])])
+    with pytest.raises(KeyboardInterrupt), running(backend):
+        runner.run(duration_s=1.0)
+    assert backend.events[:2] == ["configure", "activate"]
+    assert backend.events[-2:] == ["deactivate", "close"]
+
+
+def test_running_deactivates_and_closes_on_error() -> None:
+    backend = FakeBackend()
+    with pytest.raises(ValueError), running(backend):
+        raise ValueError("x")
+    assert backend.events == ["configure", "activate", "deactivate", "close"]
+
+
+def test_tick_hook_can_stop_the_run() -> None:
+    backend = FakeBackend()
+    runner = LockstepRunner(backend, [Recorder("a", []), Recorder("b", [])],
+                            on_tick=lambda now: now >= 0.5 - 1e-9)
+    assert runner.run() == 5
+
+
+def test_controller_count_must_match_robots() -> None:
+    with pytest.raises(ValueError, match="1 controllers for 2 robots"):
+        LockstepRunner(FakeBackend(), [Recorder("a", [])])
+
+
+def test_sim_clock_is_exact_after_many_ticks() -> None:
+    clock = SimClock(0.1)
+    for _ in range(100_000):
+        clock.tick()
+    assert clock.now() == 100_000 * 0.1
+    with pytest.raises(ValueError):
+        SimClock(0.0)
+
+
+def test_fixed_rate_runner_keeps_the_rate() -> None:
+    backend = FakeBackend()
+    log: list[str] = []
+    clock = WallClock()
+    runner = FixedRateRunner(backend, [Recorder("a", log), Recorder("b", log)], rate_hz=50.0,
+                             clock=clock)
+    t0 = clock.now()
+    assert runner.run(max_ticks=10) == 10
+    elapsed = clock.now() - t0
+    assert 0.18 <= elapsed < 0.6
+    assert len(log) == 20
