@@ -1,0 +1,123 @@
+"""Robot files assemble drivers by interface address; a bad file names what is wrong."""
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hal import registry
+from hal.clock import Clock
+from hal.config import ConfigNode
+from hal.errors import ConfigError, PshalError
+from hal.hardware import load_robot_file
+
+EVENTS: list[str] = []
+
+
+class FakeDriver:
+    def __init__(self, address: str, options: ConfigNode, devices: dict[str, Any],
+                 clock: Clock) -> None:
+        options.check_keys({"driver", "port", "over", "fail_stop"})
+        self.address = address
+        self.port = options.string("port", "none")
+        self.fail_stop = options.boolean("fail_stop", False)
+        over = options.get("over")
+        self.over = devices[over] if over else None
+        self.device = self
+
+    def configure(self) -> None:
+        EVENTS.append(f"configure {self.address}")
+
+    def activate(self) -> None:
+        EVENTS.append(f"activate {self.address}")
+
+    def deactivate(self) -> None:
+        EVENTS.append(f"deactivate {self.address}")
+        if self.fail_stop:
+            raise OSError("port gone")
+
+    def close(self) -> None:
+        EVENTS.append(f"close {self.address}")
+
+    def check(self) -> None:
+        pass
+
+
+@pytest.fixture(autouse=True)
+def fake_registry(monkeypatch: pytest.MonkeyPatch) -> None:
+    EVENTS.clear()
+    monkeypatch.setitem(registry.BUILTIN, "fake", f"{__name__}:FakeDriver")
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "robot.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_robot_file_builds_devices_in_order(tmp_path: Path) -> None:
+    path = write(tmp_path, """
+name: p1
+devices:
+  position2d:0: {driver: fake, port: /dev/ttyS0}
+  laser:0: {driver: fake, port: /dev/ttyS1}
+  fiducial:0: {driver: fake, over: "laser:0"}
+""")
+    backend = load_robot_file(path)
+    robot = backend.robots[0]
+    assert robot.name == "p1"
+    assert robot.position2d().port == "/dev/ttyS0"  # type: ignore[attr-defined]
+    assert robot.fiducial().over is robot.laser()  # type: ignore[attr-defined]
+    backend.configure()
+    backend.activate()
+    backend.deactivate()
+    backend.close()
+    assert EVENTS == [
+        "configure position2d:0", "configure laser:0", "configure fiducial:0",
+        "activate position2d:0", "activate laser:0", "activate fiducial:0",
+        "deactivate fiducial:0", "deactivate laser:0", "deactivate position2d:0",
+        "close fiducial:0", "close laser:0", "close position2d:0",
+    ]
+
+
+def test_fleet_file_lists_robots(tmp_path: Path) -> None:
+    path = write(tmp_path, """
+robots:
+  - {name: a, devices: {position2d:0: {driver: fake}}}
+  - {name: b, devices: {position2d:0: {driver: fake}}}
+""")
+    backend = load_robot_file(path)
+    assert [r.name for r in backend.robots] == ["a", "b"]
+    assert [r.id for r in backend.robots] == [0, 1]
+
+
+def test_unknown_driver_names_file_and_key(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  laser:0: {driver: lidar9000}\n")
+    with pytest.raises(ConfigError) as err:
+        load_robot_file(path)
+    assert "robot.yaml: devices.laser:0.driver: got 'lidar9000'" in str(err.value)
+
+
+def test_unknown_interface_address(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  sonarr:0: {driver: fake}\n")
+    with pytest.raises(ConfigError, match="sonarr:0"):
+        load_robot_file(path)
+
+
+def test_unknown_driver_option_is_rejected(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  laser:0: {driver: fake, prot: /dev/ttyS1}\n")
+    with pytest.raises(ConfigError, match="did you mean 'port'"):
+        load_robot_file(path)
+
+
+def test_a_failing_stop_still_stops_the_others(tmp_path: Path) -> None:
+    path = write(tmp_path, """
+devices:
+  position2d:0: {driver: fake}
+  laser:0: {driver: fake, fail_stop: true}
+""")
+    backend = load_robot_file(path)
+    backend.configure()
+    with pytest.raises(PshalError, match="failed to stop"):
+        backend.deactivate()
+    assert "deactivate position2d:0" in EVENTS
