@@ -1,0 +1,132 @@
+"""Rays against segments: the one geometric kernel under every sensor.
+
+A ray from ``o`` with direction ``d = (cos θ, sin θ)`` meets the segment ``a + u (b - a)``,
+``0 ≤ u ≤ 1``, at distance ``t = (w × e) / (d × e)`` with ``w = a - o``, ``e = b - a`` and
+``u = (w × d) / (d × e)`` (``×`` the 2-D cross product). All rays of all robots are intersected
+with the candidate segments of their robot in one array pass.
+
+Edge cases, decided once here:
+
+* A segment parallel to a ray (``d × e = 0``) is never hit, also when collinear with it: a
+  zero-width edge seen exactly edge-on. The division then gives ±inf or NaN, which the range
+  tests reject (no NaN escapes).
+* A ray that *starts* on a segment does not hit that segment (``t`` must exceed
+  :data:`T_EPSILON_M`): a sensor sitting on a surface sees away from it, as in every ray tracer's
+  self-intersection rule. Segments of zero length are never hit.
+* Hits exactly at a segment's end point count (``u`` may overshoot ``[0, 1]`` by
+  :data:`U_TOLERANCE`), so a ray through the shared corner of two sides of a closed box never
+  slips through it.
+* Hits beyond ``max_range`` are misses: ``dist = inf``, ``seg = -1``.
+
+Segments are culled per ray origin by their bounding box against the square of side
+``2 max_range`` round the origin before any ray is tested, which is what keeps 500 robots in a
+large world affordable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_backend.sensors.scene import Scene
+
+#: A hit closer than this (metres) to the ray's origin is ignored (self-intersection rule).
+T_EPSILON_M = 1e-9
+#: Allowed overshoot of the segment parameter ``u`` beyond [0, 1] (closes corners).
+U_TOLERANCE = 1e-9
+#: Upper bound of elements per intermediate (rows × candidates × beams) array.
+CHUNK_ELEMENTS = 1 << 17
+
+
+def _validate(origins: npt.ArrayLike, angles: npt.ArrayLike, max_range: float,
+              exclude_owner: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    o = np.asarray(origins, dtype=np.float64)
+    th = np.asarray(angles, dtype=np.float64)
+    ex = np.asarray(exclude_owner, dtype=np.int64)
+    if th.ndim != 2:
+        raise ValueError(f"cast_rays: angles have shape {th.shape}; expected (R, B)")
+    r = th.shape[0]
+    if o.shape != (r, 2):
+        raise ValueError(f"cast_rays: origins have shape {o.shape}; expected ({r}, 2), one per "
+                         "row of angles")
+    if ex.shape != (r,):
+        raise ValueError(f"cast_rays: exclude_owner has shape {ex.shape}; expected ({r},)")
+    if not (np.isfinite(max_range) and max_range > 0):
+        raise ValueError(f"cast_rays: max_range {max_range!r}; expected a finite value > 0 m")
+    if not (np.all(np.isfinite(o)) and np.all(np.isfinite(th))):
+        raise ValueError("cast_rays: origins and angles must be finite")
+    return o, th, ex
+
+
+def candidate_segments(scene: Scene, origins: np.ndarray, max_range: float,
+                       exclude_owner: np.ndarray) -> np.ndarray:
+    """``(R, S)`` bool: segments whose bounding box comes within ``max_range`` (per axis) of each
+    origin and that the origin's robot does not own."""
+    lo = np.minimum(scene.a, scene.b)
+    hi = np.maximum(scene.a, scene.b)
+    ox = origins[:, 0:1]
+    oy = origins[:, 1:2]
+    cand = (lo[:, 0] <= ox + max_range) & (hi[:, 0] >= ox - max_range)
+    cand &= (lo[:, 1] <= oy + max_range) & (hi[:, 1] >= oy - max_range)
+    # exclude_owner -1 means "exclude nothing", not "exclude the walls" (whose owner is -1).
+    excluded = np.where(exclude_owner < 0, np.iinfo(np.int64).min, exclude_owner)
+    cand &= scene.owner[None, :] != excluded[:, None]
+    return cand
+
+
+def cast_rays(
+    scene: Scene,
+    origins: npt.ArrayLike,
+    angles: npt.ArrayLike,
+    max_range: float,
+    exclude_owner: npt.ArrayLike,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """Nearest hit of every ray: ``dist (R, B)`` metres and ``seg (R, B)`` segment index.
+
+    Row ``r`` holds ``B`` rays from ``origins[r]`` at world-frame ``angles[r]`` (radians, CCW from
+    +x). Segments with ``scene.owner == exclude_owner[r]`` are invisible to row ``r`` (pass -1 to
+    exclude nothing). No hit within ``max_range`` → ``dist = inf``, ``seg = -1``.
+    """
+    o, th, ex = _validate(origins, angles, max_range, exclude_owner)
+    rows, beams = th.shape
+    dist = np.full((rows, beams), np.inf)
+    seg = np.full((rows, beams), -1, dtype=np.int64)
+    if rows == 0 or beams == 0 or scene.size == 0:
+        return dist, seg
+    cand = candidate_segments(scene, o, max_range, ex)
+    pr, ps = np.nonzero(cand)
+    if pr.size == 0:
+        return dist, seg
+    # Pad each row's candidate list to the longest one; padding slots get zero-length segments
+    # at the origin (w = e = 0), which give t = NaN and are rejected like any miss.
+    counts = np.bincount(pr, minlength=rows)
+    width = int(counts.max())
+    slot = np.arange(pr.size) - (np.cumsum(counts) - counts)[pr]
+    idx = np.zeros((rows, width), dtype=np.int64)
+    idx[pr, slot] = ps
+    e = np.zeros((rows, width, 2))
+    e[pr, slot] = scene.b[ps] - scene.a[ps]
+    w = np.zeros((rows, width, 2))
+    w[pr, slot] = scene.a[ps] - o[pr]
+    cos_t = np.cos(th)
+    sin_t = np.sin(th)
+    step = max(1, CHUNK_ELEMENTS // (width * beams))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for r0 in range(0, rows, step):
+            sl = slice(r0, r0 + step)
+            ex_, ey_ = e[sl, :, 0:1], e[sl, :, 1:2]
+            wx, wy = w[sl, :, 0:1], w[sl, :, 1:2]
+            c = cos_t[sl, None, :]
+            s = sin_t[sl, None, :]
+            denom = c * ey_ - s * ex_
+            t = (wx * ey_ - wy * ex_) / denom
+            u = (wx * s - wy * c) / denom
+            ok = (t > T_EPSILON_M) & (t <= max_range) & (u >= -U_TOLERANCE)
+            ok &= u <= 1.0 + U_TOLERANCE
+            t = np.where(ok, t, np.inf)
+            best = np.argmin(t, axis=1)
+            d = np.take_along_axis(t, best[:, None, :], axis=1)[:, 0, :]
+            hit = np.isfinite(d)
+            dist[sl] = d
+            seg[sl] = np.where(hit, np.take_along_axis(idx[sl], best, axis=1), -1)
+    return dist, seg
