@@ -5,6 +5,8 @@ The world builds a :class:`Scene` each tick (:func:`build_scene`) and calls
 rest on :func:`cast_rays`. Nothing here knows about pymunk or the world object.
 """
 
+from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
+from sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
 from sim_backend.sensors.laser import LaserSpec, laser_scans
 from sim_backend.sensors.raycast import cast_rays
 from sim_backend.sensors.scene import (
@@ -17,6 +19,7 @@ from sim_backend.sensors.scene import (
     StaticGeometry,
     box_segments,
     build_scene,
+    concatenate_static,
     polyline_segments,
     robot_segments,
     static_geometry,
@@ -28,12 +31,17 @@ __all__ = [
     "LEFT",
     "REAR",
     "RIGHT",
+    "BlobfinderSpec",
+    "FiducialSpec",
     "LaserSpec",
     "Scene",
     "StaticGeometry",
+    "blobfinder_scans",
     "box_segments",
     "build_scene",
     "cast_rays",
+    "concatenate_static",
+    "fiducial_scans",
     "laser_scans",
     "polyline_segments",
     "robot_segments",

@@ -1,0 +1,136 @@
+"""Simulated colour blobfinder, Stage's algorithm (``model_blobfinder.cc``) adapted to segments.
+
+Per robot, ``width`` rays are cast across the horizontal field of view (turned by ``pan``), one
+per pixel column through the column's centre. Column 0 is the image's LEFT edge, i.e. the most
+counter-clockwise ray, as a camera image reads left to right. Each column takes the colour of the
+first segment its ray hits, so walls and nearer robots occlude farther markings; unmarked
+surfaces (colour 0) and colours outside ``channels`` are no blob. A run of neighbouring columns of
+one colour is one blob:
+
+* ``left``/``right`` — its first and last column; ``x`` the middle column;
+* ``range`` — the mean hit distance over the run (m);
+* ``top``/``bottom`` — synthesised like Stage: the marking of height ``object_height`` at that
+  range spans the vertical half-angle ``atan((object_height / 2) / range)``, mapped linearly onto
+  the image rows with the vertical field of view ``vfov`` and centred on the middle row; so a
+  nearer robot gives a taller blob;
+* ``area = (right - left + 1) * (bottom - top + 1)``; ``id`` the colour's index in ``channels``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.interfaces.blobfinder import Blob
+from sim_backend.sensors.laser import sensor_poses
+from sim_backend.sensors.raycast import cast_rays
+from sim_backend.sensors.scene import Scene
+
+
+@dataclass(frozen=True)
+class BlobfinderSpec:
+    """Camera geometry. Defaults are Stage's (80 × 60 image, 60° fov, 12 m); the channels are the
+    markings the world paints on robots: red (left), green (right), yellow (rear).
+
+    ``vfov`` (radians) defaults to ``fov * height / width`` (square pixels). An empty
+    ``channels`` reports every non-zero colour, with id 0.
+    """
+
+    width: int = 80
+    height: int = 60
+    fov: float = math.pi / 3
+    range: float = 12.0
+    pan: float = 0.0
+    object_height: float = 0.3
+    vfov: float | None = None
+    channels: tuple[int, ...] = (0xFF0000, 0x00FF00, 0xFFFF00)
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | np.integer) and value >= 1):
+                raise ValueError(f"BlobfinderSpec: {name} {value!r}; expected an integer ≥ 1 "
+                                 "(pixels)")
+        if not (0 < self.fov < 2 * math.pi):
+            raise ValueError(f"BlobfinderSpec: fov {self.fov!r}; expected 0 < fov < 2π rad")
+        if not (math.isfinite(self.range) and self.range > 0):
+            raise ValueError(f"BlobfinderSpec: range {self.range!r}; expected finite > 0 m")
+        if not self.object_height > 0:
+            raise ValueError(f"BlobfinderSpec: object_height {self.object_height!r}; "
+                             "expected > 0 m")
+        if self.vfov is not None and not (0 < self.vfov < math.pi):
+            raise ValueError(f"BlobfinderSpec: vfov {self.vfov!r}; expected 0 < vfov < π rad")
+        for c in self.channels:
+            if not (0 < c <= 0xFFFFFF):
+                raise ValueError(f"BlobfinderSpec: channel colour {c!r}; expected 0x000001 … "
+                                 "0xFFFFFF")
+
+    @property
+    def vertical_fov(self) -> float:
+        """The vertical field of view in radians."""
+        return self.vfov if self.vfov is not None else self.fov * self.height / self.width
+
+    @property
+    def column_angles(self) -> npt.NDArray[np.float64]:
+        """Ray angle of each pixel column in the camera frame, column 0 leftmost (CCW-most)."""
+        step = self.fov / self.width
+        return self.fov / 2 - (np.arange(self.width, dtype=np.float64) + 0.5) * step
+
+
+def _channel_ids(colors: np.ndarray, channels: tuple[int, ...]) -> np.ndarray:
+    """Channel index of each colour, -1 for colours not reported (and for 0)."""
+    ids = np.full(colors.shape, -1, dtype=np.int64)
+    if not channels:
+        ids[colors != 0] = 0
+        return ids
+    for k, c in enumerate(channels):
+        ids[(colors == c) & (ids < 0)] = k
+    return ids
+
+
+def blobfinder_scans(
+    scene: Scene,
+    robot_poses: npt.ArrayLike,
+    spec: BlobfinderSpec,
+    exclude_owner: npt.ArrayLike,
+) -> list[tuple[Blob, ...]]:
+    """The blobs each robot's camera sees, left to right; one tuple per robot."""
+    origin, heading = sensor_poses(robot_poses, 0.0, 0.0, spec.pan)
+    n, w = origin.shape[0], spec.width
+    angles = heading[:, None] + spec.column_angles[None, :]
+    dist, seg = cast_rays(scene, origin, angles, spec.range, exclude_owner)
+    colors = np.where(seg >= 0, scene.color[np.maximum(seg, 0)], 0)
+    ids = _channel_ids(colors, spec.channels)
+    out: list[list[Blob]] = [[] for _ in range(n)]
+    if n == 0 or not (ids >= 0).any():
+        return [()] * n
+    # Runs of one reported colour: a start where the colour differs from the left neighbour,
+    # an end where it differs from the right one; flattened row-major they pair up in order.
+    seen = ids >= 0
+    change = colors[:, 1:] != colors[:, :-1]
+    starts = seen.copy()
+    starts[:, 1:] &= change
+    ends = seen.copy()
+    ends[:, :-1] &= change
+    rs, cs = np.nonzero(starts)
+    ce = np.nonzero(ends)[1]
+    flat_d = np.where(seen, dist, 0.0).reshape(-1)
+    csum = np.concatenate(([0.0], np.cumsum(flat_d)))
+    first = rs * w + cs
+    last = rs * w + ce
+    mean_range = (csum[last + 1] - csum[first]) / (ce - cs + 1)
+    half_px = np.arctan((spec.object_height / 2) / mean_range) / (spec.vertical_fov / 2) * (
+        spec.height / 2)
+    top = np.clip(np.round(spec.height / 2 - half_px), 0, (spec.height - 1) // 2).astype(int)
+    bottom = spec.height - 1 - top
+    for r, c0, c1, rng_m, t, b in zip(rs.tolist(), cs.tolist(), ce.tolist(),
+                                      mean_range.tolist(), top.tolist(), bottom.tolist(),
+                                      strict=True):
+        color = int(colors[r, c0])
+        out[r].append(Blob(id=int(ids[r, c0]), color=color, area=(c1 - c0 + 1) * (b - t + 1),
+                           x=(c0 + c1) // 2, y=(t + b) // 2, left=c0, right=c1, top=t,
+                           bottom=b, range=rng_m))
+    return [tuple(blobs) for blobs in out]
