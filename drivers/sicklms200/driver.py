@@ -1,0 +1,514 @@
+"""The SICK LMS200 driver: provides ``laser`` from an LMS200 on a serial port.
+
+    laser:0: {driver: sicklms200, port: /dev/ttyS1, baud: 38400, resolution_deg: 0.5}
+
+``configure`` follows Player's ``sicklms200`` start-up (sicklms200.md §4.6): find the speed the
+LMS is at by trying each of ``connect_rates`` with a "stop streaming" request, switch it to
+``baud``, read its type, enter installation mode, set the variant (``fov_deg`` /
+``resolution_deg``) and the configuration (``units``, ``intensity``) when they differ.
+``activate`` asks for continuous output and starts the reader thread, which decodes every 0xB0
+scan into :class:`~hal.interfaces.laser.LaserData` stamped with the driver's clock.
+
+If the link drops (the port fails, or no scan arrives for ``data_timeout_s``) the next
+``check()`` raises :class:`~hal.errors.DisconnectedError` once, and the reader keeps trying to
+reopen the port and run the start-up again every ``reconnect_s``; scans resume when the laser
+is back. A laser has no motors: ``deactivate`` stops the stream.
+
+Options (all but ``port`` optional):
+
+=================  ==========================  ====================================================
+key                default                     meaning
+=================  ==========================  ====================================================
+port               —                           device or pyserial URL (``socket://host:4001``)
+baud               38400                       transfer rate: 9600, 19200, 38400 or 500000
+connect_rates      [9600, 38400, 500000]       speeds tried, in order, to find the LMS
+fov_deg            180                         scan width, 180 or 100 (° )
+resolution_deg     0.5                         0.25 (100° only), 0.5 or 1
+units              mm                          mm (8 m max range) or cm (80 m)
+intensity          true                        reflector bits as intensity
+timeout_s          1.0                         wait for each reply
+retries            3                           tries per request (Player's 3)
+delay_s            0.0                         wait after opening (a Pioneer powers the laser:
+                                               32–35 s)
+settle_s           1.0                         wait after a baud change (Player: 1 s)
+data_timeout_s     2.0                         no scan for this long while streaming = link down
+reconnect_s        1.0                         pause between reconnection attempts
+pose               [0, 0, 0]                   laser pose on the robot [x m, y m, yaw °]
+=================  ==========================  ====================================================
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import select
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import serial
+import structlog
+
+from drivers.sicklms200 import protocol as p
+from hal.clock import Clock
+from hal.config import ConfigNode
+from hal.errors import DeviceError, DeviceTimeout, DisconnectedError
+from hal.geometry import Pose2d
+from hal.hardware import driver_options
+from hal.interfaces.laser import LaserData
+
+log = structlog.get_logger(__name__)
+
+OPTIONS: dict[str, Any] = {
+    "port": None,
+    "baud": 38400,
+    "connect_rates": [9600, 38400, 500000],
+    "fov_deg": 180,
+    "resolution_deg": 0.5,
+    "units": "mm",
+    "intensity": True,
+    "timeout_s": 1.0,
+    "retries": 3,
+    "delay_s": 0.0,
+    "settle_s": 1.0,
+    "data_timeout_s": 2.0,
+    "reconnect_s": 1.0,
+    "pose": [0.0, 0.0, 0.0],
+}
+
+_READ_CHUNK = 65536
+_POLL_S = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class SickCounters:
+    """A snapshot of what the driver has seen since it was made."""
+
+    scans: int
+    telegrams: int
+    crc_errors: int
+    garbage_bytes: int
+    naks: int
+    bad_scans: int
+    disconnects: int
+    reconnects: int
+    reader_cpu_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class SickSettings:
+    port: str
+    baud: int
+    connect_rates: tuple[int, ...]
+    fov_deg: int
+    resolution_centideg: int
+    units: p.Units
+    intensity: bool
+    timeout_s: float
+    retries: int
+    delay_s: float
+    settle_s: float
+    data_timeout_s: float
+    reconnect_s: float
+    pose: Pose2d
+
+    @classmethod
+    def from_options(cls, options: ConfigNode) -> SickSettings:
+        driver_options(options, OPTIONS)
+        port = options.string("port")
+        bauds = sorted(p.BAUD_MODES)
+        baud = options.integer("baud", OPTIONS["baud"])
+        if baud not in p.BAUD_MODES:
+            raise options.error(baud, f"one of {bauds}", "baud")
+        rates: list[int] = []
+        for node in options.sequence("connect_rates", OPTIONS["connect_rates"]):
+            if node.value not in p.BAUD_MODES or isinstance(node.value, bool):
+                raise node.error(node.value, f"one of {bauds}")
+            rates.append(int(node.value))
+        if not rates:
+            raise options.error([], "at least one baud rate", "connect_rates")
+        fov = options.integer("fov_deg", OPTIONS["fov_deg"])
+        if fov not in (100, 180):
+            raise options.error(fov, "180 or 100", "fov_deg")
+        res_deg = options.number("resolution_deg", OPTIONS["resolution_deg"], positive=True)
+        res = round(res_deg * 100)
+        if (fov, res) not in p.VARIANTS or abs(res_deg * 100 - res) > 1e-6:
+            allowed = ", ".join(str(r / 100) for a, r in p.VARIANTS if a == fov)
+            raise options.error(res_deg, f"a resolution for a {fov}° scan: {allowed}",
+                                "resolution_deg")
+        units = options.string("units", OPTIONS["units"], choices=("mm", "cm"))
+        x, y, yaw_deg = options.vector("pose", 3, OPTIONS["pose"], what="[x, y, yaw_deg]")
+        return cls(
+            port=port,
+            baud=baud,
+            connect_rates=tuple(rates),
+            fov_deg=fov,
+            resolution_centideg=res,
+            units=p.Units.MM if units == "mm" else p.Units.CM,
+            intensity=options.boolean("intensity", OPTIONS["intensity"]),
+            timeout_s=options.number("timeout_s", OPTIONS["timeout_s"], positive=True),
+            retries=options.integer("retries", OPTIONS["retries"], min=1),
+            delay_s=options.number("delay_s", OPTIONS["delay_s"], min=0.0),
+            settle_s=options.number("settle_s", OPTIONS["settle_s"], min=0.0),
+            data_timeout_s=options.number("data_timeout_s", OPTIONS["data_timeout_s"],
+                                          positive=True),
+            reconnect_s=options.number("reconnect_s", OPTIONS["reconnect_s"], positive=True),
+            pose=Pose2d(x, y, math.radians(yaw_deg)),
+        )
+
+    @property
+    def beams(self) -> int:
+        return p.VARIANTS[(self.fov_deg, self.resolution_centideg)]
+
+
+class SickLaser:
+    """The ``laser`` device: the newest scan, never blocking."""
+
+    def __init__(self, address: str, pose: Pose2d) -> None:
+        self.address = address
+        self._pose = pose
+        self._lock = threading.Lock()
+        self._latest: LaserData | None = None
+
+    def latest(self) -> LaserData | None:
+        with self._lock:
+            return self._latest
+
+    def pose(self) -> Pose2d:
+        return self._pose
+
+    def _publish(self, scan: LaserData) -> None:
+        with self._lock:
+            self._latest = scan
+
+
+class SickLms200Driver:
+    """Player's ``sicklms200`` driver: an LMS200 on a serial port → ``laser``."""
+
+    def __init__(self, address: str, options: ConfigNode, devices: dict[str, Any],
+                 clock: Clock) -> None:
+        self.settings = SickSettings.from_options(options)
+        self.address = address
+        self._clock = clock
+        self._device = SickLaser(address, self.settings.pose)
+        self._log = log.bind(port=self.settings.port, address=address)
+        self._parser = p.TelegramParser(replies=True)
+        self._serial: Any = None
+        self._fd: int | None = None
+        self._active = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._error: BaseException | None = None
+        self._scan_id = 0
+        self._bad_scans = 0
+        self._disconnects = 0
+        self._reconnects = 0
+        self._reader_cpu_s = 0.0
+        self._last_scan = 0.0
+        self._reader_ident: int | None = None
+        #: The type string the LMS reported, e.g. ``"LMS200;30106"``.
+        self.type_string = ""
+        #: The speed the LMS was found at during the last start-up.
+        self.found_baud: int | None = None
+
+    # -- the contract -----------------------------------------------------------------------
+    @property
+    def device(self) -> SickLaser:
+        return self._device
+
+    @property
+    def connected(self) -> bool:
+        return self._serial is not None
+
+    @property
+    def counters(self) -> SickCounters:
+        c = self._parser.counters
+        return SickCounters(
+            scans=self._scan_id, telegrams=c.telegrams, crc_errors=c.crc_errors,
+            garbage_bytes=c.garbage_bytes, naks=c.naks, bad_scans=self._bad_scans,
+            disconnects=self._disconnects, reconnects=self._reconnects,
+            reader_cpu_s=self._reader_cpu_s,
+        )
+
+    def configure(self) -> None:
+        """Open the port and run the start-up up to (not including) streaming."""
+        if self._serial is None:
+            if self._thread is None:
+                self._stop.clear()
+            self._connect(stream=False)
+
+    def activate(self) -> None:
+        if self._active:
+            return
+        if self._serial is None:
+            self.configure()
+        self._request(p.start_streaming(), p.Reply.MODE, "start continuous output")
+        self._last_scan = time.monotonic()
+        self._active = True
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"sicklms200 {self.address}",
+                                        daemon=True)
+        self._thread.start()
+
+    def deactivate(self) -> None:
+        self._stop_reader()
+        if self._active and self._serial is not None:
+            try:
+                self._request(p.stop_streaming(), p.Reply.MODE, "stop continuous output",
+                              retries=1)
+            except DeviceError as exc:  # the stream stops anyway when we close the port
+                self._log.warning("could not stop the LMS stream", error=str(exc))
+        self._active = False
+
+    def close(self) -> None:
+        self.deactivate()
+        self._close_port()
+
+    def check(self) -> None:
+        with self._lock:
+            error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    # -- start-up (Player's MainSetup) ----------------------------------------------------
+    def _open(self) -> None:
+        s = self.settings
+        try:
+            port = serial.serial_for_url(s.port, baudrate=s.connect_rates[0], timeout=0,
+                                         write_timeout=max(1.0, s.timeout_s))
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DisconnectedError(f"cannot open SICK LMS200 port {s.port!r}: {exc}") from None
+        self._serial = port
+        try:
+            self._fd = port.fileno()
+        except (AttributeError, NotImplementedError, serial.SerialException, OSError):
+            self._fd = None  # e.g. loop:// or rfc2217://: poll instead of select
+        self._parser.reset()
+
+    def _close_port(self) -> None:
+        port, self._serial, self._fd = self._serial, None, None
+        if port is not None:
+            with contextlib.suppress(Exception):
+                port.close()
+
+    def _connect(self, stream: bool) -> None:
+        self._open()
+        try:
+            if self.settings.delay_s:
+                self._pause(self.settings.delay_s)
+            self._startup()
+            if stream:
+                self._request(p.start_streaming(), p.Reply.MODE, "start continuous output")
+        except BaseException:
+            self._close_port()
+            raise
+
+    def _startup(self) -> None:
+        s = self.settings
+        self.found_baud = None
+        for rate in s.connect_rates:
+            self._set_baud(rate)
+            answer = self._transact(p.stop_streaming(), p.Reply.MODE)
+            if answer is not None:
+                self.found_baud = rate
+                break
+        if self.found_baud is None:
+            tried = ", ".join(str(r) for r in s.connect_rates)
+            raise DeviceTimeout(
+                f"SICK LMS200 on {s.port!r} did not answer at {tried} baud "
+                f"({s.retries} × {s.timeout_s:g} s each); is it powered and connected?"
+            )
+        self._log.debug("lms found", baud=self.found_baud)
+        if self.found_baud != s.baud:
+            self._require(p.decode_mode_reply(
+                self._request(p.set_baud(s.baud), p.Reply.MODE, f"switch to {s.baud} baud")),
+                f"switch to {s.baud} baud")
+            self._set_baud(s.baud)
+            if s.settle_s:
+                self._pause(s.settle_s)
+        self.type_string = p.decode_type_reply(
+            self._request(p.request_type(), p.Reply.TYPE, "get type"))
+        password = b"SICK_" + self.type_string[:3].encode("ascii", "replace")
+        self._require(p.decode_mode_reply(
+            self._request(p.installation_mode(password.ljust(8, b"_")), p.Reply.MODE,
+                          "enter installation mode")), "enter installation mode")
+        status = p.decode_status_reply(self._request(p.request_status(), p.Reply.STATUS,
+                                                     "get status"))
+        wanted = (s.fov_deg, s.resolution_centideg)
+        if (status.angle_deg, status.resolution_centideg) != wanted:
+            self._require(p.decode_variant_reply(
+                self._request(p.set_variant(*wanted), p.Reply.VARIANT, "set variant")),
+                f"set variant {s.fov_deg}°/{s.resolution_centideg / 100}°")
+        config = p.decode_config_reply(self._request(p.request_config(), p.Reply.GET_CONFIG,
+                                                     "get configuration"))
+        if config.units != s.units or config.intensity != s.intensity:
+            patched = config.with_(units=s.units, intensity=s.intensity)
+            self._require(p.decode_set_config_reply(
+                self._request(p.write_config(patched), p.Reply.SET_CONFIG,
+                              "write configuration")), "write configuration")
+
+    def _pause(self, seconds: float) -> None:
+        if threading.get_ident() == self._reader_ident:
+            self._stop.wait(seconds)  # deactivate must not wait for a 35 s power-up delay
+        else:
+            time.sleep(seconds)
+
+    def _require(self, ok: bool, what: str) -> None:
+        if not ok:
+            raise DeviceError(f"SICK LMS200 on {self.settings.port!r} refused to {what}")
+
+    def _set_baud(self, rate: int) -> None:
+        try:
+            self._serial.baudrate = rate
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceError(f"cannot set {self.settings.port!r} to {rate} baud: {exc}"
+                              ) from None
+        self._parser.reset()
+
+    def _request(self, telegram: p.Telegram, expect: int, what: str,
+                 retries: int | None = None) -> p.Telegram:
+        answer = self._transact(telegram, expect, retries)
+        if answer is None:
+            raise DeviceTimeout(
+                f"SICK LMS200 on {self.settings.port!r} did not answer '{what}' "
+                f"within {self.settings.timeout_s:g} s"
+            )
+        return answer
+
+    def _transact(self, telegram: p.Telegram, expect: int, retries: int | None = None
+                  ) -> p.Telegram | None:
+        """Send ``telegram``; return the reply with code ``expect``, or None after
+        ``retries`` timeouts. A NAK byte ends a try early; a 0x92 reply raises."""
+        raw = p.encode_telegram(telegram)
+        for _ in range(retries or self.settings.retries):
+            with contextlib.suppress(serial.SerialException, OSError):
+                self._serial.reset_input_buffer()
+            self._parser.reset()
+            self._write(raw)
+            naks = self._parser.counters.naks
+            deadline = time.monotonic() + self.settings.timeout_s
+            while (left := deadline - time.monotonic()) > 0:
+                for answer in self._parser.feed(self._read_some(min(left, _POLL_S))):
+                    if answer.command == expect:
+                        return answer
+                    if answer.command == p.NOT_ACKNOWLEDGED:
+                        raise DeviceError(
+                            f"SICK LMS200 on {self.settings.port!r} rejected request "
+                            f"0x{telegram.command:02X} (reply 0x92)"
+                        )
+                if self._parser.counters.naks != naks:
+                    break  # the LMS saw a corrupted request: send it again
+                if self._stop.is_set() and threading.get_ident() == self._reader_ident:
+                    return None  # deactivating while the reader reconnects
+        return None
+
+    # -- I/O ------------------------------------------------------------------------------
+    def _write(self, data: bytes) -> None:
+        try:
+            self._serial.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise DisconnectedError(f"writing to {self.settings.port!r} failed: {exc}"
+                                    ) from None
+
+    def _read_some(self, wait_s: float) -> bytes:
+        """What has arrived, waiting up to ``wait_s`` for the first byte."""
+        port = self._serial
+        try:
+            if self._fd is not None:
+                ready, _, _ = select.select([self._fd], [], [], wait_s)
+                return bytes(port.read(_READ_CHUNK)) if ready else b""
+            data = bytes(port.read(port.in_waiting or 0))
+            if not data:
+                time.sleep(min(wait_s, 0.01))
+            return data
+        except (serial.SerialException, OSError, ValueError, TypeError) as exc:
+            raise DisconnectedError(f"reading {self.settings.port!r} failed: {exc}") from None
+
+    # -- the reader thread ----------------------------------------------------------------
+    def _run(self) -> None:
+        self._reader_ident = threading.get_ident()
+        t0 = time.thread_time()
+        base = self._reader_cpu_s
+        try:
+            while not self._stop.is_set():
+                if self._serial is None:
+                    self._reconnect()
+                else:
+                    try:
+                        self._read_scans()
+                    except DisconnectedError as exc:
+                        self._disconnected(exc)
+                self._reader_cpu_s = base + time.thread_time() - t0
+        except BaseException as exc:  # a bug: hand it to check() rather than dying silently
+            self._log.error("sicklms200 reader failed", error=repr(exc))
+            with self._lock:
+                self._error = self._error or exc
+        finally:
+            self._reader_cpu_s = base + time.thread_time() - t0
+
+    def _read_scans(self) -> None:
+        data = self._read_some(_POLL_S)
+        now = time.monotonic()
+        for telegram in self._parser.feed(data):
+            if telegram.command == p.Reply.SCAN:
+                self._publish(telegram)
+                self._last_scan = now
+        if now - self._last_scan > self.settings.data_timeout_s:
+            raise DisconnectedError(
+                f"no scan from SICK LMS200 on {self.settings.port!r} for "
+                f"{self.settings.data_timeout_s:g} s"
+            )
+
+    def _publish(self, telegram: p.Telegram) -> None:
+        s = self.settings
+        try:
+            scan = p.decode_scan(telegram)
+        except p.ProtocolError as exc:
+            self._bad_scans += 1
+            self._log.warning("bad scan", error=str(exc))
+            return
+        if scan.ranges_mm.size != s.beams:
+            self._bad_scans += 1
+            self._log.warning("scan has the wrong number of values",
+                              values=int(scan.ranges_mm.size), expected=s.beams)
+            return
+        half = math.radians(s.fov_deg / 2)
+        self._scan_id += 1
+        self._device._publish(LaserData(
+            timestamp=self._clock.now(),
+            min_angle=-half,
+            max_angle=half,
+            resolution=math.radians(s.resolution_centideg / 100),
+            max_range=s.units.max_range_m,
+            ranges=scan.ranges_mm.astype(np.float32) / np.float32(1000.0),
+            intensity=scan.intensity if s.intensity else np.zeros(0, np.uint8),
+            id=self._scan_id,
+        ))
+
+    def _disconnected(self, exc: DisconnectedError) -> None:
+        self._log.warning("sicklms200 link down", error=str(exc))
+        self._disconnects += 1
+        with self._lock:
+            self._error = self._error or exc
+        self._close_port()
+
+    def _reconnect(self) -> None:
+        if self._stop.wait(self.settings.reconnect_s):
+            return
+        try:
+            self._connect(stream=True)
+        except DeviceError as exc:
+            self._log.debug("sicklms200 reconnect failed", error=str(exc))
+            return
+        self._reconnects += 1
+        self._last_scan = time.monotonic()
+        self._log.info("sicklms200 link back", baud=self.found_baud)
+
+    def _stop_reader(self) -> None:
+        self._stop.set()
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.join(timeout=max(2.0, 3 * self.settings.timeout_s))
