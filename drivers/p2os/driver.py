@@ -1,0 +1,584 @@
+"""``p2os``: a Pioneer 2 (P2OS firmware) on a serial port, providing ``position2d``.
+
+    position2d:0: {driver: p2os, port: /dev/ttyS0}
+    position2d:0: {driver: p2os, port: "socket://bridge:8101", use_vel2: false}
+
+Options (all but ``port`` optional):
+
+=============== ===================================================================== ========
+port            anything :func:`serial.serial_for_url` opens (``/dev/ttyS0``,
+                ``socket://host:port``, ``rfc2217://…``, ``loop://``)                  required
+baud            bits/s; default: try Player's order 9600, 38400, 19200, 115200, 57600
+max_speed       m/s; commands beyond it are clamped                                    0.5
+max_turn        rad/s; commands beyond it are clamped (Player: 100°/s)                  1.745
+use_vel2        true: wheel speeds (VEL2, Player's default); false: VEL + RVEL          true
+watchdog_s      no ``set_cmd_vel`` for this long → the driver commands zero velocity    0.5
+robot_type      parameter set to use instead of the SYNC2 reply (``p2dx``, ``p2de``)
+timeout_s       wait for each handshake reply, s (Player's cycle: 0.2 s)               0.3
+sync_attempts   SYNC0 tries per baud rate                                              3
+pulse_s         send PULSE when nothing was sent for this long (robot watchdog: 2 s)    0.5
+sip_timeout_s   no SIP for this long while open → link lost (counted as a timeout)      1.0
+reconnect_s     retry period after the link was lost                                   0.5
+=============== ===================================================================== ========
+
+Lifecycle: :meth:`P2osDriver.configure` opens the port, finds the baud rate, does the SYNC
+handshake, OPEN, and sets sonars off, motors **off** and odometry to zero; a reader thread then
+parses SIPs into :class:`~hal.interfaces.position2d.Position2dData` samples and sends the
+commands. Motors stay off until the controller calls ``set_motor_power(True)``. If the link
+drops (the port raises or hits EOF, or SIPs stop) :meth:`check` raises
+:class:`~hal.errors.DisconnectedError` once, samples stop updating, nothing is written until
+the driver has reopened the port and redone the handshake (it restores the motor power the
+controller asked for, with zero velocity; odometry continues where it stopped). Commands
+given while disconnected are dropped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import serial
+import structlog
+
+from drivers.p2os import protocol as p
+from drivers.p2os.kinematics import Odometry, speed_turn, vel2_wheels
+from drivers.p2os.params import RobotParams, by_type, lookup
+from hal.clock import Clock
+from hal.config import ConfigNode
+from hal.errors import CommandError, DeviceError, DeviceTimeout, DisconnectedError
+from hal.geometry import Pose2d, Size2d
+from hal.hardware import driver_options
+from hal.interfaces.position2d import Position2dData, Position2dGeometry
+
+log = structlog.get_logger(__name__)
+
+#: The order in which Player's p2os tries baud rates (p2os.md §3.1).
+BAUD_RATES: tuple[int, ...] = (9600, 38400, 19200, 115200, 57600)
+
+OPTIONS: Mapping[str, str] = {
+    "port": "serial port or URL",
+    "baud": "bits/s",
+    "max_speed": "m/s",
+    "max_turn": "rad/s",
+    "use_vel2": "bool",
+    "watchdog_s": "s",
+    "robot_type": "p2dx|p2de",
+    "timeout_s": "s",
+    "sync_attempts": "count",
+    "pulse_s": "s",
+    "sip_timeout_s": "s",
+    "reconnect_s": "s",
+}
+
+#: How long one port read may block (s): the latency of commands and of close().
+_POLL_S = 0.02
+#: Bytes held this long without the rest of their packet are a truncated packet.
+_IDLE_FLUSH_S = 0.05
+
+
+@dataclass(frozen=True, slots=True)
+class P2osCounters:
+    """Error and traffic counters since the driver was built."""
+
+    packets: int = 0
+    sips: int = 0
+    other_packets: int = 0
+    bad_checksums: int = 0
+    garbage_bytes: int = 0
+    truncated: int = 0
+    bad_length: int = 0
+    bad_sips: int = 0
+    timeouts: int = 0
+    disconnects: int = 0
+    reconnects: int = 0
+    watchdog_stops: int = 0
+    dropped_commands: int = 0
+    bytes_sent: int = 0
+    bytes_received: int = 0
+
+
+class _LinkDown(Exception):
+    """The port failed; the reader thread turns this into a disconnect."""
+
+
+@dataclass(slots=True)
+class _Commands:
+    """What the controller asked for, handed from its thread to the reader thread."""
+
+    speed_turn: tuple[int, int] = (0, 0)
+    seq: int = 0
+    sent_seq: int = 0
+    last_cmd_t: float = 0.0
+    moving: bool = False
+    motor_wanted: bool = False
+    motor_sent: bool | None = None
+    reset_odometry: bool = False
+    stop_now: bool = False
+    done: threading.Condition = field(default_factory=threading.Condition)
+
+
+class P2osPosition2d:
+    """The ``position2d`` device a :class:`P2osDriver` provides."""
+
+    def __init__(self, driver: P2osDriver) -> None:
+        self._driver = driver
+        self.address = driver.address
+
+    def latest(self) -> Position2dData | None:
+        return self._driver.latest()
+
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        self._driver.set_cmd_vel(vx, va, vy)
+
+    def set_motor_power(self, on: bool) -> None:
+        self._driver.set_motor_power(on)
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        self._driver.set_odometry(pose)
+
+    def reset_odometry(self) -> None:
+        """SETO on the robot and zero here (Player's RESET_ODOM)."""
+        self._driver.reset_odometry()
+
+    def geometry(self) -> Position2dGeometry:
+        return self._driver.geometry()
+
+    @property
+    def connected(self) -> bool:
+        return self._driver.connected
+
+    @property
+    def counters(self) -> P2osCounters:
+        return self._driver.counters
+
+
+class P2osDriver:
+    """Pioneer 2 over P2OS; see the module docstring for options and behaviour."""
+
+    def __init__(self, address: str, options: ConfigNode, devices: Mapping[str, Any],
+                 clock: Clock) -> None:
+        driver_options(options, OPTIONS)
+        self.address = address
+        self.clock = clock
+        self.port = options.string("port")
+        if options.has("baud"):
+            baud = options.integer("baud", min=1)
+            self._bauds: Sequence[int] = (baud,)
+        else:
+            self._bauds = BAUD_RATES
+        self.max_speed_m_s = options.number("max_speed", 0.5, positive=True)
+        self.max_turn_rad_s = options.number("max_turn", math.radians(100.0), positive=True)
+        self.use_vel2 = options.boolean("use_vel2", True)
+        self.watchdog_s = options.number("watchdog_s", 0.5, positive=True)
+        self._robot_type = options.string("robot_type", "") or None
+        if self._robot_type is not None:
+            try:
+                by_type(self._robot_type)
+            except DeviceError:
+                raise options.error(self._robot_type, "p2dx or p2de", "robot_type") from None
+        self.timeout_s = options.number("timeout_s", 0.3, positive=True)
+        self.sync_attempts = options.integer("sync_attempts", 3, min=1)
+        self.pulse_s = options.number("pulse_s", 0.5, positive=True)
+        self.sip_timeout_s = options.number("sip_timeout_s", 1.0, positive=True)
+        self.reconnect_s = options.number("reconnect_s", 0.5, positive=True)
+
+        self.device = P2osPosition2d(self)
+        self.params: RobotParams | None = None
+        self.robot_id: p.RobotId | None = None
+        self.baud: int | None = None
+        self._ser: Any = None
+        self._parser = p.PacketParser()
+        self._rx: deque[bytes] = deque()
+        self._odometry: Odometry | None = None
+        self._odom_lock = threading.Lock()
+        self._latest: Position2dData | None = None
+        self._cmd = _Commands()
+        self._counts: dict[str, int] = dict.fromkeys(
+            ("sips", "other_packets", "bad_sips", "timeouts", "disconnects", "reconnects",
+             "watchdog_stops", "dropped_commands", "bytes_sent", "bytes_received"), 0)
+        self._error: BaseException | None = None
+        self._error_lock = threading.Lock()
+        self._connected = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_tx = 0.0
+        self._last_rx = 0.0
+        self._last_sip = 0.0
+        self._log = log.bind(port=self.port, address=address)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def configure(self) -> None:
+        """Open the port, find the robot, start the reader thread. Raises
+        :class:`DeviceTimeout` naming the port if nothing answers."""
+        if self._thread is not None:
+            return
+        self._connect(first=True)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"p2os-io:{self.port}",
+                                        daemon=True)
+        self._thread.start()
+
+    def activate(self) -> None:
+        """Nothing to start: SIPs already stream; motors wait for ``set_motor_power``."""
+
+    def deactivate(self) -> None:
+        """Zero velocity and motors off; waits (≤ 1 s) until sent. Safe to repeat."""
+        cmd = self._cmd
+        with cmd.done:
+            cmd.speed_turn = (0, 0)
+            cmd.seq += 1
+            cmd.motor_wanted = False
+            cmd.stop_now = True
+        if self._thread is None or not self._thread.is_alive():
+            return
+        deadline = time.monotonic() + 1.0
+        with cmd.done:
+            while (self._connected and (cmd.stop_now or cmd.motor_sent is not False)
+                   and time.monotonic() < deadline):
+                cmd.done.wait(0.05)
+
+    def close(self) -> None:
+        """Stop the reader thread, send STOP and CLOSE, close the port."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        if self._ser is not None and self._connected:
+            with contextlib.suppress(_LinkDown):
+                self._write(p.stop() + p.close())
+        self._close_port()
+
+    def check(self) -> None:
+        """Raise (once) the first error the reader thread met since the last call."""
+        with self._error_lock:
+            error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def connected(self) -> bool:
+        return self._connected
+
+    @property
+    def counters(self) -> P2osCounters:
+        s = self._parser.stats
+        return P2osCounters(packets=s.packets, bad_checksums=s.bad_checksums,
+                            garbage_bytes=s.garbage_bytes, truncated=s.truncated,
+                            bad_length=s.bad_length, **self._counts)
+
+    @property
+    def thread(self) -> threading.Thread | None:
+        """The reader thread (benchmarks read its CPU clock)."""
+        return self._thread
+
+    def latest(self) -> Position2dData | None:
+        return self._latest
+
+    def geometry(self) -> Position2dGeometry:
+        prm = self.params or by_type(self._robot_type or "p2dx")
+        return Position2dGeometry(Pose2d(-0.1, 0.0, 0.0),
+                                  Size2d(prm.robot_length_mm / 1000.0,
+                                         prm.robot_width_mm / 1000.0))
+
+    # -- commands (controller's thread) ------------------------------------------------------
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        for name, value in (("vx", vx), ("va", va), ("vy", vy)):
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise CommandError(
+                    f"{self.address} ({self.port}): set_cmd_vel {name} must be a finite "
+                    f"number; got {value!r}")
+        if not self._connected:
+            self._counts["dropped_commands"] += 1
+            return
+        command = speed_turn(vx, va, max_speed_m_s=self.max_speed_m_s,
+                             max_turn_rad_s=self.max_turn_rad_s)
+        with self._cmd.done:
+            self._cmd.speed_turn = command
+            self._cmd.seq += 1
+            self._cmd.last_cmd_t = time.monotonic()
+
+    def set_motor_power(self, on: bool) -> None:
+        with self._cmd.done:
+            self._cmd.motor_wanted = bool(on)
+            if not on:
+                self._cmd.speed_turn = (0, 0)
+                self._cmd.seq += 1
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        with self._odom_lock:
+            if self._odometry is not None:
+                self._odometry.set_pose(pose)
+
+    def reset_odometry(self) -> None:
+        with self._cmd.done:
+            self._cmd.reset_odometry = True
+        with self._odom_lock:
+            if self._odometry is not None:
+                self._odometry.set_pose(Pose2d())
+
+    # -- connection --------------------------------------------------------------------------
+    def _open_port(self, baud: int) -> Any:
+        try:
+            return serial.serial_for_url(self.port, baudrate=baud, timeout=_POLL_S,
+                                         write_timeout=1.0)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceError(f"{self.port}: cannot open port: {exc}") from None
+
+    def _close_port(self) -> None:
+        ser, self._ser = self._ser, None
+        self._connected = False
+        if ser is not None:
+            with contextlib.suppress(serial.SerialException, OSError):
+                ser.close()
+
+    def _connect(self, first: bool) -> None:
+        """Open the port and handshake, trying each baud rate; leave it open and streaming."""
+        bauds = list(self._bauds)
+        if self.baud in bauds:  # the rate that worked last time goes first
+            bauds.remove(self.baud)
+            bauds.insert(0, self.baud)
+        self._ser = self._open_port(bauds[0])
+        try:
+            robot = None
+            for baud in bauds:
+                if self._stop.is_set():
+                    break
+                self._ser.baudrate = baud
+                robot = self._sync()
+                if robot is not None:
+                    self.baud = baud
+                    break
+            if robot is None:
+                self._counts["timeouts"] += 1
+                raise DeviceTimeout(
+                    f"{self.port}: no P2OS robot answered SYNC0 at "
+                    f"{', '.join(map(str, bauds))} baud ({self.sync_attempts} tries of "
+                    f"{self.timeout_s:g} s each)")
+            self._start_session(robot, first)
+        except _LinkDown as exc:
+            self._close_port()
+            raise DeviceError(f"{self.port}: {exc} during the handshake") from None
+        except BaseException:
+            self._close_port()
+            raise
+
+    def _sync(self) -> p.RobotId | None:
+        """SYNC0/1/2 at the current baud; the robot's id strings, or None on no answer."""
+        ser = self._ser
+        ser.reset_input_buffer()
+        self._parser.reset()
+        self._rx.clear()
+        stage, failures, closes = 0, 0, 0
+        while failures < self.sync_attempts and not self._stop.is_set():
+            self._write(p.command(stage))
+            deadline = time.monotonic() + self.timeout_s
+            while True:
+                data = self._read_packet(deadline)
+                if data is None:
+                    failures += 1
+                    break
+                kind = data[0]
+                if kind == stage:
+                    if stage == p.Command.SYNC2:
+                        return p.decode_sync2_reply(data)
+                    stage += 1
+                    break
+                if kind in (0, 1, 2):
+                    continue  # a late echo of an earlier try
+                # The robot is still open from an earlier session (it streams SIPs): close it
+                # and start again, as Player does.
+                if closes >= 2:
+                    failures += 1
+                    break
+                closes += 1
+                self._write(p.close())
+                time.sleep(min(self.timeout_s, 0.1))
+                ser.reset_input_buffer()
+                self._parser.reset()
+                self._rx.clear()
+                stage = 0
+                break
+        return None
+
+    def _start_session(self, robot: p.RobotId, first: bool) -> None:
+        if self._robot_type is not None:
+            params = by_type(self._robot_type)
+        else:
+            params = lookup(robot.robot_class, robot.subclass)
+        self.robot_id, self.params = robot, params
+        self._write(p.open_() + p.pulse())
+        deadline = time.monotonic() + max(5 * self.timeout_s, 0.5)
+        sip = None
+        while sip is None:
+            data = self._read_packet(deadline)
+            if data is None:
+                self._counts["timeouts"] += 1
+                raise DeviceTimeout(
+                    f"{self.port}: robot {robot.name!r} answered the handshake but sent no "
+                    f"SIP after OPEN within {max(5 * self.timeout_s, 0.5):g} s")
+            if data[0] in p.SIP_TYPES:
+                sip = data
+        with self._cmd.done:
+            motors = self._cmd.motor_wanted if not first else False
+            self._cmd.motor_sent = motors
+            self._cmd.sent_seq = self._cmd.seq
+            self._cmd.moving = False
+        setup = p.sonar(False) + p.enable(motors)
+        if first:
+            setup += p.seto()
+        self._write(setup)
+        with self._odom_lock:
+            if self._odometry is None or self._odometry.params != params:
+                self._odometry = Odometry(params)
+            else:
+                self._odometry.rebase()
+        now = time.monotonic()
+        self._last_sip = self._last_rx = now
+        self._connected = True
+        self._log.info("p2os connected", baud=self.baud, name=robot.name,
+                       robot_class=robot.robot_class, subclass=robot.subclass)
+
+    # -- I/O ---------------------------------------------------------------------------------
+    def _write(self, data: bytes) -> None:
+        try:
+            self._ser.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise _LinkDown(f"write failed: {exc}") from None
+        self._counts["bytes_sent"] += len(data)
+        self._last_tx = time.monotonic()
+
+    def _read_chunk(self) -> bytes:
+        ser = self._ser
+        try:
+            chunk: bytes = ser.read(ser.in_waiting or 1)
+        except (serial.SerialException, OSError) as exc:
+            raise _LinkDown(f"read failed: {exc}") from None
+        if chunk:
+            self._counts["bytes_received"] += len(chunk)
+            self._last_rx = time.monotonic()
+        return chunk
+
+    def _read_packet(self, deadline: float) -> bytes | None:
+        """The next valid packet, or None at ``deadline`` (handshake only)."""
+        while not self._rx:
+            if time.monotonic() >= deadline or self._stop.is_set():
+                return None
+            chunk = self._read_chunk()
+            self._rx.extend(self._parser.feed(chunk) if chunk else self._parser.flush())
+        return self._rx.popleft()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                if self._ser is None:
+                    self._reconnect()
+                    continue
+                try:
+                    self._step()
+                except _LinkDown as exc:
+                    self._link_lost(DisconnectedError(
+                        f"{self.port}: link to the robot lost ({exc}); reconnecting"))
+        except Exception as exc:  # a bug must not die silently in this thread
+            self._log.error("p2os reader thread failed", error=repr(exc))
+            self._set_error(DeviceError(f"{self.port}: p2os reader thread failed: {exc!r}"))
+            self._close_port()
+
+    def _step(self) -> None:
+        chunk = self._read_chunk()
+        now = time.monotonic()
+        if chunk:
+            self._rx.extend(self._parser.feed(chunk))
+        elif self._parser.pending and now - self._last_rx > _IDLE_FLUSH_S:
+            self._rx.extend(self._parser.flush())
+        while self._rx:
+            self._on_packet(self._rx.popleft())
+        if now - self._last_sip > self.sip_timeout_s:
+            self._counts["timeouts"] += 1
+            raise _LinkDown(f"no SIP for {self.sip_timeout_s:g} s")
+        self._send_commands(now)
+
+    def _on_packet(self, data: bytes) -> None:
+        if data[0] not in p.SIP_TYPES:
+            self._counts["other_packets"] += 1
+            return
+        try:
+            sip = p.decode_sip(data)
+        except p.ProtocolError:
+            self._counts["bad_sips"] += 1
+            return
+        self._counts["sips"] += 1
+        self._last_sip = time.monotonic()
+        with self._odom_lock:
+            assert self._odometry is not None
+            pose, velocity, stall = self._odometry.update(sip)
+        self._latest = Position2dData(self.clock.now(), pose, velocity, stall)
+
+    def _velocity_packets(self, speed_mm_s: int, turn_deg_s: int) -> bytes:
+        if self.use_vel2:
+            assert self.params is not None
+            right, left = vel2_wheels(speed_mm_s, turn_deg_s, self.params,
+                                      max_speed_mm_s=self.max_speed_m_s * 1000.0)
+            return p.vel2(right, left)
+        return p.vel(speed_mm_s) + p.rvel(turn_deg_s)
+
+    def _send_commands(self, now: float) -> None:
+        cmd = self._cmd
+        out = b""
+        with cmd.done:
+            if cmd.reset_odometry:
+                cmd.reset_odometry = False
+                out += p.seto()
+            if cmd.motor_sent is not cmd.motor_wanted:
+                cmd.motor_sent = cmd.motor_wanted
+                out += p.enable(cmd.motor_wanted)
+            if cmd.seq != cmd.sent_seq:
+                cmd.sent_seq = cmd.seq
+                out += self._velocity_packets(*cmd.speed_turn)
+                cmd.moving = cmd.speed_turn != (0, 0)
+            elif cmd.moving and now - cmd.last_cmd_t > self.watchdog_s:
+                # The controller went quiet: stop rather than keep the last command forever.
+                cmd.moving = False
+                self._counts["watchdog_stops"] += 1
+                out += self._velocity_packets(0, 0)
+                self._log.warning("no velocity command; stopping", watchdog_s=self.watchdog_s)
+            if cmd.stop_now:
+                cmd.stop_now = False
+                out += p.stop()
+            if not out and now - self._last_tx > self.pulse_s:
+                out = p.pulse()
+            if out:
+                self._write(out)
+            cmd.done.notify_all()
+
+    def _link_lost(self, error: DisconnectedError) -> None:
+        self._counts["disconnects"] += 1
+        self._log.warning("p2os link lost", error=str(error))
+        self._set_error(error)
+        self._close_port()
+        with self._cmd.done:
+            self._cmd.sent_seq = self._cmd.seq  # commands from before the loss are stale
+            self._cmd.stop_now = False
+            self._cmd.done.notify_all()
+
+    def _reconnect(self) -> None:
+        if self._stop.wait(self.reconnect_s):
+            return
+        try:
+            self._connect(first=False)
+        except DeviceError as exc:
+            self._log.debug("p2os reconnect failed", error=str(exc))
+            return
+        self._counts["reconnects"] += 1
+        self._log.info("p2os reconnected", baud=self.baud)
+
+    def _set_error(self, error: BaseException) -> None:
+        with self._error_lock:
+            if self._error is None:
+                self._error = error
