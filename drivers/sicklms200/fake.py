@@ -41,6 +41,7 @@ import time
 import tty
 from collections.abc import Callable
 from types import TracebackType
+from typing import Any
 
 import numpy as np
 import structlog
@@ -219,7 +220,7 @@ class FakeSickLms200:
                     return b""
                 raise
         assert self._listener is not None
-        socks: list[socket.socket] = [self._listener]
+        socks: list[Any] = [self._listener]
         if self._client is not None:
             socks.append(self._client)
         try:
@@ -227,12 +228,12 @@ class FakeSickLms200:
         except (ValueError, OSError):  # the client was dropped while we were waiting
             return b""
         if self._listener in ready:
-            client, _ = self._listener.accept()
-            client.setblocking(False)
+            accepted, _ = self._listener.accept()
+            accepted.setblocking(False)
             with self._lock:
                 if self._client is not None:
                     self._client.close()
-                self._client = client
+                self._client = accepted
             self._parser.reset()
         client = self._client
         if client is not None and client in ready:

@@ -126,10 +126,7 @@ def crc16(data: bytes | bytearray | memoryview) -> int:
     crc = 0
     prev = 0
     for b in bytes(data):
-        if crc & 0x8000:
-            crc = ((crc & 0x7FFF) << 1) ^ 0x8005
-        else:
-            crc = (crc << 1) & 0xFFFF
+        crc = (((crc & 0x7FFF) << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1) & 0xFFFF
         crc ^= (prev << 8) | b
         prev = b
     return crc
@@ -588,7 +585,8 @@ def encode_scan(ranges_mm: npt.ArrayLike, intensity: npt.ArrayLike | None = None
             raise ValueError("intensity must be one value 0..7 per range")
         counts |= (bits.astype(np.uint16) << INTENSITY_SHIFT).astype(np.uint16)
     count_word = mm.size | (int(units) << UNIT_SHIFT)
-    payload = bytes([Reply.SCAN]) + count_word.to_bytes(2, "little") + counts.astype("<u2").tobytes()
+    payload = (bytes([Reply.SCAN]) + count_word.to_bytes(2, "little")
+               + counts.astype("<u2").tobytes())
     return reply(payload, status)
 
 
