@@ -8,4 +8,5 @@ from __future__ import annotations
 
 CONTROLLERS: dict[str, str] = {
     "wander": "controllers.wander:make_wander",
+    "transport": "controllers.transport:make_transport",
 }

@@ -1,0 +1,244 @@
+"""Low-level capabilities under the abstract behaviours: position estimation and
+laser-based obstacle avoidance, and the three movement behaviours built on them.
+
+* :class:`PoseEstimator` — odometry from ``position2d``, corrected whenever the fiducial
+  sensor identifies a beacon whose world position is known in advance (from the controller's
+  options, as a lab knows where it put its beacons — never from the simulator). The estimate
+  is ``offset ∘ odometry``; a fix moves the position a share ``gain`` of the way to where the
+  beacon's range and bearing put the robot, and the heading a share ``yaw_gain`` toward what
+  the bearing says.
+* :class:`LaserView` — one scan's obstacle summary: clear distance in the corridor the robot
+  sweeps ahead, lateral distance to a wall on either side, and (only when blocked) the free
+  direction nearest a wanted bearing.
+* :class:`Mover` — stop, wall-follow and direct approach as ``(vx, va)`` commands.
+
+Frames: world frame for poses (x, y m; yaw rad); sensor frames as in :mod:`hal.interfaces`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.geometry import Pose2d, normalize_angle
+from hal.interfaces.fiducial import FiducialData
+from hal.interfaces.laser import LaserData
+
+F64 = npt.NDArray[np.float64]
+
+
+def invert(p: Pose2d) -> Pose2d:
+    """The pose ``q`` with ``p.compose(q)`` = identity."""
+    c, s = math.cos(p.yaw), math.sin(p.yaw)
+    return Pose2d(-(c * p.x + s * p.y), s * p.x - c * p.y, -p.yaw)
+
+
+class PoseEstimator:
+    """World pose from odometry plus beacon fixes (see the module docstring)."""
+
+    def __init__(self, beacons: Mapping[int, tuple[float, float]], *, gain: float = 0.3,
+                 yaw_gain: float = 0.1, min_fix_m: float = 0.6,
+                 sensor_pose: Pose2d | None = None, initial: Pose2d | None = None) -> None:
+        self.beacons = dict(beacons)
+        self.gain = gain
+        self.yaw_gain = yaw_gain
+        self.min_fix_m = min_fix_m
+        self.sensor = sensor_pose or Pose2d()
+        self._initial = initial
+        self._offset: Pose2d | None = None
+        self.pose = Pose2d()
+        self.fixes = 0
+
+    def update(self, odom: Pose2d, fiducial: FiducialData | None) -> Pose2d:
+        if self._offset is None:
+            # The first odometry reading defines where we are (or the given start pose).
+            start = self._initial if self._initial is not None else odom
+            self._offset = start.compose(invert(odom))
+        est = self._offset.compose(odom)
+        if fiducial is not None and fiducial.items:
+            corrected = self._fix(est, fiducial)
+            if corrected is not est:
+                est = corrected
+                self._offset = est.compose(invert(odom))
+        self.pose = est
+        return est
+
+    def _fix(self, est: Pose2d, fiducial: FiducialData) -> Pose2d:
+        x, y, yaw = est.x, est.y, est.yaw
+        fixed = False
+        for item in fiducial.items:
+            where = self.beacons.get(item.id)
+            if where is None:
+                continue
+            px, py = item.pose.px, item.pose.py
+            r = math.hypot(px, py)
+            if r < self.min_fix_m:
+                continue
+            sensor = Pose2d(x, y, yaw).compose(self.sensor)
+            # Heading: the bearing we expect from the estimated position vs the one measured.
+            expected = math.atan2(where[1] - sensor.y, where[0] - sensor.x) - sensor.yaw
+            yaw = normalize_angle(yaw + self.yaw_gain * normalize_angle(expected
+                                                                        - math.atan2(py, px)))
+            # Position: where this range and bearing put the sensor, given the heading.
+            syaw = yaw + self.sensor.yaw
+            c, s = math.cos(syaw), math.sin(syaw)
+            sx = where[0] - (c * px - s * py)
+            sy = where[1] - (s * px + c * py)
+            cy, sy_ = math.cos(yaw), math.sin(yaw)
+            mx = sx - (cy * self.sensor.x - sy_ * self.sensor.y)
+            my = sy - (sy_ * self.sensor.x + cy * self.sensor.y)
+            x += self.gain * (mx - x)
+            y += self.gain * (my - y)
+            fixed = True
+        if not fixed:
+            return est
+        self.fixes += 1
+        return Pose2d(x, y, yaw)
+
+
+class LaserView:
+    """Obstacle summary of the latest scan; trigonometry cached per scan geometry."""
+
+    def __init__(self, half_width_m: float, max_range: float = 8.0) -> None:
+        self.half_width = half_width_m
+        self._geometry: tuple[int, float, float] | None = None
+        self._cos: F64 = np.zeros(0)
+        self._sin: F64 = np.zeros(0)
+        self._bearings: F64 = np.zeros(0)
+        self.ranges: F64 = np.zeros(0)
+        self.x: F64 = np.zeros(0)
+        self.y: F64 = np.zeros(0)
+        self.max_range = max_range
+        self.front_m = max_range
+
+    def update(self, scan: LaserData) -> None:
+        key = (scan.ranges.size, scan.min_angle, scan.resolution)
+        if key != self._geometry:
+            b = scan.bearings
+            self._bearings = b
+            self._cos = np.cos(b)
+            self._sin = np.sin(b)
+            self._geometry = key
+        r = scan.ranges.astype(np.float64)
+        self.ranges = r
+        self.max_range = float(scan.max_range)
+        self.x = r * self._cos
+        self.y = r * self._sin
+        corridor = (np.abs(self.y) < self.half_width) & (self.x > 0.0)
+        self.front_m = float(self.x[corridor].min()) if corridor.any() else self.max_range
+
+    def side_m(self, sign: float, ahead_m: float = 0.8, behind_m: float = 0.2) -> float:
+        """Lateral distance to the nearest point beside the robot on the left (``sign`` +1)
+        or right (−1), within ``behind_m`` behind to ``ahead_m`` ahead."""
+        lateral = sign * self.y
+        mask = (lateral > 0.0) & (self.x > -behind_m) & (self.x < ahead_m)
+        return float(lateral[mask].min()) if mask.any() else self.max_range
+
+    def free_bearing(self, wanted: float, clear_m: float) -> float | None:
+        """The beam bearing nearest ``wanted`` along which a robot-wide corridor is clear for
+        ``clear_m``; ``None`` if there is none. Computed only when the way ahead is blocked."""
+        r = self.ranges
+        if r.size == 0:
+            return None
+        res = abs(self._bearings[1] - self._bearings[0]) if r.size > 1 else 1.0
+        half = math.atan2(self.half_width, clear_m)
+        w = max(1, math.ceil(2 * half / max(res, 1e-9)) | 1)
+        if w >= r.size:
+            return None
+        pad = w // 2
+        padded = np.concatenate((np.full(pad, 0.0), r, np.full(pad, 0.0)))
+        window_min = np.lib.stride_tricks.sliding_window_view(padded, w).min(axis=1)
+        ok = window_min > clear_m
+        if not ok.any():
+            return None
+        candidates = self._bearings[ok]
+        return float(candidates[np.argmin(np.abs(candidates - wanted))])
+
+
+class Mover:
+    """The three abstract movement behaviours as velocity commands (m/s, rad/s)."""
+
+    def __init__(self, *, speed: float, turn: float, heading_gain: float, stop_m: float,
+                 slow_m: float, wall_side: str, wall_distance_m: float, wall_gain: float,
+                 wall_capture_m: float, arena_center: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.speed = speed
+        self.turn = turn
+        self.heading_gain = heading_gain
+        self.stop_m = stop_m
+        self.slow_m = slow_m
+        self.wall_side = wall_side
+        self.wall_distance = wall_distance_m
+        self.wall_gain = wall_gain
+        self.wall_capture = wall_capture_m
+        self.center = arena_center
+        self._escape = 0.0   # held turn direction while boxed in, so the robot does not dither
+
+    def stop(self) -> tuple[float, float]:
+        """Hold position and heading."""
+        return 0.0, 0.0
+
+    def direct(self, pose: Pose2d, target: tuple[float, float], laser: LaserView
+               ) -> tuple[float, float]:
+        """Servo straight toward ``target``, around obstacles."""
+        return self._steer(pose.bearing_to(*target), laser)
+
+    def wall_follow(self, pose: Pose2d, target: tuple[float, float], laser: LaserView
+                    ) -> tuple[float, float]:
+        """Follow the arena boundary on the configured side toward ``target``; seek the wall
+        when none is beside the robot, approach the target directly once close to it."""
+        bearing = pose.bearing_to(*target)
+        if pose.distance_to(Pose2d(*target)) < self.wall_capture:
+            return self._steer(bearing, laser)
+        sign = self._side_sign(pose, target)       # −1: wall on the right
+        side = laser.side_m(sign)
+        if laser.front_m < self.slow_m:
+            # A corner or an obstacle ahead: turn away from the wall side.
+            vx = self.speed * _ramp(laser.front_m, self.stop_m, self.slow_m)
+            return vx, -sign * self.turn
+        # Follow a wall beside us only while that progresses toward the target.
+        if side < self.wall_distance + 0.8 and math.cos(bearing) > -0.2:
+            err = self.wall_distance - side           # > 0: too close to the wall
+            va = _clip(-sign * self.wall_gain * err, self.turn)
+            return self.speed, va
+        # No wall beside us: head for the wall on our side, across the target line.
+        return self._steer(normalize_angle(bearing + sign * math.radians(60.0)), laser)
+
+    def _side_sign(self, pose: Pose2d, target: tuple[float, float]) -> float:
+        if self.wall_side == "right":
+            return -1.0
+        if self.wall_side == "left":
+            return 1.0
+        # nearest: the side of the travel direction on which the robot already is.
+        dx, dy = target[0] - pose.x, target[1] - pose.y
+        ox, oy = pose.x - self.center[0], pose.y - self.center[1]
+        return 1.0 if dx * oy - dy * ox > 0.0 else -1.0
+
+    def _steer(self, bearing: float, laser: LaserView) -> tuple[float, float]:
+        front = laser.front_m
+        if front >= self.slow_m:
+            self._escape = 0.0
+            va = _clip(self.heading_gain * bearing, self.turn)
+            vx = self.speed * max(0.0, math.cos(bearing)) ** 2
+            return vx, va
+        free = laser.free_bearing(bearing, self.slow_m)
+        if free is not None:
+            self._escape = 0.0
+            va = _clip(self.heading_gain * free, self.turn)
+            vx = self.speed * _ramp(front, self.stop_m, self.slow_m) * max(0.0, math.cos(free))
+            return vx, va
+        if self._escape == 0.0:
+            left = laser.side_m(1.0, ahead_m=2.0, behind_m=0.0)
+            right = laser.side_m(-1.0, ahead_m=2.0, behind_m=0.0)
+            self._escape = 1.0 if left >= right else -1.0
+        return 0.0, self._escape * self.turn
+
+
+def _ramp(d: float, lo: float, hi: float) -> float:
+    return min(1.0, max(0.0, (d - lo) / (hi - lo)))
+
+
+def _clip(v: float, limit: float) -> float:
+    return min(limit, max(-limit, v))

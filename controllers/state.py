@@ -1,0 +1,107 @@
+"""The 5-bit input state, from hal samples.
+
+Bit ``i`` is the paper's input ``i + 1`` (least significant first)::
+
+    TARGET  = 1    the current target beacon is identified by the fiducial sensor
+    RANDOM  = 2    the random bit (on for U(1, 30) s, off for U(1, 30) s, per robot)
+    RED     = 4    the closest visible robot shows its left side  (red,    0xFF0000)
+    GREEN   = 8    ...                             its right side (green,  0x00FF00)
+    YELLOW  = 16   ...                             its rear       (yellow, 0xFFFF00)
+
+All three colour bits 0 means no robot is visible. "Closest" is decided by the tallest blob
+(ACTS reports no range); when the tracker does give ranges (> 0), the nearest blob decides.
+Only blobs of the closest robot count: those at least ``same_robot_ratio`` as tall as the
+tallest (or within ``same_robot_range_m`` of the nearest range) and horizontally adjacent to it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from hal.interfaces.blobfinder import Blob, BlobfinderData
+from hal.interfaces.fiducial import FiducialData
+
+TARGET, RANDOM, RED, GREEN, YELLOW = 1, 2, 4, 8, 16
+BIT_NAMES = ("target", "random", "red", "green", "yellow")
+ROBOT_BITS = RED | GREEN | YELLOW
+
+RED_COLOR, GREEN_COLOR, YELLOW_COLOR = 0xFF0000, 0x00FF00, 0xFFFF00
+_COLOR_BITS = {RED_COLOR: RED, GREEN_COLOR: GREEN, YELLOW_COLOR: YELLOW}
+
+
+def describe(state: int) -> str:
+    """``"target+yellow"`` for 17; ``"-"`` for 0."""
+    names = [n for i, n in enumerate(BIT_NAMES) if state & (1 << i)]
+    return "+".join(names) or "-"
+
+
+def target_visible(fiducial: FiducialData | None, target_id: int) -> bool:
+    """The fiducial sensor identifies the current target's id."""
+    if fiducial is None:
+        return False
+    return any(item.id == target_id for item in fiducial.items)
+
+
+def robot_bits(blobs: BlobfinderData | None, min_area: int = 4,
+               same_robot_ratio: float = 0.7, same_robot_range_m: float = 0.3) -> int:
+    """RED | GREEN | YELLOW bits of the closest visible robot's markings (0: none visible)."""
+    if blobs is None:
+        return 0
+    marks = [b for b in blobs.blobs if b.color in _COLOR_BITS and b.area >= min_area]
+    if not marks:
+        return 0
+    return _closest_robot_bits(marks, same_robot_ratio, same_robot_range_m)
+
+
+def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float) -> int:
+    ranged = [b for b in marks if b.range > 0.0]
+    if len(ranged) == len(marks):
+        nearest = min(marks, key=lambda b: b.range)
+        group: Iterable[Blob] = (b for b in marks if b.range <= nearest.range + range_tol
+                                 and _adjacent(b, nearest))
+    else:
+        nearest = max(marks, key=lambda b: (b.height, b.area))
+        floor = ratio * nearest.height
+        group = (b for b in marks if b.height >= floor and _adjacent(b, nearest))
+    bits = 0
+    for b in group:
+        bits |= _COLOR_BITS[b.color]
+    return bits
+
+
+def _adjacent(b: Blob, ref: Blob) -> bool:
+    """Blobs of one robot touch or nearly touch horizontally (gap at most one blob height)."""
+    gap = max(b.left - ref.right, ref.left - b.right, 0)
+    return gap <= max(ref.height, 1)
+
+
+class RandomBit:
+    """On for U(on_min, on_max) s, then off for U(off_min, off_max) s, and so on.
+
+    Starts off, with its first off-period drawn like the others, so robots do not switch in
+    step. All draws come from the robot's own generator."""
+
+    def __init__(self, rng: np.random.Generator, on_s: tuple[float, float] = (1.0, 30.0),
+                 off_s: tuple[float, float] = (1.0, 30.0), start_s: float = 0.0) -> None:
+        self._rng = rng
+        self._on = on_s
+        self._off = off_s
+        self.value = False
+        self._switch_at = start_s + self._draw(self._off)
+
+    def _draw(self, bounds: tuple[float, float]) -> float:
+        return float(self._rng.uniform(bounds[0], bounds[1]))
+
+    def update(self, now: float) -> bool:
+        """The bit at time ``now`` (s); call with non-decreasing times."""
+        while now >= self._switch_at:
+            self.value = not self.value
+            self._switch_at += self._draw(self._on if self.value else self._off)
+        return self.value
+
+
+def encode(target: bool, random: bool, markings: int) -> int:
+    """The state index from its parts; ``markings`` is an OR of RED, GREEN, YELLOW."""
+    return (TARGET if target else 0) | (RANDOM if random else 0) | (markings & ROBOT_BITS)

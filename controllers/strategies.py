@@ -1,0 +1,107 @@
+"""The two communication strategies: fixed behaviours running beside the movement behaviours.
+
+Neither moves the robot, and learning never chooses them. Each gets the received messages of
+its kind and returns payloads to broadcast (the controller sends them through ``comms:0``).
+
+* :class:`ExpressedBehaviourEvaluation` — broadcast (own id, current state, active behaviour,
+  decision number) every ``period_ticks`` and at every decision. A listener judges each of B's
+  decisions once: only if it has tried every action in s_B itself, and Q(s_B, a_B) beats every
+  other action there by at least φ, it sends B a feedback message carrying B's id. B, on
+  feedback addressed to it, backs up its current trace with δ = φ (:meth:`QLambda.backup`).
+* :class:`Imitation` — remembers the state–action sequence of its fastest traversal and
+  broadcasts it at exponential intervals (mean 5 s); a listener replays a received sequence
+  through its learner with the sender's reward (:meth:`QLambda.replay`), without moving.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from controllers import messages
+from controllers.learner import QLambda
+
+
+class ExpressedBehaviourEvaluation:
+    def __init__(self, robot_id: int, learner: QLambda, *, phi: float, period_ticks: int
+                 ) -> None:
+        self.robot_id = robot_id
+        self.learner = learner
+        self.phi = phi
+        self.period = period_ticks
+        self._judged: dict[int, int] = {}     # sender → last decision number judged
+        self._ticks = 0
+        self.feedback_sent = 0
+        self.feedback_received = 0
+
+    def broadcast(self, state: int, action: int, decision: int, decided: bool
+                  ) -> bytes | None:
+        """This tick's behaviour message, if one is due (periodically and at decisions)."""
+        self._ticks += 1
+        if decided or self._ticks >= self.period:
+            self._ticks = 0
+            return messages.encode_behaviour(self.robot_id, state, action, decision)
+        return None
+
+    def hear(self, msg: messages.Behaviour) -> bytes | None:
+        """Judge robot B's expressed behaviour; a feedback payload if it deserves one."""
+        if msg.sender == self.robot_id or self._judged.get(msg.sender) == msg.decision:
+            return None
+        self._judged[msg.sender] = msg.decision
+        if not self.learner.all_tried(msg.state):
+            return None
+        if self.learner.margin(msg.state, msg.action) < self.phi:
+            return None
+        self.feedback_sent += 1
+        return messages.encode_feedback(self.robot_id, msg.sender)
+
+    def feedback(self, msg: messages.Feedback, state: int, action: int) -> None:
+        """A feedback message: back up our current trace with δ = φ if it is for us."""
+        if msg.target != self.robot_id or msg.sender == self.robot_id:
+            return
+        self.feedback_received += 1
+        self.learner.backup(state, action, self.phi)
+
+
+class Imitation:
+    def __init__(self, robot_id: int, learner: QLambda, rng: np.random.Generator, *,
+                 mean_interval_s: float, max_pairs: int) -> None:
+        self.robot_id = robot_id
+        self.learner = learner
+        self.rng = rng
+        self.mean_interval = mean_interval_s
+        self.max_pairs = max_pairs
+        self.best_ticks: int | None = None
+        self.best_reward = 0.0
+        self.best_pairs: tuple[tuple[int, int], ...] = ()
+        self._next_s: float | None = None
+        self.sent = 0
+        self.replayed = 0
+
+    def traversal_done(self, pairs: Sequence[tuple[int, int]], ticks: int, reward: float
+                       ) -> None:
+        """Keep the fastest traversal's decisions."""
+        if pairs and (self.best_ticks is None or ticks < self.best_ticks):
+            self.best_ticks = ticks
+            self.best_reward = reward
+            self.best_pairs = tuple(pairs)
+
+    def broadcast(self, now: float) -> bytes | None:
+        """The best sequence, when the exponential timer is due (and there is one)."""
+        if self._next_s is None:
+            self._next_s = now + float(self.rng.exponential(self.mean_interval))
+        if now < self._next_s:
+            return None
+        self._next_s = now + float(self.rng.exponential(self.mean_interval))
+        if self.best_ticks is None:
+            return None
+        self.sent += 1
+        return messages.encode_imitation(self.robot_id, self.best_reward, self.best_ticks,
+                                         self.best_pairs, self.max_pairs)
+
+    def hear(self, msg: messages.Imitation) -> None:
+        if msg.sender == self.robot_id:
+            return
+        self.learner.replay(msg.pairs, msg.reward)
+        self.replayed += 1

@@ -1,0 +1,279 @@
+"""The paper's controller: the transport task learned over three abstract behaviours.
+
+A robot shuttles between the ``source`` and ``sink`` beacons. Each tick (``step(now)``):
+
+1. estimate the pose (odometry + beacon fixes, :class:`~controllers.navigation.PoseEstimator`);
+2. handle received messages (condition ``ebe`` or ``imitation``);
+3. **arrival** — the traversal ends when the robot is within ``arrival_radius_m`` (0.75 m) of
+   its target beacon: measured by the fiducial range when the target is identified this tick,
+   else by the pose estimate. Reward ``r = 1 + reward_ticks / t`` for a traversal of ``t``
+   ticks (controller steps since the previous arrival); terminal update, trace reset, the
+   target flips and the arrival is appended to :attr:`Transport.arrivals`;
+4. compute the 5-bit input state (:mod:`controllers.state`); on a state change, at the start
+   of a traversal and (optionally) every ``decision_period_ticks``, do the TD step for the
+   previous decision (reward 0) and choose a behaviour by softmax;
+5. run the active behaviour (stop / wall-follow / direct approach) and command ``position2d``;
+6. broadcast what the active strategy wants to say.
+
+The first target is the beacon farther from the start (``first_target``), so the first
+traversal is a full crossing like all later ones.
+
+Options: see :class:`~controllers.params.TransportParams`; the simulator's context gives
+``beacons`` and ``arena_size``. ``policy`` other than ``learn`` pins a behaviour (calibration)
+or picks uniformly without learning (``random``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import structlog
+
+from controllers import messages, state
+from controllers.learner import ACTIONS, DIRECT, STOP, WALL_FOLLOW, QLambda
+from controllers.navigation import LaserView, Mover, PoseEstimator
+from controllers.params import TransportParams
+from controllers.strategies import ExpressedBehaviourEvaluation, Imitation
+from hal.errors import ConfigError
+from hal.geometry import Pose2d
+from hal.robot import Robot
+
+log = structlog.get_logger(__name__)
+
+_FIXED = {"stop": STOP, "wall_follow": WALL_FOLLOW, "direct": DIRECT}
+
+
+def traversal_reward(ticks: int, shortest_ticks: float = 250.0) -> float:
+    """The paper's reward after a traversal of ``ticks``: ``1 + shortest_ticks / ticks``.
+
+    >>> traversal_reward(250), traversal_reward(1000)
+    (2.0, 1.25)
+    """
+    if ticks < 1:
+        raise ValueError(f"a traversal lasts at least one tick; got {ticks}")
+    return 1.0 + shortest_ticks / ticks
+
+
+@dataclass(frozen=True, slots=True)
+class Arrival:
+    """One completed traversal. ``tick`` counts this controller's steps since the start;
+    ``ticks`` is the traversal time t (ticks of ``dt_s``, 100 ms by default)."""
+
+    robot: int
+    index: int          # 1 for the first traversal
+    target: str
+    ticks: int
+    tick: int
+    time_s: float
+    reward: float
+
+
+class Transport:
+    def __init__(self, robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
+                 ) -> None:
+        p = TransportParams.from_options(options)
+        if not p.beacons:
+            raise ConfigError("transport controller options", "beacons", [],
+                              "the known beacons (name, id, x, y); the simulator provides them")
+        self.p = p
+        self.robot = robot
+        self.rng = rng
+        self.position = robot.position2d()
+        self.laser = robot.laser()
+        self.fiducial = robot.fiducial()
+        self.blobfinder = robot.blobfinder()
+        self.comms = robot.comms() if p.condition != "none" else None
+        self.robot_id = self.comms.robot_id if self.comms is not None else robot.id
+        self._ends = (p.beacon(p.source), p.beacon(p.sink))
+        self.learner = QLambda(p.alpha, p.gamma, p.lam, terminal_bootstrap=p.terminal_bootstrap,
+                               initial_q=p.initial_q)
+        self.random_bit = state.RandomBit(rng, (p.random_on_min_s, p.random_on_max_s),
+                                          (p.random_off_min_s, p.random_off_max_s))
+        initial = Pose2d(*p.initial_pose) if p.initial_pose is not None else None
+        self.estimator = PoseEstimator({b.id: (b.x, b.y) for b in p.beacons},
+                                       gain=p.beacon_gain, yaw_gain=p.beacon_yaw_gain,
+                                       min_fix_m=p.beacon_fix_min_m, initial=initial)
+        self.view = LaserView(p.robot_width_m / 2.0 + p.side_margin_m)
+        self.mover = Mover(speed=p.speed, turn=p.turn, heading_gain=p.heading_gain,
+                           stop_m=p.stop_m, slow_m=p.slow_m, wall_side=p.wall_side,
+                           wall_distance_m=p.wall_distance_m, wall_gain=p.wall_gain,
+                           wall_capture_m=p.wall_capture_m)
+        self.ebe = (ExpressedBehaviourEvaluation(self.robot_id, self.learner, phi=p.phi,
+                                                 period_ticks=p.ebe_period_ticks)
+                    if p.condition == "ebe" else None)
+        self.imitation = (Imitation(self.robot_id, self.learner, rng,
+                                    mean_interval_s=p.imitation_mean_s,
+                                    max_pairs=p.imitation_max_pairs)
+                          if p.condition == "imitation" else None)
+        #: Completed traversals not yet collected; the experiment tool drains this list.
+        self.arrivals: list[Arrival] = []
+        self.traversals = 0
+        self.tick = 0
+        self.target = -1            # index into (source, sink); chosen at the first step
+        self.state = -1
+        self.action = STOP
+        self.decisions = 0
+        self.counters = {"malformed": 0, "foreign": 0}
+        self._traversal_start = 0
+        self._pairs: list[tuple[int, int]] = []
+        self._since_decision = 0
+        self._started = False
+
+    # -- the tick -----------------------------------------------------------------------
+    def step(self, now: float) -> None:
+        odo = self.position.latest()
+        scan = self.laser.latest()
+        if not self._started:
+            self.position.set_motor_power(True)
+        if odo is None or scan is None:
+            self.position.set_cmd_vel(0.0, 0.0)
+            return
+        fid = self.fiducial.latest()
+        pose = self.estimator.update(odo.pose, fid)
+        if not self._started:
+            self._started = True
+            self.target = self._first_target(pose)
+        self.tick += 1
+        if self.comms is not None:
+            self._receive()
+        beacon = self._ends[self.target]
+        new_traversal = False
+        if self._arrived(pose, fid, beacon.id, (beacon.x, beacon.y)):
+            self._arrive(now)
+            beacon = self._ends[self.target]
+            new_traversal = True
+        s = state.encode(state.target_visible(fid, beacon.id), self.random_bit.update(now),
+                         state.robot_bits(self.blobfinder.latest(), self.p.blob_min_area,
+                                          self.p.blob_same_robot_ratio,
+                                          self.p.blob_same_robot_range_m))
+        self._since_decision += 1
+        period = self.p.decision_period_ticks
+        decided = False
+        if (new_traversal or self.state < 0 or s != self.state
+                or (period and self._since_decision >= period)):
+            self._decide(s, continuing=not new_traversal and self.state >= 0)
+            decided = True
+        self.view.update(scan)
+        target_xy = (beacon.x, beacon.y)
+        if self.action == DIRECT:
+            vx, va = self.mover.direct(pose, target_xy, self.view)
+        elif self.action == WALL_FOLLOW:
+            vx, va = self.mover.wall_follow(pose, target_xy, self.view)
+        else:
+            vx, va = self.mover.stop()
+        self.position.set_cmd_vel(vx, va)
+        if self.comms is not None:
+            self._send(now, decided)
+
+    # -- the task -----------------------------------------------------------------------
+    def _first_target(self, pose: Pose2d) -> int:
+        if self.p.first_target == "source":
+            return 0
+        if self.p.first_target == "sink":
+            return 1
+        d = [math.hypot(b.x - pose.x, b.y - pose.y) for b in self._ends]
+        return 0 if d[0] >= d[1] else 1
+
+    def _arrived(self, pose: Pose2d, fid: Any, target_id: int, xy: tuple[float, float]
+                 ) -> bool:
+        radius = self.p.arrival_radius_m
+        if fid is not None:
+            for item in fid.items:
+                if item.id == target_id:
+                    return bool(item.range <= radius)
+        return math.hypot(xy[0] - pose.x, xy[1] - pose.y) <= radius
+
+    def _arrive(self, now: float) -> None:
+        t = self.tick - self._traversal_start
+        reward = traversal_reward(max(t, 1), self.p.reward_ticks)
+        if self.state >= 0 and self.p.policy == "learn":
+            self.learner.update(self.state, self.action, reward, None)
+        self.learner.reset_trace()
+        self.traversals += 1
+        self.arrivals.append(Arrival(self.robot_id, self.traversals, self._ends[self.target].name,
+                                     t, self.tick, now, reward))
+        if self.imitation is not None:
+            self.imitation.traversal_done(self._pairs, t, reward)
+        self._pairs = []
+        self._traversal_start = self.tick
+        self.target = 1 - self.target
+
+    def _decide(self, s: int, continuing: bool) -> None:
+        p = self.p
+        if p.policy == "learn":
+            if continuing:
+                self.learner.update(self.state, self.action, 0.0, s)
+            a = self.learner.choose(s, p.tau, self.rng)
+        elif p.policy == "random":
+            a = int(self.rng.integers(len(ACTIONS)))
+        else:
+            a = _FIXED[p.policy]
+        self.state = s
+        self.action = a
+        self.decisions += 1
+        self._since_decision = 0
+        self._pairs.append((s, a))
+
+    # -- communication ------------------------------------------------------------------
+    def _receive(self) -> None:
+        assert self.comms is not None
+        for incoming in self.comms.receive():
+            try:
+                msg = messages.decode(incoming.payload)
+            except messages.ForeignMessage:
+                self.counters["foreign"] += 1
+                continue
+            except messages.MessageError:
+                self.counters["malformed"] += 1
+                continue
+            if self.ebe is not None:
+                if isinstance(msg, messages.Behaviour):
+                    reply = self.ebe.hear(msg)
+                    if reply is not None:
+                        self.comms.send(reply)
+                elif isinstance(msg, messages.Feedback) and self.state >= 0:
+                    self.ebe.feedback(msg, self.state, self.action)
+            elif self.imitation is not None and isinstance(msg, messages.Imitation):
+                self.imitation.hear(msg)
+
+    def _send(self, now: float, decided: bool) -> None:
+        assert self.comms is not None
+        payload = None
+        if self.ebe is not None:
+            payload = self.ebe.broadcast(self.state, self.action, self.decisions, decided)
+        elif self.imitation is not None:
+            payload = self.imitation.broadcast(now)
+        if payload is not None:
+            self.comms.send(payload)
+
+    # -- reporting ----------------------------------------------------------------------
+    def drain_arrivals(self) -> list[Arrival]:
+        out, self.arrivals = self.arrivals, []
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        done = self.traversals
+        out: dict[str, Any] = {
+            "traversals": done,
+            "decisions": self.decisions,
+            "beacon fixes": self.estimator.fixes,
+        }
+        if self.ebe is not None:
+            out["feedback sent"] = self.ebe.feedback_sent
+            out["feedback got"] = self.ebe.feedback_received
+        if self.imitation is not None:
+            out["imitations sent"] = self.imitation.sent
+            out["replayed"] = self.imitation.replayed
+        if self.counters["malformed"] or self.counters["foreign"]:
+            out["dropped msgs"] = self.counters["malformed"] + self.counters["foreign"]
+        return out
+
+
+def make_transport(robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
+                   ) -> Transport:
+    """``factory(robot, rng, options)`` for the controller registry."""
+    return Transport(robot, rng, options)

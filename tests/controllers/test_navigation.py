@@ -1,0 +1,130 @@
+"""Position estimation and the movement behaviours, on synthetic samples."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from controller_fakes import scan
+
+from controllers.navigation import LaserView, Mover, PoseEstimator, invert
+from hal.geometry import Pose2d
+from hal.interfaces.fiducial import FiducialData, FiducialItem
+
+
+def seen(beacon_id: int, range_m: float, bearing: float) -> FiducialData:
+    return FiducialData(0.0, (FiducialItem.from_polar(beacon_id, range_m, bearing),))
+
+
+def test_invert_composes_to_identity() -> None:
+    p = Pose2d(1.0, -2.0, 0.7)
+    q = p.compose(invert(p))
+    assert (q.x, q.y, q.yaw) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+
+
+def test_odometry_alone_is_the_estimate() -> None:
+    est = PoseEstimator({1: (3.0, 0.0)})
+    pose = est.update(Pose2d(1.0, 2.0, 0.3), None)
+    assert (pose.x, pose.y, pose.yaw) == pytest.approx((1.0, 2.0, 0.3))
+
+
+def test_a_beacon_fix_moves_the_position_toward_the_measurement() -> None:
+    est = PoseEstimator({1: (3.0, 0.0)}, gain=1.0, yaw_gain=0.0)
+    # odometry says (0, 0) facing +x; the beacon at (3, 0) is seen 2.5 m straight ahead
+    pose = est.update(Pose2d(0.0, 0.0, 0.0), seen(1, 2.5, 0.0))
+    assert (pose.x, pose.y) == pytest.approx((0.5, 0.0))
+    # the correction persists in the odometry offset
+    later = est.update(Pose2d(0.1, 0.0, 0.0), None)
+    assert later.x == pytest.approx(0.6)
+
+
+def test_partial_gain_moves_part_of_the_way() -> None:
+    est = PoseEstimator({1: (3.0, 0.0)}, gain=0.5, yaw_gain=0.0)
+    assert est.update(Pose2d(), seen(1, 2.0, 0.0)).x == pytest.approx(0.5)
+
+
+def test_bearing_corrects_the_heading() -> None:
+    est = PoseEstimator({1: (3.0, 0.0)}, gain=1.0, yaw_gain=1.0)
+    # truly at (0, 0) heading 0.1 rad, odometry says heading 0: the beacon appears at −0.1 rad
+    pose = est.update(Pose2d(), seen(1, 3.0, -0.1))
+    assert pose.yaw == pytest.approx(0.1)
+    assert (pose.x, pose.y) == pytest.approx((0.0, 0.0), abs=1e-9)
+
+
+def test_unknown_and_too_close_beacons_are_not_used() -> None:
+    est = PoseEstimator({1: (3.0, 0.0)}, gain=1.0, min_fix_m=0.6)
+    for fid in (seen(7, 2.0, 0.0), seen(1, 0.4, 0.0)):
+        pose = est.update(Pose2d(), fid)
+        assert (pose.x, pose.y, pose.yaw) == pytest.approx((0.0, 0.0, 0.0))
+    assert est.fixes == 0
+
+
+def view(ranges: np.ndarray) -> LaserView:
+    v = LaserView(0.27)
+    v.update(scan(ranges))
+    return v
+
+
+def mover(**kw: object) -> Mover:
+    args = dict(speed=0.3, turn=1.0, heading_gain=1.5, stop_m=0.35, slow_m=0.9,
+                wall_side="right", wall_distance_m=0.55, wall_gain=2.0, wall_capture_m=1.5)
+    args.update(kw)
+    return Mover(**args)  # type: ignore[arg-type]
+
+
+def test_front_distance_is_the_nearest_point_in_the_swept_corridor() -> None:
+    r = np.full(181, 8.0)
+    r[90] = 1.2                         # straight ahead
+    r[130] = 0.5                        # 40° left: y = 0.5·sin 40° = 0.32, beside the corridor
+    v = view(r)
+    assert v.front_m == pytest.approx(1.2, abs=1e-6)
+
+
+def test_direct_approach_with_a_clear_way_drives_at_cruise_speed() -> None:
+    vx, va = mover().direct(Pose2d(0, 0, 0), (3.0, 0.0), view(np.full(181, 8.0)))
+    assert vx == pytest.approx(0.3) and va == pytest.approx(0.0)
+
+
+def test_direct_approach_turns_toward_a_target_behind() -> None:
+    vx, va = mover().direct(Pose2d(0, 0, 0), (-3.0, 0.1), view(np.full(181, 8.0)))
+    assert vx == pytest.approx(0.0) and va > 0.9
+
+
+def test_direct_approach_steers_around_an_obstacle_ahead() -> None:
+    r = np.full(181, 8.0)
+    r[80:101] = 0.7                     # a robot 0.7 m ahead, ±10°
+    vx, va = mover().direct(Pose2d(0, 0, 0), (3.0, 0.0), view(r))
+    assert abs(va) > 0.3 and vx < 0.3
+
+
+def test_boxed_in_robot_turns_in_place_and_keeps_its_turn_direction() -> None:
+    r = np.full(181, 0.3)
+    r[150:] = 0.6                       # a little more room on the left
+    mv = mover()
+    first = mv.direct(Pose2d(0, 0, 0), (3.0, 0.0), view(r))
+    second = mv.direct(Pose2d(0, 0, 0), (3.0, 0.0), view(np.full(181, 0.3)))
+    assert first == (0.0, 1.0) and second == (0.0, 1.0)
+
+
+def test_wall_follow_keeps_the_wall_distance_on_the_right() -> None:
+    angles = np.linspace(-math.pi / 2, math.pi / 2, 181)
+    # a wall parallel to the heading 0.4 m to the right: too close → turn left (va > 0)
+    with np.errstate(divide="ignore"):
+        r = np.where(angles < -0.05, np.minimum(0.4 / np.abs(np.sin(angles)), 8.0), 8.0)
+    vx, va = mover().wall_follow(Pose2d(0, -2.6, 0), (3.0, 0.0), view(r))
+    assert vx == pytest.approx(0.3) and va > 0
+
+
+def test_wall_follow_without_a_wall_heads_to_the_right_of_the_target() -> None:
+    vx, va = mover().wall_follow(Pose2d(-2.0, 0, 0), (3.0, 0.0), view(np.full(181, 8.0)))
+    assert va < 0
+
+
+def test_wall_follow_near_the_target_approaches_directly() -> None:
+    vx, va = mover().wall_follow(Pose2d(2.0, 0, 0), (3.0, 0.0), view(np.full(181, 8.0)))
+    assert vx == pytest.approx(0.3) and va == pytest.approx(0.0)
+
+
+def test_stop_holds_position_and_heading() -> None:
+    assert mover().stop() == (0.0, 0.0)
