@@ -181,6 +181,8 @@ class FakeP2osRobot:
         self._link: _Link | None = None
         self._server: socket.socket | None = None
         self._requests: deque[str] = deque()
+        self._inject: deque[bytes] = deque()
+        self._silent = False
         self._parser = p.PacketParser()
         # robot state
         self._stage = 0  # 0 closed, 1 after SYNC0, 2 after SYNC1, 3 after SYNC2
@@ -321,6 +323,18 @@ class FakeP2osRobot:
         with self._lock:
             return tuple(self._commands)
 
+    def inject(self, raw: bytes) -> None:
+        """Write ``raw`` bytes as they are (garbage, a corrupted packet) before the next
+        SIP — for fault tests."""
+        with self._lock:
+            self._inject.append(bytes(raw))
+
+    def set_silent(self, silent: bool) -> None:
+        """Stop (or resume) answering and sending SIPs while the link stays up: a robot
+        that hangs or loses power behind a still-present USB adapter."""
+        with self._lock:
+            self._silent = silent
+
     def set_stall(self, stalled: bool) -> None:
         """Report both wheels stalled (or not) in the SIPs."""
         with self._lock:
@@ -348,19 +362,28 @@ class FakeP2osRobot:
                 log.info("fake p2os link lost", reason=str(exc))
                 self._lose_link(link)
                 continue
+            with self._lock:
+                silent = self._silent
+                injected = list(self._inject)
+                self._inject.clear()
+            for raw in injected:
+                try:
+                    link.write(raw)
+                except OSError:
+                    self._lose_link(link)
             if data:
                 self.bytes_received += len(data)
-                if baud_ok:
+                if baud_ok and not silent:
                     for packet in self._parser.feed(data):
                         self._handle(packet, link)
-                else:
+                elif not baud_ok:
                     self.wrong_baud_bytes += len(data)
             now = time.monotonic()
             self._advance(now)
             if now >= next_sip:
                 next_sip = max(next_sip + self.sip_period_s, now)
                 with self._lock:
-                    send = self._open and baud_ok
+                    send = self._open and baud_ok and not self._silent
                 if send:
                     self._send(link, self._make_sip())
 
