@@ -1,0 +1,232 @@
+"""The simulated robots' devices: thin views on the world's per-tick arrays.
+
+The world computes everything for every robot in one vectorised pass per tick and publishes the
+results in a :class:`Frame`: a fresh set of arrays each tick, never written afterwards. A device
+holds its robot's index and wraps its row into a hal sample the first time ``latest()`` is
+called in a tick, then returns that same object until the next tick — so a controller that does
+not read a sensor pays nothing for its wrapping, and a sample, once handed out, never changes.
+Every sample is stamped with the simulated time of the tick that produced it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.errors import CommandError
+from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from hal.interfaces.blobfinder import Blob, BlobfinderData
+from hal.interfaces.fiducial import FiducialData, FiducialItem
+from hal.interfaces.groundtruth import GroundTruthData
+from hal.interfaces.laser import LaserData
+from hal.interfaces.position2d import Position2dData, Position2dGeometry
+from sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
+
+F64 = npt.NDArray[np.float64]
+
+
+@dataclass(eq=False)
+class Frame:
+    """What the world published after a tick (all robots). Arrays are replaced, not written,
+    every tick; ``seq`` counts publications (configure publishes the first)."""
+
+    seq: int = -1
+    time_s: float = 0.0
+    truth: F64 = field(default_factory=lambda: np.zeros((0, 3)))      # yaw wrapped
+    velocity: list[tuple[float, float, float]] = field(default_factory=list)  # robot frame
+    stall: list[bool] = field(default_factory=list)
+    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B)
+    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B)
+    scan_id: int = 0
+    blobs: list[tuple[Blob, ...]] | None = None                       # per robot
+    fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
+
+
+@dataclass(eq=False)
+class Commands:
+    """Commanded velocities and motor power, one entry per robot (plain lists: a command
+    costs a list store, the world converts once per tick)."""
+
+    vx: list[float]
+    va: list[float]
+    power: list[bool]
+
+
+def _finite(value: Any, what: str) -> float:
+    if isinstance(value, bool):
+        raise CommandError(f"{what}: got {value!r}; expected a finite number")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise CommandError(f"{what}: got {value!r}; expected a finite number") from None
+    if not math.isfinite(v):
+        raise CommandError(f"{what}: got {v!r}; expected a finite number")
+    return v
+
+
+class SimPosition2d:
+    """``position2d:0``: odometric pose, achieved velocity and stall; velocity commands."""
+
+    address = "position2d:0"
+
+    def __init__(self, world: Any, index: int, name: str, model: RobotModel) -> None:
+        self._world = world
+        self._i = index
+        self._name = name
+        self._model = model
+        self._seq = -2
+        self._sample: Position2dData | None = None
+        self._geometry = Position2dGeometry(Pose2d(model.origin_x, 0.0, 0.0),
+                                            Size2d(model.length, model.width))
+
+    def latest(self) -> Position2dData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0:
+                return None
+            i = self._i
+            x, y, yaw = self._world.odometry.pose_of(i)
+            vx, vy, va = frame.velocity[i]
+            self._sample = Position2dData(frame.time_s, Pose2d(x, y, yaw),
+                                          Velocity2d(vx, vy, va), frame.stall[i])
+            self._seq = frame.seq
+        return self._sample
+
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        where = f"robot {self._name!r} position2d:0 set_cmd_vel"
+        vx = _finite(vx, where + " vx")
+        va = _finite(va, where + " va")
+        _finite(vy, where + " vy")  # a differential drive ignores vy, but never NaN
+        m = self._model
+        cmd: Commands = self._world.commands
+        cmd.vx[self._i] = min(max(vx, -m.max_speed), m.max_speed)
+        cmd.va[self._i] = min(max(va, -m.max_turn), m.max_turn)
+
+    def set_motor_power(self, on: bool) -> None:
+        self._world.commands.power[self._i] = bool(on)
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        where = f"robot {self._name!r} position2d:0 set_odometry"
+        x = _finite(pose.x, where + " x")
+        y = _finite(pose.y, where + " y")
+        yaw = _finite(pose.yaw, where + " yaw")
+        self._world.odometry.set(self._i, x, y, yaw)
+        self._seq = -2  # the next latest() shows the new pose
+
+    def geometry(self) -> Position2dGeometry:
+        return self._geometry
+
+
+class SimGroundTruth:
+    """``groundtruth:0``: the true pose (simulation only; for tagging comms, never to
+    navigate)."""
+
+    address = "groundtruth:0"
+
+    def __init__(self, world: Any, index: int) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: GroundTruthData | None = None
+
+    def latest(self) -> GroundTruthData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0:
+                return None
+            x, y, yaw = frame.truth[self._i].tolist()
+            self._sample = GroundTruthData(frame.time_s, Pose2d(x, y, yaw))
+            self._seq = frame.seq
+        return self._sample
+
+
+class SimLaser:
+    """``laser:0``: a SICK LMS200-like scan every tick."""
+
+    address = "laser:0"
+
+    def __init__(self, world: Any, index: int, config: LaserConfig) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: LaserData | None = None
+        self._min = -config.fov / 2.0
+        self._max = config.fov / 2.0
+        self._res = config.fov / (config.samples - 1) if config.samples > 1 else 0.0
+        self._range = config.range_max
+        self._pose = Pose2d(*config.pose)
+
+    def latest(self) -> LaserData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0 or frame.laser_ranges is None or frame.laser_intensity is None:
+                return None
+            i = self._i
+            self._sample = LaserData(frame.time_s, self._min, self._max, self._res,
+                                     self._range, frame.laser_ranges[i],
+                                     frame.laser_intensity[i], frame.scan_id)
+            self._seq = frame.seq
+        return self._sample
+
+    def pose(self) -> Pose2d:
+        return self._pose
+
+
+class SimBlobfinder:
+    """``blobfinder:0``: colour blobs of other robots' markings."""
+
+    address = "blobfinder:0"
+
+    def __init__(self, world: Any, index: int, config: BlobfinderConfig) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: BlobfinderData | None = None
+        self._w = config.image_width
+        self._h = config.image_height
+
+    def latest(self) -> BlobfinderData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0 or frame.blobs is None:
+                return None
+            self._sample = BlobfinderData(frame.time_s, self._w, self._h, frame.blobs[self._i])
+            self._seq = frame.seq
+        return self._sample
+
+
+class SimFiducial:
+    """``fiducial:0``: beacons in view, in the sensor frame."""
+
+    address = "fiducial:0"
+
+    def __init__(self, world: Any, index: int) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: FiducialData | None = None
+
+    def latest(self) -> FiducialData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0 or frame.fiducials is None:
+                return None
+            self._sample = FiducialData(frame.time_s, frame.fiducials[self._i])
+            self._seq = frame.seq
+        return self._sample
+
+
+__all__ = [
+    "Commands",
+    "Frame",
+    "Pose3d",
+    "SimBlobfinder",
+    "SimFiducial",
+    "SimGroundTruth",
+    "SimLaser",
+    "SimPosition2d",
+]

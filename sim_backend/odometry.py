@@ -1,0 +1,109 @@
+"""Odometry: integrate what the wheel encoders measure, with seeded error.
+
+Each tick the body's true displacement is expressed in the robot frame at the midpoint heading
+(forward, lateral, rotation; see :func:`sim_backend.physics.robot_frame_motion`): that is what
+encoders measure, so a robot pushed backwards or blocked by a wall is seen as such, unlike
+Stage, which integrates the *commanded* velocity. Error, for a step that moved ``d`` metres and
+turned ``θ`` radians (``OdometryConfig``)::
+
+    d' = d · (1 + trans_bias) + N(0, trans_noise² · |d|)          along the direction of motion
+    θ' = θ · (1 + rot_bias)   + N(0, rot_noise² · |θ| + drift_noise² · |d|)
+
+Variances grow linearly with the motion (a random walk), so ``trans_noise`` is the s.d. of the
+distance error after 1 m whatever the tick length, ``rot_noise`` the s.d. of the heading error
+after turning 1 rad, ``drift_noise`` the heading error after 1 m of travel; a robot that does
+not move accumulates no error. Stage's model is a fixed scale bias only (``odom_error``),
+drawn unseeded; ours is the biases above plus the noise.
+
+The odometric frame is the world frame: odometry starts at the robot's true start pose, so with
+zero error it equals ground truth. ``set_odometry`` moves it anywhere (Player's SET_ODOM).
+Randomness: one generator per robot (from the run's SeedSequence), standard normals drawn in
+blocks for speed; two normals are consumed per robot per tick whether it moves or not, so the
+streams never depend on the trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_backend.worldfile import OdometryConfig
+
+F64 = npt.NDArray[np.float64]
+
+_BLOCK = 512
+
+
+class Odometry:
+    """Odometric poses of N robots: x, y (m), yaw (rad in [-π, π)) in the world frame."""
+
+    def __init__(self, config: OdometryConfig, start: F64,
+                 rngs: Sequence[np.random.Generator]) -> None:
+        self.config = config
+        poses = np.asarray(start, dtype=np.float64).reshape(-1, 3).tolist()
+        self._poses: list[tuple[float, float, float]] = [
+            (x, y, _wrap(t)) for x, y, t in poses]
+        if len(rngs) != len(self._poses):
+            raise ValueError(f"{len(rngs)} generators for {len(self._poses)} robots")
+        self._rngs = list(rngs)
+        self._noisy = (config.trans_noise > 0 or config.rot_noise > 0
+                       or config.drift_noise > 0)
+        self._block: list[list[list[float]]] = []
+        self._k = 0
+
+    @property
+    def pose(self) -> F64:
+        """(N, 3) odometric poses, a copy."""
+        return np.array(self._poses, dtype=np.float64).reshape(-1, 3)
+
+    def pose_of(self, index: int) -> tuple[float, float, float]:
+        return self._poses[index]
+
+    def _normals(self) -> list[list[float]]:
+        """Two standard normals per robot for this tick, from each robot's own stream."""
+        if self._k >= len(self._block):
+            self._block = np.stack([g.standard_normal((_BLOCK, 2)) for g in self._rngs],
+                                   axis=1).tolist()
+            self._k = 0
+        z = self._block[self._k]
+        self._k += 1
+        return z
+
+    def update(self, motion: Sequence[tuple[float, float, float]]) -> None:
+        """Integrate one tick of true robot-frame motion: (forward, lateral, rotation) per
+        robot (see :func:`sim_backend.physics.robot_frame_motion`)."""
+        cfg = self.config
+        gain = 1.0 + cfg.trans_bias
+        rgain = 1.0 + cfg.rot_bias
+        tn, rn2, dn2 = cfg.trans_noise, cfg.rot_noise ** 2, cfg.drift_noise ** 2
+        sin, cos, sqrt, hypot = math.sin, math.cos, math.sqrt, math.hypot
+        noise = self._normals() if self._noisy else None
+        out = []
+        for i, ((ox, oy, ot), (f, lt, r)) in enumerate(zip(self._poses, motion, strict=True)):
+            g = gain
+            if noise is not None:
+                zt, zr = noise[i]
+                dist = hypot(f, lt)
+                if dist > 0.0:
+                    # distance error sd·√d along the direction of motion
+                    g += tn * zt / sqrt(dist)
+                r = r * rgain + zr * sqrt(rn2 * abs(r) + dn2 * dist)
+            else:
+                r *= rgain
+            f *= g
+            lt *= g
+            mid = ot + 0.5 * r
+            c, s = cos(mid), sin(mid)
+            out.append((ox + c * f - s * lt, oy + s * f + c * lt, _wrap(ot + r)))
+        self._poses = out
+
+    def set(self, index: int, x: float, y: float, yaw: float) -> None:
+        """Set robot ``index``'s odometric pose (m, m, rad)."""
+        self._poses[index] = (x, y, _wrap(yaw))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -1,0 +1,170 @@
+"""Rigid-body motion with pymunk: robots stop at walls, push each other and stall.
+
+Each robot is a dynamic box (its footprint, offset by ``origin_x`` from the axle, which is the
+body's origin and centre of rotation) pulled by a kinematic *control body* through a
+``PivotJoint`` and a ``GearJoint``, both with ``max_bias = 0`` — pymunk's tank example. The
+joints only ever correct velocity, never position, and only up to ``max_force`` /
+``max_torque``: the control body says how fast the robot wants to go, the box gets there unless
+something stronger (a wall, a heavier push) is in the way. Arena walls, extra walls and beacons
+are static shapes.
+
+Commands are applied once per tick. The control body's linear velocity points along the chord
+of the arc the commanded (vx, va) would drive during the tick (heading + va·dt/2, length
+scaled by sinc(va·dt/2)), so a free robot follows the ideal differential-drive arc.
+
+pymunk moves a body with the velocity solved in the *previous* sub-step, so a command takes
+effect one sub-step late (50 ms at 2 sub-steps per 100 ms tick): a robot starting from rest
+covers half a tick's distance in its first tick, and the motion a command produces is the
+ideal motion delayed by one sub-step (the total displacement is exact). :data:`lag_fraction`
+is that share of a tick; the world's stall test accounts for it.
+
+Choice of ``physics_substeps`` (default 2), measured with a robot driven at 0.5 m/s into a
+wall and two robots driven head-on into each other (``collision_slop`` 2 mm): 1 sub-step lets a
+robot sink 7 cm into a wall and two robots 13 cm into each other before contacts push them
+apart; 2 sub-steps: 6 mm and 14 mm at peak, 2 mm at rest; 4 sub-steps: 4 mm and 9 mm. Each
+extra sub-step costs about as much as reading every robot's pose (≈ 9 µs for five robots).
+
+pymunk is deterministic for identical insertion order and identical steps; this module adds
+bodies in file order and never uses threads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import pymunk
+
+from sim_backend.worldfile import WorldSpec
+
+F64 = npt.NDArray[np.float64]
+
+#: Collision categories (``pymunk.ShapeFilter``): robots collide with everything.
+CAT_STATIC = 0b01
+CAT_ROBOT = 0b10
+
+#: Overlap pymunk tolerates before pushing shapes apart, metres.
+COLLISION_SLOP_M = 0.002
+
+
+class Physics:
+    """The pymunk space of one world. Robots are indexed 0..N-1 in file order."""
+
+    def __init__(self, spec: WorldSpec, start_poses: F64) -> None:
+        self.spec = spec
+        self.dt_s = spec.dt_s
+        self.substeps = spec.physics_substeps
+        space = pymunk.Space()
+        space.iterations = 10
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0
+        # pymunk's defaults suit pixels (slop 0.1 = 10 cm here); allow 2 mm of overlap.
+        space.collision_slop = COLLISION_SLOP_M
+        self.space = space
+
+        static_filter = pymunk.ShapeFilter(categories=CAT_STATIC)
+        static = space.static_body
+        shapes: list[pymunk.Shape] = []
+        for x0, y0, x1, y1 in spec.wall_segments().tolist():
+            seg = pymunk.Segment(static, (x0, y0), (x1, y1), 0.0)
+            shapes.append(seg)
+        for b in spec.beacons:
+            h = b.size / 2.0
+            verts = [(b.x - h, b.y - h), (b.x + h, b.y - h), (b.x + h, b.y + h),
+                     (b.x - h, b.y + h)]
+            shapes.append(pymunk.Poly(static, verts))
+        for s in shapes:
+            s.friction = 0.5
+            s.elasticity = 0.0
+            s.filter = static_filter
+        space.add(*shapes)
+
+        m = spec.model
+        hl, hw, ox = m.length / 2.0, m.width / 2.0, m.origin_x
+        verts = [(ox - hl, -hw), (ox + hl, -hw), (ox + hl, hw), (ox - hl, hw)]
+        # Moment of the offset box about the axle (parallel-axis theorem).
+        moment = pymunk.moment_for_box(m.mass, (m.length, m.width)) + m.mass * ox * ox
+        robot_filter = pymunk.ShapeFilter(categories=CAT_ROBOT)
+        self.bodies: list[pymunk.Body] = []
+        self.controls: list[pymunk.Body] = []
+        for x, y, yaw in np.asarray(start_poses, dtype=np.float64).tolist():
+            body = pymunk.Body(m.mass, moment)
+            body.position = (x, y)
+            body.angle = yaw
+            shape = pymunk.Poly(body, verts)
+            shape.friction = 0.5
+            shape.elasticity = 0.0
+            shape.filter = robot_filter
+            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            control.position = (x, y)
+            control.angle = yaw
+            pivot = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
+            pivot.max_bias = 0.0
+            pivot.max_force = m.max_force
+            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+            gear.max_bias = 0.0
+            gear.max_force = m.max_torque
+            space.add(body, shape, control, pivot, gear)
+            self.bodies.append(body)
+            self.controls.append(control)
+        self.n = len(self.bodies)
+        #: Share of a tick a new command lags behind (one sub-step).
+        self.lag_fraction = 1.0 / self.substeps
+
+    def poses(self) -> list[tuple[float, float, float]]:
+        """True poses x, y (m), yaw (rad, *not* wrapped: continuous across turns), one tuple
+        per robot."""
+        return [(*b.position, b.angle) for b in self.bodies]
+
+    def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float]) -> None:
+        """Advance one tick with robot-frame commands ``vx`` (m/s), ``va`` (rad/s); ``yaw``
+        is each robot's current heading (rad)."""
+        dt = self.dt_s
+        hdt = 0.5 * dt
+        sin, cos = math.sin, math.cos
+        # One Python pass per robot is unavoidable (pymunk bodies are Python objects); the
+        # arithmetic rides along in it, cheaper than numpy's per-call cost at small N.
+        for control, v, w, th in zip(self.controls, vx, va, yaw, strict=True):
+            half = w * hdt
+            speed = v * sin(half) / half if half else v
+            heading = th + half
+            control.velocity = (speed * cos(heading), speed * sin(heading))
+            control.angular_velocity = w
+        sub = dt / self.substeps
+        step = self.space.step
+        for _ in range(self.substeps):
+            step(sub)
+
+    def stop(self) -> None:
+        """Zero every velocity: control bodies and robot bodies."""
+        for control, body in zip(self.controls, self.bodies, strict=True):
+            control.velocity = (0.0, 0.0)
+            control.angular_velocity = 0.0
+            body.velocity = (0.0, 0.0)
+            body.angular_velocity = 0.0
+
+
+Motion = list[tuple[float, float, float]]
+
+
+def robot_frame_motion(before: Sequence[tuple[float, float, float]],
+                       after: Sequence[tuple[float, float, float]]) -> Motion:
+    """Displacement between two pose lists (continuous yaw) in each robot's frame at the
+    midpoint heading: (forward (m), lateral (m), rotation (rad)) per robot. For an arc driven
+    without slip the lateral part is 0 — this is what wheel encoders measure."""
+    out: Motion = []
+    sin, cos = math.sin, math.cos
+    for (x0, y0, t0), (x1, y1, t1) in zip(before, after, strict=True):
+        dth = t1 - t0
+        mid = t0 + 0.5 * dth
+        c, s = cos(mid), sin(mid)
+        dx, dy = x1 - x0, y1 - y0
+        out.append((c * dx + s * dy, c * dy - s * dx, dth))
+    return out
+
+
+def wrap(a: F64) -> F64:
+    """Angles wrapped to [-π, π)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -1,0 +1,287 @@
+"""The simulator backend: a world file brought to life (a :class:`hal.SteppedBackend`).
+
+    backend = SimBackend.from_file(None, seed=1)      # the paper's arena, five Pioneers
+    with hal.running(backend):
+        r0 = backend.robots[0]
+        r0.position2d().set_cmd_vel(0.3, 0.0)
+        for _ in range(10):
+            backend.step()                             # 100 ms of simulated time
+        print(r0.position2d().latest().pose, r0.laser().latest().ranges.min())
+
+One ``step()`` advances the simulated clock by ``interval_sim`` (100 ms by default):
+
+1. comms: messages sent since the last step are delivered by distance (:mod:`.comms`);
+2. physics: the clamped commands drive the control bodies, pymunk runs ``physics_substeps``
+   sub-steps (:mod:`.physics`); achieved motion, stall and odometry are computed for every robot
+   at once (:mod:`.odometry`);
+3. the clock ticks;
+4. sensors: one scene of segments is built from the static geometry and the new poses, then the
+   laser, blobfinder and fiducial kernels run for every robot in one vectorised pass each;
+5. the results are published as a new :class:`~.devices.Frame`; devices wrap their row lazily.
+
+``timing`` accumulates the wall seconds spent in each section ("physics", "scene", "laser",
+"blobfinder", "fiducial", "comms").
+
+**Stall.** A robot stalls in a tick when it is commanded to move (|vx| ≥ 1 mm/s or
+|va| ≥ 0.001 rad/s, motors on) and, along a commanded axis, it achieved less than
+``stall_ratio`` (default 0.5) of the motion it should have achieved in the tick: forward
+displacement in its own frame for translation, rotation for turning, signs respected (being
+pushed backwards stalls). "Should have" accounts for the physics' one-sub-step command lag
+(``(lag·previous + (1 − lag)·current command)·dt``, see :mod:`.physics`), so a robot starting
+from rest does not stall, and a robot driven into a wall stalls from the first tick it is
+held there.
+
+**Lifecycle.** ``configure`` computes the first samples (time 0), so controllers see data before
+the first step; ``activate`` clears commands and lets them drive; ``deactivate`` zeroes every
+command and velocity (robots stop dead) and further commands are ignored until the next
+``activate``; ``close`` releases the world, after which ``step`` raises. ``step`` on a backend
+never configured configures and activates it first, so a script may simply step. Motor power
+is on from the start (as in Stage); ``set_motor_power(False)`` makes a robot ignore commands.
+
+**Seeds.** The run seed is the ``seed`` argument, else the world file's ``seed``, else 0. Every
+random stream comes from ``SeedSequence([SEED_SALT, seed])`` spawned once per robot, each robot's
+child spawned again per stream (odometry, laser) — so a robot's noise does not depend on how
+many robots there are, and is independent of the controllers' generators
+(:func:`hal.robot_rngs` uses ``SeedSequence(seed)``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import structlog
+
+from hal.clock import SimClock
+from hal.config import ConfigNode, load_yaml
+from hal.errors import DeviceError
+from hal.robot import Robot
+from sim_backend.comms import CommsHub, SimComms
+from sim_backend.devices import (
+    Commands,
+    Frame,
+    SimBlobfinder,
+    SimFiducial,
+    SimGroundTruth,
+    SimLaser,
+    SimPosition2d,
+)
+from sim_backend.odometry import Odometry
+from sim_backend.physics import Physics, robot_frame_motion, wrap
+from sim_backend.sensing import Sensing
+from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
+
+log = structlog.get_logger(__name__)
+
+F64 = npt.NDArray[np.float64]
+
+#: Mixed into the run seed so the simulator's streams never coincide with the controllers'.
+SEED_SALT = 0x51_3B_AC_E5
+
+#: Commands below these magnitudes count as "not moving" for stall detection.
+STALL_MIN_SPEED = 1e-3     # m/s
+STALL_MIN_TURN = 1e-3      # rad/s
+
+TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
+
+
+class SimBackend:
+    """A simulated world of robots (implements :class:`hal.backend.SteppedBackend`)."""
+
+    def __init__(self, spec: WorldSpec, *, seed: int | None = None) -> None:
+        self.spec = spec
+        self.seed = int(seed if seed is not None else (spec.seed or 0))
+        n = len(spec.robots)
+        self._n = n
+        self._clock = SimClock(spec.dt_s)
+        self.timing: dict[str, float] = dict.fromkeys(TIMING_SECTIONS, 0.0)
+
+        root = np.random.SeedSequence([SEED_SALT, self.seed])
+        streams = [child.spawn(2) for child in root.spawn(n)]
+        odo_rngs = [np.random.default_rng(s[0]) for s in streams]
+        laser_rngs = [np.random.default_rng(s[1]) for s in streams]
+
+        start = spec.start_poses()
+        self.physics: Physics | None = Physics(spec, start)
+        self._truth_raw = self.physics.poses()  # continuous yaw, not wrapped
+        self.odometry = Odometry(spec.odometry, start, odo_rngs)
+        self.commands = Commands([0.0] * n, [0.0] * n, [True] * n)
+        self.frame = Frame(truth=np.array(self._truth_raw).reshape(-1, 3))
+        self._scan_id = 0
+        self.sensing = Sensing(spec, laser_rngs)
+        self.comms = CommsHub(spec.comms, n, self._current_truth, self._clock.now)
+
+        m = spec.model
+        self._robots: list[Robot] = []
+        for i, placement in enumerate(spec.robots):
+            devices: dict[str, Any] = {
+                "position2d:0": SimPosition2d(self, i, placement.name, m),
+                "laser:0": SimLaser(self, i, spec.laser),
+                "blobfinder:0": SimBlobfinder(self, i, spec.blobfinder),
+                "fiducial:0": SimFiducial(self, i),
+                "comms:0": SimComms(self.comms, i),
+                "groundtruth:0": SimGroundTruth(self, i),
+            }
+            self._robots.append(Robot(placement.name, i, devices))
+        self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
+        self._stall: list[bool] = [False] * n
+        self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
+        self._state = "unconfigured"
+
+    # -- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_file(cls, path: str | Path | None = None, *, seed: int | None = None
+                  ) -> SimBackend:
+        """Load a world file (``None``: the built-in default world, the paper's arena)."""
+        return cls.from_config(load_yaml(default_world_path() if path is None else path),
+                               seed=seed)
+
+    @classmethod
+    def from_config(cls, node: ConfigNode, *, seed: int | None = None) -> SimBackend:
+        """Build from a parsed world file (e.g. :func:`sim_backend.bench.generated_world`)."""
+        return cls(parse_world(node), seed=seed)
+
+    # -- Backend protocol -------------------------------------------------------------------
+    @property
+    def robots(self) -> list[Robot]:
+        return self._robots
+
+    @property
+    def clock(self) -> SimClock:
+        return self._clock
+
+    @property
+    def dt_s(self) -> float:
+        return self._clock.dt_s
+
+    @property
+    def beacons(self) -> list[Beacon]:
+        return list(self.spec.beacons)
+
+    @property
+    def arena_size(self) -> tuple[float, float]:
+        """(x length, y width) in metres; the arena is centred on the origin."""
+        return self.spec.arena_size
+
+    def configure(self) -> None:
+        self._require_open()
+        if self._state == "unconfigured":
+            self._sense_and_publish()
+            self._state = "inactive"
+            log.debug("sim configured", world=self.spec.name, robots=self._n, seed=self.seed)
+
+    def activate(self) -> None:
+        self.configure()
+        self._zero_commands()
+        self._state = "active"
+
+    def deactivate(self) -> None:
+        if self._state == "closed":
+            return
+        self._zero_commands()
+        if self.physics is not None:
+            self.physics.stop()
+        self._applied = ([0.0] * self._n, [0.0] * self._n)
+        if self._state == "active":
+            self._state = "inactive"
+
+    def close(self) -> None:
+        if self._state == "closed":
+            return
+        self.deactivate()
+        self.comms.clear()
+        self.physics = None
+        self._state = "closed"
+
+    def check(self) -> None:
+        """The simulator has no background threads; nothing can have failed silently."""
+
+    @property
+    def active(self) -> bool:
+        return self._state == "active"
+
+    # -- stepping ---------------------------------------------------------------------------
+    def step(self) -> None:
+        self._require_open()
+        if self._state == "unconfigured":
+            self.activate()
+        perf = time.perf_counter
+        timing = self.timing
+        t0 = perf()
+        self.comms.deliver()
+        t1 = perf()
+        timing["comms"] += t1 - t0
+        self._move()
+        self._clock.tick()
+        timing["physics"] += perf() - t1
+        self._sense_and_publish()
+
+    def truth_poses(self) -> F64:
+        """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
+        return np.array(self.frame.truth)
+
+    # -- internals --------------------------------------------------------------------------
+    def _require_open(self) -> None:
+        if self._state == "closed":
+            raise DeviceError(f"simulated world {self.spec.name!r} is closed")
+
+    def _zero_commands(self) -> None:
+        cmd = self.commands
+        for i in range(self._n):
+            cmd.vx[i] = 0.0
+            cmd.va[i] = 0.0
+
+    def _current_truth(self) -> F64:
+        return self.frame.truth
+
+    def _move(self) -> None:
+        physics = self.physics
+        assert physics is not None
+        n = self._n
+        if self._state == "active":
+            cmd = self.commands
+            vx = [v if p else 0.0 for v, p in zip(cmd.vx, cmd.power, strict=True)]
+            va = [w if p else 0.0 for w, p in zip(cmd.va, cmd.power, strict=True)]
+        else:
+            vx = va = [0.0] * n
+        before = self._truth_raw
+        physics.step(vx, va, [t for _, _, t in before])
+        after = physics.poses()
+        self._truth_raw = after
+        motion = robot_frame_motion(before, after)
+        self.odometry.update(motion)
+        dt = self.spec.dt_s
+        inv = 1.0 / dt
+        ratio = self.spec.model.stall_ratio
+        lag = physics.lag_fraction
+        stall = []
+        for v, w, pv, pw, (f, _, r) in zip(vx, va, self._applied[0], self._applied[1], motion,
+                                           strict=True):
+            stalled = False
+            if v >= STALL_MIN_SPEED or v <= -STALL_MIN_SPEED:
+                want = ratio * (lag * pv + (1.0 - lag) * v) * dt
+                stalled = (f < want) if v > 0 else (f > want)
+            if not stalled and (w >= STALL_MIN_TURN or w <= -STALL_MIN_TURN):
+                want = ratio * (lag * pw + (1.0 - lag) * w) * dt
+                stalled = (r < want) if w > 0 else (r > want)
+            stall.append(stalled)
+        self._applied = (vx, va)
+        self._stall = stall
+        self._velocity = [(f * inv, lt * inv, r * inv) for f, lt, r in motion]
+
+    def _sense_and_publish(self) -> None:
+        truth = np.array(self._truth_raw, dtype=np.float64).reshape(-1, 3)
+        truth[:, 2] = wrap(truth[:, 2])
+        truth.setflags(write=False)
+        frame = Frame(
+            seq=self.frame.seq + 1,
+            time_s=self._clock.now(),
+            truth=truth,
+            velocity=self._velocity,
+            stall=self._stall,
+        )
+        self.sensing.sense(truth, frame, self.timing)
+        self.frame = frame

@@ -1,0 +1,477 @@
+"""World files: the YAML description of a simulated arena, read into frozen specs.
+
+Units follow Stage: lengths in metres, **angles in degrees** in the file (``pose: [x, y,
+yaw_deg]``, ``max_turn: 90`` °/s, ``fov: 180``), radians everywhere inside. The arena is
+centred on the origin: ``arena: {size: [8, 6]}`` puts its short walls at x = ±4 and its long
+walls at y = ±3. Every key is validated through :class:`hal.config.ConfigNode`, so a mistake is
+reported with the file, the key path, the bad value and what was expected; unknown keys are
+rejected with a suggestion. Robots that start inside a wall or beacon, outside the arena, or
+overlapping each other are refused with a :class:`~hal.errors.ConfigError` naming them.
+
+A complete file (every section but ``arena`` and ``robots`` is optional)::
+
+    interval_sim: 100          # ms per tick (Stage's default)
+    physics_substeps: 2
+    seed: 7                    # run seed if the caller gives none
+    arena: {size: [8, 6]}
+    walls: [[[0, -1], [0, 1]]]             # extra polylines, each a list of [x, y]
+    beacons:
+      - {name: source, id: 1, pose: [-3.4, 0], size: 0.15, reflect: 1}
+    pioneer2dx: {size: [0.44, 0.38], origin_x: -0.04, max_speed: 0.5, max_turn: 90}
+    robots:
+      - {name: r0, pose: [-2, 1, 0]}
+    laser: {samples: 180, fov: 180, range_max: 8.0}
+    blobfinder: {image: [80, 60], fov: 60, range_max: 12.0, pan: 0, colors: [red, green, yellow]}
+    fiducial: {range_max: 8.0, range_max_id: 5.0, fov: 180}
+    odometry: {trans_noise: 0.01, rot_noise: 0.02, drift_noise: 0.0}
+    comms: {radius: 2.0, inbox_size: 64, max_payload: 1024}
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.config import ConfigNode, load_yaml
+
+WORLD_KEYS = (
+    "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
+    "pioneer2dx", "robots", "laser", "blobfinder", "fiducial", "odometry", "comms",
+)
+
+#: Colour names accepted wherever a colour is expected (else an int 0xRRGGBB or "#RRGGBB").
+COLOR_NAMES: dict[str, int] = {
+    "red": 0xFF0000, "green": 0x00FF00, "blue": 0x0000FF, "yellow": 0xFFFF00,
+    "cyan": 0x00FFFF, "magenta": 0xFF00FF, "orange": 0xFFA500, "white": 0xFFFFFF,
+    "black": 0x000000, "gray": 0x808080, "grey": 0x808080,
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Beacon:
+    """A static, laser-reflective, uniquely identified landmark: a square post of side
+    ``size`` (m) centred on (x, y) (m, world frame). ``reflect`` is the laser intensity it
+    returns (walls and robots return 0)."""
+
+    name: str
+    id: int
+    x: float
+    y: float
+    size: float
+    reflect: int = 1
+
+
+@dataclass(frozen=True, slots=True)
+class RobotModel:
+    """The robot type shared by every robot (Stage's ``pioneer2dx`` defaults).
+
+    ``origin_x`` (m) is the offset of the footprint centre from the robot's pose (the wheel
+    axle, which is also the centre of rotation), as Stage's ``origin``. Colours are the
+    markings the blobfinder sees on each side of the footprint (``None``: unmarked)."""
+
+    length: float = 0.44
+    width: float = 0.38
+    origin_x: float = -0.04
+    mass: float = 23.0
+    max_speed: float = 0.5
+    max_turn: float = math.radians(90.0)
+    max_force: float = 2000.0
+    max_torque: float = 400.0
+    stall_ratio: float = 0.5
+    color_front: int | None = None
+    color_left: int | None = 0xFF0000
+    color_right: int | None = 0x00FF00
+    color_rear: int | None = 0xFFFF00
+
+
+@dataclass(frozen=True, slots=True)
+class RobotPlacement:
+    name: str
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True, slots=True)
+class LaserConfig:
+    """A SICK LMS200 (Stage's ``sicklaser``): ``samples`` beams over ``fov`` (rad), first and
+    last exactly at ±fov/2, ranges up to range_max (m); ``range_noise`` is the
+    s.d. (m) of Gaussian noise added to readings below range_max. ``pose`` is (x, y, yaw) on the
+    robot (m, rad)."""
+
+    samples: int = 180
+    fov: float = math.pi
+    range_max: float = 8.0
+    range_noise: float = 0.0
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class BlobfinderConfig:
+    """A colour-tracking camera at the robot's pose (Stage's blobfinder defaults): ``image``
+    pixels, ``fov`` and ``pan`` in rad, blobs up to ``range_max`` m. ``colors`` are the
+    channels reported (a blob's id is its colour's index); ``None``: the robots' markings in
+    the order left, right, rear, front (the paper's red, green, yellow)."""
+
+    image_width: int = 80
+    image_height: int = 60
+    fov: float = math.radians(60.0)
+    pan: float = 0.0
+    range_max: float = 12.0
+    colors: tuple[int, ...] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class FiducialConfig:
+    """Beacon detector at the robot's pose (Stage's fiducial defaults): beacons seen within
+    [range_min, range_max] m and ``fov`` rad with line of sight; identified (id ≠ -1) within
+    ``range_max_id`` m."""
+
+    range_min: float = 0.0
+    range_max: float = 8.0
+    range_max_id: float = 5.0
+    fov: float = math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class OdometryConfig:
+    """Odometry error (see :mod:`sim_backend.odometry`). ``trans_noise``: s.d. (m) of the
+    distance error after travelling 1 m; ``rot_noise``: s.d. (rad) of the heading error after
+    turning 1 rad; ``drift_noise``: s.d. (rad) of the heading error after travelling 1 m;
+    variances grow linearly with the motion (random walk), independent of the tick length.
+    ``trans_bias``/``rot_bias``: fixed scale errors (0.01 = reads 1 % long)."""
+
+    trans_noise: float = 0.01
+    rot_noise: float = 0.02
+    drift_noise: float = 0.0
+    trans_bias: float = 0.0
+    rot_bias: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class CommsConfig:
+    """Local radio: delivered to robots within ``radius`` m; ``inbox_size`` messages kept per
+    robot (oldest dropped); payloads up to ``max_payload`` bytes."""
+
+    radius: float = 2.0
+    inbox_size: int = 64
+    max_payload: int = 1024
+
+
+@dataclass(frozen=True, slots=True)
+class WorldSpec:
+    """Everything a world file says, validated, in SI units."""
+
+    source: str
+    name: str
+    dt_s: float
+    physics_substeps: int
+    seed: int | None
+    arena_length: float
+    arena_width: float
+    walls: tuple[tuple[tuple[float, float], ...], ...]
+    beacons: tuple[Beacon, ...]
+    model: RobotModel
+    robots: tuple[RobotPlacement, ...]
+    laser: LaserConfig
+    blobfinder: BlobfinderConfig
+    fiducial: FiducialConfig
+    odometry: OdometryConfig
+    comms: CommsConfig
+
+    @property
+    def arena_size(self) -> tuple[float, float]:
+        return (self.arena_length, self.arena_width)
+
+    def wall_segments(self) -> npt.NDArray[np.float64]:
+        """Arena boundary and extra walls as an (S, 4) array of x0, y0, x1, y1 (m)."""
+        hx, hy = self.arena_length / 2.0, self.arena_width / 2.0
+        segs = [(-hx, -hy, hx, -hy), (hx, -hy, hx, hy), (hx, hy, -hx, hy), (-hx, hy, -hx, -hy)]
+        for line in self.walls:
+            segs.extend((a[0], a[1], b[0], b[1]) for a, b in itertools.pairwise(line))
+        return np.array(segs, dtype=np.float64).reshape(-1, 4)
+
+    def start_poses(self) -> npt.NDArray[np.float64]:
+        """(N, 3) start poses x, y (m), yaw (rad) in file order."""
+        return np.array([(r.x, r.y, r.yaw) for r in self.robots], dtype=np.float64).reshape(-1, 3)
+
+
+def default_world_path() -> Path:
+    """Path of the built-in world: the paper's 8 × 6 m arena, source and sink, 5 Pioneers."""
+    return Path(str(resources.files("sim_backend") / "worlds" / "default.yaml"))
+
+
+def load_world(path: str | Path | None = None) -> WorldSpec:
+    """Read and validate a world file (``None``: the built-in default world)."""
+    return parse_world(load_yaml(default_world_path() if path is None else path))
+
+
+# -- parsing --------------------------------------------------------------------------------
+
+def parse_world(node: ConfigNode) -> WorldSpec:
+    """Validate a parsed world file; every error names the file, key path and expectation."""
+    node.check_keys(WORLD_KEYS)
+    interval_ms = node.number("interval_sim", 100.0, positive=True)
+    substeps = node.integer("physics_substeps", 2, min=1, max=100)
+    seed_node = node.child("seed", None)
+    seed: int | None = None
+    if seed_node.value is not None:
+        seed = node.integer("seed", min=0)
+    name = node.string("name", Path(node.source).stem or "world")
+
+    arena = node.child("arena")
+    arena.check_keys({"size"})
+    length, width = arena.vector("size", 2, positive=True, what="[x_length, y_width] in metres")
+
+    walls = tuple(_polyline(w) for w in node.sequence("walls", []))
+    model = _robot_model(node.child("pioneer2dx", {}))
+    beacons = _beacons(node, length, width)
+    robot_nodes = node.sequence("robots")
+    if not robot_nodes:
+        raise node.error([], "at least one robot", "robots")
+    robots = tuple(_placement(r, i) for i, r in enumerate(robot_nodes))
+    names = [r.name for r in robots]
+    for i, r in enumerate(robots):
+        if names.index(r.name) != i:
+            raise robot_nodes[i].error(r.name, "a robot name not used before", "name")
+
+    spec = WorldSpec(
+        source=node.source, name=name, dt_s=interval_ms / 1000.0, physics_substeps=substeps,
+        seed=seed, arena_length=length, arena_width=width, walls=walls, beacons=beacons,
+        model=model, robots=robots,
+        laser=_laser(node.child("laser", {})),
+        blobfinder=_blobfinder(node.child("blobfinder", {})),
+        fiducial=_fiducial(node.child("fiducial", {})),
+        odometry=_odometry(node.child("odometry", {})),
+        comms=_comms(node.child("comms", {})),
+    )
+    _check_placements(spec, robot_nodes)
+    return spec
+
+
+def _polyline(node: ConfigNode) -> tuple[tuple[float, float], ...]:
+    v = node.value
+    if not isinstance(v, list) or len(v) < 2:
+        raise node.error(v, "a polyline: a list of at least 2 points [x, y]")
+    points = []
+    for i, item in enumerate(v):
+        ok = (isinstance(item, list) and len(item) == 2
+              and all(isinstance(c, int | float) and not isinstance(c, bool)
+                      and math.isfinite(c) for c in item))
+        if not ok:
+            raise node.error(item, "a point [x, y] of two finite numbers", i)
+        points.append((float(item[0]), float(item[1])))
+    return tuple(points)
+
+
+def _color(node: ConfigNode, key: str, default: int | None) -> int | None:
+    return _parse_color(node.child(key, default))
+
+
+def _parse_color(child: ConfigNode) -> int | None:
+    v = child.value
+    if v is None:
+        return None
+    if isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 0xFFFFFF:
+        return v
+    if isinstance(v, str):
+        if v.lower() in COLOR_NAMES:
+            return COLOR_NAMES[v.lower()]
+        if v.startswith("#") and len(v) == 7:
+            try:
+                return int(v[1:], 16)
+            except ValueError:
+                pass
+    raise child.error(v, "a colour: 0xRRGGBB, '#RRGGBB', null or one of "
+                      + ", ".join(sorted(COLOR_NAMES)))
+
+
+def _robot_model(node: ConfigNode) -> RobotModel:
+    d = RobotModel()
+    node.check_keys({"size", "origin_x", "mass", "max_speed", "max_turn", "max_force",
+                     "max_torque", "stall_ratio", "color_front", "color_left", "color_right",
+                     "color_rear"})
+    length, width = node.vector("size", 2, [d.length, d.width], positive=True,
+                                what="[length, width] in metres")
+    return RobotModel(
+        length=length, width=width,
+        origin_x=node.number("origin_x", d.origin_x),
+        mass=node.number("mass", d.mass, positive=True),
+        max_speed=node.number("max_speed", d.max_speed, positive=True),
+        max_turn=math.radians(node.number("max_turn", math.degrees(d.max_turn), positive=True)),
+        max_force=node.number("max_force", d.max_force, positive=True),
+        max_torque=node.number("max_torque", d.max_torque, positive=True),
+        stall_ratio=node.number("stall_ratio", d.stall_ratio, min=0.0, max=1.0),
+        color_front=_color(node, "color_front", d.color_front),
+        color_left=_color(node, "color_left", d.color_left),
+        color_right=_color(node, "color_right", d.color_right),
+        color_rear=_color(node, "color_rear", d.color_rear),
+    )
+
+
+def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...]:
+    out: list[Beacon] = []
+    for b in node.sequence("beacons", []):
+        b.check_keys({"name", "id", "pose", "size", "reflect"})
+        name = b.string("name")
+        bid = b.integer("id", min=1)
+        x, y = b.vector("pose", 2, what="[x, y] in metres")
+        size = b.number("size", 0.15, positive=True)
+        reflect = b.integer("reflect", 1, min=0, max=255)
+        if any(o.name == name for o in out):
+            raise b.error(name, "a beacon name not used before", "name")
+        if any(o.id == bid for o in out):
+            raise b.error(bid, "a beacon id not used before (ids identify beacons)", "id")
+        if abs(x) + size / 2 >= length / 2 or abs(y) + size / 2 >= width / 2:
+            raise b.error([x, y], f"a position with the beacon inside the {length:g} × "
+                          f"{width:g} m arena (centred on the origin)", "pose")
+        out.append(Beacon(name, bid, x, y, size, reflect))
+    return tuple(out)
+
+
+def _placement(node: ConfigNode, index: int) -> RobotPlacement:
+    node.check_keys({"name", "pose"})
+    name = node.string("name", f"r{index}")
+    x, y, yaw_deg = node.vector("pose", 3, what="[x, y, yaw_deg]")
+    return RobotPlacement(name, x, y, math.radians(yaw_deg))
+
+
+def _mount(node: ConfigNode) -> tuple[float, float, float]:
+    x, y, yaw = node.vector("pose", 3, [0.0, 0.0, 0.0], what="[x, y, yaw_deg] on the robot")
+    return (x, y, math.radians(yaw))
+
+
+def _laser(node: ConfigNode) -> LaserConfig:
+    d = LaserConfig()
+    node.check_keys({"samples", "fov", "range_max", "range_noise", "pose"})
+    return LaserConfig(
+        samples=node.integer("samples", d.samples, min=1, max=100_000),
+        fov=math.radians(node.number("fov", math.degrees(d.fov), positive=True, max=360.0)),
+        range_max=node.number("range_max", d.range_max, positive=True),
+        range_noise=node.number("range_noise", d.range_noise, min=0.0),
+        pose=_mount(node),
+    )
+
+
+def _blobfinder(node: ConfigNode) -> BlobfinderConfig:
+    d = BlobfinderConfig()
+    node.check_keys({"image", "fov", "pan", "range_max", "colors"})
+    image = node.child("image", [d.image_width, d.image_height])
+    v = image.value
+    if (not isinstance(v, list) or len(v) != 2
+            or not all(isinstance(p, int) and not isinstance(p, bool) and p > 0 for p in v)):
+        raise image.error(v, "[width, height] in pixels, two positive integers")
+    colors: tuple[int, ...] | None = None
+    if node.get("colors") is not None:
+        items = node.sequence("colors")
+        parsed = []
+        for item in items:
+            c = _parse_color(item)
+            if c is None or c == 0:
+                raise item.error(item.value, "a colour other than black/null (0 is unmarked)")
+            parsed.append(c)
+        colors = tuple(parsed)
+    return BlobfinderConfig(
+        image_width=v[0], image_height=v[1],
+        fov=math.radians(node.number("fov", math.degrees(d.fov), positive=True, max=359.0)),
+        pan=math.radians(node.number("pan", math.degrees(d.pan), min=-180.0, max=180.0)),
+        range_max=node.number("range_max", d.range_max, positive=True),
+        colors=colors,
+    )
+
+
+def _fiducial(node: ConfigNode) -> FiducialConfig:
+    d = FiducialConfig()
+    node.check_keys({"range_min", "range_max", "range_max_id", "fov"})
+    range_max = node.number("range_max", d.range_max, positive=True)
+    return FiducialConfig(
+        range_min=node.number("range_min", d.range_min, min=0.0, max=range_max),
+        range_max=range_max,
+        range_max_id=node.number("range_max_id", d.range_max_id, min=0.0),
+        fov=math.radians(node.number("fov", math.degrees(d.fov), positive=True, max=360.0)),
+    )
+
+
+def _odometry(node: ConfigNode) -> OdometryConfig:
+    d = OdometryConfig()
+    node.check_keys({"trans_noise", "rot_noise", "drift_noise", "trans_bias", "rot_bias"})
+    return OdometryConfig(
+        trans_noise=node.number("trans_noise", d.trans_noise, min=0.0),
+        rot_noise=node.number("rot_noise", d.rot_noise, min=0.0),
+        drift_noise=node.number("drift_noise", d.drift_noise, min=0.0),
+        trans_bias=node.number("trans_bias", d.trans_bias, min=-0.5, max=0.5),
+        rot_bias=node.number("rot_bias", d.rot_bias, min=-0.5, max=0.5),
+    )
+
+
+def _comms(node: ConfigNode) -> CommsConfig:
+    d = CommsConfig()
+    node.check_keys({"radius", "inbox_size", "max_payload"})
+    return CommsConfig(
+        radius=node.number("radius", d.radius, min=0.0),
+        inbox_size=node.integer("inbox_size", d.inbox_size, min=1),
+        max_payload=node.integer("max_payload", d.max_payload, min=1),
+    )
+
+
+# -- placement checks -----------------------------------------------------------------------
+
+def footprint(model: RobotModel, x: float, y: float, yaw: float) -> npt.NDArray[np.float64]:
+    """The (4, 2) corners of a robot's footprint in the world frame, counter-clockwise."""
+    hl, hw = model.length / 2.0, model.width / 2.0
+    ox = model.origin_x
+    local = np.array([[ox - hl, -hw], [ox + hl, -hw], [ox + hl, hw], [ox - hl, hw]])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return local @ np.array([[c, s], [-s, c]]) + (x, y)
+
+
+def _overlap(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
+    """Separating-axis test for two convex point sets (a segment is a 2-point set)."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        axes = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+        pa, pb = a @ axes.T, b @ axes.T
+        if np.any((pa.max(0) <= pb.min(0) + 1e-9) | (pb.max(0) <= pa.min(0) + 1e-9)):
+            return False
+    return True
+
+
+def _check_placements(spec: WorldSpec, nodes: list[ConfigNode]) -> None:
+    hx, hy = spec.arena_length / 2.0, spec.arena_width / 2.0
+    m = spec.model
+    prints = [footprint(m, r.x, r.y, r.yaw) for r in spec.robots]
+    # Broad phase: footprint centres and circumradius; exact tests only for near pairs.
+    centres = np.array([fp.mean(axis=0) for fp in prints]).reshape(-1, 2)
+    radius = math.hypot(m.length, m.width) / 2.0
+    extra = [np.array(s).reshape(2, 2) for s in spec.wall_segments()[4:]]
+    boxes = []
+    for b in spec.beacons:
+        h = b.size / 2.0
+        boxes.append((b, np.array([[b.x - h, b.y - h], [b.x + h, b.y - h],
+                                   [b.x + h, b.y + h], [b.x - h, b.y + h]])))
+    for i, (r, fp) in enumerate(zip(spec.robots, prints, strict=True)):
+        where: Any = [r.x, r.y, round(math.degrees(r.yaw), 6)]
+        if np.any(np.abs(fp[:, 0]) >= hx) or np.any(np.abs(fp[:, 1]) >= hy):
+            raise nodes[i].error(where, f"robot {r.name!r} wholly inside the "
+                                 f"{spec.arena_length:g} × {spec.arena_width:g} m arena "
+                                 "(centred on the origin)", "pose")
+        for seg in extra:
+            if _overlap(fp, seg):
+                raise nodes[i].error(where, f"robot {r.name!r} clear of the walls", "pose")
+        for b, box in boxes:
+            if _overlap(fp, box):
+                raise nodes[i].error(where, f"robot {r.name!r} clear of beacon {b.name!r}",
+                                     "pose")
+        if i:
+            near = np.flatnonzero(np.hypot(*(centres[:i] - centres[i]).T) < 2.0 * radius)
+            for j in near.tolist():
+                if _overlap(fp, prints[j]):
+                    raise nodes[i].error(where, f"robot {r.name!r} not overlapping robot "
+                                         f"{spec.robots[j].name!r}", "pose")
