@@ -1,0 +1,210 @@
+"""The ACTS driver against the fake ACTS server over real TCP on 127.0.0.1."""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+from drivers.acts import protocol as a
+from drivers.acts.driver import ActsDriver
+from drivers.acts.fake import FakeActsServer
+from hal import registry
+from hal.clock import WallClock
+from hal.config import ConfigNode, parse_yaml
+from hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
+from hal.interfaces.blobfinder import Blob, BlobfinderData
+
+FAST = {"timeout_s": 0.3, "reconnect_s": 0.1, "rate_hz": 50.0}
+
+
+def wait_until(cond: Callable[[], Any], timeout_s: float = 3.0) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.01)
+    raise AssertionError(f"condition not met within {timeout_s} s")
+
+
+def make(port: int, **options: Any) -> ActsDriver:
+    node = ConfigNode({"driver": "acts", "host": "127.0.0.1", "port": port, **FAST, **options},
+                      "robot.yaml", ("devices", "blobfinder:0"))
+    return ActsDriver("blobfinder:0", node, {}, WallClock())
+
+
+@pytest.fixture(params=["1.0", "1.2", "2.0"])
+def acts(request: pytest.FixtureRequest) -> Iterator[FakeActsServer]:
+    with FakeActsServer(version=request.param) as fake:
+        yield fake
+
+
+def frames_after(driver: ActsDriver, n: int) -> BlobfinderData:
+    wait_until(lambda: driver.counters.frames > n)
+    data = driver.device.latest()
+    assert data is not None
+    return data
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def test_registry_name_acts_loads_this_driver() -> None:
+    assert registry.load("acts") is ActsDriver
+
+
+def test_blobs_arrive_as_blobfinder_data_in_every_version(acts: FakeActsServer) -> None:
+    driver = make(acts.port, version=acts.version.value, channels=["red", "green"])
+    driver.configure()
+    driver.activate()
+    try:
+        data = frames_after(driver, 3)
+        expected = {(b.channel, b.x, b.area) for sent in acts.sent for b in sent}
+        assert {(b.id, b.x, b.area) for b in data.blobs} <= expected
+        assert [b.color for b in data.blobs] == [0xFF0000, 0x00FF00]
+    finally:
+        driver.close()
+
+
+def test_image_size_comes_from_the_options() -> None:
+    with FakeActsServer() as acts:
+        driver = make(acts.port, width=320, height=240)
+        driver.configure()
+        driver.close()
+        data = driver.device.latest()
+        assert data is not None and (data.width, data.height) == (320, 240)
+
+
+def test_one_request_per_frame_at_the_configured_rate() -> None:
+    with FakeActsServer() as acts:
+        driver = make(acts.port, rate_hz=20.0)
+        driver.configure()
+        driver.activate()
+        time.sleep(0.5)
+        driver.close()
+        assert acts.requests == acts.frames_sent
+        assert 8 <= acts.frames_sent <= 14  # 1 (configure) + 20 Hz for 0.5 s
+
+
+def test_channels_accept_numbers_and_names() -> None:
+    driver = make(1, channels=[0x123456, "yellow"])
+    assert driver.settings.colors == (0x123456, 0xFFFF00)
+
+
+def test_yaml_version_1_2_read_as_a_number_is_accepted() -> None:
+    node = parse_yaml("driver: acts\nversion: 1.2\n", "robot.yaml")
+    assert ActsDriver("blobfinder:0", node, {}, WallClock()).settings.version is a.Version.V1_2
+
+
+class StubCamera:
+    address = "blobfinder:0"
+
+    def latest(self) -> BlobfinderData:
+        return BlobfinderData(0.0, 160, 120, (Blob(0, 0x00FF00, 50, 30, 40, 25, 35, 35, 45),))
+
+
+def test_a_simulated_blobfinder_can_drive_the_fake() -> None:
+    with FakeActsServer(source=StubCamera(), colors=[0xFF0000, 0x00FF00]) as acts:
+        driver = make(acts.port, channels=["red", "green"])
+        driver.configure()
+        driver.close()
+    data = driver.device.latest()
+    assert data is not None
+    assert data.blobs == (Blob(1, 0x00FF00, 50, 30, 40, 25, 35, 35, 45),)
+
+
+# -- faults --------------------------------------------------------------------------------------
+
+def test_a_server_that_never_answers_times_out_naming_host_and_port() -> None:
+    with FakeActsServer() as acts:
+        acts.silent = True
+        driver = make(acts.port, timeout_s=0.2)
+        with pytest.raises(DeviceTimeout, match=f"127.0.0.1:{acts.port}"):
+            driver.configure()
+
+
+def test_nothing_listening_fails_naming_host_and_port() -> None:
+    port = free_port()
+    with pytest.raises(DeviceError, match=f"127.0.0.1:{port}"):
+        make(port).configure()
+
+
+def test_a_dropped_connection_raises_disconnected_once_then_reconnects() -> None:
+    with FakeActsServer() as acts:
+        driver = make(acts.port)
+        driver.configure()
+        driver.activate()
+        try:
+            frames_after(driver, 2)
+            acts.drop_connections()
+            wait_until(lambda: driver.counters.disconnects == 1)
+            with pytest.raises(DisconnectedError, match="closed the connection"):
+                driver.check()
+            wait_until(lambda: driver.counters.reconnects == 1)
+            before = driver.counters.frames
+            frames_after(driver, before + 2)
+            driver.check()
+        finally:
+            driver.close()
+
+
+def test_a_malformed_packet_is_counted_and_the_link_restarted() -> None:
+    sent = [0]
+
+    def break_third(packet: bytes) -> bytes:
+        sent[0] += 1
+        return b"\x00" + packet[1:] if sent[0] == 3 else packet
+
+    with FakeActsServer(packet_filter=break_third) as acts:
+        driver = make(acts.port)
+        driver.configure()
+        driver.activate()
+        try:
+            wait_until(lambda: driver.counters.protocol_errors == 1)
+            with pytest.raises(DisconnectedError, match="bad packet"):
+                driver.check()
+            frames_after(driver, driver.counters.frames + 2)
+        finally:
+            driver.close()
+
+
+def test_a_reply_that_stops_coming_counts_as_a_timeout_and_disconnect() -> None:
+    with FakeActsServer() as acts:
+        driver = make(acts.port, timeout_s=0.15)
+        driver.configure()
+        driver.activate()
+        try:
+            frames_after(driver, 2)
+            acts.silent = True
+            wait_until(lambda: driver.counters.timeouts >= 1)
+            with pytest.raises(DisconnectedError, match="did not answer"):
+                driver.check()
+            acts.silent = False
+            frames_after(driver, driver.counters.frames + 2)
+        finally:
+            driver.close()
+
+
+# -- options -------------------------------------------------------------------------------------
+
+def test_unknown_option_is_rejected_naming_it() -> None:
+    with pytest.raises(ConfigError, match="colours"):
+        make(5001, colours=["red"])
+
+
+def test_unknown_colour_name_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="channels"):
+        make(5001, channels=["purple-ish"])
+
+
+def test_unknown_version_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="version"):
+        make(5001, version="3.0")
