@@ -1,0 +1,573 @@
+"""What a pshal log holds: topics, schemas, and the encoding of every sample and command.
+
+Pure functions, no I/O: ``encode_*`` turn a HAL sample into a JSON-ready ``dict`` and
+``decode_*`` turn it back. The pair is *exact*: ``decode(encode(s)) == s`` bit for bit, because
+
+* Python floats (IEEE float64) are written with the shortest repr that reads back to the same
+  double (both ``json`` and ``orjson`` do this), and
+* arrays travel as base64 of their little-endian bytes (laser ranges as float32, intensity
+  as uint8), never as decimal text, so float32 ranges and any NaN/inf in them survive.
+
+Every channel is JSON (``message_encoding="json"``, schema encoding ``jsonschema``), so any MCAP
+viewer shows every message. Two families of channels (one per robot and interface):
+
+* **pshal channels** (schema names ``pshal.*``) are exact and are what a replay reads:
+  ``/r0/laser:0``, ``/r0/position2d:0``, ``/r0/position2d:0/cmd_vel``, ``/r0/decisions`` …
+* **Foxglove channels** use Foxglove's well-known schemas so Foxglove and Lichtblick draw them
+  without plugins: ``/r0/laser:0/scan`` (foxglove.LaserScan, in the robot's base frame),
+  ``/r0/position2d:0/pose`` (foxglove.PoseInFrame, odometry frame), ``/r0/tf``
+  (foxglove.FrameTransform: ``world → r0/odom → r0/base_link``), ``/scene``
+  (foxglove.SceneUpdate: arena, beacons, robots) and ``/log`` (foxglove.Log). They are for
+  viewing only; a replay never reads them.
+
+Times: ``log_time`` of a sample is its timestamp in ns; ``publish_time`` is the time the
+recorder *observed* it (the controller tick at which it became visible), which is what a
+replay uses to show the sample at the same tick. Commands carry the tick time in both.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hal.errors import LogError
+from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from hal.interfaces import (
+    Blob,
+    BlobfinderData,
+    CommsMessage,
+    FiducialData,
+    FiducialItem,
+    GroundTruthData,
+    LaserData,
+    Position2dData,
+    Position2dGeometry,
+)
+
+try:  # orjson is 10-20x faster than json for scans; json gives the same floats.
+    import orjson as _orjson
+except ImportError:  # pragma: no cover - exercised only where orjson is missing
+    _orjson = None  # type: ignore[assignment]
+
+#: MCAP header profile of a pshal log.
+PROFILE = "pshal"
+#: Metadata record holding the run's description (world, configs, seed, version).
+RUN_METADATA = "pshal.run"
+#: Metadata records describing each recorded robot are named ``pshal.robot.<name>``.
+ROBOT_METADATA_PREFIX = "pshal.robot."
+#: Topic of the tick marker: one message per controller step (lockstep) or runner tick.
+TICK_TOPIC = "/pshal/tick"
+SCENE_TOPIC = "/scene"
+LOG_TOPIC = "/log"
+WORLD_FRAME = "world"
+
+#: The suffix of each command topic after the device address, by command.
+COMMANDS = ("cmd_vel", "motor_power", "set_odometry", "send")
+
+
+def sample_topic(robot: str, address: str) -> str:
+    """``("r0", "laser:0")`` → ``"/r0/laser:0"``: the exact channel of a device's samples."""
+    return f"/{robot}/{address}"
+
+
+def command_topic(robot: str, address: str, command: str) -> str:
+    """``("r0", "position2d:0", "cmd_vel")`` → ``"/r0/position2d:0/cmd_vel"``."""
+    return f"/{robot}/{address}/{command}"
+
+
+def decision_topic(robot: str) -> str:
+    return f"/{robot}/decisions"
+
+
+def split_topic(topic: str) -> tuple[str, str, str]:
+    """``"/r0/position2d:0/cmd_vel"`` → ``("r0", "position2d:0", "cmd_vel")``; the last part
+    is ``""`` for a sample channel."""
+    parts = topic.split("/", 3)
+    if len(parts) < 3 or parts[0]:
+        return "", "", ""
+    return parts[1], parts[2], parts[3] if len(parts) == 4 else ""
+
+
+# -- JSON -------------------------------------------------------------------------------------
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (bytes, bytearray)):
+        return base64.b64encode(value).decode("ascii")
+    if isinstance(value, (tuple, set, frozenset)):
+        return list(value)
+    raise TypeError(f"cannot write {type(value).__name__} to a log: {value!r}")
+
+
+if _orjson is not None:
+    _OPTS = _orjson.OPT_SERIALIZE_NUMPY | _orjson.OPT_NON_STR_KEYS
+    _orjson_dumps = _orjson.dumps
+
+    def dumps(obj: Any) -> bytes:
+        """Compact JSON bytes (orjson when installed; numpy arrays and scalars allowed)."""
+        return _orjson_dumps(obj, default=_json_default, option=_OPTS)
+
+    loads: Callable[[str | bytes], Any] = _orjson.loads
+    JSON_LIBRARY = "orjson"
+else:  # pragma: no cover
+    def dumps(obj: Any) -> bytes:
+        """Compact JSON bytes (orjson when installed; numpy arrays and scalars allowed)."""
+        return json.dumps(obj, separators=(",", ":"), default=_json_default).encode()
+
+    loads = json.loads
+    JSON_LIBRARY = "json"
+
+
+def b64(array: np.ndarray, dtype: str) -> str:
+    """Little-endian bytes of ``array`` as ``dtype``, base64 (exact, compact)."""
+    return base64.b64encode(np.ascontiguousarray(array, dtype=dtype).tobytes()).decode("ascii")
+
+
+def unb64(text: str, dtype: str) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(text), dtype=dtype)
+
+
+def _num(value: Any) -> float:
+    """A float read back from JSON; ``None`` is what orjson writes for a non-finite scalar."""
+    return math.nan if value is None else float(value)
+
+
+# -- pshal schemas ----------------------------------------------------------------------------
+
+def _schema(title: str, description: str, properties: Mapping[str, Any],
+            required: tuple[str, ...] = ()) -> bytes:
+    body: dict[str, Any] = {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "description": description,
+        "type": "object",
+        "properties": dict(properties),
+    }
+    if required:
+        body["required"] = list(required)
+    return json.dumps(body, indent=1).encode()
+
+
+_NUM = {"type": ["number", "null"]}
+_INT = {"type": "integer"}
+_B64 = {"type": "string", "contentEncoding": "base64"}
+_POSE = {"type": "array", "items": _NUM, "minItems": 6, "maxItems": 6,
+         "description": "px, py, pz (m), roll, pitch, yaw (rad)"}
+
+PSHAL_SCHEMAS: dict[str, bytes] = {
+    "pshal.Position2dData": _schema(
+        "pshal.Position2dData", "position2d sample: odometric pose (m, rad), velocity "
+        "(m/s, rad/s, robot frame), stall; t = timestamp (s)",
+        {k: _NUM for k in ("t", "x", "y", "yaw", "vx", "vy", "va")}
+        | {"stall": {"type": "boolean"}},
+        ("t", "x", "y", "yaw", "vx", "vy", "va", "stall")),
+    "pshal.LaserData": _schema(
+        "pshal.LaserData", "laser scan; angles rad, ranges m; ranges = base64 float32 LE, "
+        "intensity = base64 uint8",
+        {"t": _NUM, "min_angle": _NUM, "max_angle": _NUM, "resolution": _NUM, "max_range": _NUM,
+         "id": _INT, "ranges": _B64, "intensity": _B64},
+        ("t", "min_angle", "max_angle", "resolution", "max_range", "id", "ranges", "intensity")),
+    "pshal.BlobfinderData": _schema(
+        "pshal.BlobfinderData", "blobfinder: image size (px) and blobs "
+        "[id, color 0xRRGGBB, area, x, y, left, right, top, bottom, range m]",
+        {"t": _NUM, "width": _INT, "height": _INT,
+         "blobs": {"type": "array", "items": {"type": "array", "minItems": 10, "maxItems": 10}}},
+        ("t", "width", "height", "blobs")),
+    "pshal.FiducialData": _schema(
+        "pshal.FiducialData", "fiducial: items with id and pose in the sensor frame",
+        {"t": _NUM, "items": {"type": "array", "items": {
+            "type": "object", "properties": {"id": _INT, "pose": _POSE, "upose": _POSE},
+            "required": ["id", "pose", "upose"]}}},
+        ("t", "items")),
+    "pshal.GroundTruthData": _schema(
+        "pshal.GroundTruthData", "true pose in the world frame (m, rad); simulators only",
+        {k: _NUM for k in ("t", "x", "y", "yaw")}, ("t", "x", "y", "yaw")),
+    "pshal.CommsMessage": _schema(
+        "pshal.CommsMessage", "a message received by comms: sender id and pose, payload "
+        "(base64), inbox drops so far",
+        {"t": _NUM, "sender": _INT, "x": _NUM, "y": _NUM, "yaw": _NUM, "payload": _B64,
+         "dropped": _INT},
+        ("t", "sender", "x", "y", "yaw", "payload")),
+    "pshal.CmdVel": _schema(
+        "pshal.CmdVel", "set_cmd_vel as the controller called it (m/s, rad/s)",
+        {"vx": _NUM, "va": _NUM, "vy": _NUM}, ("vx", "va", "vy")),
+    "pshal.MotorPower": _schema(
+        "pshal.MotorPower", "set_motor_power", {"on": {"type": "boolean"}}, ("on",)),
+    "pshal.SetOdometry": _schema(
+        "pshal.SetOdometry", "set_odometry (m, rad)", {k: _NUM for k in ("x", "y", "yaw")},
+        ("x", "y", "yaw")),
+    "pshal.CommsSend": _schema(
+        "pshal.CommsSend", "comms send: payload (base64)", {"payload": _B64}, ("payload",)),
+    "pshal.Position2dGeometry": _schema(
+        "pshal.Position2dGeometry", "body pose in the robot frame and footprint (m)",
+        {k: _NUM for k in ("x", "y", "yaw", "length", "width")}),
+    "pshal.Tick": _schema(
+        "pshal.Tick", "one step of the controllers at time t (s)", {"t": _NUM}, ("t",)),
+    "pshal.Decision": _schema(
+        "pshal.Decision", "a controller's decision: input state, chosen behaviour, TD error, "
+        "reward, Q-values touched … (free-form fields)",
+        {"robot": {"type": "string"}, "t": _NUM}, ("robot", "t")),
+}
+
+#: Schema name of each interface's sample channel.
+SAMPLE_SCHEMAS: dict[str, str] = {
+    "position2d": "pshal.Position2dData",
+    "laser": "pshal.LaserData",
+    "blobfinder": "pshal.BlobfinderData",
+    "fiducial": "pshal.FiducialData",
+    "groundtruth": "pshal.GroundTruthData",
+    "comms": "pshal.CommsMessage",
+}
+
+COMMAND_SCHEMAS: dict[str, str] = {
+    "cmd_vel": "pshal.CmdVel",
+    "motor_power": "pshal.MotorPower",
+    "set_odometry": "pshal.SetOdometry",
+    "send": "pshal.CommsSend",
+}
+
+FOXGLOVE_SCHEMAS = ("foxglove.LaserScan", "foxglove.PoseInFrame", "foxglove.FrameTransform",
+                    "foxglove.SceneUpdate", "foxglove.Log")
+
+
+def foxglove_schema(name: str) -> bytes:
+    """The schema text stored for a Foxglove channel. Foxglove and Lichtblick recognise a
+    well-known schema by its *name* with JSON encoding; the text names where the full schema
+    is published (vendored in ``tests/data/foxglove`` for validation)."""
+    short = name.split(".", 1)[1]
+    return json.dumps({
+        "title": name,
+        "$comment": "Foxglove well-known schema; full text: github.com/foxglove/foxglove-sdk "
+                    f"schemas/jsonschema/{short}.json (MIT)",
+        "type": "object",
+    }).encode()
+
+
+# -- samples ↔ dicts --------------------------------------------------------------------------
+
+def encode_position2d(s: Position2dData) -> dict[str, Any]:
+    p, v = s.pose, s.velocity
+    return {"t": s.timestamp, "x": p.x, "y": p.y, "yaw": p.yaw,
+            "vx": v.vx, "vy": v.vy, "va": v.va, "stall": bool(s.stall)}
+
+
+def decode_position2d(d: Mapping[str, Any]) -> Position2dData:
+    return Position2dData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
+                          Velocity2d(_num(d["vx"]), _num(d["vy"]), _num(d["va"])),
+                          bool(d["stall"]))
+
+
+def encode_laser(s: LaserData) -> dict[str, Any]:
+    return {"t": s.timestamp, "min_angle": s.min_angle, "max_angle": s.max_angle,
+            "resolution": s.resolution, "max_range": s.max_range, "id": int(s.id),
+            "ranges": b64(s.ranges, "<f4"), "intensity": b64(s.intensity, "u1")}
+
+
+def decode_laser(d: Mapping[str, Any]) -> LaserData:
+    return LaserData(_num(d["t"]), _num(d["min_angle"]), _num(d["max_angle"]),
+                     _num(d["resolution"]), _num(d["max_range"]),
+                     unb64(d["ranges"], "<f4"), unb64(d["intensity"], "u1"), int(d["id"]))
+
+
+def _blob_row(b: Blob) -> list[Any]:
+    return [b.id, b.color, b.area, b.x, b.y, b.left, b.right, b.top, b.bottom, b.range]
+
+
+def encode_blobfinder(s: BlobfinderData) -> dict[str, Any]:
+    return {"t": s.timestamp, "width": s.width, "height": s.height,
+            "blobs": [_blob_row(b) for b in s.blobs]}
+
+
+def decode_blobfinder(d: Mapping[str, Any]) -> BlobfinderData:
+    blobs = tuple(Blob(int(r[0]), int(r[1]), int(r[2]), int(r[3]), int(r[4]), int(r[5]),
+                       int(r[6]), int(r[7]), int(r[8]), _num(r[9])) for r in d["blobs"])
+    return BlobfinderData(_num(d["t"]), int(d["width"]), int(d["height"]), blobs)
+
+
+def _pose3(p: Pose3d) -> list[float]:
+    return [p.px, p.py, p.pz, p.proll, p.ppitch, p.pyaw]
+
+
+def _unpose3(v: list[Any]) -> Pose3d:
+    return Pose3d(*(_num(x) for x in v))
+
+
+def encode_fiducial(s: FiducialData) -> dict[str, Any]:
+    return {"t": s.timestamp, "items": [
+        {"id": it.id, "pose": _pose3(it.pose), "upose": _pose3(it.upose)} for it in s.items]}
+
+
+def decode_fiducial(d: Mapping[str, Any]) -> FiducialData:
+    items = tuple(FiducialItem(int(it["id"]), _unpose3(it["pose"]), _unpose3(it["upose"]))
+                  for it in d["items"])
+    return FiducialData(_num(d["t"]), items)
+
+
+def encode_groundtruth(s: GroundTruthData) -> dict[str, Any]:
+    return {"t": s.timestamp, "x": s.pose.x, "y": s.pose.y, "yaw": s.pose.yaw}
+
+
+def decode_groundtruth(d: Mapping[str, Any]) -> GroundTruthData:
+    return GroundTruthData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])))
+
+
+def encode_comms(m: CommsMessage, dropped: int = 0) -> dict[str, Any]:
+    p = m.sender_pose
+    return {"t": m.timestamp, "sender": m.sender, "x": p.x, "y": p.y, "yaw": p.yaw,
+            "payload": base64.b64encode(bytes(m.payload)).decode("ascii"), "dropped": dropped}
+
+
+def decode_comms(d: Mapping[str, Any]) -> tuple[CommsMessage, int]:
+    """A received message and the inbox's drop count when it was received."""
+    msg = CommsMessage(_num(d["t"]), int(d["sender"]),
+                       Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
+                       base64.b64decode(d["payload"]))
+    return msg, int(d.get("dropped", 0))
+
+
+ENCODERS: dict[str, Callable[[Any], dict[str, Any]]] = {
+    "position2d": encode_position2d,
+    "laser": encode_laser,
+    "blobfinder": encode_blobfinder,
+    "fiducial": encode_fiducial,
+    "groundtruth": encode_groundtruth,
+}
+
+DECODERS: dict[str, Callable[[Mapping[str, Any]], Any]] = {
+    "position2d": decode_position2d,
+    "laser": decode_laser,
+    "blobfinder": decode_blobfinder,
+    "fiducial": decode_fiducial,
+    "groundtruth": decode_groundtruth,
+}
+
+
+def encode_geometry(g: Position2dGeometry) -> dict[str, Any]:
+    return {"x": g.pose.x, "y": g.pose.y, "yaw": g.pose.yaw,
+            "length": g.size.length, "width": g.size.width}
+
+
+def decode_geometry(d: Mapping[str, Any]) -> Position2dGeometry:
+    return Position2dGeometry(Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
+                              Size2d(_num(d["length"]), _num(d["width"])))
+
+
+# -- commands ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """One command a controller gave: when (s), which robot, which device and command, and
+    its arguments exactly as passed (``cmd_vel``: (vx, va, vy); ``motor_power``: (on,);
+    ``set_odometry``: (x, y, yaw); ``send``: (payload bytes,))."""
+
+    t: float
+    robot: str
+    address: str
+    command: str
+    args: tuple[Any, ...]
+
+    def __str__(self) -> str:
+        return f"{self.address}.{self.command}{self.args!r} at t={self.t!r} s"
+
+
+def encode_command(command: str, args: tuple[Any, ...]) -> dict[str, Any]:
+    if command == "cmd_vel":
+        vx, va, vy = args
+        return {"vx": vx, "va": va, "vy": vy}
+    if command == "motor_power":
+        return {"on": bool(args[0])}
+    if command == "set_odometry":
+        x, y, yaw = args
+        return {"x": x, "y": y, "yaw": yaw}
+    if command == "send":
+        return {"payload": base64.b64encode(bytes(args[0])).decode("ascii")}
+    raise ValueError(f"unknown command {command!r}; known: {', '.join(COMMANDS)}")
+
+
+def decode_command(command: str, d: Mapping[str, Any]) -> tuple[Any, ...]:
+    if command == "cmd_vel":
+        return (_num(d["vx"]), _num(d["va"]), _num(d["vy"]))
+    if command == "motor_power":
+        return (bool(d["on"]),)
+    if command == "set_odometry":
+        return (_num(d["x"]), _num(d["y"]), _num(d["yaw"]))
+    if command == "send":
+        return (base64.b64decode(d["payload"]),)
+    raise LogError(f"unknown command channel {command!r}")
+
+
+# -- Foxglove messages ------------------------------------------------------------------------
+
+def to_ns(t_s: float) -> int:
+    """Seconds → integer nanoseconds (MCAP times are unsigned)."""
+    if not math.isfinite(t_s) or t_s < 0:
+        raise LogError(f"cannot log time {t_s!r} s: MCAP times are non-negative and finite")
+    return round(t_s * 1e9)
+
+
+def fox_time(ns: int) -> dict[str, int]:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def _quat_yaw(yaw: float) -> dict[str, float]:
+    return {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0), "w": math.cos(yaw / 2.0)}
+
+
+def _finite(v: float) -> float:
+    return v if math.isfinite(v) else 0.0
+
+
+def fox_pose(p: Pose2d, z: float = 0.0) -> dict[str, Any]:
+    return {"position": {"x": _finite(p.x), "y": _finite(p.y), "z": z},
+            "orientation": _quat_yaw(_finite(p.yaw))}
+
+
+def fox_laser_scan(s: LaserData, ns: int, frame_id: str, mount: Pose2d) -> dict[str, Any]:
+    """foxglove.LaserScan in ``frame_id`` (the robot's base frame) with the laser's mount pose.
+    Foxglove spaces beams evenly from start to end angle, so end = min + (n-1)·resolution.
+    Non-finite ranges are drawn as 0 (JSON has no inf)."""
+    n = s.ranges.size
+    ranges = s.ranges
+    if not np.isfinite(ranges).all():
+        ranges = np.where(np.isfinite(ranges), ranges, np.float32(0.0))
+    return {"timestamp": fox_time(ns), "frame_id": frame_id, "pose": fox_pose(mount, 0.0),
+            "start_angle": s.min_angle,
+            "end_angle": s.min_angle + max(n - 1, 0) * s.resolution,
+            "ranges": ranges if _orjson is not None else ranges.tolist(),
+            "intensities": s.intensity if _orjson is not None else s.intensity.tolist()}
+
+
+def fox_pose_in_frame(p: Pose2d, ns: int, frame_id: str) -> dict[str, Any]:
+    return {"timestamp": fox_time(ns), "frame_id": frame_id, "pose": fox_pose(p)}
+
+
+def fox_transform(parent: str, child: str, p: Pose2d, ns: int) -> dict[str, Any]:
+    return {"timestamp": fox_time(ns), "parent_frame_id": parent, "child_frame_id": child,
+            "translation": {"x": _finite(p.x), "y": _finite(p.y), "z": 0.0},
+            "rotation": _quat_yaw(_finite(p.yaw))}
+
+
+def fox_log(ns: int, level: int, message: str, name: str) -> dict[str, Any]:
+    return {"timestamp": fox_time(ns), "level": level, "message": message, "name": name,
+            "file": "", "line": 0}
+
+
+def inverse(p: Pose2d) -> Pose2d:
+    """The pose whose composition with ``p`` is the identity."""
+    c, s = math.cos(p.yaw), math.sin(p.yaw)
+    return Pose2d(-(c * p.x + s * p.y), s * p.x - c * p.y, -p.yaw)
+
+
+# -- the scene --------------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class SceneBeacon:
+    """A landmark post: a square of side ``size`` (m) centred on (x, y) in the world frame."""
+
+    id: int
+    x: float
+    y: float
+    size: float = 0.1
+    name: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class SceneDescription:
+    """What to draw in the world frame, given by whoever knows the world (hal never imports
+    the simulator). ``arena`` is (x length, y width) in metres, centred on the origin;
+    ``walls`` are extra segments (x0, y0, x1, y1) in metres."""
+
+    arena: tuple[float, float] | None = None
+    beacons: tuple[SceneBeacon, ...] = ()
+    walls: tuple[tuple[float, float, float, float], ...] = ()
+
+    @classmethod
+    def from_backend(cls, backend: Any) -> SceneDescription | None:
+        """Duck-typed: a backend with ``arena_size`` (x, y) and/or ``beacons`` (objects with
+        ``id``, ``x``, ``y`` and optionally ``size``, ``name``), like the simulator; ``None``
+        for a backend that knows no world (real robots, replays)."""
+        arena = getattr(backend, "arena_size", None)
+        beacons = getattr(backend, "beacons", None)
+        if arena is None and beacons is None:
+            return None
+        return cls(
+            arena=(float(arena[0]), float(arena[1])) if arena is not None else None,
+            beacons=tuple(
+                SceneBeacon(int(b.id), float(b.x), float(b.y), float(getattr(b, "size", 0.1)),
+                            str(getattr(b, "name", ""))) for b in (beacons or ())),
+        )
+
+
+def _color(rgb: int, a: float = 1.0) -> dict[str, float]:
+    return {"r": ((rgb >> 16) & 0xFF) / 255.0, "g": ((rgb >> 8) & 0xFF) / 255.0,
+            "b": (rgb & 0xFF) / 255.0, "a": a}
+
+
+_IDENTITY = fox_pose(Pose2d())
+
+
+def _entity(ns: int, frame_id: str, entity_id: str, *, frame_locked: bool = False,
+            **primitives: list[dict[str, Any]]) -> dict[str, Any]:
+    entity: dict[str, Any] = {
+        "timestamp": fox_time(ns), "frame_id": frame_id, "id": entity_id,
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": frame_locked, "metadata": [],
+    }
+    for kind in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
+                 "models"):
+        entity[kind] = primitives.get(kind, [])
+    return entity
+
+
+def _text(text: str, x: float, y: float, z: float) -> dict[str, Any]:
+    return {"pose": fox_pose(Pose2d(x, y), z), "billboard": True, "font_size": 14.0,
+            "scale_invariant": True, "color": _color(0xFFFFFF), "text": text}
+
+
+def _line(kind: int, points: list[tuple[float, float]], rgb: int, thickness: float
+          ) -> dict[str, Any]:
+    return {"type": kind, "pose": _IDENTITY, "thickness": thickness, "scale_invariant": False,
+            "points": [{"x": x, "y": y, "z": 0.0} for x, y in points], "color": _color(rgb),
+            "colors": [], "indices": []}
+
+
+def fox_scene_update(scene: SceneDescription | None,
+                     robots: list[tuple[str, Size2d, int | None]], ns: int) -> dict[str, Any]:
+    """foxglove.SceneUpdate: the arena outline, walls and beacons in the world frame, and one
+    box per robot locked to its ``<name>/base_link`` frame. ``robots`` are (name, footprint,
+    colour 0xRRGGBB or None)."""
+    entities: list[dict[str, Any]] = []
+    if scene is not None:
+        lines = []
+        if scene.arena is not None:
+            hx, hy = scene.arena[0] / 2.0, scene.arena[1] / 2.0
+            lines.append(_line(1, [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)], 0xC0C0C0, 0.05))
+        if scene.walls:
+            pts = [p for x0, y0, x1, y1 in scene.walls for p in ((x0, y0), (x1, y1))]
+            lines.append(_line(2, pts, 0xC0C0C0, 0.05))
+        if lines:
+            entities.append(_entity(ns, WORLD_FRAME, "arena", lines=lines))
+        for b in scene.beacons:
+            cube = {"pose": fox_pose(Pose2d(b.x, b.y), 0.25),
+                    "size": {"x": b.size, "y": b.size, "z": 0.5}, "color": _color(0xFFD700)}
+            entities.append(_entity(ns, WORLD_FRAME, f"beacon/{b.id}", cubes=[cube],
+                                    texts=[_text(b.name or f"beacon {b.id}", b.x, b.y, 0.7)]))
+    for name, size, rgb in robots:
+        cube = {"pose": fox_pose(Pose2d(), 0.12),
+                "size": {"x": size.length, "y": size.width, "z": 0.24},
+                "color": _color(0x3070E0 if rgb is None else rgb, 0.8)}
+        arrow = {"pose": fox_pose(Pose2d(), 0.25), "shaft_length": size.length * 0.4,
+                 "shaft_diameter": 0.03, "head_length": 0.1, "head_diameter": 0.08,
+                 "color": _color(0xFFFFFF)}
+        entities.append(_entity(ns, f"{name}/base_link", f"robot/{name}", frame_locked=True,
+                                cubes=[cube], arrows=[arrow], texts=[_text(name, 0.0, 0.0, 0.5)]))
+    return {"deletions": [], "entities": entities}

@@ -1,0 +1,654 @@
+"""Record any robot — simulated, real or replayed — to an MCAP log.
+
+    backend, recorder = record_backend(SimBackend.from_file(None, seed=3), "run.mcap",
+                                       {"world": "default", "seed": 3})
+    restore = install_signal_handlers(recorder)       # tools only: flush on Ctrl-C / SIGTERM
+    controllers = [make_wander(r, rng, {}) for r, rng in zip(backend.robots, robot_rngs(3, 5))]
+    with running(backend):                            # closing the backend closes the log
+        LockstepRunner(backend, controllers).run(duration_s=60)
+
+:func:`record_robot` wraps one :class:`~hal.robot.Robot`: the returned robot has the same
+devices, each wrapped so that every *new* sample ``latest()`` returns (deduplicated by
+timestamp and scan id) and every command (``set_cmd_vel``, ``set_motor_power``,
+``set_odometry``, comms ``send``) is written to the log; received comms messages are written
+as ``receive()`` hands them out. :func:`record_backend` wraps a whole backend: after every step
+(or, for a wall-time backend, every ``check()`` the runner makes once per tick) it writes a
+tick marker and polls every device, so the log holds every sample even if the controller never
+read it, and a replay steps the controller at the recorded ticks.
+
+What goes where (topics, schemas, exact encodings, times) is documented in
+:mod:`hal.logschema`. The log is a valid MCAP file from the first second on: chunks are zstd
+compressed and cut at least every ``flush_interval_s`` (0.5 s) of wall time and handed to the
+OS, so a process killed with ``kill -9`` loses less than a second (``pshal log recover``
+rebuilds the index). ``close()`` writes the summary and index.
+
+Thread safety: writes may come from any thread (a lock guards the writer). Signal handlers
+(:func:`install_signal_handlers`) never interrupt a write half-way: a signal arriving during
+one is handled right after it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
+
+import structlog
+from mcap.writer import CompressionType, Writer
+
+from hal import logschema as ls
+from hal.backend import Backend, SteppedBackend
+from hal.clock import Clock
+from hal.errors import LogError, PshalError
+from hal.geometry import Pose2d, Size2d
+from hal.interfaces import CommsMessage, Position2dGeometry
+from hal.robot import Robot, parse_address
+
+log = structlog.get_logger(__name__)
+
+#: Footprint drawn for a robot whose position2d cannot tell its geometry (a Pioneer 3-DX).
+DEFAULT_FOOTPRINT = Size2d(0.44, 0.38)
+
+
+def pshal_version() -> str:
+    try:
+        return version("pshal")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+def _metadata_value(value: Any) -> str:
+    return value if isinstance(value, str) else ls.dumps(value).decode()
+
+
+class Recorder:
+    """An MCAP log being written. Also a :class:`~hal.decisions.DecisionSink`.
+
+    ``metadata`` describes the run (world, configs, seed, …); it is stored as the MCAP
+    metadata record ``pshal.run`` (non-string values as JSON) together with the pshal version
+    and the creation time. ``foxglove=False`` leaves out the viewing channels (LaserScan,
+    poses, transforms, scene) and keeps only the exact pshal channels.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        metadata: Mapping[str, Any] | None = None,
+        *,
+        flush_interval_s: float = 0.5,
+        chunk_size: int = 1 << 20,
+        foxglove: bool = True,
+    ) -> None:
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
+        self.path = Path(path)
+        self.foxglove = foxglove
+        self.flush_interval_s = float(flush_interval_s)
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
+        self._writer = Writer(self._file, chunk_size=chunk_size,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile=ls.PROFILE, library=f"pshal/{pshal_version()}")
+        self._lock = threading.Lock()
+        self._depth = 0                      # main-thread critical sections in progress
+        self._pending_signal: int | None = None
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._closed = False
+        self._dirty = False
+        self._last_flush = time.monotonic()
+        self.now: float | None = None
+        """Time of the last tick (s), the time commands are logged at; None before one."""
+        self.messages = 0
+        self.ticks = 0
+        run = {"pshal_version": pshal_version(),
+               "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+               "json_library": ls.JSON_LIBRARY}
+        run.update({str(k): _metadata_value(v) for k, v in (metadata or {}).items()})
+        self.add_metadata(ls.RUN_METADATA, run)
+        self._stop = threading.Event()
+        self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
+                                         daemon=True)
+        self._flusher.start()
+
+    # -- low level ------------------------------------------------------------------------
+    @contextmanager
+    def _critical(self) -> Iterator[None]:
+        main = threading.current_thread() is threading.main_thread()
+        if main:
+            self._depth += 1
+        try:
+            with self._lock:
+                if self._closed:
+                    raise LogError(f"log {str(self.path)!r} is closed")
+                yield
+        finally:
+            if main:
+                self._depth -= 1
+                if self._depth == 0 and self._pending_signal is not None:
+                    signum, self._pending_signal = self._pending_signal, None
+                    self._flush_now()
+                    _raise_for_signal(signum)
+
+    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
+        schema_id = self._schemas.get(schema)
+        if schema_id is None:
+            data = (ls.PSHAL_SCHEMAS[schema] if schema.startswith("pshal.")
+                    else ls.foxglove_schema(schema))
+            schema_id = self._writer.register_schema(schema, "jsonschema", data)
+            self._schemas[schema] = schema_id
+        channel_id = self._writer.register_channel(topic, "json", schema_id, dict(metadata))
+        self._channels[topic] = channel_id
+        return channel_id
+
+    def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
+              publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
+              ) -> None:
+        """Append one JSON message (already encoded) on ``topic``."""
+        with self._critical():
+            channel_id = self._channels.get(topic)
+            if channel_id is None:
+                channel_id = self._channel(topic, schema, channel_metadata)
+            self._writer.add_message(channel_id, log_ns, payload,
+                                     log_ns if publish_ns is None else publish_ns)
+            self.messages += 1
+            self._dirty = True
+            if time.monotonic() - self._last_flush >= self.flush_interval_s:
+                self._flush_locked()
+
+    def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
+                   publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
+                   ) -> None:
+        self.write(topic, schema, ls.dumps(message), log_ns, publish_ns, channel_metadata)
+
+    def add_metadata(self, name: str, data: Mapping[str, Any]) -> None:
+        """An MCAP metadata record (values that are not strings are stored as JSON)."""
+        with self._critical():
+            self._writer.add_metadata(name, {str(k): _metadata_value(v) for k, v in data.items()})
+
+    def _flush_locked(self) -> None:
+        self._writer.flush()
+        self._dirty = False
+        self._last_flush = time.monotonic()
+
+    def _flush_now(self) -> None:
+        with self._lock:
+            if not self._closed:
+                self._flush_locked()
+
+    def flush(self) -> None:
+        """Cut the current chunk and hand everything to the OS (survives ``kill -9``)."""
+        with self._critical():
+            self._flush_locked()
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self.flush_interval_s / 4):
+            with self._lock:
+                if (not self._closed and self._dirty
+                        and time.monotonic() - self._last_flush >= self.flush_interval_s):
+                    self._flush_locked()
+
+    def close(self) -> None:
+        """Write the summary and index and close the file. Safe to call more than once."""
+        if self._closed:
+            return
+        self._stop.set()
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._writer.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            finally:
+                self._file.close()
+        if self._flusher is not threading.current_thread():
+            self._flusher.join(timeout=2.0)
+        log.debug("log closed", path=str(self.path), messages=self.messages, ticks=self.ticks)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # -- what tools and controllers call ---------------------------------------------------
+    def tick(self, t: float) -> None:
+        """Mark one step of the controllers at time ``t`` (s): commands that follow are logged
+        at ``t`` and samples observed from now on become visible at ``t`` in a replay."""
+        ns = ls.to_ns(t)
+        self.now = t
+        self.ticks += 1
+        self.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+
+    def decision(self, robot_name: str, t: float, **fields: Any) -> None:
+        """Log one decision of ``robot_name``'s controller at ``t`` (s) on
+        ``/<robot>/decisions`` (see :class:`hal.decisions.DecisionSink`)."""
+        if "robot" in fields or "t" in fields:
+            raise ValueError("decision fields may not be called 'robot' or 't'")
+        ns = ls.to_ns(t)
+        self.write_json(ls.decision_topic(robot_name), "pshal.Decision",
+                        {"robot": robot_name, "t": t, **fields}, ns,
+                        channel_metadata={"robot": robot_name})
+
+    def log_text(self, message: str, t: float | None = None, level: int = 2,
+                 name: str = "pshal") -> None:
+        """A line on ``/log`` (foxglove.Log; level 1 debug … 5 fatal) at ``t`` (default: the
+        last tick)."""
+        ns = ls.to_ns(t if t is not None else (self.now or 0.0))
+        self.write_json(ls.LOG_TOPIC, "foxglove.Log", ls.fox_log(ns, level, message, name), ns)
+
+    def scene(self, scene: ls.SceneDescription | None,
+              robots: Sequence[tuple[str, Size2d, int | None]], t: float = 0.0) -> None:
+        """Draw the world (arena, beacons) and the robots on ``/scene`` (foxglove.SceneUpdate)."""
+        if not self.foxglove:
+            return
+        ns = ls.to_ns(t)
+        self.write_json(ls.SCENE_TOPIC, "foxglove.SceneUpdate",
+                        ls.fox_scene_update(scene, list(robots), ns), ns)
+
+
+def _raise_for_signal(signum: int) -> None:
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise SystemExit(128 + signum)
+
+
+def install_signal_handlers(
+    recorder: Recorder, signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)
+) -> Callable[[], None]:
+    """Make SIGINT and SIGTERM flush ``recorder`` and then stop the program the usual way
+    (``KeyboardInterrupt`` for SIGINT, ``SystemExit(128 + signum)`` otherwise), so the runner
+    stops the robots and the tool closes the log. For tools only (call from the main thread).
+    Returns a function that puts the previous handlers back."""
+    previous: dict[int, Any] = {}
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if recorder.closed:
+            _raise_for_signal(signum)
+        if recorder._depth > 0:          # in the middle of a write: finish it first
+            recorder._pending_signal = signum
+            return
+        recorder._flush_now()
+        _raise_for_signal(signum)
+
+    for signum in signals:
+        previous[signum] = signal.signal(signum, handler)
+
+    def restore() -> None:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+    return restore
+
+
+# -- recording robots ---------------------------------------------------------------------
+
+class _Recorded:
+    """A device wrapper: the HAL methods are overridden; anything else passes through."""
+
+    interface = ""
+
+    def __init__(self, inner: Any, owner: RecordedRobot, address: str) -> None:
+        self._inner = inner
+        self._owner = owner
+        self.address = address
+        self._last: Any = None
+        self._last_key: Any = None
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "_inner":
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+    def _new(self, sample: Any) -> bool:
+        if sample is None or sample is self._last:
+            return False
+        key = (sample.timestamp, getattr(sample, "id", None))
+        self._last = sample
+        if key == self._last_key:
+            return False
+        self._last_key = key
+        return True
+
+    def latest(self) -> Any:
+        sample = self._inner.latest()
+        if self._new(sample):
+            self._owner._record_sample(self.interface, self.address, sample)
+        return sample
+
+    def __repr__(self) -> str:
+        return f"Recorded({self._inner!r})"
+
+
+class _RecordedPosition2d(_Recorded):
+    interface = "position2d"
+
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        self._inner.set_cmd_vel(vx, va, vy)
+        self._owner._record_command(self.address, "cmd_vel", (float(vx), float(va), float(vy)))
+
+    def set_motor_power(self, on: bool) -> None:
+        self._inner.set_motor_power(on)
+        self._owner._record_command(self.address, "motor_power", (bool(on),))
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        self._inner.set_odometry(pose)
+        self._owner._record_command(self.address, "set_odometry",
+                                    (float(pose.x), float(pose.y), float(pose.yaw)))
+
+    def geometry(self) -> Position2dGeometry:
+        return self._inner.geometry()
+
+
+class _RecordedLaser(_Recorded):
+    interface = "laser"
+
+    def pose(self) -> Pose2d:
+        return self._inner.pose()
+
+
+class _RecordedBlobfinder(_Recorded):
+    interface = "blobfinder"
+
+
+class _RecordedFiducial(_Recorded):
+    interface = "fiducial"
+
+
+class _RecordedGroundTruth(_Recorded):
+    interface = "groundtruth"
+
+
+class _RecordedComms(_Recorded):
+    interface = "comms"
+
+    @property
+    def robot_id(self) -> int:
+        return int(self._inner.robot_id)
+
+    @property
+    def dropped(self) -> int:
+        return int(self._inner.dropped)
+
+    def send(self, payload: bytes) -> None:
+        self._inner.send(payload)
+        self._owner._record_command(self.address, "send", (bytes(payload),))
+
+    def receive(self) -> tuple[CommsMessage, ...]:
+        messages: tuple[CommsMessage, ...] = self._inner.receive()
+        if messages:
+            dropped = int(self._inner.dropped)
+            for message in messages:
+                self._owner._record_comms(self.address, message, dropped)
+        return messages
+
+    def latest(self) -> Any:
+        raise AttributeError("comms has no latest(); use receive()")
+
+
+_WRAPPERS: dict[str, type[_Recorded]] = {
+    "position2d": _RecordedPosition2d,
+    "laser": _RecordedLaser,
+    "blobfinder": _RecordedBlobfinder,
+    "fiducial": _RecordedFiducial,
+    "groundtruth": _RecordedGroundTruth,
+    "comms": _RecordedComms,
+}
+
+
+class RecordedRobot(Robot):
+    """A robot whose devices write what passes through them to a :class:`Recorder`.
+
+    ``inner`` is the wrapped robot. ``poll()`` reads every device once (not comms, whose
+    inbox belongs to the controller) so samples the controller skips are logged too.
+    """
+
+    def __init__(self, robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
+                 index: int | None = None, count: int | None = None) -> None:
+        self.inner = robot
+        self.recorder = recorder
+        self._clock = clock
+        self._last_time: float | None = None
+        self._truth: Pose2d | None = None
+        self._world_odom_sent = False
+        self._mounts: dict[str, Pose2d] = {}
+        self._footprint = DEFAULT_FOOTPRINT
+        wrapped: dict[str, Any] = {}
+        for address in robot.addresses:
+            interface, _ = parse_address(address)
+            wrapped[address] = _WRAPPERS[interface](robot.device(address), self, address)
+        super().__init__(robot.name, robot.id, wrapped)
+        self._pollable = [d for a, d in wrapped.items() if not a.startswith("comms")]
+        self._pollable.sort(key=lambda d: d.interface != "groundtruth")  # truth first: tf
+        self._describe(index, count)
+
+    def _describe(self, index: int | None, count: int | None) -> None:
+        info: dict[str, Any] = {"name": self.name, "id": self.id,
+                                "index": self.id if index is None else index,
+                                "addresses": list(self.addresses)}
+        if count is not None:
+            info["count"] = count
+        for address in self.addresses:
+            interface, _ = parse_address(address)
+            device = self.inner.device(address)
+            try:
+                if interface == "laser":
+                    mount = device.pose()
+                    self._mounts[address] = mount
+                    info[f"{address}.pose"] = [mount.x, mount.y, mount.yaw]
+                elif interface == "position2d":
+                    geometry = device.geometry()
+                    info[f"{address}.geometry"] = ls.encode_geometry(geometry)
+                    if address == "position2d:0":
+                        self._footprint = geometry.size
+                elif interface == "comms":
+                    info[f"{address}.robot_id"] = int(device.robot_id)
+            except (PshalError, AttributeError, NotImplementedError) as exc:
+                log.debug("device description unavailable", robot=self.name, address=address,
+                          error=str(exc))
+        self.recorder.add_metadata(ls.ROBOT_METADATA_PREFIX + self.name, info)
+
+    @property
+    def footprint(self) -> Size2d:
+        return self._footprint
+
+    def poll(self) -> None:
+        for device in self._pollable:
+            device.latest()
+
+    # -- writing --------------------------------------------------------------------------
+    def _seen(self, sample_time: float) -> float:
+        if self._clock is not None:
+            return self._clock.now()
+        if self.recorder.now is not None:
+            return self.recorder.now
+        return sample_time
+
+    def _record_sample(self, interface: str, address: str, sample: Any) -> None:
+        rec = self.recorder
+        t = sample.timestamp
+        ns, seen = ls.to_ns(t), ls.to_ns(self._seen(t))
+        self._last_time = t if self._last_time is None else max(self._last_time, t)
+        meta = {"robot": self.name, "address": address}
+        rec.write_json(ls.sample_topic(self.name, address), ls.SAMPLE_SCHEMAS[interface],
+                       ls.ENCODERS[interface](sample), ns, seen, meta)
+        if not rec.foxglove:
+            return
+        name = self.name
+        if interface == "laser":
+            mount = self._mounts.get(address, Pose2d())
+            rec.write_json(ls.sample_topic(name, address) + "/scan", "foxglove.LaserScan",
+                           ls.fox_laser_scan(sample, ns, f"{name}/base_link", mount), ns, seen,
+                           meta)
+        elif interface == "position2d" and address == "position2d:0":
+            odom = sample.pose
+            rec.write_json(ls.sample_topic(name, address) + "/pose", "foxglove.PoseInFrame",
+                           ls.fox_pose_in_frame(odom, ns, f"{name}/odom"), ns, seen, meta)
+            tf = f"/{name}/tf"
+            if self._truth is not None:
+                world_odom = self._truth.compose(ls.inverse(odom))
+                rec.write_json(tf, "foxglove.FrameTransform",
+                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", world_odom, ns),
+                               ns, seen, meta)
+            elif not self._world_odom_sent:
+                rec.write_json(tf, "foxglove.FrameTransform",
+                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", Pose2d(), ns),
+                               ns, seen, meta)
+                self._world_odom_sent = True
+            rec.write_json(tf, "foxglove.FrameTransform",
+                           ls.fox_transform(f"{name}/odom", f"{name}/base_link", odom, ns),
+                           ns, seen, meta)
+        elif interface == "groundtruth":
+            self._truth = sample.pose
+            rec.write_json(ls.sample_topic(name, address) + "/pose", "foxglove.PoseInFrame",
+                           ls.fox_pose_in_frame(sample.pose, ns, ls.WORLD_FRAME), ns, seen,
+                           meta)
+
+    def _record_comms(self, address: str, message: CommsMessage, dropped: int) -> None:
+        seen = self._seen(message.timestamp)
+        self.recorder.write_json(ls.sample_topic(self.name, address), "pshal.CommsMessage",
+                                 ls.encode_comms(message, dropped), ls.to_ns(message.timestamp),
+                                 ls.to_ns(seen), {"robot": self.name, "address": address})
+
+    def _record_command(self, address: str, command: str, args: tuple[Any, ...]) -> None:
+        if self._clock is not None:
+            t = self._clock.now()
+        elif self.recorder.now is not None:
+            t = self.recorder.now
+        else:
+            t = self._last_time or 0.0
+        ns = ls.to_ns(t)
+        self.recorder.write_json(ls.command_topic(self.name, address, command),
+                                 ls.COMMAND_SCHEMAS[command], ls.encode_command(command, args),
+                                 ns, ns, {"robot": self.name, "address": address,
+                                          "command": command})
+
+
+def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
+                 index: int | None = None, count: int | None = None) -> RecordedRobot:
+    """Wrap ``robot`` so everything its devices produce and receive is logged.
+
+    Commands are logged at ``clock.now()`` if a clock is given, else at the recorder's last
+    tick, else at the newest sample time seen. ``index``/``count`` are the robot's place in
+    its run (for the per-robot random streams a replay recreates; default: its id)."""
+    return RecordedRobot(robot, recorder, clock=clock, index=index, count=count)
+
+
+# -- recording backends -------------------------------------------------------------------
+
+class RecordingBackend:
+    """A backend whose robots are recorded (see :func:`record_backend`). Everything else
+    (attributes such as the simulator's ``timing``) is passed through to ``inner``."""
+
+    def __init__(self, inner: Backend, recorder: Recorder,
+                 scene: ls.SceneDescription | None = None) -> None:
+        self.inner = inner
+        self.recorder = recorder
+        self.scene_description = scene
+        n = len(inner.robots)
+        self._robots = [record_robot(r, recorder, index=i, count=n)
+                        for i, r in enumerate(inner.robots)]
+        self._scene_written = False
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    @property
+    def robots(self) -> Sequence[RecordedRobot]:
+        return self._robots
+
+    @property
+    def clock(self) -> Clock:
+        return self.inner.clock
+
+    def poll(self) -> None:
+        for robot in self._robots:
+            robot.poll()
+
+    def configure(self) -> None:
+        self.inner.configure()
+        self.poll()
+        if not self._scene_written:
+            self._scene_written = True
+            robots = [(r.name, r.footprint, None) for r in self._robots]
+            self.recorder.scene(self.scene_description, robots, self.inner.clock.now())
+
+    def activate(self) -> None:
+        self.inner.activate()
+        self.poll()
+
+    def deactivate(self) -> None:
+        self.inner.deactivate()
+
+    def close(self) -> None:
+        try:
+            self.inner.close()
+        finally:
+            self.recorder.close()
+
+    def check(self) -> None:
+        """The runner's once-per-tick call on wall-time backends: also marks a tick."""
+        self.inner.check()
+        self.recorder.tick(self.inner.clock.now())
+        self.poll()
+
+
+class RecordingSteppedBackend(RecordingBackend):
+    """A recorded :class:`~hal.backend.SteppedBackend`: each step is a tick."""
+
+    inner: SteppedBackend
+
+    @property
+    def dt_s(self) -> float:
+        return self.inner.dt_s
+
+    def step(self) -> None:
+        self.inner.step()
+        self.recorder.tick(self.inner.clock.now())
+        self.poll()
+
+    def check(self) -> None:
+        self.inner.check()
+
+
+def record_backend(
+    backend: Backend,
+    path: str | Path,
+    metadata: Mapping[str, Any] | None = None,
+    *,
+    scene: ls.SceneDescription | None = None,
+    foxglove: bool = True,
+    flush_interval_s: float = 0.5,
+) -> tuple[RecordingBackend, Recorder]:
+    """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
+    place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
+
+    ``scene`` defaults to what the backend tells (:meth:`SceneDescription.from_backend`:
+    the simulator's arena and beacons). Closing the returned backend closes the log."""
+    recorder = Recorder(path, metadata, foxglove=foxglove, flush_interval_s=flush_interval_s)
+    recorder.add_metadata("pshal.backend", {
+        "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
+        "robot_count": len(backend.robots),
+        "dt_s": getattr(backend, "dt_s", None),
+    })
+    if scene is None:
+        scene = ls.SceneDescription.from_backend(backend)
+    cls = RecordingSteppedBackend if isinstance(backend, SteppedBackend) else RecordingBackend
+    return cls(backend, recorder, scene), recorder
