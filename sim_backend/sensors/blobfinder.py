@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from hal.interfaces.blobfinder import Blob
 from sim_backend.sensors.laser import sensor_poses
-from sim_backend.sensors.raycast import cast_rays
+from sim_backend.sensors.raycast import Kernel, cast_fan
 from sim_backend.sensors.scene import Scene
 
 
@@ -96,13 +96,19 @@ def blobfinder_scans(
     robot_poses: npt.ArrayLike,
     spec: BlobfinderSpec,
     exclude_owner: npt.ArrayLike,
+    *,
+    kernel: Kernel | None = None,
 ) -> list[tuple[Blob, ...]]:
     """The blobs each robot's camera sees, left to right; one tuple per robot."""
     origin, heading = sensor_poses(robot_poses, 0.0, 0.0, spec.pan)
     n, w = origin.shape[0], spec.width
-    angles = heading[:, None] + spec.column_angles[None, :]
-    dist, seg = cast_rays(scene, origin, angles, spec.range, exclude_owner)
-    colors = np.where(seg >= 0, scene.color[np.maximum(seg, 0)], 0)
+    # Cast right to left (increasing angle) through the column centres, then flip so that
+    # column 0 is the leftmost.
+    step = spec.fov / w
+    dist, seg = cast_fan(scene, origin, heading - spec.fov / 2 + step / 2, step, w, spec.range,
+                         exclude_owner, kernel=kernel)
+    dist = dist[:, ::-1]
+    colors = np.append(scene.color, np.uint32(0))[seg[:, ::-1]]
     ids = _channel_ids(colors, spec.channels)
     out: list[list[Blob]] = [[] for _ in range(n)]
     if n == 0 or not (ids >= 0).any():

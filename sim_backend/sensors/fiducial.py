@@ -22,8 +22,9 @@ import numpy as np
 import numpy.typing as npt
 
 from hal.interfaces.fiducial import FiducialItem
+from sim_backend.sensors import _compiled, raycast
 from sim_backend.sensors.laser import sensor_poses
-from sim_backend.sensors.raycast import cast_rays
+from sim_backend.sensors.raycast import Kernel, cast_rays
 from sim_backend.sensors.scene import Scene
 
 #: A first hit this close (m) before the beacon centre still counts as line of sight.
@@ -56,6 +57,8 @@ def fiducial_scans(
     exclude_owner: npt.ArrayLike,
     beacon_xy: npt.ArrayLike,
     beacon_ids: npt.ArrayLike,
+    *,
+    kernel: Kernel | None = None,
 ) -> list[tuple[FiducialItem, ...]]:
     """The beacons each robot's sensor detects; one tuple per robot, in beacon order."""
     origin, heading = sensor_poses(robot_poses, spec.pose_x, 0.0, spec.pose_yaw)
@@ -71,6 +74,33 @@ def fiducial_scans(
                          f"expected ({n},)")
     if n == 0 or xy.shape[0] == 0:
         return [()] * n
+    if raycast.resolve_kernel(kernel) == "numba":
+        k = xy.shape[0]
+        seen = np.empty((n, k), dtype=np.bool_)
+        rng_m = np.empty((n, k))
+        bearing = np.empty((n, k))
+        _compiled.fiducial(scene.a, scene.b, scene.owner, scene.beacon,
+                           np.ascontiguousarray(origin[:, 0]), np.ascontiguousarray(origin[:, 1]),
+                           heading, exclude, np.ascontiguousarray(xy[:, 0]),
+                           np.ascontiguousarray(xy[:, 1]), float(spec.range_min),
+                           float(spec.range_max), spec.fov / 2, LOS_TOLERANCE_M, seen, rng_m,
+                           bearing)
+        ri, ki = np.nonzero(seen)
+        ranges, bearings = rng_m[ri, ki], bearing[ri, ki]
+    else:
+        ri, ki, ranges, bearings = _visible_numpy(scene, origin, heading, exclude, xy, spec)
+    out: list[list[FiducialItem]] = [[] for _ in range(n)]
+    for r, k, rr, bb in zip(ri.tolist(), ki.tolist(), ranges.tolist(), bearings.tolist(),
+                            strict=True):
+        fid = int(ids[k]) if rr < spec.range_max_id else -1
+        out[r].append(FiducialItem.from_polar(fid, rr, bb, 0.0))
+    return [tuple(items) for items in out]
+
+
+def _visible_numpy(scene: Scene, origin: np.ndarray, heading: np.ndarray, exclude: np.ndarray,
+                   xy: np.ndarray, spec: FiducialSpec
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Robot and beacon index, range and bearing of every detection (numpy kernel)."""
     dx = xy[None, :, 0] - origin[:, None, 0]
     dy = xy[None, :, 1] - origin[:, None, 1]
     rng_m = np.hypot(dx, dy)
@@ -80,16 +110,11 @@ def fiducial_scans(
     cand &= np.abs(bearing) <= spec.fov / 2
     ri, ki = np.nonzero(cand)
     if ri.size == 0:
-        return [()] * n
+        return ri, ki, rng_m[ri, ki], bearing[ri, ki]
     dist, seg = cast_rays(scene, origin[ri], direction[ri, ki][:, None], spec.range_max + 1.0,
-                          exclude[ri])
+                          exclude[ri], kernel="numpy")
     d, s = dist[:, 0], seg[:, 0]
     visible = (s < 0) | (d >= rng_m[ri, ki] - LOS_TOLERANCE_M)
     visible |= scene.beacon[np.maximum(s, 0)] == ki
-    out: list[list[FiducialItem]] = [[] for _ in range(n)]
-    for r, k, rr, bb in zip(ri[visible].tolist(), ki[visible].tolist(),
-                            rng_m[ri, ki][visible].tolist(), bearing[ri, ki][visible].tolist(),
-                            strict=True):
-        fid = int(ids[k]) if rr < spec.range_max_id else -1
-        out[r].append(FiducialItem.from_polar(fid, rr, bb, 0.0))
-    return [tuple(items) for items in out]
+    ri, ki = ri[visible], ki[visible]
+    return ri, ki, rng_m[ri, ki], bearing[ri, ki]

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sim_backend.sensors.raycast import cast_rays
+from sim_backend.sensors.raycast import Kernel, cast_fan
 from sim_backend.sensors.scene import Scene
 
 
@@ -82,6 +82,8 @@ def laser_scans(
     spec: LaserSpec,
     exclude_owner: npt.ArrayLike,
     rng: np.random.Generator | None = None,
+    *,
+    kernel: Kernel | None = None,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
     """One scan per robot: ``ranges (N, samples) float32`` metres and ``intensity (N, samples)
     uint8``.
@@ -92,12 +94,14 @@ def laser_scans(
     whether it hits or not, so the random stream does not depend on the geometry.
     """
     origin, heading = sensor_poses(robot_poses, spec.pose_x, spec.pose_y, spec.pose_yaw)
-    angles = heading[:, None] + spec.bearings[None, :]
-    dist, seg = cast_rays(scene, origin, angles, spec.max_range, exclude_owner)
-    hit = seg >= 0
-    ranges = np.where(hit, dist, spec.max_range)
+    step = spec.resolution if spec.samples > 1 else 0.0
+    dist, seg = cast_fan(scene, origin, heading + spec.min_angle, step, spec.samples,
+                         spec.max_range, exclude_owner, kernel=kernel)
+    # A miss is inf, so clipping to max_range also gives Player's "no hit → max_range".
+    ranges = np.minimum(dist, spec.max_range)
     if spec.range_noise_sd > 0 and rng is not None:
         noise = rng.normal(0.0, spec.range_noise_sd, size=ranges.shape)
-        ranges = np.where(hit, np.clip(ranges + noise, 0.0, spec.max_range), ranges)
-    intensity = np.where(hit, scene.reflect[np.maximum(seg, 0)], 0).astype(np.uint8)
+        ranges = np.where(seg >= 0, np.clip(ranges + noise, 0.0, spec.max_range), ranges)
+    # seg = -1 picks the appended 0: no hit, no intensity.
+    intensity = np.append(scene.reflect, np.uint8(0))[seg]
     return ranges.astype(np.float32), intensity

@@ -21,14 +21,28 @@ Edge cases, decided once here:
 Segments are culled per ray origin by their bounding box against the square of side
 ``2 max_range`` round the origin before any ray is tested, which is what keeps 500 robots in a
 large world affordable.
+
+Two implementations give the same answers: compiled loops (:mod:`._compiled`, numba) when numba
+is installed, which is the default, and plain numpy otherwise. ``kernel="numpy"`` or
+``"numba"`` picks one explicitly (tests compare them; the benchmark times both).
 """
 
 from __future__ import annotations
 
+import functools
+import math
+from typing import Literal
+
 import numpy as np
 import numpy.typing as npt
 
+from sim_backend.sensors import _compiled
 from sim_backend.sensors.scene import Scene
+
+Kernel = Literal["numba", "numpy"]
+
+#: The kernel used when none is asked for: numba's if it is installed.
+DEFAULT_KERNEL: Kernel = "numba" if _compiled.AVAILABLE else "numpy"
 
 #: A hit closer than this (metres) to the ray's origin is ignored (self-intersection rule).
 T_EPSILON_M = 1e-9
@@ -74,12 +88,26 @@ def candidate_segments(scene: Scene, origins: np.ndarray, max_range: float,
     return cand
 
 
+def resolve_kernel(kernel: Kernel | None) -> Kernel:
+    """The kernel to use: ``kernel``, or :data:`DEFAULT_KERNEL` when ``None``."""
+    if kernel is None:
+        return DEFAULT_KERNEL
+    if kernel == "numba" and not _compiled.AVAILABLE:
+        raise ValueError("kernel 'numba' asked for, but numba is not installed "
+                         "(pip install numba, or use kernel='numpy')")
+    if kernel not in ("numba", "numpy"):
+        raise ValueError(f"kernel {kernel!r}; expected 'numba' or 'numpy'")
+    return kernel
+
+
 def cast_rays(
     scene: Scene,
     origins: npt.ArrayLike,
     angles: npt.ArrayLike,
     max_range: float,
     exclude_owner: npt.ArrayLike,
+    *,
+    kernel: Kernel | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """Nearest hit of every ray: ``dist (R, B)`` metres and ``seg (R, B)`` segment index.
 
@@ -88,6 +116,75 @@ def cast_rays(
     exclude nothing). No hit within ``max_range`` → ``dist = inf``, ``seg = -1``.
     """
     o, th, ex = _validate(origins, angles, max_range, exclude_owner)
+    rows, beams = th.shape
+    if resolve_kernel(kernel) == "numba":
+        dist = np.empty((rows, beams))
+        seg = np.empty((rows, beams), dtype=np.int64)
+        _compiled.rays(scene.a, scene.b, scene.owner, np.ascontiguousarray(o[:, 0]),
+                       np.ascontiguousarray(o[:, 1]), np.cos(th), np.sin(th), float(max_range),
+                       ex, dist, seg)
+        return dist, seg
+    return _cast_rays_numpy(scene, o, th, float(max_range), ex)
+
+
+@functools.lru_cache(maxsize=64)
+def _fan_directions(step: float, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos, sin of ``i * step`` for ``i < count`` (read-only, cached per fan shape)."""
+    rel = np.arange(count, dtype=np.float64) * step
+    c, s = np.cos(rel), np.sin(rel)
+    c.setflags(write=False)
+    s.setflags(write=False)
+    return c, s
+
+
+def cast_fan(
+    scene: Scene,
+    origins: npt.ArrayLike,
+    start: npt.ArrayLike,
+    step: float,
+    count: int,
+    max_range: float,
+    exclude_owner: npt.ArrayLike,
+    *,
+    kernel: Kernel | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """:func:`cast_rays` for evenly spaced rays: ray ``i`` of row ``r`` points at
+    ``start[r] + i * step`` (world frame, ``step > 0`` rad, ``i < count``).
+
+    The compiled kernel tests each ray only against the segments whose subtended angle contains
+    it, which is what makes the laser and the blobfinder cheap.
+    """
+    if not (isinstance(count, int | np.integer) and count >= 1):
+        raise ValueError(f"cast_fan: count {count!r}; expected an integer ≥ 1")
+    if not (step > 0 or (count == 1 and step == 0)):
+        raise ValueError(f"cast_fan: step {step!r}; expected > 0 rad")
+    th0 = np.asarray(start, dtype=np.float64)
+    if th0.ndim != 1:
+        raise ValueError(f"cast_fan: start has shape {th0.shape}; expected (R,)")
+    if resolve_kernel(kernel) == "numpy":
+        angles = th0[:, None] + np.arange(count, dtype=np.float64) * step
+        return cast_rays(scene, origins, angles, max_range, exclude_owner, kernel="numpy")
+    o = np.asarray(origins, dtype=np.float64)
+    ex = np.asarray(exclude_owner, dtype=np.int64)
+    rows = th0.shape[0]
+    if o.shape != (rows, 2) or ex.shape != (rows,):
+        raise ValueError(f"cast_fan: origins {o.shape} / exclude_owner {ex.shape}; expected "
+                         f"({rows}, 2) / ({rows},), one per start angle")
+    if not (math.isfinite(max_range) and max_range > 0):
+        raise ValueError(f"cast_fan: max_range {max_range!r}; expected a finite value > 0 m")
+    if not (np.isfinite(o).all() and np.isfinite(th0).all()):
+        raise ValueError("cast_fan: origins and start angles must be finite")
+    cos_i, sin_i = _fan_directions(float(step), int(count))
+    dist = np.empty((rows, count))
+    seg = np.empty((rows, count), dtype=np.int64)
+    _compiled.fan(scene.a, scene.b, scene.owner, np.ascontiguousarray(o[:, 0]),
+                  np.ascontiguousarray(o[:, 1]), th0, cos_i, sin_i, float(step),
+                  float(max_range), ex, dist, seg)
+    return dist, seg
+
+
+def _cast_rays_numpy(scene: Scene, o: np.ndarray, th: np.ndarray, max_range: float,
+                     ex: np.ndarray) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     rows, beams = th.shape
     dist = np.full((rows, beams), np.inf)
     seg = np.full((rows, beams), -1, dtype=np.int64)

@@ -42,8 +42,8 @@ def _frozen(value: npt.ArrayLike, dtype: npt.DTypeLike, name: str, where: str) -
     except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{where}: field {name!r} is not convertible to {np.dtype(dtype)}: "
                          f"{exc}") from exc
-    if array.flags.writeable and not array.flags.owndata:
-        array = array.copy()
+    if not array.flags.c_contiguous or (array.flags.writeable and not array.flags.owndata):
+        array = np.ascontiguousarray(array).copy()
     array.setflags(write=False)
     return array
 

@@ -1,0 +1,94 @@
+"""The compiled and the numpy kernels agree ray for ray on random scenes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim_backend.sensors import _compiled
+from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
+from sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
+from sim_backend.sensors.laser import LaserSpec, laser_scans
+from sim_backend.sensors.raycast import cast_fan, cast_rays
+from sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
+
+pytestmark = pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba not installed")
+
+
+def random_scene(seed: int, segments: int = 40, owners: int = 5) -> Scene:
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-6, 6, size=(segments, 2))
+    b = a + rng.uniform(-3, 3, size=(segments, 2))
+    owner = rng.integers(-1, owners, size=segments)
+    return Scene(a, b, owner, np.zeros(segments), np.zeros(segments), np.full(segments, -1))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cast_rays_kernels_agree(seed: int) -> None:
+    scene = random_scene(seed)
+    rng = np.random.default_rng(100 + seed)
+    origins = rng.uniform(-6, 6, size=(12, 2))
+    angles = rng.uniform(-10, 10, size=(12, 33))
+    exclude = rng.integers(-1, 5, size=12)
+    d_np, s_np = cast_rays(scene, origins, angles, 7.0, exclude, kernel="numpy")
+    d_nb, s_nb = cast_rays(scene, origins, angles, 7.0, exclude, kernel="numba")
+    np.testing.assert_allclose(d_nb, d_np, rtol=1e-12)
+    np.testing.assert_array_equal(s_nb, s_np)
+    assert (s_np >= 0).mean() > 0.3  # the comparison is about hits, not only misses
+
+
+@pytest.mark.parametrize(("step_deg", "count"), [(0.5, 361), (7.0, 52), (3.0, 250), (1.0, 1)])
+def test_cast_fan_kernels_agree_also_for_fans_beyond_a_full_turn(step_deg: float,
+                                                                  count: int) -> None:
+    scene = random_scene(7)
+    rng = np.random.default_rng(8)
+    origins = rng.uniform(-6, 6, size=(9, 2))
+    start = rng.uniform(-7, 7, size=9)
+    exclude = rng.integers(-1, 5, size=9)
+    step = math.radians(step_deg)
+    d_np, s_np = cast_fan(scene, origins, start, step, count, 9.0, exclude, kernel="numpy")
+    d_nb, s_nb = cast_fan(scene, origins, start, step, count, 9.0, exclude, kernel="numba")
+    np.testing.assert_allclose(d_nb, d_np, rtol=1e-9)
+    np.testing.assert_array_equal(s_nb, s_np)
+
+
+def fleet(seed: int) -> tuple[Scene, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    walls = polyline_segments([[-5, -4], [5, -4], [5, 4], [-5, 4]], closed=True)
+    beacons = rng.uniform(-4, 4, size=(6, 2))
+    static = static_geometry(walls, beacons, beacon_size=0.15, beacon_reflect=3)
+    poses = np.column_stack((rng.uniform(-4.5, 4.5, 12), rng.uniform(-3.5, 3.5, 12),
+                             rng.uniform(-math.pi, math.pi, 12)))
+    return build_scene(static, poses, 0.44, 0.38, origin_x=-0.04), poses, beacons
+
+
+def test_laser_kernels_agree_on_a_fleet() -> None:
+    scene, poses, _ = fleet(3)
+    exclude = np.arange(len(poses))
+    r_np, i_np = laser_scans(scene, poses, LaserSpec(), exclude, kernel="numpy")
+    r_nb, i_nb = laser_scans(scene, poses, LaserSpec(), exclude, kernel="numba")
+    np.testing.assert_allclose(r_nb, r_np, atol=1e-6)
+    np.testing.assert_array_equal(i_nb, i_np)
+    assert i_np.any()
+
+
+def test_blobfinder_kernels_agree_on_a_fleet() -> None:
+    scene, poses, _ = fleet(4)
+    exclude = np.arange(len(poses))
+    b_np = blobfinder_scans(scene, poses, BlobfinderSpec(), exclude, kernel="numpy")
+    b_nb = blobfinder_scans(scene, poses, BlobfinderSpec(), exclude, kernel="numba")
+    assert [[(b.color, b.left, b.right, b.top) for b in v] for v in b_nb] == \
+        [[(b.color, b.left, b.right, b.top) for b in v] for v in b_np]
+    assert sum(len(v) for v in b_np) > 0
+
+
+def test_fiducial_kernels_agree_on_a_fleet() -> None:
+    scene, poses, beacons = fleet(5)
+    exclude = np.arange(len(poses))
+    ids = np.arange(len(beacons))
+    f_np = fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, ids, kernel="numpy")
+    f_nb = fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, ids, kernel="numba")
+    assert [[i.id for i in v] for v in f_nb] == [[i.id for i in v] for v in f_np]
+    assert sum(len(v) for v in f_np) > 0
