@@ -317,11 +317,13 @@ class P2osDriver:
                 self._odometry.set_pose(pose)
 
     def reset_odometry(self) -> None:
+        """SETO: the robot zeroes its odometry and any local offset is dropped; samples read
+        zero from the first SIP the robot sends after receiving it (≤ one cycle)."""
         with self._cmd.done:
             self._cmd.reset_odometry = True
         with self._odom_lock:
             if self._odometry is not None:
-                self._odometry.set_pose(Pose2d())
+                self._odometry.clear_offset()
 
     # -- connection --------------------------------------------------------------------------
     def _open_port(self, baud: int) -> Any:

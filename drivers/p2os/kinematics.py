@@ -73,6 +73,10 @@ class Odometry:
         """Make the current pose read as ``pose`` (Player's SET_ODOM: local offsets only)."""
         self._offset = pose.compose(inverse(self.raw_pose()))
 
+    def clear_offset(self) -> None:
+        """Report the robot's own pose again (after SETO zeroes it)."""
+        self._offset = Pose2d()
+
     def update(self, sip: Sip) -> tuple[Pose2d, Velocity2d, bool]:
         x = sip.xpos & (POS_MODULUS - 1)
         y = sip.ypos & (POS_MODULUS - 1)

@@ -50,3 +50,9 @@ def wait_for_sips(driver: P2osDriver, n: int = 2, timeout_s: float = 2.0) -> boo
     """Wait until ``n`` more SIPs have been decoded."""
     start = driver.counters.sips
     return wait_until(lambda: driver.counters.sips >= start + n, timeout_s)
+
+
+def fake_robot(**kwargs: Any) -> FakeP2osRobot:
+    """A fake robot streaming SIPs every 50 ms (P2OS's fast cycle) to keep the tests short."""
+    kwargs.setdefault("sip_period_s", 0.05)
+    return FakeP2osRobot(**kwargs)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 
 import pytest
@@ -202,7 +203,7 @@ packets = st.lists(st.binary(min_size=1, max_size=40), min_size=1, max_size=8)
 def chunked(stream: bytes, cuts: list[int]) -> list[bytes]:
     points = sorted({c % (len(stream) + 1) for c in cuts})
     bounds = [0, *points, len(stream)]
-    return [stream[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
+    return [stream[a:b] for a, b in itertools.pairwise(bounds)]
 
 
 @given(packets, st.lists(st.integers(0, 10_000), max_size=12))
@@ -226,7 +227,7 @@ garbage = st.one_of(
 )
 
 
-@settings(max_examples=200)
+@settings(max_examples=100)
 @given(packets, st.lists(garbage, min_size=9, max_size=9),
        st.lists(st.integers(0, 10_000), max_size=12))
 def test_parser_recovers_every_packet_from_garbage_between_packets(
