@@ -34,7 +34,8 @@ from sim_backend.worldfile import OdometryConfig
 
 F64 = npt.NDArray[np.float64]
 
-_BLOCK = 512
+#: Normals drawn per refill, all robots together (the block covers 8192 / N ticks).
+_BLOCK_VALUES = 8192
 
 
 class Odometry:
@@ -52,6 +53,7 @@ class Odometry:
         self._noisy = (config.trans_noise > 0 or config.rot_noise > 0
                        or config.drift_noise > 0)
         self._block: list[list[list[float]]] = []
+        self._block_ticks = max(4, min(256, _BLOCK_VALUES // max(len(self._poses), 1)))
         self._k = 0
 
     @property
@@ -65,7 +67,7 @@ class Odometry:
     def _normals(self) -> list[list[float]]:
         """Two standard normals per robot for this tick, from each robot's own stream."""
         if self._k >= len(self._block):
-            self._block = np.stack([g.standard_normal((_BLOCK, 2)) for g in self._rngs],
+            self._block = np.stack([g.standard_normal((self._block_ticks, 2)) for g in self._rngs],
                                    axis=1).tolist()
             self._k = 0
         z = self._block[self._k]

@@ -9,8 +9,9 @@ something stronger (a wall, a heavier push) is in the way. Arena walls, extra wa
 are static shapes.
 
 Commands are applied once per tick. The control body's linear velocity points along the chord
-of the arc the commanded (vx, va) would drive during the tick (heading + va·dt/2, length
-scaled by sinc(va·dt/2)), so a free robot follows the ideal differential-drive arc.
+of the arc the commanded (vx, va) drives in one tick (length scaled by sinc(va·dt/2),
+direction the heading when the command takes effect + va·dt/2), so a free robot follows the
+ideal differential-drive arc, whatever the number of sub-steps.
 
 pymunk moves a body with the velocity solved in the *previous* sub-step, so a command takes
 effect one sub-step late (50 ms at 2 sub-steps per 100 ms tick): a robot starting from rest
@@ -118,18 +119,23 @@ class Physics:
         per robot."""
         return [(*b.position, b.angle) for b in self.bodies]
 
-    def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float]) -> None:
+    def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float],
+             previous_va: Sequence[float]) -> None:
         """Advance one tick with robot-frame commands ``vx`` (m/s), ``va`` (rad/s); ``yaw``
-        is each robot's current heading (rad)."""
+        is each robot's current heading (rad), ``previous_va`` the turn rate commanded in the
+        previous tick (still in force during the first sub-step)."""
         dt = self.dt_s
         hdt = 0.5 * dt
+        lag_s = dt / self.substeps
         sin, cos = math.sin, math.cos
         # One Python pass per robot is unavoidable (pymunk bodies are Python objects); the
         # arithmetic rides along in it, cheaper than numpy's per-call cost at small N.
-        for control, v, w, th in zip(self.controls, vx, va, yaw, strict=True):
+        for control, v, w, th, pw in zip(self.controls, vx, va, yaw, previous_va,
+                                         strict=True):
             half = w * hdt
             speed = v * sin(half) / half if half else v
-            heading = th + half
+            # The command acts from one sub-step on, when the heading is th + pw·lag.
+            heading = th + pw * lag_s + half
             control.velocity = (speed * cos(heading), speed * sin(heading))
             control.angular_velocity = w
         sub = dt / self.substeps

@@ -31,7 +31,8 @@ from sim_backend.worldfile import WorldSpec
 
 F64 = npt.NDArray[np.float64]
 
-_NOISE_BLOCK = 64
+#: Laser normals drawn per refill, all robots together (at most 64 ticks' worth).
+_NOISE_VALUES = 1 << 20
 
 
 def static_geometry_of(spec: WorldSpec) -> StaticGeometry:
@@ -92,8 +93,9 @@ class Sensing:
     def _laser_noise(self) -> npt.NDArray[np.float32]:
         if self._k >= self._noise.shape[0]:
             samples, sd = self.spec.laser.samples, self.spec.laser.range_noise
+            ticks = max(1, min(64, _NOISE_VALUES // max(self.n * samples, 1)))
             self._noise = np.stack(
-                [(g.standard_normal((_NOISE_BLOCK, samples)) * sd).astype(np.float32)
+                [(g.standard_normal((ticks, samples)) * sd).astype(np.float32)
                  for g in self._laser_rngs], axis=1)
             self._k = 0
         z = self._noise[self._k]

@@ -23,13 +23,14 @@ One ``step()`` advances the simulated clock by ``interval_sim`` (100 ms by defau
 "blobfinder", "fiducial", "comms").
 
 **Stall.** A robot stalls in a tick when it is commanded to move (|vx| ≥ 1 mm/s or
-|va| ≥ 0.001 rad/s, motors on) and, along a commanded axis, it achieved less than
-``stall_ratio`` (default 0.5) of the motion it should have achieved in the tick: forward
-displacement in its own frame for translation, rotation for turning, signs respected (being
-pushed backwards stalls). "Should have" accounts for the physics' one-sub-step command lag
-(``(lag·previous + (1 − lag)·current command)·dt``, see :mod:`.physics`), so a robot starting
-from rest does not stall, and a robot driven into a wall stalls from the first tick it is
-held there.
+|va| ≥ 0.001 rad/s, motors on) and, along a commanded axis, its motion in the tick fell short of
+the expected motion by more than ``(1 − stall_ratio)`` of the commanded motion (stall_ratio
+0.5 by default: it lost more than half): ``sign(v)·(expected − achieved) > (1 − ratio)·|v|·dt``
+for translation (forward displacement in its own frame) and likewise for rotation. Expected
+motion accounts for the physics' one-sub-step command lag (``(lag·previous + (1 − lag)·current
+command)·dt``, see :mod:`.physics`), so starting, stopping and reversing never stall, being
+pushed backwards does, and a robot driven into a wall stalls from the first tick it is held
+there.
 
 **Lifecycle.** ``configure`` computes the first samples (time 0), so controllers see data before
 the first step; ``activate`` clears commands and lets them drive; ``deactivate`` zeroes every
@@ -248,25 +249,26 @@ class SimBackend:
         else:
             vx = va = [0.0] * n
         before = self._truth_raw
-        physics.step(vx, va, [t for _, _, t in before])
+        physics.step(vx, va, [t for _, _, t in before], self._applied[1])
         after = physics.poses()
         self._truth_raw = after
         motion = robot_frame_motion(before, after)
         self.odometry.update(motion)
         dt = self.spec.dt_s
         inv = 1.0 / dt
-        ratio = self.spec.model.stall_ratio
+        slack = 1.0 - self.spec.model.stall_ratio
         lag = physics.lag_fraction
+        keep = 1.0 - lag
         stall = []
         for v, w, pv, pw, (f, _, r) in zip(vx, va, self._applied[0], self._applied[1], motion,
                                            strict=True):
             stalled = False
             if v >= STALL_MIN_SPEED or v <= -STALL_MIN_SPEED:
-                want = ratio * (lag * pv + (1.0 - lag) * v) * dt
-                stalled = (f < want) if v > 0 else (f > want)
+                short = (lag * pv + keep * v) * dt - f       # shortfall, signed like v
+                stalled = (short if v > 0 else -short) > slack * abs(v) * dt
             if not stalled and (w >= STALL_MIN_TURN or w <= -STALL_MIN_TURN):
-                want = ratio * (lag * pw + (1.0 - lag) * w) * dt
-                stalled = (r < want) if w > 0 else (r > want)
+                short = (lag * pw + keep * w) * dt - r
+                stalled = (short if w > 0 else -short) > slack * abs(w) * dt
             stall.append(stalled)
         self._applied = (vx, va)
         self._stall = stall
