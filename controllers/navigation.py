@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -53,54 +54,64 @@ class PoseEstimator:
         self.fixes = 0
 
     def update(self, odom: Pose2d, fiducial: FiducialData | None) -> Pose2d:
+        # Plain floats, not Pose2d arithmetic: this runs every tick for every robot.
         if self._offset is None:
             # The first odometry reading defines where we are (or the given start pose).
             start = self._initial if self._initial is not None else odom
             self._offset = start.compose(invert(odom))
-        est = self._offset.compose(odom)
+        off = self._offset
+        c, s = math.cos(off.yaw), math.sin(off.yaw)
+        x = off.x + c * odom.x - s * odom.y
+        y = off.y + s * odom.x + c * odom.y
+        yaw = off.yaw + odom.yaw
         if fiducial is not None and fiducial.items:
-            corrected = self._fix(est, fiducial)
-            if corrected is not est:
-                est = corrected
-                self._offset = est.compose(invert(odom))
-        self.pose = est
-        return est
+            fixed = self._fix(x, y, yaw, fiducial)
+            if fixed is not None:
+                x, y, yaw = fixed
+                # new offset = estimate ∘ odometry⁻¹
+                dyaw = yaw - odom.yaw
+                c, s = math.cos(dyaw), math.sin(dyaw)
+                self._offset = Pose2d(x - (c * odom.x - s * odom.y),
+                                      y - (s * odom.x + c * odom.y), dyaw)
+        self.pose = Pose2d(x, y, normalize_angle(yaw))
+        return self.pose
 
-    def _fix(self, est: Pose2d, fiducial: FiducialData) -> Pose2d:
-        x, y, yaw = est.x, est.y, est.yaw
+    def _fix(self, x: float, y: float, yaw: float, fiducial: FiducialData
+             ) -> tuple[float, float, float] | None:
         fixed = False
+        sx0, sy0, syaw0 = self.sensor.x, self.sensor.y, self.sensor.yaw
         for item in fiducial.items:
             where = self.beacons.get(item.id)
             if where is None:
                 continue
             px, py = item.pose.px, item.pose.py
-            r = math.hypot(px, py)
-            if r < self.min_fix_m:
+            if px * px + py * py < self.min_fix_m * self.min_fix_m:
                 continue
-            sensor = Pose2d(x, y, yaw).compose(self.sensor)
+            c, s = math.cos(yaw), math.sin(yaw)
+            sx, sy = x + c * sx0 - s * sy0, y + s * sx0 + c * sy0
             # Heading: the bearing we expect from the estimated position vs the one measured.
-            expected = math.atan2(where[1] - sensor.y, where[0] - sensor.x) - sensor.yaw
-            yaw = normalize_angle(yaw + self.yaw_gain * normalize_angle(expected
-                                                                        - math.atan2(py, px)))
+            expected = math.atan2(where[1] - sy, where[0] - sx) - (yaw + syaw0)
+            yaw += self.yaw_gain * normalize_angle(expected - math.atan2(py, px))
             # Position: where this range and bearing put the sensor, given the heading.
-            syaw = yaw + self.sensor.yaw
-            c, s = math.cos(syaw), math.sin(syaw)
+            c, s = math.cos(yaw + syaw0), math.sin(yaw + syaw0)
             sx = where[0] - (c * px - s * py)
             sy = where[1] - (s * px + c * py)
-            cy, sy_ = math.cos(yaw), math.sin(yaw)
-            mx = sx - (cy * self.sensor.x - sy_ * self.sensor.y)
-            my = sy - (sy_ * self.sensor.x + cy * self.sensor.y)
-            x += self.gain * (mx - x)
-            y += self.gain * (my - y)
+            c, s = math.cos(yaw), math.sin(yaw)
+            x += self.gain * (sx - (c * sx0 - s * sy0) - x)
+            y += self.gain * (sy - (s * sx0 + c * sy0) - y)
             fixed = True
         if not fixed:
-            return est
+            return None
         self.fixes += 1
-        return Pose2d(x, y, yaw)
+        return x, y, yaw
 
 
 class LaserView:
-    """Obstacle summary of the latest scan; trigonometry cached per scan geometry."""
+    """Obstacle summary of the latest scan; per-beam geometry cached per scan geometry.
+
+    Cheap on purpose (a few small numpy calls per tick): the corridor test for beam ``i`` is
+    ``r < half_width / |sin bᵢ|`` on the forward beams, precomputed; Cartesian points are
+    computed only when a behaviour asks for them."""
 
     def __init__(self, half_width_m: float, max_range: float = 8.0) -> None:
         self.half_width = half_width_m
@@ -108,34 +119,99 @@ class LaserView:
         self._cos: F64 = np.zeros(0)
         self._sin: F64 = np.zeros(0)
         self._bearings: F64 = np.zeros(0)
-        self.ranges: F64 = np.zeros(0)
-        self.x: F64 = np.zeros(0)
-        self.y: F64 = np.zeros(0)
+        self._fwd = slice(0, 0)
+        self._fwd_cos: F64 = np.zeros(0)
+        self._fwd_sin: F64 = np.zeros(0)
+        self._corridor_lim: F64 = np.zeros(0)
+        self._xy: tuple[F64, F64] | None = None
+        self._side_cache: dict[tuple[float, float, float], tuple[slice, F64, F64]] = {}
+        self.ranges: npt.NDArray[np.floating[Any]] = np.zeros(0)
         self.max_range = max_range
         self.front_m = max_range
+        #: Side of the nearest obstacle in the corridor: +1 left, −1 right, 0 none.
+        self.front_side = 0.0
+
+    def _prepare(self, scan: LaserData) -> None:
+        b = scan.bearings
+        self._bearings = b
+        self._cos = np.cos(b)
+        self._sin = np.sin(b)
+        fwd = np.nonzero(self._cos > 1e-9)[0]
+        self._fwd = slice(int(fwd[0]), int(fwd[-1]) + 1) if fwd.size else slice(0, 0)
+        self._fwd_cos = self._cos[self._fwd]
+        self._fwd_sin = self._sin[self._fwd]
+        with np.errstate(divide="ignore"):
+            self._corridor_lim = self.half_width / np.abs(self._fwd_sin)
+        self._geometry = (scan.ranges.size, scan.min_angle, scan.resolution)
+        self._side_cache = {}
 
     def update(self, scan: LaserData) -> None:
-        key = (scan.ranges.size, scan.min_angle, scan.resolution)
-        if key != self._geometry:
-            b = scan.bearings
-            self._bearings = b
-            self._cos = np.cos(b)
-            self._sin = np.sin(b)
-            self._geometry = key
-        r = scan.ranges.astype(np.float64)
+        if (scan.ranges.size, scan.min_angle, scan.resolution) != self._geometry:
+            self._prepare(scan)
+        r = scan.ranges
         self.ranges = r
         self.max_range = float(scan.max_range)
-        self.x = r * self._cos
-        self.y = r * self._sin
-        corridor = (np.abs(self.y) < self.half_width) & (self.x > 0.0)
-        self.front_m = float(self.x[corridor].min()) if corridor.any() else self.max_range
+        self._xy = None
+        rf = r[self._fwd]
+        inside = rf < self._corridor_lim
+        if inside.any():
+            xs = np.where(inside, rf * self._fwd_cos, np.inf)
+            k = int(xs.argmin())
+            self.front_m = float(xs[k])
+            self.front_side = 1.0 if self._fwd_sin[k] >= 0.0 else -1.0
+        else:
+            self.front_m = self.max_range
+            self.front_side = 0.0
+
+    @property
+    def x(self) -> F64:
+        return self._points()[0]
+
+    @property
+    def y(self) -> F64:
+        return self._points()[1]
+
+    def _points(self) -> tuple[F64, F64]:
+        if self._xy is None:
+            r = self.ranges.astype(np.float64)
+            self._xy = (r * self._cos, r * self._sin)
+        return self._xy
+
+    def room(self) -> tuple[float, float]:
+        """Mean range over the left and the right half of the scan (m)."""
+        r, b = self.ranges, self._bearings
+        left, right = r[b > 0.0], r[b < 0.0]
+        return (float(left.mean()) if left.size else 0.0,
+                float(right.mean()) if right.size else 0.0)
 
     def side_m(self, sign: float, ahead_m: float = 0.8, behind_m: float = 0.2) -> float:
         """Lateral distance to the nearest point beside the robot on the left (``sign`` +1)
         or right (−1), within ``behind_m`` behind to ``ahead_m`` ahead."""
-        lateral = sign * self.y
-        mask = (lateral > 0.0) & (self.x > -behind_m) & (self.x < ahead_m)
-        return float(lateral[mask].min()) if mask.any() else self.max_range
+        key = (sign, ahead_m, behind_m)
+        cached = self._side_cache.get(key)
+        if cached is None:
+            cached = self._side_geometry(sign, ahead_m, behind_m)
+            self._side_cache[key] = cached
+        part, lateral, limit = cached
+        rs = self.ranges[part]
+        if rs.size == 0:
+            return self.max_range
+        d = np.where(rs < limit, rs * lateral, np.inf).min()
+        return float(d) if np.isfinite(d) else self.max_range
+
+    def _side_geometry(self, sign: float, ahead_m: float, behind_m: float
+                       ) -> tuple[slice, F64, F64]:
+        # Beams on that side; a point r·(cos b, sin b) is within [−behind, ahead] along x
+        # iff r < ahead/cos b (cos b > 0) or r < behind/|cos b| (cos b < 0).
+        on_side = np.nonzero(sign * self._sin > 1e-9)[0]
+        if on_side.size == 0:
+            return slice(0, 0), np.zeros(0), np.zeros(0)
+        part = slice(int(on_side[0]), int(on_side[-1]) + 1)
+        cos, lateral = self._cos[part], np.abs(self._sin[part])
+        with np.errstate(divide="ignore"):
+            limit = np.where(cos > 1e-9, ahead_m / cos,
+                             np.where(cos < -1e-9, behind_m / np.abs(cos), np.inf))
+        return part, lateral, limit
 
     def free_bearing(self, wanted: float, clear_m: float) -> float | None:
         """The beam bearing nearest ``wanted`` along which a robot-wide corridor is clear for
@@ -223,17 +299,25 @@ class Mover:
             va = _clip(self.heading_gain * bearing, self.turn)
             vx = self.speed * max(0.0, math.cos(bearing)) ** 2
             return vx, va
-        free = laser.free_bearing(bearing, self.slow_m)
-        if free is not None:
-            self._escape = 0.0
-            va = _clip(self.heading_gain * free, self.turn)
-            vx = self.speed * _ramp(front, self.stop_m, self.slow_m) * max(0.0, math.cos(free))
-            return vx, va
+        if front > self.stop_m and self._escape == 0.0:
+            free = laser.free_bearing(bearing, self.slow_m)
+            if free is not None:
+                if abs(free) < 0.2:
+                    # The corridor is blocked although the beams ahead pass: veer away from
+                    # the nearest obstacle instead of creeping into it.
+                    free = -0.4 * (laser.front_side or 1.0)
+                va = _clip(self.heading_gain * free, self.turn)
+                vx = (self.speed * _ramp(front, self.stop_m, self.slow_m)
+                      * max(0.0, math.cos(free)))
+                return vx, va
+        # Boxed in: turn on the spot, in one held direction, until the corridor clears.
         if self._escape == 0.0:
-            left = laser.side_m(1.0, ahead_m=2.0, behind_m=0.0)
-            right = laser.side_m(-1.0, ahead_m=2.0, behind_m=0.0)
-            self._escape = 1.0 if left >= right else -1.0
-        return 0.0, self._escape * self.turn
+            left, right = laser.room()
+            # keep right (turn clockwise) unless the left is clearly roomier
+            self._escape = 1.0 if left > right + 0.3 else -1.0
+        if front > self.stop_m + 0.15:
+            self._escape = 0.0
+        return 0.0, (self._escape or -1.0) * self.turn
 
 
 def _ramp(d: float, lo: float, hi: float) -> float:

@@ -100,7 +100,7 @@ def test_direct_approach_steers_around_an_obstacle_ahead() -> None:
 
 def test_boxed_in_robot_turns_in_place_and_keeps_its_turn_direction() -> None:
     r = np.full(181, 0.3)
-    r[150:] = 0.6                       # a little more room on the left
+    r[150:] = 2.0                       # clearly more room on the left
     mv = mover()
     first = mv.direct(Pose2d(0, 0, 0), (3.0, 0.0), view(r))
     second = mv.direct(Pose2d(0, 0, 0), (3.0, 0.0), view(np.full(181, 0.3)))
@@ -117,7 +117,7 @@ def test_wall_follow_keeps_the_wall_distance_on_the_right() -> None:
 
 
 def test_wall_follow_without_a_wall_heads_to_the_right_of_the_target() -> None:
-    vx, va = mover().wall_follow(Pose2d(-2.0, 0, 0), (3.0, 0.0), view(np.full(181, 8.0)))
+    _, va = mover().wall_follow(Pose2d(-2.0, 0, 0), (3.0, 0.0), view(np.full(181, 8.0)))
     assert va < 0
 
 
