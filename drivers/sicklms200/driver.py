@@ -308,8 +308,12 @@ class SickLms200Driver:
 
     def _startup(self) -> None:
         s = self.settings
+        # After a link drop the LMS is most likely still at the speed we left it at.
+        rates = list(s.connect_rates)
+        if self.found_baud is not None:
+            rates.sort(key=lambda r: r != s.baud)
         self.found_baud = None
-        for rate in s.connect_rates:
+        for rate in rates:
             self._set_baud(rate)
             answer = self._transact(p.stop_streaming(), p.Reply.MODE)
             if answer is not None:

@@ -20,7 +20,7 @@ gets no answers. Over TCP there is no speed and the baud is only recorded.
 is the source's latest scan resampled to the configured variant's beams (nearest beam),
 ranges rounded to the configured units, intensity (0–7) in the reflector bits. Without one it
 is a synthetic scan: a circle of radius 3 m around the sensor with a 0.15 m reflector (intensity
-1) that moves one beam per scan.
+1) that starts straight ahead and moves one beam per scan.
 
 **Faults.** ``silent = True`` makes it ignore everything; ``scan_filter`` maps the bytes of
 each outgoing scan telegram to the bytes actually sent (insert garbage, break the CRC,
@@ -363,6 +363,6 @@ class FakeSickLms200:
         mm = np.full(n, float(SYNTHETIC_RADIUS_MM))
         bits = np.zeros(n, np.uint8)
         half = SYNTHETIC_REFLECTOR_M / 2 / (SYNTHETIC_RADIUS_MM / 1000)
-        centre = beams[self.scans_sent % n]
+        centre = beams[(n // 2 + self.scans_sent) % n]  # starts straight ahead
         bits[np.abs(beams - centre) <= half] = 1
         return mm, bits

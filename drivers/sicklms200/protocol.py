@@ -610,3 +610,30 @@ def decode_scan(telegram: Telegram) -> Scan:
     intensity = (values >> INTENSITY_SHIFT).astype(np.uint8)
     status = telegram.status if telegram.status is not None else DEFAULT_STATUS
     return Scan(units, ranges, intensity, status)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PartialScan:
+    """A decoded 0xB7 reply (mode 0x27): values ``first..last`` (1-based) of the full scan."""
+
+    first: int
+    last: int
+    scan: Scan
+
+
+def encode_partial_scan(first: int, last: int, ranges_mm: npt.ArrayLike,
+                        intensity: npt.ArrayLike | None = None, units: Units = Units.MM,
+                        status: int = DEFAULT_STATUS) -> Telegram:
+    """A 0xB7 reply: first u16, last u16, then the count word and values as in 0xB0."""
+    full = encode_scan(ranges_mm, intensity, units, status)
+    head = bytes([Reply.PARTIAL_SCAN]) + first.to_bytes(2, "little") + last.to_bytes(2, "little")
+    return reply(head + full.data, status)
+
+
+def decode_partial_scan(telegram: Telegram) -> PartialScan:
+    """``0xB7``: first/last value numbers, then the count word at payload offset 5."""
+    data = _expect(telegram, Reply.PARTIAL_SCAN, 6)
+    first, last = data[0] | (data[1] << 8), data[2] | (data[3] << 8)
+    inner = decode_scan(Telegram(telegram.address, bytes([Reply.SCAN]) + data[4:],
+                                 telegram.status))
+    return PartialScan(first, last, inner)

@@ -228,7 +228,7 @@ def test_finds_the_fake_lms_reflector_through_a_robot_file() -> None:
             data = None
             while time.monotonic() < deadline:
                 data = robot.fiducial().latest()
-                if data is not None and data.items and abs(data.items[0].bearing) < 1.2:
+                if data is not None and data.items:
                     break
                 time.sleep(0.02)
         finally:

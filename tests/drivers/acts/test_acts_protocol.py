@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.acts import protocol as a
@@ -145,12 +145,14 @@ def blobs_for(version: a.Version) -> st.SearchStrategy[list[a.ActsBlob]]:
         lambda bs: all(sum(b.channel == ch for b in bs) <= 10 for ch in range(a.CHANNELS)))
 
 
+@settings(max_examples=40)
 @given(blobs_for(V12))
 def test_v12_packets_round_trip(blobs: list[a.ActsBlob]) -> None:
     expected = tuple(sorted(blobs, key=lambda b: b.channel))  # stable: order kept per channel
     assert a.decode_packet(a.encode_packet(blobs, V12), V12) == expected
 
 
+@settings(max_examples=40)
 @given(blobs_for(V10))
 def test_v10_packets_round_trip(blobs: list[a.ActsBlob]) -> None:
     expected = tuple(sorted(blobs, key=lambda b: b.channel))

@@ -307,7 +307,7 @@ def test_a_dropped_link_raises_disconnected_once_then_reconnects(tcp_lms: FakeSi
 
 
 def test_a_stream_that_stops_counts_as_disconnected_and_recovers(lms: FakeSickLms200) -> None:
-    driver = make(lms.url)
+    driver = make(lms.url, data_timeout_s=0.25)
     driver.configure()
     driver.activate()
     try:

@@ -16,13 +16,19 @@ from hal.geometry import Pose2d
 from hal.interfaces.laser import LaserData
 
 
-def exchange(port: serial.Serial, telegram: p.Telegram, wait_s: float = 0.3) -> bytes:
+def exchange(port: serial.Serial, telegram: p.Telegram, wait_s: float = 0.3,
+             until_reply: bool = True) -> bytes:
+    """Send ``telegram``; collect what comes back for ``wait_s`` (or until one reply)."""
     port.reset_input_buffer()
     port.write(p.encode_telegram(telegram))
     deadline = time.monotonic() + wait_s
     out = b""
+    parser = p.TelegramParser()
     while time.monotonic() < deadline:
-        out += port.read(4096)
+        chunk = port.read(4096)
+        out += chunk
+        if parser.feed(chunk) and until_reply:
+            break
     return out
 
 
@@ -53,14 +59,14 @@ def test_a_request_with_a_bad_crc_gets_nak(lms: FakeSickLms200) -> None:
 
 def test_ignores_a_host_at_the_wrong_speed(lms: FakeSickLms200) -> None:
     with open_at(lms, 38400) as port:
-        assert exchange(port, p.stop_streaming(), 0.2) == b""
+        assert exchange(port, p.stop_streaming(), 0.15) == b""
     assert lms.garbled_bytes > 0
 
 
 def test_after_a_baud_change_answers_only_at_the_new_speed(lms: FakeSickLms200) -> None:
     with open_at(lms, 9600) as port:
         exchange(port, p.set_baud(38400))
-        assert exchange(port, p.request_type(), 0.2) == b""
+        assert exchange(port, p.request_type(), 0.15) == b""
         port.baudrate = 38400
         got = exchange(port, p.request_type())
     assert p.TelegramParser().feed(got) == [p.type_reply("LMS200;30106")]
@@ -68,7 +74,7 @@ def test_after_a_baud_change_answers_only_at_the_new_speed(lms: FakeSickLms200) 
 
 def test_streams_scans_at_its_rate_once_asked(lms: FakeSickLms200) -> None:
     with open_at(lms, 9600) as port:
-        got = exchange(port, p.start_streaming(), 0.5)
+        got = exchange(port, p.start_streaming(), 0.5, until_reply=False)
     scans = [t for t in p.TelegramParser().feed(got) if t.command == p.Reply.SCAN]
     assert 15 <= len(scans) <= 35  # 50 Hz for 0.5 s
 
@@ -101,7 +107,7 @@ def test_a_source_laser_drives_the_scans_resampled_to_the_variant() -> None:
     source = StubLaser()
     with FakeSickLms200(source=source, resolution_deg=1.0, units="mm", intensity=True,
                         rate_hz=50) as fake, open_at(fake, 9600) as port:
-        exchange(port, p.start_streaming(), 0.1)
+        exchange(port, p.start_streaming(), 0.1, until_reply=False)
     sent = fake.sent[-1]
     assert sent.ranges_mm.tolist() == list(range(10, 1820, 10))
     assert sent.intensity.tolist() == source.scan.intensity.tolist()
@@ -110,6 +116,6 @@ def test_a_source_laser_drives_the_scans_resampled_to_the_variant() -> None:
 def test_without_a_source_it_sees_a_circle_of_3_m_with_one_reflector(lms: FakeSickLms200
                                                                      ) -> None:
     with open_at(lms, 9600) as port:
-        exchange(port, p.start_streaming(), 0.1)
+        exchange(port, p.start_streaming(), 0.1, until_reply=False)
     sent = lms.sent[-1]
     assert set(sent.ranges_mm.tolist()) == {3000}

@@ -277,3 +277,11 @@ def test_parser_recovers_every_telegram_from_garbage_interleaved_streams(
     # what was sent must come out, in order, as a subsequence.
     it = iter(got)
     assert all(any(g == s for g in it) for s in sent)
+
+
+def test_partial_scan_reply_has_its_count_word_at_payload_offset_5() -> None:
+    t = p.encode_partial_scan(10, 12, [1000, 2500, 8000])
+    assert t.payload[5:7] == hx("03 40")
+    partial = p.decode_partial_scan(p.decode_telegram(p.encode_telegram(t)))
+    assert (partial.first, partial.last) == (10, 12)
+    assert partial.scan.ranges_mm.tolist() == [1000, 2500, 8000]
