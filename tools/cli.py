@@ -16,6 +16,7 @@ from tools import logsetup
 COMMAND_MODULES: tuple[str, ...] = (
     "tools.cmd_run",
     "tools.cmd_bench",
+    "tools.cmd_fake",
 )
 
 
