@@ -27,6 +27,20 @@ class Wander:
         self.stop_m = float(options.get("stop_m", 0.35))
         self._escape_sign = 0.0
         self._powered = False
+        self._mask_key: tuple[int, float, float] | None = None
+        self._mask_cache: tuple[np.ndarray, np.ndarray, np.ndarray] = (
+            np.empty(0, int), np.empty(0, int), np.empty(0, int))
+
+    def _masks(self, n: int, min_angle: float, resolution: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Beam slices ahead, left and right; recomputed only if the scan geometry changes."""
+        key = (n, min_angle, resolution)
+        if key != self._mask_key:
+            bearings = min_angle + np.arange(n) * resolution
+            self._mask_cache = (np.flatnonzero(np.abs(bearings) < 0.6),
+                                np.flatnonzero(bearings > 0), np.flatnonzero(bearings < 0))
+            self._mask_key = key
+        return self._mask_cache
 
     def step(self, now: float) -> None:
         if not self._powered:
@@ -37,14 +51,14 @@ class Wander:
             self.position.set_cmd_vel(0.0, 0.0)
             return
         ranges = scan.ranges
-        bearings = scan.bearings
-        front = np.abs(bearings) < 0.6
-        nearest_front = float(ranges[front].min()) if front.any() else float(scan.max_range)
+        masks = self._masks(scan.ranges.size, scan.min_angle, scan.resolution)
+        front, left, right = masks
+        nearest_front = float(ranges[front].min()) if front.size else float(scan.max_range)
         if nearest_front < self.safe_m:
             if self._escape_sign == 0.0:
-                left = float(ranges[bearings > 0].mean()) if (bearings > 0).any() else 0.0
-                right = float(ranges[bearings < 0].mean()) if (bearings < 0).any() else 0.0
-                self._escape_sign = 1.0 if left >= right else -1.0
+                left_mean = float(ranges[left].mean()) if left.size else 0.0
+                right_mean = float(ranges[right].mean()) if right.size else 0.0
+                self._escape_sign = 1.0 if left_mean >= right_mean else -1.0
             vx = 0.0 if nearest_front < self.stop_m else self.speed * 0.3
             self.position.set_cmd_vel(vx, self._escape_sign * self.turn)
             return

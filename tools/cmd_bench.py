@@ -80,9 +80,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(results, indent=2))
         return 0
     table = Table(title="pshal simulator speed (one core, every sensor every tick)")
-    for col in ("robots", "world", "ticks/s", "× real time", "µs/tick",
+    for col in ("robots", "world", "ticks/s", "× real", "µs/tick",
                 *SECTIONS, "controllers", "other"):
-        table.add_column(col, justify="right")
+        table.add_column(col, justify="right", overflow="fold")
     for r in results:
         table.add_row(
             str(r["robots"]), r["world"], f"{r['ticks_per_s']:,.0f}",
