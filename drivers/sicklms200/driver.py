@@ -124,7 +124,8 @@ class SickSettings:
             raise options.error(baud, f"one of {bauds}", "baud")
         rates: list[int] = []
         for node in options.sequence("connect_rates", OPTIONS["connect_rates"]):
-            if node.value not in p.BAUD_MODES or isinstance(node.value, bool):
+            if not isinstance(node.value, int) or isinstance(node.value, bool) or (
+                    node.value not in p.BAUD_MODES):
                 raise node.error(node.value, f"one of {bauds}")
             rates.append(int(node.value))
         if not rates:
@@ -209,6 +210,8 @@ class SickLms200Driver:
         self._reader_cpu_s = 0.0
         self._last_scan = 0.0
         self._reader_ident: int | None = None
+        #: Telegrams that arrived in the same read as a reply, for the reader to publish.
+        self._pending: list[p.Telegram] = []
         #: The type string the LMS reported, e.g. ``"LMS200;30106"``.
         self.type_string = ""
         #: The speed the LMS was found at during the last start-up.
@@ -387,6 +390,7 @@ class SickLms200Driver:
         """Send ``telegram``; return the reply with code ``expect``, or None after
         ``retries`` timeouts. A NAK byte ends a try early; a 0x92 reply raises."""
         raw = p.encode_telegram(telegram)
+        self._pending = []
         for _ in range(retries or self.settings.retries):
             with contextlib.suppress(serial.SerialException, OSError):
                 self._serial.reset_input_buffer()
@@ -395,8 +399,10 @@ class SickLms200Driver:
             naks = self._parser.counters.naks
             deadline = time.monotonic() + self.settings.timeout_s
             while (left := deadline - time.monotonic()) > 0:
-                for answer in self._parser.feed(self._read_some(min(left, _POLL_S))):
+                got = self._parser.feed(self._read_some(min(left, _POLL_S)))
+                for i, answer in enumerate(got):
                     if answer.command == expect:
+                        self._pending = got[i + 1:]  # the first scans after "start streaming"
                         return answer
                     if answer.command == p.NOT_ACKNOWLEDGED:
                         raise DeviceError(
@@ -456,7 +462,8 @@ class SickLms200Driver:
     def _read_scans(self) -> None:
         data = self._read_some(_POLL_S)
         now = time.monotonic()
-        for telegram in self._parser.feed(data):
+        telegrams, self._pending = self._pending + self._parser.feed(data), []
+        for telegram in telegrams:
             if telegram.command == p.Reply.SCAN:
                 self._publish(telegram)
                 self._last_scan = now
