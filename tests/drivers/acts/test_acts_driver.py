@@ -208,3 +208,48 @@ def test_unknown_colour_name_is_rejected() -> None:
 def test_unknown_version_is_rejected() -> None:
     with pytest.raises(ConfigError, match="version"):
         make(5001, version="3.0")
+
+
+class BrokenClock:
+    def now(self) -> float:
+        raise RuntimeError("clock broke")
+
+
+def test_an_unexpected_reader_error_reaches_check() -> None:
+    with FakeActsServer() as acts:
+        node = ConfigNode({"host": "127.0.0.1", "port": acts.port, **FAST}, "robot.yaml")
+        driver = ActsDriver("blobfinder:0", node, {}, WallClock())
+        driver.configure()
+        driver._clock = BrokenClock()
+        driver.activate()
+        try:
+            wait_until(lambda: not driver._thread or not driver._thread.is_alive())
+            with pytest.raises(RuntimeError, match="clock broke"):
+                driver.check()
+        finally:
+            driver.close()
+
+
+def test_counters_count_frames_and_reader_cpu() -> None:
+    with FakeActsServer() as acts:
+        driver = make(acts.port)
+        driver.configure()
+        driver.activate()
+        try:
+            frames_after(driver, 4)
+            c = driver.counters
+        finally:
+            driver.close()
+    assert c.frames >= 5 and c.reader_cpu_s > 0 and c.disconnects == 0
+
+
+def test_deactivate_and_close_are_safe_to_repeat() -> None:
+    with FakeActsServer() as acts:
+        driver = make(acts.port)
+        driver.configure()
+        driver.activate()
+        driver.deactivate()
+        driver.deactivate()
+        driver.close()
+        driver.close()
+        assert not driver.connected

@@ -337,3 +337,40 @@ def test_quarter_degree_needs_the_100_degree_scan() -> None:
 def test_baud_must_be_an_lms_rate() -> None:
     with pytest.raises(ConfigError, match="baud"):
         make("/dev/null", baud=115200)
+
+
+@pytest.mark.parametrize("baud", [19200, 500000])
+def test_switches_to_any_configured_transfer_rate(lms: FakeSickLms200, baud: int) -> None:
+    driver = make(lms.url, baud=baud)
+    driver.configure()
+    driver.activate()
+    try:
+        next_scan(driver)
+    finally:
+        driver.close()
+    assert lms.baud == baud
+
+
+class BrokenClock:
+    def now(self) -> float:
+        raise RuntimeError("clock broke")
+
+
+def test_an_unexpected_reader_error_reaches_check(lms: FakeSickLms200) -> None:
+    driver = make(lms.url, clock=BrokenClock())
+    driver.configure()
+    driver.activate()
+    try:
+        wait_until(lambda: driver._thread is not None and not driver._thread.is_alive())
+        with pytest.raises(RuntimeError, match="clock broke"):
+            driver.check()
+    finally:
+        driver.close()
+
+
+def test_deactivate_and_close_are_safe_to_repeat(running: SickLms200Driver) -> None:
+    running.deactivate()
+    running.deactivate()
+    running.close()
+    running.close()
+    assert not running.connected
