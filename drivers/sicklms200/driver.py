@@ -216,6 +216,7 @@ class SickLms200Driver:
         self.type_string = ""
         #: The speed the LMS was found at during the last start-up.
         self.found_baud: int | None = None
+        self._left_at: int | None = None  # the speed the LMS was last switched to
 
     # -- the contract -----------------------------------------------------------------------
     @property
@@ -313,8 +314,8 @@ class SickLms200Driver:
         s = self.settings
         # After a link drop the LMS is most likely still at the speed we left it at.
         rates = list(s.connect_rates)
-        if self.found_baud is not None:
-            rates.sort(key=lambda r: r != s.baud)
+        if self._left_at is not None:
+            rates = [self._left_at, *(r for r in rates if r != self._left_at)]
         self.found_baud = None
         for rate in rates:
             self._set_baud(rate)
@@ -329,11 +330,13 @@ class SickLms200Driver:
                 f"({s.retries} × {s.timeout_s:g} s each); is it powered and connected?"
             )
         self._log.debug("lms found", baud=self.found_baud)
+        self._left_at = self.found_baud
         if self.found_baud != s.baud:
             self._require(p.decode_mode_reply(
                 self._request(p.set_baud(s.baud), p.Reply.MODE, f"switch to {s.baud} baud")),
                 f"switch to {s.baud} baud")
             self._set_baud(s.baud)
+            self._left_at = s.baud
             if s.settle_s:
                 self._pause(s.settle_s)
         self.type_string = p.decode_type_reply(

@@ -374,3 +374,13 @@ def test_deactivate_and_close_are_safe_to_repeat(running: SickLms200Driver) -> N
     running.close()
     running.close()
     assert not running.connected
+
+
+def test_a_restart_tries_the_speed_it_left_the_lms_at_first(lms: FakeSickLms200) -> None:
+    driver = make(lms.url)
+    driver.configure()
+    driver.close()
+    garbled = lms.garbled_bytes
+    driver.configure()  # the LMS is still at 38400: no request at 9600 this time
+    driver.close()
+    assert (driver.found_baud, lms.garbled_bytes) == (38400, garbled)
