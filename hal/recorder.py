@@ -29,6 +29,7 @@ one is handled right after it.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import threading
@@ -42,7 +43,6 @@ from types import FrameType, TracebackType
 from typing import Any
 
 import structlog
-from mcap.writer import CompressionType, Writer
 
 from hal import logschema as ls
 from hal.backend import Backend, SteppedBackend
@@ -50,9 +50,11 @@ from hal.clock import Clock
 from hal.errors import LogError, PshalError
 from hal.geometry import Pose2d, Size2d
 from hal.interfaces import CommsMessage, Position2dGeometry
+from hal.mcapwrite import FastWriter
 from hal.robot import Robot, parse_address
 
 log = structlog.get_logger(__name__)
+_monotonic = time.monotonic
 
 #: Footprint drawn for a robot whose position2d cannot tell its geometry (a Pioneer 3-DX).
 DEFAULT_FOOTPRINT = Size2d(0.44, 0.38)
@@ -74,8 +76,13 @@ class Recorder:
 
     ``metadata`` describes the run (world, configs, seed, …); it is stored as the MCAP
     metadata record ``pshal.run`` (non-string values as JSON) together with the pshal version
-    and the creation time. ``foxglove=False`` leaves out the viewing channels (LaserScan,
-    poses, transforms, scene) and keeps only the exact pshal channels.
+    and the creation time.
+
+    The Foxglove viewing channels (LaserScan, poses, transforms) are written for at most
+    ``foxglove_hz`` samples per second of log time per device (default 2 Hz: full-rate JSON
+    scans would cost more than the simulation, see ``benchmarks/bench_mcap.py``);
+    ``foxglove_hz=None`` writes a view of every sample, ``foxglove=False`` no views and no
+    scene. The exact pshal channels always get every sample.
     """
 
     def __init__(
@@ -86,20 +93,26 @@ class Recorder:
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
         foxglove: bool = True,
+        foxglove_hz: float | None = 2.0,
     ) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
         self.path = Path(path)
+        if foxglove_hz is not None and not foxglove_hz > 0:
+            raise ValueError(f"foxglove_hz must be positive or None; got {foxglove_hz!r}")
         self.foxglove = foxglove
+        self.view_period_s: float | None = (
+            None if not foxglove else 0.0 if foxglove_hz is None else 1.0 / foxglove_hz)
+        """Log time (s) between two Foxglove views of a device; None: no views."""
         self.flush_interval_s = float(flush_interval_s)
         try:
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
-        self._writer = Writer(self._file, chunk_size=chunk_size,
-                              compression=CompressionType.ZSTD)
-        self._writer.start(profile=ls.PROFILE, library=f"pshal/{pshal_version()}")
+        self._writer = FastWriter(self._file, profile=ls.PROFILE,
+                                  library=f"pshal/{pshal_version()}", chunk_size=chunk_size)
         self._lock = threading.Lock()
+        self._main_thread = threading.main_thread().ident
         self._depth = 0                      # main-thread critical sections in progress
         self._pending_signal: int | None = None
         self._schemas: dict[str, int] = {}
@@ -122,23 +135,32 @@ class Recorder:
         self._flusher.start()
 
     # -- low level ------------------------------------------------------------------------
+    def _enter(self) -> bool:
+        """Start a critical section; returns whether it is on the main thread, where signal
+        handlers run and must not interrupt a write half-way."""
+        if threading.get_ident() == self._main_thread:
+            self._depth += 1
+            return True
+        return False
+
+    def _leave(self, main: bool) -> None:
+        if main:
+            self._depth -= 1
+            if self._depth == 0 and self._pending_signal is not None:
+                signum, self._pending_signal = self._pending_signal, None
+                self._flush_now()
+                _raise_for_signal(signum)
+
     @contextmanager
     def _critical(self) -> Iterator[None]:
-        main = threading.current_thread() is threading.main_thread()
-        if main:
-            self._depth += 1
+        main = self._enter()
         try:
             with self._lock:
                 if self._closed:
                     raise LogError(f"log {str(self.path)!r} is closed")
                 yield
         finally:
-            if main:
-                self._depth -= 1
-                if self._depth == 0 and self._pending_signal is not None:
-                    signum, self._pending_signal = self._pending_signal, None
-                    self._flush_now()
-                    _raise_for_signal(signum)
+            self._leave(main)
 
     def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
         schema_id = self._schemas.get(schema)
@@ -154,17 +176,25 @@ class Recorder:
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        """Append one JSON message (already encoded) on ``topic``."""
-        with self._critical():
-            channel_id = self._channels.get(topic)
-            if channel_id is None:
-                channel_id = self._channel(topic, schema, channel_metadata)
-            self._writer.add_message(channel_id, log_ns, payload,
-                                     log_ns if publish_ns is None else publish_ns)
-            self.messages += 1
-            self._dirty = True
-            if time.monotonic() - self._last_flush >= self.flush_interval_s:
-                self._flush_locked()
+        """Append one JSON message (already encoded) on ``topic``. The hot path: a
+        contextmanager here would cost more than the write itself."""
+        main = self._enter()
+        try:
+            with self._lock:
+                if self._closed:
+                    raise LogError(f"log {str(self.path)!r} is closed")
+                channel_id = self._channels.get(topic)
+                if channel_id is None:
+                    channel_id = self._channel(topic, schema, channel_metadata)
+                self._writer.add_message(channel_id, log_ns, payload,
+                                         log_ns if publish_ns is None else publish_ns)
+                self.messages += 1
+                self._dirty = True
+                if _monotonic() - self._last_flush >= self.flush_interval_s:
+                    self._flush_locked()
+        finally:
+            if main:
+                self._leave(main)
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
@@ -311,26 +341,26 @@ class _Recorded:
         self.address = address
         self._last: Any = None
         self._last_key: Any = None
+        self.topic = ls.sample_topic(owner.name, address)
+        self.schema = ls.SAMPLE_SCHEMAS[self.interface]
+        self.encode = ls.ENCODERS.get(self.interface)
+        self.meta = {"robot": owner.name, "address": address}
+        self.next_view = -math.inf          # sample time (s) of the next Foxglove view
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "_inner":
             raise AttributeError(name)
         return getattr(self._inner, name)
 
-    def _new(self, sample: Any) -> bool:
-        if sample is None or sample is self._last:
-            return False
-        key = (sample.timestamp, getattr(sample, "id", None))
-        self._last = sample
-        if key == self._last_key:
-            return False
-        self._last_key = key
-        return True
-
     def latest(self) -> Any:
         sample = self._inner.latest()
-        if self._new(sample):
-            self._owner._record_sample(self.interface, self.address, sample)
+        if sample is None or sample is self._last:
+            return sample
+        self._last = sample
+        key = (sample.timestamp, getattr(sample, "id", None))
+        if key != self._last_key:
+            self._last_key = key
+            self._owner._record_sample(self, sample)
         return sample
 
     def __repr__(self) -> str:
@@ -396,7 +426,7 @@ class _RecordedComms(_Recorded):
         if messages:
             dropped = int(self._inner.dropped)
             for message in messages:
-                self._owner._record_comms(self.address, message, dropped)
+                self._owner._record_comms(self, message, dropped)
         return messages
 
     def latest(self) -> Any:
@@ -412,31 +442,39 @@ _WRAPPERS: dict[str, type[_Recorded]] = {
     "comms": _RecordedComms,
 }
 
+#: Interfaces drawn in Foxglove (polled at the view rate so a robot is drawn even if its
+#: controller never reads its pose).
+_VIEWED = ("groundtruth", "position2d", "laser")
+
 
 class RecordedRobot(Robot):
     """A robot whose devices write what passes through them to a :class:`Recorder`.
 
-    ``inner`` is the wrapped robot. ``poll()`` reads every device once (not comms, whose
-    inbox belongs to the controller) so samples the controller skips are logged too.
+    ``inner`` is the wrapped robot. :meth:`poll` reads every device once (not comms, whose
+    inbox belongs to the controller) so samples the controller skips are logged too;
+    :meth:`poll_views` reads only the devices drawn in Foxglove whose view is due.
     """
 
     def __init__(self, robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
                  index: int | None = None, count: int | None = None) -> None:
         self.inner = robot
         self.recorder = recorder
+        self.name = robot.name
         self._clock = clock
         self._last_time: float | None = None
         self._truth: Pose2d | None = None
         self._world_odom_sent = False
         self._mounts: dict[str, Pose2d] = {}
         self._footprint = DEFAULT_FOOTPRINT
-        wrapped: dict[str, Any] = {}
+        wrapped: dict[str, _Recorded] = {}
         for address in robot.addresses:
             interface, _ = parse_address(address)
             wrapped[address] = _WRAPPERS[interface](robot.device(address), self, address)
         super().__init__(robot.name, robot.id, wrapped)
-        self._pollable = [d for a, d in wrapped.items() if not a.startswith("comms")]
-        self._pollable.sort(key=lambda d: d.interface != "groundtruth")  # truth first: tf
+        pollable = [d for d in wrapped.values() if d.interface != "comms"]
+        pollable.sort(key=lambda d: d.interface != "groundtruth")  # truth first: tf
+        self._pollable = pollable
+        self._viewed = [d for d in pollable if d.interface in _VIEWED]
         self._describe(index, count)
 
     def _describe(self, index: int | None, count: int | None) -> None:
@@ -470,36 +508,49 @@ class RecordedRobot(Robot):
         return self._footprint
 
     def poll(self) -> None:
+        """Read every device (comms excepted) so each new sample is logged."""
         for device in self._pollable:
             device.latest()
+
+    def poll_views(self, t: float) -> None:
+        """Read the devices drawn in Foxglove whose next view is due at time ``t`` (s)."""
+        for device in self._viewed:
+            if t >= device.next_view:
+                device.latest()
 
     # -- writing --------------------------------------------------------------------------
     def _seen(self, sample_time: float) -> float:
         if self._clock is not None:
             return self._clock.now()
-        if self.recorder.now is not None:
-            return self.recorder.now
-        return sample_time
+        now = self.recorder.now
+        return sample_time if now is None else now
 
-    def _record_sample(self, interface: str, address: str, sample: Any) -> None:
+    def _record_sample(self, device: _Recorded, sample: Any) -> None:
         rec = self.recorder
         t = sample.timestamp
-        ns, seen = ls.to_ns(t), ls.to_ns(self._seen(t))
-        self._last_time = t if self._last_time is None else max(self._last_time, t)
-        meta = {"robot": self.name, "address": address}
-        rec.write_json(ls.sample_topic(self.name, address), ls.SAMPLE_SCHEMAS[interface],
-                       ls.ENCODERS[interface](sample), ns, seen, meta)
-        if not rec.foxglove:
-            return
-        name = self.name
+        ns = ls.to_ns(t)
+        seen = ls.to_ns(self._seen(t))
+        if self._last_time is None or t > self._last_time:
+            self._last_time = t
+        assert device.encode is not None
+        rec.write(device.topic, device.schema, ls.dumps(device.encode(sample)), ns, seen,
+                  device.meta)
+        period = rec.view_period_s
+        if period is not None and t >= device.next_view:
+            device.next_view = t + period * (1.0 - 1e-9)
+            self._view(device, sample, ns, seen)
+
+    def _view(self, device: _Recorded, sample: Any, ns: int, seen: int) -> None:
+        rec, name, meta = self.recorder, self.name, device.meta
+        interface = device.interface
         if interface == "laser":
-            mount = self._mounts.get(address, Pose2d())
-            rec.write_json(ls.sample_topic(name, address) + "/scan", "foxglove.LaserScan",
+            mount = self._mounts.get(device.address, Pose2d())
+            rec.write_json(device.topic + "/scan", "foxglove.LaserScan",
                            ls.fox_laser_scan(sample, ns, f"{name}/base_link", mount), ns, seen,
                            meta)
-        elif interface == "position2d" and address == "position2d:0":
+        elif interface == "position2d" and device.address == "position2d:0":
             odom = sample.pose
-            rec.write_json(ls.sample_topic(name, address) + "/pose", "foxglove.PoseInFrame",
+            rec.write_json(device.topic + "/pose", "foxglove.PoseInFrame",
                            ls.fox_pose_in_frame(odom, ns, f"{name}/odom"), ns, seen, meta)
             tf = f"/{name}/tf"
             if self._truth is not None:
@@ -517,15 +568,15 @@ class RecordedRobot(Robot):
                            ns, seen, meta)
         elif interface == "groundtruth":
             self._truth = sample.pose
-            rec.write_json(ls.sample_topic(name, address) + "/pose", "foxglove.PoseInFrame",
+            rec.write_json(device.topic + "/pose", "foxglove.PoseInFrame",
                            ls.fox_pose_in_frame(sample.pose, ns, ls.WORLD_FRAME), ns, seen,
                            meta)
 
-    def _record_comms(self, address: str, message: CommsMessage, dropped: int) -> None:
+    def _record_comms(self, device: _Recorded, message: CommsMessage, dropped: int) -> None:
         seen = self._seen(message.timestamp)
-        self.recorder.write_json(ls.sample_topic(self.name, address), "pshal.CommsMessage",
+        self.recorder.write_json(device.topic, "pshal.CommsMessage",
                                  ls.encode_comms(message, dropped), ls.to_ns(message.timestamp),
-                                 ls.to_ns(seen), {"robot": self.name, "address": address})
+                                 ls.to_ns(seen), device.meta)
 
     def _record_command(self, address: str, command: str, args: tuple[Any, ...]) -> None:
         if self._clock is not None:
@@ -543,7 +594,8 @@ class RecordedRobot(Robot):
 
 def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
                  index: int | None = None, count: int | None = None) -> RecordedRobot:
-    """Wrap ``robot`` so everything its devices produce and receive is logged.
+    """Wrap ``robot`` so everything its devices hand out is logged: each new sample that
+    ``latest()`` returns, each message ``receive()`` returns, each command.
 
     Commands are logged at ``clock.now()`` if a clock is given, else at the recorder's last
     tick, else at the newest sample time seen. ``index``/``count`` are the robot's place in
@@ -558,16 +610,19 @@ class RecordingBackend:
     (attributes such as the simulator's ``timing``) is passed through to ``inner``."""
 
     def __init__(self, inner: Backend, recorder: Recorder,
-                 scene: ls.SceneDescription | None = None) -> None:
+                 scene: ls.SceneDescription | None = None, *, complete: bool = False) -> None:
         self.inner = inner
         self.recorder = recorder
         self.scene_description = scene
+        self.complete = complete
         n = len(inner.robots)
         self._robots = [record_robot(r, recorder, index=i, count=n)
                         for i, r in enumerate(inner.robots)]
         self._scene_written = False
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "inner":
+            raise AttributeError(name)
         return getattr(self.inner, name)
 
     @property
@@ -579,8 +634,14 @@ class RecordingBackend:
         return self.inner.clock
 
     def poll(self) -> None:
-        for robot in self._robots:
-            robot.poll()
+        """After a tick: log every new sample (``complete``) or those whose view is due."""
+        if self.complete:
+            for robot in self._robots:
+                robot.poll()
+        elif self.recorder.view_period_s is not None:
+            t = self.inner.clock.now()
+            for robot in self._robots:
+                robot.poll_views(t)
 
     def configure(self) -> None:
         self.inner.configure()
@@ -592,7 +653,6 @@ class RecordingBackend:
 
     def activate(self) -> None:
         self.inner.activate()
-        self.poll()
 
     def deactivate(self) -> None:
         self.inner.deactivate()
@@ -634,21 +694,33 @@ def record_backend(
     metadata: Mapping[str, Any] | None = None,
     *,
     scene: ls.SceneDescription | None = None,
+    complete: bool = False,
     foxglove: bool = True,
+    foxglove_hz: float | None = 2.0,
     flush_interval_s: float = 0.5,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
 
-    ``scene`` defaults to what the backend tells (:meth:`SceneDescription.from_backend`:
-    the simulator's arena and beacons). Closing the returned backend closes the log."""
-    recorder = Recorder(path, metadata, foxglove=foxglove, flush_interval_s=flush_interval_s)
+    By default a sample is logged when a controller reads it (enough to replay the run
+    exactly, and cheap); ``complete=True`` also polls every device after every tick so the log
+    holds every sample the backend produced. ``scene`` defaults to what the backend tells
+    (:meth:`SceneDescription.from_backend`: the simulator's arena and beacons). Closing the
+    returned backend closes the log."""
+    recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
+                        flush_interval_s=flush_interval_s)
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),
         "dt_s": getattr(backend, "dt_s", None),
+        "complete": complete,
     })
-    if scene is None:
-        scene = ls.SceneDescription.from_backend(backend)
-    cls = RecordingSteppedBackend if isinstance(backend, SteppedBackend) else RecordingBackend
-    return cls(backend, recorder, scene), recorder
+    try:
+        if scene is None:
+            scene = ls.SceneDescription.from_backend(backend)
+        stepped = isinstance(backend, SteppedBackend)
+        cls = RecordingSteppedBackend if stepped else RecordingBackend
+        return cls(backend, recorder, scene, complete=complete), recorder
+    except BaseException:
+        recorder.close()
+        raise

@@ -1,0 +1,223 @@
+"""A lean MCAP writer for the recorder's hot path.
+
+``mcap.writer.Writer`` spends 7–25 µs of Python per message (a dataclass, a dozen small
+writes, index bookkeeping); a recorded simulation writes ~60 messages per tick, which alone
+cost more than the simulation. This writer packs each message record with one ``struct`` call
+into the open chunk (≈1 µs) and uses :mod:`mcap.records` for every other record, so the file
+layout is exactly what the mcap library writes: Header, then chunks (zstd, CRC of the
+uncompressed data) each followed by its message indexes, metadata records between chunks,
+DataEnd, and a summary (schemas, channels, statistics, chunk and metadata indexes, summary
+offsets) with a CRC-checked footer. The tests read every file back with ``mcap.reader``.
+
+Schema and channel records go into the chunk where they are first used, so a linear reader
+of a truncated file meets them before their messages.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from typing import IO, Any
+
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE = struct.Struct("<BQHIQQ")          # opcode, length, channel, sequence, log, publish
+_CHUNK_HEAD = struct.Struct("<BQQQQI")       # opcode, length, start, end, size, crc
+_MESSAGE_OVERHEAD = _MESSAGE.size            # 31 bytes
+_U64 = struct.Struct("<Q")
+
+
+class FastWriter:
+    """Write an MCAP file to ``stream`` (not closed by :meth:`finish`)."""
+
+    def __init__(self, stream: IO[bytes], *, profile: str, library: str,
+                 chunk_size: int = 1 << 20, zstd_level: int = 1) -> None:
+        self._stream = stream
+        self._chunk_size = chunk_size
+        self._compressor = zstandard.ZstdCompressor(level=zstd_level)
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = {}
+        self._message_count = 0
+        self._start = 0
+        self._end = 0
+        self._metadata_count = 0
+        self._offset = 0
+        self._reset_chunk()
+        self._out(MAGIC)
+        rb = RecordBuilder()
+        Header(profile=profile, library=library).write(rb)
+        self._out(rb.end())
+
+    def _out(self, data: bytes) -> None:
+        self._stream.write(data)
+        self._offset += len(data)
+
+    def _reset_chunk(self) -> None:
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._index: dict[int, list[int]] = {}
+        self._chunk_messages = 0
+        self._chunk_start = 0
+        self._chunk_end = 0
+
+    # -- records ----------------------------------------------------------------------------
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
+        self._schemas.append(schema)
+        self._chunk_record(schema)
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict[str, str] | None = None) -> int:
+        channel = Channel(id=len(self._channels) + 1, topic=topic,
+                          message_encoding=message_encoding, schema_id=schema_id,
+                          metadata=dict(metadata or {}))
+        self._channels.append(channel)
+        self._chunk_record(channel)
+        return channel.id
+
+    def _chunk_record(self, record: Schema | Channel) -> None:
+        rb = RecordBuilder()
+        record.write(rb)
+        data = rb.end()
+        self._parts.append(data)
+        self._size += len(data)
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes,
+                    publish_time: int) -> None:
+        """Append one message to the open chunk (cut when it exceeds ``chunk_size``)."""
+        n = len(data)
+        parts = self._parts
+        parts.append(_MESSAGE.pack(5, 22 + n, channel_id, 0, log_time, publish_time))
+        parts.append(data)
+        index = self._index.get(channel_id)
+        if index is None:
+            index = self._index[channel_id] = []
+        index.append(log_time)
+        index.append(self._size)
+        self._size += _MESSAGE_OVERHEAD + n
+        if self._chunk_messages == 0:
+            self._chunk_start = self._chunk_end = log_time
+        elif log_time < self._chunk_start:
+            self._chunk_start = log_time
+        elif log_time > self._chunk_end:
+            self._chunk_end = log_time
+        self._chunk_messages += 1
+        if self._size > self._chunk_size:
+            self._finish_chunk()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        rb = RecordBuilder()
+        Metadata(name=name, metadata=dict(data)).write(rb)
+        record = rb.end()
+        self._metadata_indexes.append(MetadataIndex(offset=self._offset, length=len(record),
+                                                    name=name))
+        self._metadata_count += 1
+        self._out(record)
+
+    def _finish_chunk(self) -> None:
+        if self._chunk_messages == 0:
+            return
+        raw = b"".join(self._parts)
+        compressed = self._compressor.compress(raw)
+        crc = zlib.crc32(raw)
+        body_len = 8 + 8 + 8 + 4 + 4 + 4 + 8 + len(compressed)   # see Chunk.write
+        start_offset = self._offset
+        self._out(_CHUNK_HEAD.pack(Opcode.CHUNK, body_len, self._chunk_start, self._chunk_end,
+                                   len(raw), crc)
+                  + struct.pack("<I", 4) + b"zstd" + _U64.pack(len(compressed)))
+        self._out(compressed)
+        chunk_length = self._offset - start_offset
+        index_start = self._offset
+        offsets: dict[int, int] = {}
+        pieces = []
+        position = index_start
+        for channel_id, flat in self._index.items():
+            entries = len(flat) // 2
+            record = (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + 16 * entries,
+                                  channel_id, 16 * entries)
+                      + struct.pack(f"<{len(flat)}Q", *flat))
+            offsets[channel_id] = position
+            position += len(record)
+            pieces.append(record)
+            self._counts[channel_id] = self._counts.get(channel_id, 0) + entries
+        self._out(b"".join(pieces))
+        if self._message_count == 0:
+            self._start, self._end = self._chunk_start, self._chunk_end
+        else:
+            self._start = min(self._start, self._chunk_start)
+            self._end = max(self._end, self._chunk_end)
+        self._message_count += self._chunk_messages
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+            chunk_start_offset=start_offset, chunk_length=chunk_length,
+            message_index_offsets=offsets, message_index_length=position - index_start,
+            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(raw)))
+        self._reset_chunk()
+
+    def flush(self) -> None:
+        """Close the open chunk (if it has messages) and flush the stream to the OS."""
+        self._finish_chunk()
+        self._stream.flush()
+
+    def finish(self) -> None:
+        """Write the last chunk, the summary and the footer."""
+        self._finish_chunk()
+        rb = RecordBuilder()
+        DataEnd(0).write(rb)
+        self._out(rb.end())
+        summary_start = self._offset
+        summary = RecordBuilder()
+        groups: list[SummaryOffset] = []
+
+        def group(opcode: Opcode, records: list[Any]) -> None:
+            if not records:
+                return
+            begin = summary.count
+            for record in records:
+                record.write(summary)
+            groups.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + begin,
+                                        group_length=summary.count - begin))
+
+        group(Opcode.SCHEMA, self._schemas)
+        group(Opcode.CHANNEL, self._channels)
+        group(Opcode.STATISTICS, [Statistics(
+            attachment_count=0, channel_count=len(self._channels),
+            channel_message_counts=dict(self._counts), chunk_count=len(self._chunk_indexes),
+            message_count=self._message_count, message_end_time=self._end,
+            message_start_time=self._start, metadata_count=self._metadata_count,
+            schema_count=len(self._schemas))])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + summary.count
+        for offset in groups:
+            offset.write(summary)
+        data = summary.end()
+        crc = zlib.crc32(data)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start,
+                                     summary_offset_start), crc)
+        self._out(data)
+        rb = RecordBuilder()
+        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+               summary_crc=crc).write(rb)
+        self._out(rb.end())
+        self._out(MAGIC)
+        self._stream.flush()
