@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hal.errors import CommandError
-from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from hal.geometry import Pose2d, Size2d, Velocity2d
 from hal.interfaces.blobfinder import Blob, BlobfinderData
 from hal.interfaces.fiducial import FiducialData, FiducialItem
 from hal.interfaces.groundtruth import GroundTruthData
@@ -66,6 +66,29 @@ def _finite(value: Any, what: str) -> float:
     if not math.isfinite(v):
         raise CommandError(f"{what}: got {v!r}; expected a finite number")
     return v
+
+
+def trusted_laser_data(timestamp: float, min_angle: float, max_angle: float,
+                       resolution: float, max_range: float, ranges: npt.NDArray[np.float32],
+                       intensity: npt.NDArray[np.uint8], scan_id: int) -> LaserData:
+    """A :class:`LaserData` around arrays that are already read-only float32/uint8 rows of
+    one tick's arrays, which nothing ever writes: the same sample ``LaserData(...)`` would
+    build, without its defensive copy of both arrays (the larger part of its cost)."""
+    if (ranges.dtype != np.float32 or intensity.dtype != np.uint8 or ranges.flags.writeable
+            or intensity.flags.writeable or intensity.size not in (0, ranges.size)):
+        return LaserData(timestamp, min_angle, max_angle, resolution, max_range, ranges,
+                         intensity, scan_id)
+    sample = object.__new__(LaserData)
+    put = object.__setattr__
+    put(sample, "timestamp", timestamp)
+    put(sample, "min_angle", min_angle)
+    put(sample, "max_angle", max_angle)
+    put(sample, "resolution", resolution)
+    put(sample, "max_range", max_range)
+    put(sample, "ranges", ranges)
+    put(sample, "intensity", intensity)
+    put(sample, "id", scan_id)
+    return sample
 
 
 class SimPosition2d:
@@ -166,9 +189,9 @@ class SimLaser:
             if frame.seq < 0 or frame.laser_ranges is None or frame.laser_intensity is None:
                 return None
             i = self._i
-            self._sample = LaserData(frame.time_s, self._min, self._max, self._res,
-                                     self._range, frame.laser_ranges[i],
-                                     frame.laser_intensity[i], frame.scan_id)
+            self._sample = trusted_laser_data(frame.time_s, self._min, self._max, self._res,
+                                              self._range, frame.laser_ranges[i],
+                                              frame.laser_intensity[i], frame.scan_id)
             self._seq = frame.seq
         return self._sample
 
@@ -223,10 +246,10 @@ class SimFiducial:
 __all__ = [
     "Commands",
     "Frame",
-    "Pose3d",
     "SimBlobfinder",
     "SimFiducial",
     "SimGroundTruth",
     "SimLaser",
     "SimPosition2d",
+    "trusted_laser_data",
 ]

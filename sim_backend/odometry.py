@@ -1,8 +1,8 @@
 """Odometry: integrate what the wheel encoders measure, with seeded error.
 
 Each tick the body's true displacement is expressed in the robot frame at the midpoint heading
-(forward, lateral, rotation; see :func:`sim_backend.physics.robot_frame_motion`): that is what
-encoders measure, so a robot pushed backwards or blocked by a wall is seen as such, unlike
+(forward, lateral, rotation; computed in :meth:`sim_backend.world.SimBackend.step`): that is
+what encoders measure, so a robot pushed backwards or blocked by a wall is seen as such, unlike
 Stage, which integrates the *commanded* velocity. Error, for a step that moved ``d`` metres and
 turned ``θ`` radians (``OdometryConfig``)::
 
@@ -76,7 +76,7 @@ class Odometry:
 
     def update(self, motion: Sequence[tuple[float, float, float]]) -> None:
         """Integrate one tick of true robot-frame motion: (forward, lateral, rotation) per
-        robot (see :func:`sim_backend.physics.robot_frame_motion`)."""
+        robot: the true displacement rotated into the robot frame at the midpoint heading."""
         cfg = self.config
         gain = 1.0 + cfg.trans_bias
         rgain = 1.0 + cfg.rot_bias

@@ -46,19 +46,35 @@ F64 = npt.NDArray[np.float64]
 CAT_STATIC = 0b01
 CAT_ROBOT = 0b10
 
+#: Chipmunk solver iterations per sub-step (its default is 10; see the module docstring).
+SOLVER_ITERATIONS = 10
+
 #: Overlap pymunk tolerates before pushing shapes apart, metres.
 COLLISION_SLOP_M = 0.002
+
+# pymunk's property setters and ``Space.step`` wrap Chipmunk calls in Python (type-checking
+# ``__setattr__``, removal queues, callbacks we never use), which costs more per tick than the
+# physics itself at five robots. When pymunk exposes its cffi library as it does in 7.x, the
+# hot loop calls the same Chipmunk functions directly; otherwise it uses the public API. Both
+# give bit-identical results (tests/sim_backend/test_physics.py).
+try:
+    from pymunk._chipmunk_cffi import lib as _chipmunk
+except ImportError:  # pragma: no cover - other pymunk builds
+    _chipmunk = None
+_FAST_NAMES = ("cpBodySetVelocity", "cpBodySetAngularVelocity", "cpBodyGetPosition",
+               "cpBodyGetAngle", "cpSpaceStep")
+FAST_PATH_AVAILABLE = _chipmunk is not None and all(hasattr(_chipmunk, n) for n in _FAST_NAMES)
 
 
 class Physics:
     """The pymunk space of one world. Robots are indexed 0..N-1 in file order."""
 
-    def __init__(self, spec: WorldSpec, start_poses: F64) -> None:
+    def __init__(self, spec: WorldSpec, start_poses: F64, *, fast: bool = True) -> None:
         self.spec = spec
         self.dt_s = spec.dt_s
         self.substeps = spec.physics_substeps
         space = pymunk.Space()
-        space.iterations = 10
+        space.iterations = SOLVER_ITERATIONS
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
         # pymunk's defaults suit pixels (slop 0.1 = 10 cm here); allow 2 mm of overlap.
@@ -111,12 +127,25 @@ class Physics:
             self.bodies.append(body)
             self.controls.append(control)
         self.n = len(self.bodies)
+        handles = [getattr(b, "_body", None) for b in self.bodies + self.controls]
+        self._fast = (fast and FAST_PATH_AVAILABLE and None not in handles
+                      and getattr(space, "_space", None) is not None)
+        self._body_handles = handles[:self.n]
+        self._control_handles = handles[self.n:]
+        self._stepped = False
         #: Share of a tick a new command lags behind (one sub-step).
         self.lag_fraction = 1.0 / self.substeps
 
     def poses(self) -> list[tuple[float, float, float]]:
         """True poses x, y (m), yaw (rad, *not* wrapped: continuous across turns), one tuple
         per robot."""
+        if self._fast:
+            get_p, get_a = _chipmunk.cpBodyGetPosition, _chipmunk.cpBodyGetAngle
+            out = []
+            for h in self._body_handles:
+                p = get_p(h)
+                out.append((p.x, p.y, get_a(h)))
+            return out
         return [(*b.position, b.angle) for b in self.bodies]
 
     def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float],
@@ -130,18 +159,29 @@ class Physics:
         sin, cos = math.sin, math.cos
         # One Python pass per robot is unavoidable (pymunk bodies are Python objects); the
         # arithmetic rides along in it, cheaper than numpy's per-call cost at small N.
-        for control, v, w, th, pw in zip(self.controls, vx, va, yaw, previous_va,
-                                         strict=True):
+        velocities = []
+        for v, w, th, pw in zip(vx, va, yaw, previous_va, strict=True):
             half = w * hdt
             speed = v * sin(half) / half if half else v
             # The command acts from one sub-step on, when the heading is th + pw·lag.
             heading = th + pw * lag_s + half
-            control.velocity = (speed * cos(heading), speed * sin(heading))
-            control.angular_velocity = w
+            velocities.append((speed * cos(heading), speed * sin(heading)))
         sub = dt / self.substeps
-        step = self.space.step
+        if self._fast and self._stepped:
+            set_v, set_w = _chipmunk.cpBodySetVelocity, _chipmunk.cpBodySetAngularVelocity
+            for h, vel, w in zip(self._control_handles, velocities, va, strict=True):
+                set_v(h, vel)
+                set_w(h, w)
+            step, space = _chipmunk.cpSpaceStep, self.space._space
+            for _ in range(self.substeps):
+                step(space, sub)
+            return
+        for control, vel, w in zip(self.controls, velocities, va, strict=True):
+            control.velocity = vel
+            control.angular_velocity = w
         for _ in range(self.substeps):
-            step(sub)
+            self.space.step(sub)  # the public step also validates bodies once
+        self._stepped = True
 
     def stop(self) -> None:
         """Zero every velocity: control bodies and robot bodies."""
@@ -150,25 +190,6 @@ class Physics:
             control.angular_velocity = 0.0
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
-
-
-Motion = list[tuple[float, float, float]]
-
-
-def robot_frame_motion(before: Sequence[tuple[float, float, float]],
-                       after: Sequence[tuple[float, float, float]]) -> Motion:
-    """Displacement between two pose lists (continuous yaw) in each robot's frame at the
-    midpoint heading: (forward (m), lateral (m), rotation (rad)) per robot. For an arc driven
-    without slip the lateral part is 0 — this is what wheel encoders measure."""
-    out: Motion = []
-    sin, cos = math.sin, math.cos
-    for (x0, y0, t0), (x1, y1, t1) in zip(before, after, strict=True):
-        dth = t1 - t0
-        mid = t0 + 0.5 * dth
-        c, s = cos(mid), sin(mid)
-        dx, dy = x1 - x0, y1 - y0
-        out.append((c * dx + s * dy, c * dy - s * dx, dth))
-    return out
 
 
 def wrap(a: F64) -> F64:

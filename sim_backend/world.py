@@ -48,6 +48,7 @@ many robots there are, and is independent of the controllers' generators
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -71,7 +72,7 @@ from sim_backend.devices import (
     SimPosition2d,
 )
 from sim_backend.odometry import Odometry
-from sim_backend.physics import Physics, robot_frame_motion, wrap
+from sim_backend.physics import Physics, wrap
 from sim_backend.sensing import Sensing
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
@@ -130,6 +131,7 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
+        self._wrapped = [(x, y, float(wrap(np.float64(t)))) for x, y, t in self._truth_raw]
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
@@ -249,34 +251,51 @@ class SimBackend:
         else:
             vx = va = [0.0] * n
         before = self._truth_raw
-        physics.step(vx, va, [t for _, _, t in before], self._applied[1])
+        previous_vx, previous_va = self._applied
+        physics.step(vx, va, [t for _, _, t in before], previous_va)
         after = physics.poses()
         self._truth_raw = after
-        motion = robot_frame_motion(before, after)
-        self.odometry.update(motion)
+        self._applied = (vx, va)
+
+        # One pass per robot: motion in the robot frame (what the encoders see), stall,
+        # velocity and the wrapped pose. Plain floats: at a handful of robots numpy's per-call
+        # cost would dominate; at hundreds this loop is still a small share of the tick.
         dt = self.spec.dt_s
         inv = 1.0 / dt
-        slack = 1.0 - self.spec.model.stall_ratio
+        slack = (1.0 - self.spec.model.stall_ratio) * dt
         lag = physics.lag_fraction
         keep = 1.0 - lag
-        stall = []
-        for v, w, pv, pw, (f, _, r) in zip(vx, va, self._applied[0], self._applied[1], motion,
-                                           strict=True):
+        sin, cos, pi, tau = math.sin, math.cos, math.pi, 2.0 * math.pi
+        motion: list[tuple[float, float, float]] = []
+        velocity: list[tuple[float, float, float]] = []
+        stall: list[bool] = []
+        wrapped: list[tuple[float, float, float]] = []
+        for (x0, y0, t0), (x1, y1, t1), v, w, pv, pw in zip(
+                before, after, vx, va, previous_vx, previous_va, strict=True):
+            r = t1 - t0
+            mid = t0 + 0.5 * r
+            c, s = cos(mid), sin(mid)
+            dx, dy = x1 - x0, y1 - y0
+            f = c * dx + s * dy
+            lt = c * dy - s * dx
+            motion.append((f, lt, r))
+            velocity.append((f * inv, lt * inv, r * inv))
             stalled = False
             if v >= STALL_MIN_SPEED or v <= -STALL_MIN_SPEED:
                 short = (lag * pv + keep * v) * dt - f       # shortfall, signed like v
-                stalled = (short if v > 0 else -short) > slack * abs(v) * dt
+                stalled = (short if v > 0 else -short) > slack * abs(v)
             if not stalled and (w >= STALL_MIN_TURN or w <= -STALL_MIN_TURN):
                 short = (lag * pw + keep * w) * dt - r
-                stalled = (short if w > 0 else -short) > slack * abs(w) * dt
+                stalled = (short if w > 0 else -short) > slack * abs(w)
             stall.append(stalled)
-        self._applied = (vx, va)
+            wrapped.append((x1, y1, (t1 + pi) % tau - pi))
+        self.odometry.update(motion)
         self._stall = stall
-        self._velocity = [(f * inv, lt * inv, r * inv) for f, lt, r in motion]
+        self._velocity = velocity
+        self._wrapped = wrapped
 
     def _sense_and_publish(self) -> None:
-        truth = np.array(self._truth_raw, dtype=np.float64).reshape(-1, 3)
-        truth[:, 2] = wrap(truth[:, 2])
+        truth = np.array(self._wrapped, dtype=np.float64).reshape(-1, 3)
         truth.setflags(write=False)
         frame = Frame(
             seq=self.frame.seq + 1,
