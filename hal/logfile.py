@@ -30,6 +30,7 @@ from mcap.records import (
     Chunk,
     Header,
     Message,
+    MessageIndex,
     Metadata,
     Schema,
 )
@@ -435,11 +436,23 @@ def _info_from_summary(p: Path, reader: SeekingReader, summary: Summary) -> LogI
     except _ERRORS as exc:
         raise LogError(f"log {str(p)!r} is damaged: {exc}") from None
     spans: dict[int, list[int]] = {}
-    for ci in summary.chunk_indexes:
-        for cid in ci.message_index_offsets:
-            span = spans.setdefault(cid, [ci.message_start_time, ci.message_end_time])
-            span[0] = min(span[0], ci.message_start_time)
-            span[1] = max(span[1], ci.message_end_time)
+    try:
+        stream = reader._stream
+        for ci in summary.chunk_indexes:
+            for cid, offset in ci.message_index_offsets.items():
+                stream.seek(offset)
+                head = stream.read(9)
+                if len(head) < 9 or head[0] != Opcode.MESSAGE_INDEX:
+                    raise ValueError(f"no message index at byte {offset}")
+                body = stream.read(int.from_bytes(head[1:9], "little"))
+                times = MessageIndex.read(_stream(memoryview(body))).records
+                if times:
+                    lo = min(t for t, _ in times)
+                    hi = max(t for t, _ in times)
+                    span = spans.setdefault(cid, [lo, hi])
+                    span[0], span[1] = min(span[0], lo), max(span[1], hi)
+    except _ERRORS as exc:
+        raise LogError(f"log {str(p)!r} has a damaged index: {exc}") from None
     stats = summary.statistics
     channels = []
     for cid, ch in sorted(summary.channels.items()):
