@@ -190,8 +190,3 @@ class Physics:
             control.angular_velocity = 0.0
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
-
-
-def wrap(a: F64) -> F64:
-    """Angles wrapped to [-π, π)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

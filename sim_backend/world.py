@@ -60,6 +60,7 @@ import structlog
 from hal.clock import SimClock
 from hal.config import ConfigNode, load_yaml
 from hal.errors import DeviceError
+from hal.geometry import normalize_angle
 from hal.robot import Robot
 from sim_backend.comms import CommsHub, SimComms
 from sim_backend.devices import (
@@ -72,7 +73,7 @@ from sim_backend.devices import (
     SimPosition2d,
 )
 from sim_backend.odometry import Odometry
-from sim_backend.physics import Physics, wrap
+from sim_backend.physics import Physics
 from sim_backend.sensing import Sensing
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
@@ -131,7 +132,7 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
-        self._wrapped = [(x, y, float(wrap(np.float64(t)))) for x, y, t in self._truth_raw]
+        self._wrapped = [(x, y, normalize_angle(t)) for x, y, t in self._truth_raw]
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
