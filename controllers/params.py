@@ -71,7 +71,7 @@ class TransportParams:
     beacons: tuple[BeaconInfo, ...] = ()
     arena_size: tuple[float, float] = (8.0, 6.0)
     # -- motion -------------------------------------------------------------------------
-    speed: float = 0.3                      # m/s cruise
+    speed: float = 0.24                     # m/s cruise: direct approach alone ≈ 250 ticks
     turn: float = 1.0                       # rad/s max turn rate commanded
     heading_gain: float = 1.5               # rad/s per rad of heading error
     stop_m: float = 0.35                    # obstacle this close ahead: no forward motion

@@ -1,0 +1,189 @@
+"""``pshal experiment``: the paper's experiment, independent runs in parallel processes.
+
+    pshal experiment --condition all --runs 5 --traversals 200 --jobs 2 --out results/
+    pshal experiment --quick --out /tmp/quick          # 2 runs × 10 traversals × 3 conditions
+    pshal experiment --resume --out results/           # finish what a crash or Ctrl-C left
+    pshal experiment --calibrate                        # one robot, direct approach: ≈ 250 ticks?
+
+Each run is a spawned worker (:func:`tools.experiment_run.run_one`); arrivals are written as
+they happen, so nothing is lost on a crash or Ctrl-C. ``--resume`` skips complete runs (those
+with ``summary.json``) and **restarts** incomplete ones from their start: a run is
+deterministic for its seed, so the restarted run reproduces the lost part exactly, and the
+simulator's state could not be checkpointed faithfully anyway (pymunk contact caches).
+Run ``k`` has the same seed in every condition (common random numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import queue
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from hal.errors import ConfigError, PshalError
+from tools import session
+from tools.experiment_run import RunSpec, run_one, run_seed
+from tools.experiment_store import CONDITIONS, atomic_write_json, find_runs, run_dir
+
+QUICK_RUNS, QUICK_TRAVERSALS = 2, 10
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "experiment", help="reproduce the paper: learning robots on the transport task",
+        description="Run the transport experiment (Dahl, Matarić & Sukhatme 2002) in parallel "
+                    "worker processes and write every arrival, the Q-tables and a heat map.")
+    p.add_argument("--condition", default="none", choices=(*CONDITIONS, "all"),
+                   help="communication strategy (default none; all = the three)")
+    p.add_argument("--runs", type=int, default=5, help="independent runs per condition (5)")
+    p.add_argument("--traversals", type=int, default=200,
+                   help="traversals per robot in a run (200)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (2)")
+    p.add_argument("--seed", type=int, default=0, help="base seed (0)")
+    p.add_argument("--out", default="experiment-out", help="output directory")
+    p.add_argument("--world", default=None, help="world file (default: the paper's arena)")
+    p.add_argument("--options", metavar="FILE", default=None,
+                   help="controller options (YAML)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="KEY=VALUE", help="override one controller option (repeatable)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep complete runs in --out, restart incomplete ones")
+    p.add_argument("--quick", action="store_true",
+                   help=f"{QUICK_RUNS} runs × {QUICK_TRAVERSALS} traversals of every "
+                        "condition given (about a minute)")
+    p.add_argument("--calibrate", action="store_true",
+                   help="measure one robot's traversal time with direct approach")
+    p.add_argument("--speeds", default=None,
+                   help="--calibrate: comma-separated speeds (m/s) to try")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    options = session.load_options(args.options, args.overrides)
+    if args.calibrate:
+        from tools.experiment_calibrate import calibrate
+
+        return calibrate(args, options)
+    if args.jobs < 1 or args.runs < 1 or args.traversals < 1:
+        raise ConfigError("pshal experiment", "--jobs/--runs/--traversals",
+                          (args.jobs, args.runs, args.traversals), "positive integers")
+    conditions = list(CONDITIONS) if args.condition == "all" else [args.condition]
+    runs, traversals = (QUICK_RUNS, QUICK_TRAVERSALS) if args.quick else (args.runs,
+                                                                          args.traversals)
+    out = Path(args.out)
+    _check_options(options)
+    plan = [RunSpec(out_dir=str(run_dir(out, c, k)), condition=c, run=k,
+                    seed=run_seed(args.seed, k), traversals=traversals, world=args.world,
+                    options=options)
+            for c in conditions for k in range(runs)]
+    done = _complete_runs(out) if args.resume else set()
+    if not args.resume:
+        clash = [s.key for s in plan if (Path(s.out_dir) / "config.json").exists()]
+        if clash:
+            raise PshalError(f"{out} already holds runs ({', '.join(clash[:3])}…); use "
+                             "--resume to finish them or choose another --out")
+    todo = [s for s in plan if s.key not in done]
+    atomic_write_json(out / "experiment.json", {
+        "conditions": conditions, "runs": runs, "traversals": traversals, "seed": args.seed,
+        "world": args.world, "options": options, "argv": sys.argv[1:],
+    })
+    console = Console(stderr=True)
+    if done:
+        console.print(f"resume: {len(plan) - len(todo)} complete run(s) kept, "
+                      f"{len(todo)} to run")
+    wall0 = time.perf_counter()
+    summaries = _execute(todo, args.jobs, console, args.no_progress)
+    wall = time.perf_counter() - wall0
+    sim_s = sum(s["sim_s"] for s in summaries)
+    ctrl = sum(s["controllers_s"] for s in summaries)
+    ticks = sum(s["ticks"] for s in summaries)
+    robot_ticks = sum(s["ticks"] * len(s["traversals"]) for s in summaries)
+    incomplete = [s["key"] for s in summaries if not s["complete"]]
+    Console().print(
+        f"{len(summaries)} run(s) in {wall:.1f} s wall; {sim_s:,.0f} s simulated "
+        f"({ticks:,} ticks); controllers {1e6 * ctrl / max(robot_ticks, 1):.0f} µs per robot "
+        f"per tick; results in {out}")
+    if incomplete:
+        Console().print(f"[yellow]hit the tick limit before {traversals} traversals: "
+                        f"{', '.join(incomplete)}")
+        return 1
+    return 0
+
+
+def _check_options(options: dict[str, Any]) -> None:
+    """Fail before spawning anything if the controller options are wrong."""
+    from controllers.params import TransportParams
+
+    TransportParams.from_options({k: v for k, v in options.items() if k != "condition"})
+
+
+def _complete_runs(out: Path) -> set[str]:
+    if not out.exists():
+        return set()
+    return {f"{r.condition}/{r.path.name}" for r in find_runs(out) if r.complete}
+
+
+def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool
+             ) -> list[dict[str, Any]]:
+    if not todo:
+        return []
+    total = sum(s.traversals * _robots(s) for s in todo)
+    ctx = multiprocessing.get_context("spawn")
+    summaries: list[dict[str, Any]] = []
+    with ctx.Manager() as manager:
+        q = manager.Queue()
+        progress = Progress(TextColumn("[bold]traversals"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("runs {task.fields[runs]}"), TimeElapsedColumn(),
+                            TextColumn("ETA"), TimeRemainingColumn(), console=console,
+                            disable=quiet)
+        per_run: dict[str, int] = {}
+        with progress, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            task = progress.add_task("all", total=total, runs=f"0/{len(todo)}")
+            futures: dict[Future[dict[str, Any]], RunSpec] = {
+                pool.submit(run_one, spec, q): spec for spec in todo}
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                _drain(q, per_run)
+                for f in finished:
+                    summaries.append(f.result())
+                    spec = futures[f]
+                    per_run[spec.key] = spec.traversals * _robots(spec)
+                progress.update(task, completed=sum(per_run.values()),
+                                runs=f"{len(summaries)}/{len(todo)}")
+    return summaries
+
+
+def _drain(q: Any, per_run: dict[str, int]) -> None:
+    while True:
+        try:
+            key, done = q.get_nowait()
+        except queue.Empty:
+            return
+        per_run[key] = max(per_run.get(key, 0), done)
+
+
+_ROBOTS_CACHE: dict[str | None, int] = {}
+
+
+def _robots(spec: RunSpec) -> int:
+    if spec.world not in _ROBOTS_CACHE:
+        from sim_backend.worldfile import load_world
+
+        _ROBOTS_CACHE[spec.world] = len(load_world(spec.world).robots)
+    return _ROBOTS_CACHE[spec.world]

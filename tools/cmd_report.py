@@ -1,0 +1,300 @@
+"""``pshal report DIR…``: the paper's Tables 1–3 beside ours, and the tests behind each claim.
+
+    pshal report results/                     # tables, claims, stop-rates, policies
+    pshal report results/ --json > r.json     # everything as JSON
+    pshal report results/ --plots figs/       # Figure 3 and heat maps as PNG
+
+``DIR`` may be an experiment directory (``pshal experiment --out``), a condition directory or
+a single run; runs are grouped by their condition. Definitions of rows, blocks, samples and
+stop-rates: :mod:`tools.experiment_stats`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from hal.errors import PshalError
+from tools import experiment_stats as st
+from tools.experiment_store import CONDITIONS, find_runs
+
+TITLES = {"none": "Table 1 — no communication",
+          "ebe": "Table 2 — expressed behaviour evaluation",
+          "imitation": "Table 3 — imitation"}
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("report", help="tables, statistics and plots of experiment results",
+                       description="Print the paper's Tables 1–3 beside the measured ones, "
+                                   "with Welch's t-tests behind every claim.")
+    p.add_argument("dirs", nargs="+", metavar="DIR", help="experiment or run directories")
+    p.add_argument("--block", type=int, default=10,
+                   help="traversals per block (target-time blocks are 5×; default 10)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.add_argument("--plots", metavar="DIR", default=None, help="write PNG figures here")
+    p.set_defaults(func=run)
+
+
+def load(dirs: list[str]) -> dict[str, list[st.RunData]]:
+    by_condition: dict[str, list[st.RunData]] = {}
+    for d in dirs:
+        path = Path(d)
+        if not path.exists():
+            raise PshalError(f"report: {d} does not exist")
+        for r in find_runs(path):
+            by_condition.setdefault(r.condition, []).append(st.load_run(r))
+    if not by_condition:
+        raise PshalError(f"report: no runs (config.json) under {', '.join(dirs)}")
+    return {c: by_condition[c] for c in CONDITIONS if c in by_condition}
+
+
+def analyse(data: dict[str, list[st.RunData]], block: int) -> dict[str, Any]:
+    out: dict[str, Any] = {"block": block, "target_block": 5 * block, "conditions": {}}
+    for cond, runs in data.items():
+        rows = []
+        for k in st.TRAVERSAL_ROWS:
+            trav = st.traversal_block(runs, k, block)[0]
+            targ = st.target_block(runs, 5 * k, block)[0]
+            if trav.size == 0 and targ.size == 0:
+                continue
+            ti, si, ni = st.mean_sd(trav)
+            tg, sg, ng = st.mean_sd(targ)
+            paper = st.PAPER.get(cond, {})
+            rows.append({"t_i": k, "T_i": ti, "s_i": si, "n_i": ni, "t_g": 5 * k, "T_g": tg,
+                         "s_g": sg, "n_g": ng,
+                         "paper_T_i": paper.get("traversal", {}).get(k, (math.nan,))[0],
+                         "paper_s_i": paper.get("traversal", {}).get(k, (0, math.nan))[1],
+                         "paper_T_g": paper.get("target", {}).get(5 * k, (math.nan,))[0],
+                         "paper_s_g": paper.get("target", {}).get(5 * k, (0, math.nan))[1],
+                         "T_i_over_5": ti / 5.0})
+        rates = st.stop_rates(runs)
+        out["conditions"][cond] = {
+            "runs": len(runs),
+            "complete": sum(bool(r.summary.get("complete")) for r in runs),
+            "robots": max((len(r.traversals) for r in runs), default=0),
+            "rows": rows,
+            "stop_rates": {k: _summ(st.finite(v)) for k, v in rates.items()},
+            "composition": st.composition(runs),
+            "wall_s": sum(r.summary.get("wall_s", 0.0) for r in runs),
+            "sim_s": sum(r.summary.get("sim_s", 0.0) for r in runs),
+        }
+    out["claims"] = claims(data, block)
+    return out
+
+
+def _summ(v: np.ndarray) -> dict[str, float]:
+    m, s, n = st.mean_sd(v)
+    return {"mean": m, "sd": s, "n": n}
+
+
+def _claim(text: str, samples: str, a: np.ndarray, b: np.ndarray, alternative: str,
+           level: float = 0.05, runs_a: np.ndarray | None = None,
+           runs_b: np.ndarray | None = None, expect: bool = True) -> dict[str, Any]:
+    test = st.welch(a, b, alternative)
+    by_run = st.welch(runs_a, runs_b, alternative) if runs_a is not None and \
+        runs_b is not None else None
+    significant = bool(test.p < level) if math.isfinite(test.p) else None
+    holds = None if significant is None else (significant == expect)
+    return {"claim": text, "samples": samples, "mean_a": float(np.mean(a)) if a.size else None,
+            "mean_b": float(np.mean(b)) if b.size else None, "test": test.as_dict(),
+            "test_by_run": None if by_run is None else by_run.as_dict(), "level": level,
+            "significant": significant, "reproduced": holds}
+
+
+def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    for cond, runs in data.items():
+        last = min((min((r.size for r in run.traversals), default=0) for run in runs),
+                   default=0)
+        final = 200 if last >= 200 else (last // block) * block
+        if final >= 2 * block:
+            a, ar = st.traversal_block(runs, final, block)
+            b, br = st.traversal_block(runs, 0, block)
+            c = _claim(f"{cond}: traversal time at {final} < initial random policy",
+                       f"pooled traversal times, block {final - block + 1}–{final} vs 1–{block}"
+                       f" (robots × runs)", a, b, "less", runs_a=ar, runs_b=br)
+            c["ratio_final_initial"] = (c["mean_a"] / c["mean_b"]) if c["mean_b"] else None
+            c["paper_ratio"] = 524.8 / 1112.5
+            out.append(c)
+            ga, gar = st.target_block(runs, 5 * final, block)
+            gb, gbr = st.target_block(runs, 0, block)
+            c = _claim(f"{cond}: target time at {5 * final} < initial",
+                       f"pooled target times, block of {5 * block} ending at arrival "
+                       f"{5 * final} vs the first {5 * block}", ga, gb, "less",
+                       runs_a=gar, runs_b=gbr)
+            c["ratio_final_initial"] = (c["mean_a"] / c["mean_b"]) if c["mean_b"] else None
+            c["paper_ratio"] = 100.0 / 245.2
+            out.append(c)
+    base = data.get("none")
+    if base:
+        for cond in ("ebe", "imitation"):
+            if not data.get(cond):
+                continue
+            runs = data[cond]
+            for k in (25, 50, 75, 100):
+                a, ar = st.traversal_block(runs, k, block)
+                b, br = st.traversal_block(base, k, block)
+                if a.size == 0 or b.size == 0:
+                    continue
+                expect = k < 100
+                text = (f"{cond}: faster than none at traversal {k}" if expect else
+                        f"{cond}: none has caught up by traversal {k} (no significant "
+                        "difference)")
+                out.append(_claim(text, f"pooled traversal times, block {k - block + 1}–{k}"
+                                  if k >= block else "first block", a, b,
+                                  "less" if expect else "two-sided", runs_a=ar, runs_b=br,
+                                  expect=expect))
+            for k in (125, 250, 375):
+                a, ar = st.target_block(runs, k, block)
+                b, br = st.target_block(base, k, block)
+                if a.size == 0 or b.size == 0:
+                    continue
+                for level in (0.10, 0.05):
+                    out.append(_claim(f"{cond}: target time below none at arrival {k} "
+                                      f"({100 * (1 - level):.0f} %)",
+                                      f"pooled target times, block of {5 * block} ending at "
+                                      f"{k}", a, b, "less", level=level, runs_a=ar,
+                                      runs_b=br))
+    for cond, runs in data.items():
+        rates = st.stop_rates(runs)
+        yellow = st.finite(rates["yellow"])
+        for other in ("robot, no yellow", "red, no yellow", "green, no yellow"):
+            out.append(_claim(f"{cond}: stop-rate yellow < {other}",
+                              "one stop-rate per Q-table (robot × run), visited states only",
+                              yellow, st.finite(rates[other]), "less"))
+    return out
+
+
+# -- rendering ------------------------------------------------------------------------------
+
+def _f(v: Any, digits: int = 1) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def render(result: dict[str, Any], console: Console) -> None:
+    block = result["block"]
+    for cond, c in result["conditions"].items():
+        t = Table(title=f"{TITLES.get(cond, cond)} — ours beside the paper's (ticks); block "
+                        f"{block} traversals / {5 * block} target times; {c['runs']} run(s) "
+                        f"× {c['robots']} robots")
+        for col in ("t_i", "T_i", "s_i", "paper T_i", "paper s_i", "t_g", "T_g", "s_g",
+                    "paper T_g", "paper s_g", "T_i/5"):
+            t.add_column(col, justify="right")
+        for r in c["rows"]:
+            t.add_row(str(r["t_i"]), _f(r["T_i"]), _f(r["s_i"]), _f(r["paper_T_i"]),
+                      _f(r["paper_s_i"]), str(r["t_g"]), _f(r["T_g"]), _f(r["s_g"]),
+                      _f(r["paper_T_g"]), _f(r["paper_s_g"]), _f(r["T_i_over_5"]))
+        console.print(t)
+        comp = ", ".join(f"{k} {100 * v:.0f} %" for k, v in c["composition"].items()
+                         if math.isfinite(v))
+        rates = "; ".join(f"{k} {_f(v['mean'], 2)} (n={v['n']})"
+                          for k, v in c["stop_rates"].items())
+        console.print(f"  policy (best action, visited states): {comp}")
+        console.print(f"  stop-rates: {rates}")
+        console.print(f"  {c['complete']}/{c['runs']} runs complete; {c['sim_s']:,.0f} s "
+                      f"simulated in {c['wall_s']:,.0f} s of worker wall time")
+    t = Table(title="Claims (Welch's t-test; p for the stated direction; 'by run' uses "
+                    "per-run block means)")
+    for col in ("claim", "samples", "means (a vs b)", "p", "p by run", "verdict"):
+        t.add_column(col)
+    for c in result["claims"]:
+        p = c["test"]["p"]
+        pr = c["test_by_run"]["p"] if c["test_by_run"] else None
+        verdict = {True: "[green]reproduced", False: "[red]not reproduced",
+                   None: "–"}[c["reproduced"]]
+        means = f"{_f(c['mean_a'], 2)} vs {_f(c['mean_b'], 2)}"
+        if c.get("ratio_final_initial") is not None:
+            means += (f" (ratio {c['ratio_final_initial']:.2f}; paper "
+                      f"{c['paper_ratio']:.2f})")
+        t.add_row(c["claim"], c["samples"], means, _p(p), _p(pr), verdict)
+    console.print(t)
+
+
+def _p(p: float | None) -> str:
+    if p is None or not math.isfinite(p):
+        return "–"
+    return f"{p:.2g}"
+
+
+def plots(data: dict[str, list[st.RunData]], block: int, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for kind, label, step in (("target", "target time (ticks)", 25),
+                              ("traversal", "traversal time (ticks)", 5)):
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        for cond, runs in data.items():
+            x, m, h = st.curve(runs, kind, block, step)
+            if x.size == 0:
+                continue
+            ax.plot(x, m, label=cond)
+            ax.fill_between(x, m - h, m + h, alpha=0.2)
+        ax.set_xlabel("arrivals" if kind == "target" else "traversals per robot")
+        ax.set_ylabel(label)
+        ax.set_title(f"Figure 3: convergence ({kind} time, block means, 95 % CI over runs)")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        path = out / f"fig3_{kind}_time.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+    conds = [c for c, runs in data.items() if any(r.occupancy is not None for r in runs)]
+    if conds:
+        fig, axes = plt.subplots(1, len(conds), figsize=(5 * len(conds), 4), squeeze=False)
+        for ax, cond in zip(axes[0], conds, strict=True):
+            runs = [r for r in data[cond] if r.occupancy is not None]
+            occ = sum(r.occupancy for r in runs if r.occupancy is not None)
+            size = runs[0].summary.get("arena_size", [8.0, 6.0])
+            hx, hy = size[0] / 2, size[1] / 2
+            im = ax.imshow(np.log1p(np.asarray(occ)), origin="lower", cmap="magma",
+                           extent=(-hx, hx, -hy, hy))
+            ax.set_title(f"where robots drove: {cond}")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            fig.colorbar(im, ax=ax, label="log(1 + samples)")
+        path = out / "heatmap.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.block < 1:
+        raise PshalError(f"report: --block must be >= 1; got {args.block}")
+    data = load(args.dirs)
+    result = analyse(data, args.block)
+    if args.plots:
+        result["plots"] = [str(p) for p in plots(data, args.block, Path(args.plots))]
+    if args.json:
+        print(json.dumps(result, indent=2, default=_json_default, allow_nan=True))
+    else:
+        render(result, Console())
+        if args.plots:
+            Console().print("plots: " + ", ".join(result["plots"]))
+    return 0
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")

@@ -1,0 +1,235 @@
+"""The numbers behind ``pshal report``: block means, Welch's t-tests, stop-rates, policies.
+
+Conventions (``PAPER.md``, window convention [default]):
+
+* **traversal time** of robot r's k-th traversal: its ``ticks`` (k = 1, 2, …). The row for
+  index k is the block of ``block`` traversals ending at k, pooled over robots and runs; row 0
+  is the first block (traversals 1…block).
+* **target time** j: the interval between the j-th and (j+1)-th arrival of any robot at
+  either target within a run (j = 1, 2, …; the time before the first arrival is not an
+  interval between arrivals and is left out). Row k is the block of ``5·block`` intervals
+  ending at k, row 0 the first such block.
+* Welch's t-test (unequal variances, scipy) on the pooled samples of two rows, one-sided
+  where the claim has a direction. The same test on per-run block means (n = runs) is given
+  beside it as the conservative reading: traversals within one run are not independent.
+* **stop-rate** of a set of states in one Q-table: the share of the set's *visited* states
+  (at least one own decision there) whose highest Q-value is "stop". Sets: yellow = YELLOW
+  bit; no-yellow = RED or GREEN but not YELLOW; red = RED not YELLOW; green = GREEN not YELLOW.
+  One sample per robot and run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy import stats
+
+from tools.experiment_store import RunFiles
+
+F64 = npt.NDArray[np.float64]
+
+TARGET, RANDOM, RED, GREEN, YELLOW = 1, 2, 4, 8, 16
+ACTIONS = ("stop", "wall_follow", "direct")
+
+STATE_SETS: dict[str, list[int]] = {
+    "yellow": [s for s in range(32) if s & YELLOW],
+    "robot, no yellow": [s for s in range(32) if s & (RED | GREEN) and not s & YELLOW],
+    "red, no yellow": [s for s in range(32) if s & RED and not s & YELLOW],
+    "green, no yellow": [s for s in range(32) if s & GREEN and not s & YELLOW],
+}
+
+#: The paper's tables: index → (mean, s.d.), traversal time then target time (ticks).
+PAPER: dict[str, dict[str, dict[int, tuple[float, float]]]] = {
+    "none": {
+        "traversal": {0: (1112.5, 1023.7), 25: (843.9, 628.0), 50: (759.7, 559.8),
+                      75: (639.6, 445.9), 100: (668.3, 504.5), 150: (537.7, 343.0),
+                      200: (524.8, 296.8)},
+        "target": {0: (245.2, 165.3), 125: (159.8, 102.7), 250: (161.4, 130.4),
+                   375: (133.6, 84.4), 500: (139.5, 114.4), 750: (123.1, 86.7),
+                   1000: (100.0, 72.8)},
+    },
+    "ebe": {
+        "traversal": {0: (1027.9, 727.3), 25: (647.8, 405.9), 50: (589.7, 350.2),
+                      75: (592.2, 295.9), 100: (621.6, 441.8)},
+        "target": {0: (209.2, 142.5), 125: (155.3, 106.3), 250: (121.3, 87.9),
+                   375: (104.2, 77.1), 500: (124.4, 86.5)},
+    },
+    "imitation": {
+        "traversal": {0: (937.8, 614.9), 25: (609.9, 316.9), 50: (548.9, 321.6),
+                      75: (567.0, 378.7), 100: (565.0, 376.3)},
+        "target": {0: (237.3, 153.0), 125: (122.7, 94.0), 250: (129.1, 89.3),
+                   375: (106.5, 86.8), 500: (116.5, 94.9)},
+    },
+}
+TRAVERSAL_ROWS = (0, 25, 50, 75, 100, 150, 200)
+
+
+@dataclass
+class RunData:
+    """One run's series: traversal times per robot (index order) and target times."""
+
+    key: str
+    traversals: list[F64]
+    target_times: F64
+    qtables: F64 | None = None
+    tried: npt.NDArray[np.int64] | None = None
+    occupancy: F64 | None = None
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def load_run(run: RunFiles) -> RunData:
+    arrivals = run.arrivals()
+    robots = 1 + max((a["robot"] for a in arrivals), default=-1)
+    per_robot: list[list[tuple[int, int]]] = [[] for _ in range(robots)]
+    for a in arrivals:
+        per_robot[a["robot"]].append((a["index"], a["ticks"]))
+    traversals = [np.array([t for _, t in sorted(r)], dtype=np.float64) for r in per_robot]
+    ticks = np.sort(np.array([a["tick"] for a in arrivals], dtype=np.float64))
+    target = np.diff(ticks)
+    q = run.qtables()
+    occ = run.occupancy()
+    return RunData(key=f"{run.condition}/{run.path.name}", traversals=traversals,
+                   target_times=target, qtables=None if q is None else q[0],
+                   tried=None if q is None else q[1],
+                   occupancy=None if occ is None else occ.astype(np.float64),
+                   summary=run.summary or {})
+
+
+def block_bounds(index: int, block: int) -> tuple[int, int]:
+    """1-based inclusive range of the block for row ``index`` (row 0 = the first block)."""
+    end = max(index, block)
+    return end - block + 1, end
+
+
+def traversal_block(runs: Sequence[RunData], index: int, block: int) -> tuple[F64, F64]:
+    """Pooled traversal times of the block for row ``index``, and the per-run means."""
+    lo, hi = block_bounds(index, block)
+    pooled, means = [], []
+    for run in runs:
+        values = [r[lo - 1:hi] for r in run.traversals if r.size >= hi]
+        if values:
+            v = np.concatenate(values)
+            pooled.append(v)
+            means.append(float(v.mean()))
+    return (np.concatenate(pooled) if pooled else np.zeros(0)), np.array(means)
+
+
+def target_block(runs: Sequence[RunData], index: int, block: int) -> tuple[F64, F64]:
+    lo, hi = block_bounds(index, block)
+    pooled, means = [], []
+    for run in runs:
+        if run.target_times.size >= hi:
+            v = run.target_times[lo - 1:hi]
+            pooled.append(v)
+            means.append(float(v.mean()))
+    return (np.concatenate(pooled) if pooled else np.zeros(0)), np.array(means)
+
+
+def mean_sd(values: F64) -> tuple[float, float, int]:
+    if values.size == 0:
+        return math.nan, math.nan, 0
+    sd = float(values.std(ddof=1)) if values.size > 1 else math.nan
+    return float(values.mean()), sd, int(values.size)
+
+
+@dataclass(frozen=True)
+class Welch:
+    """Welch's t-test of ``a`` against ``b``; ``p`` for the alternative named."""
+
+    t: float
+    p: float
+    n_a: int
+    n_b: int
+    alternative: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"t": self.t, "p": self.p, "n_a": self.n_a, "n_b": self.n_b,
+                "alternative": self.alternative}
+
+
+def welch(a: F64, b: F64, alternative: str = "less") -> Welch:
+    """H1: mean(a) < mean(b) (``less``), > (``greater``) or ≠ (``two-sided``)."""
+    if a.size < 2 or b.size < 2:
+        return Welch(math.nan, math.nan, int(a.size), int(b.size), alternative)
+    res = stats.ttest_ind(a, b, equal_var=False, alternative=alternative)
+    return Welch(float(res.statistic), float(res.pvalue), int(a.size), int(b.size),
+                 alternative)
+
+
+def best_actions(q: F64, tried: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """Per state the action with the highest Q-value; −1 for never-visited states."""
+    best = q.argmax(axis=-1)
+    visited = tried.sum(axis=-1) > 0
+    return np.where(visited, best, -1)
+
+
+def stop_rates(runs: Sequence[RunData]) -> dict[str, F64]:
+    """One stop-rate per Q-table (robot × run) for each state set (NaN: no visited state)."""
+    out: dict[str, list[float]] = {name: [] for name in STATE_SETS}
+    for run in runs:
+        if run.qtables is None or run.tried is None:
+            continue
+        for q, tried in zip(run.qtables, run.tried, strict=True):
+            best = best_actions(q, tried)
+            for name, states in STATE_SETS.items():
+                b = best[states]
+                seen = b[b >= 0]
+                out[name].append(float(np.mean(seen == 0)) if seen.size else math.nan)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def composition(runs: Sequence[RunData]) -> dict[str, float]:
+    """Share of visited states (over all Q-tables) whose best action is each behaviour."""
+    counts = np.zeros(len(ACTIONS))
+    for run in runs:
+        if run.qtables is None or run.tried is None:
+            continue
+        for q, tried in zip(run.qtables, run.tried, strict=True):
+            best = best_actions(q, tried)
+            for a in range(len(ACTIONS)):
+                counts[a] += np.sum(best == a)
+    total = counts.sum()
+    return {name: (float(counts[a] / total) if total else math.nan)
+            for a, name in enumerate(ACTIONS)}
+
+
+def finite(values: F64) -> F64:
+    return values[np.isfinite(values)]
+
+
+def curve(runs: Sequence[RunData], kind: str, block: int, step: int
+          ) -> tuple[F64, F64, F64]:
+    """Block means along the run for Figure 3: x (index), mean over runs, 95 % half-width
+    (Student t over runs)."""
+    xs: list[int] = []
+    means: list[float] = []
+    halves: list[float] = []
+    limit = _available(runs, kind)
+    size = block if kind == "traversal" else 5 * block
+    for end in range(size, limit + 1, step):
+        per_run = (traversal_block(runs, end, block)[1] if kind == "traversal"
+                   else target_block(runs, end, block)[1])
+        if per_run.size == 0:
+            continue
+        xs.append(end)
+        means.append(float(per_run.mean()))
+        if per_run.size > 1:
+            half = float(stats.t.ppf(0.975, per_run.size - 1) * per_run.std(ddof=1)
+                         / math.sqrt(per_run.size))
+        else:
+            half = 0.0
+        halves.append(half)
+    return np.array(xs, dtype=np.float64), np.array(means), np.array(halves)
+
+
+def _available(runs: Sequence[RunData], kind: str) -> int:
+    if not runs:
+        return 0
+    if kind == "traversal":
+        return min(min((r.size for r in run.traversals), default=0) for run in runs)
+    return min(run.target_times.size for run in runs)
