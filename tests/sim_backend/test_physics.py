@@ -187,3 +187,27 @@ def test_reported_velocity_is_the_achieved_one(sim) -> None:
     assert pos.latest().velocity.vx == pytest.approx(0.5, rel=1e-3)
     run(backend, 3 * ONE_SECOND)  # against the wall now
     assert abs(pos.latest().velocity.vx) < 0.01
+
+
+def test_direct_chipmunk_path_matches_the_public_api_bit_for_bit(world_node) -> None:
+    from sim_backend.physics import FAST_PATH_AVAILABLE, Physics
+    from sim_backend.worldfile import parse_world
+
+    if not FAST_PATH_AVAILABLE:
+        pytest.skip("this pymunk build exposes no cffi library")
+    robots = [{"name": "a", "pose": [-1.0, 0, 0]}, {"name": "b", "pose": [1.0, 0.1, 180]},
+              {"name": "c", "pose": [2.4, 1.4, 45]}]
+    spec = parse_world(world_node(robots=robots))
+    worlds = [Physics(spec, spec.start_poses(), fast=fast) for fast in (True, False)]
+    assert worlds[0]._fast and not worlds[1]._fast
+    trails = []
+    for physics in worlds:
+        trail, va_prev = [], [0.0] * 3
+        for k in range(40):
+            vx = [0.5, 0.4, 0.3 * math.cos(k / 5)]
+            va = [0.0, 0.2, 1.0]
+            physics.step(vx, va, [p[2] for p in physics.poses()], va_prev)
+            va_prev = va
+            trail.append(physics.poses())
+        trails.append(trail)
+    assert trails[0] == trails[1]

@@ -1,0 +1,60 @@
+"""Device samples: cheap to build, equal to the hal types built the ordinary way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hal.interfaces.laser import LaserData
+from sim_backend.devices import trusted_laser_data
+
+
+def frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def test_trusted_laser_data_equals_an_ordinary_laser_data() -> None:
+    ranges = frozen(np.linspace(0.5, 8.0, 2 * 180, dtype=np.float32).reshape(2, 180))
+    intensity = frozen(np.zeros((2, 180), np.uint8))
+    fast = trusted_laser_data(1.5, -1.5, 1.5, 3.0 / 179, 8.0, ranges[1], intensity[1], 42)
+    slow = LaserData(1.5, -1.5, 1.5, 3.0 / 179, 8.0, ranges[1], intensity[1], 42)
+    assert fast == slow
+    assert type(fast) is LaserData
+    assert fast.id == 42 and fast.timestamp == 1.5
+    np.testing.assert_array_equal(fast.bearings, slow.bearings)
+
+
+def test_trusted_laser_data_shares_the_read_only_row() -> None:
+    ranges = frozen(np.ones((2, 4), np.float32))
+    intensity = frozen(np.zeros((2, 4), np.uint8))
+    sample = trusted_laser_data(0.0, -1.0, 1.0, 2.0 / 3, 8.0, ranges[0], intensity[0], 1)
+    assert np.shares_memory(sample.ranges, ranges)
+    with pytest.raises(ValueError):
+        sample.ranges[0] = 0.0
+
+
+def test_writable_arrays_fall_back_to_laser_datas_own_copy() -> None:
+    ranges = np.ones(4, np.float32)
+    sample = trusted_laser_data(0.0, -1.0, 1.0, 2.0 / 3, 8.0, ranges, np.zeros(4, np.uint8), 1)
+    ranges[0] = 5.0
+    assert sample.ranges[0] == 1.0
+    assert not sample.ranges.flags.writeable
+
+
+def test_mismatched_intensity_is_still_refused() -> None:
+    with pytest.raises(ValueError, match="intensities"):
+        trusted_laser_data(0.0, -1.0, 1.0, 0.5, 8.0, frozen(np.ones(5, np.float32)),
+                           frozen(np.zeros(3, np.uint8)), 1)
+
+
+def test_position_sample_is_rebuilt_after_set_odometry_within_a_tick(sim) -> None:
+    from hal.geometry import Pose2d
+
+    pos = sim().robots[0].position2d()
+    first = pos.latest()
+    assert pos.latest() is first
+    pos.set_odometry(Pose2d(1.0, 2.0, 0.5))
+    second = pos.latest()
+    assert second is not first and second.pose == Pose2d(1.0, 2.0, 0.5)
+    assert second.timestamp == first.timestamp
