@@ -29,9 +29,15 @@ AVAILABLE = numba is not None
 #: Same rules as the numpy kernels (see ``raycast.py``).
 T_EPSILON_M = 1e-9
 U_TOLERANCE = 1e-9
-#: Widening (radians) of the angle a segment subtends before picking the rays to test: the exact
-#: test then decides, so a ray through a shared corner is never dropped by rounding.
-ANGLE_SLACK = 1e-9
+#: Widening (radians) of the angle a segment subtends before picking the rays to test. It
+#: exceeds the error of :func:`fast_atan2` (≤ 0.0016 rad); the exact test then decides, so the
+#: approximation only costs the odd extra ray tested, never a missed one (nor a ray through a
+#: shared corner dropped by rounding).
+ANGLE_SLACK = 0.005
+#: A segment subtending more than π minus this is nearly "around" the origin (the origin lies
+#: almost on it); its window is then taken from exact atan2, as the approximate one could pick
+#: the wrong side.
+NEAR_PI = 0.05
 #: |w × e| ≤ this × |e| (m) means the ray origin lies on the segment's line: edge-on, no hit.
 COLLINEAR_M = 1e-12
 
@@ -43,13 +49,23 @@ def _jit(fn: Any) -> Any:
 
 
 @_jit
-def _culled(s: int, a: Any, b: Any, owner: Any, x: float, y: float,
-            reach: float, exclude: int) -> bool:
-    if exclude >= 0 and owner[s] == exclude:
-        return True
-    if min(a[s, 0], b[s, 0]) > x + reach or max(a[s, 0], b[s, 0]) < x - reach:
-        return True
-    return min(a[s, 1], b[s, 1]) > y + reach or max(a[s, 1], b[s, 1]) < y - reach
+def fast_atan2(y: float, x: float) -> float:
+    """atan2 within 0.0016 rad, several times cheaper than libm's: the octant's atan(z),
+    0 ≤ z ≤ 1, as π/4 z - z (z - 1)(0.2447 + 0.0663 z) (Rajan, Wang, Inkol & Joyal 2006)."""
+    ax = abs(x)
+    ay = abs(y)
+    if ax >= ay:
+        if ax == 0.0:
+            return 0.0
+        z = ay / ax
+        angle = 0.7853981633974483 * z - z * (z - 1.0) * (0.2447 + 0.0663 * z)
+    else:
+        z = ax / ay
+        angle = 1.5707963267948966 - (
+            0.7853981633974483 * z - z * (z - 1.0) * (0.2447 + 0.0663 * z))
+    if x < 0.0:
+        angle = math.pi - angle
+    return -angle if y < 0.0 else angle
 
 
 @_jit
@@ -71,17 +87,31 @@ def fan(a: Any, b: Any, owner: Any, ox: Any, oy: Any, th0: Any,
             seg[r, i] = -1
         x = ox[r]
         y = oy[r]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th0[r])):
+            raise ValueError("cast_fan: origins and start angles must be finite")
         c0 = math.cos(th0[r])
         s0 = math.sin(th0[r])
         ex_r = exclude[r]
         for s in range(nseg):
-            if _culled(s, a, b, owner, x, y, max_range, ex_r):
+            # The robot's own sides, and segments whose bounding box lies beyond reach, are
+            # skipped (inlined: a helper taking the arrays costs ~15x more per segment).
+            if ex_r >= 0 and owner[s] == ex_r:
+                continue
+            sx0 = a[s, 0]
+            sx1 = b[s, 0]
+            if (sx0 > x + max_range and sx1 > x + max_range) or (
+                    sx0 < x - max_range and sx1 < x - max_range):
+                continue
+            sy0 = a[s, 1]
+            sy1 = b[s, 1]
+            if (sy0 > y + max_range and sy1 > y + max_range) or (
+                    sy0 < y - max_range and sy1 < y - max_range):
                 continue
             # Segment end points in the fan's frame (ray 0 along +x).
-            px = a[s, 0] - x
-            py = a[s, 1] - y
-            qx = b[s, 0] - x
-            qy = b[s, 1] - y
+            px = sx0 - x
+            py = sy0 - y
+            qx = sx1 - x
+            qy = sy1 - y
             wax = c0 * px + s0 * py
             way = c0 * py - s0 * px
             wbx = c0 * qx + s0 * qy
@@ -92,33 +122,53 @@ def fan(a: Any, b: Any, owner: Any, ox: Any, oy: Any, th0: Any,
             elen = math.sqrt(ex * ex + ey * ey)
             if elen == 0.0 or abs(wxe) <= COLLINEAR_M * elen or abs(wxe) > max_range * elen:
                 continue
-            fa = math.atan2(way, wax)
-            fb = math.atan2(wby, wbx)
+            if wxe > 0.0 and owner[s] >= 0:
+                continue  # the far side of a robot's box: hidden behind its near sides
+            fa = fast_atan2(way, wax)
+            fb = fast_atan2(wby, wbx)
             d = fb - fa
             if d >= math.pi:
                 d -= two_pi
             elif d < -math.pi:
                 d += two_pi
-            lo = fa if d >= 0.0 else fb
-            lo = (lo - ANGLE_SLACK) % two_pi
-            hi = lo + abs(d) + 2.0 * ANGLE_SLACK
-            # Rays i with i * step ≡ [lo, hi] (mod 2π): the window itself, the window one turn
-            # earlier (it may straddle 0), and later turns if the fan spans more than 2π.
+            if abs(d) > math.pi - NEAR_PI:
+                fa = math.atan2(way, wax)
+                fb = math.atan2(wby, wbx)
+                d = fb - fa
+                if d >= math.pi:
+                    d -= two_pi
+                elif d < -math.pi:
+                    d += two_pi
+            lo = (fa if d >= 0.0 else fb) - ANGLE_SLACK
+            if lo < 0.0:
+                lo += two_pi
+            span = abs(d) + 2.0 * ANGLE_SLACK
+            # With the signs flipped so that W = |w × e| > 0, a ray hits in front (t > 0) iff
+            # D = ±(d × e) > 0, and then t = W / D and u = N / D: every test below is a
+            # multiplication, and the one division is left for the hits that win.
+            if wxe < 0.0:
+                ex, ey, wax, way, wxe = -ex, -ey, -wax, -way, -wxe
+            lo_u = -U_TOLERANCE
+            hi_u = 1.0 + U_TOLERANCE
+            # Rays i with i * step ≡ [lo, lo + span] (mod 2π): the window itself, the window one
+            # turn earlier (it may straddle 0), and later turns if the fan spans more than 2π.
             for m in range(-1, turns + 1):
                 base = lo + m * two_pi
                 i0 = max(0, math.ceil(base * inv_step))
-                i1 = min(beams - 1, math.floor((base + hi - lo) * inv_step))
+                i1 = min(beams - 1, math.floor((base + span) * inv_step))
                 for i in range(i0, i1 + 1):
                     ci = rel_cos[i]
                     si = rel_sin[i]
                     den = ci * ey - si * ex
-                    if den == 0.0:
+                    if den <= 0.0:
+                        continue
+                    nu = wax * si - way * ci
+                    if nu < lo_u * den or nu > hi_u * den:
+                        continue
+                    if wxe >= dist[r, i] * den or wxe > max_range * den:
                         continue
                     t = wxe / den
-                    if t <= T_EPSILON_M or t > max_range or t >= dist[r, i]:
-                        continue
-                    u = (wax * si - way * ci) / den
-                    if u < -U_TOLERANCE or u > 1.0 + U_TOLERANCE:
+                    if t <= T_EPSILON_M:
                         continue
                     dist[r, i] = t
                     seg[r, i] = s
@@ -140,13 +190,27 @@ def rays(a: Any, b: Any, owner: Any, ox: Any, oy: Any, cos_t: Any,
         y = oy[r]
         ex_r = exclude[r]
         for s in range(nseg):
-            if _culled(s, a, b, owner, x, y, max_range, ex_r):
+            # The robot's own sides, and segments whose bounding box lies beyond reach, are
+            # skipped (inlined: a helper taking the arrays costs ~15x more per segment).
+            if ex_r >= 0 and owner[s] == ex_r:
                 continue
-            wx = a[s, 0] - x
-            wy = a[s, 1] - y
-            ex = b[s, 0] - a[s, 0]
-            ey = b[s, 1] - a[s, 1]
+            sx0 = a[s, 0]
+            sx1 = b[s, 0]
+            if (sx0 > x + max_range and sx1 > x + max_range) or (
+                    sx0 < x - max_range and sx1 < x - max_range):
+                continue
+            sy0 = a[s, 1]
+            sy1 = b[s, 1]
+            if (sy0 > y + max_range and sy1 > y + max_range) or (
+                    sy0 < y - max_range and sy1 < y - max_range):
+                continue
+            wx = sx0 - x
+            wy = sy0 - y
+            ex = sx1 - sx0
+            ey = sy1 - sy0
             wxe = wx * ey - wy * ex
+            if wxe > 0.0 and owner[s] >= 0:
+                continue  # the far side of a robot's box: hidden behind its near sides
             for j in range(beams):
                 c = cos_t[r, j]
                 sn = sin_t[r, j]
@@ -164,56 +228,142 @@ def rays(a: Any, b: Any, owner: Any, ox: Any, oy: Any, cos_t: Any,
 
 
 @_jit
-def fiducial(a: Any, b: Any, owner: Any, beacon: Any, ox: Any, oy: Any,
-             heading: Any, exclude: Any, kx: Any, ky: Any, range_min: float, range_max: float,
-             half_fov: float, los_tol: float, seen: Any, rng_out: Any, bearing_out: Any) -> None:
-    """Beacon ``k`` seen by row ``r``: range, fov and line of sight (see ``fiducial.py``).
-    Fills ``seen (R, K)``, ``rng_out`` and ``bearing_out`` in place."""
+def fiducial(a: Any, b: Any, owner: Any, beacon: Any, ox: Any, oy: Any, heading: Any,
+             exclude: Any, kx: Any, ky: Any, kid: Any, range_min: float, range_max: float,
+             range_max_id: float, half_fov: float, los_tol: float, out_row: Any, out_id: Any,
+             out_px: Any, out_py: Any) -> int:
+    """Beacons seen by each row: range, fov and line of sight (see ``fiducial.py``). Writes one
+    entry per detection (row, reported id, position in the sensor frame), rows in order and
+    beacons in order within a row, and returns how many."""
     rows = ox.shape[0]
     nb = kx.shape[0]
     nseg = a.shape[0]
     two_pi = 2.0 * math.pi
+    n = 0
     for r in range(rows):
         x = ox[r]
         y = oy[r]
         ex_r = exclude[r]
         for k in range(nb):
-            seen[r, k] = False
             dx = kx[k] - x
             dy = ky[k] - y
             rr = math.hypot(dx, dy)
-            rng_out[r, k] = rr
             bearing = (math.atan2(dy, dx) - heading[r] + math.pi) % two_pi - math.pi
-            bearing_out[r, k] = bearing
-            if rr < range_min or rr > range_max or abs(bearing) > half_fov:
+            if not (range_min <= rr <= range_max and abs(bearing) <= half_fov):
                 continue
-            if rr == 0.0:
-                seen[r, k] = True
+            visible = True
+            if rr > 0.0:
+                c = dx / rr
+                sn = dy / rr
+                best = np.inf
+                best_s = -1
+                reach = rr + 1.0
+                for s in range(nseg):
+                    # The robot's own sides, and segments whose bounding box lies beyond reach, are
+                    # skipped (inlined: a helper taking the arrays costs ~15x more per segment).
+                    if ex_r >= 0 and owner[s] == ex_r:
+                        continue
+                    sx0 = a[s, 0]
+                    sx1 = b[s, 0]
+                    if (sx0 > x + reach and sx1 > x + reach) or (
+                            sx0 < x - reach and sx1 < x - reach):
+                        continue
+                    sy0 = a[s, 1]
+                    sy1 = b[s, 1]
+                    if (sy0 > y + reach and sy1 > y + reach) or (
+                            sy0 < y - reach and sy1 < y - reach):
+                        continue
+                    wx = sx0 - x
+                    wy = sy0 - y
+                    ex = sx1 - sx0
+                    ey = sy1 - sy0
+                    wxe = wx * ey - wy * ex
+                    if wxe > 0.0 and owner[s] >= 0:
+                        continue  # the far side of a robot's box
+                    den = c * ey - sn * ex
+                    if den == 0.0:
+                        continue
+                    t = wxe / den
+                    if t <= T_EPSILON_M or t >= best:
+                        continue
+                    u = (wx * sn - wy * c) / den
+                    if u < -U_TOLERANCE or u > 1.0 + U_TOLERANCE:
+                        continue
+                    best = t
+                    best_s = s
+                visible = best_s < 0 or beacon[best_s] == k or best >= rr - los_tol
+            if visible:
+                out_row[n] = r
+                out_id[n] = kid[k] if rr < range_max_id else -1
+                out_px[n] = rr * math.cos(bearing)
+                out_py[n] = rr * math.sin(bearing)
+                n += 1
+    return n
+
+
+@_jit
+def blob_runs(seg: Any, dist: Any, color: Any, channels: Any, out_row: Any, out_left: Any,
+              out_right: Any, out_range: Any, out_color: Any, out_id: Any) -> int:
+    """Runs of one non-zero colour along each row of a right-to-left fan (``seg``, ``dist`` as
+    :func:`fan` fills them; image column ``c`` is fan ray ``W - 1 - c``). A run's id is its
+    colour's index in ``channels`` (runs of other colours are dropped; an empty ``channels``
+    keeps every colour with id 0). Writes one entry per run and returns how many."""
+    rows, width = seg.shape
+    n = 0
+    for r in range(rows):
+        c = 0
+        while c < width:
+            s = seg[r, width - 1 - c]
+            col = color[s] if s >= 0 else 0
+            if col == 0:
+                c += 1
                 continue
-            c = dx / rr
-            sn = dy / rr
-            best = np.inf
-            best_s = -1
-            reach = rr + 1.0
-            for s in range(nseg):
-                if _culled(s, a, b, owner, x, y, reach, ex_r):
-                    continue
-                wx = a[s, 0] - x
-                wy = a[s, 1] - y
-                ex = b[s, 0] - a[s, 0]
-                ey = b[s, 1] - a[s, 1]
-                den = c * ey - sn * ex
-                if den == 0.0:
-                    continue
-                t = (wx * ey - wy * ex) / den
-                if t <= T_EPSILON_M or t >= best:
-                    continue
-                u = (wx * sn - wy * c) / den
-                if u < -U_TOLERANCE or u > 1.0 + U_TOLERANCE:
-                    continue
-                best = t
-                best_s = s
-            seen[r, k] = best_s < 0 or beacon[best_s] == k or best >= rr - los_tol
+            end = c
+            total = dist[r, width - 1 - c]
+            while end + 1 < width:
+                s2 = seg[r, width - 2 - end]
+                if s2 < 0 or color[s2] != col:
+                    break
+                end += 1
+                total += dist[r, width - 1 - end]
+            cid = 0 if channels.shape[0] == 0 else -1
+            for k in range(channels.shape[0]):
+                if channels[k] == col:
+                    cid = k
+                    break
+            if cid >= 0:
+                out_row[n] = r
+                out_left[n] = c
+                out_right[n] = end
+                out_range[n] = total / (end - c + 1)
+                out_color[n] = col
+                out_id[n] = cid
+                n += 1
+            c = end + 1
+    return n
+
+
+@_jit
+def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a: Any, b: Any,
+          offset: int) -> None:
+    """The sides of each robot's box (as ``scene.robot_segments``) into ``a[offset:]``,
+    ``b[offset:]``."""
+    cx = (half_length + origin_x, half_length + origin_x, origin_x - half_length,
+          origin_x - half_length)
+    cy = (-half_width, half_width, half_width, -half_width)
+    for r in range(poses.shape[0]):
+        c = math.cos(poses[r, 2])
+        s = math.sin(poses[r, 2])
+        x = poses[r, 0]
+        y = poses[r, 1]
+        base = offset + 4 * r
+        for k in range(4):
+            px = x + c * cx[k] - s * cy[k]
+            py = y + s * cx[k] + c * cy[k]
+            a[base + k, 0] = px
+            a[base + k, 1] = py
+            b[base + (k + 3) % 4, 0] = px
+            b[base + (k + 3) % 4, 1] = py
 
 
 def warm_up() -> None:
@@ -232,5 +382,8 @@ def warm_up() -> None:
     s = np.zeros((1, 1), dtype=np.int64)
     fan(a, b, i4, f8, f8, f8, f8 + 1, f8.copy(), 0.1, 1.0, i8, d, s)
     rays(a, b, i4, f8, f8, d + 1, d.copy(), 1.0, i8, d, s)
-    fiducial(a, b, i4, i4, f8, f8, f8, i8, f8 + 1, f8.copy(), 0.0, 5.0, 1.0, 1e-6,
-             np.zeros((1, 1), dtype=np.bool_), d, d.copy())
+    fiducial(a, b, i4, i4, f8, f8, f8, i8, f8 + 1, f8.copy(), i8.copy(), 0.0, 5.0, 4.0, 1.0,
+             1e-6, i8.copy(), i8.copy(), f8.copy(), f8.copy())
+    u4 = ro(np.zeros(1, dtype=np.uint32))
+    blob_runs(s, d, u4, u4, i8, i8, i8.copy(), f8, np.zeros(1, np.uint32), i8.copy())
+    boxes(np.zeros((1, 3)), 0.2, 0.2, 0.0, np.zeros((4, 2)), np.zeros((4, 2)), 0)

@@ -18,6 +18,7 @@ one colour is one blob:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hal.interfaces.blobfinder import Blob
+from sim_backend.sensors import _compiled, raycast
 from sim_backend.sensors.laser import sensor_poses
 from sim_backend.sensors.raycast import Kernel, cast_fan
 from sim_backend.sensors.scene import Scene
@@ -102,19 +104,68 @@ def blobfinder_scans(
     """The blobs each robot's camera sees, left to right; one tuple per robot."""
     origin, heading = sensor_poses(robot_poses, 0.0, 0.0, spec.pan)
     n, w = origin.shape[0], spec.width
-    # Cast right to left (increasing angle) through the column centres, then flip so that
-    # column 0 is the leftmost.
+    # Cast right to left (increasing angle) through the column centres; image column c is
+    # fan ray w - 1 - c, so that column 0 is the leftmost.
     step = spec.fov / w
     dist, seg = cast_fan(scene, origin, heading - spec.fov / 2 + step / 2, step, w, spec.range,
                          exclude_owner, kernel=kernel)
-    dist = dist[:, ::-1]
-    colors = np.append(scene.color, np.uint32(0))[seg[:, ::-1]]
-    ids = _channel_ids(colors, spec.channels)
+    if raycast.resolve_kernel(kernel) == "numba":
+        runs = _runs_compiled(seg, dist, scene.color, spec.channels)
+    else:
+        runs = _runs_numpy(seg, dist, scene.color, spec.channels)
     out: list[list[Blob]] = [[] for _ in range(n)]
-    if n == 0 or not (ids >= 0).any():
+    rows, lefts, rights, ranges, colors, ids = runs
+    if rows.size == 0:
         return [()] * n
-    # Runs of one reported colour: a start where the colour differs from the left neighbour,
-    # an end where it differs from the right one; flattened row-major they pair up in order.
+    px_per_rad = spec.height / spec.vertical_fov
+    half_h = spec.height / 2
+    lowest_top = (spec.height - 1) // 2
+    half_obj = spec.object_height / 2
+    # Few blobs per tick: plain float arithmetic beats numpy's per-call overhead here.
+    for r, c0, c1, rng_m, color, cid in zip(rows.tolist(), lefts.tolist(), rights.tolist(),
+                                            ranges.tolist(), colors.tolist(), ids.tolist(),
+                                            strict=True):
+        half_px = math.atan(half_obj / rng_m) * px_per_rad
+        t = min(max(round(half_h - half_px), 0), lowest_top)
+        b = spec.height - 1 - t
+        out[r].append(Blob(cid, color, (c1 - c0 + 1) * (b - t + 1), (c0 + c1) // 2,
+                           (t + b) // 2, c0, c1, t, b, rng_m))
+    return [tuple(blobs) for blobs in out]
+
+
+Runs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+@functools.lru_cache(maxsize=32)
+def _channel_array(channels: tuple[int, ...]) -> np.ndarray:
+    array = np.asarray(channels, dtype=np.uint32)
+    array.setflags(write=False)
+    return array
+
+
+def _runs_compiled(seg: np.ndarray, dist: np.ndarray, color: np.ndarray,
+                   channels: tuple[int, ...]) -> Runs:
+    size = seg.size
+    row = np.empty(size, dtype=np.int64)
+    left = np.empty(size, dtype=np.int64)
+    right = np.empty(size, dtype=np.int64)
+    rng_m = np.empty(size)
+    col = np.empty(size, dtype=np.uint32)
+    cid = np.empty(size, dtype=np.int64)
+    k = _compiled.blob_runs(seg, dist, color, _channel_array(channels), row, left, right, rng_m,
+                            col, cid)
+    return row[:k], left[:k], right[:k], rng_m[:k], col[:k], cid[:k]
+
+
+def _runs_numpy(seg: np.ndarray, dist: np.ndarray, color: np.ndarray,
+                channels: tuple[int, ...]) -> Runs:
+    """Row, first and last column, mean range, colour and id of every reported run."""
+    w = seg.shape[1]
+    dist = dist[:, ::-1]
+    colors = np.append(color, np.uint32(0))[seg[:, ::-1]]
+    ids = _channel_ids(colors, channels)
+    # A run starts where the colour differs from the left neighbour and ends where it differs
+    # from the right one; flattened row-major, starts and ends pair up in order.
     seen = ids >= 0
     change = colors[:, 1:] != colors[:, :-1]
     starts = seen.copy()
@@ -125,18 +176,5 @@ def blobfinder_scans(
     ce = np.nonzero(ends)[1]
     flat_d = np.where(seen, dist, 0.0).reshape(-1)
     csum = np.concatenate(([0.0], np.cumsum(flat_d)))
-    first = rs * w + cs
-    last = rs * w + ce
-    mean_range = (csum[last + 1] - csum[first]) / (ce - cs + 1)
-    half_px = np.arctan((spec.object_height / 2) / mean_range) / (spec.vertical_fov / 2) * (
-        spec.height / 2)
-    top = np.clip(np.round(spec.height / 2 - half_px), 0, (spec.height - 1) // 2).astype(int)
-    bottom = spec.height - 1 - top
-    for r, c0, c1, rng_m, t, b in zip(rs.tolist(), cs.tolist(), ce.tolist(),
-                                      mean_range.tolist(), top.tolist(), bottom.tolist(),
-                                      strict=True):
-        color = int(colors[r, c0])
-        out[r].append(Blob(id=int(ids[r, c0]), color=color, area=(c1 - c0 + 1) * (b - t + 1),
-                           x=(c0 + c1) // 2, y=(t + b) // 2, left=c0, right=c1, top=t,
-                           bottom=b, range=rng_m))
-    return [tuple(blobs) for blobs in out]
+    mean_range = (csum[rs * w + ce + 1] - csum[rs * w + cs]) / (ce - cs + 1)
+    return rs, cs, ce, mean_range, colors[rs, cs], ids[rs, cs]

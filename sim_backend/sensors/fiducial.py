@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from hal.geometry import Pose3d
 from hal.interfaces.fiducial import FiducialItem
 from sim_backend.sensors import _compiled, raycast
 from sim_backend.sensors.laser import sensor_poses
@@ -29,6 +30,8 @@ from sim_backend.sensors.scene import Scene
 
 #: A first hit this close (m) before the beacon centre still counts as line of sight.
 LOS_TOLERANCE_M = 1e-6
+
+_NO_UNCERTAINTY = Pose3d()
 
 
 @dataclass(frozen=True)
@@ -75,25 +78,28 @@ def fiducial_scans(
     if n == 0 or xy.shape[0] == 0:
         return [()] * n
     if raycast.resolve_kernel(kernel) == "numba":
-        k = xy.shape[0]
-        seen = np.empty((n, k), dtype=np.bool_)
-        rng_m = np.empty((n, k))
-        bearing = np.empty((n, k))
-        _compiled.fiducial(scene.a, scene.b, scene.owner, scene.beacon,
-                           np.ascontiguousarray(origin[:, 0]), np.ascontiguousarray(origin[:, 1]),
-                           heading, exclude, np.ascontiguousarray(xy[:, 0]),
-                           np.ascontiguousarray(xy[:, 1]), float(spec.range_min),
-                           float(spec.range_max), spec.fov / 2, LOS_TOLERANCE_M, seen, rng_m,
-                           bearing)
-        ri, ki = np.nonzero(seen)
-        ranges, bearings = rng_m[ri, ki], bearing[ri, ki]
+        cap = n * xy.shape[0]
+        rows = np.empty(cap, dtype=np.int64)
+        known = np.empty(cap, dtype=np.int64)
+        px = np.empty(cap)
+        py = np.empty(cap)
+        count = _compiled.fiducial(
+            scene.a, scene.b, scene.owner, scene.beacon, np.ascontiguousarray(origin[:, 0]),
+            np.ascontiguousarray(origin[:, 1]), heading, exclude, np.ascontiguousarray(xy[:, 0]),
+            np.ascontiguousarray(xy[:, 1]), ids, float(spec.range_min), float(spec.range_max),
+            float(spec.range_max_id), spec.fov / 2, LOS_TOLERANCE_M, rows, known, px, py)
+        rows, known, px, py = rows[:count], known[:count], px[:count], py[:count]
     else:
         ri, ki, ranges, bearings = _visible_numpy(scene, origin, heading, exclude, xy, spec)
+        rows = ri
+        px, py = ranges * np.cos(bearings), ranges * np.sin(bearings)
+        known = np.where(ranges < spec.range_max_id, ids[ki], -1)
     out: list[list[FiducialItem]] = [[] for _ in range(n)]
-    for r, k, rr, bb in zip(ri.tolist(), ki.tolist(), ranges.tolist(), bearings.tolist(),
+    # What FiducialItem.from_polar(id, range, bearing, 0) builds, with one shared (immutable)
+    # zero uncertainty instead of a new one per item.
+    for r, fid, x, y in zip(rows.tolist(), known.tolist(), px.tolist(), py.tolist(),
                             strict=True):
-        fid = int(ids[k]) if rr < spec.range_max_id else -1
-        out[r].append(FiducialItem.from_polar(fid, rr, bb, 0.0))
+        out[r].append(FiducialItem(fid, Pose3d(x, y, 0.0, 0.0, 0.0, 0.0), _NO_UNCERTAINTY))
     return [tuple(items) for items in out]
 
 

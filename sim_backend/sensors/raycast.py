@@ -17,6 +17,11 @@ Edge cases, decided once here:
   :data:`U_TOLERANCE`), so a ray through the shared corner of two sides of a closed box never
   slips through it.
 * Hits beyond ``max_range`` are misses: ``dist = inf``, ``seg = -1``.
+* Segments owned by a robot are the sides of its closed counter-clockwise box (as
+  :func:`~sim_backend.sensors.scene.build_scene` makes them) and are one-sided: a side is seen
+  only from outside the box. For a ray from outside this changes nothing (the far sides are
+  always behind the near ones) and halves the work; a sensor that ends up inside another robot's
+  box (robots pressed into each other) sees out of it rather than reading ~0 on every ray.
 
 Segments are culled per ray origin by their bounding box against the square of side
 ``2 max_range`` round the origin before any ray is tested, which is what keeps 500 robots in a
@@ -172,8 +177,7 @@ def cast_fan(
                          f"({rows}, 2) / ({rows},), one per start angle")
     if not (math.isfinite(max_range) and max_range > 0):
         raise ValueError(f"cast_fan: max_range {max_range!r}; expected a finite value > 0 m")
-    if not (np.isfinite(o).all() and np.isfinite(th0).all()):
-        raise ValueError("cast_fan: origins and start angles must be finite")
+    # The kernel itself rejects non-finite origins and angles (cheaper than checking here).
     cos_i, sin_i = _fan_directions(float(step), int(count))
     dist = np.empty((rows, count))
     seg = np.empty((rows, count), dtype=np.int64)
@@ -205,6 +209,11 @@ def _cast_rays_numpy(scene: Scene, o: np.ndarray, th: np.ndarray, max_range: flo
     e[pr, slot] = scene.b[ps] - scene.a[ps]
     w = np.zeros((rows, width, 2))
     w[pr, slot] = scene.a[ps] - o[pr]
+    # The far sides of robots' boxes are hidden behind their near sides: drop them (as the
+    # compiled kernels do), which also makes a sensor inside another robot's box see out of it.
+    back = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0] > 0) & (scene.owner[idx] >= 0)
+    e[back] = 0.0
+    w[back] = 0.0
     cos_t = np.cos(th)
     sin_t = np.sin(th)
     step = max(1, CHUNK_ELEMENTS // (width * beams))

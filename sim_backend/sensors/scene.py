@@ -15,11 +15,14 @@ Example::
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+
+from sim_backend.sensors import _compiled
 
 #: Side indices of a robot's box, in the order :func:`robot_segments` emits them.
 FRONT = 0
@@ -113,6 +116,16 @@ class Scene(_SegmentFields):
     def __post_init__(self) -> None:
         _check_fields(self, "Scene")
 
+    @classmethod
+    def _trusted(cls, a: F64, b: F64, owner: I32, color: npt.NDArray[np.uint32],
+                 reflect: npt.NDArray[np.uint8], beacon: I32) -> Scene:
+        """A scene from arrays already checked, typed and read-only (``build_scene``'s path)."""
+        scene = object.__new__(cls)
+        for name, value in (("a", a), ("b", b), ("owner", owner), ("color", color),
+                            ("reflect", reflect), ("beacon", beacon)):
+            object.__setattr__(scene, name, value)
+        return scene
+
 
 def _as_poses(poses: npt.ArrayLike, where: str) -> F64:
     array = np.asarray(poses, dtype=np.float64)
@@ -171,20 +184,52 @@ def build_scene(
     if len(side_colors) != 4:
         raise ValueError(f"build_scene: side_colors has {len(side_colors)} entries; expected 4 "
                          "(front, left, rear, right)")
-    a_r, b_r, owner_r, _side = robot_segments(poses, length, width, origin_x)
-    n = owner_r.size // 4
+    p = np.ascontiguousarray(_as_poses(poses, "build_scene"))
+    if not np.isfinite(p).all():
+        raise ValueError("build_scene: poses must be finite")
+    if not (length > 0 and width > 0):
+        raise ValueError(f"build_scene: robot size {length} × {width} m; expected both > 0")
+    n = p.shape[0]
     k = static.size
     a = np.empty((k + 4 * n, 2))
-    a[:k] = static.a
-    a[k:] = a_r
     b = np.empty((k + 4 * n, 2))
+    a[:k] = static.a
     b[:k] = static.b
-    b[k:] = b_r
-    owner = np.concatenate((static.owner, owner_r))
-    color = np.concatenate((static.color, np.tile(np.asarray(side_colors, dtype=np.uint32), n)))
-    reflect = np.concatenate((static.reflect, np.zeros(4 * n, dtype=np.uint8)))
-    beacon = np.concatenate((static.beacon, np.full(4 * n, -1, dtype=np.int32)))
-    return Scene(a, b, owner, color, reflect, beacon)
+    if _compiled.AVAILABLE:
+        _compiled.boxes(p, 0.5 * length, 0.5 * width, float(origin_x), a, b, k)
+    else:
+        a[k:], b[k:], _owner, _side = robot_segments(p, length, width, origin_x)
+    a.setflags(write=False)
+    b.setflags(write=False)
+    owner, color, reflect, beacon = _tags(static, n, tuple(int(c) for c in side_colors))
+    return Scene._trusted(a, b, owner, color, reflect, beacon)
+
+
+#: Per static geometry and (robot count, side colours): the owner, color, reflect and beacon
+#: arrays of the whole scene. They do not depend on the poses, and read-only arrays can be
+#: shared by every tick's scene.
+_TAG_CACHE: weakref.WeakKeyDictionary[StaticGeometry, dict[tuple[int, tuple[int, ...]],
+                                                             tuple[np.ndarray, ...]]]
+_TAG_CACHE = weakref.WeakKeyDictionary()
+
+
+def _tags(static: StaticGeometry, n: int, side_colors: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    per_static = _TAG_CACHE.setdefault(static, {})
+    key = (n, side_colors)
+    tags = per_static.get(key)
+    if tags is None:
+        if len(per_static) > 16:
+            per_static.clear()
+        tags = (
+            np.concatenate((static.owner, np.repeat(np.arange(n, dtype=np.int32), 4))),
+            np.concatenate((static.color, np.tile(np.asarray(side_colors, np.uint32), n))),
+            np.concatenate((static.reflect, np.zeros(4 * n, dtype=np.uint8))),
+            np.concatenate((static.beacon, np.full(4 * n, -1, dtype=np.int32))),
+        )
+        for t in tags:
+            t.setflags(write=False)
+        per_static[key] = tags
+    return tags
 
 
 def box_segments(cx: float, cy: float, yaw: float, length: float, width: float

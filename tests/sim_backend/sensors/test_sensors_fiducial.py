@@ -40,6 +40,15 @@ def test_beacon_in_range_fov_and_sight_is_detected_with_range_and_bearing() -> N
     assert item.pose.pyaw == 0.0
 
 
+def test_items_are_what_from_polar_builds() -> None:
+    (item,) = detect([[0.0, 0.0, 0.0]], [[3.0, 2.0]])
+    expected = FiducialItem.from_polar(10, math.sqrt(13.0), math.atan2(2.0, 3.0), 0.0)
+    assert item.id == expected.id
+    assert item.pose.px == pytest.approx(expected.pose.px)
+    assert item.pose.py == pytest.approx(expected.pose.py)
+    assert item.upose == expected.upose
+
+
 def test_bearing_is_relative_to_the_robot_heading() -> None:
     (item,) = detect([[1.0, 1.0, math.pi / 2]], [[3.0, 2.0]])
     # Seen from (1, 1) the beacon is at (2, 1), world angle 26.57°; heading 90° → -63.43°.

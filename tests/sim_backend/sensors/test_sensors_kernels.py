@@ -92,3 +92,18 @@ def test_fiducial_kernels_agree_on_a_fleet() -> None:
     f_nb = fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, ids, kernel="numba")
     assert [[i.id for i in v] for v in f_nb] == [[i.id for i in v] for v in f_np]
     assert sum(len(v) for v in f_np) > 0
+
+
+def test_fast_atan2_error_is_within_the_angle_slack() -> None:
+    rng = np.random.default_rng(11)
+    angles = np.concatenate((rng.uniform(-math.pi, math.pi, 20_000),
+                             np.arange(-8, 9) * math.pi / 8))
+    radii = rng.uniform(1e-3, 20.0, angles.size)
+    worst = 0.0
+    for th, r in zip(angles.tolist(), radii.tolist(), strict=True):
+        x, y = r * math.cos(th), r * math.sin(th)
+        err = abs((_compiled.fast_atan2(y, x) - math.atan2(y, x) + math.pi) % (2 * math.pi)
+                  - math.pi)
+        worst = max(worst, err)
+    assert worst <= 0.0016
+    assert worst < _compiled.ANGLE_SLACK / 2

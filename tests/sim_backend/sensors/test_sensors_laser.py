@@ -76,14 +76,18 @@ def test_intensity_is_set_exactly_on_beams_hitting_a_reflective_beacon() -> None
 
 
 def test_a_robot_does_not_see_its_own_body() -> None:
-    ranges, _ = scan(StaticGeometry.empty(), [[0.0, 0.0, 0.0]], LaserSpec())
+    # A full-circle laser mounted 5 cm in front of the box: its backward beam (index 0, at -π)
+    # would meet the robot's own front side 5 cm away.
+    spec = LaserSpec(min_angle=-math.pi, max_angle=math.pi, pose_x=ROBOT_L / 2 + 0.05)
+    ranges, _ = scan(StaticGeometry.empty(), [[0.0, 0.0, 0.0]], spec)
     assert np.all(ranges == np.float32(8.0))
 
 
 def test_without_exclusion_the_laser_would_see_its_own_body() -> None:
     # Counter-check of the test above: the body is there; only exclusion hides it.
-    ranges, _ = scan(StaticGeometry.empty(), [[0.0, 0.0, 0.0]], LaserSpec(), exclude=[-1])
-    assert ranges[0, 180] == pytest.approx(ROBOT_L / 2, abs=MM)
+    spec = LaserSpec(min_angle=-math.pi, max_angle=math.pi, pose_x=ROBOT_L / 2 + 0.05)
+    ranges, _ = scan(StaticGeometry.empty(), [[0.0, 0.0, 0.0]], spec, exclude=[-1])
+    assert ranges[0, 0] == pytest.approx(0.05, abs=MM)
 
 
 def test_other_robots_are_seen() -> None:

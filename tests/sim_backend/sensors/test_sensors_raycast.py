@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_backend.sensors.raycast import cast_rays
+from sim_backend.sensors.raycast import cast_fan, cast_rays
 from sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
 
 
@@ -79,7 +79,8 @@ def test_ray_through_a_shared_corner_does_not_slip_through() -> None:
 
 
 def test_excluded_owner_is_invisible_to_that_row_only() -> None:
-    scene = scene_of([((2.0, -1.0), (2.0, 1.0)), ((4.0, -1.0), (4.0, 1.0))], owner=[0, -1])
+    # Robot 0's side at x = 2 runs clockwise as seen from the origin: its outside faces us.
+    scene = scene_of([((2.0, 1.0), (2.0, -1.0)), ((4.0, -1.0), (4.0, 1.0))], owner=[0, -1])
     d, s = cast_rays(scene, [[0.0, 0.0], [0.0, 0.0]], [[0.0], [0.0]], 10.0, [0, 1])
     assert d[0, 0] == pytest.approx(4.0) and s[0, 0] == 1
     assert d[1, 0] == pytest.approx(2.0) and s[1, 0] == 0
@@ -114,3 +115,37 @@ def test_bad_shapes_are_rejected_with_the_argument_named() -> None:
         cast_rays(scene, [[0.0, 0.0]], [[0.0]], 10.0, [-1, -1])
     with pytest.raises(ValueError, match="max_range"):
         cast_rays(scene, [[0.0, 0.0]], [[0.0]], math.inf, [-1])
+
+
+def test_fan_rays_are_evenly_spaced_from_the_start_angle() -> None:
+    # Walls at x = 3 and y = 3 seen at 0° and 90° from the origin.
+    scene = scene_of([((3.0, -1.0), (3.0, 1.0)), ((-1.0, 3.0), (1.0, 3.0))])
+    d, s = cast_fan(scene, [[0.0, 0.0]], [0.0], math.pi / 4, 3, 10.0, [-1])
+    assert d[0, 0] == pytest.approx(3.0) and s[0, 0] == 0
+    assert math.isinf(d[0, 1]) and s[0, 1] == -1
+    assert d[0, 2] == pytest.approx(3.0) and s[0, 2] == 1
+
+
+def test_fan_wrapping_past_a_full_turn_sees_the_wall_every_turn() -> None:
+    scene = scene_of([((3.0, -1.0), (3.0, 1.0))])
+    d, _s = cast_fan(scene, [[0.0, 0.0]], [-0.1], math.pi / 2, 9, 10.0, [-1])
+    hits = np.nonzero(np.isfinite(d[0]))[0]
+    assert list(hits) == [0, 4, 8]
+
+
+def test_non_finite_origins_are_rejected() -> None:
+    scene = scene_of([((3.0, -1.0), (3.0, 1.0))])
+    with pytest.raises(ValueError, match="finite"):
+        cast_fan(scene, [[math.nan, 0.0]], [0.0], 0.1, 3, 10.0, [-1])
+    with pytest.raises(ValueError, match="finite"):
+        cast_rays(scene, [[0.0, 0.0]], [[math.inf]], 10.0, [-1])
+
+
+def test_robot_sides_are_seen_only_from_outside_the_box() -> None:
+    # The same robot-owned segment, once with its outside towards the origin, once away.
+    facing = scene_of([((2.0, 1.0), (2.0, -1.0))], owner=[3])
+    away = scene_of([((2.0, -1.0), (2.0, 1.0))], owner=[3])
+    wall = scene_of([((2.0, -1.0), (2.0, 1.0))], owner=[-1])
+    assert cast(facing, 0.0) == (pytest.approx(2.0), 0)
+    assert cast(away, 0.0)[1] == -1
+    assert cast(wall, 0.0) == (pytest.approx(2.0), 0)  # walls are seen from both sides

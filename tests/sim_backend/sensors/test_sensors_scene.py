@@ -105,3 +105,23 @@ def test_closed_polyline_joins_last_point_to_first() -> None:
     a, b = polyline_segments([[0, 0], [1, 0], [1, 1]], closed=True)
     np.testing.assert_array_equal(b[-1], [0, 0])
     assert len(a) == 3
+
+
+def test_build_scene_without_numba_gives_the_same_scene(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sim_backend.sensors import _compiled
+
+    static = static_geometry(polyline_segments([[0, 0], [4, 0], [4, 4]], closed=True),
+                             beacon_xy=[[2.0, 2.0]])
+    poses = [[1.0, 1.0, 0.3], [3.0, 2.5, -2.0]]
+    compiled = build_scene(static, poses, 0.44, 0.38, origin_x=-0.04)
+    monkeypatch.setattr(_compiled, "AVAILABLE", False)
+    plain = build_scene(static, poses, 0.44, 0.38, origin_x=-0.04)
+    for name in ("a", "b"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(plain, name), atol=1e-12)
+    for name in ("owner", "color", "reflect", "beacon"):
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name))
+
+
+def test_build_scene_rejects_non_finite_poses() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        build_scene(StaticGeometry.empty(), [[0.0, math.nan, 0.0]], 0.5, 0.4)
