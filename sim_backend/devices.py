@@ -56,6 +56,9 @@ class Commands:
     power: list[bool]
 
 
+_isfinite = math.isfinite
+
+
 def _finite(value: Any, what: str) -> float:
     if isinstance(value, bool):
         raise CommandError(f"{what}: got {value!r}; expected a finite number")
@@ -120,14 +123,23 @@ class SimPosition2d:
         return self._sample
 
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
-        where = f"robot {self._name!r} position2d:0 set_cmd_vel"
-        vx = _finite(vx, where + " vx")
-        va = _finite(va, where + " va")
-        _finite(vy, where + " vy")  # a differential drive ignores vy, but never NaN
+        # The common case (three finite numbers) costs three isfinite calls; the error
+        # message is only built when something is wrong.
+        try:
+            ok = (_isfinite(vx) and _isfinite(va) and _isfinite(vy)
+                  and bool not in (vx.__class__, va.__class__, vy.__class__))
+        except TypeError:
+            ok = False
+        if not ok:
+            where = f"robot {self._name!r} position2d:0 set_cmd_vel"
+            _finite(vx, where + " vx")
+            _finite(va, where + " va")
+            _finite(vy, where + " vy")  # a differential drive ignores vy, but never NaN
         m = self._model
         cmd: Commands = self._world.commands
-        cmd.vx[self._i] = min(max(vx, -m.max_speed), m.max_speed)
-        cmd.va[self._i] = min(max(va, -m.max_turn), m.max_turn)
+        speed, turn = m.max_speed, m.max_turn
+        cmd.vx[self._i] = float(-speed if vx < -speed else speed if vx > speed else vx)
+        cmd.va[self._i] = float(-turn if va < -turn else turn if va > turn else va)
 
     def set_motor_power(self, on: bool) -> None:
         self._world.commands.power[self._i] = bool(on)

@@ -88,6 +88,10 @@ def test_non_numeric_command_raises(sim) -> None:
     pos = sim().robots[0].position2d()
     with pytest.raises(CommandError):
         pos.set_cmd_vel("fast", 0.0)  # type: ignore[arg-type]
+    with pytest.raises(CommandError):
+        pos.set_cmd_vel(True, 0.0)
+    with pytest.raises(CommandError):
+        pos.set_cmd_vel(0.1, None)  # type: ignore[arg-type]
 
 
 def test_robot_driven_into_a_wall_stops_at_it(sim) -> None:
