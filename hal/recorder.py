@@ -129,6 +129,7 @@ class Recorder:
                "json_library": ls.JSON_LIBRARY}
         run.update({str(k): _metadata_value(v) for k, v in (metadata or {}).items()})
         self.add_metadata(ls.RUN_METADATA, run)
+        self._file.flush()                   # a valid MCAP prefix on disk from the start
         self._stop = threading.Event()
         self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
                                          daemon=True)

@@ -194,9 +194,9 @@ class FakeWorld:
             ranges = -proj + np.sqrt(proj**2 + 25.0 - (p.x**2 + p.y**2))
             ranges = ranges + self.rng.normal(0.0, 0.01, self.beams)
             intensity = (np.arange(self.beams) % 50 == 0).astype(np.uint8)
-            self.laser_samples[i] = LaserData(t, -math.pi / 2, math.pi / 2, math.pi / (self.beams - 1),
-                                              8.0, ranges.astype(np.float32), intensity,
-                                              self.scan_id)
+            self.laser_samples[i] = LaserData(t, -math.pi / 2, math.pi / 2,
+                                              math.pi / (self.beams - 1), 8.0,
+                                              ranges.astype(np.float32), intensity, self.scan_id)
             self.blob_samples[i] = BlobfinderData(t, 80, 60, (
                 Blob(1, 0xFF0000, 40 + i, 30 + i, 20, 25, 35, 15, 25, 0.0),))
             self.fid_samples[i] = FiducialData(t, (

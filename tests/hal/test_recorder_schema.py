@@ -1,0 +1,130 @@
+"""The log's encodings: exact round trips of every sample, and Foxglove messages that validate
+against Foxglove's published JSON schemas (vendored in tests/data/foxglove)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from recorder_fakes import FakeWorld, make_fake_wanderer
+
+from hal import LockstepRunner, logschema, robot_rngs, running
+from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from hal.interfaces import (
+    Blob,
+    BlobfinderData,
+    CommsMessage,
+    FiducialData,
+    FiducialItem,
+    GroundTruthData,
+    LaserData,
+    Position2dData,
+)
+from hal.recorder import record_backend
+
+FOXGLOVE = Path(__file__).resolve().parents[1] / "data" / "foxglove"
+
+
+def roundtrip(interface: str, sample: object) -> object:
+    wire = logschema.dumps(logschema.ENCODERS[interface](sample))
+    return logschema.DECODERS[interface](logschema.loads(wire))
+
+
+def test_laser_scan_survives_the_log_bit_for_bit_including_inf_and_nan() -> None:
+    rng = np.random.default_rng(5)
+    ranges = rng.random(361).astype(np.float32) * 8
+    ranges[3], ranges[4], ranges[5] = np.inf, np.nan, np.float32(1e-38)
+    scan = LaserData(1.1, -math.pi / 2, math.pi / 2, math.pi / 360, 8.0, ranges,
+                     rng.integers(0, 8, 361).astype(np.uint8), 42)
+    back = roundtrip("laser", scan)
+    assert isinstance(back, LaserData)
+    assert back.ranges.tobytes() == scan.ranges.tobytes()
+    assert back.intensity.tobytes() == scan.intensity.tobytes()
+    assert (back.timestamp, back.min_angle, back.resolution, back.id) == (
+        scan.timestamp, scan.min_angle, scan.resolution, scan.id)
+
+
+def test_position2d_floats_survive_exactly() -> None:
+    s = Position2dData(0.1 + 0.2, Pose2d(1 / 3, -2 / 7, math.pi), Velocity2d(1e-300, -0.0, 5e-324),
+                       True)
+    back = roundtrip("position2d", s)
+    assert back == s
+    assert math.copysign(1.0, back.velocity.vy) == -1.0  # type: ignore[attr-defined]
+
+
+def test_blobfinder_fiducial_groundtruth_round_trip() -> None:
+    blobs = BlobfinderData(2.0, 80, 60, (Blob(1, 0xFF00FF, 12, 3, 4, 1, 5, 2, 6, 0.25),))
+    fid = FiducialData(2.0, (FiducialItem(7, Pose3d(1.5, -0.25, 0, 0, 0, 0.3),
+                                          Pose3d(0.01, 0.01)),))
+    truth = GroundTruthData(2.0, Pose2d(0.1, 0.2, 0.3))
+    assert roundtrip("blobfinder", blobs) == blobs
+    assert roundtrip("fiducial", fid) == fid
+    assert roundtrip("groundtruth", truth) == truth
+
+
+def test_comms_message_and_commands_round_trip() -> None:
+    msg = CommsMessage(3.0, 2, Pose2d(1.0, 2.0, 0.5), bytes(range(256)))
+    assert logschema.decode_comms(logschema.loads(logschema.dumps(
+        logschema.encode_comms(msg, 4)))) == (msg, 4)
+    for command, args in (("cmd_vel", (0.1, -0.3, 0.0)), ("motor_power", (True,)),
+                          ("set_odometry", (1.0, 2.0, 3.0)), ("send", (b"\x00hi",))):
+        wire = logschema.dumps(logschema.encode_command(command, args))
+        assert logschema.decode_command(command, logschema.loads(wire)) == args
+
+
+def test_time_before_zero_cannot_be_logged() -> None:
+    with pytest.raises(logschema.LogError, match="non-negative"):
+        logschema.to_ns(-0.1)
+
+
+def _validators() -> dict[str, jsonschema.protocols.Validator]:
+    out = {}
+    for path in FOXGLOVE.glob("*.json"):
+        schema = json.loads(path.read_text())
+        cls = jsonschema.validators.validator_for(schema)
+        cls.check_schema(schema)
+        out[schema["title"]] = cls(schema)
+    return out
+
+
+def test_every_message_on_a_foxglove_channel_validates_against_foxglove_schema(
+        tmp_path: Path) -> None:
+    world = FakeWorld(2, seed=3)
+    backend, recorder = record_backend(world, tmp_path / "run.mcap", {"seed": 3},
+                                       complete=True, foxglove_hz=None)
+    controllers = [make_fake_wanderer(r, g, {}) for r, g in zip(backend.robots,
+                                                                 robot_rngs(3, 2), strict=True)]
+    with running(backend):
+        recorder.log_text("started")
+        LockstepRunner(backend, controllers).run(max_ticks=20)
+    validators = _validators()
+    seen: dict[str, int] = {}
+    with open(tmp_path / "run.mcap", "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            assert schema is not None
+            if schema.name.startswith("foxglove."):
+                assert channel.message_encoding == "json"
+                validators[schema.name].validate(json.loads(message.data))
+                seen[schema.name] = seen.get(schema.name, 0) + 1
+    assert set(seen) == set(logschema.FOXGLOVE_SCHEMAS)
+    assert seen["foxglove.LaserScan"] == 2 * 21
+
+
+def test_scene_draws_arena_beacons_and_robots() -> None:
+    scene = logschema.SceneDescription.from_backend(FakeWorld(1))
+    assert scene is not None
+    update = logschema.fox_scene_update(scene, [("r0", Size2d(0.44, 0.38), None)], 0)
+    ids = [e["id"] for e in update["entities"]]
+    assert ids == ["arena", "beacon/7", "robot/r0"]
+    _validators()["foxglove.SceneUpdate"].validate(update)
+    robot = update["entities"][2]
+    assert robot["frame_id"] == "r0/base_link" and robot["frame_locked"] is True
+
+
+def test_a_backend_without_a_world_has_no_scene() -> None:
+    assert logschema.SceneDescription.from_backend(object()) is None
