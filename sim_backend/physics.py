@@ -16,14 +16,16 @@ ideal differential-drive arc, whatever the number of sub-steps.
 pymunk moves a body with the velocity solved in the *previous* sub-step, so a command takes
 effect one sub-step late (50 ms at 2 sub-steps per 100 ms tick): a robot starting from rest
 covers half a tick's distance in its first tick, and the motion a command produces is the
-ideal motion delayed by one sub-step (the total displacement is exact). :data:`lag_fraction`
-is that share of a tick; the world's stall test accounts for it.
+ideal motion delayed by one sub-step (the total displacement is exact).
+``Physics.lag_fraction`` is that share of a tick; the world's stall test accounts for it.
 
 Choice of ``physics_substeps`` (default 2), measured with a robot driven at 0.5 m/s into a
 wall and two robots driven head-on into each other (``collision_slop`` 2 mm): 1 sub-step lets a
 robot sink 7 cm into a wall and two robots 13 cm into each other before contacts push them
 apart; 2 sub-steps: 6 mm and 14 mm at peak, 2 mm at rest; 4 sub-steps: 4 mm and 9 mm. Each
-extra sub-step costs about as much as reading every robot's pose (≈ 9 µs for five robots).
+extra sub-step costs one Chipmunk step (≈ 7–12 µs for five robots, more with contacts).
+:data:`SOLVER_ITERATIONS` stays at Chipmunk's 10: 5 iterations cut the contact step by ~40 %
+but let a robot sink 2.6 cm into a wall and 5 cm into another robot.
 
 pymunk is deterministic for identical insertion order and identical steps; this module adds
 bodies in file order and never uses threads.
