@@ -120,16 +120,18 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
             c = _claim(f"{cond}: traversal time at {final} < initial random policy",
                        f"pooled traversal times, block {final - block + 1}–{final} vs 1–{block}"
                        f" (robots × runs)", a, b, "less", runs_a=ar, runs_b=br)
-            c["ratio_final_initial"] = (c["mean_a"] / c["mean_b"]) if c["mean_b"] else None
+            c["ratio_final_initial"] = _ratio(c)
             c["paper_ratio"] = 524.8 / 1112.5
             out.append(c)
-            ga, gar = st.target_block(runs, 5 * final, block)
+            intervals = min(run.target_times.size for run in runs)
+            final_g = min(5 * final, (intervals // (5 * block)) * 5 * block)
+            ga, gar = st.target_block(runs, final_g, block)
             gb, gbr = st.target_block(runs, 0, block)
-            c = _claim(f"{cond}: target time at {5 * final} < initial",
-                       f"pooled target times, block of {5 * block} ending at arrival "
-                       f"{5 * final} vs the first {5 * block}", ga, gb, "less",
+            c = _claim(f"{cond}: target time at {final_g} < initial",
+                       f"pooled target times, block of {5 * block} ending at interval "
+                       f"{final_g} vs the first {5 * block}", ga, gb, "less",
                        runs_a=gar, runs_b=gbr)
-            c["ratio_final_initial"] = (c["mean_a"] / c["mean_b"]) if c["mean_b"] else None
+            c["ratio_final_initial"] = _ratio(c)
             c["paper_ratio"] = 100.0 / 245.2
             out.append(c)
     base = data.get("none")
@@ -170,6 +172,11 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
                               "one stop-rate per Q-table (robot × run), visited states only",
                               yellow, st.finite(rates[other]), "less"))
     return out
+
+
+def _ratio(c: dict[str, Any]) -> float | None:
+    a, b = c["mean_a"], c["mean_b"]
+    return a / b if a is not None and b else None
 
 
 # -- rendering ------------------------------------------------------------------------------

@@ -1,0 +1,110 @@
+"""``pshal experiment`` on a tiny world (one robot, two traversals): files, determinism,
+resume. The full reproduction is ``tests/tools/test_experiment_full.py`` (slow)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hal.errors import PshalError
+from tools import cmd_experiment
+from tools.experiment_run import RunSpec, run_one, run_seed
+from tools.experiment_store import find_runs, read_arrivals
+
+
+@pytest.fixture
+def tiny_world(tmp_path: Path) -> str:
+    from sim_backend.worldfile import default_world_path
+
+    data = yaml.safe_load(default_world_path().read_text())
+    data["robots"] = [{"name": "r0", "pose": [-2.6, 0.0, 0]}]
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def spec(out: Path, world: str, **kw: object) -> RunSpec:
+    args = dict(out_dir=str(out), condition="none", run=0, seed=run_seed(0, 0), traversals=2,
+                world=world, options={"policy": "direct"})
+    args.update(kw)
+    return RunSpec(**args)  # type: ignore[arg-type]
+
+
+def test_a_run_writes_arrivals_qtables_occupancy_and_summary(tmp_path: Path,
+                                                             tiny_world: str) -> None:
+    out = tmp_path / "run"
+    summary = run_one(spec(out, tiny_world))
+    arrivals = read_arrivals(out / "arrivals.jsonl")
+    assert summary["complete"] and summary["traversals"] == [2]
+    assert [a["index"] for a in arrivals] == [1, 2]
+    assert all(a["ticks"] > 0 and a["reward"] == pytest.approx(1 + 250 / a["ticks"], abs=1e-5)
+               for a in arrivals)
+    for name in ("config.json", "qtables.npz", "occupancy.npy", "summary.json"):
+        assert (out / name).exists(), name
+    (run,) = find_runs(out)
+    q = run.qtables()
+    assert q is not None and q[0].shape == (1, 32, 3)
+    occ = run.occupancy()
+    assert occ is not None and occ.sum() == summary["ticks"] // 5
+
+
+def test_a_run_is_the_same_for_the_same_seed(tmp_path: Path, tiny_world: str) -> None:
+    a = run_one(spec(tmp_path / "a", tiny_world, options={}, traversals=1))
+    b = run_one(spec(tmp_path / "b", tiny_world, options={}, traversals=1))
+    assert read_arrivals(tmp_path / "a" / "arrivals.jsonl") == read_arrivals(
+        tmp_path / "b" / "arrivals.jsonl")
+    assert a["ticks"] == b["ticks"]
+
+
+def test_run_seeds_differ_by_run_and_match_across_conditions() -> None:
+    assert run_seed(0, 0) != run_seed(0, 1)
+    assert run_seed(0, 1) != run_seed(1, 0)
+    assert run_seed(3, 2) == run_seed(3, 2)
+
+
+def test_tick_limit_ends_a_stuck_run_and_marks_it_incomplete(tmp_path: Path,
+                                                             tiny_world: str) -> None:
+    summary = run_one(spec(tmp_path / "r", tiny_world, options={"policy": "stop"},
+                           max_ticks=50))
+    assert not summary["complete"] and summary["ticks"] == 50
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    cmd_experiment.register(sub)
+    return parser.parse_args(["experiment", *argv])
+
+
+def test_command_runs_resumes_and_refuses_to_overwrite(tmp_path: Path, tiny_world: str,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    out = tmp_path / "exp"
+    argv = ("--runs", "1", "--traversals", "1", "--jobs", "1", "--world", tiny_world,
+            "--out", str(out), "--no-progress", "--set", "policy=direct")
+    assert cmd_experiment.run(parse(*argv)) == 0
+    summary = out / "none" / "run_00" / "summary.json"
+    first = read_arrivals(out / "none" / "run_00" / "arrivals.jsonl")
+    assert json.loads(summary.read_text())["complete"]
+    assert "simulated" in capsys.readouterr().out
+    with pytest.raises(PshalError, match="--resume"):
+        cmd_experiment.run(parse(*argv))
+    # an interrupted run (no summary) is restarted, and reproduces the same arrivals
+    summary.unlink()
+    assert cmd_experiment.run(parse(*argv, "--resume")) == 0
+    assert read_arrivals(out / "none" / "run_00" / "arrivals.jsonl") == first
+    mtime = summary.stat().st_mtime_ns
+    assert cmd_experiment.run(parse(*argv, "--resume")) == 0   # complete: kept as is
+    assert summary.stat().st_mtime_ns == mtime
+
+
+def test_bad_controller_options_fail_before_any_run(tmp_path: Path) -> None:
+    from hal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="alpah"):
+        cmd_experiment.run(parse("--out", str(tmp_path / "x"), "--set", "alpah=0.2"))
+    assert not (tmp_path / "x").exists()

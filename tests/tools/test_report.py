@@ -1,0 +1,117 @@
+"""``pshal report`` on hand-made run directories with known numbers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tools import cmd_report
+from tools import experiment_stats as st
+from tools.experiment_store import ArrivalLog, atomic_write_json, save_array, save_qtables
+
+
+def make_run(root: Path, condition: str, run: int, times: list[list[int]],
+             q: np.ndarray | None = None) -> Path:
+    """A run directory whose robot r has traversal times ``times[r]`` (ticks)."""
+    d = root / condition / f"run_{run:02d}"
+    atomic_write_json(d / "config.json", {"condition": condition, "run": run})
+    log = ArrivalLog(d / "arrivals.jsonl")
+    events = []
+    for r, ts in enumerate(times):
+        tick = 0
+        for k, t in enumerate(ts, start=1):
+            tick += t
+            events.append((tick, r, k, t))
+    for tick, r, k, t in sorted(events):
+        log.write({"robot": r, "index": k, "target": "sink", "ticks": t, "tick": tick,
+                   "reward": 1 + 250 / t})
+    log.close()
+    robots = len(times)
+    if q is None:
+        q = np.zeros((robots, 32, 3))
+    save_qtables(d / "qtables.npz", q, np.ones((robots, 32, 3), dtype=np.int64))
+    save_array(d / "occupancy.npy", np.ones((60, 80), dtype=np.int64))
+    atomic_write_json(d / "summary.json", {"complete": True, "wall_s": 1.0, "sim_s": 10.0,
+                                           "arena_size": [8.0, 6.0]})
+    return d
+
+
+def test_block_rows_pool_robots_and_runs(tmp_path: Path) -> None:
+    make_run(tmp_path, "none", 0, [[100, 200, 300, 400], [500, 600, 700, 800]])
+    make_run(tmp_path, "none", 1, [[900, 1000, 1100, 1200], [1300, 1400, 1500, 1600]])
+    runs = cmd_report.load([str(tmp_path)])["none"]
+    pooled, per_run = st.traversal_block(runs, 0, 2)     # row 0: traversals 1–2
+    assert sorted(pooled.tolist()) == [100, 200, 500, 600, 900, 1000, 1300, 1400]
+    assert per_run.tolist() == [350.0, 1150.0]
+    pooled, _ = st.traversal_block(runs, 4, 2)           # row 4: traversals 3–4
+    assert pooled.mean() == pytest.approx((300 + 400 + 700 + 800 + 1100 + 1200 + 1500
+                                           + 1600) / 8)
+
+
+def test_target_times_are_intervals_between_any_arrivals(tmp_path: Path) -> None:
+    # robot 0 arrives at 100, 300; robot 1 at 150, 400 → intervals 50, 150, 100
+    make_run(tmp_path, "none", 0, [[100, 200], [150, 250]])
+    (run,) = cmd_report.load([str(tmp_path)])["none"]
+    assert run.target_times.tolist() == [50.0, 150.0, 100.0]
+
+
+def test_block_bounds_row_zero_is_the_first_block() -> None:
+    assert st.block_bounds(0, 10) == (1, 10)
+    assert st.block_bounds(25, 10) == (16, 25)
+
+
+def test_welch_is_one_sided_in_the_stated_direction() -> None:
+    rng = np.random.default_rng(0)
+    low, high = rng.normal(500, 50, 40), rng.normal(1000, 50, 40)
+    assert st.welch(low, high, "less").p < 1e-6
+    assert st.welch(high, low, "less").p > 0.99
+
+
+def test_stop_rate_counts_visited_states_whose_best_action_is_stop(tmp_path: Path) -> None:
+    q = np.zeros((1, 32, 3))
+    q[0, :, 2] = 1.0                     # direct best everywhere …
+    yellow = st.STATE_SETS["yellow"]
+    q[0, yellow[:4], 0] = 2.0            # … except 4 of the 16 yellow states: stop
+    make_run(tmp_path, "none", 0, [[100, 200]], q=q)
+    runs = cmd_report.load([str(tmp_path)])["none"]
+    rates = st.stop_rates(runs)
+    assert rates["yellow"].tolist() == [0.25]
+    assert rates["robot, no yellow"].tolist() == [0.0]
+    comp = st.composition(runs)
+    assert comp["stop"] == pytest.approx(4 / 32) and comp["direct"] == pytest.approx(28 / 32)
+
+
+def test_state_sets_follow_the_bit_definitions() -> None:
+    assert len(st.STATE_SETS["yellow"]) == 16
+    assert len(st.STATE_SETS["robot, no yellow"]) == 12
+    assert 4 in st.STATE_SETS["red, no yellow"] and 20 not in st.STATE_SETS["red, no yellow"]
+
+
+def test_report_json_contains_tables_and_claims(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    rng = np.random.default_rng(1)
+    for k in range(3):
+        slow_then_fast = [list(rng.integers(900, 1100, 10)) + list(rng.integers(400, 500, 10))
+                          for _ in range(5)]
+        make_run(tmp_path, "none", k, [[int(t) for t in ts] for ts in slow_then_fast])
+    args = argparse.Namespace(dirs=[str(tmp_path)], block=5, json=True,
+                              plots=str(tmp_path / "figs"))
+    assert cmd_report.run(args) == 0
+    result = json.loads(capsys.readouterr().out)
+    rows = result["conditions"]["none"]["rows"]
+    assert rows[0]["t_i"] == 0 and rows[0]["paper_T_i"] == pytest.approx(1112.5)
+    claim = next(c for c in result["claims"] if "traversal time at 20" in c["claim"])
+    assert claim["reproduced"] is True and claim["ratio_final_initial"] < 0.5
+    for name in ("fig3_target_time.png", "fig3_traversal_time.png", "heatmap.png"):
+        assert (tmp_path / "figs" / name).stat().st_size > 1000
+
+
+def test_report_without_runs_is_a_clear_error(tmp_path: Path) -> None:
+    from hal.errors import PshalError
+
+    with pytest.raises(PshalError, match="no runs"):
+        cmd_report.load([str(tmp_path)])
