@@ -1,0 +1,143 @@
+"""The shipped robot files: a real Pioneer 2DX as the lab has it, built without touching a port.
+
+Loading a robot file only builds drivers (options checked, nothing opened); ``configure`` is
+where ports and sockets open. A mistake in the file is a ConfigError naming the file and key.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import pytest
+import serial
+
+from drivers.acts.driver import ActsDriver
+from drivers.laserbeacon import KnownBeacon, LaserBeaconFiducial
+from drivers.p2os.driver import P2osDriver
+from drivers.sicklms200 import protocol as sick
+from drivers.sicklms200.driver import SickLms200Driver
+from hal.errors import ConfigError, DeviceError
+from hal.hardware import HardwareBackend, load_robot_file
+
+PIONEER = Path(str(resources.files("drivers") / "robots" / "pioneer2dx.yaml"))
+
+
+class NoIo:
+    """Stands in for every way a driver opens a transport; records what was asked."""
+
+    def __init__(self) -> None:
+        self.opened: list[str] = []
+
+    def serial_for_url(self, url: str, *args: Any, **kwargs: Any) -> Any:
+        self.opened.append(url)
+        raise serial.SerialException(f"could not open port {url}: (test) no such device")
+
+    def create_connection(self, address: tuple[str, int], *args: Any, **kwargs: Any) -> Any:
+        self.opened.append(f"{address[0]}:{address[1]}")
+        raise ConnectionRefusedError(111, "Connection refused (test)")
+
+
+@pytest.fixture
+def no_io(monkeypatch: pytest.MonkeyPatch) -> NoIo:
+    guard = NoIo()
+    monkeypatch.setattr(serial, "serial_for_url", guard.serial_for_url)
+    monkeypatch.setattr(socket, "create_connection", guard.create_connection)
+    return guard
+
+
+@pytest.fixture
+def pioneer(no_io: NoIo) -> HardwareBackend:
+    return load_robot_file(PIONEER)
+
+
+def drivers_by_address(backend: HardwareBackend) -> dict[str, Any]:
+    return {driver.address: driver for driver in backend.drivers}  # type: ignore[attr-defined]
+
+
+def with_mistake(tmp_path: Path, old: str, new: str) -> Path:
+    text = PIONEER.read_text(encoding="utf-8")
+    assert text.count(old) == 1, f"the shipped file should contain {old!r} once"
+    path = tmp_path / "pioneer2dx.yaml"
+    path.write_text(text.replace(old, new), encoding="utf-8")
+    return path
+
+
+def test_the_pioneer_file_is_shipped_with_the_drivers_package() -> None:
+    assert PIONEER.is_file()
+
+
+def test_the_pioneer_file_builds_one_robot_with_the_four_interfaces(
+        pioneer: HardwareBackend) -> None:
+    (robot,) = pioneer.robots
+    assert (robot.name, robot.id, robot.addresses) == (
+        "pioneer2dx", 0, ("position2d:0", "laser:0", "blobfinder:0", "fiducial:0"))
+
+
+def test_each_interface_is_provided_by_the_lab_driver(pioneer: HardwareBackend) -> None:
+    kinds = {address: type(d) for address, d in drivers_by_address(pioneer).items()}
+    assert kinds == {"position2d:0": P2osDriver, "laser:0": SickLms200Driver,
+                     "blobfinder:0": ActsDriver, "fiducial:0": LaserBeaconFiducial}
+
+
+def test_the_base_is_a_p2os_on_the_first_serial_port(pioneer: HardwareBackend) -> None:
+    base = drivers_by_address(pioneer)["position2d:0"]
+    assert (base.port, base.max_speed_m_s, base.max_turn_rad_s, base.watchdog_s) == (
+        "/dev/ttyS0", 0.5, pytest.approx(math.radians(90), abs=1e-4), 0.5)
+    assert pioneer.robots[0].position2d() is base.device
+
+
+def test_the_laser_is_an_lms200_on_the_second_port_at_38400(pioneer: HardwareBackend) -> None:
+    s = drivers_by_address(pioneer)["laser:0"].settings
+    assert (s.port, s.baud, s.fov_deg, s.resolution_centideg, s.units, s.intensity) == (
+        "/dev/ttyS1", 38400, 180, 50, sick.Units.MM, True)
+
+
+def test_the_camera_is_acts_on_localhost_5001_with_the_papers_colours(
+        pioneer: HardwareBackend) -> None:
+    s = drivers_by_address(pioneer)["blobfinder:0"].settings
+    assert (s.host, s.port, s.colors) == ("localhost", 5001, (0xFF0000, 0x00FF00, 0xFFFF00))
+
+
+def test_the_fiducial_finds_source_1_and_sink_2_in_the_lasers_reflector_bits(
+        pioneer: HardwareBackend) -> None:
+    drivers = drivers_by_address(pioneer)
+    finder = drivers["fiducial:0"]
+    assert finder.known == (KnownBeacon(1, width_m=0.15), KnownBeacon(2, width_m=0.30))
+    assert finder._laser is drivers["laser:0"].device
+
+
+def test_loading_the_file_opens_no_port_and_no_socket(no_io: NoIo) -> None:
+    backend = load_robot_file(PIONEER)
+    assert no_io.opened == []
+    assert [d.connected for d in backend.drivers if hasattr(d, "connected")] == [
+        False, False, False]
+
+
+def test_configure_is_where_the_first_port_is_opened(pioneer: HardwareBackend,
+                                                     no_io: NoIo) -> None:
+    with pytest.raises(DeviceError, match="/dev/ttyS0"):
+        pioneer.configure()
+    assert no_io.opened == ["/dev/ttyS0"]
+    pioneer.close()
+
+
+@pytest.mark.parametrize(("old", "new", "key"), [
+    ("    port: /dev/ttyS0", "    prot: /dev/ttyS0", "devices.position2d:0.prot"),
+    ("    baud: 38400", "    baud: 38401", "devices.laser:0.baud"),
+    ("    driver: acts", "    driver: actz", "devices.blobfinder:0.driver"),
+    ("[red, green, yellow]", "[red, green, purple]", "devices.blobfinder:0.channels[2]"),
+    ('laser: "laser:0"', 'laser: "laser:1"', "devices.fiducial:0.laser"),
+    ("{id: 2, width: 0.30}", "{id: 2, width: -0.30}", "devices.fiducial:0.beacons[1].width"),
+])
+def test_a_mistake_in_a_robot_file_names_the_file_and_the_key(
+        tmp_path: Path, no_io: NoIo, old: str, new: str, key: str) -> None:
+    path = with_mistake(tmp_path, old, new)
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    assert (caught.value.source, caught.value.key_path) == (str(path), key)
+    assert str(caught.value).startswith(f"{path}: {key}: ")
+    assert no_io.opened == []
