@@ -143,7 +143,8 @@ class Divergence:
 
     @property
     def t(self) -> float:
-        return (self.expected or self.got).t  # type: ignore[union-attr]
+        """When the runs part: the earlier of the two commands' times (s)."""
+        return min(c.t for c in (self.expected, self.got) if c is not None)
 
     def __str__(self) -> str:
         return (f"robot {self.robot!r}, command #{self.index} at t={self.t!r} s: expected "
