@@ -6,7 +6,10 @@ five robots. Each robot carries the default laser (361 beams, 8 m), blobfinder (
 12 m) and fiducial sensor (8 m).
 
     python benchmarks/bench_sensors.py            # 5, 50, 500 robots
-    python benchmarks/bench_sensors.py 5 --repeat 20
+    python benchmarks/bench_sensors.py 5 --repeat 20 --kernel numba
+
+Times are process CPU time per call (best of the repeats), after a warm-up call that compiles
+or loads the numba kernels.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 import timeit
 from collections.abc import Callable
 
@@ -56,13 +60,16 @@ def world(n: int, seed: int = 1) -> tuple[object, np.ndarray, np.ndarray, np.nda
 
 
 def best_us(fn: Callable[[], object], repeat: int) -> float:
+    """Best of ``repeat`` batches, in process CPU time: the machine is shared, and CPU time is
+    far less disturbed by other processes than wall time."""
+    timer = timeit.Timer(fn, timer=time.process_time)
     number = 1
     while True:
-        t = timeit.timeit(fn, number=number)
+        t = timer.timeit(number=number)
         if t > 0.05 or number > 10_000:
             break
         number *= 4
-    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+    return min(timer.repeat(number=number, repeat=repeat)) / number * 1e6
 
 
 def bench(n: int, repeat: int, kernel: str) -> dict[str, float]:

@@ -6,8 +6,11 @@ the same edge-case rules, in one pass, and for a fan of evenly spaced rays (lase
 visit only the rays inside the angle each segment subtends, so their cost grows with the number
 of rays times the few segments each ray crosses, not rays × segments.
 
+In a large world each ray origin looks up its candidate segments in a uniform grid
+(:func:`build_grid`, built once per scene) instead of scanning every segment.
+
 Imported only when numba is installed; :data:`AVAILABLE` says whether it is. Functions are
-compiled on first use and cached on disk (``cache=True``).
+compiled on first use and cached on disk (``cache=True``); :func:`warm_up` does that up front.
 """
 
 from __future__ import annotations
@@ -69,18 +72,99 @@ def fast_atan2(y: float, x: float) -> float:
 
 
 @_jit
-def fan(a: Any, b: Any, owner: Any, ox: Any, oy: Any, th0: Any,
-        rel_cos: Any, rel_sin: Any, step: float, max_range: float, exclude: Any,
-        dist: Any, seg: Any) -> None:
+def build_grid(a: Any, b: Any, x0: float, y0: float, inv_cell: float, nx: int, ny: int
+               ) -> tuple[Any, Any]:
+    """A uniform grid over the segments: cell ``(i, j)`` (``i`` along x) lists, in
+    ``items[start[j * nx + i]:start[j * nx + i + 1]]``, every segment whose bounding box
+    overlaps it."""
+    nseg = a.shape[0]
+    counts = np.zeros(nx * ny + 1, dtype=np.int64)
+    for s in range(nseg):
+        i0, i1, j0, j1 = _cell_range(min(a[s, 0], b[s, 0]), max(a[s, 0], b[s, 0]),
+                                     min(a[s, 1], b[s, 1]), max(a[s, 1], b[s, 1]),
+                                     x0, y0, inv_cell, nx, ny)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                counts[j * nx + i + 1] += 1
+    start = np.cumsum(counts)
+    items = np.empty(start[-1], dtype=np.int64)
+    fill = start[:-1].copy()
+    for s in range(nseg):
+        i0, i1, j0, j1 = _cell_range(min(a[s, 0], b[s, 0]), max(a[s, 0], b[s, 0]),
+                                     min(a[s, 1], b[s, 1]), max(a[s, 1], b[s, 1]),
+                                     x0, y0, inv_cell, nx, ny)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                items[fill[j * nx + i]] = s
+                fill[j * nx + i] += 1
+    return start, items
+
+
+@_jit
+def _cell_range(xmin: float, xmax: float, ymin: float, ymax: float, x0: float, y0: float,
+                inv_cell: float, nx: int, ny: int) -> tuple[int, int, int, int]:
+    i0 = min(max(math.floor((xmin - x0) * inv_cell), 0), nx - 1)
+    i1 = min(max(math.floor((xmax - x0) * inv_cell), 0), nx - 1)
+    j0 = min(max(math.floor((ymin - y0) * inv_cell), 0), ny - 1)
+    j1 = min(max(math.floor((ymax - y0) * inv_cell), 0), ny - 1)
+    return i0, i1, j0, j1
+
+
+@_jit
+def gather(a: Any, b: Any, owner: Any, exclude: int, xmin: float, xmax: float, ymin: float,
+           ymax: float, gstart: Any, gitems: Any, gx0: float, gy0: float, inv_cell: float,
+           nx: int, ny: int, stamp: Any, query: int, out: Any) -> int:
+    """Indices of the segments not owned by ``exclude`` (-1: none excluded) whose bounding box
+    overlaps ``[xmin, xmax] × [ymin, ymax]``, into ``out``; returns how many. Without a grid
+    (``nx == 0``) every segment is checked; with one, only those listed in the cells the box
+    covers, each once (``stamp[s] == query`` marks those already taken)."""
+    n = 0
+    if nx == 0:
+        for s in range(a.shape[0]):
+            if exclude >= 0 and owner[s] == exclude:
+                continue
+            if (a[s, 0] > xmax and b[s, 0] > xmax) or (a[s, 0] < xmin and b[s, 0] < xmin):
+                continue
+            if (a[s, 1] > ymax and b[s, 1] > ymax) or (a[s, 1] < ymin and b[s, 1] < ymin):
+                continue
+            out[n] = s
+            n += 1
+        return n
+    i0, i1, j0, j1 = _cell_range(xmin, xmax, ymin, ymax, gx0, gy0, inv_cell, nx, ny)
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            cell = j * nx + i
+            for q in range(gstart[cell], gstart[cell + 1]):
+                s = gitems[q]
+                if stamp[s] == query:
+                    continue
+                stamp[s] = query
+                if exclude >= 0 and owner[s] == exclude:
+                    continue
+                if (a[s, 0] > xmax and b[s, 0] > xmax) or (a[s, 0] < xmin and b[s, 0] < xmin):
+                    continue
+                if (a[s, 1] > ymax and b[s, 1] > ymax) or (a[s, 1] < ymin and b[s, 1] < ymin):
+                    continue
+                out[n] = s
+                n += 1
+    return n
+
+
+@_jit
+def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: float,
+        inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, th0: Any, rel_cos: Any,
+        rel_sin: Any, step: float, max_range: float, exclude: Any, dist: Any, seg: Any) -> None:
     """Rays ``i`` of row ``r`` from ``(ox[r], oy[r])`` at ``th0[r] + i * step`` (``rel_cos[i]``,
     ``rel_sin[i]`` = cos, sin of ``i * step``; ``step > 0`` or a single ray). Fills ``dist``
-    (inf) and ``seg`` (-1) in place."""
+    (inf) and ``seg`` (-1) in place. ``gstart … ny`` is the grid (``nx = 0``: none)."""
     rows = ox.shape[0]
     beams = rel_cos.shape[0]
     nseg = a.shape[0]
     two_pi = 2.0 * math.pi
     inv_step = 1.0 / step if step > 0.0 else 1.0
     turns = int((beams - 1) * step / two_pi) if step > 0.0 else 0
+    stamp = np.full(nseg, -1, dtype=np.int64)
+    cand = np.empty(nseg, dtype=np.int64)
     for r in range(rows):
         for i in range(beams):
             dist[r, i] = np.inf
@@ -91,27 +175,15 @@ def fan(a: Any, b: Any, owner: Any, ox: Any, oy: Any, th0: Any,
             raise ValueError("cast_fan: origins and start angles must be finite")
         c0 = math.cos(th0[r])
         s0 = math.sin(th0[r])
-        ex_r = exclude[r]
-        for s in range(nseg):
-            # The robot's own sides, and segments whose bounding box lies beyond reach, are
-            # skipped (inlined: a helper taking the arrays costs ~15x more per segment).
-            if ex_r >= 0 and owner[s] == ex_r:
-                continue
-            sx0 = a[s, 0]
-            sx1 = b[s, 0]
-            if (sx0 > x + max_range and sx1 > x + max_range) or (
-                    sx0 < x - max_range and sx1 < x - max_range):
-                continue
-            sy0 = a[s, 1]
-            sy1 = b[s, 1]
-            if (sy0 > y + max_range and sy1 > y + max_range) or (
-                    sy0 < y - max_range and sy1 < y - max_range):
-                continue
+        ncand = gather(a, b, owner, exclude[r], x - max_range, x + max_range, y - max_range,
+                       y + max_range, gstart, gitems, gx0, gy0, inv_cell, nx, ny, stamp, r, cand)
+        for q in range(ncand):
+            s = cand[q]
             # Segment end points in the fan's frame (ray 0 along +x).
-            px = sx0 - x
-            py = sy0 - y
-            qx = sx1 - x
-            qy = sy1 - y
+            px = a[s, 0] - x
+            py = a[s, 1] - y
+            qx = b[s, 0] - x
+            qy = b[s, 1] - y
             wax = c0 * px + s0 * py
             way = c0 * py - s0 * px
             wbx = c0 * qx + s0 * qy
@@ -175,39 +247,30 @@ def fan(a: Any, b: Any, owner: Any, ox: Any, oy: Any, th0: Any,
 
 
 @_jit
-def rays(a: Any, b: Any, owner: Any, ox: Any, oy: Any, cos_t: Any,
-         sin_t: Any, max_range: float, exclude: Any, dist: Any, seg: Any) -> None:
+def rays(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: float,
+         inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, cos_t: Any, sin_t: Any,
+         max_range: float, exclude: Any, dist: Any, seg: Any) -> None:
     """Any rays: row ``r`` from ``(ox[r], oy[r])`` with directions ``(cos_t[r, j], sin_t[r, j])``.
     Fills ``dist`` (inf) and ``seg`` (-1) in place."""
     rows = ox.shape[0]
     beams = cos_t.shape[1]
     nseg = a.shape[0]
+    stamp = np.full(nseg, -1, dtype=np.int64)
+    cand = np.empty(nseg, dtype=np.int64)
     for r in range(rows):
         for j in range(beams):
             dist[r, j] = np.inf
             seg[r, j] = -1
         x = ox[r]
         y = oy[r]
-        ex_r = exclude[r]
-        for s in range(nseg):
-            # The robot's own sides, and segments whose bounding box lies beyond reach, are
-            # skipped (inlined: a helper taking the arrays costs ~15x more per segment).
-            if ex_r >= 0 and owner[s] == ex_r:
-                continue
-            sx0 = a[s, 0]
-            sx1 = b[s, 0]
-            if (sx0 > x + max_range and sx1 > x + max_range) or (
-                    sx0 < x - max_range and sx1 < x - max_range):
-                continue
-            sy0 = a[s, 1]
-            sy1 = b[s, 1]
-            if (sy0 > y + max_range and sy1 > y + max_range) or (
-                    sy0 < y - max_range and sy1 < y - max_range):
-                continue
-            wx = sx0 - x
-            wy = sy0 - y
-            ex = sx1 - sx0
-            ey = sy1 - sy0
+        ncand = gather(a, b, owner, exclude[r], x - max_range, x + max_range, y - max_range,
+                       y + max_range, gstart, gitems, gx0, gy0, inv_cell, nx, ny, stamp, r, cand)
+        for q in range(ncand):
+            s = cand[q]
+            wx = a[s, 0] - x
+            wy = a[s, 1] - y
+            ex = b[s, 0] - a[s, 0]
+            ey = b[s, 1] - a[s, 1]
             wxe = wx * ey - wy * ex
             if wxe > 0.0 and owner[s] >= 0:
                 continue  # the far side of a robot's box: hidden behind its near sides
@@ -228,7 +291,8 @@ def rays(a: Any, b: Any, owner: Any, ox: Any, oy: Any, cos_t: Any,
 
 
 @_jit
-def fiducial(a: Any, b: Any, owner: Any, beacon: Any, ox: Any, oy: Any, heading: Any,
+def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, gx0: float,
+             gy0: float, inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, heading: Any,
              exclude: Any, kx: Any, ky: Any, kid: Any, range_min: float, range_max: float,
              range_max_id: float, half_fov: float, los_tol: float, out_row: Any, out_id: Any,
              out_px: Any, out_py: Any) -> int:
@@ -239,11 +303,13 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, ox: Any, oy: Any, heading:
     nb = kx.shape[0]
     nseg = a.shape[0]
     two_pi = 2.0 * math.pi
+    stamp = np.full(nseg, -1, dtype=np.int64)
+    cand = np.empty(nseg, dtype=np.int64)
+    query = 0
     n = 0
     for r in range(rows):
         x = ox[r]
         y = oy[r]
-        ex_r = exclude[r]
         for k in range(nb):
             dx = kx[k] - x
             dy = ky[k] - y
@@ -257,26 +323,19 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, ox: Any, oy: Any, heading:
                 sn = dy / rr
                 best = np.inf
                 best_s = -1
-                reach = rr + 1.0
-                for s in range(nseg):
-                    # The robot's own sides, and segments whose bounding box lies beyond reach, are
-                    # skipped (inlined: a helper taking the arrays costs ~15x more per segment).
-                    if ex_r >= 0 and owner[s] == ex_r:
-                        continue
-                    sx0 = a[s, 0]
-                    sx1 = b[s, 0]
-                    if (sx0 > x + reach and sx1 > x + reach) or (
-                            sx0 < x - reach and sx1 < x - reach):
-                        continue
-                    sy0 = a[s, 1]
-                    sy1 = b[s, 1]
-                    if (sy0 > y + reach and sy1 > y + reach) or (
-                            sy0 < y - reach and sy1 < y - reach):
-                        continue
-                    wx = sx0 - x
-                    wy = sy0 - y
-                    ex = sx1 - sx0
-                    ey = sy1 - sy0
+                # Only hits before the beacon's centre matter: segments overlapping the box
+                # spanned by the ray from the sensor to the centre.
+                ncand = gather(a, b, owner, exclude[r], min(x, kx[k]) - los_tol,
+                               max(x, kx[k]) + los_tol, min(y, ky[k]) - los_tol,
+                               max(y, ky[k]) + los_tol, gstart, gitems, gx0, gy0, inv_cell,
+                               nx, ny, stamp, query, cand)
+                query += 1
+                for q in range(ncand):
+                    s = cand[q]
+                    wx = a[s, 0] - x
+                    wy = a[s, 1] - y
+                    ex = b[s, 0] - a[s, 0]
+                    ey = b[s, 1] - a[s, 1]
                     wxe = wx * ey - wy * ex
                     if wxe > 0.0 and owner[s] >= 0:
                         continue  # the far side of a robot's box
@@ -368,7 +427,8 @@ def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a:
 
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel on a tiny problem, with the argument types
-    the sensors pass (read-only scene arrays)."""
+    the sensors pass (read-only scene arrays). Takes seconds the first time on a machine, well
+    under one after that."""
     def ro(x: np.ndarray) -> np.ndarray:
         x.setflags(write=False)
         return x
@@ -380,10 +440,12 @@ def warm_up() -> None:
     i8 = np.full(1, -1, dtype=np.int64)
     d = np.zeros((1, 1))
     s = np.zeros((1, 1), dtype=np.int64)
-    fan(a, b, i4, f8, f8, f8, f8 + 1, f8.copy(), 0.1, 1.0, i8, d, s)
-    rays(a, b, i4, f8, f8, d + 1, d.copy(), 1.0, i8, d, s)
-    fiducial(a, b, i4, i4, f8, f8, f8, i8, f8 + 1, f8.copy(), i8.copy(), 0.0, 5.0, 4.0, 1.0,
-             1e-6, i8.copy(), i8.copy(), f8.copy(), f8.copy())
+    gs, gi = build_grid(a, b, 0.0, 0.0, 1.0, 1, 1)
+    for grid in ((gs, gi, 0.0, 0.0, 1.0, 1, 1), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
+        fan(a, b, i4, *grid, f8, f8, f8, f8 + 1, f8.copy(), 0.1, 1.0, i8, d, s)
+        rays(a, b, i4, *grid, f8, f8, d + 1, d.copy(), 1.0, i8, d, s)
+        fiducial(a, b, i4, i4, *grid, f8, f8, f8, i8, f8 + 1, f8.copy(), i8.copy(), 0.0, 5.0,
+                 4.0, 1.0, 1e-6, i8.copy(), i8.copy(), f8.copy(), f8.copy())
     u4 = ro(np.zeros(1, dtype=np.uint32))
     blob_runs(s, d, u4, u4, i8, i8, i8.copy(), f8, np.zeros(1, np.uint32), i8.copy())
     boxes(np.zeros((1, 3)), 0.2, 0.2, 0.0, np.zeros((4, 2)), np.zeros((4, 2)), 0)

@@ -84,7 +84,8 @@ def fiducial_scans(
         px = np.empty(cap)
         py = np.empty(cap)
         count = _compiled.fiducial(
-            scene.a, scene.b, scene.owner, scene.beacon, np.ascontiguousarray(origin[:, 0]),
+            scene.a, scene.b, scene.owner, scene.beacon, *raycast.scene_grid(scene),
+            np.ascontiguousarray(origin[:, 0]),
             np.ascontiguousarray(origin[:, 1]), heading, exclude, np.ascontiguousarray(xy[:, 0]),
             np.ascontiguousarray(xy[:, 1]), ids, float(spec.range_min), float(spec.range_max),
             float(spec.range_max_id), spec.fov / 2, LOS_TOLERANCE_M, rows, known, px, py)

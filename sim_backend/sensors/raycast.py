@@ -55,6 +55,35 @@ T_EPSILON_M = 1e-9
 U_TOLERANCE = 1e-9
 #: Upper bound of elements per intermediate (rows × candidates × beams) array.
 CHUNK_ELEMENTS = 1 << 17
+#: Scenes with at least this many segments get a uniform grid for the compiled kernels' culling.
+GRID_MIN_SEGMENTS = 256
+#: Grid cell side (m); larger when needed to keep the cell count near 4 per segment.
+GRID_CELL_M = 2.0
+
+Grid = tuple[np.ndarray, np.ndarray, float, float, float, int, int]
+_NO_GRID_ITEMS = np.zeros(1, dtype=np.int64)
+_NO_GRID: Grid = (_NO_GRID_ITEMS, _NO_GRID_ITEMS, 0.0, 0.0, 1.0, 0, 0)
+
+
+def scene_grid(scene: Scene) -> Grid:
+    """The compiled kernels' grid over ``scene``'s segments (cell start offsets, segment
+    indices, origin x, y, 1 / cell side, cells along x, y), built on first use and kept with the
+    scene; "no grid" (0 cells) for small scenes, where scanning every segment is cheaper."""
+    cached = scene._cache.get("grid")
+    if cached is not None:
+        return cached  # type: ignore[return-value]
+    grid = _NO_GRID
+    if scene.size >= GRID_MIN_SEGMENTS:
+        lo = np.minimum(scene.a.min(axis=0), scene.b.min(axis=0))
+        hi = np.maximum(scene.a.max(axis=0), scene.b.max(axis=0))
+        ext_x, ext_y = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+        cell = max(GRID_CELL_M, math.sqrt(ext_x * ext_y / (4.0 * scene.size)))
+        nx, ny = int(ext_x / cell) + 1, int(ext_y / cell) + 1
+        start, items = _compiled.build_grid(scene.a, scene.b, float(lo[0]), float(lo[1]),
+                                            1.0 / cell, nx, ny)
+        grid = (start, items, float(lo[0]), float(lo[1]), 1.0 / cell, nx, ny)
+    scene._cache["grid"] = grid
+    return grid
 
 
 def _validate(origins: npt.ArrayLike, angles: npt.ArrayLike, max_range: float,
@@ -125,7 +154,8 @@ def cast_rays(
     if resolve_kernel(kernel) == "numba":
         dist = np.empty((rows, beams))
         seg = np.empty((rows, beams), dtype=np.int64)
-        _compiled.rays(scene.a, scene.b, scene.owner, np.ascontiguousarray(o[:, 0]),
+        _compiled.rays(scene.a, scene.b, scene.owner, *scene_grid(scene),
+                       np.ascontiguousarray(o[:, 0]),
                        np.ascontiguousarray(o[:, 1]), np.cos(th), np.sin(th), float(max_range),
                        ex, dist, seg)
         return dist, seg
@@ -181,7 +211,8 @@ def cast_fan(
     cos_i, sin_i = _fan_directions(float(step), int(count))
     dist = np.empty((rows, count))
     seg = np.empty((rows, count), dtype=np.int64)
-    _compiled.fan(scene.a, scene.b, scene.owner, np.ascontiguousarray(o[:, 0]),
+    _compiled.fan(scene.a, scene.b, scene.owner, *scene_grid(scene),
+                  np.ascontiguousarray(o[:, 0]),
                   np.ascontiguousarray(o[:, 1]), th0, cos_i, sin_i, float(step),
                   float(max_range), ex, dist, seg)
     return dist, seg

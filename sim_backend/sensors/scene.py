@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -79,6 +79,9 @@ class _SegmentFields:
     color: npt.NDArray[np.uint32]
     reflect: npt.NDArray[np.uint8]
     beacon: I32
+    #: Derived data the kernels compute once per scene (e.g. its segment grid); private.
+    _cache: dict[str, object] = field(default_factory=dict, init=False, repr=False,
+                                      compare=False)
 
     @property
     def size(self) -> int:
@@ -122,7 +125,7 @@ class Scene(_SegmentFields):
         """A scene from arrays already checked, typed and read-only (``build_scene``'s path)."""
         scene = object.__new__(cls)
         for name, value in (("a", a), ("b", b), ("owner", owner), ("color", color),
-                            ("reflect", reflect), ("beacon", beacon)):
+                            ("reflect", reflect), ("beacon", beacon), ("_cache", {})):
             object.__setattr__(scene, name, value)
         return scene
 

@@ -107,3 +107,40 @@ def test_fast_atan2_error_is_within_the_angle_slack() -> None:
         worst = max(worst, err)
     assert worst <= 0.0016
     assert worst < _compiled.ANGLE_SLACK / 2
+
+
+@pytest.mark.parametrize("cell_m", [0.5, 2.0])
+def test_grid_culling_changes_no_reading(monkeypatch: pytest.MonkeyPatch, cell_m: float) -> None:
+    # A 30 × 20 m arena with 60 robots and 12 beacons: long walls span many cells, robots a few.
+    from sim_backend.sensors import raycast
+
+    rng = np.random.default_rng(21)
+    walls = polyline_segments([[-15, -10], [15, -10], [15, 10], [-15, 10]], closed=True)
+    inner = (np.array([[-5.0, -3.0], [4.0, 2.0]]), np.array([[3.0, 5.0], [9.0, -6.0]]))
+    beacons = rng.uniform([-14, -9], [14, 9], size=(12, 2))
+    static = static_geometry((np.vstack((walls[0], inner[0])), np.vstack((walls[1], inner[1]))),
+                             beacons, beacon_size=0.15, beacon_reflect=2)
+    poses = np.column_stack((rng.uniform(-14, 14, 60), rng.uniform(-9, 9, 60),
+                             rng.uniform(-math.pi, math.pi, 60)))
+    exclude = np.arange(60)
+    ids = np.arange(12)
+
+    def readings() -> tuple[object, ...]:
+        scene = build_scene(static, poses, 0.44, 0.38)
+        r, i = laser_scans(scene, poses, LaserSpec(), exclude)
+        blobs = blobfinder_scans(scene, poses, BlobfinderSpec(), exclude)
+        fid = fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, ids)
+        return (r, i, [[(b.color, b.left, b.right) for b in v] for v in blobs],
+                [[(f.id, round(f.range, 9)) for f in v] for v in fid], scene)
+
+    monkeypatch.setattr(raycast, "GRID_MIN_SEGMENTS", 10**9)
+    plain = readings()
+    monkeypatch.setattr(raycast, "GRID_MIN_SEGMENTS", 1)
+    monkeypatch.setattr(raycast, "GRID_CELL_M", cell_m)
+    gridded = readings()
+    assert raycast.scene_grid(gridded[-1])[5] > 1  # the grid really was used
+    np.testing.assert_array_equal(gridded[0], plain[0])
+    np.testing.assert_array_equal(gridded[1], plain[1])
+    assert gridded[2] == plain[2]
+    assert gridded[3] == plain[3]
+    assert sum(len(v) for v in plain[3]) > 0 and sum(len(v) for v in plain[2]) > 0
