@@ -20,12 +20,17 @@ ideal motion delayed by one sub-step (the total displacement is exact).
 ``Physics.lag_fraction`` is that share of a tick; the world's stall test accounts for it.
 
 Choice of ``physics_substeps`` (default 2), measured with a robot driven at 0.5 m/s into a
-wall and two robots driven head-on into each other (``collision_slop`` 2 mm): 1 sub-step lets a
-robot sink 7 cm into a wall and two robots 13 cm into each other before contacts push them
-apart; 2 sub-steps: 6 mm and 14 mm at peak, 2 mm at rest; 4 sub-steps: 4 mm and 9 mm. Each
-extra sub-step costs one Chipmunk step (≈ 7–12 µs for five robots, more with contacts).
-:data:`SOLVER_ITERATIONS` stays at Chipmunk's 10: 5 iterations cut the contact step by ~40 %
-but let a robot sink 2.6 cm into a wall and 5 cm into another robot.
+wall, two robots driven head-on into each other, and five robots given random full-speed
+commands for 150 s in the default world (``collision_slop`` 2 mm, forces below): 1 sub-step
+lets a robot sink 3 cm into a wall and two robots 6 cm into each other; 2 sub-steps: 5 mm and
+1 cm at peak, 2 mm at rest, and ≤ 2 cm for a corner swung into a wall while turning; 4
+sub-steps: 4.5 mm and 9 mm. Each extra sub-step costs one Chipmunk step (≈ 7–12 µs for five
+robots, more with contacts). :data:`SOLVER_ITERATIONS` stays at Chipmunk's 10: 5 iterations
+cut the contact step by ~40 % but let robots sink 2–5 cm into walls and each other.
+
+The joint limits (``pioneer2dx.max_force`` 500 N, ``max_torque`` 100 N·m) still reach any
+commanded speed within the first sub-step (23 kg to 0.5 m/s needs 230 N over 50 ms) but no
+more: with 2000 N / 400 N·m the random-driving run above had corners 4.6 cm deep in walls.
 
 pymunk is deterministic for identical insertion order and identical steps; this module adds
 bodies in file order and never uses threads.

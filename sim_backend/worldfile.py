@@ -82,8 +82,8 @@ class RobotModel:
     mass: float = 23.0
     max_speed: float = 0.5
     max_turn: float = math.radians(90.0)
-    max_force: float = 2000.0
-    max_torque: float = 400.0
+    max_force: float = 500.0
+    max_torque: float = 100.0
     stall_ratio: float = 0.5
     color_front: int | None = None
     color_left: int | None = 0xFF0000

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from hal.errors import CommandError
@@ -215,3 +216,26 @@ def test_direct_chipmunk_path_matches_the_public_api_bit_for_bit(world_node) -> 
             trail.append(physics.poses())
         trails.append(trail)
     assert trails[0] == trails[1]
+
+
+def test_random_driving_never_leaves_the_arena_or_overlaps_robots() -> None:
+    from sim_backend.world import SimBackend
+    from sim_backend.worldfile import footprint
+
+    backend = SimBackend.from_file(None, seed=0)
+    rng = np.random.default_rng(11)
+    model = backend.spec.model
+    for k in range(1500):
+        if k % 15 == 0:  # a new random command every 1.5 s, often full speed into things
+            commands = rng.uniform([-0.5, -1.6], [0.5, 1.6], size=(5, 2))
+        for r, (vx, va) in zip(backend.robots, commands, strict=True):
+            r.position2d().set_cmd_vel(float(vx), float(va))
+        backend.step()
+        if k % 10 == 0:
+            poses = backend.truth_poses()
+            corners = np.array([footprint(model, *p) for p in poses])
+            # corners swung into a wall while turning may sink in briefly, never far
+            assert np.all(np.abs(corners[..., 0]) < 4.0 + 0.03)
+            assert np.all(np.abs(corners[..., 1]) < 3.0 + 0.03)
+            gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+            assert np.all(gaps[np.triu_indices(5, 1)] > 0.38 - 0.05)  # never deeply inside
