@@ -196,9 +196,6 @@ def cast_fan(
     th0 = np.asarray(start, dtype=np.float64)
     if th0.ndim != 1:
         raise ValueError(f"cast_fan: start has shape {th0.shape}; expected (R,)")
-    if resolve_kernel(kernel) == "numpy":
-        angles = th0[:, None] + np.arange(count, dtype=np.float64) * step
-        return cast_rays(scene, origins, angles, max_range, exclude_owner, kernel="numpy")
     o = np.asarray(origins, dtype=np.float64)
     ex = np.asarray(exclude_owner, dtype=np.int64)
     rows = th0.shape[0]
@@ -207,7 +204,11 @@ def cast_fan(
                          f"({rows}, 2) / ({rows},), one per start angle")
     if not (math.isfinite(max_range) and max_range > 0):
         raise ValueError(f"cast_fan: max_range {max_range!r}; expected a finite value > 0 m")
-    # The kernel itself rejects non-finite origins and angles (cheaper than checking here).
+    if resolve_kernel(kernel) == "numpy":
+        if not (np.isfinite(o).all() and np.isfinite(th0).all()):
+            raise ValueError("cast_fan: origins and start angles must be finite")
+        return _cast_fan_numpy(scene, o, th0, float(step), int(count), float(max_range), ex)
+    # The compiled kernel itself rejects non-finite origins and angles (cheaper than here).
     cos_i, sin_i = _fan_directions(float(step), int(count))
     dist = np.empty((rows, count))
     seg = np.empty((rows, count), dtype=np.int64)
@@ -216,6 +217,67 @@ def cast_fan(
                   np.ascontiguousarray(o[:, 1]), th0, cos_i, sin_i, float(step),
                   float(max_range), ex, dist, seg)
     return dist, seg
+
+
+def _cast_fan_numpy(scene: Scene, o: np.ndarray, th0: np.ndarray, step: float, count: int,
+                    max_range: float, ex: np.ndarray
+                    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """The fan in numpy: every (origin, candidate segment) pair gives the window of rays inside
+    the angle the segment subtends; only those (ray, segment) pairs are intersected, and the
+    nearest hit per ray is kept with a scatter-minimum."""
+    rows = th0.shape[0]
+    dist = np.full(rows * count, np.inf)
+    seg = np.full(rows * count, -1, dtype=np.int64)
+    pr, ps = np.nonzero(candidate_segments(scene, o, max_range, ex))
+    w_a = scene.a[ps] - o[pr]
+    w_b = scene.b[ps] - o[pr]
+    e = w_b - w_a
+    wxe = w_a[:, 0] * e[:, 1] - w_a[:, 1] * e[:, 0]
+    elen = np.hypot(e[:, 0], e[:, 1])
+    keep = (np.abs(wxe) > _compiled.COLLINEAR_M * elen) & (np.abs(wxe) <= max_range * elen)
+    keep &= ~((wxe > 0) & (scene.owner[ps] >= 0))  # far sides of robots' boxes
+    pr, ps, w_a, w_b, e, wxe = pr[keep], ps[keep], w_a[keep], w_b[keep], e[keep], wxe[keep]
+    two_pi = 2 * math.pi
+    fa = np.arctan2(w_a[:, 1], w_a[:, 0]) - th0[pr]
+    fb = np.arctan2(w_b[:, 1], w_b[:, 0]) - th0[pr]
+    d = (fb - fa + math.pi) % two_pi - math.pi
+    slack = 1e-9
+    lo = (np.where(d >= 0, fa, fb) - slack) % two_pi
+    span = np.abs(d) + 2 * slack
+    # Rays i with i * step ≡ [lo, lo + span] (mod 2π), one window per turn of the fan.
+    turns = int((count - 1) * step / two_pi) if step > 0 else 0
+    inv = 1.0 / step if step > 0 else 1.0
+    first, length = [], []
+    for m in range(-1, turns + 1):
+        base = lo + m * two_pi
+        i0 = np.maximum(np.ceil(base * inv), 0)
+        i1 = np.minimum(np.floor((base + span) * inv), count - 1)
+        first.append(i0.astype(np.int64))
+        length.append(np.maximum(i1 - i0 + 1, 0).astype(np.int64))
+    pair = np.tile(np.arange(pr.size), turns + 2)
+    starts = np.concatenate(first)
+    counts = np.concatenate(length)
+    total = int(counts.sum())
+    if total == 0:
+        return dist.reshape(rows, count), seg.reshape(rows, count)
+    ray = np.arange(total) - np.repeat(np.cumsum(counts) - counts - starts, counts)
+    elem = np.repeat(pair, counts)
+    rr = pr[elem]
+    angle = th0[rr] + ray * step
+    c, sn = np.cos(angle), np.sin(angle)
+    ex_, ey_ = e[elem, 0], e[elem, 1]
+    wx, wy = w_a[elem, 0], w_a[elem, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = c * ey_ - sn * ex_
+        t = wxe[elem] / den
+        u = (wx * sn - wy * c) / den
+    ok = (t > T_EPSILON_M) & (t <= max_range) & (u >= -U_TOLERANCE) & (u <= 1 + U_TOLERANCE)
+    flat = rr * count + ray
+    t = np.where(ok, t, np.inf)
+    np.minimum.at(dist, flat, t)
+    win = ok & (t == dist[flat])
+    seg[flat[win]] = ps[elem[win]]
+    return dist.reshape(rows, count), seg.reshape(rows, count)
 
 
 def _cast_rays_numpy(scene: Scene, o: np.ndarray, th: np.ndarray, max_range: float,

@@ -144,3 +144,19 @@ def test_grid_culling_changes_no_reading(monkeypatch: pytest.MonkeyPatch, cell_m
     assert gridded[2] == plain[2]
     assert gridded[3] == plain[3]
     assert sum(len(v) for v in plain[3]) > 0 and sum(len(v) for v in plain[2]) > 0
+
+
+@pytest.mark.parametrize("impl", ["numpy", "numba"])
+def test_cast_fan_equals_cast_rays_at_the_same_angles(impl: str) -> None:
+    scene = random_scene(9)
+    rng = np.random.default_rng(10)
+    origins = rng.uniform(-6, 6, size=(7, 2))
+    start = rng.uniform(-4, 4, size=7)
+    exclude = rng.integers(-1, 5, size=7)
+    step = math.radians(0.5)
+    angles = start[:, None] + np.arange(361) * step
+    d_fan, s_fan = cast_fan(scene, origins, start, step, 361, 8.0, exclude,
+                            kernel=impl)  # type: ignore[arg-type]
+    d_ray, s_ray = cast_rays(scene, origins, angles, 8.0, exclude, kernel="numpy")
+    np.testing.assert_allclose(d_fan, d_ray, rtol=1e-9)
+    np.testing.assert_array_equal(s_fan, s_ray)
