@@ -132,7 +132,7 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
-        self._wrapped = [(x, y, normalize_angle(t)) for x, y, t in self._truth_raw]
+        self._wrapped = [v for x, y, t in self._truth_raw for v in (x, y, normalize_angle(t))]
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
@@ -270,7 +270,7 @@ class SimBackend:
         motion: list[tuple[float, float, float]] = []
         velocity: list[tuple[float, float, float]] = []
         stall: list[bool] = []
-        wrapped: list[tuple[float, float, float]] = []
+        wrapped: list[float] = []  # flat x, y, yaw: numpy converts a flat list fastest
         for (x0, y0, t0), (x1, y1, t1), v, w, pv, pw in zip(
                 before, after, vx, va, previous_vx, previous_va, strict=True):
             r = t1 - t0
@@ -289,14 +289,14 @@ class SimBackend:
                 short = (lag * pw + keep * w) * dt - r
                 stalled = (short if w > 0 else -short) > slack * abs(w)
             stall.append(stalled)
-            wrapped.append((x1, y1, (t1 + pi) % tau - pi))
+            wrapped.extend((x1, y1, (t1 + pi) % tau - pi))
         self.odometry.update(motion)
         self._stall = stall
         self._velocity = velocity
         self._wrapped = wrapped
 
     def _sense_and_publish(self) -> None:
-        truth = np.array(self._wrapped, dtype=np.float64).reshape(-1, 3)
+        truth = np.array(self._wrapped).reshape(-1, 3)
         truth.setflags(write=False)
         frame = Frame(
             seq=self.frame.seq + 1,
