@@ -1,0 +1,118 @@
+"""``pshal hil``: hardware in the loop — the real drivers drive simulated Pioneers through fake
+P2OS robots, SICK LMS200s and ACTS servers, then the same run directly on the simulator for
+comparison.
+
+    pshal hil                                   # wander, one robot of the paper's arena, 30 s
+    pshal hil --robots 2 --duration 60
+    pshal hil world.yaml --robots r0,r3 --write-robot-file hil.yaml
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from hal.errors import ConfigError
+from tools import session
+from tools.hil import HilResult, HilRig, RunPaths, run_direct
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "hil", help="hardware in the loop: real drivers on simulated robots via fake devices",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("world", nargs="?", default=None,
+                   help="world file (YAML); default: the built-in paper arena")
+    p.add_argument("--controller", default="wander", help="controller name (default: wander)")
+    p.add_argument("--duration", type=float, default=30.0, metavar="S",
+                   help="seconds of wall time to run (default 30)")
+    p.add_argument("--robots", default="1", metavar="N|NAMES",
+                   help="how many robots (the world's first N) or their names, comma-separated "
+                        "(default 1); the others stay parked")
+    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    p.add_argument("--options", metavar="FILE", default=None, help="controller options (YAML)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one controller option (repeatable)")
+    p.add_argument("--rate", type=float, default=10.0, help="controller rate, Hz (default 10)")
+    p.add_argument("--sick-rate", type=float, default=5.0, metavar="HZ",
+                   help="scans per second from each fake LMS200 (default 5, as at 38400 baud)")
+    p.add_argument("--write-robot-file", metavar="FILE", default=None,
+                   help="also save the generated fleet file (its ports exist only during the run)")
+    p.add_argument("--no-direct", action="store_true",
+                   help="skip the comparison run directly on the simulator")
+    p.set_defaults(func=run)
+
+
+def parse_robots(text: str) -> int | list[str]:
+    text = text.strip()
+    if text.isdigit():
+        return int(text)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ConfigError("--robots", "", text, "a number or robot names separated by commas")
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.duration > 0:
+        raise ConfigError("--duration", "", args.duration, "a positive number of seconds")
+    robots = parse_robots(args.robots)
+    options = session.load_options(args.options, args.overrides)
+    console = Console(width=max(Console().width, 110))
+    with HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
+        for e in rig.endpoints:
+            console.print(f"[bold]{e.robot}[/]: fake P2OS robot on {e.p2os}, fake SICK LMS200 "
+                          f"on {e.sicklms200}, fake ACTS server on {e.acts}")
+        if args.write_robot_file:
+            Path(args.write_robot_file).write_text(rig.robot_file, encoding="utf-8")
+            console.print(f"fleet file written to {args.write_robot_file}")
+        controllers = rig.build_controllers(args.controller, options)
+        console.print(f"running {args.controller!r} on {len(controllers)} robot(s) through the "
+                      f"drivers for {args.duration:g} s; Ctrl-C stops the robots")
+        result = rig.run(controllers, args.duration, args.rate)
+    direct = None
+    if not args.no_direct:
+        # As long as the controllers ran under HIL (the world ran a little longer: while the
+        # drivers configured and stopped, with the robots standing still).
+        direct = run_direct(args.world, args.seed, args.controller,
+                            duration_s=result.controller_ticks / args.rate, robots=robots,
+                            options=options)
+    console.print(comparison_table(result, direct))
+    console.print(f"{result.controller_ticks} controller steps in {result.wall_s:.1f} s, "
+                  f"{result.overruns} overrun(s); world: {len(result.times_s) - 1} ticks, "
+                  f"{result.late_ticks} dropped; robots stopped")
+    return 0
+
+
+def comparison_table(result: HilResult, direct: RunPaths | None) -> Table:
+    """Per robot: how far it went and where it ended, through the devices (HIL) and directly on
+    the simulator (sim), and what crossed its links."""
+    table = Table(title="through the fake devices (HIL) vs directly on the simulator (sim)")
+    columns = ["robot", "HIL m", "HIL end x, y, yaw°"]
+    if direct is not None:
+        columns += ["sim m", "sim end x, y, yaw°", "apart m"]
+    columns += ["SIPs/scans/blobs", "watchdog", "errors"]
+    for col in columns:
+        table.add_column(col, justify="right", no_wrap=True, min_width=len(col))
+    hil_distance = result.distance_m()
+    direct_distance = direct.distance_m() if direct is not None else None
+    for i, robot in enumerate(result.robots):
+        row = [robot, f"{hil_distance[i]:.2f}", _pose(result.final_poses[i])]
+        if direct is not None and direct_distance is not None:
+            a, b = result.final_poses[i], direct.final_poses[i]
+            row += [f"{direct_distance[i]:.2f}", _pose(b),
+                    f"{math.hypot(a[0] - b[0], a[1] - b[1]):.2f}"]
+        t = result.traffic[i]
+        row += [f"{t.sips}/{t.scans}/{t.blob_frames}", str(t.watchdog_stops),
+                str(t.link_errors)]
+        table.add_row(*row)
+    return table
+
+
+def _pose(p: Any) -> str:
+    return f"{p[0]:+.2f},{p[1]:+.2f},{math.degrees(p[2]):+.0f}"
