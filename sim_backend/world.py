@@ -112,8 +112,8 @@ class SimBackend:
         self._truth_raw = self.physics.poses()  # continuous yaw, not wrapped
         self.odometry = Odometry(spec.odometry, start, odo_rngs)
         self.commands = Commands([0.0] * n, [0.0] * n, [True] * n)
-        self.frame = Frame(truth=np.array(self._truth_raw).reshape(-1, 3))
-        self._scan_id = 0
+        self._wrapped = [v for x, y, t in self._truth_raw for v in (x, y, normalize_angle(t))]
+        self.frame = Frame(truth=np.array(self._wrapped).reshape(-1, 3))
         self.sensing = Sensing(spec, laser_rngs)
         self.comms = CommsHub(spec.comms, n, self._current_truth, self._clock.now)
 
@@ -132,7 +132,6 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
-        self._wrapped = [v for x, y, t in self._truth_raw for v in (x, y, normalize_angle(t))]
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------

@@ -288,3 +288,16 @@ def test_blobfinder_sees_yellow_on_a_robot_facing_away(sim) -> None:
     backend = sim(robots=robots)
     colors = {b.color for b in backend.robots[0].blobfinder().latest().blobs}
     assert colors == {0xFFFF00}
+
+
+def test_truth_yaw_is_wrapped_even_before_configure(world_node) -> None:
+    backend = SimBackend.from_config(world_node(robots=[{"name": "r0", "pose": [0, 0, 270]}]))
+    assert backend.truth_poses()[0, 2] == pytest.approx(-math.pi / 2)
+
+
+def test_many_worlds_can_be_made_and_closed_in_one_process() -> None:
+    for seed in range(20):
+        backend = SimBackend.from_file(seed=seed)
+        with running(backend):
+            backend.step()
+    assert backend.clock.now() == pytest.approx(0.1)
