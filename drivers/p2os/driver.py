@@ -168,7 +168,9 @@ class P2osDriver:
         self.clock = clock
         self.port = options.string("port")
         if options.has("baud"):
-            baud = options.integer("baud", min=1)
+            baud = options.integer("baud")
+            if baud not in BAUD_RATES:
+                raise options.error(baud, "one of " + ", ".join(map(str, BAUD_RATES)), "baud")
             self._bauds: Sequence[int] = (baud,)
         else:
             self._bauds = BAUD_RATES

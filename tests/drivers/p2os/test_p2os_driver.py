@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import pytest
 from p2os_support import connected, fake_robot, make_driver, wait_for_sips, wait_until
@@ -15,6 +16,7 @@ from drivers.p2os.params import UnknownRobotError
 from hal import registry
 from hal.errors import CommandError, ConfigError, DeviceTimeout
 from hal.geometry import Pose2d, Velocity2d
+from hal.hardware import load_robot_file
 from hal.interfaces.position2d import Position2d, Position2dData
 
 
@@ -260,22 +262,22 @@ def test_our_watchdog_stops_the_robot_when_the_controller_goes_quiet() -> None:
     path = fake.pty()
     with connected(fake, path, watchdog_s=0.3) as driver:
         driver.device.set_motor_power(True)
+        t_last_command = time.monotonic()
         driver.device.set_cmd_vel(0.3, 0.0)
         assert wait_until(lambda: fake.wheel_speeds_mm_s != (0.0, 0.0))
-        t_moving = time.monotonic()
         assert wait_until(lambda: fake.wheel_speeds_mm_s == (0.0, 0.0), timeout_s=2.0)
-        elapsed = time.monotonic() - t_moving
-        assert (0.25 <= elapsed < 0.5, driver.counters.watchdog_stops, fake.watchdog_trips) == (
+        elapsed = time.monotonic() - t_last_command
+        assert (0.3 <= elapsed < 0.5, driver.counters.watchdog_stops, fake.watchdog_trips) == (
             True, 1, 0)
 
 
 def test_pulses_keep_the_robots_watchdog_from_firing() -> None:
-    fake = fake_robot(watchdog_s=0.3)
+    fake = fake_robot(watchdog_s=0.2)
     path = fake.pty()
-    with connected(fake, path, watchdog_s=5.0, pulse_s=0.1) as driver:
+    with connected(fake, path, watchdog_s=5.0, pulse_s=0.05) as driver:
         driver.device.set_motor_power(True)
         driver.device.set_cmd_vel(0.2, 0.0)
-        time.sleep(0.7)   # no further commands from the controller: > 2 robot watchdog periods
+        time.sleep(0.5)   # no further commands from the controller: > 2 robot watchdog periods
         assert (fake.wheel_speeds_mm_s != (0.0, 0.0), fake.watchdog_trips, fake.pulses > 3) == (
             True, 0, True)
 
@@ -366,3 +368,41 @@ def test_a_simulated_body_is_driven_through_the_fake_and_reported_back() -> None
         assert (body.power, sample is not None) == (True, True)
         assert sample is not None
         assert (sample.pose.x, sample.pose.y) == pytest.approx((0.4, 0.0), abs=0.84e-3)
+
+
+def test_a_baud_rate_p2os_does_not_use_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match=r"baud: got 12345; expected one of 9600, 38400"):
+        make_driver("/dev/null", baud=12345)
+
+
+def test_device_counters_are_the_drivers() -> None:
+    fake = fake_robot()
+    path = fake.pty()
+    with connected(fake, path) as driver:
+        wait_for_sips(driver, 2)
+        assert driver.device.counters.sips >= 2
+        assert driver.device.connected is True
+
+
+def test_a_robot_file_builds_a_working_p2os_robot(tmp_path: Path) -> None:
+    fake = fake_robot(baud=38400)
+    path = fake.pty()
+    robot_file = tmp_path / "pioneer.yaml"
+    robot_file.write_text(
+        "name: p1\n"
+        "devices:\n"
+        f"  position2d:0: {{driver: p2os, port: {path}, timeout_s: 0.05, watchdog_s: 0.3}}\n")
+    with fake:
+        backend = load_robot_file(robot_file)
+        backend.configure()
+        try:
+            backend.activate()
+            pos = backend.robots[0].position2d()
+            pos.set_motor_power(True)
+            pos.set_cmd_vel(0.25, 0.0)
+            assert wait_until(lambda: fake.wheel_speeds_mm_s == (240.0, 240.0))
+            backend.check()
+            backend.deactivate()
+            assert wait_until(lambda: not fake.motors_enabled)
+        finally:
+            backend.close()

@@ -181,7 +181,7 @@ class TestCablePulledOverTcp:
             with pytest.raises(DisconnectedError):
                 driver.check()
             driver.device.set_cmd_vel(0.4, 0.0)   # while down: dropped, never sent later
-            time.sleep(0.2)
+            time.sleep(0.1)
             fake.serve_tcp(port)
             assert wait_until(lambda: driver.connected, timeout_s=3.0)
             assert wait_for_sips(driver, 2)
