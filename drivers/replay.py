@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import struct
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -346,13 +346,12 @@ class ReplayBackend:
         if handler is not None:
             try:
                 handler(message)
-            except (KeyError, ValueError, TypeError, IndexError) as exc:
+            except (KeyError, ValueError, TypeError, IndexError, struct.error) as exc:
                 raise LogError(f"log {str(self.path)!r}: bad message on {channel.topic} at "
                                f"{message.log_time / 1e9:.3f} s: {exc!r}") from None
 
     def _build_handlers(self) -> dict[str, Callable[[Message], None]]:
         handlers: dict[str, Callable[[Message], None]] = {}
-        loads = ls.loads
         for (name, address), device in self._devices.items():
             interface, _ = parse_address(address)
             topic = ls.sample_topic(name, address)
@@ -362,8 +361,8 @@ class ReplayBackend:
                 decode = ls.DECODERS[interface]
 
                 def show(message: Message, device: _Device = device,
-                         decode: Callable[[Mapping[str, Any]], Any] = decode) -> None:
-                    device.sample = decode(loads(message.data))
+                         decode: Callable[[bytes], Any] = decode) -> None:
+                    device.sample = decode(message.data)
 
                 handlers[topic] = show
             for command in ls.COMMANDS:

@@ -5,11 +5,13 @@ Pure functions, no I/O: ``encode_*`` turn a HAL sample into a JSON-ready ``dict`
 
 * Python floats (IEEE float64) are written with the shortest repr that reads back to the same
   double (both ``json`` and ``orjson`` do this), and
-* arrays travel as base64 of their little-endian bytes (laser ranges as float32, intensity
-  as uint8), never as decimal text, so float32 ranges and any NaN/inf in them survive.
+* arrays travel as their little-endian bytes (laser ranges as float32, intensity as uint8;
+  base64 inside JSON), never as decimal text, so float32 ranges and any NaN/inf survive.
 
 Every channel is JSON (``message_encoding="json"``, schema encoding ``jsonschema``), so any MCAP
-viewer shows every message. Two families of channels (one per robot and interface):
+viewer shows every message — except the exact laser channel, a little-endian struct
+(``pshal-struct``, layout in :data:`LASER_LAYOUT` and in the file's schema record), because
+JSON cost ten times more per scan. Two families of channels (one per robot and interface):
 
 * **pshal channels** (schema names ``pshal.*``) are exact and are what a replay reads:
   ``/r0/laser:0``, ``/r0/position2d:0``, ``/r0/position2d:0/cmd_vel``, ``/r0/decisions`` …
@@ -30,6 +32,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -170,12 +173,6 @@ PSHAL_SCHEMAS: dict[str, bytes] = {
         {k: _NUM for k in ("t", "x", "y", "yaw", "vx", "vy", "va")}
         | {"stall": {"type": "boolean"}},
         ("t", "x", "y", "yaw", "vx", "vy", "va", "stall")),
-    "pshal.LaserData": _schema(
-        "pshal.LaserData", "laser scan; angles rad, ranges m; ranges = base64 float32 LE, "
-        "intensity = base64 uint8",
-        {"t": _NUM, "min_angle": _NUM, "max_angle": _NUM, "resolution": _NUM, "max_range": _NUM,
-         "id": _INT, "ranges": _B64, "intensity": _B64},
-        ("t", "min_angle", "max_angle", "resolution", "max_range", "id", "ranges", "intensity")),
     "pshal.BlobfinderData": _schema(
         "pshal.BlobfinderData", "blobfinder: image size (px) and blobs "
         "[id, color 0xRRGGBB, area, x, y, left, right, top, bottom, range m]",
@@ -217,6 +214,18 @@ PSHAL_SCHEMAS: dict[str, bytes] = {
         "reward, Q-values touched … (free-form fields)",
         {"robot": {"type": "string"}, "t": _NUM}, ("robot", "t")),
 }
+
+#: The exact laser channel is binary: JSON cost ~10 µs per 361-beam scan against ~1 µs for a
+#: struct (``benchmarks/bench_mcap.py``), which mattered more than readability in a viewer.
+BINARY_ENCODING = "pshal-struct"
+LASER_HEAD = struct.Struct("<dddddqII")
+LASER_LAYOUT = (
+    b"pshal.LaserData, little-endian, no padding:\n"
+    b"  float64 timestamp (s), float64 min_angle, float64 max_angle, float64 resolution (rad),\n"
+    b"  float64 max_range (m), int64 id, uint32 n_ranges, uint32 n_intensity,\n"
+    b"  float32 ranges[n_ranges] (m), uint8 intensity[n_intensity]\n"
+)
+BINARY_SCHEMAS: dict[str, bytes] = {"pshal.LaserData": LASER_LAYOUT}
 
 #: Schema name of each interface's sample channel.
 SAMPLE_SCHEMAS: dict[str, str] = {
@@ -266,16 +275,22 @@ def decode_position2d(d: Mapping[str, Any]) -> Position2dData:
                           bool(d["stall"]))
 
 
-def encode_laser(s: LaserData) -> dict[str, Any]:
-    return {"t": s.timestamp, "min_angle": s.min_angle, "max_angle": s.max_angle,
-            "resolution": s.resolution, "max_range": s.max_range, "id": int(s.id),
-            "ranges": b64(s.ranges, "<f4"), "intensity": b64(s.intensity, "u1")}
+def encode_laser(s: LaserData) -> bytes:
+    """The exact binary form of a scan (layout: :data:`LASER_LAYOUT`)."""
+    ranges, intensity = s.ranges, s.intensity
+    return (LASER_HEAD.pack(s.timestamp, s.min_angle, s.max_angle, s.resolution, s.max_range,
+                            s.id, ranges.size, intensity.size)
+            + ranges.astype("<f4", copy=False).tobytes() + intensity.tobytes())
 
 
-def decode_laser(d: Mapping[str, Any]) -> LaserData:
-    return LaserData(_num(d["t"]), _num(d["min_angle"]), _num(d["max_angle"]),
-                     _num(d["resolution"]), _num(d["max_range"]),
-                     unb64(d["ranges"], "<f4"), unb64(d["intensity"], "u1"), int(d["id"]))
+def decode_laser(data: bytes) -> LaserData:
+    t, lo, hi, res, max_range, scan_id, n, m = LASER_HEAD.unpack_from(data)
+    start = LASER_HEAD.size
+    if len(data) != start + 4 * n + m:
+        raise ValueError(f"laser record of {len(data)} bytes for {n} ranges, {m} intensities")
+    ranges = np.frombuffer(data, "<f4", n, start)
+    intensity = np.frombuffer(data, "u1", m, start + 4 * n)
+    return LaserData(t, lo, hi, res, max_range, ranges, intensity, scan_id)
 
 
 def _blob_row(b: Blob) -> list[Any]:
@@ -334,21 +349,35 @@ def decode_comms(d: Mapping[str, Any]) -> tuple[CommsMessage, int]:
     return msg, int(d.get("dropped", 0))
 
 
-ENCODERS: dict[str, Callable[[Any], dict[str, Any]]] = {
-    "position2d": encode_position2d,
-    "laser": encode_laser,
-    "blobfinder": encode_blobfinder,
-    "fiducial": encode_fiducial,
-    "groundtruth": encode_groundtruth,
+def _json_codec(encode: Callable[[Any], dict[str, Any]],
+                decode: Callable[[Mapping[str, Any]], Any]
+                ) -> tuple[Callable[[Any], bytes], Callable[[bytes], Any]]:
+    return (lambda sample: dumps(encode(sample))), (lambda data: decode(loads(data)))
+
+
+_CODECS: dict[str, tuple[Callable[[Any], bytes], Callable[[bytes], Any]]] = {
+    "position2d": _json_codec(encode_position2d, decode_position2d),
+    "laser": (encode_laser, decode_laser),
+    "blobfinder": _json_codec(encode_blobfinder, decode_blobfinder),
+    "fiducial": _json_codec(encode_fiducial, decode_fiducial),
+    "groundtruth": _json_codec(encode_groundtruth, decode_groundtruth),
 }
 
-DECODERS: dict[str, Callable[[Mapping[str, Any]], Any]] = {
-    "position2d": decode_position2d,
-    "laser": decode_laser,
-    "blobfinder": decode_blobfinder,
-    "fiducial": decode_fiducial,
-    "groundtruth": decode_groundtruth,
-}
+#: Interface → sample → message bytes (exact).
+ENCODERS: dict[str, Callable[[Any], bytes]] = {k: v[0] for k, v in _CODECS.items()}
+#: Interface → message bytes → sample.
+DECODERS: dict[str, Callable[[bytes], Any]] = {k: v[1] for k, v in _CODECS.items()}
+
+
+def schema_record(name: str) -> tuple[str, str, bytes]:
+    """(schema encoding, message encoding, schema data) of a schema name."""
+    if name in BINARY_SCHEMAS:
+        return BINARY_ENCODING, BINARY_ENCODING, BINARY_SCHEMAS[name]
+    if name in PSHAL_SCHEMAS:
+        return "jsonschema", "json", PSHAL_SCHEMAS[name]
+    if name in FOXGLOVE_SCHEMAS:
+        return "jsonschema", "json", foxglove_schema(name)
+    raise ValueError(f"unknown schema {name!r}")
 
 
 def encode_geometry(g: Position2dGeometry) -> dict[str, Any]:

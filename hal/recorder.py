@@ -164,20 +164,20 @@ class Recorder:
             self._leave(main)
 
     def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
+        schema_encoding, message_encoding, data = ls.schema_record(schema)
         schema_id = self._schemas.get(schema)
         if schema_id is None:
-            data = (ls.PSHAL_SCHEMAS[schema] if schema.startswith("pshal.")
-                    else ls.foxglove_schema(schema))
-            schema_id = self._writer.register_schema(schema, "jsonschema", data)
+            schema_id = self._writer.register_schema(schema, schema_encoding, data)
             self._schemas[schema] = schema_id
-        channel_id = self._writer.register_channel(topic, "json", schema_id, dict(metadata))
+        channel_id = self._writer.register_channel(topic, message_encoding, schema_id,
+                                                   dict(metadata))
         self._channels[topic] = channel_id
         return channel_id
 
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        """Append one JSON message (already encoded) on ``topic``. The hot path: a
+        """Append one message (already encoded for ``schema``) on ``topic``. The hot path: a
         contextmanager here would cost more than the write itself."""
         main = self._enter()
         try:
@@ -344,7 +344,7 @@ class _Recorded:
         self._last_key: Any = None
         self.topic = ls.sample_topic(owner.name, address)
         self.schema = ls.SAMPLE_SCHEMAS[self.interface]
-        self.encode = ls.ENCODERS.get(self.interface)
+        self.encode = ls.ENCODERS.get(self.interface, bytes)
         self.meta = {"robot": owner.name, "address": address}
         self.next_view = -math.inf          # sample time (s) of the next Foxglove view
 
@@ -533,9 +533,7 @@ class RecordedRobot(Robot):
         seen = ls.to_ns(self._seen(t))
         if self._last_time is None or t > self._last_time:
             self._last_time = t
-        assert device.encode is not None
-        rec.write(device.topic, device.schema, ls.dumps(device.encode(sample)), ns, seen,
-                  device.meta)
+        rec.write(device.topic, device.schema, device.encode(sample), ns, seen, device.meta)
         period = rec.view_period_s
         if period is not None and t >= device.next_view:
             device.next_view = t + period * (1.0 - 1e-9)

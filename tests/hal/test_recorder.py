@@ -22,8 +22,9 @@ from hal.recorder import Recorder, record_backend, record_robot
 
 def messages(path: Path, topic: str | None = None) -> list[tuple[str, Any, Any]]:
     with open(path, "rb") as f:
-        return [(c.topic, m, json.loads(m.data)) for _, c, m in make_reader(f).iter_messages(
-            topics=None if topic is None else [topic], log_time_order=False)]
+        return [(c.topic, m, json.loads(m.data) if c.message_encoding == "json" else m.data)
+                for _, c, m in make_reader(f).iter_messages(
+                    topics=None if topic is None else [topic], log_time_order=False)]
 
 
 def recorded_world(tmp_path: Path, ticks: int = 10, name: str = "run.mcap", **options: Any
@@ -65,8 +66,10 @@ def test_one_channel_per_robot_and_interface(tmp_path: Path) -> None:
 
 def test_log_time_is_the_sample_timestamp_in_ns(tmp_path: Path) -> None:
     path, _ = recorded_world(tmp_path, ticks=5)
-    for _, message, body in messages(path, "/r0/laser:0"):
+    for _, message, body in messages(path, "/r0/position2d:0"):
         assert message.log_time == round(body["t"] * 1e9)
+    for _, message, body in messages(path, "/r0/laser:0"):
+        assert message.log_time == round(logschema.decode_laser(body).timestamp * 1e9)
 
 
 def test_a_sample_read_twice_is_written_once(tmp_path: Path) -> None:

@@ -31,8 +31,7 @@ FOXGLOVE = Path(__file__).resolve().parents[1] / "data" / "foxglove"
 
 
 def roundtrip(interface: str, sample: object) -> object:
-    wire = logschema.dumps(logschema.ENCODERS[interface](sample))
-    return logschema.DECODERS[interface](logschema.loads(wire))
+    return logschema.DECODERS[interface](logschema.ENCODERS[interface](sample))
 
 
 def test_laser_scan_survives_the_log_bit_for_bit_including_inf_and_nan() -> None:
@@ -128,3 +127,18 @@ def test_scene_draws_arena_beacons_and_robots() -> None:
 
 def test_a_backend_without_a_world_has_no_scene() -> None:
     assert logschema.SceneDescription.from_backend(object()) is None
+
+
+def test_a_laser_record_of_the_wrong_length_is_refused() -> None:
+    scan = LaserData(0.0, -1.0, 1.0, 0.5, 8.0, np.ones(5, np.float32), np.zeros(5, np.uint8))
+    data = logschema.encode_laser(scan)
+    assert logschema.decode_laser(data) == scan
+    with pytest.raises(ValueError, match="5 ranges"):
+        logschema.decode_laser(data[:-1])
+
+
+def test_the_exact_laser_channel_declares_its_binary_layout() -> None:
+    schema_encoding, message_encoding, text = logschema.schema_record("pshal.LaserData")
+    assert schema_encoding == message_encoding == "pshal-struct"
+    assert b"float32 ranges" in text
+    assert logschema.LASER_HEAD.size == 56

@@ -1,0 +1,216 @@
+"""What recording to MCAP costs, how fast a log replays, and how big logs get.
+
+    python benchmarks/bench_mcap.py                  # all three, ~1 minute
+    python benchmarks/bench_mcap.py --ticks 600 --repeats 5
+
+1. **Recording overhead.** The paper's world with five robots, their lasers set to 361 beams
+   at 10 Hz (one scan per 100 ms tick), each robot driven by the ``wander`` controller, run
+   without recording and with each recording mode, interleaved, ``--repeats`` times; the best
+   run of each is kept. Two controllers: ``wander`` (reads the laser only) and ``reads-all``
+   (wander plus reading every device each tick, the worst case for record-on-read), and the
+   paper's ``transport`` controller (the realistic load). Reported:
+   CPU ms per tick (all threads, ``time.process_time``) and simulated ticks per wall second,
+   with the overhead against the run without recording.
+2. **Encoders.** µs per laser scan for the candidate encodings of the exact channel and of
+   the Foxglove LaserScan (stdlib json, orjson, binary struct).
+3. **Replay speed.** Messages per second through ``ReplayBackend`` (decode and serve every
+   pshal sample) and through the bare ``mcap`` reader, on the complete log of run 1.
+4. **File size** per robot-hour, extrapolated from the measured runs.
+
+The machine is shared and noisy: quote the ratios of one run, not absolute times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import time
+import timeit
+from collections.abc import Callable
+from pathlib import Path
+from tempfile import TemporaryDirectory
+from typing import Any
+
+import numpy as np
+import orjson
+from mcap.reader import make_reader
+
+from controllers.transport import make_transport
+from controllers.wander import make_wander
+from drivers.replay import ReplayBackend
+from hal import logschema as ls
+from hal.config import parse_yaml
+from hal.controller import robot_rngs
+from hal.interfaces import LaserData
+from hal.recorder import record_backend
+from sim_backend.world import SimBackend
+from sim_backend.worldfile import default_world_path
+
+BEAMS = 361
+
+MODES: dict[str, dict[str, Any] | None] = {
+    "off": None,
+    "default (on read, views 2 Hz)": {},
+    "on read, no views": {"foxglove": False},
+    "complete, views 2 Hz": {"complete": True},
+    "complete, views every tick": {"complete": True, "foxglove_hz": None},
+}
+
+
+def world(seed: int) -> SimBackend:
+    text = Path(default_world_path()).read_text()
+    text = text.replace("samples: 180", f"samples: {BEAMS}")
+    return SimBackend.from_config(parse_yaml(text, "default.yaml (361 beams)"), seed=seed)
+
+
+class ReadsAll:
+    """wander, plus reading every device each tick as a richer controller would."""
+
+    def __init__(self, robot: Any, rng: np.random.Generator) -> None:
+        self.inner = make_wander(robot, rng, {})
+        self.devices = [robot.device(a) for a in robot.addresses if not a.startswith("comms")]
+        self.comms = robot.comms()
+
+    def step(self, now: float) -> None:
+        for device in self.devices:
+            device.latest()
+        self.comms.receive()
+        self.inner.step(now)
+
+
+def run_once(mode: dict[str, Any] | None, controller: str, ticks: int, path: Path
+             ) -> tuple[float, float, int]:
+    """CPU s per tick, wall s per tick, file bytes."""
+    backend: Any = world(seed=1)
+    if mode is not None:
+        backend, _ = record_backend(backend, path, {"seed": 1, "controller": "wander"}, **mode)
+    rngs = robot_rngs(1, len(backend.robots))
+    if controller == "wander":
+        controllers: list[Any] = [make_wander(r, g, {})
+                                  for r, g in zip(backend.robots, rngs, strict=True)]
+    elif controller == "transport":
+        options = {"beacons": [{"name": b.name, "id": b.id, "x": b.x, "y": b.y}
+                               for b in backend.beacons]}
+        controllers = [make_transport(r, g, options)
+                       for r, g in zip(backend.robots, rngs, strict=True)]
+    else:
+        controllers = [ReadsAll(r, g) for r, g in zip(backend.robots, rngs, strict=True)]
+    backend.configure()
+    backend.activate()
+    for _ in range(5):                       # warm-up
+        backend.step()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for _ in range(ticks):
+        backend.step()
+        now = backend.clock.now()
+        for c in controllers:
+            c.step(now)
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    backend.deactivate()
+    backend.close()
+    size = path.stat().st_size if mode is not None else 0
+    return cpu / ticks, wall / ticks, size
+
+
+def bench_recording(ticks: int, repeats: int, tmp: Path) -> dict[str, Path]:
+    logs: dict[str, Path] = {}
+    for controller in ("wander", "reads-all", "transport"):
+        best: dict[str, list[float]] = {m: [1e9, 1e9, 0.0] for m in MODES}
+        for r in range(repeats):
+            for name, mode in MODES.items():
+                path = tmp / f"{controller}-{len(logs)}-{r}-{hash(name) & 0xFFFF}.mcap"
+                cpu, wall, size = run_once(mode, controller, ticks, path)
+                b = best[name]
+                b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), float(size)
+                if mode is not None and r == repeats - 1:
+                    logs[f"{controller}: {name}"] = path
+                elif mode is not None:
+                    path.unlink()
+        base_cpu, base_wall = best["off"][0], best["off"][1]
+        print(f"\n== recording, 5 robots, {BEAMS}-beam scans at 10 Hz, controller {controller}, "
+              f"{ticks} ticks, best of {repeats} ==")
+        print(f"{'mode':34s} {'CPU ms/tick':>11s} {'+CPU':>6s} {'ticks/s':>8s} {'+wall':>6s}"
+              f" {'MB/robot-hour':>13s}")
+        for name, (cpu, wall, size) in best.items():
+            robot_hours = 5 * ticks * 0.1 / 3600.0
+            mb = "" if not size else f"{size / 1e6 / robot_hours:13.1f}"
+            print(f"{name:34s} {cpu * 1e3:11.3f} {(cpu / base_cpu - 1) * 100:5.0f}% "
+                  f"{1.0 / wall:8.0f} {(wall / base_wall - 1) * 100:5.0f}% {mb}")
+    return logs
+
+
+def bench_encoders() -> None:
+    rng = np.random.default_rng(0)
+    ranges = (rng.random(BEAMS) * 8).astype(np.float32)
+    scan = LaserData(1.0, -1.5707963, 1.5707963, np.pi / (BEAMS - 1), 8.0, ranges,
+                     np.zeros(BEAMS, np.uint8), 7)
+    def as_dict() -> dict[str, Any]:   # the JSON alternative: arrays as base64
+        return {"t": scan.timestamp, "min_angle": scan.min_angle, "max_angle": scan.max_angle,
+                "resolution": scan.resolution, "max_range": scan.max_range, "id": scan.id,
+                "ranges": base64.b64encode(scan.ranges.tobytes()).decode(),
+                "intensity": base64.b64encode(scan.intensity.tobytes()).decode()}
+
+    def exact_json() -> bytes:
+        return json.dumps(as_dict()).encode()
+
+    def exact_orjson() -> bytes:
+        return orjson.dumps(as_dict())
+
+    def exact_binary() -> bytes:
+        return ls.encode_laser(scan)
+
+    def fox_json() -> bytes:
+        msg = ls.fox_laser_scan(scan, 10**9, "r0/base_link", ls.Pose2d())
+        msg["ranges"], msg["intensities"] = ranges.tolist(), scan.intensity.tolist()
+        return json.dumps(msg).encode()
+
+    def fox_orjson() -> bytes:
+        return ls.dumps(ls.fox_laser_scan(scan, 10**9, "r0/base_link", ls.Pose2d()))
+
+    print(f"\n== encoding one {BEAMS}-beam scan ==")
+    cases: list[tuple[str, Callable[[], bytes]]] = [
+        ("exact, json + base64 arrays", exact_json),
+        ("exact, orjson + base64 arrays", exact_orjson),
+        ("exact, binary struct (used)", exact_binary),
+        ("foxglove.LaserScan, json", fox_json),
+        ("foxglove.LaserScan, orjson (used)", fox_orjson),
+    ]
+    for name, fn in cases:
+        n = 3000
+        us = min(timeit.repeat(fn, number=n, repeat=3)) / n * 1e6
+        print(f"{name:40s} {us:7.2f} µs  {len(fn()):6d} bytes")
+
+
+def bench_replay(path: Path) -> None:
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        start = time.perf_counter()
+        total = sum(1 for _ in reader.iter_messages(log_time_order=False))
+        raw = time.perf_counter() - start
+    backend = ReplayBackend(path)
+    backend.configure()
+    start = time.perf_counter()
+    while not backend.finished:
+        backend.step()
+    replay = time.perf_counter() - start
+    backend.close()
+    print(f"\n== replay of {path.name}: {total} messages, {backend.ticks} ticks ==")
+    print(f"mcap reader, undecoded   {total / raw:10.0f} messages/s")
+    print(f"ReplayBackend, decoded   {total / replay:10.0f} messages/s "
+          f"({backend.ticks / replay:.0f} ticks/s)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ticks", type=int, default=400)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    bench_encoders()
+    with TemporaryDirectory() as tmp:
+        logs = bench_recording(args.ticks, args.repeats, Path(tmp))
+        bench_replay(logs["reads-all: complete, views every tick"])
+
+
+if __name__ == "__main__":
+    main()
