@@ -6,8 +6,10 @@
 Every robot gets a scripted command each tick (drive and turn, varying) and every device's
 ``latest()`` is read each tick, as a controller would; every sensor is computed every tick.
 The time of reading samples is reported as "samples"; "other" is what the backend's own
-sections do not account for. Benchmarks on a shared machine are noisy: compare ratios measured
-in one run.
+sections do not account for. Wall-clock figures suffer on a shared machine (another process
+holding the core stretches them); the CPU-time figures (``time.process_time``) count only this
+process's own work and are the fairer "one core" measure there. Compare ratios measured in one
+run.
 """
 
 from __future__ import annotations
@@ -58,12 +60,14 @@ def measure(backend: SimBackend, seconds: float = 3.0, read_samples: bool = True
     before = dict(backend.timing)
     samples_s = 0.0
     ticks = 0
+    c0 = time.process_time()
     t0 = perf()
     while perf() - t0 < seconds:
         for _ in range(16):
             samples_s += tick(ticks)
             ticks += 1
     wall = perf() - t0
+    cpu = time.process_time() - c0
     sections = {k: backend.timing[k] - before[k] for k in TIMING_SECTIONS}
     sections["samples"] = samples_s
     sections["other"] = max(wall - sum(sections.values()), 0.0)
@@ -73,6 +77,8 @@ def measure(backend: SimBackend, seconds: float = 3.0, read_samples: bool = True
         "ticks_per_s": ticks / wall,
         "real_time_factor": ticks * backend.dt_s / wall,
         "us_per_tick": 1e6 * wall / ticks,
+        "cpu_real_time_factor": ticks * backend.dt_s / cpu,
+        "cpu_us_per_tick": 1e6 * cpu / ticks,
         "us_per_tick_by_section": {k: 1e6 * v / ticks for k, v in sections.items()},
     }
 
@@ -88,7 +94,9 @@ def main() -> None:
         r = measure(make_backend(n, args.seed), args.seconds, not args.no_read)
         parts = "  ".join(f"{k} {v:,.0f}" for k, v in r["us_per_tick_by_section"].items())
         print(f"{n:4d} robots: {r['ticks_per_s']:9,.0f} ticks/s  {r['real_time_factor']:8,.1f}× "
-              f"real time  {r['us_per_tick']:9,.0f} µs/tick  [µs: {parts}]")
+              f"real time  {r['us_per_tick']:9,.0f} µs/tick (wall)  "
+              f"{r['cpu_real_time_factor']:8,.1f}×  {r['cpu_us_per_tick']:9,.0f} µs/tick (CPU)  "
+              f"[wall µs: {parts}]")
 
 
 if __name__ == "__main__":

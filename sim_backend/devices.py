@@ -10,9 +10,11 @@ Every sample is stamped with the simulated time of the tick that produced it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -71,27 +73,58 @@ def _finite(value: Any, what: str) -> float:
     return v
 
 
+T = TypeVar("T")
+
+
+def slot_builder(cls: type[T], *, skip_post_init: bool = False) -> Callable[..., T]:
+    """A positional constructor for a frozen, slotted hal dataclass that fills the slots
+    through their member descriptors instead of the generated ``__init__``'s
+    ``object.__setattr__`` calls: the same object for about half the cost. Every field must
+    be passed, already of its declared type. Returns ``cls`` itself (the ordinary
+    constructor) for a class that is not a plain slotted dataclass, or that has a
+    ``__post_init__`` unless ``skip_post_init`` says its checks are known to hold."""
+    if not dataclasses.is_dataclass(cls):
+        return cls
+    names = [f.name for f in dataclasses.fields(cls)]
+    descriptors = [cls.__dict__.get(n) for n in names]
+    if (set(getattr(cls, "__slots__", ())) != set(names)
+            or not all(type(d).__name__ == "member_descriptor" for d in descriptors)
+            or (hasattr(cls, "__post_init__") and not skip_post_init)):
+        return cls
+    scope: dict[str, Any] = {"new": object.__new__, "cls": cls}
+    lines = [f"def build({', '.join(names)}):", "    obj = new(cls)"]
+    for i, (name, d) in enumerate(zip(names, descriptors, strict=True)):
+        scope[f"set_{i}"] = d.__set__  # type: ignore[union-attr]
+        lines.append(f"    set_{i}(obj, {name})")
+    lines.append("    return obj")
+    exec("\n".join(lines), scope)  # the same technique dataclasses uses for __init__
+    build: Callable[..., T] = scope["build"]
+    build.__doc__ = f"Build a {cls.__name__} from every field, positionally."
+    return build
+
+
+_pose = slot_builder(Pose2d)
+_velocity = slot_builder(Velocity2d)
+_position_data = slot_builder(Position2dData)
+_groundtruth_data = slot_builder(GroundTruthData)
+_blobfinder_data = slot_builder(BlobfinderData)
+_fiducial_data = slot_builder(FiducialData)
+_laser_data_unchecked = slot_builder(LaserData, skip_post_init=True)
+
+
 def trusted_laser_data(timestamp: float, min_angle: float, max_angle: float,
                        resolution: float, max_range: float, ranges: npt.NDArray[np.float32],
                        intensity: npt.NDArray[np.uint8], scan_id: int) -> LaserData:
     """A :class:`LaserData` around arrays that are already read-only float32/uint8 rows of
     one tick's arrays, which nothing ever writes: the same sample ``LaserData(...)`` would
-    build, without its defensive copy of both arrays (the larger part of its cost)."""
+    build, without its defensive copy of both arrays (the larger part of its cost). Any other
+    arrays go through ``LaserData`` itself."""
     if (ranges.dtype != np.float32 or intensity.dtype != np.uint8 or ranges.flags.writeable
             or intensity.flags.writeable or intensity.size not in (0, ranges.size)):
         return LaserData(timestamp, min_angle, max_angle, resolution, max_range, ranges,
                          intensity, scan_id)
-    sample = object.__new__(LaserData)
-    put = object.__setattr__
-    put(sample, "timestamp", timestamp)
-    put(sample, "min_angle", min_angle)
-    put(sample, "max_angle", max_angle)
-    put(sample, "resolution", resolution)
-    put(sample, "max_range", max_range)
-    put(sample, "ranges", ranges)
-    put(sample, "intensity", intensity)
-    put(sample, "id", scan_id)
-    return sample
+    return _laser_data_unchecked(timestamp, min_angle, max_angle, resolution, max_range,
+                                 ranges, intensity, scan_id)
 
 
 class SimPosition2d:
@@ -117,8 +150,8 @@ class SimPosition2d:
             i = self._i
             x, y, yaw = self._world.odometry.pose_of(i)
             vx, vy, va = frame.velocity[i]
-            self._sample = Position2dData(frame.time_s, Pose2d(x, y, yaw),
-                                          Velocity2d(vx, vy, va), frame.stall[i])
+            self._sample = _position_data(frame.time_s, _pose(x, y, yaw),
+                                          _velocity(vx, vy, va), frame.stall[i])
             self._seq = frame.seq
         return self._sample
 
@@ -174,7 +207,7 @@ class SimGroundTruth:
             if frame.seq < 0:
                 return None
             x, y, yaw = frame.truth[self._i].tolist()
-            self._sample = GroundTruthData(frame.time_s, Pose2d(x, y, yaw))
+            self._sample = _groundtruth_data(frame.time_s, _pose(x, y, yaw))
             self._seq = frame.seq
         return self._sample
 
@@ -229,7 +262,8 @@ class SimBlobfinder:
         if self._seq != frame.seq:
             if frame.seq < 0 or frame.blobs is None:
                 return None
-            self._sample = BlobfinderData(frame.time_s, self._w, self._h, frame.blobs[self._i])
+            self._sample = _blobfinder_data(frame.time_s, self._w, self._h,
+                                            frame.blobs[self._i])
             self._seq = frame.seq
         return self._sample
 
@@ -250,7 +284,7 @@ class SimFiducial:
         if self._seq != frame.seq:
             if frame.seq < 0 or frame.fiducials is None:
                 return None
-            self._sample = FiducialData(frame.time_s, frame.fiducials[self._i])
+            self._sample = _fiducial_data(frame.time_s, frame.fiducials[self._i])
             self._seq = frame.seq
         return self._sample
 
@@ -263,5 +297,6 @@ __all__ = [
     "SimGroundTruth",
     "SimLaser",
     "SimPosition2d",
+    "slot_builder",
     "trusted_laser_data",
 ]

@@ -58,3 +58,34 @@ def test_position_sample_is_rebuilt_after_set_odometry_within_a_tick(sim) -> Non
     second = pos.latest()
     assert second is not first and second.pose == Pose2d(1.0, 2.0, 0.5)
     assert second.timestamp == first.timestamp
+
+
+@pytest.mark.parametrize("cls, args", [
+    ("Pose2d", (1.0, -2.0, 0.5)),
+    ("Velocity2d", (0.3, 0.0, -0.1)),
+    ("GroundTruthData", (0.2, "pose")),
+    ("Position2dData", (0.2, "pose", "velocity", True)),
+    ("BlobfinderData", (0.3, 80, 60, ())),
+    ("FiducialData", (0.4, ())),
+])
+def test_slot_builder_builds_the_same_object_as_the_constructor(cls: str, args: tuple) -> None:
+    import hal.geometry
+    import hal.interfaces
+    from hal.geometry import Pose2d, Velocity2d
+    from sim_backend.devices import slot_builder
+
+    target = getattr(hal.geometry, cls, None) or getattr(hal.interfaces, cls)
+    values = tuple(Pose2d(1, 2, 3) if a == "pose" else Velocity2d(1, 0, 2) if a == "velocity"
+                   else a for a in args)
+    build = slot_builder(target)
+    assert build is not target  # the fast path applies to every sample type we build
+    fast, slow = build(*values), target(*values)
+    assert type(fast) is target and fast == slow and repr(fast) == repr(slow)
+    assert hash(fast) == hash(slow)
+
+
+def test_slot_builder_keeps_the_constructor_of_a_class_with_checks() -> None:
+    from sim_backend.devices import slot_builder
+
+    assert slot_builder(LaserData) is LaserData
+    assert slot_builder(int) is int
