@@ -426,9 +426,10 @@ def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a:
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) every kernel on a tiny problem, with the argument types
-    the sensors pass (read-only scene arrays). Takes seconds the first time on a machine, well
-    under one after that."""
+    """Compile (or load from the on-disk cache) every kernel, on a tiny problem with exactly the
+    argument types the sensors pass, so that the first tick of a world is not the one paying for
+    it: some 10 s the first time on a machine, well under 1 s after that. Without numba this
+    only runs the plain-Python versions once, which is harmless."""
     def ro(x: np.ndarray) -> np.ndarray:
         x.setflags(write=False)
         return x
@@ -442,7 +443,7 @@ def warm_up() -> None:
     s = np.zeros((1, 1), dtype=np.int64)
     gs, gi = build_grid(a, b, 0.0, 0.0, 1.0, 1, 1)
     for grid in ((gs, gi, 0.0, 0.0, 1.0, 1, 1), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
-        fan(a, b, i4, *grid, f8, f8, f8, f8 + 1, f8.copy(), 0.1, 1.0, i8, d, s)
+        fan(a, b, i4, *grid, f8, f8, f8, ro(f8 + 1), ro(f8.copy()), 0.1, 1.0, i8, d, s)
         rays(a, b, i4, *grid, f8, f8, d + 1, d.copy(), 1.0, i8, d, s)
         fiducial(a, b, i4, i4, *grid, f8, f8, f8, i8, f8 + 1, f8.copy(), i8.copy(), 0.0, 5.0,
                  4.0, 1.0, 1e-6, i8.copy(), i8.copy(), f8.copy(), f8.copy())

@@ -11,6 +11,8 @@ from hal.interfaces.blobfinder import Blob
 from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
 from sim_backend.sensors.scene import StaticGeometry, build_scene, static_geometry
 
+pytestmark = pytest.mark.usefixtures("kernel")
+
 ROBOT_L, ROBOT_W = 0.5, 0.4
 RED, GREEN, YELLOW = 0xFF0000, 0x00FF00, 0xFFFF00
 CAMERA = [0.0, 0.0, 0.0]  # robot 0, looking along +x

@@ -16,6 +16,8 @@ from sim_backend.sensors.scene import (
     static_geometry,
 )
 
+pytestmark = pytest.mark.usefixtures("kernel")
+
 ROBOT_L, ROBOT_W = 0.5, 0.4
 BEACON_SIZE = 0.2
 

@@ -160,3 +160,40 @@ def test_cast_fan_equals_cast_rays_at_the_same_angles(impl: str) -> None:
     d_ray, s_ray = cast_rays(scene, origins, angles, 8.0, exclude, kernel="numpy")
     np.testing.assert_allclose(d_fan, d_ray, rtol=1e-9)
     np.testing.assert_array_equal(s_fan, s_ray)
+
+
+WARM_UP_CHECK = """
+import numpy as np
+from sim_backend.sensors import _compiled, raycast, warm_up
+from sim_backend.sensors import (BlobfinderSpec, FiducialSpec, LaserSpec, blobfinder_scans,
+                                 build_scene, cast_rays, fiducial_scans, laser_scans,
+                                 polyline_segments, static_geometry)
+warm_up()
+kernels = ("fan", "rays", "fiducial", "build_grid", "blob_runs", "boxes")
+before = {k: len(getattr(_compiled, k).signatures) for k in kernels}
+walls = polyline_segments([[-5, -4], [5, -4], [5, 4], [-5, 4]], closed=True)
+beacons = np.array([[1.0, 1.0], [-2.0, 0.5]])
+static = static_geometry(walls, beacons, beacon_size=0.15, beacon_reflect=1)
+poses = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, -1.0], [-3.0, -2.0, 2.0]])
+exclude = np.arange(3, dtype=np.int32)
+for grid_from in (10**9, 1):
+    raycast.GRID_MIN_SEGMENTS = grid_from
+    scene = build_scene(static, poses, 0.44, 0.38, origin_x=-0.04)
+    laser_scans(scene, poses, LaserSpec(), exclude)
+    blobfinder_scans(scene, poses, BlobfinderSpec(), exclude)
+    fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, np.array([1, 2]))
+    cast_rays(scene, poses[:, :2], np.zeros((3, 2)), 5.0, exclude)
+after = {k: len(getattr(_compiled, k).signatures) for k in kernels}
+assert after == before, (before, after)
+"""
+
+
+@pytest.mark.slow
+def test_warm_up_compiles_every_signature_the_sensors_use() -> None:
+    # In a fresh interpreter (so slow: ~2 s): afterwards, running every sensor compiles nothing.
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", WARM_UP_CHECK], capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr

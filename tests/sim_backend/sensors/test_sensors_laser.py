@@ -15,6 +15,8 @@ from sim_backend.sensors.scene import (
     static_geometry,
 )
 
+pytestmark = pytest.mark.usefixtures("kernel")
+
 ROBOT_L, ROBOT_W = 0.5, 0.4
 MM = 1e-3
 

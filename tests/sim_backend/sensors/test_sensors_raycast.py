@@ -10,6 +10,8 @@ import pytest
 from sim_backend.sensors.raycast import cast_fan, cast_rays
 from sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
 
+pytestmark = pytest.mark.usefixtures("kernel")
+
 
 def scene_of(segments: list[tuple[tuple[float, float], tuple[float, float]]],
              owner: list[int] | None = None) -> Scene:
