@@ -55,6 +55,7 @@ class TransportParams:
     terminal_bootstrap: float = 0.0
     reward_ticks: float = 250.0
     decision_period_ticks: int = 0          # 0: decide only on state change / new traversal
+    state_min_ticks: int = 1                # a new state must hold this long to count
     # -- input state --------------------------------------------------------------------
     random_on_min_s: float = 1.0
     random_on_max_s: float = 30.0
@@ -145,6 +146,7 @@ class TransportParams:
         need(self.random_off_max_s >= self.random_off_min_s > 0.0, "random_off_max_s",
              "random_off_max_s >= random_off_min_s > 0")
         need(self.decision_period_ticks >= 0, "decision_period_ticks", "an integer >= 0")
+        need(self.state_min_ticks >= 1, "state_min_ticks", "an integer >= 1")
         need(self.ebe_period_ticks >= 1, "ebe_period_ticks", "an integer >= 1")
         need(1 <= self.imitation_max_pairs <= 65535, "imitation_max_pairs",
              "an integer in [1, 65535]")

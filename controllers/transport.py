@@ -121,6 +121,8 @@ class Transport:
         self._traversal_start = 0
         self._pairs: list[tuple[int, int]] = []
         self._since_decision = 0
+        self._candidate = -1
+        self._candidate_ticks = 0
         self._started = False
 
     # -- the tick -----------------------------------------------------------------------
@@ -151,9 +153,16 @@ class Transport:
                                           self.p.blob_same_robot_ratio,
                                           self.p.blob_same_robot_range_m))
         self._since_decision += 1
+        # A changed state counts once it has held for state_min_ticks (1: at once), so a
+        # blob flickering at the edge of the camera's view does not trigger a decision.
+        if s != self._candidate:
+            self._candidate = s
+            self._candidate_ticks = 0
+        self._candidate_ticks += 1
+        changed = s != self.state and self._candidate_ticks >= self.p.state_min_ticks
         period = self.p.decision_period_ticks
         decided = False
-        if (new_traversal or self.state < 0 or s != self.state
+        if (new_traversal or self.state < 0 or changed
                 or (period and self._since_decision >= period)):
             self._decide(s, continuing=not new_traversal and self.state >= 0)
             decided = True

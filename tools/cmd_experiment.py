@@ -107,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"resume: {len(plan) - len(todo)} complete run(s) kept, "
                       f"{len(todo)} to run")
     wall0 = time.perf_counter()
-    summaries = _execute(todo, args.jobs, console, args.no_progress)
+    logging = (getattr(args, "log_format", None), getattr(args, "log_level", "warning"))
+    summaries = _execute(todo, args.jobs, console, args.no_progress, logging)
     wall = time.perf_counter() - wall0
     sim_s = sum(s["sim_s"] for s in summaries)
     ctrl = sum(s["controllers_s"] for s in summaries)
@@ -138,8 +139,15 @@ def _complete_runs(out: Path) -> set[str]:
     return {f"{r.condition}/{r.path.name}" for r in find_runs(out) if r.complete}
 
 
-def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool
-             ) -> list[dict[str, Any]]:
+def _init_worker(log_format: str | None, log_level: str) -> None:
+    """A spawned worker starts with nothing configured: log like the parent."""
+    from tools import logsetup
+
+    logsetup.configure(log_format, log_level)
+
+
+def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool,
+             logging: tuple[str | None, str] = (None, "warning")) -> list[dict[str, Any]]:
     if not todo:
         return []
     total = sum(s.traversals * _robots(s) for s in todo)
@@ -152,20 +160,29 @@ def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool
                             TextColumn("ETA"), TimeRemainingColumn(), console=console,
                             disable=quiet)
         per_run: dict[str, int] = {}
-        with progress, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        with progress, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+                                           initializer=_init_worker,
+                                           initargs=logging) as pool:
             task = progress.add_task("all", total=total, runs=f"0/{len(todo)}")
             futures: dict[Future[dict[str, Any]], RunSpec] = {
                 pool.submit(run_one, spec, q): spec for spec in todo}
             pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                _drain(q, per_run)
-                for f in finished:
-                    summaries.append(f.result())
-                    spec = futures[f]
-                    per_run[spec.key] = spec.traversals * _robots(spec)
-                progress.update(task, completed=sum(per_run.values()),
-                                runs=f"{len(summaries)}/{len(todo)}")
+            try:
+                while pending:
+                    finished, pending = wait(pending, timeout=0.5,
+                                             return_when=FIRST_COMPLETED)
+                    _drain(q, per_run)
+                    for f in finished:
+                        summaries.append(f.result())
+                        spec = futures[f]
+                        per_run[spec.key] = spec.traversals * _robots(spec)
+                    progress.update(task, completed=sum(per_run.values()),
+                                    runs=f"{len(summaries)}/{len(todo)}")
+            except KeyboardInterrupt:
+                # Workers got the same Ctrl-C; their arrival logs are flushed line by line.
+                # Runs not started are cancelled; --resume restarts what was cut short.
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
     return summaries
 
 

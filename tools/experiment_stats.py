@@ -156,6 +156,9 @@ def welch(a: F64, b: F64, alternative: str = "less") -> Welch:
     """H1: mean(a) < mean(b) (``less``), > (``greater``) or ≠ (``two-sided``)."""
     if a.size < 2 or b.size < 2:
         return Welch(math.nan, math.nan, int(a.size), int(b.size), alternative)
+    if float(np.var(a)) == 0.0 and float(np.var(b)) == 0.0:
+        # No spread at all (e.g. every stop-rate 0): the test is undefined; say so plainly.
+        return Welch(math.nan, math.nan, int(a.size), int(b.size), alternative)
     res = stats.ttest_ind(a, b, equal_var=False, alternative=alternative)
     return Welch(float(res.statistic), float(res.pvalue), int(a.size), int(b.size),
                  alternative)

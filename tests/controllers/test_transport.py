@@ -154,3 +154,15 @@ def test_without_beacons_the_controller_refuses_to_start() -> None:
     robot, _ = fake_robot(0)
     with pytest.raises(ConfigError, match="beacons"):
         make_transport(robot, np.random.default_rng(0), {})
+
+
+def test_a_state_change_must_hold_state_min_ticks_to_trigger_a_decision() -> None:
+    c, dev = controller(state_min_ticks=3)
+    c.step(0.0)
+    before = c.decisions
+    dev["blobfinder:0"].blobs = (blob(0xFFFF00, 30, 40, 20, 1.0),)
+    c.step(0.1)
+    c.step(0.2)
+    assert c.decisions == before                   # held 2 ticks: not yet
+    c.step(0.3)
+    assert c.decisions == before + 1 and c.state & 16
