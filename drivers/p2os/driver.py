@@ -454,7 +454,7 @@ class P2osDriver:
         try:
             self._ser.write(data)
         except (serial.SerialException, OSError) as exc:
-            raise _LinkDown(f"write failed: {exc}") from None
+            raise _LinkDown(str(exc) or f"write failed: {type(exc).__name__}") from None
         self._counts["bytes_sent"] += len(data)
         self._last_tx = time.monotonic()
 
@@ -463,7 +463,7 @@ class P2osDriver:
         try:
             chunk: bytes = ser.read(ser.in_waiting or 1)
         except (serial.SerialException, OSError) as exc:
-            raise _LinkDown(f"read failed: {exc}") from None
+            raise _LinkDown(str(exc) or f"read failed: {type(exc).__name__}") from None
         if chunk:
             self._counts["bytes_received"] += len(chunk)
             self._last_rx = time.monotonic()

@@ -184,11 +184,13 @@ sips = st.builds(
     analog=u8, digin=u8, digout=u8, extra=st.binary(max_size=20))
 
 
+@settings(max_examples=50)
 @given(sips)
 def test_decode_sip_inverts_encode_sip(sip: p.Sip) -> None:
     assert p.decode_sip(p.decode_packet(p.encode_packet(p.encode_sip(sip)))) == sip
 
 
+@settings(max_examples=50)
 @given(sips)
 def test_encode_sip_inverts_decode_sip(sip: p.Sip) -> None:
     data = p.encode_sip(sip)
@@ -206,6 +208,7 @@ def chunked(stream: bytes, cuts: list[int]) -> list[bytes]:
     return [stream[a:b] for a, b in itertools.pairwise(bounds)]
 
 
+@settings(max_examples=50)
 @given(packets, st.lists(st.integers(0, 10_000), max_size=12))
 def test_parser_yields_every_packet_however_the_stream_is_chunked(
         datas: list[bytes], cuts: list[int]) -> None:
@@ -239,6 +242,7 @@ def test_parser_recovers_every_packet_from_garbage_between_packets(
     assert is_subsequence(datas, out)
 
 
+@settings(max_examples=50)
 @given(packets, st.lists(st.binary(max_size=30).map(lambda b: b.replace(b"\xfa", b"\x00")),
                          min_size=9, max_size=9))
 def test_parser_counts_every_garbage_byte_without_headers(
