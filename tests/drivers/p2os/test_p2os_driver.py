@@ -406,3 +406,34 @@ def test_a_robot_file_builds_a_working_p2os_robot(tmp_path: Path) -> None:
             assert wait_until(lambda: not fake.motors_enabled)
         finally:
             backend.close()
+
+
+def test_simulator_to_fake_robot_to_driver_to_controller() -> None:
+    world = pytest.importorskip("sim_backend.world")
+    backend = world.SimBackend.from_file(None, seed=1)
+    backend.configure()
+    backend.activate()
+    body = backend.robots[0].position2d()
+    fake = fake_robot(body=body)
+    path = fake.pty()
+    try:
+        with connected(fake, path) as driver:
+            pos = driver.device
+            pos.set_motor_power(True)
+            for _ in range(15):                      # 1.5 s of simulated time
+                pos.set_cmd_vel(0.3, 0.2)
+                time.sleep(0.01)
+                backend.step()
+            pos.set_cmd_vel(0.0, 0.0)
+            assert wait_until(lambda: fake.wheel_speeds_mm_s == (0.0, 0.0))
+            for _ in range(3):
+                backend.step()
+            wait_for_sips(driver, 2)
+            sample, truth = pos.latest(), fake.sip_pose
+            assert sample is not None
+            assert truth.x > 0.2                     # the simulated robot really drove
+            assert sample.pose.distance_to(truth) <= 0.84e-3
+            assert abs(math.remainder(sample.pose.yaw - truth.yaw, 2 * math.pi)) <= 0.001534
+    finally:
+        backend.deactivate()
+        backend.close()
