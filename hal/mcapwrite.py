@@ -11,12 +11,20 @@ offsets) with a CRC-checked footer. The tests read every file back with ``mcap.r
 
 Schema and channel records go into the chunk where they are first used, so a linear reader
 of a truncated file meets them before their messages.
+
+With ``background=True`` (the default) a closed chunk is compressed and written by a worker
+thread (zstd and file writes release the GIL), so the caller's thread only packs records;
+records reach the stream in the order they were given, and :meth:`flush` returns only once
+everything given so far is in the OS.
 """
 
 from __future__ import annotations
 
+import queue
 import struct
+import threading
 import zlib
+from collections.abc import Callable
 from typing import IO, Any
 
 import zstandard
@@ -46,7 +54,8 @@ class FastWriter:
     """Write an MCAP file to ``stream`` (not closed by :meth:`finish`)."""
 
     def __init__(self, stream: IO[bytes], *, profile: str, library: str,
-                 chunk_size: int = 1 << 20, zstd_level: int = 1) -> None:
+                 chunk_size: int = 1 << 20, zstd_level: int = 1,
+                 background: bool = True) -> None:
         self._stream = stream
         self._chunk_size = chunk_size
         self._compressor = zstandard.ZstdCompressor(level=zstd_level)
@@ -65,6 +74,50 @@ class FastWriter:
         rb = RecordBuilder()
         Header(profile=profile, library=library).write(rb)
         self._out(rb.end())
+        self._error: BaseException | None = None
+        self._jobs: queue.Queue[Callable[[], None] | None] | None = None
+        self._worker: threading.Thread | None = None
+        if background:
+            self._jobs = queue.Queue()
+            self._worker = threading.Thread(target=self._work, name="pshal-mcap-writer",
+                                            daemon=True)
+            self._worker.start()
+
+    # -- the worker -------------------------------------------------------------------------
+    def _work(self) -> None:
+        assert self._jobs is not None
+        while True:
+            job = self._jobs.get()
+            try:
+                if job is None:
+                    return
+                if self._error is None:
+                    job()
+            except BaseException as exc:  # handed to the caller's thread by _check
+                self._error = exc
+            finally:
+                self._jobs.task_done()
+
+    def _run(self, job: Callable[[], None]) -> None:
+        """Do ``job`` (which writes to the stream) in order with every earlier one."""
+        self._check()
+        if self._jobs is None:
+            try:
+                job()
+            except BaseException as exc:
+                self._error = exc
+                raise
+        else:
+            self._jobs.put(job)
+
+    def _drain(self) -> None:
+        if self._jobs is not None:
+            self._jobs.join()
+        self._check()
+
+    def _check(self) -> None:
+        if self._error is not None:   # sticky: every later call fails the same way
+            raise self._error
 
     def _out(self, data: bytes) -> None:
         self._stream.write(data)
@@ -128,21 +181,32 @@ class FastWriter:
         rb = RecordBuilder()
         Metadata(name=name, metadata=dict(data)).write(rb)
         record = rb.end()
-        self._metadata_indexes.append(MetadataIndex(offset=self._offset, length=len(record),
-                                                    name=name))
-        self._metadata_count += 1
-        self._out(record)
+
+        def write() -> None:
+            self._metadata_indexes.append(MetadataIndex(offset=self._offset,
+                                                        length=len(record), name=name))
+            self._metadata_count += 1
+            self._out(record)
+
+        self._run(write)
 
     def _finish_chunk(self) -> None:
         if self._chunk_messages == 0:
             return
         raw = b"".join(self._parts)
+        index, start, end = self._index, self._chunk_start, self._chunk_end
+        count = self._chunk_messages
+        self._reset_chunk()
+        self._run(lambda: self._write_chunk(raw, index, start, end, count))
+
+    def _write_chunk(self, raw: bytes, index: dict[int, list[int]], chunk_start: int,
+                     chunk_end: int, count: int) -> None:
         compressed = self._compressor.compress(raw)
         crc = zlib.crc32(raw)
         body_len = 8 + 8 + 8 + 4 + 4 + 4 + 8 + len(compressed)   # see Chunk.write
         start_offset = self._offset
-        self._out(_CHUNK_HEAD.pack(Opcode.CHUNK, body_len, self._chunk_start, self._chunk_end,
-                                   len(raw), crc)
+        self._out(_CHUNK_HEAD.pack(Opcode.CHUNK, body_len, chunk_start, chunk_end, len(raw),
+                                   crc)
                   + struct.pack("<I", 4) + b"zstd" + _U64.pack(len(compressed)))
         self._out(compressed)
         chunk_length = self._offset - start_offset
@@ -150,7 +214,7 @@ class FastWriter:
         offsets: dict[int, int] = {}
         pieces = []
         position = index_start
-        for channel_id, flat in self._index.items():
+        for channel_id, flat in index.items():
             entries = len(flat) // 2
             record = (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + 16 * entries,
                                   channel_id, 16 * entries)
@@ -161,26 +225,31 @@ class FastWriter:
             self._counts[channel_id] = self._counts.get(channel_id, 0) + entries
         self._out(b"".join(pieces))
         if self._message_count == 0:
-            self._start, self._end = self._chunk_start, self._chunk_end
+            self._start, self._end = chunk_start, chunk_end
         else:
-            self._start = min(self._start, self._chunk_start)
-            self._end = max(self._end, self._chunk_end)
-        self._message_count += self._chunk_messages
+            self._start = min(self._start, chunk_start)
+            self._end = max(self._end, chunk_end)
+        self._message_count += count
         self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+            message_start_time=chunk_start, message_end_time=chunk_end,
             chunk_start_offset=start_offset, chunk_length=chunk_length,
             message_index_offsets=offsets, message_index_length=position - index_start,
             compression="zstd", compressed_size=len(compressed), uncompressed_size=len(raw)))
-        self._reset_chunk()
 
     def flush(self) -> None:
         """Close the open chunk (if it has messages) and flush the stream to the OS."""
         self._finish_chunk()
+        self._drain()
         self._stream.flush()
 
     def finish(self) -> None:
-        """Write the last chunk, the summary and the footer."""
+        """Write the last chunk, the summary and the footer; stop the worker."""
         self._finish_chunk()
+        self._drain()
+        if self._jobs is not None and self._worker is not None:
+            self._jobs.put(None)
+            self._worker.join()
+            self._jobs = None
         rb = RecordBuilder()
         DataEnd(0).write(rb)
         self._out(rb.end())

@@ -55,6 +55,7 @@ from hal.robot import Robot, parse_address
 
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
+_get_ident = threading.get_ident
 
 #: Footprint drawn for a robot whose position2d cannot tell its geometry (a Pioneer 3-DX).
 DEFAULT_FOOTPRINT = Size2d(0.44, 0.38)
@@ -122,6 +123,7 @@ class Recorder:
         self._last_flush = time.monotonic()
         self.now: float | None = None
         """Time of the last tick (s), the time commands are logged at; None before one."""
+        self.now_ns = 0
         self.messages = 0
         self.ticks = 0
         run = {"pshal_version": pshal_version(),
@@ -177,9 +179,11 @@ class Recorder:
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        """Append one message (already encoded for ``schema``) on ``topic``. The hot path: a
-        contextmanager here would cost more than the write itself."""
-        main = self._enter()
+        """Append one message (already encoded for ``schema``) on ``topic``. The hot path,
+        hence inlined: a contextmanager here would cost more than the write itself."""
+        main = _get_ident() == self._main_thread
+        if main:
+            self._depth += 1
         try:
             with self._lock:
                 if self._closed:
@@ -226,8 +230,12 @@ class Recorder:
         while not self._stop.wait(self.flush_interval_s / 4):
             with self._lock:
                 if (not self._closed and self._dirty
-                        and time.monotonic() - self._last_flush >= self.flush_interval_s):
-                    self._flush_locked()
+                        and _monotonic() - self._last_flush >= self.flush_interval_s):
+                    try:
+                        self._flush_locked()
+                    except Exception as exc:   # the next write or close raises it too
+                        log.error("log flush failed", path=str(self.path), error=str(exc))
+                        return
 
     def close(self) -> None:
         """Write the summary and index and close the file. Safe to call more than once."""
@@ -265,6 +273,7 @@ class Recorder:
         at ``t`` and samples observed from now on become visible at ``t`` in a replay."""
         ns = ls.to_ns(t)
         self.now = t
+        self.now_ns = ns
         self.ticks += 1
         self.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
 
@@ -466,6 +475,7 @@ class RecordedRobot(Robot):
         self._truth: Pose2d | None = None
         self._world_odom_sent = False
         self._mounts: dict[str, Pose2d] = {}
+        self._commands: dict[tuple[str, str], tuple[str, str, dict[str, str]]] = {}
         self._footprint = DEFAULT_FOOTPRINT
         wrapped: dict[str, _Recorded] = {}
         for address in robot.addresses:
@@ -530,8 +540,13 @@ class RecordedRobot(Robot):
         rec = self.recorder
         t = sample.timestamp
         ns = ls.to_ns(t)
-        seen = ls.to_ns(self._seen(t))
-        if self._last_time is None or t > self._last_time:
+        if self._clock is not None:
+            seen = ls.to_ns(self._clock.now())
+        else:
+            now = rec.now
+            seen = ns if now is None else rec.now_ns
+        last = self._last_time
+        if last is None or t > last:
             self._last_time = t
         rec.write(device.topic, device.schema, device.encode(sample), ns, seen, device.meta)
         period = rec.view_period_s
@@ -578,17 +593,21 @@ class RecordedRobot(Robot):
                                  ls.to_ns(seen), device.meta)
 
     def _record_command(self, address: str, command: str, args: tuple[Any, ...]) -> None:
+        rec = self.recorder
         if self._clock is not None:
-            t = self._clock.now()
-        elif self.recorder.now is not None:
-            t = self.recorder.now
+            ns = ls.to_ns(self._clock.now())
+        elif rec.now is not None:
+            ns = rec.now_ns
         else:
-            t = self._last_time or 0.0
-        ns = ls.to_ns(t)
-        self.recorder.write_json(ls.command_topic(self.name, address, command),
-                                 ls.COMMAND_SCHEMAS[command], ls.encode_command(command, args),
-                                 ns, ns, {"robot": self.name, "address": address,
-                                          "command": command})
+            ns = ls.to_ns(self._last_time or 0.0)
+        key = (address, command)
+        channel = self._commands.get(key)
+        if channel is None:
+            channel = self._commands[key] = (
+                ls.command_topic(self.name, address, command), ls.COMMAND_SCHEMAS[command],
+                {"robot": self.name, "address": address, "command": command})
+        topic, schema, meta = channel
+        rec.write(topic, schema, ls.dumps(ls.encode_command(command, args)), ns, ns, meta)
 
 
 def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
