@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import numbers
 import threading
 import time
 from collections import deque
@@ -220,8 +221,8 @@ class P2osDriver:
         :class:`DeviceTimeout` naming the port if nothing answers."""
         if self._thread is not None:
             return
-        self._connect(first=True)
         self._stop.clear()
+        self._connect(first=True)
         self._thread = threading.Thread(target=self._run, name=f"p2os-io:{self.port}",
                                         daemon=True)
         self._thread.start()
@@ -292,7 +293,7 @@ class P2osDriver:
     # -- commands (controller's thread) ------------------------------------------------------
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
         for name, value in (("vx", vx), ("va", va), ("vy", vy)):
-            if not isinstance(value, int | float) or not math.isfinite(value):
+            if not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise CommandError(
                     f"{self.address} ({self.port}): set_cmd_vel {name} must be a finite "
                     f"number; got {value!r}")
@@ -354,7 +355,10 @@ class P2osDriver:
             for baud in bauds:
                 if self._stop.is_set():
                     break
-                self._ser.baudrate = baud
+                try:
+                    self._ser.baudrate = baud
+                except (serial.SerialException, OSError, ValueError) as exc:
+                    raise DeviceError(f"{self.port}: cannot set {baud} baud: {exc}") from None
                 robot = self._sync()
                 if robot is not None:
                     self.baud = baud

@@ -131,3 +131,13 @@ def vel2_wheels(speed_mm_s: int, turn_deg_s: int, params: RobotParams, *,
     left = min(max(left, -limit), limit)
     right = min(max(right, -limit), limit)
     return int(right / params.vel2_divisor), int(left / params.vel2_divisor)
+
+
+def battery_v(sip: Sip) -> float:
+    """Battery voltage: the BATTERY byte is in tenths of volts."""
+    return sip.battery / 10.0
+
+
+def sonar_ranges_mm(sip: Sip, params: RobotParams) -> dict[int, float]:
+    """This SIP's new sonar readings, sonar number → range in mm (raw × RangeConvFactor)."""
+    return {number: raw * params.range_conv for number, raw in sip.sonars}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
+from typing import cast
 
 import pytest
 from p2os_support import connected, fake_robot, make_driver, wait_for_sips, wait_until
@@ -437,3 +438,25 @@ def test_simulator_to_fake_robot_to_driver_to_controller() -> None:
     finally:
         backend.deactivate()
         backend.close()
+
+
+def test_numpy_scalars_are_valid_velocities() -> None:
+    import numpy as np
+    driver = make_driver("/dev/null")
+    driver.device.set_cmd_vel(cast(float, np.float32(0.1)), np.float64(0.0))  # dropped
+    assert driver.counters.dropped_commands == 1
+
+
+def test_a_closed_driver_can_be_configured_again() -> None:
+    fake = fake_robot()
+    path = fake.pty()
+    with fake:
+        driver = make_driver(path)
+        driver.configure()
+        driver.close()
+        assert wait_until(lambda: not fake.is_open)
+        driver.configure()
+        try:
+            assert (driver.connected, fake.is_open) == (True, True)
+        finally:
+            driver.close()

@@ -190,8 +190,12 @@ def test_fake_serves_a_driver_over_an_attached_pyserial_like_port() -> None:
     driver = make_driver(f"socket://127.0.0.1:{port}")
     try:
         # the driver's handshake retries until the fake is attached to the accepted socket
-        t = threading.Thread(target=lambda: (time.sleep(0.05), fake.attach(
-            SocketPort(server.accept()[0])), fake.start()))
+        def serve() -> None:
+            conn, _ = server.accept()
+            fake.attach(SocketPort(conn))
+            fake.start()
+
+        t = threading.Thread(target=serve)
         t.start()
         driver.configure()
         t.join()

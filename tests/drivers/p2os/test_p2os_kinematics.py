@@ -4,13 +4,21 @@ Player's velocity command mapping (p2os.md §3.7, §3.9)."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from drivers.p2os import protocol as p
-from drivers.p2os.kinematics import Odometry, speed_turn, vel2_wheels, velocity
+from drivers.p2os.kinematics import (
+    Odometry,
+    battery_v,
+    sonar_ranges_mm,
+    speed_turn,
+    vel2_wheels,
+    velocity,
+)
 from drivers.p2os.params import lookup
 from hal.geometry import Pose2d
 
@@ -18,7 +26,7 @@ P2DX = lookup("Pioneer", "p2dx")
 MM = P2DX.dist_conv / 1000.0
 
 
-def sip(x: int = 0, y: int = 0, th: int = 0, **kw: int) -> p.Sip:
+def sip(x: int = 0, y: int = 0, th: int = 0, **kw: Any) -> p.Sip:
     return p.Sip(xpos=x, ypos=y, thpos=th, **kw)
 
 
@@ -36,6 +44,15 @@ def test_worked_sip_position_is_absolute_as_aria_reports_it() -> None:
 def test_worked_sip_velocity_is_0_110_m_s_and_0_056_rad_s() -> None:
     v = velocity(sip(lvel=100, rvel=120), P2DX)
     assert (v.vx, v.vy, v.va) == pytest.approx((0.110, 0.0, 0.0560))
+
+
+def test_worked_sip_battery_is_12_1_volts() -> None:
+    assert battery_v(sip(battery=121)) == pytest.approx(12.1)
+
+
+def test_worked_sip_sonars_are_268_and_536_mm() -> None:
+    ranges = sonar_ranges_mm(sip(sonars=((0, 1000), (3, 2000))), P2DX)
+    assert ranges == pytest.approx({0: 268.0, 3: 536.0})
 
 
 def test_stall_comes_from_either_wheel_bit() -> None:
@@ -130,6 +147,12 @@ def test_speed_turn_clamps_to_the_configured_limits() -> None:
 
 def test_vel2_worked_example_gives_right_10_left_9() -> None:
     assert vel2_wheels(200, 6, P2DX, max_speed_mm_s=500) == (10, 9)
+
+
+def test_player_mapping_example_vx_0_2_va_0_1_gives_the_worked_vel2_packet() -> None:
+    speed, turn = speed_turn(0.2, 0.1, max_speed_m_s=0.5, max_turn_rad_s=math.radians(100))
+    right, left = vel2_wheels(speed, turn, P2DX, max_speed_mm_s=500)
+    assert p.vel2(right, left) == bytes.fromhex("FAFB06203B0A092A44")
 
 
 def test_vel2_scales_both_wheels_when_one_exceeds_max_speed() -> None:

@@ -154,7 +154,7 @@ def test_decode_sip_rejects_other_packet_types() -> None:
     (p.command(p.Command.SAY, "ab"), p.Command.SAY, b"ab"),
 ])
 def test_decode_command_recovers_number_and_argument(
-        packet: bytes, number: int, arg: object) -> None:
+        packet: bytes, number: int, arg: int | bytes | tuple[int, int] | None) -> None:
     assert p.decode_command(p.decode_packet(packet)) == p.DecodedCommand(number, arg)
 
 
