@@ -27,9 +27,12 @@ import numpy.typing as npt
 
 from hal.interfaces.blobfinder import Blob
 from sim_backend.sensors import _compiled, raycast
+from sim_backend.sensors._records import slot_builder
 from sim_backend.sensors.laser import sensor_poses
 from sim_backend.sensors.raycast import Kernel, cast_fan
 from sim_backend.sensors.scene import Scene
+
+_blob = slot_builder(Blob)
 
 
 @dataclass(frozen=True)
@@ -128,8 +131,8 @@ def blobfinder_scans(
         half_px = math.atan(half_obj / rng_m) * px_per_rad
         t = min(max(round(half_h - half_px), 0), lowest_top)
         b = spec.height - 1 - t
-        out[r].append(Blob(cid, color, (c1 - c0 + 1) * (b - t + 1), (c0 + c1) // 2,
-                           (t + b) // 2, c0, c1, t, b, rng_m))
+        out[r].append(_blob(cid, color, (c1 - c0 + 1) * (b - t + 1), (c0 + c1) // 2,
+                            (t + b) // 2, c0, c1, t, b, rng_m))
     return [tuple(blobs) for blobs in out]
 
 

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from hal.geometry import Pose3d
 from hal.interfaces.fiducial import FiducialItem
 from sim_backend.sensors import _compiled, raycast
+from sim_backend.sensors._records import slot_builder
 from sim_backend.sensors.laser import sensor_poses
 from sim_backend.sensors.raycast import Kernel, cast_rays
 from sim_backend.sensors.scene import Scene
@@ -32,6 +33,8 @@ from sim_backend.sensors.scene import Scene
 LOS_TOLERANCE_M = 1e-6
 
 _NO_UNCERTAINTY = Pose3d()
+_item = slot_builder(FiducialItem)
+_pose = slot_builder(Pose3d)
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,7 @@ def fiducial_scans(
     # zero uncertainty instead of a new one per item.
     for r, fid, x, y in zip(rows.tolist(), known.tolist(), px.tolist(), py.tolist(),
                             strict=True):
-        out[r].append(FiducialItem(fid, Pose3d(x, y, 0.0, 0.0, 0.0, 0.0), _NO_UNCERTAINTY))
+        out[r].append(_item(fid, _pose(x, y, 0.0, 0.0, 0.0, 0.0), _NO_UNCERTAINTY))
     return [tuple(items) for items in out]
 
 

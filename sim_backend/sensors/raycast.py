@@ -24,12 +24,16 @@ Edge cases, decided once here:
   box (robots pressed into each other) sees out of it rather than reading ~0 on every ray.
 
 Segments are culled per ray origin by their bounding box against the square of side
-``2 max_range`` round the origin before any ray is tested, which is what keeps 500 robots in a
-large world affordable.
+``2 max_range`` round the origin before any ray is tested (through a uniform grid in large
+scenes, :func:`scene_grid`), which is what keeps 500 robots in a large world affordable.
+:func:`cast_fan`, for evenly spaced rays (laser, blobfinder), goes further: each segment is
+intersected only with the rays inside the angle it subtends, so the work is about one test per
+ray and segment it crosses, not rays × segments.
 
 Two implementations give the same answers: compiled loops (:mod:`._compiled`, numba) when numba
-is installed, which is the default, and plain numpy otherwise. ``kernel="numpy"`` or
-``"numba"`` picks one explicitly (tests compare them; the benchmark times both).
+is installed, which is the default, and plain numpy otherwise (same algorithms, 10–50× slower).
+``kernel="numpy"`` or ``"numba"`` picks one explicitly (tests compare them; the benchmark times
+both). Ties (a ray through the exact corner two segments share) go to either segment.
 """
 
 from __future__ import annotations
@@ -50,9 +54,9 @@ Kernel = Literal["numba", "numpy"]
 DEFAULT_KERNEL: Kernel = "numba" if _compiled.AVAILABLE else "numpy"
 
 #: A hit closer than this (metres) to the ray's origin is ignored (self-intersection rule).
-T_EPSILON_M = 1e-9
+T_EPSILON_M = _compiled.T_EPSILON_M
 #: Allowed overshoot of the segment parameter ``u`` beyond [0, 1] (closes corners).
-U_TOLERANCE = 1e-9
+U_TOLERANCE = _compiled.U_TOLERANCE
 #: Upper bound of elements per intermediate (rows × candidates × beams) array.
 CHUNK_ELEMENTS = 1 << 17
 #: Scenes with at least this many segments get a uniform grid for the compiled kernels' culling.

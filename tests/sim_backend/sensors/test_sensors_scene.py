@@ -125,3 +125,18 @@ def test_build_scene_without_numba_gives_the_same_scene(monkeypatch: pytest.Monk
 def test_build_scene_rejects_non_finite_poses() -> None:
     with pytest.raises(ValueError, match="finite"):
         build_scene(StaticGeometry.empty(), [[0.0, math.nan, 0.0]], 0.5, 0.4)
+
+
+def test_record_builder_makes_the_same_objects_as_the_constructor() -> None:
+    from hal.geometry import Pose3d
+    from hal.interfaces.blobfinder import Blob
+    from hal.interfaces.fiducial import FiducialItem
+    from sim_backend.sensors._records import slot_builder
+
+    assert slot_builder(Blob)(1, 0xFF0000, 12, 4, 29, 2, 6, 28, 31, 2.5) == Blob(
+        1, 0xFF0000, 12, 4, 29, 2, 6, 28, 31, 2.5)
+    pose = slot_builder(Pose3d)(1.0, 2.0, 0.0, 0.0, 0.0, 0.5)
+    assert pose == Pose3d(1.0, 2.0, 0.0, 0.0, 0.0, 0.5)
+    assert slot_builder(FiducialItem)(3, pose, Pose3d()) == FiducialItem(3, pose)
+    with pytest.raises(AttributeError):
+        pose.px = 0.0  # type: ignore[misc]
