@@ -623,9 +623,25 @@ def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None
 
 # -- recording backends -------------------------------------------------------------------
 
+class _TickClock:
+    """The inner clock, held at the last tick between ticks of a wall-time backend, so the
+    time a controller is stepped with is exactly the logged tick time (and a replay gives
+    it the same ``now``)."""
+
+    def __init__(self, inner: Clock) -> None:
+        self.inner = inner
+        self.held: float | None = None
+
+    def now(self) -> float:
+        return self.inner.now() if self.held is None else self.held
+
+
 class RecordingBackend:
     """A backend whose robots are recorded (see :func:`record_backend`). Everything else
-    (attributes such as the simulator's ``timing``) is passed through to ``inner``."""
+    (attributes such as the simulator's ``timing``) is passed through to ``inner``.
+
+    On a wall-time backend the runner's once-per-tick ``check()`` marks the tick, and
+    ``clock.now()`` then returns that tick's time until the next one."""
 
     def __init__(self, inner: Backend, recorder: Recorder,
                  scene: ls.SceneDescription | None = None, *, complete: bool = False) -> None:
@@ -637,6 +653,7 @@ class RecordingBackend:
         self._robots = [record_robot(r, recorder, index=i, count=n)
                         for i, r in enumerate(inner.robots)]
         self._scene_written = False
+        self._clock = _TickClock(inner.clock)
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "inner":
@@ -649,7 +666,7 @@ class RecordingBackend:
 
     @property
     def clock(self) -> Clock:
-        return self.inner.clock
+        return self._clock
 
     def poll(self) -> None:
         """After a tick: log every new sample (``complete``) or those whose view is due."""
@@ -684,7 +701,10 @@ class RecordingBackend:
     def check(self) -> None:
         """The runner's once-per-tick call on wall-time backends: also marks a tick."""
         self.inner.check()
-        self.recorder.tick(self.inner.clock.now())
+        self._clock.held = None
+        t = self.inner.clock.now()
+        self.recorder.tick(t)
+        self._clock.held = t
         self.poll()
 
 

@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hal"))
 from recorder_fakes import FakeWorld, make_fake_wanderer
 
 from drivers.replay import ReplayBackend, compare_commands
-from hal import LockstepRunner, SteppedBackend, robot_rngs, running
+from hal import FixedRateRunner, LockstepRunner, SteppedBackend, WallClock, robot_rngs, running
 from hal.errors import CommandError, DeviceError, LogError
 from hal.logschema import Command
 from hal.recorder import Recorder, record_backend, record_robot
@@ -205,3 +205,48 @@ def test_logged_decisions_are_read_back(tmp_path: Path) -> None:
                        on_tick=lambda now: replayed.finished).run()
     assert [d["t"] for d in replayed.logged_decisions] == [0.1, 0.2, 0.30000000000000004]
     assert replayed.logged_decisions[0]["behaviour"] == "wander"
+
+
+class WallWorld:
+    """The fake world run like hardware: wall clock, samples renewed as if by reader threads
+    (here: at each ``check()`` the runner makes once per tick)."""
+
+    def __init__(self) -> None:
+        self.world = FakeWorld(2, seed=4)
+        self._clock = WallClock()
+
+    @property
+    def robots(self) -> list[Any]:
+        return self.world.robots
+
+    @property
+    def clock(self) -> WallClock:
+        return self._clock
+
+    def configure(self) -> None:
+        self.world.configure()
+
+    def activate(self) -> None:
+        pass
+
+    def deactivate(self) -> None:
+        self.world.deactivate()
+
+    def close(self) -> None:
+        pass
+
+    def check(self) -> None:
+        self.world.step()
+
+
+def test_a_wall_clock_run_replays_in_lockstep_with_the_same_commands(tmp_path: Path) -> None:
+    hardware = WallWorld()
+    backend, _ = record_backend(hardware, tmp_path / "hw.mcap", {"seed": 4})
+    assert not isinstance(backend, SteppedBackend)
+    controllers = [make_fake_wanderer(r, g, {})
+                   for r, g in zip(backend.robots, robot_rngs(4, 2), strict=True)]
+    with running(backend):
+        FixedRateRunner(backend, controllers, rate_hz=100.0).run(max_ticks=15)
+    replayed = replay(tmp_path / "hw.mcap")
+    assert replayed.ticks == 15
+    assert compare_commands(replayed.logged_commands, replayed.commands) is None

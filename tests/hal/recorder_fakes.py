@@ -231,7 +231,8 @@ class FakeWanderer:
         inbox = r.comms().receive()
         self.heard += len(inbox)
         front = float(scan.ranges[scan.ranges.size // 2])
-        va = float(self.rng.normal(0.0, 0.3)) + 0.01 * len(inbox) + 1e-3 * fid.items[0].range
+        va = (float(self.rng.normal(0.0, 0.3)) + 0.01 * len(inbox) + 1e-3 * fid.items[0].range
+              + 1e-6 * now)
         vx = min(0.4, 0.1 * front) + 1e-4 * pos.pose.x + 1e-5 * blobs.blobs[0].area
         r.position2d().set_cmd_vel(vx, va)
         if round(now * 10) % 5 == 0:
