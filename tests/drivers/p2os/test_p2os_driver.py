@@ -17,7 +17,7 @@ from drivers.p2os.params import UnknownRobotError
 from hal import registry
 from hal.errors import CommandError, ConfigError, DeviceTimeout
 from hal.geometry import Pose2d, Velocity2d
-from hal.hardware import load_robot_file
+from hal.hardware import Driver, load_robot_file
 from hal.interfaces.position2d import Position2d, Position2dData
 
 
@@ -31,6 +31,10 @@ def last_arg(fake: FakeP2osRobot, number: int) -> object:
 
 def test_registry_name_p2os_loads_the_driver() -> None:
     assert registry.load("p2os") is P2osDriver
+
+
+def test_driver_follows_the_hal_driver_contract() -> None:
+    assert isinstance(make_driver("/dev/null"), Driver)
 
 
 def test_driver_provides_a_position2d_device() -> None:
