@@ -403,6 +403,20 @@ def blob_runs(seg: Any, dist: Any, color: Any, channels: Any, out_row: Any, out_
 
 
 @_jit
+def laser_readings(dist: Any, seg: Any, reflect: Any, max_range: float, ranges: Any,
+                   intensity: Any) -> None:
+    """Player's laser readings from a fan: ``ranges`` (float32) = distance clipped to
+    ``max_range`` (a miss reads ``max_range``), ``intensity`` = ``reflect`` of the segment hit,
+    0 for a miss."""
+    rows, beams = dist.shape
+    for r in range(rows):
+        for i in range(beams):
+            s = seg[r, i]
+            ranges[r, i] = min(dist[r, i], max_range)
+            intensity[r, i] = reflect[s] if s >= 0 else 0
+
+
+@_jit
 def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a: Any, b: Any,
           offset: int) -> None:
     """The sides of each robot's box (as ``scene.robot_segments``) into ``a[offset:]``,
@@ -450,3 +464,5 @@ def warm_up() -> None:
     u4 = ro(np.zeros(1, dtype=np.uint32))
     blob_runs(s, d, u4, u4, i8, i8, i8.copy(), f8, np.zeros(1, np.uint32), i8.copy())
     boxes(np.zeros((1, 3)), 0.2, 0.2, 0.0, np.zeros((4, 2)), np.zeros((4, 2)), 0)
+    laser_readings(d, s, ro(np.zeros(1, dtype=np.uint8)), 1.0, np.zeros((1, 1), np.float32),
+                   np.zeros((1, 1), np.uint8))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from sim_backend.sensors import _compiled, raycast
 from sim_backend.sensors.raycast import Kernel, cast_fan
 from sim_backend.sensors.scene import Scene
 
@@ -97,11 +98,19 @@ def laser_scans(
     step = spec.resolution if spec.samples > 1 else 0.0
     dist, seg = cast_fan(scene, origin, heading + spec.min_angle, step, spec.samples,
                          spec.max_range, exclude_owner, kernel=kernel)
-    # A miss is inf, so clipping to max_range also gives Player's "no hit → max_range".
-    ranges = np.minimum(dist, spec.max_range)
     if spec.range_noise_sd > 0 and rng is not None:
+        ranges = np.minimum(dist, spec.max_range)
         noise = rng.normal(0.0, spec.range_noise_sd, size=ranges.shape)
         ranges = np.where(seg >= 0, np.clip(ranges + noise, 0.0, spec.max_range), ranges)
+    elif raycast.resolve_kernel(kernel) == "numba":
+        ranges32 = np.empty(dist.shape, dtype=np.float32)
+        intensity = np.empty(dist.shape, dtype=np.uint8)
+        _compiled.laser_readings(dist, seg, scene.reflect, float(spec.max_range), ranges32,
+                                 intensity)
+        return ranges32, intensity
+    else:
+        # A miss is inf, so clipping to max_range also gives Player's "no hit → max_range".
+        ranges = np.minimum(dist, spec.max_range)
     # seg = -1 picks the appended 0: no hit, no intensity.
     intensity = np.append(scene.reflect, np.uint8(0))[seg]
     return ranges.astype(np.float32), intensity

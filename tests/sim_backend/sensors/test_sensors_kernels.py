@@ -169,7 +169,7 @@ from sim_backend.sensors import (BlobfinderSpec, FiducialSpec, LaserSpec, blobfi
                                  build_scene, cast_rays, fiducial_scans, laser_scans,
                                  polyline_segments, static_geometry)
 warm_up()
-kernels = ("fan", "rays", "fiducial", "build_grid", "blob_runs", "boxes")
+kernels = ("fan", "rays", "fiducial", "build_grid", "blob_runs", "boxes", "laser_readings")
 before = {k: len(getattr(_compiled, k).signatures) for k in kernels}
 walls = polyline_segments([[-5, -4], [5, -4], [5, 4], [-5, 4]], closed=True)
 beacons = np.array([[1.0, 1.0], [-2.0, 0.5]])
