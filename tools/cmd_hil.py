@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--duration", "", args.duration, "a positive number of seconds")
     robots = parse_robots(args.robots)
     options = session.load_options(args.options, args.overrides)
-    console = Console(width=max(Console().width, 110))
+    console = Console(width=max(Console().width, 120))
     with HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
         for e in rig.endpoints:
             console.print(f"[bold]{e.robot}[/]: fake P2OS robot on {e.p2os}, fake SICK LMS200 "

@@ -8,7 +8,9 @@ tests of the module; the reference runs are lockstep runs of the same script on 
 
 from __future__ import annotations
 
+import argparse
 import math
+import re
 import threading
 import time
 from collections.abc import Mapping
@@ -18,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 from drivers.p2os.kinematics import speed_turn, vel2_wheels
 from drivers.p2os.params import ROBOT_PARAMS
@@ -27,14 +30,15 @@ from hal.interfaces.fiducial import FiducialData
 from hal.interfaces.laser import LaserData
 from hal.robot import Robot
 from sim_backend.world import SimBackend
+from tools import cmd_hil
 from tools.hil import HilResult, HilRig, RunPaths, run_direct, run_hil
 
 TICK_S = 0.1
 
 #: (duration s, vx m/s, va rad/s): stand, straight, arc left, spin right, straight, stand.
 SCRIPT: tuple[tuple[float, float, float], ...] = (
-    (0.5, 0.0, 0.0), (2.0, 0.30, 0.0), (1.5, 0.20, 0.40), (1.0, 0.0, -0.60),
-    (1.5, 0.30, 0.0), (1.0, 0.0, 0.0),
+    (0.3, 0.0, 0.0), (1.5, 0.30, 0.0), (1.2, 0.20, 0.40), (0.8, 0.0, -0.60),
+    (1.0, 0.30, 0.0), (0.5, 0.0, 0.0),
 )
 SCRIPT_S = sum(d for d, _, _ in SCRIPT)
 
@@ -198,22 +202,27 @@ def path_apart_m(a: np.ndarray, b: np.ndarray) -> float:
 
 def test_the_script_moves_the_robot(hil: Hil) -> None:
     # Otherwise the comparisons below would hold for a robot that never moved.
-    assert hil.direct.distance_m()[0] > 1.2  # 0.6 + 0.3 + 0.45 m of straight and arc
-    assert hil.result.distance_m()[0] > 1.2
+    assert hil.direct.distance_m()[0] > 0.8  # 0.45 + 0.24 + 0.3 m of straight and arc
+    assert hil.result.distance_m()[0] > 0.8
 
 
 # Timing tolerance. Under HIL a command reaches the world through the driver's reader thread
-# (≤ 20 ms), the pty, and the fake's thread (≤ 20 ms), then waits for the next world tick, so
-# each change of the script takes effect zero, one or two ticks away from the lockstep run's
-# (wall-clock jitter on a shared machine). A change Δv late by a tick moves the robot by
-# |Δv|·0.1 s ≤ 0.03 m and turns it by |Δω|·0.1 s ≤ 0.06 rad, which then bends the rest of the
-# path (≤ 0.45 m) by ≤ 0.03 m. Five changes, one tick each, bound the error by ~0.1 m and
-# 0.1 rad; the same offset for every change (the common case) gives almost none.
-TIMING_M, TIMING_RAD = 0.10, 0.10
+# (≤ 20 ms), the pty and the fake's thread (≤ 20 ms), then waits for the next world tick. The
+# controller and the world both tick at 10 Hz on wall time, so every change of the script
+# normally takes effect the same number of ticks after the lockstep run's, and a robot that
+# starts from rest then drives the very same path (measured: bit-identical on an idle machine).
+# Jitter on a loaded machine can make one change take effect a tick earlier or later than its
+# neighbours: the segment before it gains a tick and the one after loses one, so the robot
+# turns |Δω|·0.1 s more or less (≤ 0.095 rad, at the arc → spin change, 0.39 → −0.56 rad/s)
+# and moves |Δv|·0.1 s (≤ 0.03 m), and the heading error bends the rest of the path (≤ 0.3 m)
+# by ≤ 0.03 m. The tolerances allow one such slip in heading and two in position. (Measured
+# with two CPU hogs beside the test: 0 in one run, 0.062 m and 0.056 rad in another.)
+TIMING_M, TIMING_RAD = 0.12, 0.15
 # The quantisation of the p2os units on top: whole °/s and 20 mm/s wheel steps make the arc
-# 0.19 m/s, 0.39 rad/s instead of 0.20, 0.40 and the spin 0.56 rad/s instead of 0.60 — 0.04
-# rad of heading after the spin, a few cm of position by the end.
-QUANTISATION_M, QUANTISATION_RAD = 0.06, 0.06
+# 0.19 m/s, 0.39 rad/s instead of 0.20, 0.40 and the spin 0.56 rad/s instead of 0.60 — 0.03
+# rad of heading after the spin, a few cm of position by the end (measured: 0.012 m, 0.022
+# rad).
+QUANTISATION_M, QUANTISATION_RAD = 0.05, 0.05
 
 
 def test_the_robot_ends_where_the_same_drives_take_it_without_the_devices(hil: Hil) -> None:
@@ -288,9 +297,9 @@ def test_the_links_were_clean(hil: Hil) -> None:
 
 def test_a_controller_that_goes_quiet_is_stopped_by_the_p2os_watchdog(world: Path) -> None:
     seen = SimSeen()
-    quiet = factory(stop_after_s=1.0)
+    quiet = factory(stop_after_s=0.5)
     with HilRig(world, seed=3, robots=["driven"], on_sim_step=seen) as rig:
-        result = rig.run(rig.build_controllers(quiet), duration_s=2.2)
+        result = rig.run(rig.build_controllers(quiet), duration_s=1.6)
     last_command = quiet.made[0].last_command_wall
     assert last_command is not None
     with seen.lock:
@@ -341,3 +350,22 @@ def test_ctrl_c_stops_the_simulated_robot_and_closes_every_link(world: Path) -> 
         assert all(t is not None and t.is_alive() for t in threads)
     assert not any(t.is_alive() for t in threads if t is not None)
     assert not rig.sim.active
+
+
+def test_pshal_hil_prints_the_fakes_endpoints_and_the_comparison(
+        world: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser()
+    cmd_hil.register(parser.add_subparsers())
+    saved = tmp_path / "fleet.yaml"
+    args = parser.parse_args(["hil", str(world), "--robots", "driven", "--duration", "0.5",
+                              "--write-robot-file", str(saved)])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    fleet = yaml.safe_load(saved.read_text(encoding="utf-8"))
+    (robot,) = fleet["robots"]
+    devices = robot["devices"]
+    assert (f"driven: fake P2OS robot on {devices['position2d:0']['port']}, fake SICK LMS200 on "
+            f"{devices['laser:0']['port']}, fake ACTS server on 127.0.0.1:"
+            f"{devices['blobfinder:0']['port']}") in out
+    assert "vs directly on the simulator" in out
+    assert re.search(r"│\s+driven\s+│", out)
