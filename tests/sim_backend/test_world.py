@@ -301,3 +301,30 @@ def test_many_worlds_can_be_made_and_closed_in_one_process() -> None:
         with running(backend):
             backend.step()
     assert backend.clock.now() == pytest.approx(0.1)
+
+
+@pytest.mark.slow
+def test_runs_are_identical_across_processes_and_hash_seeds() -> None:
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import hashlib, math\n"
+        "from sim_backend.world import SimBackend\n"
+        "b = SimBackend.from_file(None, seed=3)\n"
+        "for k in range(100):\n"
+        "    for i, r in enumerate(b.robots):\n"
+        "        r.position2d().set_cmd_vel(0.5 * math.cos(0.05 * k + i),"
+        " 1.2 * math.sin(0.1 * k - i))\n"
+        "    b.step()\n"
+        "data = b.truth_poses().tobytes() + b.odometry.pose.tobytes()\n"
+        "print(hashlib.sha256(data).hexdigest())\n"
+    )
+    digests = {
+        subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       check=True, env={**os.environ, "PYTHONHASHSEED": str(h)}
+                       ).stdout.split()[-1]
+        for h in (1, 2)
+    }
+    assert len(digests) == 1
