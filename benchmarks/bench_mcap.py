@@ -53,6 +53,7 @@ MODES: dict[str, dict[str, Any] | None] = {
     "off": None,
     "default (on read, views 2 Hz)": {},
     "on read, no views": {"foxglove": False},
+    "on read, no views, writer inline": {"foxglove": False, "background_writer": False},
     "complete, views 2 Hz": {"complete": True},
     "complete, views every tick": {"complete": True, "foxglove_hz": None},
 }
@@ -210,6 +211,7 @@ def main() -> None:
     with TemporaryDirectory() as tmp:
         logs = bench_recording(args.ticks, args.repeats, Path(tmp))
         bench_replay(logs["reads-all: complete, views every tick"])
+        bench_replay(logs["transport: default (on read, views 2 Hz)"])
 
 
 if __name__ == "__main__":

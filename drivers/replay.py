@@ -238,6 +238,7 @@ class ReplayBackend:
         self._exhausted = False
         self._state = "unconfigured"
         self._wall0: float | None = None
+        self._sample_time: float | None = None
         self._log0 = 0.0
         backend_meta = self.log.metadata.get("pshal.backend", {})
         self._dt_s = float(ls.loads(backend_meta["dt_s"])) if backend_meta.get(
@@ -272,7 +273,8 @@ class ReplayBackend:
             raise LogError(f"replay of {str(self.path)!r} is closed")
         if self._state == "unconfigured":
             # what the recorder saw before the first tick (e.g. samples right after configure)
-            while (item := self._peek()) is not None and not self._is_tick(item[0]):
+            while (self._has_ticks and (item := self._peek()) is not None
+                   and not self._is_tick(item[0])):
                 self._apply(*self._take())
             self._state = "configured"
 
@@ -307,8 +309,13 @@ class ReplayBackend:
         else:
             target = first[1].publish_time
             self._clock.t = target / 1e9
+            self._sample_time = None
             while (item := self._peek()) is not None and item[1].publish_time <= target:
                 self._apply(*self._take())
+            # ns lose the last bits of a float time; a sample observed at its own timestamp
+            # carries the exact value
+            if self._sample_time is not None and ls.to_ns(self._sample_time) == target:
+                self._clock.t = self._sample_time
         self.ticks += 1
         self._pace()
 
@@ -362,7 +369,8 @@ class ReplayBackend:
 
                 def show(message: Message, device: _Device = device,
                          decode: Callable[[bytes], Any] = decode) -> None:
-                    device.sample = decode(message.data)
+                    sample = device.sample = decode(message.data)
+                    self._sample_time = sample.timestamp
 
                 handlers[topic] = show
             for command in ls.COMMANDS:

@@ -83,7 +83,8 @@ class Recorder:
     ``foxglove_hz`` samples per second of log time per device (default 2 Hz: full-rate JSON
     scans would cost more than the simulation, see ``benchmarks/bench_mcap.py``);
     ``foxglove_hz=None`` writes a view of every sample, ``foxglove=False`` no views and no
-    scene. The exact pshal channels always get every sample.
+    scene. The exact pshal channels always get every sample. ``background_writer`` compresses
+    and writes closed chunks in a worker thread (see :mod:`hal.mcapwrite`).
     """
 
     def __init__(
@@ -95,6 +96,7 @@ class Recorder:
         chunk_size: int = 1 << 20,
         foxglove: bool = True,
         foxglove_hz: float | None = 2.0,
+        background_writer: bool = True,
     ) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
@@ -111,7 +113,8 @@ class Recorder:
         except OSError as exc:
             raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
         self._writer = FastWriter(self._file, profile=ls.PROFILE,
-                                  library=f"pshal/{pshal_version()}", chunk_size=chunk_size)
+                                  library=f"pshal/{pshal_version()}", chunk_size=chunk_size,
+                                  background=background_writer)
         self._lock = threading.Lock()
         self._main_thread = threading.main_thread().ident
         self._depth = 0                      # main-thread critical sections in progress
@@ -736,6 +739,7 @@ def record_backend(
     foxglove: bool = True,
     foxglove_hz: float | None = 2.0,
     flush_interval_s: float = 0.5,
+    background_writer: bool = True,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
@@ -746,7 +750,7 @@ def record_backend(
     (:meth:`SceneDescription.from_backend`: the simulator's arena and beacons). Closing the
     returned backend closes the log."""
     recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
-                        flush_interval_s=flush_interval_s)
+                        flush_interval_s=flush_interval_s, background_writer=background_writer)
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),

@@ -250,3 +250,25 @@ def test_a_wall_clock_run_replays_in_lockstep_with_the_same_commands(tmp_path: P
     replayed = replay(tmp_path / "hw.mcap")
     assert replayed.ticks == 15
     assert compare_commands(replayed.logged_commands, replayed.commands) is None
+
+
+def test_a_log_without_ticks_steps_once_per_observation_time(tmp_path: Path) -> None:
+    world = FakeWorld(1, seed=2)
+    world.configure()
+    with Recorder(tmp_path / "bare.mcap", {"seed": 2}) as recorder:
+        robot = record_robot(world.robots[0], recorder, clock=world.clock)
+        for _ in range(4):
+            world.step()
+            robot.laser().latest()
+            robot.position2d().set_cmd_vel(0.1, 0.0)
+    backend = ReplayBackend(tmp_path / "bare.mcap")
+    assert backend.tick_count is None
+    times = []
+    with running(backend):
+        while not backend.finished:
+            backend.step()
+            times.append(backend.clock.now())
+            scan = backend.robots[0].laser().latest()
+            assert scan is not None and scan.timestamp == backend.clock.now()
+    assert times == pytest.approx([0.1, 0.2, 0.3, 0.4])
+    assert [c.t for c in backend.logged_commands] == pytest.approx(times)
