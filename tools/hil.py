@@ -265,8 +265,10 @@ class HilResult(RunPaths):
 def choose_robots(sim: SimBackend, robots: int | Sequence[str]) -> list[int]:
     """Indices of the chosen robots: the first ``robots`` of the world, or those named."""
     names = [r.name for r in sim.robots]
+    if isinstance(robots, str):
+        robots = [robots]
     if isinstance(robots, int):
-        if not 1 <= robots <= len(names):
+        if isinstance(robots, bool) or not 1 <= robots <= len(names):
             raise ConfigError("--robots", "", robots,
                               f"between 1 and {len(names)} (the robots in world "
                               f"{sim.spec.name!r})")
@@ -413,6 +415,8 @@ class HilRig:
         controllers for ``duration_s`` of wall time. The drivers are deactivated and closed
         before this returns or raises."""
         assert self.sim is not None and self.backend is not None
+        if self._stepper is not None:
+            raise PshalError("a HIL rig runs once: its drivers are closed after the run")
         backend = self.backend
         stepper = _Stepper(self.sim, self.lock, self.indices, self.on_sim_step)
         self._stepper = stepper

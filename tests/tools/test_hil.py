@@ -25,13 +25,14 @@ import yaml
 from drivers.p2os.kinematics import speed_turn, vel2_wheels
 from drivers.p2os.params import ROBOT_PARAMS
 from drivers.p2os.protocol import Command as P2osCommand
+from hal.errors import ConfigError
 from hal.interfaces.blobfinder import Blob, BlobfinderData
 from hal.interfaces.fiducial import FiducialData
 from hal.interfaces.laser import LaserData
 from hal.robot import Robot
 from sim_backend.world import SimBackend
 from tools import cmd_hil
-from tools.hil import HilResult, HilRig, RunPaths, run_direct, run_hil
+from tools.hil import HilResult, HilRig, RunPaths, choose_robots, run_direct, run_hil
 
 TICK_S = 0.1
 
@@ -369,3 +370,16 @@ def test_pshal_hil_prints_the_fakes_endpoints_and_the_comparison(
             f"{devices['blobfinder:0']['port']}") in out
     assert "vs directly on the simulator" in out
     assert re.search(r"│\s+driven\s+│", out)
+
+
+@pytest.mark.parametrize(("robots", "chosen"), [(1, [0]), (2, [0, 1]), (["parked"], [1]),
+                                                ("parked", [1]), (["parked", "driven"], [1, 0])])
+def test_robots_are_chosen_by_count_or_by_name(world: Path, robots: Any,
+                                               chosen: list[int]) -> None:
+    assert choose_robots(SimBackend.from_file(world), robots) == chosen
+
+
+@pytest.mark.parametrize("robots", [0, 3, ["nobody"], ["driven", "driven"], []])
+def test_choosing_robots_the_world_does_not_have_names_them(world: Path, robots: Any) -> None:
+    with pytest.raises(ConfigError, match="--robots"):
+        choose_robots(SimBackend.from_file(world), robots)
