@@ -21,9 +21,16 @@ import numpy.typing as npt
 from hal.errors import CommandError
 from hal.geometry import Pose2d
 from hal.interfaces.comms import CommsMessage
+from sim_backend.devices import slot_builder
 from sim_backend.worldfile import CommsConfig
 
 F64 = npt.NDArray[np.float64]
+
+#: Up to this many (message, robot) pairs per tick, delivery is computed with plain floats.
+PYTHON_DELIVERY_PAIRS = 1024
+
+_message = slot_builder(CommsMessage)
+_pose = slot_builder(Pose2d)
 
 
 class CommsHub:
@@ -43,7 +50,7 @@ class CommsHub:
         self.delivered = 0
 
     def post(self, sender: int, payload: bytes) -> None:
-        if not isinstance(payload, bytes | bytearray | memoryview):
+        if not isinstance(payload, (bytes, bytearray, memoryview)):  # tuple: faster than a union
             raise CommandError(
                 f"comms:0 of robot {sender}: payload must be bytes; got {type(payload).__name__}")
         data = bytes(payload)
@@ -51,9 +58,8 @@ class CommsHub:
             raise CommandError(
                 f"comms:0 of robot {sender}: payload of {len(data)} bytes exceeds the "
                 f"{self.config.max_payload}-byte limit (comms.max_payload)")
-        x, y, yaw = self._truth()[sender].tolist()
-        yaw = (yaw + np.pi) % (2.0 * np.pi) - np.pi
-        self._pending.append((sender, CommsMessage(self._now(), sender, Pose2d(x, y, yaw), data)))
+        x, y, yaw = self._truth()[sender].tolist()  # yaw already wrapped
+        self._pending.append((sender, _message(self._now(), sender, _pose(x, y, yaw), data)))
         self.sent += 1
 
     def deliver(self) -> None:
@@ -62,19 +68,46 @@ class CommsHub:
         if not pending:
             return
         self._pending = []
-        pos = self._truth()[:, :2]
-        senders = np.fromiter((s for s, _ in pending), dtype=np.intp, count=len(pending))
-        diff = pos[None, :, :] - pos[senders][:, None, :]
-        reach = np.einsum("mnk,mnk->mn", diff, diff) <= self.config.radius ** 2
-        reach[np.arange(len(pending)), senders] = False
+        truth = self._truth()
+        if len(pending) * self.n <= PYTHON_DELIVERY_PAIRS:
+            pairs = self._pairs_python(pending, truth)
+        else:
+            pairs = self._pairs_numpy(pending, truth)
         inboxes, dropped, cap = self.inboxes, self.dropped, self.config.inbox_size
-        rows, cols = np.nonzero(reach)
-        for m, r in zip(rows.tolist(), cols.tolist(), strict=True):
+        for m, r in pairs:
             box = inboxes[r]
             if len(box) == cap:
                 dropped[r] += 1
             box.append(pending[m][1])
-        self.delivered += len(rows)
+        self.delivered += len(pairs)
+
+    def _pairs_python(self, pending: list[tuple[int, CommsMessage]], truth: F64
+                      ) -> list[tuple[int, int]]:
+        """(message, receiver) pairs in range, message order then robot order; plain floats
+        (cheaper than numpy for a few robots)."""
+        r2 = self.config.radius ** 2
+        xy = truth[:, :2].tolist()
+        out = []
+        for m, (sender, msg) in enumerate(pending):
+            sx, sy = msg.sender_pose.x, msg.sender_pose.y
+            for r, (x, y) in enumerate(xy):
+                dx, dy = x - sx, y - sy
+                if dx * dx + dy * dy <= r2 and r != sender:
+                    out.append((m, r))
+        return out
+
+    def _pairs_numpy(self, pending: list[tuple[int, CommsMessage]], truth: F64
+                     ) -> list[tuple[int, int]]:
+        """The same pairs as :meth:`_pairs_python`, for many messages and robots at once."""
+        pos = truth[:, :2]
+        senders = np.fromiter((s for s, _ in pending), dtype=np.intp, count=len(pending))
+        origin = np.array([(msg.sender_pose.x, msg.sender_pose.y) for _, msg in pending])
+        dx = pos[None, :, 0] - origin[:, None, 0]
+        dy = pos[None, :, 1] - origin[:, None, 1]
+        reach = dx * dx + dy * dy <= self.config.radius ** 2
+        reach[np.arange(len(pending)), senders] = False
+        rows, cols = np.nonzero(reach)
+        return list(zip(rows.tolist(), cols.tolist(), strict=True))
 
     def clear(self) -> None:
         self._pending.clear()

@@ -122,3 +122,22 @@ def test_everyone_in_range_hears_a_broadcast(sim) -> None:
     backend.step()
     heard = [len(r.comms().receive()) for r in backend.robots]
     assert heard == [1, 1, 0, 1, 1]
+
+
+def test_small_and_large_delivery_paths_agree() -> None:
+    import numpy as np
+
+    from sim_backend.comms import CommsHub
+    from sim_backend.worldfile import CommsConfig
+
+    rng = np.random.default_rng(5)
+    truth = np.column_stack([rng.uniform(-4, 4, 40), rng.uniform(-3, 3, 40), np.zeros(40)])
+    truth[1, :2] = truth[0, :2] + (2.0, 0.0)  # exactly at the radius: delivered
+    hub = CommsHub(CommsConfig(radius=2.0, inbox_size=1000), 40, lambda: truth, lambda: 0.0)
+    for sender in [*rng.integers(0, 40, 30).tolist(), 0]:
+        hub.post(sender, b"m")
+    pending = list(hub._pending)
+    small = hub._pairs_python(pending, truth)
+    large = hub._pairs_numpy(pending, truth)
+    assert small == large
+    assert (len(pending) - 1, 1) in small
