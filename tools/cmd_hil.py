@@ -45,6 +45,10 @@ def register(sub: Any) -> None:
                    help="also save the generated fleet file (its ports exist only during the run)")
     p.add_argument("--no-direct", action="store_true",
                    help="skip the comparison run directly on the simulator")
+    p.add_argument("--serve", action="store_true",
+                   help="only run the world behind the fakes (for --duration, or until Ctrl-C "
+                        "with --duration 0): drive them from another process with "
+                        "pshal run --robot on the --write-robot-file")
     p.set_defaults(func=run)
 
 
@@ -59,7 +63,7 @@ def parse_robots(text: str) -> int | list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.duration > 0:
+    if not args.duration > 0 and not (args.serve and args.duration == 0):
         raise ConfigError("--duration", "", args.duration, "a positive number of seconds")
     robots = parse_robots(args.robots)
     options = session.load_options(args.options, args.overrides)
@@ -71,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
         if args.write_robot_file:
             Path(args.write_robot_file).write_text(rig.robot_file, encoding="utf-8")
             console.print(f"fleet file written to {args.write_robot_file}")
+        if args.serve:
+            return _serve(rig, args, console)
         controllers = rig.build_controllers(args.controller, options)
         console.print(f"running {args.controller!r} on {len(controllers)} robot(s) through the "
                       f"drivers for {args.duration:g} s; Ctrl-C stops the robots")
@@ -86,6 +92,23 @@ def run(args: argparse.Namespace) -> int:
     console.print(f"{result.controller_ticks} controller steps in {result.wall_s:.1f} s, "
                   f"{result.overruns} overrun(s); world: {len(result.times_s) - 1} ticks, "
                   f"{result.late_ticks} dropped; robots stopped")
+    return 0
+
+
+def _serve(rig: HilRig, args: argparse.Namespace, console: Console) -> int:
+    how_long = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
+    file = args.write_robot_file or "FILE (see --write-robot-file)"
+    console.print(f"serving the world behind the fakes {how_long}; drive it with: "
+                  f"pshal run --robot {file}")
+    try:
+        paths = rig.serve(duration_s=args.duration or None)
+    except KeyboardInterrupt:
+        console.print("stopped")
+        return 0
+    distance = paths.distance_m()
+    for i, robot in enumerate(paths.robots):
+        console.print(f"{robot}: {distance[i]:.2f} m driven, ended at "
+                      f"{_pose(paths.final_poses[i])}")
     return 0
 
 

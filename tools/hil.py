@@ -447,6 +447,30 @@ class HilRig:
             wall_s=wall,
         )
 
+    def serve(self, duration_s: float | None = None,
+              stop: threading.Event | None = None) -> RunPaths:
+        """Step the world at real time behind the fakes without driving anything here, until
+        ``duration_s`` passes, ``stop`` is set or Ctrl-C: for drivers in another process,
+        e.g. ``pshal run --robot FILE`` on :attr:`robot_file` saved to FILE."""
+        assert self.sim is not None
+        if self._stepper is not None:
+            raise PshalError("a HIL rig runs once")
+        stepper = _Stepper(self.sim, self.lock, self.indices, self.on_sim_step)
+        self._stepper = stepper
+        stop = stop or threading.Event()
+        deadline = None if duration_s is None else time.monotonic() + duration_s
+        stepper.start()
+        try:
+            while not stop.wait(0.2 if deadline is None
+                                else max(0.0, min(0.2, deadline - time.monotonic()))):
+                stepper.check()
+                if deadline is not None and time.monotonic() >= deadline:
+                    break
+        finally:
+            stepper.stop()
+        return RunPaths(tuple(e.robot for e in self.endpoints), np.array(stepper.times_s),
+                        np.array(stepper.poses).reshape(-1, len(self.indices), 3))
+
     def _traffic(self) -> tuple[DeviceTraffic, ...]:
         assert self.backend is not None
         out = []

@@ -383,3 +383,16 @@ def test_robots_are_chosen_by_count_or_by_name(world: Path, robots: Any,
 def test_choosing_robots_the_world_does_not_have_names_them(world: Path, robots: Any) -> None:
     with pytest.raises(ConfigError, match="--robots"):
         choose_robots(SimBackend.from_file(world), robots)
+
+
+def test_serving_steps_the_world_at_real_time_behind_the_fakes(world: Path) -> None:
+    with HilRig(world, seed=3, robots=["driven"]) as rig:
+        started = time.monotonic()
+        paths = rig.serve(duration_s=0.5)
+        took = time.monotonic() - started
+        (fake,) = rig.p2os_fakes
+        assert fake.thread is not None and fake.thread.is_alive()  # still there to be driven
+    ticks = len(paths.times_s) - 1
+    assert 0.5 <= took < 1.5
+    assert 3 <= ticks <= 6  # 100 ms ticks: never faster than real time, late under load
+    assert paths.distance_m()[0] == 0.0
