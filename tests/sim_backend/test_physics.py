@@ -239,3 +239,20 @@ def test_random_driving_never_leaves_the_arena_or_overlaps_robots() -> None:
             assert np.all(np.abs(corners[..., 1]) < 3.0 + 0.03)
             gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
             assert np.all(gaps[np.triu_indices(5, 1)] > 0.38 - 0.05)  # never deeply inside
+
+
+def test_beacons_are_obstacles(sim) -> None:
+    beacons = [{"name": "post", "id": 1, "pose": [1.0, 0.0], "size": 0.2}]
+    backend = sim(beacons=beacons)
+    backend.robots[0].position2d().set_cmd_vel(0.5, 0.0)
+    run(backend, 3 * ONE_SECOND)
+    front = backend.truth_poses()[0, 0] + 0.18
+    assert 0.9 - 0.01 < front < 0.9 + 0.005  # the post's near face is at x = 0.9
+    assert backend.robots[0].position2d().latest().stall
+
+
+def test_extra_walls_are_obstacles(sim) -> None:
+    backend = sim(walls=[[[1.0, -1.0], [1.0, 1.0]]])
+    backend.robots[0].position2d().set_cmd_vel(0.5, 0.0)
+    run(backend, 3 * ONE_SECOND)
+    assert backend.truth_poses()[0, 0] + 0.18 < 1.005
