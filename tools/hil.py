@@ -30,6 +30,9 @@ the rest (counted in ``HilResult.late_ticks``): a world never runs faster than r
 
 **Robots that are not chosen** stay in the world as parked obstacles (motors on, no commands).
 
+**Serving.** :meth:`HilRig.serve` only steps the world behind the fakes, for drivers in another
+process: save :attr:`HilRig.robot_file` and run ``pshal run --robot FILE`` against it.
+
 **Stopping.** Whatever happens — the duration ends, a controller or driver raises, Ctrl-C —
 the drivers are deactivated (motors off, zero velocity) and closed, then the stepping thread
 and the fakes stop and the world is closed (which zeroes every command).
