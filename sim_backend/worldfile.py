@@ -237,10 +237,11 @@ def parse_world(node: ConfigNode) -> WorldSpec:
     if not robot_nodes:
         raise node.error([], "at least one robot", "robots")
     robots = tuple(_placement(r, i) for i, r in enumerate(robot_nodes))
-    names = [r.name for r in robots]
+    seen: set[str] = set()
     for i, r in enumerate(robots):
-        if names.index(r.name) != i:
+        if r.name in seen:
             raise robot_nodes[i].error(r.name, "a robot name not used before", "name")
+        seen.add(r.name)
 
     spec = WorldSpec(
         source=node.source, name=name, dt_s=interval_ms / 1000.0, physics_substeps=substeps,
