@@ -8,8 +8,9 @@ Every robot gets a scripted command each tick (drive and turn, varying) and ever
 The time of reading samples is reported as "samples"; "other" is what the backend's own
 sections do not account for. Wall-clock figures suffer on a shared machine (another process
 holding the core stretches them); the CPU-time figures (``time.process_time``) count only this
-process's own work and are the fairer "one core" measure there. Compare ratios measured in one
-run.
+process's own work and are the fairer "one core" measure there, and the fastest batch of
+``BATCH`` ticks (like ``timeit``'s best-of) estimates the speed of an unloaded core. Compare
+ratios measured in one run.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from typing import Any
 
 from sim_backend.bench import generated_world
 from sim_backend.world import TIMING_SECTIONS, SimBackend
+
+#: Ticks per timed batch; the fastest batch estimates the speed without interference.
+BATCH = 16
 
 
 def make_backend(n_robots: int, seed: int = 0) -> SimBackend:
@@ -62,10 +66,13 @@ def measure(backend: SimBackend, seconds: float = 3.0, read_samples: bool = True
     ticks = 0
     c0 = time.process_time()
     t0 = perf()
+    best = math.inf
     while perf() - t0 < seconds:
-        for _ in range(16):
+        b0 = perf()
+        for _ in range(BATCH):
             samples_s += tick(ticks)
             ticks += 1
+        best = min(best, (perf() - b0) / BATCH)
     wall = perf() - t0
     cpu = time.process_time() - c0
     sections = {k: backend.timing[k] - before[k] for k in TIMING_SECTIONS}
@@ -79,6 +86,8 @@ def measure(backend: SimBackend, seconds: float = 3.0, read_samples: bool = True
         "us_per_tick": 1e6 * wall / ticks,
         "cpu_real_time_factor": ticks * backend.dt_s / cpu,
         "cpu_us_per_tick": 1e6 * cpu / ticks,
+        "best_us_per_tick": 1e6 * best,
+        "best_real_time_factor": backend.dt_s / best,
         "us_per_tick_by_section": {k: 1e6 * v / ticks for k, v in sections.items()},
     }
 
@@ -96,7 +105,8 @@ def main() -> None:
         print(f"{n:4d} robots: {r['ticks_per_s']:9,.0f} ticks/s  {r['real_time_factor']:8,.1f}× "
               f"real time  {r['us_per_tick']:9,.0f} µs/tick (wall)  "
               f"{r['cpu_real_time_factor']:8,.1f}×  {r['cpu_us_per_tick']:9,.0f} µs/tick (CPU)  "
-              f"[wall µs: {parts}]")
+              f"{r['best_real_time_factor']:8,.1f}×  {r['best_us_per_tick']:9,.0f} µs/tick "
+              f"(best batch of {BATCH})\n      [wall µs: {parts}]")
 
 
 if __name__ == "__main__":
