@@ -183,23 +183,29 @@ def bench_encoders() -> None:
         print(f"{name:40s} {us:7.2f} µs  {len(fn()):6d} bytes")
 
 
-def bench_replay(path: Path) -> None:
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        start = time.perf_counter()
-        total = sum(1 for _ in reader.iter_messages(log_time_order=False))
-        raw = time.perf_counter() - start
-    backend = ReplayBackend(path)
-    backend.configure()
-    start = time.perf_counter()
-    while not backend.finished:
-        backend.step()
-    replay = time.perf_counter() - start
-    backend.close()
-    print(f"\n== replay of {path.name}: {total} messages, {backend.ticks} ticks ==")
-    print(f"mcap reader, undecoded   {total / raw:10.0f} messages/s")
-    print(f"ReplayBackend, decoded   {total / replay:10.0f} messages/s "
-          f"({backend.ticks / replay:.0f} ticks/s)")
+def bench_replay(path: Path, repeats: int = 3) -> None:
+    """Best of ``repeats`` (CPU time): the bare mcap reader, and a ReplayBackend stepping
+    through the whole log (decoding every pshal sample and command it serves)."""
+    raw_s = replay_s = 1e9
+    total = ticks = 0
+    for _ in range(repeats):
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            start = time.process_time()
+            total = sum(1 for _ in reader.iter_messages(log_time_order=False))
+            raw_s = min(raw_s, time.process_time() - start)
+        backend = ReplayBackend(path)
+        start = time.process_time()
+        backend.configure()
+        while not backend.finished:
+            backend.step()
+        replay_s = min(replay_s, time.process_time() - start)
+        ticks = backend.ticks
+        backend.close()
+    print(f"\n== replay of {path.name}: {total} messages, {ticks} ticks, best of {repeats} ==")
+    print(f"mcap.reader, undecoded       {total / raw_s:10.0f} messages/s")
+    print(f"ReplayBackend, decoded       {total / replay_s:10.0f} messages/s "
+          f"({ticks / replay_s:.0f} ticks/s)")
 
 
 def main() -> None:

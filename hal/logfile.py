@@ -41,6 +41,8 @@ from hal import logschema as ls
 from hal.errors import LogError
 
 MAGIC = b"\x89MCAP0\r\n"
+_RECORD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
 _ERRORS = (McapError, struct.error, ValueError, UnicodeDecodeError, zstandard.ZstdError,
            EOFError, IndexError, KeyError, OverflowError)
 
@@ -111,11 +113,45 @@ class PshalLog:
         return int(stats.channel_message_counts.get(channel.id, 0))
 
     def messages(self, topics: list[str] | None = None) -> Iterator[tuple[Channel, Message]]:
-        """Messages in file order (= the order the recorder observed them)."""
+        """Messages in file order (= the order the recorder observed them).
+
+        Reads the chunks the index lists and unpacks message records with ``struct``
+        directly (about ten times faster than ``mcap.reader``'s generic record parsing)."""
+        wanted = None if topics is None else {c.id for c in self.channels.values()
+                                                if c.topic in topics}
+        channels = self.channels
+        stream = self._stream
+        decompress = zstandard.ZstdDecompressor().decompress
+        unpack_record = _RECORD.unpack_from
+        unpack_message = _MESSAGE_HEAD.unpack_from
         try:
-            for _, channel, message in self.reader.iter_messages(topics=topics,
-                                                                 log_time_order=False):
-                yield channel, message
+            for ci in sorted(self.summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                stream.seek(ci.chunk_start_offset)
+                record = stream.read(ci.chunk_length)
+                chunk = Chunk.read(_stream(memoryview(record)[9:]))
+                if chunk.compression == "zstd":
+                    raw = decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+                elif chunk.compression == "":
+                    raw = chunk.data
+                elif chunk.compression == "lz4":
+                    import lz4.frame
+
+                    raw = lz4.frame.decompress(chunk.data)
+                else:
+                    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+                pos, end = 0, len(raw)
+                while pos < end:
+                    opcode, length = unpack_record(raw, pos)
+                    body = pos + 9
+                    pos = body + length
+                    if opcode != Opcode.MESSAGE:
+                        continue
+                    channel_id, sequence, log_time, publish_time = unpack_message(raw, body)
+                    if wanted is not None and channel_id not in wanted:
+                        continue
+                    yield channels[channel_id], Message(channel_id, log_time,
+                                                        raw[body + 22:pos], publish_time,
+                                                        sequence)
         except _ERRORS as exc:
             raise LogError(f"log {str(self.path)!r} is damaged: {exc}; try "
                            "'pshal log recover'") from None
