@@ -43,6 +43,8 @@ ANGLE_SLACK = 0.005
 NEAR_PI = 0.05
 #: |w × e| ≤ this × |e| (m) means the ray origin lies on the segment's line: edge-on, no hit.
 COLLINEAR_M = 1e-12
+#: Margin (m) by which both end points must lie beyond a fan's edge line to skip a segment.
+WEDGE_M = 1e-9
 
 
 def _jit(fn: Any) -> Any:
@@ -151,6 +153,39 @@ def gather(a: Any, b: Any, owner: Any, exclude: int, xmin: float, xmax: float, y
 
 
 @_jit
+def _sector_box(x: float, y: float, start: float, span: float, reach: float
+                ) -> tuple[float, float, float, float]:
+    """Bounding box of the fan's sector: apex (x, y), radius ``reach``, angles ``start`` to
+    ``start + span`` (widened by the angle slack); the whole square once the span nears 2π."""
+    if span >= 2.0 * math.pi - 4.0 * ANGLE_SLACK:
+        return x - reach, x + reach, y - reach, y + reach
+    lo = start - ANGLE_SLACK
+    hi = lo + span + 2.0 * ANGLE_SLACK
+    x0 = x + reach * math.cos(lo)
+    y0 = y + reach * math.sin(lo)
+    x1 = x + reach * math.cos(hi)
+    y1 = y + reach * math.sin(hi)
+    xmin = min(x, x0, x1)
+    xmax = max(x, x0, x1)
+    ymin = min(y, y0, y1)
+    ymax = max(y, y0, y1)
+    # The arc also reaches each axis direction k·π/2 that lies within the sector.
+    for k in range(4):
+        rel = (k * 0.5 * math.pi - lo) % (2.0 * math.pi)
+        if rel <= hi - lo:
+            if k == 0:
+                xmax = x + reach
+            elif k == 1:
+                ymax = y + reach
+            elif k == 2:
+                xmin = x - reach
+            else:
+                ymin = y - reach
+    margin = 1e-9 * (1.0 + reach)
+    return xmin - margin, xmax + margin, ymin - margin, ymax + margin
+
+
+@_jit
 def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: float,
         inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, th0: Any, rel_cos: Any,
         rel_sin: Any, step: float, max_range: float, exclude: Any, dist: Any, seg: Any) -> None:
@@ -163,6 +198,12 @@ def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: f
     two_pi = 2.0 * math.pi
     inv_step = 1.0 / step if step > 0.0 else 1.0
     turns = int((beams - 1) * step / two_pi) if step > 0.0 else 0
+    # A fan of at most π lies in the half-plane left of its first ray and in the one right of
+    # its last ray: a segment wholly beyond either line is skipped before any atan2.
+    span_all = (beams - 1) * step
+    wedge = span_all <= math.pi
+    end_c = math.cos(span_all)
+    end_s = math.sin(span_all)
     stamp = np.full(nseg, -1, dtype=np.int64)
     cand = np.empty(nseg, dtype=np.int64)
     for r in range(rows):
@@ -175,8 +216,9 @@ def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: f
             raise ValueError("cast_fan: origins and start angles must be finite")
         c0 = math.cos(th0[r])
         s0 = math.sin(th0[r])
-        ncand = gather(a, b, owner, exclude[r], x - max_range, x + max_range, y - max_range,
-                       y + max_range, gstart, gitems, gx0, gy0, inv_cell, nx, ny, stamp, r, cand)
+        xmin, xmax, ymin, ymax = _sector_box(x, y, th0[r], span_all, max_range)
+        ncand = gather(a, b, owner, exclude[r], xmin, xmax, ymin, ymax, gstart, gitems, gx0,
+                       gy0, inv_cell, nx, ny, stamp, r, cand)
         for q in range(ncand):
             s = cand[q]
             # Segment end points in the fan's frame (ray 0 along +x).
@@ -188,14 +230,18 @@ def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: f
             way = c0 * py - s0 * px
             wbx = c0 * qx + s0 * qy
             wby = c0 * qy - s0 * qx
+            if wedge and ((way < -WEDGE_M and wby < -WEDGE_M) or (
+                    end_c * way - end_s * wax > WEDGE_M
+                    and end_c * wby - end_s * wbx > WEDGE_M)):
+                continue
             ex = wbx - wax
             ey = wby - way
             wxe = wax * ey - way * ex
+            if wxe > 0.0 and owner[s] >= 0:
+                continue  # the far side of a robot's box: hidden behind its near sides
             elen = math.sqrt(ex * ex + ey * ey)
             if elen == 0.0 or abs(wxe) <= COLLINEAR_M * elen or abs(wxe) > max_range * elen:
                 continue
-            if wxe > 0.0 and owner[s] >= 0:
-                continue  # the far side of a robot's box: hidden behind its near sides
             fa = fast_atan2(way, wax)
             fb = fast_atan2(wby, wbx)
             d = fb - fa
@@ -305,6 +351,7 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, 
     two_pi = 2.0 * math.pi
     stamp = np.full(nseg, -1, dtype=np.int64)
     cand = np.empty(nseg, dtype=np.int64)
+    far2 = (range_max * (1.0 + 1e-9) + 1e-9) ** 2
     query = 0
     n = 0
     for r in range(rows):
@@ -313,6 +360,8 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, 
         for k in range(nb):
             dx = kx[k] - x
             dy = ky[k] - y
+            if dx * dx + dy * dy > far2:
+                continue  # clearly out of range: skip the hypot and atan2
             rr = math.hypot(dx, dy)
             bearing = (math.atan2(dy, dx) - heading[r] + math.pi) % two_pi - math.pi
             if not (range_min <= rr <= range_max and abs(bearing) <= half_fov):
@@ -361,13 +410,17 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, 
 
 
 @_jit
-def blob_runs(seg: Any, dist: Any, color: Any, channels: Any, out_row: Any, out_left: Any,
-              out_right: Any, out_range: Any, out_color: Any, out_id: Any) -> int:
+def blob_runs(seg: Any, dist: Any, color: Any, channels: Any, height: int, half_object: float,
+              px_per_rad: float, out: Any, out_range: Any) -> int:
     """Runs of one non-zero colour along each row of a right-to-left fan (``seg``, ``dist`` as
     :func:`fan` fills them; image column ``c`` is fan ray ``W - 1 - c``). A run's id is its
     colour's index in ``channels`` (runs of other colours are dropped; an empty ``channels``
-    keeps every colour with id 0). Writes one entry per run and returns how many."""
+    keeps every colour with id 0). Writes ``out[n] = (row, id, colour, left, right, top)`` and
+    ``out_range[n]`` (mean hit distance) per run and returns how many; ``top`` is
+    ``floor(height / 2 - atan(half_object / range) * px_per_rad + 1/2)`` clamped to
+    ``[0, (height - 1) // 2]``."""
     rows, width = seg.shape
+    lowest_top = (height - 1) // 2
     n = 0
     for r in range(rows):
         c = 0
@@ -391,12 +444,16 @@ def blob_runs(seg: Any, dist: Any, color: Any, channels: Any, out_row: Any, out_
                     cid = k
                     break
             if cid >= 0:
-                out_row[n] = r
-                out_left[n] = c
-                out_right[n] = end
-                out_range[n] = total / (end - c + 1)
-                out_color[n] = col
-                out_id[n] = cid
+                rng_m = total / (end - c + 1)
+                top = math.floor(0.5 * height - math.atan(half_object / rng_m) * px_per_rad
+                                 + 0.5)
+                out[n, 0] = r
+                out[n, 1] = cid
+                out[n, 2] = col
+                out[n, 3] = c
+                out[n, 4] = end
+                out[n, 5] = min(max(top, 0), lowest_top)
+                out_range[n] = rng_m
                 n += 1
             c = end + 1
     return n
@@ -462,7 +519,7 @@ def warm_up() -> None:
         fiducial(a, b, i4, i4, *grid, f8, f8, f8, i8, f8 + 1, f8.copy(), i8.copy(), 0.0, 5.0,
                  4.0, 1.0, 1e-6, i8.copy(), i8.copy(), f8.copy(), f8.copy())
     u4 = ro(np.zeros(1, dtype=np.uint32))
-    blob_runs(s, d, u4, u4, i8, i8, i8.copy(), f8, np.zeros(1, np.uint32), i8.copy())
+    blob_runs(s, d, u4, u4, 60, 0.15, 1.0, np.zeros((1, 6), np.int64), f8.copy())
     boxes(np.zeros((1, 3)), 0.2, 0.2, 0.0, np.zeros((4, 2)), np.zeros((4, 2)), 0)
     laser_readings(d, s, ro(np.zeros(1, dtype=np.uint8)), 1.0, np.zeros((1, 1), np.float32),
                    np.zeros((1, 1), np.uint8))

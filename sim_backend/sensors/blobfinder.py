@@ -112,31 +112,20 @@ def blobfinder_scans(
     step = spec.fov / w
     dist, seg = cast_fan(scene, origin, heading - spec.fov / 2 + step / 2, step, w, spec.range,
                          exclude_owner, kernel=kernel)
+    geometry = (spec.height, spec.object_height / 2, spec.height / spec.vertical_fov)
     if raycast.resolve_kernel(kernel) == "numba":
-        runs = _runs_compiled(seg, dist, scene.color, spec.channels)
+        runs, ranges = _runs_compiled(seg, dist, scene.color, spec.channels, *geometry)
     else:
-        runs = _runs_numpy(seg, dist, scene.color, spec.channels)
-    out: list[list[Blob]] = [[] for _ in range(n)]
-    rows, lefts, rights, ranges, colors, ids = runs
-    if rows.size == 0:
+        runs, ranges = _runs_numpy(seg, dist, scene.color, spec.channels, *geometry)
+    if not runs:
         return [()] * n
-    px_per_rad = spec.height / spec.vertical_fov
-    half_h = spec.height / 2
-    lowest_top = (spec.height - 1) // 2
-    half_obj = spec.object_height / 2
-    # Few blobs per tick: plain float arithmetic beats numpy's per-call overhead here.
-    for r, c0, c1, rng_m, color, cid in zip(rows.tolist(), lefts.tolist(), rights.tolist(),
-                                            ranges.tolist(), colors.tolist(), ids.tolist(),
-                                            strict=True):
-        half_px = math.atan(half_obj / rng_m) * px_per_rad
-        t = min(max(round(half_h - half_px), 0), lowest_top)
-        b = spec.height - 1 - t
+    out: list[list[Blob]] = [[] for _ in range(n)]
+    last_row = spec.height - 1
+    for (r, cid, color, c0, c1, t), rng_m in zip(runs, ranges, strict=True):
+        b = last_row - t
         out[r].append(_blob(cid, color, (c1 - c0 + 1) * (b - t + 1), (c0 + c1) // 2,
                             (t + b) // 2, c0, c1, t, b, rng_m))
     return [tuple(blobs) for blobs in out]
-
-
-Runs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 @functools.lru_cache(maxsize=32)
@@ -147,22 +136,20 @@ def _channel_array(channels: tuple[int, ...]) -> np.ndarray:
 
 
 def _runs_compiled(seg: np.ndarray, dist: np.ndarray, color: np.ndarray,
-                   channels: tuple[int, ...]) -> Runs:
-    size = seg.size
-    row = np.empty(size, dtype=np.int64)
-    left = np.empty(size, dtype=np.int64)
-    right = np.empty(size, dtype=np.int64)
-    rng_m = np.empty(size)
-    col = np.empty(size, dtype=np.uint32)
-    cid = np.empty(size, dtype=np.int64)
-    k = _compiled.blob_runs(seg, dist, color, _channel_array(channels), row, left, right, rng_m,
-                            col, cid)
-    return row[:k], left[:k], right[:k], rng_m[:k], col[:k], cid[:k]
+                   channels: tuple[int, ...], height: int, half_object: float,
+                   px_per_rad: float) -> tuple[list[list[int]], list[float]]:
+    runs = np.empty((seg.size, 6), dtype=np.int64)
+    ranges = np.empty(seg.size)
+    k = _compiled.blob_runs(seg, dist, color, _channel_array(channels), height, half_object,
+                            px_per_rad, runs, ranges)
+    return runs[:k].tolist(), ranges[:k].tolist()
 
 
 def _runs_numpy(seg: np.ndarray, dist: np.ndarray, color: np.ndarray,
-                channels: tuple[int, ...]) -> Runs:
-    """Row, first and last column, mean range, colour and id of every reported run."""
+                channels: tuple[int, ...], height: int, half_object: float,
+                px_per_rad: float) -> tuple[list[list[int]], list[float]]:
+    """``(row, id, colour, left, right, top)`` and mean range of every reported run, as
+    :func:`sim_backend.sensors._compiled.blob_runs` computes them."""
     w = seg.shape[1]
     dist = dist[:, ::-1]
     colors = np.append(color, np.uint32(0))[seg[:, ::-1]]
@@ -180,4 +167,7 @@ def _runs_numpy(seg: np.ndarray, dist: np.ndarray, color: np.ndarray,
     flat_d = np.where(seen, dist, 0.0).reshape(-1)
     csum = np.concatenate(([0.0], np.cumsum(flat_d)))
     mean_range = (csum[rs * w + ce + 1] - csum[rs * w + cs]) / (ce - cs + 1)
-    return rs, cs, ce, mean_range, colors[rs, cs], ids[rs, cs]
+    top = np.floor(0.5 * height - np.arctan(half_object / mean_range) * px_per_rad + 0.5)
+    top = np.clip(top, 0, (height - 1) // 2).astype(np.int64)
+    runs = np.column_stack((rs, ids[rs, cs], colors[rs, cs], cs, ce, top)).astype(np.int64)
+    return runs.tolist(), mean_range.tolist()
