@@ -22,6 +22,15 @@ One ``step()`` advances the simulated clock by ``interval_sim`` (100 ms by defau
 ``timing`` accumulates the wall seconds spent in each section ("physics", "scene", "laser",
 "blobfinder", "fiducial", "comms").
 
+**Frames.** ``position2d:0`` reports odometry in the world frame, starting at the robot's true
+start pose (zero odometry error ⇒ odometry = ground truth); ``groundtruth:0`` and
+:meth:`SimBackend.truth_poses` give the true pose (the wheel axle; the footprint's centre is
+``origin_x`` ahead of it, -4 cm on a Pioneer). The arena is centred on the origin.
+
+**Attributes** for tools that need the world's details: ``spec`` (the validated
+:class:`~.worldfile.WorldSpec`), ``sensing`` (the kernels' specs: ``laser_spec``, ``blob_spec``,
+``fiducial_spec``), ``seed``.
+
 **Stall.** A robot stalls in a tick when it is commanded to move (|vx| ≥ 1 mm/s or
 |va| ≥ 0.001 rad/s, motors on) and, along a commanded axis, its motion in the tick fell short of
 the expected motion by more than ``(1 − stall_ratio)`` of the commanded motion (stall_ratio
