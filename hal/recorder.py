@@ -34,6 +34,7 @@ import os
 import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -121,6 +122,7 @@ class Recorder:
         self._pending_signal: int | None = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
+        self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
         self._closed = False
         self._dirty = False
         self._last_flush = time.monotonic()
@@ -182,24 +184,45 @@ class Recorder:
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        """Append one message (already encoded for ``schema``) on ``topic``. The hot path,
-        hence inlined: a contextmanager here would cost more than the write itself."""
+        """Append one message (already encoded for ``schema``) on ``topic``.
+
+        The hot path: the message is only queued (a deque append is atomic, so no lock);
+        the queue is handed to the writer at every tick, every 512 messages and by every
+        flush, in order."""
+        if self._closed:
+            raise LogError(f"log {str(self.path)!r} is closed")
+        queue = self._queue
+        queue.append((topic, schema, payload, log_ns,
+                      log_ns if publish_ns is None else publish_ns, channel_metadata))
+        if len(queue) >= 512:
+            self.drain()
+
+    def _drain_locked(self) -> None:
+        queue, channels, add = self._queue, self._channels, self._writer.add_message
+        popleft = queue.popleft
+        n = 0
+        while queue:
+            topic, schema, payload, log_ns, publish_ns, meta = popleft()
+            channel_id = channels.get(topic)
+            if channel_id is None:
+                channel_id = self._channel(topic, schema, meta)
+            add(channel_id, log_ns, payload, publish_ns)
+            n += 1
+        if n:
+            self.messages += n
+            self._dirty = True
+        if self._dirty and _monotonic() - self._last_flush >= self.flush_interval_s:
+            self._flush_locked()
+
+    def drain(self) -> None:
+        """Hand the queued messages to the writer (and flush if the interval is over)."""
         main = _get_ident() == self._main_thread
         if main:
             self._depth += 1
         try:
             with self._lock:
-                if self._closed:
-                    raise LogError(f"log {str(self.path)!r} is closed")
-                channel_id = self._channels.get(topic)
-                if channel_id is None:
-                    channel_id = self._channel(topic, schema, channel_metadata)
-                self._writer.add_message(channel_id, log_ns, payload,
-                                         log_ns if publish_ns is None else publish_ns)
-                self.messages += 1
-                self._dirty = True
-                if _monotonic() - self._last_flush >= self.flush_interval_s:
-                    self._flush_locked()
+                if not self._closed:
+                    self._drain_locked()
         finally:
             if main:
                 self._leave(main)
@@ -215,6 +238,8 @@ class Recorder:
             self._writer.add_metadata(name, {str(k): _metadata_value(v) for k, v in data.items()})
 
     def _flush_locked(self) -> None:
+        if self._queue:
+            self._drain_locked()
         self._writer.flush()
         self._dirty = False
         self._last_flush = time.monotonic()
@@ -232,7 +257,7 @@ class Recorder:
     def _flush_loop(self) -> None:
         while not self._stop.wait(self.flush_interval_s / 4):
             with self._lock:
-                if (not self._closed and self._dirty
+                if (not self._closed and (self._dirty or self._queue)
                         and _monotonic() - self._last_flush >= self.flush_interval_s):
                     try:
                         self._flush_locked()
@@ -250,6 +275,7 @@ class Recorder:
                 return
             self._closed = True
             try:
+                self._drain_locked()
                 self._writer.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
@@ -279,6 +305,7 @@ class Recorder:
         self.now_ns = ns
         self.ticks += 1
         self.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+        self.drain()
 
     def decision(self, robot_name: str, t: float, **fields: Any) -> None:
         """Log one decision of ``robot_name``'s controller at ``t`` (s) on
