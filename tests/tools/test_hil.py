@@ -22,10 +22,11 @@ import numpy as np
 import pytest
 import yaml
 
-from drivers.p2os.kinematics import speed_turn, vel2_wheels
+from drivers.p2os.kinematics import inverse, speed_turn, vel2_wheels
 from drivers.p2os.params import ROBOT_PARAMS
 from drivers.p2os.protocol import Command as P2osCommand
 from hal.errors import ConfigError
+from hal.geometry import Pose2d
 from hal.interfaces.blobfinder import Blob, BlobfinderData
 from hal.interfaces.fiducial import FiducialData
 from hal.interfaces.laser import LaserData
@@ -82,6 +83,7 @@ class Received:
     scans: list[LaserData] = field(default_factory=list)
     blobs: list[BlobfinderData] = field(default_factory=list)
     fiducials: list[FiducialData] = field(default_factory=list)
+    poses: list[Pose2d] = field(default_factory=list)
 
 
 class Scripted:
@@ -114,8 +116,9 @@ class Scripted:
         self.position.set_cmd_vel(vx, va)
 
     def _keep_samples(self) -> None:
-        if not self.robot.has("laser:0"):
-            return
+        odometry = self.position.latest()
+        if odometry is not None:
+            self.got.poses.append(odometry.pose)
         scan = self.robot.laser().latest()
         if scan is not None and (not self.got.scans or self.got.scans[-1].id != scan.id):
             self.got.scans.append(scan)
@@ -145,6 +148,7 @@ class SimSeen:
     scans: list[LaserData] = field(default_factory=list)
     blobs: list[tuple[Blob, ...]] = field(default_factory=list)
     motion: list[tuple[float, float]] = field(default_factory=list)  # (wall s, true speed m/s)
+    odometry: list[Pose2d] = field(default_factory=list)  # the simulated odometry's pose
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __call__(self, sim: SimBackend) -> None:
@@ -158,6 +162,7 @@ class SimSeen:
                 self.blobs.append(blobs.blobs)
             if vx is not None:
                 self.motion.append((time.monotonic(), abs(vx.velocity.vx)))
+                self.odometry.append(vx.pose)
 
 
 @dataclass
@@ -263,6 +268,26 @@ def test_every_scan_the_controller_got_is_a_simulated_scan_to_the_millimetre(hil
         match = [np.abs(got - ranges).max() <= 0.0005 + 1e-6 and np.array_equal(
             scan.intensity, bits) for ranges, bits in simulated]
         assert any(match), f"scan {scan.id} matches no simulated scan"
+
+
+def test_the_odometry_the_controller_got_is_the_simulators_to_the_encoder_resolution(
+        hil: Hil) -> None:
+    # The p2os driver zeroes the odometry at start-up (SETO) while the robot stands where it
+    # started, so its poses are the simulated odometry's relative to its first pose, in P2OS
+    # units: 0.84 mm per count for x and y, 2π/4096 rad for the heading.
+    prm = ROBOT_PARAMS["p2dx"]
+    with hil.seen.lock:
+        start = inverse(hil.seen.odometry[0])
+        simulated = np.array([[p.x, p.y, p.yaw] for p in
+                              (start.compose(q) for q in hil.seen.odometry)])
+    assert np.ptp(simulated[:, 0]) > 0.5  # it drove
+    for pose in hil.got.poses:
+        dx = np.abs(simulated[:, 0] - pose.x)
+        dy = np.abs(simulated[:, 1] - pose.y)
+        dyaw = np.abs(np.remainder(simulated[:, 2] - pose.yaw + np.pi, 2 * np.pi) - np.pi)
+        close = ((dx <= prm.dist_conv / 2000 + 1e-9) & (dy <= prm.dist_conv / 2000 + 1e-9)
+                 & (dyaw <= prm.angle_conv / 2 + 1e-9))
+        assert close.any(), f"{pose} is no simulated odometry pose"
 
 
 def test_the_beacons_reflector_bits_reach_the_controller(hil: Hil) -> None:
