@@ -8,8 +8,9 @@ five robots. Each robot carries the default laser (361 beams, 8 m), blobfinder (
     python benchmarks/bench_sensors.py            # 5, 50, 500 robots
     python benchmarks/bench_sensors.py 5 --repeat 20 --kernel numba
 
-Times are process CPU time per call (best of the repeats), after a warm-up call that compiles
-or loads the numba kernels.
+Times are process CPU time per call (best of the repeats, all cases interleaved); "tick" is a
+whole tick of sensing: the scene plus the three sensors. The numba kernels are compiled (or
+loaded from their cache) before timing.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import sys
 import time
 import timeit
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -33,6 +35,7 @@ from sim_backend.sensors import (
     laser_scans,
     polyline_segments,
     static_geometry,
+    warm_up,
 )
 
 LENGTH, WIDTH, ORIGIN_X = 0.44, 0.38, -0.04
@@ -59,17 +62,22 @@ def world(n: int, seed: int = 1) -> tuple[object, np.ndarray, np.ndarray, np.nda
     return static, poses, beacon_xy, np.arange(1, k + 1)
 
 
-def best_us(fn: Callable[[], object], repeat: int) -> float:
-    """Best of ``repeat`` batches, in process CPU time: the machine is shared, and CPU time is
-    far less disturbed by other processes than wall time."""
-    timer = timeit.Timer(fn, timer=time.process_time)
-    number = 1
-    while True:
-        t = timer.timeit(number=number)
-        if t > 0.05 or number > 10_000:
-            break
-        number *= 4
-    return min(timer.repeat(number=number, repeat=repeat)) / number * 1e6
+def best_us(cases: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
+    """µs per call of each case: the best of ``repeat`` rounds, each round timing every case
+    once in turn (so a burst of load on the shared machine hits all cases alike), in process
+    CPU time, which other processes disturb far less than wall time."""
+    timers = {name: timeit.Timer(fn, timer=time.process_time) for name, fn in cases.items()}
+    number = {}
+    for name, timer in timers.items():
+        k = 1
+        while timer.timeit(number=k) < 0.02 and k < 10_000:
+            k *= 4
+        number[name] = k
+    best = dict.fromkeys(cases, math.inf)
+    for _ in range(repeat):
+        for name, timer in timers.items():
+            best[name] = min(best[name], timer.timeit(number=number[name]) / number[name])
+    return {name: t * 1e6 for name, t in best.items()}
 
 
 def bench(n: int, repeat: int, kernel: str) -> dict[str, float]:
@@ -77,20 +85,24 @@ def bench(n: int, repeat: int, kernel: str) -> dict[str, float]:
     exclude = np.arange(n, dtype=np.int32)
     laser, blob, fid = LaserSpec(), BlobfinderSpec(), FiducialSpec()
     scene = build_scene(static, poses, LENGTH, WIDTH, origin_x=ORIGIN_X)  # type: ignore[arg-type]
-    rng = np.random.default_rng(0)
+    k: Any = kernel
+
+    def tick() -> None:
+        sc = build_scene(static, poses, LENGTH, WIDTH, origin_x=ORIGIN_X)  # type: ignore[arg-type]
+        laser_scans(sc, poses, laser, exclude, kernel=k)
+        blobfinder_scans(sc, poses, blob, exclude, kernel=k)
+        fiducial_scans(sc, poses, fid, exclude, beacon_xy, beacon_ids, kernel=k)
+
     cases: dict[str, Callable[[], object]] = {
         "build_scene": lambda: build_scene(static, poses, LENGTH, WIDTH,  # type: ignore[arg-type]
                                            origin_x=ORIGIN_X),
-        "laser": lambda: laser_scans(scene, poses, laser, exclude, rng,
-                                     kernel=kernel),  # type: ignore[arg-type]
-        "blobfinder": lambda: blobfinder_scans(scene, poses, blob, exclude,
-                                               kernel=kernel),  # type: ignore[arg-type]
+        "laser": lambda: laser_scans(scene, poses, laser, exclude, kernel=k),
+        "blobfinder": lambda: blobfinder_scans(scene, poses, blob, exclude, kernel=k),
         "fiducial": lambda: fiducial_scans(scene, poses, fid, exclude, beacon_xy, beacon_ids,
-                                           kernel=kernel),  # type: ignore[arg-type]
+                                           kernel=k),
+        "tick": tick,
     }
-    out = {name: best_us(fn, repeat) for name, fn in cases.items()}
-    out["total"] = sum(out.values())
-    return out
+    return best_us(cases, repeat)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kernel", choices=["numba", "numpy", "both"], default="both")
     args = parser.parse_args(argv)
     kernels = ["numba", "numpy"] if args.kernel == "both" else [args.kernel]
-    names = ["build_scene", "laser", "blobfinder", "fiducial", "total"]
+    warm_up()
+    names = ["build_scene", "laser", "blobfinder", "fiducial", "tick"]
     print(f"{'kernel':>6} {'robots':>6} " + " ".join(f"{n:>11}" for n in names)
           + f"   (µs per call, best of {args.repeat})")
     for kernel in kernels:
@@ -109,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue  # minutes per call: ask for it explicitly
             r = bench(n, args.repeat, kernel)
             print(f"{kernel:>6} {n:>6} " + " ".join(f"{r[k]:>11.1f}" for k in names)
-                  + f"   {r['total'] / n:8.1f} µs/robot", flush=True)
+                  + f"   {r['tick'] / n:8.1f} µs/robot", flush=True)
     return 0
 
 
