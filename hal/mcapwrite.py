@@ -47,6 +47,7 @@ MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")          # opcode, length, channel, sequence, log, publish
 _CHUNK_HEAD = struct.Struct("<BQQQQI")       # opcode, length, start, end, size, crc
 _MESSAGE_OVERHEAD = _MESSAGE.size            # 31 bytes
+_pack_message = _MESSAGE.pack
 _U64 = struct.Struct("<Q")
 
 
@@ -158,23 +159,24 @@ class FastWriter:
                     publish_time: int) -> None:
         """Append one message to the open chunk (cut when it exceeds ``chunk_size``)."""
         n = len(data)
-        parts = self._parts
-        parts.append(_MESSAGE.pack(5, 22 + n, channel_id, 0, log_time, publish_time))
-        parts.append(data)
+        size = self._size
+        self._parts += (_pack_message(5, 22 + n, channel_id, 0, log_time, publish_time), data)
         index = self._index.get(channel_id)
         if index is None:
-            index = self._index[channel_id] = []
-        index.append(log_time)
-        index.append(self._size)
-        self._size += _MESSAGE_OVERHEAD + n
-        if self._chunk_messages == 0:
+            self._index[channel_id] = [log_time, size]
+        else:
+            index += (log_time, size)
+        size += _MESSAGE_OVERHEAD + n
+        self._size = size
+        if self._chunk_messages:
+            if log_time < self._chunk_start:
+                self._chunk_start = log_time
+            elif log_time > self._chunk_end:
+                self._chunk_end = log_time
+        else:
             self._chunk_start = self._chunk_end = log_time
-        elif log_time < self._chunk_start:
-            self._chunk_start = log_time
-        elif log_time > self._chunk_end:
-            self._chunk_end = log_time
         self._chunk_messages += 1
-        if self._size > self._chunk_size:
+        if size > self._chunk_size:
             self._finish_chunk()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
