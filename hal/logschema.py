@@ -30,11 +30,13 @@ replay uses to show the sample at the same tick. Commands carry the tick time in
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import math
 import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -248,17 +250,12 @@ FOXGLOVE_SCHEMAS = ("foxglove.LaserScan", "foxglove.PoseInFrame", "foxglove.Fram
                     "foxglove.SceneUpdate", "foxglove.Log")
 
 
+@functools.cache
 def foxglove_schema(name: str) -> bytes:
-    """The schema text stored for a Foxglove channel. Foxglove and Lichtblick recognise a
-    well-known schema by its *name* with JSON encoding; the text names where the full schema
-    is published (vendored in ``tests/data/foxglove`` for validation)."""
+    """The JSON schema stored for a Foxglove channel: Foxglove's published schema, shipped in
+    ``hal/foxglove_schemas`` (MIT, see the LICENSE there)."""
     short = name.split(".", 1)[1]
-    return json.dumps({
-        "title": name,
-        "$comment": "Foxglove well-known schema; full text: github.com/foxglove/foxglove-sdk "
-                    f"schemas/jsonschema/{short}.json (MIT)",
-        "type": "object",
-    }).encode()
+    return (resources.files("hal.foxglove_schemas") / f"{short}.json").read_bytes()
 
 
 # -- samples ↔ dicts --------------------------------------------------------------------------

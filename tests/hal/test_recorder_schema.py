@@ -142,3 +142,10 @@ def test_the_exact_laser_channel_declares_its_binary_layout() -> None:
     assert schema_encoding == message_encoding == "pshal-struct"
     assert b"float32 ranges" in text
     assert logschema.LASER_HEAD.size == 56
+
+
+def test_foxglove_channels_carry_foxglove_published_schemas() -> None:
+    for name in logschema.FOXGLOVE_SCHEMAS:
+        stored = json.loads(logschema.foxglove_schema(name))
+        vendored = json.loads((FOXGLOVE / f"{name.split('.')[1]}.json").read_text())
+        assert stored == vendored and stored["title"] == name
