@@ -66,8 +66,10 @@ class SteppedBackend(Backend, Protocol):
 @contextmanager
 def running(backend: Backend) -> Iterator[Backend]:
     """Configure and activate ``backend``; always deactivate and close it afterwards."""
-    backend.configure()
     try:
+        # configure inside the try: if a later driver fails to configure, the ones already
+        # open are still deactivated and closed.
+        backend.configure()
         backend.activate()
         yield backend
     finally:

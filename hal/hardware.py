@@ -37,6 +37,8 @@ log = structlog.get_logger(__name__)
 
 @runtime_checkable
 class Driver(Protocol):
+    address: str
+
     @property
     def device(self) -> Any:
         """The HAL device this driver provides (a Position2d, Laser, …)."""

@@ -17,6 +17,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "tools.cmd_run",
     "tools.cmd_bench",
     "tools.cmd_fake",
+    "tools.cmd_hil",
 )
 
 

@@ -132,3 +132,16 @@ def test_fixed_rate_runner_keeps_the_rate() -> None:
     elapsed = clock.now() - t0
     assert 0.18 <= elapsed < 0.6
     assert len(log) == 20
+
+
+def test_running_closes_what_was_opened_when_configure_fails() -> None:
+    backend = FakeBackend()
+
+    def fail() -> None:
+        backend.events.append("configure")
+        raise OSError("second port missing")
+
+    backend.configure = fail  # type: ignore[method-assign]
+    with pytest.raises(OSError), running(backend):
+        pass
+    assert backend.events == ["configure", "deactivate", "close"]
