@@ -665,6 +665,11 @@ class _TickClock:
     def now(self) -> float:
         return self.inner.now() if self.held is None else self.held
 
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
 
 class RecordingBackend:
     """A backend whose robots are recorded (see :func:`record_backend`). Everything else
@@ -742,6 +747,11 @@ class RecordingSteppedBackend(RecordingBackend):
     """A recorded :class:`~hal.backend.SteppedBackend`: each step is a tick."""
 
     inner: SteppedBackend
+
+    @property
+    def clock(self) -> Clock:
+        """The backend's own clock (it only moves in ``step``)."""
+        return self.inner.clock
 
     @property
     def dt_s(self) -> float:

@@ -241,3 +241,13 @@ def test_schema_names_tell_which_channels_are_exact(tmp_path: Path) -> None:
     assert by_topic["/r0/laser:0"] == "pshal.LaserData"
     assert by_topic["/r0/laser:0/scan"] == "foxglove.LaserScan"
     assert by_topic[logschema.TICK_TOPIC] == "pshal.Tick"
+
+
+def test_a_recording_backend_passes_the_backends_own_attributes_through(tmp_path: Path) -> None:
+    world = FakeWorld(1)
+    backend, _ = record_backend(world, tmp_path / "run.mcap", {})
+    with running(backend):
+        backend.step()
+        assert backend.clock.ticks == 1          # the simulator's clock, not a stand-in
+        assert backend.arena_size == world.arena_size
+        assert backend.steps == 1
