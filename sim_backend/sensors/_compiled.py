@@ -187,12 +187,12 @@ def _sector_box(x: float, y: float, start: float, span: float, reach: float
 
 @_jit
 def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: float,
-        inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, th0: Any, rel_cos: Any,
+        inv_cell: float, nx: int, ny: int, origin: Any, th0: Any, rel_cos: Any,
         rel_sin: Any, step: float, max_range: float, exclude: Any, dist: Any, seg: Any) -> None:
-    """Rays ``i`` of row ``r`` from ``(ox[r], oy[r])`` at ``th0[r] + i * step`` (``rel_cos[i]``,
+    """Rays ``i`` of row ``r`` from ``origin[r]`` at ``th0[r] + i * step`` (``rel_cos[i]``,
     ``rel_sin[i]`` = cos, sin of ``i * step``; ``step > 0`` or a single ray). Fills ``dist``
     (inf) and ``seg`` (-1) in place. ``gstart … ny`` is the grid (``nx = 0``: none)."""
-    rows = ox.shape[0]
+    rows = origin.shape[0]
     beams = rel_cos.shape[0]
     nseg = a.shape[0]
     two_pi = 2.0 * math.pi
@@ -210,8 +210,8 @@ def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: f
         for i in range(beams):
             dist[r, i] = np.inf
             seg[r, i] = -1
-        x = ox[r]
-        y = oy[r]
+        x = origin[r, 0]
+        y = origin[r, 1]
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th0[r])):
             raise ValueError("cast_fan: origins and start angles must be finite")
         c0 = math.cos(th0[r])
@@ -294,11 +294,11 @@ def fan(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: f
 
 @_jit
 def rays(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: float,
-         inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, cos_t: Any, sin_t: Any,
+         inv_cell: float, nx: int, ny: int, origin: Any, cos_t: Any, sin_t: Any,
          max_range: float, exclude: Any, dist: Any, seg: Any) -> None:
-    """Any rays: row ``r`` from ``(ox[r], oy[r])`` with directions ``(cos_t[r, j], sin_t[r, j])``.
+    """Any rays: row ``r`` from ``origin[r]`` with directions ``(cos_t[r, j], sin_t[r, j])``.
     Fills ``dist`` (inf) and ``seg`` (-1) in place."""
-    rows = ox.shape[0]
+    rows = origin.shape[0]
     beams = cos_t.shape[1]
     nseg = a.shape[0]
     stamp = np.full(nseg, -1, dtype=np.int64)
@@ -307,8 +307,8 @@ def rays(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: 
         for j in range(beams):
             dist[r, j] = np.inf
             seg[r, j] = -1
-        x = ox[r]
-        y = oy[r]
+        x = origin[r, 0]
+        y = origin[r, 1]
         ncand = gather(a, b, owner, exclude[r], x - max_range, x + max_range, y - max_range,
                        y + max_range, gstart, gitems, gx0, gy0, inv_cell, nx, ny, stamp, r, cand)
         for q in range(ncand):
@@ -338,15 +338,15 @@ def rays(a: Any, b: Any, owner: Any, gstart: Any, gitems: Any, gx0: float, gy0: 
 
 @_jit
 def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, gx0: float,
-             gy0: float, inv_cell: float, nx: int, ny: int, ox: Any, oy: Any, heading: Any,
-             exclude: Any, kx: Any, ky: Any, kid: Any, range_min: float, range_max: float,
-             range_max_id: float, half_fov: float, los_tol: float, out_row: Any, out_id: Any,
-             out_px: Any, out_py: Any) -> int:
+             gy0: float, inv_cell: float, nx: int, ny: int, origin: Any, heading: Any,
+             exclude: Any, kxy: Any, kid: Any, range_min: float, range_max: float,
+             range_max_id: float, half_fov: float, los_tol: float, out_int: Any, out_xy: Any
+             ) -> int:
     """Beacons seen by each row: range, fov and line of sight (see ``fiducial.py``). Writes one
-    entry per detection (row, reported id, position in the sensor frame), rows in order and
-    beacons in order within a row, and returns how many."""
-    rows = ox.shape[0]
-    nb = kx.shape[0]
+    entry per detection, ``out_int[n] = (row, reported id)`` and ``out_xy[n]`` its position in
+    the sensor frame, rows in order and beacons in order within a row; returns how many."""
+    rows = origin.shape[0]
+    nb = kxy.shape[0]
     nseg = a.shape[0]
     two_pi = 2.0 * math.pi
     stamp = np.full(nseg, -1, dtype=np.int64)
@@ -355,11 +355,13 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, 
     query = 0
     n = 0
     for r in range(rows):
-        x = ox[r]
-        y = oy[r]
+        x = origin[r, 0]
+        y = origin[r, 1]
         for k in range(nb):
-            dx = kx[k] - x
-            dy = ky[k] - y
+            bx = kxy[k, 0]
+            by = kxy[k, 1]
+            dx = bx - x
+            dy = by - y
             if dx * dx + dy * dy > far2:
                 continue  # clearly out of range: skip the hypot and atan2
             rr = math.hypot(dx, dy)
@@ -374,9 +376,9 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, 
                 best_s = -1
                 # Only hits before the beacon's centre matter: segments overlapping the box
                 # spanned by the ray from the sensor to the centre.
-                ncand = gather(a, b, owner, exclude[r], min(x, kx[k]) - los_tol,
-                               max(x, kx[k]) + los_tol, min(y, ky[k]) - los_tol,
-                               max(y, ky[k]) + los_tol, gstart, gitems, gx0, gy0, inv_cell,
+                ncand = gather(a, b, owner, exclude[r], min(x, bx) - los_tol,
+                               max(x, bx) + los_tol, min(y, by) - los_tol,
+                               max(y, by) + los_tol, gstart, gitems, gx0, gy0, inv_cell,
                                nx, ny, stamp, query, cand)
                 query += 1
                 for q in range(ncand):
@@ -401,10 +403,10 @@ def fiducial(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any, 
                     best_s = s
                 visible = best_s < 0 or beacon[best_s] == k or best >= rr - los_tol
             if visible:
-                out_row[n] = r
-                out_id[n] = kid[k] if rr < range_max_id else -1
-                out_px[n] = rr * math.cos(bearing)
-                out_py[n] = rr * math.sin(bearing)
+                out_int[n, 0] = r
+                out_int[n, 1] = kid[k] if rr < range_max_id else -1
+                out_xy[n, 0] = rr * math.cos(bearing)
+                out_xy[n, 1] = rr * math.sin(bearing)
                 n += 1
     return n
 
@@ -514,10 +516,11 @@ def warm_up() -> None:
     s = np.zeros((1, 1), dtype=np.int64)
     gs, gi = build_grid(a, b, 0.0, 0.0, 1.0, 1, 1)
     for grid in ((gs, gi, 0.0, 0.0, 1.0, 1, 1), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
-        fan(a, b, i4, *grid, f8, f8, f8, ro(f8 + 1), ro(f8.copy()), 0.1, 1.0, i8, d, s)
-        rays(a, b, i4, *grid, f8, f8, d + 1, d.copy(), 1.0, i8, d, s)
-        fiducial(a, b, i4, i4, *grid, f8, f8, f8, i8, f8 + 1, f8.copy(), i8.copy(), 0.0, 5.0,
-                 4.0, 1.0, 1e-6, i8.copy(), i8.copy(), f8.copy(), f8.copy())
+        xy = np.zeros((1, 2))
+        fan(a, b, i4, *grid, xy, f8, ro(f8 + 1), ro(f8.copy()), 0.1, 1.0, i8, d, s)
+        rays(a, b, i4, *grid, xy, d + 1, d.copy(), 1.0, i8, d, s)
+        fiducial(a, b, i4, i4, *grid, xy, f8, i8, xy + 1, i8.copy(), 0.0, 5.0, 4.0, 1.0, 1e-6,
+                 np.zeros((1, 2), np.int64), xy.copy())
     u4 = ro(np.zeros(1, dtype=np.uint32))
     blob_runs(s, d, u4, u4, 60, 0.15, 1.0, np.zeros((1, 6), np.int64), f8.copy())
     boxes(np.zeros((1, 3)), 0.2, 0.2, 0.0, np.zeros((4, 2)), np.zeros((4, 2)), 0)

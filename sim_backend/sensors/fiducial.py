@@ -69,8 +69,8 @@ def fiducial_scans(
     """The beacons each robot's sensor detects; one tuple per robot, in beacon order."""
     origin, heading = sensor_poses(robot_poses, spec.pose_x, 0.0, spec.pose_yaw)
     n = origin.shape[0]
-    xy = np.asarray(beacon_xy, dtype=np.float64).reshape(-1, 2)
-    ids = np.asarray(beacon_ids, dtype=np.int64).reshape(-1)
+    xy = np.ascontiguousarray(beacon_xy, dtype=np.float64).reshape(-1, 2)
+    ids = np.ascontiguousarray(beacon_ids, dtype=np.int64).reshape(-1)
     if ids.shape[0] != xy.shape[0]:
         raise ValueError(f"fiducial_scans: {xy.shape[0]} beacon positions but {ids.shape[0]} "
                          "beacon ids; expected one id per beacon")
@@ -82,27 +82,25 @@ def fiducial_scans(
         return [()] * n
     if raycast.resolve_kernel(kernel) == "numba":
         cap = n * xy.shape[0]
-        rows = np.empty(cap, dtype=np.int64)
-        known = np.empty(cap, dtype=np.int64)
-        px = np.empty(cap)
-        py = np.empty(cap)
+        found = np.empty((cap, 2), dtype=np.int64)
+        where = np.empty((cap, 2))
         count = _compiled.fiducial(
-            scene.a, scene.b, scene.owner, scene.beacon, *raycast.scene_grid(scene),
-            np.ascontiguousarray(origin[:, 0]),
-            np.ascontiguousarray(origin[:, 1]), heading, exclude, np.ascontiguousarray(xy[:, 0]),
-            np.ascontiguousarray(xy[:, 1]), ids, float(spec.range_min), float(spec.range_max),
-            float(spec.range_max_id), spec.fov / 2, LOS_TOLERANCE_M, rows, known, px, py)
-        rows, known, px, py = rows[:count], known[:count], px[:count], py[:count]
+            scene.a, scene.b, scene.owner, scene.beacon, *raycast.scene_grid(scene), origin,
+            heading, raycast.kernel_array(exclude), raycast.kernel_array(xy),
+            raycast.kernel_array(ids), float(spec.range_min), float(spec.range_max),
+            float(spec.range_max_id), spec.fov / 2, LOS_TOLERANCE_M, found, where)
+        rows_ids = found[:count].tolist()
+        positions = where[:count].tolist()
     else:
         ri, ki, ranges, bearings = _visible_numpy(scene, origin, heading, exclude, xy, spec)
-        rows = ri
-        px, py = ranges * np.cos(bearings), ranges * np.sin(bearings)
         known = np.where(ranges < spec.range_max_id, ids[ki], -1)
+        rows_ids = np.column_stack((ri, known)).tolist()
+        positions = np.column_stack((ranges * np.cos(bearings),
+                                     ranges * np.sin(bearings))).tolist()
     out: list[list[FiducialItem]] = [[] for _ in range(n)]
     # What FiducialItem.from_polar(id, range, bearing, 0) builds, with one shared (immutable)
     # zero uncertainty instead of a new one per item.
-    for r, fid, x, y in zip(rows.tolist(), known.tolist(), px.tolist(), py.tolist(),
-                            strict=True):
+    for (r, fid), (x, y) in zip(rows_ids, positions, strict=True):
         out[r].append(_item(fid, _pose(x, y, 0.0, 0.0, 0.0, 0.0), _NO_UNCERTAINTY))
     return [tuple(items) for items in out]
 

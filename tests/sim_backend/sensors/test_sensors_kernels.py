@@ -176,6 +176,8 @@ beacons = np.array([[1.0, 1.0], [-2.0, 0.5]])
 static = static_geometry(walls, beacons, beacon_size=0.15, beacon_reflect=1)
 poses = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, -1.0], [-3.0, -2.0, 2.0]])
 exclude = np.arange(3, dtype=np.int32)
+for frozen in (poses, exclude, beacons):  # read-only inputs must not need another compile
+    frozen.setflags(write=False)
 for grid_from in (10**9, 1):
     raycast.GRID_MIN_SEGMENTS = grid_from
     scene = build_scene(static, poses, 0.44, 0.38, origin_x=-0.04)
