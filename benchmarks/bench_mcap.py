@@ -53,7 +53,7 @@ MODES: dict[str, dict[str, Any] | None] = {
     "off": None,
     "default (on read, views 2 Hz)": {},
     "on read, no views": {"foxglove": False},
-    "on read, no views, writer inline": {"foxglove": False, "background_writer": False},
+    "on read, no views, writer thread": {"foxglove": False, "background_writer": True},
     "complete, views 2 Hz": {"complete": True},
     "complete, views every tick": {"complete": True, "foxglove_hz": None},
 }

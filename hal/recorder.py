@@ -84,8 +84,10 @@ class Recorder:
     ``foxglove_hz`` samples per second of log time per device (default 2 Hz: full-rate JSON
     scans would cost more than the simulation, see ``benchmarks/bench_mcap.py``);
     ``foxglove_hz=None`` writes a view of every sample, ``foxglove=False`` no views and no
-    scene. The exact pshal channels always get every sample. ``background_writer`` compresses
-    and writes closed chunks in a worker thread (see :mod:`hal.mcapwrite`).
+    scene. The exact pshal channels always get every sample. ``background_writer=True``
+    compresses and writes closed chunks in a worker thread (see :mod:`hal.mcapwrite`); off by
+    default because on a busy machine the thread hand-over cost more than it saved
+    (``benchmarks/bench_mcap.py``).
     """
 
     def __init__(
@@ -97,7 +99,7 @@ class Recorder:
         chunk_size: int = 1 << 20,
         foxglove: bool = True,
         foxglove_hz: float | None = 2.0,
-        background_writer: bool = True,
+        background_writer: bool = False,
     ) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
@@ -569,7 +571,7 @@ class RecordedRobot(Robot):
     def _record_sample(self, device: _Recorded, sample: Any) -> None:
         rec = self.recorder
         t = sample.timestamp
-        ns = ls.to_ns(t)
+        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)   # to_ns raises if bad
         if self._clock is not None:
             seen = ls.to_ns(self._clock.now())
         else:
@@ -776,7 +778,7 @@ def record_backend(
     foxglove: bool = True,
     foxglove_hz: float | None = 2.0,
     flush_interval_s: float = 0.5,
-    background_writer: bool = True,
+    background_writer: bool = False,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
