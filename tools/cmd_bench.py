@@ -13,12 +13,12 @@ import json
 import time
 from typing import Any
 
-from rich.console import Console
 from rich.table import Table
 
 from hal.backend import running
 from hal.runner import LockstepRunner
 from tools import session
+from tools.output import stdout_console
 
 SECTIONS = ("physics", "laser", "blobfinder", "fiducial", "comms")
 
@@ -89,12 +89,12 @@ def run(args: argparse.Namespace) -> int:
             f"{r['real_time_factor']:,.1f}", f"{r['us_per_tick']:,.0f}",
             *(f"{100 * r['share'][k]:.0f}%" for k in (*SECTIONS, "controllers", "other")),
         )
-    Console().print(table)
+    stdout_console().print(table)
     if len(results) > 1:
         base = results[0]
         for r in results[1:]:
             ratio = r["us_per_tick"] / base["us_per_tick"]
-            Console().print(
+            stdout_console().print(
                 f"{r['robots']} robots cost {ratio:.1f}× the time per tick of "
                 f"{base['robots']} ({r['robots'] / base['robots']:.0f}× the robots)"
             )

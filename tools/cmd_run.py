@@ -15,6 +15,7 @@ from rich.table import Table
 from hal.backend import running
 from hal.runner import FixedRateRunner, LockstepRunner
 from tools import session
+from tools.output import stderr_console, stdout_console
 
 log = structlog.get_logger(__name__)
 
@@ -43,7 +44,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     name = args.controller or session.default_controller()
     options = session.load_options(args.options, args.overrides)
-    console = Console(stderr=True)
+    console = stderr_console()
     if args.robot:
         return _run_hardware(args, name, options, console)
     return _run_sim(args, name, options, console)
@@ -115,7 +116,7 @@ def _summary(console: Console, backend: Any, controllers: list[Any], distance: n
             f"{x:+.2f}, {y:+.2f}, {np.degrees(yaw):+.0f}",
             *(_fmt(extra[i].get(k, "")) for k in extra_keys),
         )
-    Console().print(table)
+    stdout_console().print(table)
 
 
 def _fmt(value: Any) -> str:
