@@ -47,6 +47,14 @@ COLLINEAR_M = 1e-12
 WEDGE_M = 1e-9
 
 
+def kernel_array(x: np.ndarray) -> np.ndarray:
+    """``x`` as the kernels are typed for: C-contiguous and writable (a read-only or strided
+    argument would make numba compile another specialisation on the spot)."""
+    if x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.array(x, order="C")
+
+
 def _jit(fn: Any) -> Any:
     if numba is None:  # pragma: no cover
         return fn

@@ -86,8 +86,8 @@ def fiducial_scans(
         where = np.empty((cap, 2))
         count = _compiled.fiducial(
             scene.a, scene.b, scene.owner, scene.beacon, *raycast.scene_grid(scene), origin,
-            heading, raycast.kernel_array(exclude), raycast.kernel_array(xy),
-            raycast.kernel_array(ids), float(spec.range_min), float(spec.range_max),
+            heading, _compiled.kernel_array(exclude), _compiled.kernel_array(xy),
+            _compiled.kernel_array(ids), float(spec.range_min), float(spec.range_max),
             float(spec.range_max_id), spec.fov / 2, LOS_TOLERANCE_M, found, where)
         rows_ids = found[:count].tolist()
         positions = where[:count].tolist()

@@ -90,14 +90,6 @@ def scene_grid(scene: Scene) -> Grid:
     return grid
 
 
-def kernel_array(x: np.ndarray) -> np.ndarray:
-    """``x`` as the compiled kernels are typed for: C-contiguous and writable (a read-only or
-    strided argument would make numba compile another specialisation on the spot)."""
-    if x.flags.c_contiguous and x.flags.writeable:
-        return x
-    return np.array(x, order="C")
-
-
 def _validate(origins: npt.ArrayLike, angles: npt.ArrayLike, max_range: float,
               exclude_owner: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     o = np.asarray(origins, dtype=np.float64)
@@ -166,8 +158,9 @@ def cast_rays(
     if resolve_kernel(kernel) == "numba":
         dist = np.empty((rows, beams))
         seg = np.empty((rows, beams), dtype=np.int64)
-        _compiled.rays(scene.a, scene.b, scene.owner, *scene_grid(scene), kernel_array(o),
-                       np.cos(th), np.sin(th), float(max_range), kernel_array(ex), dist, seg)
+        _compiled.rays(scene.a, scene.b, scene.owner, *scene_grid(scene),
+                       _compiled.kernel_array(o), np.cos(th), np.sin(th), float(max_range),
+                       _compiled.kernel_array(ex), dist, seg)
         return dist, seg
     return _cast_rays_numpy(scene, o, th, float(max_range), ex)
 
@@ -223,9 +216,9 @@ def cast_fan(
     cos_i, sin_i = _fan_directions(float(step), int(count))
     dist = np.empty((rows, count))
     seg = np.empty((rows, count), dtype=np.int64)
-    _compiled.fan(scene.a, scene.b, scene.owner, *scene_grid(scene), kernel_array(o),
-                  kernel_array(th0), cos_i, sin_i, float(step), float(max_range),
-                  kernel_array(ex), dist, seg)
+    _compiled.fan(scene.a, scene.b, scene.owner, *scene_grid(scene),
+                  _compiled.kernel_array(o), _compiled.kernel_array(th0), cos_i, sin_i,
+                  float(step), float(max_range), _compiled.kernel_array(ex), dist, seg)
     return dist, seg
 
 

@@ -187,7 +187,7 @@ def build_scene(
     if len(side_colors) != 4:
         raise ValueError(f"build_scene: side_colors has {len(side_colors)} entries; expected 4 "
                          "(front, left, rear, right)")
-    p = np.ascontiguousarray(_as_poses(poses, "build_scene"))
+    p = _as_poses(poses, "build_scene")
     if not np.isfinite(p).all():
         raise ValueError("build_scene: poses must be finite")
     if not (length > 0 and width > 0):
@@ -199,7 +199,8 @@ def build_scene(
     a[:k] = static.a
     b[:k] = static.b
     if _compiled.AVAILABLE:
-        _compiled.boxes(p, 0.5 * length, 0.5 * width, float(origin_x), a, b, k)
+        _compiled.boxes(_compiled.kernel_array(p), 0.5 * length, 0.5 * width, float(origin_x),
+                        a, b, k)
     else:
         a[k:], b[k:], _owner, _side = robot_segments(p, length, width, origin_x)
     a.setflags(write=False)
