@@ -166,14 +166,15 @@ class Transport:
                 or (period and self._since_decision >= period)):
             self._decide(s, continuing=not new_traversal and self.state >= 0)
             decided = True
-        self.view.update(scan)
         target_xy = (beacon.x, beacon.y)
         if self.action == DIRECT:
+            self.view.update(scan)
             vx, va = self.mover.direct(pose, target_xy, self.view)
         elif self.action == WALL_FOLLOW:
+            self.view.update(scan)
             vx, va = self.mover.wall_follow(pose, target_xy, self.view)
         else:
-            vx, va = self.mover.stop()
+            vx, va = self.mover.stop()      # stopping needs no laser
         self.position.set_cmd_vel(vx, va)
         if self.comms is not None:
             self._send(now, decided)
