@@ -114,6 +114,10 @@ class Scene(_SegmentFields):
     * ``color`` — ``(S,) uint32`` 0x00RRGGBB marking for the blobfinder, 0 = unmarked;
     * ``reflect`` — ``(S,) uint8`` laser intensity reported on a hit, 0 = ordinary surface;
     * ``beacon`` — ``(S,) int32`` index of the beacon the segment belongs to, -1 otherwise.
+
+    Segments owned by a robot must be the sides of its closed box running counter-clockwise
+    (as :func:`build_scene` makes them): the ray kernels treat them as one-sided, seen only from
+    outside the box. Walls and beacons are seen from both sides.
     """
 
     def __post_init__(self) -> None:
