@@ -51,6 +51,7 @@ from hal.clock import Clock
 from hal.errors import LogError, PshalError
 from hal.geometry import Pose2d, Size2d
 from hal.interfaces import CommsMessage, Position2dGeometry
+from hal.logfile import open_log
 from hal.mcapwrite import FastWriter
 from hal.robot import Robot, parse_address
 
@@ -489,6 +490,58 @@ _WRAPPERS: dict[str, type[_Recorded]] = {
 _VIEWED = ("groundtruth", "position2d", "laser")
 
 
+class Views:
+    """Writes the Foxglove views of one robot's samples (scan in its base frame, odometric
+    pose, transforms ``world → <robot>/odom → <robot>/base_link``, true pose)."""
+
+    def __init__(self, recorder: Recorder, robot: str, mounts: Mapping[str, Pose2d]) -> None:
+        self.recorder = recorder
+        self.robot = robot
+        self.mounts = mounts
+        self._truth: Pose2d | None = None
+        self._world_odom_sent = False
+
+    def write(self, interface: str, address: str, topic: str, meta: Mapping[str, str],
+              sample: Any, ns: int, seen: int) -> int:
+        """Write the views of one sample; returns how many messages that took."""
+        rec, name = self.recorder, self.robot
+        if interface == "laser":
+            mount = self.mounts.get(address, Pose2d())
+            rec.write_json(topic + "/scan", "foxglove.LaserScan",
+                           ls.fox_laser_scan(sample, ns, f"{name}/base_link", mount), ns, seen,
+                           meta)
+            return 1
+        if interface == "position2d" and address == "position2d:0":
+            odom = sample.pose
+            rec.write_json(topic + "/pose", "foxglove.PoseInFrame",
+                           ls.fox_pose_in_frame(odom, ns, f"{name}/odom"), ns, seen, meta)
+            tf = f"/{name}/tf"
+            written = 3
+            if self._truth is not None:
+                world_odom = self._truth.compose(ls.inverse(odom))
+                rec.write_json(tf, "foxglove.FrameTransform",
+                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", world_odom, ns),
+                               ns, seen, meta)
+            elif not self._world_odom_sent:
+                rec.write_json(tf, "foxglove.FrameTransform",
+                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", Pose2d(), ns),
+                               ns, seen, meta)
+                self._world_odom_sent = True
+            else:
+                written = 2
+            rec.write_json(tf, "foxglove.FrameTransform",
+                           ls.fox_transform(f"{name}/odom", f"{name}/base_link", odom, ns),
+                           ns, seen, meta)
+            return written
+        if interface == "groundtruth":
+            self._truth = sample.pose
+            rec.write_json(topic + "/pose", "foxglove.PoseInFrame",
+                           ls.fox_pose_in_frame(sample.pose, ns, ls.WORLD_FRAME), ns, seen,
+                           meta)
+            return 1
+        return 0
+
+
 class RecordedRobot(Robot):
     """A robot whose devices write what passes through them to a :class:`Recorder`.
 
@@ -504,8 +557,6 @@ class RecordedRobot(Robot):
         self.name = robot.name
         self._clock = clock
         self._last_time: float | None = None
-        self._truth: Pose2d | None = None
-        self._world_odom_sent = False
         self._mounts: dict[str, Pose2d] = {}
         self._commands: dict[tuple[str, str], tuple[str, str, dict[str, str]]] = {}
         self._footprint = DEFAULT_FOOTPRINT
@@ -519,6 +570,7 @@ class RecordedRobot(Robot):
         self._pollable = pollable
         self._viewed = [d for d in pollable if d.interface in _VIEWED]
         self._describe(index, count)
+        self._views = Views(recorder, self.name, self._mounts)
 
     def _describe(self, index: int | None, count: int | None) -> None:
         info: dict[str, Any] = {"name": self.name, "id": self.id,
@@ -587,36 +639,8 @@ class RecordedRobot(Robot):
             self._view(device, sample, ns, seen)
 
     def _view(self, device: _Recorded, sample: Any, ns: int, seen: int) -> None:
-        rec, name, meta = self.recorder, self.name, device.meta
-        interface = device.interface
-        if interface == "laser":
-            mount = self._mounts.get(device.address, Pose2d())
-            rec.write_json(device.topic + "/scan", "foxglove.LaserScan",
-                           ls.fox_laser_scan(sample, ns, f"{name}/base_link", mount), ns, seen,
-                           meta)
-        elif interface == "position2d" and device.address == "position2d:0":
-            odom = sample.pose
-            rec.write_json(device.topic + "/pose", "foxglove.PoseInFrame",
-                           ls.fox_pose_in_frame(odom, ns, f"{name}/odom"), ns, seen, meta)
-            tf = f"/{name}/tf"
-            if self._truth is not None:
-                world_odom = self._truth.compose(ls.inverse(odom))
-                rec.write_json(tf, "foxglove.FrameTransform",
-                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", world_odom, ns),
-                               ns, seen, meta)
-            elif not self._world_odom_sent:
-                rec.write_json(tf, "foxglove.FrameTransform",
-                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", Pose2d(), ns),
-                               ns, seen, meta)
-                self._world_odom_sent = True
-            rec.write_json(tf, "foxglove.FrameTransform",
-                           ls.fox_transform(f"{name}/odom", f"{name}/base_link", odom, ns),
-                           ns, seen, meta)
-        elif interface == "groundtruth":
-            self._truth = sample.pose
-            rec.write_json(device.topic + "/pose", "foxglove.PoseInFrame",
-                           ls.fox_pose_in_frame(sample.pose, ns, ls.WORLD_FRAME), ns, seen,
-                           meta)
+        self._views.write(device.interface, device.address, device.topic, device.meta, sample,
+                          ns, seen)
 
     def _record_comms(self, device: _Recorded, message: CommsMessage, dropped: int) -> None:
         seen = self._seen(message.timestamp)
@@ -805,3 +829,49 @@ def record_backend(
     except BaseException:
         recorder.close()
         raise
+
+
+def add_views(src: str | Path, dst: str | Path, foxglove_hz: float | None = None) -> int:
+    """Copy the pshal log ``src`` to ``dst`` with Foxglove views of every logged laser,
+    position2d and ground-truth sample (``foxglove_hz``: at most that many per second and
+    device; default all). The views a recording made itself are replaced; everything else
+    (exact channels, commands, decisions, scene, metadata) is copied unchanged, so the copy
+    replays exactly like the original. Returns the number of view messages written.
+
+    Recording with ``foxglove=False, complete=True`` and adding the views afterwards gives a
+    full-rate Foxglove file at the lowest recording cost."""
+    with open_log(src) as log:
+        recorder = Recorder(dst, dict(log.run), foxglove_hz=foxglove_hz)
+        try:
+            for name, data in log.metadata.items():
+                if name != ls.RUN_METADATA:
+                    recorder.add_metadata(name, data)
+            views: dict[str, Views] = {}
+            for info in log.robots:
+                mounts = {k[: -len(".pose")]: Pose2d(*(float(x) for x in v))
+                          for k, v in info.extra.items() if k.endswith(".pose")}
+                views[info.name] = Views(recorder, info.name, mounts)
+            period = recorder.view_period_s or 0.0
+            due: dict[str, int] = {}
+            written = 0
+            for channel, message in log.messages():
+                schema = log.schemas[channel.schema_id].name if channel.schema_id else ""
+                if (schema.startswith("foxglove.")
+                        and channel.topic not in (ls.SCENE_TOPIC, ls.LOG_TOPIC)):
+                    continue
+                recorder.write(channel.topic, schema, message.data, message.log_time,
+                               message.publish_time, channel.metadata)
+                robot, address, rest = ls.split_topic(channel.topic)
+                if rest or robot not in views or not address:
+                    continue
+                interface = address.partition(":")[0]
+                if interface not in _VIEWED or message.log_time < due.get(channel.topic, 0):
+                    continue
+                due[channel.topic] = message.log_time + round(period * 1e9 * (1 - 1e-9))
+                sample = ls.DECODERS[interface](message.data)
+                written += views[robot].write(interface, address, channel.topic,
+                                              channel.metadata, sample, message.log_time,
+                                              message.publish_time)
+        finally:
+            recorder.close()
+    return written

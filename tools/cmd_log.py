@@ -1,9 +1,11 @@
-"""``pshal log info FILE`` and ``pshal log recover IN OUT``.
+"""``pshal log info FILE``, ``pshal log recover IN OUT`` and ``pshal log views IN OUT``.
 
 ``info`` lists a log's channels (topic, schema, message count, first and last time), its time
 span and its metadata; a file that was never finished (a killed recording) is scanned and only
 its complete chunks are counted. ``recover`` salvages every complete chunk of a truncated file
-into a valid, indexed MCAP file and says how many messages it saved.
+into a valid, indexed MCAP file and says how many messages it saved. ``views`` copies a log
+adding Foxglove views (scans, poses, transforms) of every logged sample, for a recording made
+with the views off or at a low rate.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from hal.logfile import log_info, recover
+from hal.recorder import add_views
 
 
 def register(subparsers: Any) -> None:
@@ -29,6 +32,12 @@ def register(subparsers: Any) -> None:
     rec.add_argument("input", help="the damaged MCAP file")
     rec.add_argument("output", help="where to write the recovered file")
     rec.set_defaults(func=run_recover)
+    views = actions.add_parser("views", help="copy a log, adding Foxglove views of every sample")
+    views.add_argument("input", help="a pshal log")
+    views.add_argument("output", help="where to write the copy")
+    views.add_argument("--hz", type=float, default=None,
+                       help="at most this many views per second and device (default: all)")
+    views.set_defaults(func=run_views)
 
 
 def _seconds(ns: int | None) -> str:
@@ -77,4 +86,11 @@ def run_recover(args: argparse.Namespace, console: Console | None = None) -> int
     console = console or Console()
     report = recover(args.input, args.output)
     console.print(f"{args.output}: {report}")
+    return 0
+
+
+def run_views(args: argparse.Namespace, console: Console | None = None) -> int:
+    console = console or Console()
+    written = add_views(args.input, args.output, foxglove_hz=args.hz)
+    console.print(f"{args.output}: a copy of {args.input} with {written} Foxglove view messages")
     return 0

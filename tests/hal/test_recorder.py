@@ -17,7 +17,7 @@ from hal.decisions import DecisionSink, attach_decision_sink
 from hal.errors import CommandError, LogError
 from hal.geometry import Pose2d
 from hal.logfile import open_log, scan
-from hal.recorder import Recorder, record_backend, record_robot
+from hal.recorder import Recorder, add_views, record_backend, record_robot
 
 
 def messages(path: Path, topic: str | None = None) -> list[tuple[str, Any, Any]]:
@@ -251,3 +251,20 @@ def test_a_recording_backend_passes_the_backends_own_attributes_through(tmp_path
         assert backend.clock.ticks == 1          # the simulator's clock, not a stand-in
         assert backend.arena_size == world.arena_size
         assert backend.steps == 1
+
+
+def test_views_added_afterwards_cover_every_sample_and_keep_the_rest(tmp_path: Path) -> None:
+    path, _ = recorded_world(tmp_path, ticks=10, complete=True, foxglove=False)
+    written = add_views(path, tmp_path / "viewed.mcap")
+    assert len(messages(tmp_path / "viewed.mcap", "/r0/laser:0/scan")) == 11
+    assert written == 2 * (11 + 11 * 3 + 11)    # scans; pose + 2 transforms; true pose
+    with open_log(path) as before, open_log(tmp_path / "viewed.mcap") as after:
+        assert after.run == before.run
+        for topic in before.topics:
+            assert after.count(topic) == before.count(topic)
+
+
+def test_views_added_afterwards_can_be_rate_limited(tmp_path: Path) -> None:
+    path, _ = recorded_world(tmp_path, ticks=10, complete=True, foxglove=False)
+    add_views(path, tmp_path / "viewed.mcap", foxglove_hz=5.0)
+    assert len(messages(tmp_path / "viewed.mcap", "/r0/laser:0/scan")) == 6

@@ -124,3 +124,10 @@ def test_replay_of_a_file_that_is_not_a_log_is_a_log_error(tmp_path: Path) -> No
     (tmp_path / "x.mcap").write_text("hello")
     with pytest.raises(LogError, match="not an MCAP file"):
         pshal("replay", str(tmp_path / "x.mcap"))
+
+
+def test_views_command_adds_foxglove_views(log: Path, tmp_path: Path) -> None:
+    status, out = pshal("log", "views", str(log), str(tmp_path / "viewed.mcap"))
+    assert status == 0 and "Foxglove view messages" in out
+    status, out = pshal("replay", str(tmp_path / "viewed.mcap"), "--controller", "fake")
+    assert status == 0 and "match the log bit for bit" in out
