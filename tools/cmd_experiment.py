@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     plan = [RunSpec(out_dir=str(run_dir(out, c, k)), condition=c, run=k,
                     seed=run_seed(args.seed, k), traversals=traversals, world=args.world,
                     options=options)
-            for c in conditions for k in range(runs)]
+            for k in range(runs) for c in conditions]   # interleaved: partial results cover all
     done = _complete_runs(out) if args.resume else set()
     if not args.resume:
         clash = [s.key for s in plan if (Path(s.out_dir) / "config.json").exists()]
