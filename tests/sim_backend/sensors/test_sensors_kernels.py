@@ -199,3 +199,26 @@ def test_warm_up_compiles_every_signature_the_sensors_use() -> None:
     done = subprocess.run([sys.executable, "-c", WARM_UP_CHECK], capture_output=True,
                           text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_fans_of_any_width_match_brute_force_in_a_crowd(seed: int) -> None:
+    # Overlapping robot boxes, walls and random fans (any start, width from one ray to past a
+    # full turn): the compiled fan must match the brute-force numpy rays exactly.
+    rng = np.random.default_rng(1000 + seed)
+    walls = polyline_segments([[-4, -3], [4, -3], [4, 3], [-4, 3]], closed=True)
+    static = static_geometry(walls, rng.uniform(-3, 3, size=(3, 2)), beacon_size=0.2)
+    poses = np.column_stack((rng.uniform(-3.5, 3.5, 15), rng.uniform(-2.5, 2.5, 15),
+                             rng.uniform(-math.pi, math.pi, 15)))
+    scene = build_scene(static, poses, 0.44, 0.38, origin_x=-0.04)
+    count = int(rng.integers(1, 200))
+    step = float(rng.uniform(0.001, 0.08))
+    start = rng.uniform(-10, 10, size=15)
+    origins = poses[:, :2] + rng.uniform(-0.3, 0.3, size=(15, 2))
+    exclude = rng.integers(-1, 15, size=15)
+    reach = float(rng.uniform(0.5, 9.0))
+    d_fan, s_fan = cast_fan(scene, origins, start, step, count, reach, exclude, kernel="numba")
+    angles = start[:, None] + np.arange(count) * step
+    d_ray, s_ray = cast_rays(scene, origins, angles, reach, exclude, kernel="numpy")
+    np.testing.assert_allclose(d_fan, d_ray, rtol=1e-9)
+    np.testing.assert_array_equal(s_fan, s_ray)
