@@ -82,12 +82,26 @@ def fast_atan2(y: float, x: float) -> float:
 
 
 @_jit
-def build_grid(a: Any, b: Any, x0: float, y0: float, inv_cell: float, nx: int, ny: int
-               ) -> tuple[Any, Any]:
-    """A uniform grid over the segments: cell ``(i, j)`` (``i`` along x) lists, in
-    ``items[start[j * nx + i]:start[j * nx + i + 1]]``, every segment whose bounding box
-    overlaps it."""
+def build_grid(a: Any, b: Any, min_cell: float, cells_per_segment: float
+               ) -> tuple[Any, Any, float, float, float, int, int]:
+    """A uniform grid over the segments' bounding box, cells of side ``min_cell`` or more (so
+    that there are at most about ``cells_per_segment`` cells per segment): cell ``(i, j)``
+    (``i`` along x) lists, in ``items[start[j * nx + i]:start[j * nx + i + 1]]``, every segment
+    whose bounding box overlaps it. Returns ``start, items, x0, y0, 1 / cell, nx, ny``."""
     nseg = a.shape[0]
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for s in range(nseg):
+        x0 = min(x0, a[s, 0], b[s, 0])
+        x1 = max(x1, a[s, 0], b[s, 0])
+        y0 = min(y0, a[s, 1], b[s, 1])
+        y1 = max(y1, a[s, 1], b[s, 1])
+    cell = max(min_cell, math.sqrt((x1 - x0) * (y1 - y0) / (cells_per_segment * nseg)))
+    nx = int((x1 - x0) / cell) + 1
+    ny = int((y1 - y0) / cell) + 1
+    inv_cell = 1.0 / cell
     counts = np.zeros(nx * ny + 1, dtype=np.int64)
     for s in range(nseg):
         i0, i1, j0, j1 = _cell_range(min(a[s, 0], b[s, 0]), max(a[s, 0], b[s, 0]),
@@ -107,7 +121,7 @@ def build_grid(a: Any, b: Any, x0: float, y0: float, inv_cell: float, nx: int, n
             for i in range(i0, i1 + 1):
                 items[fill[j * nx + i]] = s
                 fill[j * nx + i] += 1
-    return start, items
+    return start, items, x0, y0, inv_cell, nx, ny
 
 
 @_jit
@@ -522,8 +536,7 @@ def warm_up() -> None:
     i8 = np.full(1, -1, dtype=np.int64)
     d = np.zeros((1, 1))
     s = np.zeros((1, 1), dtype=np.int64)
-    gs, gi = build_grid(a, b, 0.0, 0.0, 1.0, 1, 1)
-    for grid in ((gs, gi, 0.0, 0.0, 1.0, 1, 1), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
+    for grid in (build_grid(a, b, 1.0, 4.0), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
         xy = np.zeros((1, 2))
         fan(a, b, i4, *grid, xy, f8, ro(f8 + 1), ro(f8.copy()), 0.1, 1.0, i8, d, s)
         rays(a, b, i4, *grid, xy, d + 1, d.copy(), 1.0, i8, d, s)

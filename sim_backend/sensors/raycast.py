@@ -78,14 +78,7 @@ def scene_grid(scene: Scene) -> Grid:
         return cached  # type: ignore[return-value]
     grid = _NO_GRID
     if scene.size >= GRID_MIN_SEGMENTS:
-        lo = np.minimum(scene.a.min(axis=0), scene.b.min(axis=0))
-        hi = np.maximum(scene.a.max(axis=0), scene.b.max(axis=0))
-        ext_x, ext_y = float(hi[0] - lo[0]), float(hi[1] - lo[1])
-        cell = max(GRID_CELL_M, math.sqrt(ext_x * ext_y / (4.0 * scene.size)))
-        nx, ny = int(ext_x / cell) + 1, int(ext_y / cell) + 1
-        start, items = _compiled.build_grid(scene.a, scene.b, float(lo[0]), float(lo[1]),
-                                            1.0 / cell, nx, ny)
-        grid = (start, items, float(lo[0]), float(lo[1]), 1.0 / cell, nx, ny)
+        grid = _compiled.build_grid(scene.a, scene.b, GRID_CELL_M, 4.0)
     scene._cache["grid"] = grid
     return grid
 
