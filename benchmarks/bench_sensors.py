@@ -29,6 +29,7 @@ from sim_backend.sensors import (
     BlobfinderSpec,
     FiducialSpec,
     LaserSpec,
+    _compiled,
     blobfinder_scans,
     build_scene,
     fiducial_scans,
@@ -112,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kernel", choices=["numba", "numpy", "both"], default="both")
     args = parser.parse_args(argv)
     kernels = ["numba", "numpy"] if args.kernel == "both" else [args.kernel]
+    if not _compiled.AVAILABLE and "numba" in kernels:
+        print("numba is not installed: timing the numpy kernels only")
+        kernels = ["numpy"]
     warm_up()
     names = ["build_scene", "laser", "blobfinder", "fiducial", "tick"]
     print(f"{'kernel':>6} {'robots':>6} " + " ".join(f"{n:>11}" for n in names)
