@@ -93,11 +93,14 @@ class QLambda:
         self.updates = 0
 
     # -- the TD step --------------------------------------------------------------------
-    def update(self, s: int, a: int, r: float, s_next: int | None) -> float:
+    def update(self, s: int, a: int, r: float, s_next: int | None,
+               gamma: float | None = None) -> float:
         """One naive Q(λ) step for ``(s, a)``; ``s_next=None`` marks a terminal (arrival).
-        Returns δ."""
-        return _td_step(self.q, self.trace, s, a, r, s_next, self.alpha, self.gamma,
-                        self.lam, self.terminal_bootstrap)
+        ``gamma`` overrides the discount for this step (a semi-Markov step that lasted
+        longer: γ^duration); both the bootstrap and the trace decay use it. Returns δ."""
+        return _td_step(self.q, self.trace, s, a, r, s_next, self.alpha,
+                        self.gamma if gamma is None else gamma, self.lam,
+                        self.terminal_bootstrap)
 
     def reset_trace(self) -> None:
         """A new trial: forget the eligibility of earlier pairs."""

@@ -56,6 +56,9 @@ class TransportParams:
     reward_ticks: float = 250.0
     decision_period_ticks: int = 0          # 0: decide only on state change / new traversal
     state_min_ticks: int = 1                # a new state must hold this long to count
+    #: 0: γ per decision (PAPER.md). > 0: semi-Markov, γ^(Δt / discount_time_s) for a decision
+    #: that lasted Δt seconds, so waiting costs discount (an experiment, not the paper's).
+    discount_time_s: float = 0.0
     # -- input state --------------------------------------------------------------------
     random_on_min_s: float = 1.0
     random_on_max_s: float = 30.0
@@ -140,6 +143,7 @@ class TransportParams:
                     "slow_m", "robot_width_m", "wall_distance_m", "imitation_mean_s"):
             need(getattr(self, key) > 0.0, key, "a number > 0")
         need(self.phi >= 0.0, "phi", "a number >= 0")
+        need(self.discount_time_s >= 0.0, "discount_time_s", "a number >= 0 (0: per decision)")
         need(self.slow_m > self.stop_m, "slow_m", f"a distance > stop_m ({self.stop_m})")
         need(self.random_on_max_s >= self.random_on_min_s > 0.0, "random_on_max_s",
              "random_on_max_s >= random_on_min_s > 0")

@@ -89,6 +89,7 @@ class Transport:
         self.comms = robot.comms() if p.condition != "none" else None
         self.robot_id = self.comms.robot_id if self.comms is not None else robot.id
         self._ends = (p.beacon(p.source), p.beacon(p.sink))
+        self.dt_s = float(options.get("dt_s", 0.1))
         self.learner = QLambda(p.alpha, p.gamma, p.lam, terminal_bootstrap=p.terminal_bootstrap,
                                initial_q=p.initial_q)
         self.random_bit = state.RandomBit(rng, (p.random_on_min_s, p.random_on_max_s),
@@ -212,11 +213,18 @@ class Transport:
         self._traversal_start = self.tick
         self.target = 1 - self.target
 
+    def _step_gamma(self) -> float | None:
+        """The discount of the decision now ending (None: the learner's per-decision γ)."""
+        if self.p.discount_time_s <= 0.0:
+            return None
+        elapsed_s = self._since_decision * self.dt_s
+        return float(self.p.gamma ** (elapsed_s / self.p.discount_time_s))
+
     def _decide(self, s: int, continuing: bool) -> None:
         p = self.p
         if p.policy == "learn":
             if continuing:
-                self.learner.update(self.state, self.action, 0.0, s)
+                self.learner.update(self.state, self.action, 0.0, s, self._step_gamma())
             a = self.learner.choose(s, p.tau, self.rng)
         elif p.policy == "random":
             a = int(self.rng.integers(len(ACTIONS)))

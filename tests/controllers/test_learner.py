@@ -136,3 +136,11 @@ def test_margin_is_value_minus_best_other() -> None:
     ql.q[4] = [0.5, 0.3, 0.1]
     assert ql.margin(4, 0) == pytest.approx(0.2)
     assert ql.margin(4, 2) == pytest.approx(-0.4)
+
+
+def test_a_step_may_override_the_discount_for_bootstrap_and_trace() -> None:
+    ql = learner()
+    # γ' = 0.5: δ = 0.5·1.0 − 0 = 0.5; Q[0,2] = 0.25; e[0,2] = 1·0.5·λ = 0.25
+    assert ql.update(0, 2, 0.0, 1, gamma=0.5) == pytest.approx(0.5)
+    assert ql.q[0, 2] == pytest.approx(0.25)
+    assert ql.trace[0, 2] == pytest.approx(0.25)

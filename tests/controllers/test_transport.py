@@ -166,3 +166,13 @@ def test_a_state_change_must_hold_state_min_ticks_to_trigger_a_decision() -> Non
     assert c.decisions == before                   # held 2 ticks: not yet
     c.step(0.3)
     assert c.decisions == before + 1 and c.state & 16
+
+
+def test_semi_markov_discount_grows_with_the_time_a_decision_lasted() -> None:
+    c, _ = controller(discount_time_s=1.0, gamma=0.5, dt_s=0.1)
+    c.step(0.0)                                 # decides
+    for k in range(1, 21):
+        c.step(k * 0.1)                         # 20 ticks of 0.1 s since: 2 s
+    assert c._step_gamma() == pytest.approx(0.5 ** 2.0)
+    plain, _ = controller()
+    assert plain._step_gamma() is None
