@@ -523,8 +523,10 @@ def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a:
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel, on a tiny problem with exactly the
     argument types the sensors pass, so that the first tick of a world is not the one paying for
-    it: some 10 s the first time on a machine, well under 1 s after that. Without numba this
-    only runs the plain-Python versions once, which is harmless."""
+    it: some 10 s the first time on a machine, well under 1 s after that. Does nothing without
+    numba."""
+    if not AVAILABLE:
+        return
     def ro(x: np.ndarray) -> np.ndarray:
         x.setflags(write=False)
         return x
