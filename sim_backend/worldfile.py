@@ -20,7 +20,7 @@ A complete file (every section but ``arena`` and ``robots`` is optional)::
     pioneer2dx: {size: [0.44, 0.38], origin_x: -0.04, max_speed: 0.5, max_turn: 90}
     robots:
       - {name: r0, pose: [-2, 1, 0]}
-    laser: {samples: 180, fov: 180, range_max: 8.0}
+    laser: {samples: 361, fov: 180, range_max: 8.0}
     blobfinder: {image: [80, 60], fov: 60, range_max: 12.0, pan: 0, colors: [red, green, yellow]}
     fiducial: {range_max: 8.0, range_max_id: 5.0, fov: 180}
     odometry: {trans_noise: 0.01, rot_noise: 0.02, drift_noise: 0.0}
@@ -104,9 +104,10 @@ class LaserConfig:
     """A SICK LMS200 (Stage's ``sicklaser``): ``samples`` beams over ``fov`` (rad), first and
     last exactly at ±fov/2, ranges up to range_max (m); ``range_noise`` is the
     s.d. (m) of Gaussian noise added to readings below range_max. ``pose`` is (x, y, yaw) on the
-    robot (m, rad)."""
+    robot (m, rad). The default is the LMS200's 180° at 0.5° (361 beams); Stage's sick.inc
+    has 180."""
 
-    samples: int = 180
+    samples: int = 361
     fov: float = math.pi
     range_max: float = 8.0
     range_noise: float = 0.0

@@ -20,7 +20,7 @@ from hal.runner import LockstepRunner
 from tools import session
 from tools.output import stdout_console
 
-SECTIONS = ("physics", "laser", "blobfinder", "fiducial", "comms")
+SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
 
 def register(sub: Any) -> None:
@@ -53,11 +53,12 @@ def measure(n_robots: int, seconds: float, seed: int = 0) -> dict[str, Any]:
         runner.timing.controllers_s = 0.0
         ticks = 0
         batch = 1
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         while time.perf_counter() - t0 < seconds:
             ticks += runner.run(max_ticks=batch)
             batch = min(batch * 2, 256)
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
     sections = {k: backend.timing.get(k, 0.0) - before.get(k, 0.0) for k in SECTIONS}
     sections["controllers"] = runner.timing.controllers_s
     accounted = sum(sections.values())
@@ -69,6 +70,9 @@ def measure(n_robots: int, seconds: float, seed: int = 0) -> dict[str, Any]:
         "wall_s": wall,
         "ticks_per_s": ticks / wall,
         "real_time_factor": ticks * backend.dt_s / wall,
+        # CPU time is what this process used: on a shared machine it is the steadier figure.
+        "cpu_s": cpu,
+        "real_time_factor_cpu": ticks * backend.dt_s / cpu if cpu > 0 else float("inf"),
         "us_per_tick": 1e6 * wall / ticks,
         "share": {k: v / wall for k, v in sections.items()},
     }
@@ -79,14 +83,16 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
-    table = Table(title="pshal simulator speed (one core, every sensor every tick)")
-    for col in ("robots", "world", "ticks/s", "× real", "µs/tick",
+    table = Table(title="pshal simulator speed (one core, every sensor every tick; "
+                        "wall and CPU real-time factors)")
+    for col in ("robots", "world", "ticks/s", "× real", "× real (CPU)", "µs/tick",
                 *SECTIONS, "controllers", "other"):
         table.add_column(col, justify="right", overflow="fold")
     for r in results:
         table.add_row(
             str(r["robots"]), r["world"], f"{r['ticks_per_s']:,.0f}",
-            f"{r['real_time_factor']:,.1f}", f"{r['us_per_tick']:,.0f}",
+            f"{r['real_time_factor']:,.1f}", f"{r['real_time_factor_cpu']:,.1f}",
+            f"{r['us_per_tick']:,.0f}",
             *(f"{100 * r['share'][k]:.0f}%" for k in (*SECTIONS, "controllers", "other")),
         )
     stdout_console().print(table)

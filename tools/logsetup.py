@@ -12,6 +12,10 @@ import sys
 import structlog
 
 
+def _stderr_logger(*_args: object) -> structlog.PrintLogger:
+    return structlog.PrintLogger(file=sys.stderr)
+
+
 def configure(fmt: str | None = None, level: str = "warning") -> None:
     if fmt is None:
         fmt = "console" if sys.stderr.isatty() else "json"
@@ -32,6 +36,7 @@ def configure(fmt: str | None = None, level: str = "warning") -> None:
         wrapper_class=structlog.make_filtering_bound_logger(
             getattr(logging, level.upper(), logging.WARNING)
         ),
-        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
+        # Look sys.stderr up at each call, not once: tests and tools swap it.
+        logger_factory=_stderr_logger,
         cache_logger_on_first_use=False,
     )

@@ -17,7 +17,14 @@ from hal.geometry import Pose2d
 
 
 def readonly(array: npt.ArrayLike, dtype: npt.DTypeLike) -> npt.NDArray[np.generic]:
-    """A read-only copy of ``array`` with ``dtype``: samples are immutable."""
+    """A read-only copy of ``array`` with ``dtype``: samples are immutable.
+
+    An array that is already read-only with the right dtype is taken as it is (no copy): its
+    producer promises not to write to it, as the simulator does with its per-tick arrays.
+    """
+    if (isinstance(array, np.ndarray) and array.dtype == np.dtype(dtype)
+            and not array.flags.writeable):
+        return array
     out = np.array(array, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out

@@ -31,8 +31,8 @@ robots:
   - {name: r3, pose: [1.0, 1.5, 180]}
   - {name: r4, pose: [2.0, -1.5, 90]}
 
-laser:                     # SICK LMS200 (Stage's sick.inc)
-  samples: 180
+laser:                     # SICK LMS200: 180° at 0.5° (Stage's sick.inc has 180 beams)
+  samples: 361
   fov: 180                 # deg
   range_max: 8.0           # m
   range_noise: 0.0         # s.d., m

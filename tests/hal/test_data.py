@@ -59,3 +59,15 @@ def test_pose_compose_and_bearing() -> None:
     q = p.compose(Pose2d(1.0, 0.0, 0.0))
     assert (q.x, q.y) == pytest.approx((1.0, 2.0))
     assert p.bearing_to(1.0, 2.0) == pytest.approx(0.0)
+
+
+def test_laser_takes_read_only_arrays_without_copying_and_copies_writable_ones() -> None:
+    frozen = np.array([1.0, 2.0], dtype=np.float32)
+    frozen.setflags(write=False)
+    writable = np.array([1.0, 2.0], dtype=np.float32)
+    a = LaserData(0.0, 0.0, 1.0, 1.0, 8.0, frozen, [])
+    b = LaserData(0.0, 0.0, 1.0, 1.0, 8.0, writable, [])
+    assert a.ranges is frozen
+    assert b.ranges is not writable
+    writable[0] = 7.0
+    assert b.ranges[0] == 1.0
