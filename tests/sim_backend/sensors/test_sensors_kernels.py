@@ -201,10 +201,11 @@ def test_warm_up_compiles_every_signature_the_sensors_use() -> None:
     assert done.returncode == 0, done.stderr
 
 
+@pytest.mark.parametrize("impl", ["numba", "numpy"])
 @pytest.mark.parametrize("seed", range(12))
-def test_fans_of_any_width_match_brute_force_in_a_crowd(seed: int) -> None:
+def test_fans_of_any_width_match_brute_force_in_a_crowd(seed: int, impl: str) -> None:
     # Overlapping robot boxes, walls and random fans (any start, width from one ray to past a
-    # full turn): the compiled fan must match the brute-force numpy rays exactly.
+    # full turn): either fan kernel must match the brute-force numpy rays exactly.
     rng = np.random.default_rng(1000 + seed)
     walls = polyline_segments([[-4, -3], [4, -3], [4, 3], [-4, 3]], closed=True)
     static = static_geometry(walls, rng.uniform(-3, 3, size=(3, 2)), beacon_size=0.2)
@@ -217,7 +218,8 @@ def test_fans_of_any_width_match_brute_force_in_a_crowd(seed: int) -> None:
     origins = poses[:, :2] + rng.uniform(-0.3, 0.3, size=(15, 2))
     exclude = rng.integers(-1, 15, size=15)
     reach = float(rng.uniform(0.5, 9.0))
-    d_fan, s_fan = cast_fan(scene, origins, start, step, count, reach, exclude, kernel="numba")
+    d_fan, s_fan = cast_fan(scene, origins, start, step, count, reach, exclude,
+                            kernel=impl)  # type: ignore[arg-type]
     angles = start[:, None] + np.arange(count) * step
     d_ray, s_ray = cast_rays(scene, origins, angles, reach, exclude, kernel="numpy")
     np.testing.assert_allclose(d_fan, d_ray, rtol=1e-9)
