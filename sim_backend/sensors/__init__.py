@@ -3,8 +3,8 @@
 The world builds a :class:`Scene` each tick (:func:`build_scene`) and calls
 :func:`laser_scans`, :func:`blobfinder_scans` and :func:`fiducial_scans` on it; all of them
 rest on :func:`cast_rays` / :func:`cast_fan`. The ray kernels are compiled with numba when it is
-installed (about 25 µs per robot per tick for laser + blobfinder + fiducial), and plain numpy
-otherwise (same readings, about 10× slower); call :func:`warm_up` once at start-up to compile
+installed (about 20 µs per robot per tick for scene + laser + blobfinder + fiducial), and plain
+numpy otherwise (same readings, about 10× slower); call :func:`warm_up` once at start-up to compile
 them before the first tick.
 """
 
