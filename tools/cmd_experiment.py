@@ -56,6 +56,9 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="base seed (0)")
     p.add_argument("--out", default="experiment-out", help="output directory")
     p.add_argument("--world", default=None, help="world file (default: the paper's arena)")
+    p.add_argument("--max-ticks", type=int, default=0, metavar="N",
+                   help="end a run after N ticks even if robots still lack traversals "
+                        "(default traversals × 5000); such runs are reported incomplete")
     p.add_argument("--options", metavar="FILE", default=None,
                    help="controller options (YAML)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
@@ -89,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     _check_options(options)
     plan = [RunSpec(out_dir=str(run_dir(out, c, k)), condition=c, run=k,
                     seed=run_seed(args.seed, k), traversals=traversals, world=args.world,
-                    options=options)
+                    options=options, max_ticks=args.max_ticks)
             for k in range(runs) for c in conditions]   # interleaved: partial results cover all
     done = _complete_runs(out) if args.resume else set()
     if not args.resume:
