@@ -18,6 +18,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "tools.cmd_bench",
     "tools.cmd_fake",
     "tools.cmd_hil",
+    "tools.cmd_experiment",
+    "tools.cmd_report",
+    "tools.cmd_replay",
+    "tools.cmd_log",
 )
 
 
