@@ -1,20 +1,21 @@
 """What recording to MCAP costs, how fast a log replays, and how big logs get.
 
-    python benchmarks/bench_mcap.py                  # all three, ~1 minute
+    python benchmarks/bench_mcap.py                  # everything, a few minutes
     python benchmarks/bench_mcap.py --ticks 600 --repeats 5
 
 1. **Recording overhead.** The paper's world with five robots, their lasers set to 361 beams
-   at 10 Hz (one scan per 100 ms tick), each robot driven by the ``wander`` controller, run
-   without recording and with each recording mode, interleaved, ``--repeats`` times; the best
-   run of each is kept. Two controllers: ``wander`` (reads the laser only) and ``reads-all``
-   (wander plus reading every device each tick, the worst case for record-on-read), and the
-   paper's ``transport`` controller (the realistic load). Reported:
-   CPU ms per tick (all threads, ``time.process_time``) and simulated ticks per wall second,
-   with the overhead against the run without recording.
+   at 10 Hz (one scan per 100 ms tick). For each recording mode the same world runs twice side
+   by side in one process, without and with recording, alternating blocks of 20 ticks so both
+   see the same machine load; the median of ``--repeats`` pairs is reported. Controllers:
+   ``wander`` (reads the laser only), ``reads-all`` (wander plus reading every device each
+   tick, the worst case for record-on-read) and the paper's ``transport`` (the realistic
+   load). Reported: CPU ms per tick without → with recording (all threads,
+   ``time.process_time``), the CPU and wall-time overhead, and the added CPU µs per robot and
+   tick.
 2. **Encoders.** µs per laser scan for the candidate encodings of the exact channel and of
    the Foxglove LaserScan (stdlib json, orjson, binary struct).
 3. **Replay speed.** Messages per second through ``ReplayBackend`` (decode and serve every
-   pshal sample) and through the bare ``mcap`` reader, on the complete log of run 1.
+   pshal sample) and through the bare ``mcap`` reader, on two of the logs of part 1.
 4. **File size** per robot-hour, extrapolated from the measured runs.
 
 The machine is shared and noisy: quote the ratios of one run, not absolute times.
@@ -80,12 +81,11 @@ class ReadsAll:
         self.inner.step(now)
 
 
-def run_once(mode: dict[str, Any] | None, controller: str, ticks: int, path: Path
-             ) -> tuple[float, float, int]:
-    """CPU s per tick, wall s per tick, file bytes."""
+def build(mode: dict[str, Any] | None, controller: str, path: Path) -> tuple[Any, list[Any]]:
     backend: Any = world(seed=1)
     if mode is not None:
-        backend, _ = record_backend(backend, path, {"seed": 1, "controller": "wander"}, **mode)
+        backend, _ = record_backend(backend, path, {"seed": 1, "controller": controller},
+                                    **mode)
     rngs = robot_rngs(1, len(backend.robots))
     if controller == "wander":
         controllers: list[Any] = [make_wander(r, g, {})
@@ -100,44 +100,65 @@ def run_once(mode: dict[str, Any] | None, controller: str, ticks: int, path: Pat
     backend.configure()
     backend.activate()
     for _ in range(5):                       # warm-up
-        backend.step()
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    for _ in range(ticks):
-        backend.step()
-        now = backend.clock.now()
-        for c in controllers:
-            c.step(now)
-    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    backend.deactivate()
-    backend.close()
-    size = path.stat().st_size if mode is not None else 0
-    return cpu / ticks, wall / ticks, size
+        step(backend, controllers)
+    return backend, controllers
+
+
+def step(backend: Any, controllers: list[Any]) -> None:
+    backend.step()
+    now = backend.clock.now()
+    for c in controllers:
+        c.step(now)
+
+
+def paired(mode: dict[str, Any], controller: str, ticks: int, path: Path, block: int = 20
+           ) -> tuple[float, float, float, float, int]:
+    """Run the same world with and without recording side by side, alternating blocks of
+    ``block`` ticks, so both see the same machine load. Returns CPU s/tick (plain, recorded),
+    wall s/tick (plain, recorded) and the log's size."""
+    runs = [build(None, controller, path), build(mode, controller, path)]
+    cpu, wall = [0.0, 0.0], [0.0, 0.0]
+    for _ in range(ticks // block):
+        for i, (backend, controllers) in enumerate(runs):
+            c0, w0 = time.process_time(), time.perf_counter()
+            for _ in range(block):
+                step(backend, controllers)
+            cpu[i] += time.process_time() - c0
+            wall[i] += time.perf_counter() - w0
+    for backend, _ in runs:
+        backend.deactivate()
+        backend.close()
+    n = (ticks // block) * block
+    return cpu[0] / n, cpu[1] / n, wall[0] / n, wall[1] / n, path.stat().st_size
 
 
 def bench_recording(ticks: int, repeats: int, tmp: Path) -> dict[str, Path]:
     logs: dict[str, Path] = {}
     for controller in ("wander", "reads-all", "transport"):
-        best: dict[str, list[float]] = {m: [1e9, 1e9, 0.0] for m in MODES}
-        for r in range(repeats):
-            for name, mode in MODES.items():
-                path = tmp / f"{controller}-{len(logs)}-{r}-{hash(name) & 0xFFFF}.mcap"
-                cpu, wall, size = run_once(mode, controller, ticks, path)
-                b = best[name]
-                b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), float(size)
-                if mode is not None and r == repeats - 1:
-                    logs[f"{controller}: {name}"] = path
-                elif mode is not None:
-                    path.unlink()
-        base_cpu, base_wall = best["off"][0], best["off"][1]
         print(f"\n== recording, 5 robots, {BEAMS}-beam scans at 10 Hz, controller {controller}, "
-              f"{ticks} ticks, best of {repeats} ==")
-        print(f"{'mode':34s} {'CPU ms/tick':>11s} {'+CPU':>6s} {'ticks/s':>8s} {'+wall':>6s}"
-              f" {'MB/robot-hour':>13s}")
-        for name, (cpu, wall, size) in best.items():
+              f"{ticks} ticks, paired with an unrecorded run, median of {repeats} ==")
+        print(f"{'mode':34s} {'CPU ms/tick':>16s} {'+CPU':>6s} {'+wall':>6s}"
+              f" {'µs/robot-tick':>13s} {'MB/robot-hour':>13s}")
+        for name, mode in MODES.items():
+            if mode is None:
+                continue
+            results = []
+            for r in range(repeats):
+                path = tmp / f"{controller}-{len(logs)}-{r}.mcap"
+                results.append(paired(mode, controller, ticks, path))
+                if r < repeats - 1:
+                    path.unlink()
+            logs[f"{controller}: {name}"] = path
+            over_cpu = sorted(rc / pc - 1 for pc, rc, _, _, _ in results)[repeats // 2]
+            over_wall = sorted(rw / pw - 1 for _, _, pw, rw, _ in results)[repeats // 2]
+            plain = sorted(pc for pc, *_ in results)[repeats // 2]
+            rec = sorted(rc for _, rc, *_ in results)[repeats // 2]
+            per_robot = sorted((rc - pc) / 5 for pc, rc, *_ in results)[repeats // 2]
+            size = results[-1][4]
             robot_hours = 5 * ticks * 0.1 / 3600.0
-            mb = "" if not size else f"{size / 1e6 / robot_hours:13.1f}"
-            print(f"{name:34s} {cpu * 1e3:11.3f} {(cpu / base_cpu - 1) * 100:5.0f}% "
-                  f"{1.0 / wall:8.0f} {(wall / base_wall - 1) * 100:5.0f}% {mb}")
+            print(f"{name:34s} {plain * 1e3:7.3f} → {rec * 1e3:6.3f} {over_cpu * 100:5.0f}% "
+                  f"{over_wall * 100:5.0f}% {per_robot * 1e6:13.1f} "
+                  f"{size / 1e6 / robot_hours:13.1f}")
     return logs
 
 

@@ -323,7 +323,9 @@ class Recorder:
     def log_text(self, message: str, t: float | None = None, level: int = 2,
                  name: str = "pshal") -> None:
         """A line on ``/log`` (foxglove.Log; level 1 debug … 5 fatal) at ``t`` (default: the
-        last tick)."""
+        last tick); nothing without Foxglove channels."""
+        if not self.foxglove:
+            return
         ns = ls.to_ns(t if t is not None else (self.now or 0.0))
         self.write_json(ls.LOG_TOPIC, "foxglove.Log", ls.fox_log(ns, level, message, name), ns)
 
@@ -745,7 +747,10 @@ class RecordingBackend:
         if not self._scene_written:
             self._scene_written = True
             robots = [(r.name, r.footprint, None) for r in self._robots]
-            self.recorder.scene(self.scene_description, robots, self.inner.clock.now())
+            t = self.inner.clock.now()
+            self.recorder.scene(self.scene_description, robots, t)
+            self.recorder.log_text(f"recording {type(self.inner).__name__}: "
+                                   + ", ".join(r.name for r in self._robots), t)
 
     def activate(self) -> None:
         self.inner.activate()
