@@ -55,6 +55,7 @@ MODES: dict[str, dict[str, Any] | None] = {
     "default (on read, views 2 Hz)": {},
     "on read, no views": {"foxglove": False},
     "on read, no views, writer thread": {"foxglove": False, "background_writer": True},
+    "on read, no views, zstd -3": {"foxglove": False, "zstd_level": -3},
     "complete, views 2 Hz": {"complete": True},
     "complete, views every tick": {"complete": True, "foxglove_hz": None},
 }

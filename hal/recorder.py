@@ -101,6 +101,7 @@ class Recorder:
         foxglove: bool = True,
         foxglove_hz: float | None = 2.0,
         background_writer: bool = False,
+        zstd_level: int = 1,
     ) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
@@ -118,7 +119,7 @@ class Recorder:
             raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
         self._writer = FastWriter(self._file, profile=ls.PROFILE,
                                   library=f"pshal/{pshal_version()}", chunk_size=chunk_size,
-                                  background=background_writer)
+                                  background=background_writer, zstd_level=zstd_level)
         self._lock = threading.Lock()
         self._main_thread = threading.main_thread().ident
         self._depth = 0                      # main-thread critical sections in progress
@@ -808,6 +809,7 @@ def record_backend(
     foxglove_hz: float | None = 2.0,
     flush_interval_s: float = 0.5,
     background_writer: bool = False,
+    zstd_level: int = 1,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
@@ -818,7 +820,8 @@ def record_backend(
     (:meth:`SceneDescription.from_backend`: the simulator's arena and beacons). Closing the
     returned backend closes the log."""
     recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
-                        flush_interval_s=flush_interval_s, background_writer=background_writer)
+                        flush_interval_s=flush_interval_s, background_writer=background_writer,
+                        zstd_level=zstd_level)
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),
