@@ -37,6 +37,8 @@ def register(sub: Any) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one controller option (repeatable)")
     p.add_argument("--rate", type=float, default=10.0, help="controller rate on hardware, Hz")
+    p.add_argument("--record", metavar="FILE.mcap", default=None,
+                   help="record every sample, command and decision to an MCAP log")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -54,6 +56,25 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
              console: Console) -> int:
     backend: Any = session.load_sim(args.world, args.seed)
     options = {**session.sim_context(backend), **options}
+    restore_signals = None
+    if args.record:
+        from hal.recorder import install_signal_handlers, record_backend
+
+        backend, recorder = record_backend(backend, args.record, {
+            "command": "run", "world": args.world or "default", "seed": args.seed,
+            "controller": name, "controller_options": options,
+        })
+        restore_signals = install_signal_handlers(recorder)
+    try:
+        return _run_sim_loop(args, backend, name, options, console)
+    finally:
+        if restore_signals is not None:
+            restore_signals()
+            console.print(f"recorded to {args.record}")
+
+
+def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: dict[str, Any],
+                  console: Console) -> int:
     controllers = session.build_controllers(backend.robots, name, args.seed, options)
     n = len(backend.robots)
     distance = np.zeros(n)

@@ -106,3 +106,16 @@ def test_json_log_format_emits_json_lines(capsys: pytest.CaptureFixture[str]) ->
     structlog.get_logger("test").info("hello", robot="r0")
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("{")]
     assert any(json.loads(ln).get("event") == "hello" for ln in lines)
+
+
+def test_run_record_then_replay_matches_bit_for_bit(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.mcap"
+    assert main(["run", "--duration", "3", "--seed", "4", "--no-progress",
+                 "--record", str(log)]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(log), "--controller", "transport"]) == 0
+    assert "match the log bit for bit" in capsys.readouterr().out
+    # a different controller on the same log diverges, and says where
+    assert main(["replay", str(log), "--controller", "wander"]) == 1
+    assert "first divergence" in capsys.readouterr().out
