@@ -57,6 +57,7 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
     backend: Any = session.load_sim(args.world, args.seed)
     options = {**session.sim_context(backend), **options}
     restore_signals = None
+    recorder: Any = None
     if args.record:
         from hal.recorder import install_signal_handlers, record_backend
 
@@ -66,7 +67,7 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
         })
         restore_signals = install_signal_handlers(recorder)
     try:
-        return _run_sim_loop(args, backend, name, options, console)
+        return _run_sim_loop(args, backend, name, options, console, recorder)
     finally:
         if restore_signals is not None:
             restore_signals()
@@ -74,8 +75,13 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
 
 
 def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: dict[str, Any],
-                  console: Console) -> int:
+                  console: Console, recorder: Any = None) -> int:
     controllers = session.build_controllers(backend.robots, name, args.seed, options)
+    if recorder is not None:
+        from hal.decisions import attach_decision_sink
+
+        for controller in controllers:
+            attach_decision_sink(controller, recorder)
     n = len(backend.robots)
     distance = np.zeros(n)
     stall_ticks = np.zeros(n, dtype=np.int64)
