@@ -16,6 +16,7 @@ Run ``k`` has the same seed in every condition (common random numbers).
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import queue
 import sys
@@ -101,10 +102,16 @@ def run(args: argparse.Namespace) -> int:
             raise PshalError(f"{out} already holds runs ({', '.join(clash[:3])}…); use "
                              "--resume to finish them or choose another --out")
     todo = [s for s in plan if s.key not in done]
-    atomic_write_json(out / "experiment.json", {
-        "conditions": conditions, "runs": runs, "traversals": traversals, "seed": args.seed,
-        "world": args.world, "options": options, "argv": sys.argv[1:],
-    })
+    request = {"conditions": conditions, "runs": runs, "traversals": traversals,
+               "seed": args.seed, "world": args.world, "options": options,
+               "max_ticks": args.max_ticks, "argv": sys.argv[1:]}
+    record = out / "experiment.json"
+    if args.resume and record.exists():
+        # keep the original request; note each resume beside it
+        history = json.loads(record.read_text())
+        history.setdefault("resumed", []).append(request)
+        request = history
+    atomic_write_json(record, request)
     console = Console(stderr=True)
     if done:
         console.print(f"resume: {len(plan) - len(todo)} complete run(s) kept, "
