@@ -111,25 +111,26 @@ def _claim(text: str, samples: str, a: np.ndarray, b: np.ndarray, alternative: s
 def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     for cond, runs in data.items():
-        last = min((min((r.size for r in run.traversals), default=0) for run in runs),
-                   default=0)
-        final = 200 if last >= 200 else (last // block) * block
+        # The last row some robots reached (frozen or capped runs contribute what they have;
+        # n in the test says how many traversals were pooled).
+        reached = max((r.size for run in runs for r in run.traversals), default=0)
+        final = 200 if reached >= 200 else (reached // block) * block
         if final >= 2 * block:
             a, ar = st.traversal_block(runs, final, block)
             b, br = st.traversal_block(runs, 0, block)
             c = _claim(f"{cond}: traversal time at {final} < initial random policy",
                        f"pooled traversal times, block {final - block + 1}–{final} vs 1–{block}"
-                       f" (robots × runs)", a, b, "less", runs_a=ar, runs_b=br)
+                       f" (robots × runs reaching it)", a, b, "less", runs_a=ar, runs_b=br)
             c["ratio_final_initial"] = _ratio(c)
             c["paper_ratio"] = 524.8 / 1112.5
             out.append(c)
-            intervals = min(run.target_times.size for run in runs)
+            intervals = max(run.target_times.size for run in runs)
             final_g = min(5 * final, (intervals // (5 * block)) * 5 * block)
             ga, gar = st.target_block(runs, final_g, block)
             gb, gbr = st.target_block(runs, 0, block)
             c = _claim(f"{cond}: target time at {final_g} < initial",
                        f"pooled target times, block of {5 * block} ending at interval "
-                       f"{final_g} vs the first {5 * block}", ga, gb, "less",
+                       f"{final_g} vs the first {5 * block} (runs reaching it)", ga, gb, "less",
                        runs_a=gar, runs_b=gbr)
             c["ratio_final_initial"] = _ratio(c)
             c["paper_ratio"] = 100.0 / 245.2
@@ -242,17 +243,18 @@ def plots(data: dict[str, list[st.RunData]], block: int, out: Path) -> list[Path
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for kind, label, step in (("target", "target time (ticks)", 25),
-                              ("traversal", "traversal time (ticks)", 5)):
+    for kind, label, step, horizon in (("target", "target time (ticks)", 25, 1000),
+                                       ("traversal", "traversal time (ticks)", 5, 200)):
         fig, ax = plt.subplots(figsize=(7, 4.2))
         for cond, runs in data.items():
-            x, m, h = st.curve(runs, kind, block, step)
+            x, m, h = st.curve(runs, kind, block, step, horizon)
             if x.size == 0:
                 continue
             ax.plot(x, m, label=cond)
-            ax.fill_between(x, m - h, m + h, alpha=0.2)
+            ax.fill_between(x, np.maximum(m - h, 1.0), m + h, alpha=0.2)
         ax.set_xlabel("arrivals" if kind == "target" else "traversals per robot")
-        ax.set_ylabel(label)
+        ax.set_ylabel(label + ", log scale")
+        ax.set_yscale("log")
         ax.set_title(f"Figure 3: convergence ({kind} time, block means, 95 % CI over runs)")
         ax.legend()
         ax.grid(alpha=0.3)

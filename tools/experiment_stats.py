@@ -205,14 +205,16 @@ def finite(values: F64) -> F64:
     return values[np.isfinite(values)]
 
 
-def curve(runs: Sequence[RunData], kind: str, block: int, step: int
+def curve(runs: Sequence[RunData], kind: str, block: int, step: int, horizon: int = 0
           ) -> tuple[F64, F64, F64]:
-    """Block means along the run for Figure 3: x (index), mean over runs, 95 % half-width
-    (Student t over runs)."""
+    """Block means along the run for Figure 3: x (index), mean over the runs that reach it,
+    95 % half-width (Student t over those runs); up to ``horizon`` (0: as far as any run)."""
     xs: list[int] = []
     means: list[float] = []
     halves: list[float] = []
     limit = _available(runs, kind)
+    if horizon:
+        limit = min(limit, horizon)
     size = block if kind == "traversal" else 5 * block
     for end in range(size, limit + 1, step):
         per_run = (traversal_block(runs, end, block)[1] if kind == "traversal"
@@ -234,5 +236,5 @@ def _available(runs: Sequence[RunData], kind: str) -> int:
     if not runs:
         return 0
     if kind == "traversal":
-        return min(min((r.size for r in run.traversals), default=0) for run in runs)
-    return min(run.target_times.size for run in runs)
+        return max(max((r.size for r in run.traversals), default=0) for run in runs)
+    return max(run.target_times.size for run in runs)
