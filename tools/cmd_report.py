@@ -251,10 +251,11 @@ def plots(data: dict[str, list[st.RunData]], block: int, out: Path) -> list[Path
             if x.size == 0:
                 continue
             ax.plot(x, m, label=cond)
-            ax.fill_between(x, np.maximum(m - h, 1.0), m + h, alpha=0.2)
+            ax.fill_between(x, np.maximum(m - h, 50.0), m + h, alpha=0.2)
         ax.set_xlabel("arrivals" if kind == "target" else "traversals per robot")
         ax.set_ylabel(label + ", log scale")
         ax.set_yscale("log")
+        ax.set_ylim(bottom=50.0)
         ax.set_title(f"Figure 3: convergence ({kind} time, block means, 95 % CI over runs)")
         ax.legend()
         ax.grid(alpha=0.3)
