@@ -21,7 +21,7 @@ import numpy.typing as npt
 from hal.errors import CommandError
 from hal.geometry import Pose2d
 from hal.interfaces.comms import CommsMessage
-from sim_backend.devices import slot_builder
+from sim_backend.sensors._records import slot_builder
 from sim_backend.worldfile import CommsConfig
 
 F64 = npt.NDArray[np.float64]

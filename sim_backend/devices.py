@@ -10,11 +10,9 @@ Every sample is stamped with the simulated time of the tick that produced it.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -26,6 +24,7 @@ from hal.interfaces.fiducial import FiducialData, FiducialItem
 from hal.interfaces.groundtruth import GroundTruthData
 from hal.interfaces.laser import LaserData
 from hal.interfaces.position2d import Position2dData, Position2dGeometry
+from sim_backend.sensors._records import slot_builder
 from sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
 
 F64 = npt.NDArray[np.float64]
@@ -71,36 +70,6 @@ def _finite(value: Any, what: str) -> float:
     if not math.isfinite(v):
         raise CommandError(f"{what}: got {v!r}; expected a finite number")
     return v
-
-
-T = TypeVar("T")
-
-
-def slot_builder(cls: type[T], *, skip_post_init: bool = False) -> Callable[..., T]:
-    """A positional constructor for a frozen, slotted hal dataclass that fills the slots
-    through their member descriptors instead of the generated ``__init__``'s
-    ``object.__setattr__`` calls: the same object for about half the cost. Every field must
-    be passed, already of its declared type. Returns ``cls`` itself (the ordinary
-    constructor) for a class that is not a plain slotted dataclass, or that has a
-    ``__post_init__`` unless ``skip_post_init`` says its checks are known to hold."""
-    if not dataclasses.is_dataclass(cls):
-        return cls
-    names = [f.name for f in dataclasses.fields(cls)]
-    descriptors = [cls.__dict__.get(n) for n in names]
-    if (set(getattr(cls, "__slots__", ())) != set(names)
-            or not all(type(d).__name__ == "member_descriptor" for d in descriptors)
-            or (hasattr(cls, "__post_init__") and not skip_post_init)):
-        return cls
-    scope: dict[str, Any] = {"new": object.__new__, "cls": cls}
-    lines = [f"def build({', '.join(names)}):", "    obj = new(cls)"]
-    for i, (name, d) in enumerate(zip(names, descriptors, strict=True)):
-        scope[f"set_{i}"] = d.__set__  # type: ignore[union-attr]
-        lines.append(f"    set_{i}(obj, {name})")
-    lines.append("    return obj")
-    exec("\n".join(lines), scope)  # the same technique dataclasses uses for __init__
-    build: Callable[..., T] = scope["build"]
-    build.__doc__ = f"Build a {cls.__name__} from every field, positionally."
-    return build
 
 
 _pose = slot_builder(Pose2d)
@@ -297,6 +266,5 @@ __all__ = [
     "SimGroundTruth",
     "SimLaser",
     "SimPosition2d",
-    "slot_builder",
     "trusted_laser_data",
 ]
