@@ -52,12 +52,27 @@ from hal.errors import LogError, PshalError
 from hal.geometry import Pose2d, Size2d
 from hal.interfaces import CommsMessage, Position2dGeometry
 from hal.logfile import open_log
+from hal.logwriter import (
+    OP_COMMAND,
+    OP_COMMAND_CH,
+    OP_DEVICE,
+    OP_METADATA,
+    OP_SAMPLE,
+    OP_TICK,
+    OP_WRITE,
+    WriterProcess,
+)
 from hal.mcapwrite import FastWriter
 from hal.robot import Robot, parse_address
 
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
 _get_ident = threading.get_ident
+
+#: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
+#: recording process can lose at most (plus what the writer had not yet written; see
+#: :mod:`hal.logwriter`).
+SEND_INTERVAL_S = 0.05
 
 #: Footprint drawn for a robot whose position2d cannot tell its geometry (a Pioneer 3-DX).
 DEFAULT_FOOTPRINT = Size2d(0.44, 0.38)
@@ -85,10 +100,17 @@ class Recorder:
     ``foxglove_hz`` samples per second of log time per device (default 2 Hz: full-rate JSON
     scans would cost more than the simulation, see ``benchmarks/bench_mcap.py``);
     ``foxglove_hz=None`` writes a view of every sample, ``foxglove=False`` no views and no
-    scene. The exact pshal channels always get every sample. ``background_writer=True``
-    compresses and writes closed chunks in a worker thread (see :mod:`hal.mcapwrite`); off by
-    default because on a busy machine the thread hand-over cost more than it saved
-    (``benchmarks/bench_mcap.py``).
+    scene. The exact pshal channels always get every sample.
+
+    ``writer="process"`` (the default) hands each tick's samples and commands to a writer
+    process (:mod:`hal.logwriter`) that encodes them, draws the views, compresses and writes:
+    the recording process keeps only a few µs per tick of it (``benchmarks/bench_mcap.py``).
+    ``writer="inline"`` does everything in this process (no child process; what the writer
+    process itself runs). ``start_method`` picks the multiprocessing start method of the
+    writer process (default: forkserver where available, else spawn).
+    ``background_writer=True`` (inline only) compresses and writes closed chunks in a worker
+    thread (see :mod:`hal.mcapwrite`); off by default because on a busy machine the thread
+    hand-over cost more than it saved.
     """
 
     def __init__(
@@ -102,7 +124,11 @@ class Recorder:
         foxglove_hz: float | None = 2.0,
         background_writer: bool = False,
         zstd_level: int = 1,
+        writer: str = "process",
+        start_method: str | None = None,
     ) -> None:
+        if writer not in ("process", "inline"):
+            raise ValueError(f"writer must be 'process' or 'inline'; got {writer!r}")
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
         self.path = Path(path)
@@ -113,6 +139,33 @@ class Recorder:
             None if not foxglove else 0.0 if foxglove_hz is None else 1.0 / foxglove_hz)
         """Log time (s) between two Foxglove views of a device; None: no views."""
         self.flush_interval_s = float(flush_interval_s)
+        self._lock = threading.Lock()
+        self._main_thread = threading.main_thread().ident
+        self._depth = 0                      # main-thread critical sections in progress
+        self._pending_signal: int | None = None
+        self._closed = False
+        self.now: float | None = None
+        """Time of the last tick (s), the time commands are logged at; None before one."""
+        self.now_ns = 0
+        self.messages = 0
+        """Messages written (with the writer process: as of its last flush or close)."""
+        self.ticks = 0
+        self._keys = 0
+        self._proc: WriterProcess | None = None
+        self._batch: deque[tuple[Any, ...]] | None = None
+        """The writer process's next batch of operations (None: inline writer)."""
+        if writer == "process":
+            self._proc = WriterProcess(self.path, metadata or {}, {
+                "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
+                "foxglove": foxglove, "foxglove_hz": foxglove_hz, "zstd_level": zstd_level,
+            }, start_method)
+            self._batch = deque()
+            self._last_send = _monotonic()
+            self._stop = threading.Event()
+            self._flusher = threading.Thread(target=self._send_loop, name="pshal-log-send",
+                                             daemon=True)
+            self._flusher.start()
+            return
         try:
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
@@ -120,21 +173,11 @@ class Recorder:
         self._writer = FastWriter(self._file, profile=ls.PROFILE,
                                   library=f"pshal/{pshal_version()}", chunk_size=chunk_size,
                                   background=background_writer, zstd_level=zstd_level)
-        self._lock = threading.Lock()
-        self._main_thread = threading.main_thread().ident
-        self._depth = 0                      # main-thread critical sections in progress
-        self._pending_signal: int | None = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
-        self._closed = False
         self._dirty = False
         self._last_flush = time.monotonic()
-        self.now: float | None = None
-        """Time of the last tick (s), the time commands are logged at; None before one."""
-        self.now_ns = 0
-        self.messages = 0
-        self.ticks = 0
         run = {"pshal_version": pshal_version(),
                "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
                "json_library": ls.JSON_LIBRARY}
@@ -160,7 +203,11 @@ class Recorder:
             self._depth -= 1
             if self._depth == 0 and self._pending_signal is not None:
                 signum, self._pending_signal = self._pending_signal, None
-                self._flush_now()
+                try:
+                    self._flush_now()
+                except LogError as exc:  # a dead writer must not hide the signal
+                    log.error("log flush on signal failed", path=str(self.path),
+                              error=str(exc))
                 _raise_for_signal(signum)
 
     @contextmanager
@@ -195,6 +242,13 @@ class Recorder:
         flush, in order."""
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
+        batch = self._batch
+        if batch is not None:
+            batch.append((OP_WRITE, topic, schema, payload, log_ns,
+                          log_ns if publish_ns is None else publish_ns, channel_metadata))
+            if len(batch) >= 4096:
+                self.drain()
+            return
         queue = self._queue
         queue.append((topic, schema, payload, log_ns,
                       log_ns if publish_ns is None else publish_ns, channel_metadata))
@@ -218,6 +272,16 @@ class Recorder:
         if self._dirty and _monotonic() - self._last_flush >= self.flush_interval_s:
             self._flush_locked()
 
+    def _send_locked(self) -> None:
+        batch = self._batch
+        if batch:
+            assert self._proc is not None
+            # popleft, never swap lists: another thread may be appending right now
+            popleft = batch.popleft
+            ops = [popleft() for _ in range(len(batch))]
+            self._last_send = _monotonic()
+            self._proc.send(ops)
+
     def drain(self) -> None:
         """Hand the queued messages to the writer (and flush if the interval is over)."""
         main = _get_ident() == self._main_thread
@@ -225,11 +289,37 @@ class Recorder:
             self._depth += 1
         try:
             with self._lock:
-                if not self._closed:
+                if self._closed:
+                    pass
+                elif self._batch is not None:
+                    self._send_locked()
+                else:
                     self._drain_locked()
         finally:
             if main:
                 self._leave(main)
+
+    def _key(self, op: tuple[Any, ...]) -> int:
+        """A new channel key for the writer process, announced by ``op`` (with ``op[1]``
+        left for the key)."""
+        assert self._batch is not None
+        if self._closed:
+            raise LogError(f"log {str(self.path)!r} is closed")
+        self._keys += 1
+        self._batch.append((op[0], self._keys, *op[1:]))
+        return self._keys
+
+    def device_key(self, topic: str, schema: str, meta: Mapping[str, str], robot: str,
+                   interface: str, address: str, mount: Pose2d | None) -> int:
+        """Announce a device's sample channel to the writer process (which draws its views
+        from the samples marked for one); returns the key of :data:`OP_SAMPLE` operations."""
+        return self._key((OP_DEVICE, topic, schema, dict(meta), robot, interface, address,
+                          None if mount is None else (mount.x, mount.y, mount.yaw)))
+
+    def command_key(self, topic: str, schema: str, meta: Mapping[str, str], command: str
+                    ) -> int:
+        """Announce a command channel to the writer process; the key of :data:`OP_COMMAND`."""
+        return self._key((OP_COMMAND_CH, topic, schema, dict(meta), command))
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
@@ -239,9 +329,18 @@ class Recorder:
     def add_metadata(self, name: str, data: Mapping[str, Any]) -> None:
         """An MCAP metadata record (values that are not strings are stored as JSON)."""
         with self._critical():
-            self._writer.add_metadata(name, {str(k): _metadata_value(v) for k, v in data.items()})
+            values = {str(k): _metadata_value(v) for k, v in data.items()}
+            if self._batch is not None:
+                self._batch.append((OP_METADATA, name, values))
+            else:
+                self._writer.add_metadata(name, values)
 
     def _flush_locked(self) -> None:
+        if self._proc is not None:
+            self._send_locked()
+            self._proc.flush()
+            self.messages = self._proc.messages
+            return
         if self._queue:
             self._drain_locked()
         self._writer.flush()
@@ -258,6 +357,20 @@ class Recorder:
         with self._critical():
             self._flush_locked()
 
+    def _send_loop(self) -> None:
+        """The writer process's hand-over between ticks (a recording that pauses)."""
+        while not self._stop.wait(SEND_INTERVAL_S):
+            if self._batch and _monotonic() - self._last_send >= SEND_INTERVAL_S:
+                with self._lock:
+                    if self._closed:
+                        return
+                    try:
+                        self._send_locked()
+                    except LogError as exc:    # the next write or close raises it too
+                        log.error("log hand-over failed", path=str(self.path),
+                                  error=str(exc))
+                        return
+
     def _flush_loop(self) -> None:
         while not self._stop.wait(self.flush_interval_s / 4):
             with self._lock:
@@ -272,6 +385,22 @@ class Recorder:
     def close(self) -> None:
         """Write the summary and index and close the file. Safe to call more than once."""
         if self._closed:
+            return
+        if self._proc is not None:
+            self._stop.set()
+            with self._lock:
+                if self._closed:
+                    return
+                self._closed = True
+                try:
+                    self._send_locked()
+                finally:
+                    self._proc.close()
+                    self.messages = self._proc.messages
+            if self._flusher is not threading.current_thread():
+                self._flusher.join(timeout=2.0)
+            log.debug("log closed", path=str(self.path), messages=self.messages,
+                      ticks=self.ticks, writer_pid=self._proc.pid)
             return
         self._stop.set()
         with self._lock:
@@ -308,6 +437,19 @@ class Recorder:
         self.now = t
         self.now_ns = ns
         self.ticks += 1
+        if self._batch is not None:
+            if self._closed:
+                raise LogError(f"log {str(self.path)!r} is closed")
+            batch = self._batch
+            batch.append((OP_TICK, t))
+            # One hand-over per SEND_INTERVAL_S of wall time (or 4096 operations): a pipe
+            # write costs ~10 µs of system time whatever its size, so a fast simulation
+            # sends many ticks at once; a slow one still every tick or so. Between ticks
+            # the send thread hands over what waits longer than that.
+            if (len(batch) >= 4096 or _monotonic() - self._last_send >= SEND_INTERVAL_S
+                    or self._pending_signal is not None):
+                self.drain()
+            return
         self.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
         self.drain()
 
@@ -361,7 +503,10 @@ def install_signal_handlers(
         if recorder._depth > 0:          # in the middle of a write: finish it first
             recorder._pending_signal = signum
             return
-        recorder._flush_now()
+        try:
+            recorder._flush_now()
+        except LogError as exc:          # a dead writer must not hide the signal
+            log.error("log flush on signal failed", path=str(recorder.path), error=str(exc))
         _raise_for_signal(signum)
 
     for signum in signals:
@@ -392,6 +537,7 @@ class _Recorded:
         self.encode = ls.ENCODERS.get(self.interface, bytes)
         self.meta = {"robot": owner.name, "address": address}
         self.next_view = -math.inf          # sample time (s) of the next Foxglove view
+        self.key = 0                        # channel key in the writer process (0: none)
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "_inner":
@@ -561,7 +707,7 @@ class RecordedRobot(Robot):
         self._clock = clock
         self._last_time: float | None = None
         self._mounts: dict[str, Pose2d] = {}
-        self._commands: dict[tuple[str, str], tuple[str, str, dict[str, str]]] = {}
+        self._commands: dict[tuple[str, str], tuple[str, str, dict[str, str], int]] = {}
         self._footprint = DEFAULT_FOOTPRINT
         wrapped: dict[str, _Recorded] = {}
         for address in robot.addresses:
@@ -574,6 +720,11 @@ class RecordedRobot(Robot):
         self._viewed = [d for d in pollable if d.interface in _VIEWED]
         self._describe(index, count)
         self._views = Views(recorder, self.name, self._mounts)
+        if recorder._batch is not None:
+            for device in pollable:
+                device.key = recorder.device_key(
+                    device.topic, device.schema, device.meta, self.name, device.interface,
+                    device.address, self._mounts.get(device.address))
 
     def _describe(self, index: int | None, count: int | None) -> None:
         info: dict[str, Any] = {"name": self.name, "id": self.id,
@@ -635,10 +786,18 @@ class RecordedRobot(Robot):
         last = self._last_time
         if last is None or t > last:
             self._last_time = t
-        rec.write(device.topic, device.schema, device.encode(sample), ns, seen, device.meta)
         period = rec.view_period_s
-        if period is not None and t >= device.next_view:
-            device.next_view = t + period * (1.0 - 1e-9)
+        view = period is not None and t >= device.next_view
+        if view:
+            device.next_view = t + period * (1.0 - 1e-9)   # type: ignore[operator]
+        batch = rec._batch
+        if batch is not None:            # the writer process draws the view
+            if rec._closed:
+                raise LogError(f"log {str(rec.path)!r} is closed")
+            batch.append((OP_SAMPLE, device.key, device.encode(sample), ns, seen, view))
+            return
+        rec.write(device.topic, device.schema, device.encode(sample), ns, seen, device.meta)
+        if view:
             self._view(device, sample, ns, seen)
 
     def _view(self, device: _Recorded, sample: Any, ns: int, seen: int) -> None:
@@ -662,10 +821,20 @@ class RecordedRobot(Robot):
         key = (address, command)
         channel = self._commands.get(key)
         if channel is None:
-            channel = self._commands[key] = (
-                ls.command_topic(self.name, address, command), ls.COMMAND_SCHEMAS[command],
-                {"robot": self.name, "address": address, "command": command})
-        topic, schema, meta = channel
+            topic = ls.command_topic(self.name, address, command)
+            schema = ls.COMMAND_SCHEMAS[command]
+            meta = {"robot": self.name, "address": address, "command": command}
+            ls.encode_command(command, args)          # an unknown command fails here
+            number = (rec.command_key(topic, schema, meta, command)
+                      if rec._batch is not None else 0)
+            channel = self._commands[key] = (topic, schema, meta, number)
+        topic, schema, meta, number = channel
+        batch = rec._batch
+        if batch is not None:
+            if rec._closed:
+                raise LogError(f"log {str(rec.path)!r} is closed")
+            batch.append((OP_COMMAND, number, ns, args))
+            return
         rec.write(topic, schema, ls.dumps(ls.encode_command(command, args)), ns, ns, meta)
 
 
@@ -810,6 +979,8 @@ def record_backend(
     flush_interval_s: float = 0.5,
     background_writer: bool = False,
     zstd_level: int = 1,
+    writer: str = "process",
+    start_method: str | None = None,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
@@ -818,10 +989,11 @@ def record_backend(
     exactly, and cheap); ``complete=True`` also polls every device after every tick so the log
     holds every sample the backend produced. ``scene`` defaults to what the backend tells
     (:meth:`SceneDescription.from_backend`: the simulator's arena and beacons). Closing the
-    returned backend closes the log."""
+    returned backend closes the log. ``writer``/``start_method``: see :class:`Recorder`
+    (default: a writer process)."""
     recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
                         flush_interval_s=flush_interval_s, background_writer=background_writer,
-                        zstd_level=zstd_level)
+                        zstd_level=zstd_level, writer=writer, start_method=start_method)
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),
@@ -849,7 +1021,7 @@ def add_views(src: str | Path, dst: str | Path, foxglove_hz: float | None = None
     Recording with ``foxglove=False, complete=True`` and adding the views afterwards gives a
     full-rate Foxglove file at the lowest recording cost."""
     with open_log(src) as log:
-        recorder = Recorder(dst, dict(log.run), foxglove_hz=foxglove_hz)
+        recorder = Recorder(dst, dict(log.run), foxglove_hz=foxglove_hz, writer="inline")
         try:
             for name, data in log.metadata.items():
                 if name != ls.RUN_METADATA:

@@ -27,32 +27,49 @@ RECORDING = textwrap.dedent("""
     import sys, time
     import numpy as np
     from hal.recorder import Recorder
-    rec = Recorder(sys.argv[1], {"seed": 0})
-    payload = np.random.default_rng(0).random(361).astype(np.float32).tobytes()
-    print("ready", flush=True)
-    while True:                       # a continuous recording at ~200 ticks/s
-        now = time.time()
-        rec.tick(now)
-        rec.write("/r0/laser:0/raw", "pshal.Tick", payload, round(now * 1e9))
-        time.sleep(0.005)
+    if __name__ == "__main__":
+        rec = Recorder(sys.argv[1], {"seed": 0}, writer=sys.argv[2])
+        payload = np.random.default_rng(0).random(361).astype(np.float32).tobytes()
+        print("ready", rec._proc.pid if rec._proc else 0, flush=True)
+        while True:                       # a continuous recording at ~200 ticks/s
+            now = time.time()
+            rec.tick(now)
+            rec.write("/r0/laser:0/raw", "pshal.Tick", payload, round(now * 1e9))
+            time.sleep(0.005)
 """)
 
 
-def test_kill_9_of_a_recording_loses_at_most_one_second(tmp_path: Path) -> None:
+def _start_recording(tmp_path: Path, writer: str) -> tuple[subprocess.Popen[str], int, Path]:
+    """A script recording continuously; returns it, its writer process's pid, the log."""
     script = tmp_path / "record.py"
     script.write_text(RECORDING)
     log = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, str(script), str(log)], cwd=ROOT,
+    proc = subprocess.Popen([sys.executable, str(script), str(log), writer], cwd=ROOT,
                             stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    word, pid = proc.stdout.readline().split()
+    assert word == "ready"
+    return proc, int(pid), log
+
+
+def _kill(proc: subprocess.Popen[str], *others: int) -> float:
+    """kill -9 the ``others`` then ``proc``; returns when it happened (s since the epoch)."""
     try:
-        assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
-        time.sleep(2.5)
         killed_at = time.time()
+        for pid in others:
+            os.kill(pid, signal.SIGKILL)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
+    return killed_at
+
+
+def test_kill_9_of_an_inline_recording_loses_at_most_one_second(tmp_path: Path) -> None:
+    proc, _, log = _start_recording(tmp_path, "inline")
+    time.sleep(1.5)
+    killed_at = _kill(proc)
     with pytest.raises(LogError, match="recover"):
         open_log(log)
     report = recover(log, tmp_path / "saved.mcap")
@@ -61,6 +78,55 @@ def test_kill_9_of_a_recording_loses_at_most_one_second(tmp_path: Path) -> None:
     assert lost_s <= 1.0, f"lost {lost_s:.2f} s of recording"
     with open_log(tmp_path / "saved.mcap") as saved:   # a valid, indexed pshal log again
         assert saved.count("/pshal/tick") > 0
+
+
+def _finished(log: Path, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            open_log(log).close()
+            return True
+        except LogError:
+            time.sleep(0.05)
+    return False
+
+
+def test_kill_9_of_the_recording_process_leaves_a_finished_log(tmp_path: Path) -> None:
+    proc, _, log = _start_recording(tmp_path, "process")
+    time.sleep(1.5)
+    killed_at = _kill(proc)
+    assert _finished(log), "the writer process did not finish the log"
+    with open_log(log) as saved:        # indexed as it is: no recover needed
+        ticks = saved.count("/pshal/tick")
+        end_ns = max(m.log_time for _, m in saved.messages())
+    assert ticks > 100
+    lost_s = killed_at - end_ns / 1e9
+    assert lost_s <= 1.0, f"lost {lost_s:.2f} s of recording"
+
+
+def test_kill_9_of_both_processes_loses_at_most_one_second(tmp_path: Path) -> None:
+    proc, writer_pid, log = _start_recording(tmp_path, "process")
+    time.sleep(1.5)
+    killed_at = _kill(proc, writer_pid)
+    report = recover(log, tmp_path / "saved.mcap")
+    assert report.messages > 0 and report.end_ns is not None
+    lost_s = killed_at - report.end_ns / 1e9
+    assert lost_s <= 1.0, f"lost {lost_s:.2f} s of recording"
+
+
+def test_a_dead_writer_process_is_a_log_error_not_a_hang(tmp_path: Path) -> None:
+    recorder = Recorder(tmp_path / "log.mcap", {}, writer="process")
+    recorder.tick(0.1)
+    assert recorder._proc is not None
+    recorder._proc.kill()
+    started = time.monotonic()
+    with pytest.raises(LogError, match="writer process"):
+        for i in range(100):
+            recorder.tick(0.2 + i * 0.1)
+        recorder.flush()
+    assert time.monotonic() - started < 5.0
+    with pytest.raises(LogError, match="writer process"):
+        recorder.close()
 
 
 def _multi_chunk_log(path: Path, ticks: int = 60) -> list[tuple[int, int, int, bytes]]:
