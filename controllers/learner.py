@@ -112,19 +112,24 @@ class QLambda:
         self.q += (self.alpha * delta) * self.trace
         self.q[s, a] += self.alpha * delta
 
-    def replay(self, pairs: Sequence[tuple[int, int]], reward: float) -> None:
+    def replay(self, pairs: Sequence[tuple[int, int]], reward: float,
+               gammas: Sequence[float] | None = None) -> None:
         """Experience ``pairs`` (state, action), ending in an arrival worth ``reward``, as if
-        they were one's own trial, on a fresh trace of its own."""
+        they were one's own trial, on a fresh trace of its own. ``gammas`` (one per pair)
+        override the discount of each step, as :meth:`update`'s ``gamma``."""
         if not pairs:
             return
+        if gammas is not None and len(gammas) != len(pairs):
+            raise ValueError(f"{len(gammas)} discounts for {len(pairs)} pairs")
         trace = np.zeros_like(self.q)
         last = len(pairs) - 1
         for i, (s, a) in enumerate(pairs):
+            g = self.gamma if gammas is None else gammas[i]
             if i < last:
-                _td_step(self.q, trace, s, a, 0.0, pairs[i + 1][0], self.alpha, self.gamma,
+                _td_step(self.q, trace, s, a, 0.0, pairs[i + 1][0], self.alpha, g,
                          self.lam, self.terminal_bootstrap)
             else:
-                _td_step(self.q, trace, s, a, reward, None, self.alpha, self.gamma,
+                _td_step(self.q, trace, s, a, reward, None, self.alpha, g,
                          self.lam, self.terminal_bootstrap)
 
     # -- policy -------------------------------------------------------------------------

@@ -14,6 +14,9 @@ and then, by kind:
   1 KiB payload limit leaves room for 1009 decisions. Longer sequences are cut to their *last*
   pairs (:func:`encode_imitation` ``max_pairs``): the pair n decisions before the arrival gets
   (γλ)ⁿ of the credit, 0.76ⁿ, so the first pairs of a long sequence carry almost nothing.
+* ``IMITATION_TIMED`` (4) — the same with how long each decision lasted: two bytes per
+  decision, ``state | action << 5`` then the duration in 0.5 s units (capped at 127.5 s), for
+  receivers that discount by elapsed time (``discount_time_s``). 504 decisions fit in 1 KiB.
 
 :func:`decode` returns one of the message dataclasses, or raises :class:`MessageError` for a
 malformed payload and :class:`ForeignMessage` for one that is not ours (wrong magic or version).
@@ -29,7 +32,9 @@ from dataclasses import dataclass
 
 MAGIC = 0xD5
 VERSION = 1
-BEHAVIOUR, FEEDBACK, IMITATION = 1, 2, 3
+BEHAVIOUR, FEEDBACK, IMITATION, IMITATION_TIMED = 1, 2, 3, 4
+#: IMITATION_TIMED durations are in units of this many seconds (one byte: up to 127.5 s).
+DURATION_UNIT_S = 0.5
 
 _HEADER = struct.Struct("<BBBH")
 _BEHAVIOUR = struct.Struct("<BBH")
@@ -68,6 +73,7 @@ class Imitation:
     reward: float
     ticks: int
     pairs: tuple[tuple[int, int], ...]
+    durations_s: tuple[float, ...] | None = None
 
 
 Message = Behaviour | Feedback | Imitation
@@ -92,17 +98,30 @@ def encode_feedback(sender: int, target: int) -> bytes:
 
 
 def encode_imitation(sender: int, reward: float, ticks: int,
-                     pairs: Sequence[tuple[int, int]], max_pairs: int = 1009) -> bytes:
-    """The sequence's last ``max_pairs`` decisions (see the module docstring for why the last)."""
+                     pairs: Sequence[tuple[int, int]], max_pairs: int = 1009,
+                     durations_s: Sequence[float] | None = None) -> bytes:
+    """The sequence's last ``max_pairs`` decisions (see the module docstring for why the
+    last); with ``durations_s`` (one per pair) an ``IMITATION_TIMED`` message."""
     if not math.isfinite(reward):
         raise ValueError(f"imitation reward must be finite; got {reward!r}")
-    kept = list(pairs)[-max_pairs:] if max_pairs > 0 else []
+    if durations_s is not None and len(durations_s) != len(pairs):
+        raise ValueError(f"{len(durations_s)} durations for {len(pairs)} pairs")
+    keep = min(max(max_pairs, 0), len(pairs))
+    kept = list(pairs)[len(pairs) - keep:]
     body = bytearray()
-    for s, a in kept:
-        _check_pair(s, a)
-        body.append(s | (a << 5))
-    return (_header(IMITATION, sender) + _IMITATION.pack(reward, min(ticks, 0xFFFFFFFF),
-                                                          len(kept)) + bytes(body))
+    if durations_s is None:
+        for s, a in kept:
+            _check_pair(s, a)
+            body.append(s | (a << 5))
+        kind = IMITATION
+    else:
+        for (s, a), d in zip(kept, list(durations_s)[len(pairs) - keep:], strict=True):
+            _check_pair(s, a)
+            body.append(s | (a << 5))
+            body.append(min(255, max(0, round(d / DURATION_UNIT_S))))
+        kind = IMITATION_TIMED
+    return (_header(kind, sender) + _IMITATION.pack(reward, min(ticks, 0xFFFFFFFF), len(kept))
+            + bytes(body))
 
 
 def decode(payload: bytes) -> Message:
@@ -128,20 +147,23 @@ def decode(payload: bytes) -> Message:
                 raise MessageError(f"feedback message body of {len(body)} bytes")
             (target,) = _FEEDBACK.unpack(body)
             return Feedback(sender, target)
-        if kind == IMITATION:
+        if kind in (IMITATION, IMITATION_TIMED):
             if len(body) < _IMITATION.size:
                 raise MessageError(f"imitation message body of {len(body)} bytes")
             reward, ticks, count = _IMITATION.unpack_from(body)
             packed = body[_IMITATION.size:]
-            if len(packed) != count:
+            width = 1 if kind == IMITATION else 2
+            if len(packed) != count * width:
                 raise MessageError(f"imitation message says {count} pairs, carries "
-                                   f"{len(packed)}")
+                                   f"{len(packed)} bytes")
             if not math.isfinite(reward):
                 raise MessageError("imitation reward is not finite")
-            pairs = tuple((b & 0x1F, b >> 5) for b in packed)
+            pairs = tuple((b & 0x1F, b >> 5) for b in packed[::width])
             for s, a in pairs:
                 _check_pair(s, a)
-            return Imitation(sender, float(reward), ticks, pairs)
+            durations = (None if kind == IMITATION else
+                         tuple(b * DURATION_UNIT_S for b in packed[1::2]))
+            return Imitation(sender, float(reward), ticks, pairs, durations)
     except ValueError as exc:
         if isinstance(exc, MessageError):
             raise

@@ -11,11 +11,13 @@ its kind and returns payloads to broadcast (the controller sends them through ``
 * :class:`Imitation` — remembers the state–action sequence of its fastest traversal and
   broadcasts it at exponential intervals (mean 5 s); a listener replays a received sequence
   through its learner with the sender's reward (:meth:`QLambda.replay`), without moving.
+  A semi-Markov learner (``discount_time_s`` > 0) also sends how long each decision lasted,
+  so the receiver discounts the replay as it discounts its own experience.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -66,12 +68,17 @@ class ExpressedBehaviourEvaluation:
 
 class Imitation:
     def __init__(self, robot_id: int, learner: QLambda, rng: np.random.Generator, *,
-                 mean_interval_s: float, max_pairs: int) -> None:
+                 mean_interval_s: float, max_pairs: int,
+                 discount: Callable[[float], float] | None = None) -> None:
+        """``discount(duration_s)``: the receiver's discount for a decision that lasted that
+        long (semi-Markov learners); ``None``: per decision, durations are not sent."""
         self.robot_id = robot_id
         self.learner = learner
         self.rng = rng
         self.mean_interval = mean_interval_s
         self.max_pairs = max_pairs
+        self.discount = discount
+        self.best_durations: tuple[float, ...] | None = None
         self.best_ticks: int | None = None
         self.best_reward = 0.0
         self.best_pairs: tuple[tuple[int, int], ...] = ()
@@ -79,13 +86,14 @@ class Imitation:
         self.sent = 0
         self.replayed = 0
 
-    def traversal_done(self, pairs: Sequence[tuple[int, int]], ticks: int, reward: float
-                       ) -> None:
-        """Keep the fastest traversal's decisions."""
+    def traversal_done(self, pairs: Sequence[tuple[int, int]], ticks: int, reward: float,
+                       durations_s: Sequence[float] | None = None) -> None:
+        """Keep the fastest traversal's decisions (and how long each lasted, if given)."""
         if pairs and (self.best_ticks is None or ticks < self.best_ticks):
             self.best_ticks = ticks
             self.best_reward = reward
             self.best_pairs = tuple(pairs)
+            self.best_durations = None if durations_s is None else tuple(durations_s)
 
     def broadcast(self, now: float) -> bytes | None:
         """The best sequence, when the exponential timer is due (and there is one)."""
@@ -97,11 +105,15 @@ class Imitation:
         if self.best_ticks is None:
             return None
         self.sent += 1
+        durations = self.best_durations if self.discount is not None else None
         return messages.encode_imitation(self.robot_id, self.best_reward, self.best_ticks,
-                                         self.best_pairs, self.max_pairs)
+                                         self.best_pairs, self.max_pairs, durations)
 
     def hear(self, msg: messages.Imitation) -> None:
         if msg.sender == self.robot_id:
             return
-        self.learner.replay(msg.pairs, msg.reward)
+        gammas = None
+        if self.discount is not None and msg.durations_s is not None:
+            gammas = [self.discount(d) for d in msg.durations_s]
+        self.learner.replay(msg.pairs, msg.reward, gammas)
         self.replayed += 1

@@ -108,7 +108,8 @@ class Transport:
                     if p.condition == "ebe" else None)
         self.imitation = (Imitation(self.robot_id, self.learner, rng,
                                     mean_interval_s=p.imitation_mean_s,
-                                    max_pairs=p.imitation_max_pairs)
+                                    max_pairs=p.imitation_max_pairs,
+                                    discount=self._discount if p.discount_time_s > 0 else None)
                           if p.condition == "imitation" else None)
         #: Completed traversals not yet collected; the experiment tool drains this list.
         self.arrivals: list[Arrival] = []
@@ -121,6 +122,7 @@ class Transport:
         self.counters = {"malformed": 0, "foreign": 0}
         self._traversal_start = 0
         self._pairs: list[tuple[int, int]] = []
+        self._durations: list[float] = []      # seconds each of _pairs lasted (when done)
         self._since_decision = 0
         self._candidate = -1
         self._candidate_ticks = 0
@@ -208,8 +210,12 @@ class Transport:
         self.arrivals.append(Arrival(self.robot_id, self.traversals, self._ends[self.target].name,
                                      t, self.tick, now, reward))
         if self.imitation is not None:
-            self.imitation.traversal_done(self._pairs, t, reward)
+            durations = [*self._durations, self._since_decision * self.dt_s]
+            self.imitation.traversal_done(self._pairs, t, reward,
+                                          durations if len(durations) == len(self._pairs)
+                                          else None)
         self._pairs = []
+        self._durations = []
         self._traversal_start = self.tick
         self.target = 1 - self.target
 
@@ -217,8 +223,10 @@ class Transport:
         """The discount of the decision now ending (None: the learner's per-decision γ)."""
         if self.p.discount_time_s <= 0.0:
             return None
-        elapsed_s = self._since_decision * self.dt_s
-        return float(self.p.gamma ** (elapsed_s / self.p.discount_time_s))
+        return self._discount(self._since_decision * self.dt_s)
+
+    def _discount(self, duration_s: float) -> float:
+        return float(self.p.gamma ** (duration_s / self.p.discount_time_s))
 
     def _decide(self, s: int, continuing: bool) -> None:
         p = self.p
@@ -230,6 +238,8 @@ class Transport:
             a = int(self.rng.integers(len(ACTIONS)))
         else:
             a = _FIXED[p.policy]
+        if continuing and len(self._durations) < len(self._pairs):
+            self._durations.append(self._since_decision * self.dt_s)
         self.state = s
         self.action = a
         self.decisions += 1

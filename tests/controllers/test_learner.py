@@ -144,3 +144,13 @@ def test_a_step_may_override_the_discount_for_bootstrap_and_trace() -> None:
     assert ql.update(0, 2, 0.0, 1, gamma=0.5) == pytest.approx(0.5)
     assert ql.q[0, 2] == pytest.approx(0.25)
     assert ql.trace[0, 2] == pytest.approx(0.25)
+
+
+def test_replay_may_discount_each_step_by_its_own_gamma() -> None:
+    ql = QLambda(ALPHA, GAMMA, LAM)
+    ql.q[1, 0] = 1.0
+    # step 1 (0,2)→1 with γ' = 0.5: δ = 0.5·1.0 = 0.5, Q[0,2] = 0.25, e[0,2] = 0.5·0.5 = 0.25
+    # step 2 (1,0) terminal r = 2 with γ' = 0.9: δ = 2 − 1 = 1; Q[1,0] = 1.5; Q[0,2] += 0.125
+    ql.replay([(0, 2), (1, 0)], 2.0, gammas=[0.5, 0.9])
+    assert ql.q[1, 0] == pytest.approx(1.5)
+    assert ql.q[0, 2] == pytest.approx(0.375)

@@ -71,3 +71,22 @@ def test_encoding_refuses_out_of_range_values() -> None:
         m.encode_behaviour(1, 32, 0, 0)
     with pytest.raises(ValueError):
         m.encode_imitation(1, float("nan"), 10, [])
+
+
+def test_timed_imitation_carries_durations_in_half_seconds() -> None:
+    payload = m.encode_imitation(2, 1.5, 300, [(0, 2), (9, 0)], durations_s=[3.2, 200.0])
+    assert len(payload) == m.IMITATION_OVERHEAD + 4
+    msg = m.decode(payload)
+    assert isinstance(msg, m.Imitation)
+    assert msg.pairs == ((0, 2), (9, 0))
+    assert msg.durations_s == (3.0, 127.5)         # rounded to 0.5 s, capped at 127.5 s
+
+
+def test_timed_imitation_keeps_the_last_pairs_with_their_durations() -> None:
+    pairs = [(i % 32, i % 3) for i in range(600)]
+    payload = m.encode_imitation(1, 1.2, 900, pairs, max_pairs=504,
+                                 durations_s=[float(i % 100) for i in range(600)])
+    assert len(payload) <= 1024
+    msg = m.decode(payload)
+    assert isinstance(msg, m.Imitation) and msg.durations_s is not None
+    assert msg.pairs[0] == pairs[96] and msg.durations_s[0] == 96.0

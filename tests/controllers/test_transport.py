@@ -176,3 +176,16 @@ def test_semi_markov_discount_grows_with_the_time_a_decision_lasted() -> None:
     assert c._step_gamma() == pytest.approx(0.5 ** 2.0)
     plain, _ = controller()
     assert plain._step_gamma() is None
+
+
+def test_semi_markov_imitation_records_how_long_each_decision_lasted() -> None:
+    c, dev = controller(condition="imitation", discount_time_s=2.0, policy="learn")
+    c.step(0.0)                                   # first decision
+    dev["blobfinder:0"].blobs = (blob(0xFFFF00, 30, 40, 20, 1.0),)
+    for k in range(1, 6):
+        c.step(k * 0.1)                           # state change at tick 2: a decision
+    dev["fiducial:0"].see(2, 0.5)
+    c.step(0.6)                                   # arrival
+    assert c.imitation is not None and c.imitation.best_durations is not None
+    assert len(c.imitation.best_durations) == len(c.imitation.best_pairs) == 2
+    assert sum(c.imitation.best_durations) == pytest.approx(0.5)
