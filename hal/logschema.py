@@ -597,3 +597,66 @@ def fox_scene_update(scene: SceneDescription | None,
         entities.append(_entity(ns, f"{name}/base_link", f"robot/{name}", frame_locked=True,
                                 cubes=[cube], arrows=[arrow], texts=[_text(name, 0.0, 0.0, 0.5)]))
     return {"deletions": [], "entities": entities}
+
+
+# -- recording frames (a backend's per-tick snapshot of every robot) -------------------------
+
+FRAME_INTERFACES = ("groundtruth", "position2d", "laser", "blobfinder", "fiducial")
+"""The interfaces a recording frame carries (position2d, groundtruth: ``:0`` of each robot)."""
+
+
+def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
+                   ) -> list[tuple[int, str, float, bytes]]:
+    """The exact sample channels' messages of one *recording frame*: (robot index, interface,
+    sample time s, payload), each payload byte for byte what :data:`ENCODERS` gives for the
+    sample the backend's device hands out in that tick.
+
+    A backend that can describe all its robots' newest samples at once (the simulator) offers
+    ``recording_layout()`` (once) and ``recording_frame()`` (per tick), and the recorder
+    logs these instead of wrapping every ``latest()``: a few array copies per tick instead
+    of microseconds per sample. ``layout``: ``count`` robots; ``laser``: per robot
+    (min_angle, max_angle, resolution, max_range) or None; ``blobfinder``: per robot
+    (image width, height) or None. ``frame``: (seq, time s, truth [(x, y, yaw)] or None,
+    odometry [(x, y, yaw)] or None, velocity [(vx, vy, va)], stall [bool], laser ranges
+    (count × beams float32 little-endian bytes) or None, laser intensity (count × beams
+    uint8 bytes), beams, scan id, blobs per robot [(id, color, area, x, y, left, right,
+    top, bottom, range)] or None, fiducials per robot [(id, (6 pose values), (6 upose
+    values))] or None). Every sample of a frame is stamped with its time."""
+    (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
+     fiducials) = frame
+    n = int(layout["count"])
+    out: list[tuple[int, str, float, bytes]] = []
+    if truth is not None:
+        for i, (x, y, yaw) in enumerate(truth):
+            out.append((i, "groundtruth", t, dumps({"t": t, "x": x, "y": y, "yaw": yaw})))
+    if odometry is not None:
+        for i, ((x, y, yaw), (vx, vy, va), st) in enumerate(
+                zip(odometry, velocity, stall, strict=True)):
+            out.append((i, "position2d", t, dumps(
+                {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
+                 "stall": bool(st)})))
+    lasers = layout.get("laser")
+    if ranges is not None and lasers is not None:
+        m = len(intensity) // n if n else 0
+        for i, config in enumerate(lasers):
+            if config is None:
+                continue
+            lo, hi, res, max_range = config
+            out.append((i, "laser", t,
+                        LASER_HEAD.pack(t, lo, hi, res, max_range, scan_id, beams, m)
+                        + ranges[4 * beams * i: 4 * beams * (i + 1)]
+                        + intensity[m * i: m * (i + 1)]))
+    cameras = layout.get("blobfinder")
+    if blobs is not None and cameras is not None:
+        for i, config in enumerate(cameras):
+            if config is not None:
+                width, height = config
+                out.append((i, "blobfinder", t, dumps(
+                    {"t": t, "width": width, "height": height,
+                     "blobs": [list(row) for row in blobs[i]]})))
+    if fiducials is not None:
+        for i, items in enumerate(fiducials):
+            out.append((i, "fiducial", t, dumps({"t": t, "items": [
+                {"id": fid, "pose": list(pose), "upose": list(upose)}
+                for fid, pose, upose in items]})))
+    return out

@@ -58,6 +58,8 @@ OP_TICK = 5         # (op, t)
 OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks)
+OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
+OP_FRAME = 10       # (op, publish_ns or None, frame)  see hal.logschema.frame_payloads
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
@@ -212,6 +214,11 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
     views: dict[str, Views] = {}
     write, dumps, encode_command = rec.write, ls.dumps, ls.encode_command
     decoders = ls.DECODERS
+    layout: dict[str, Any] = {}
+    frame_keys: list[dict[str, int]] = []
+    last_t: dict[int, float] = {}
+    next_view: dict[int, float] = {}
+    period = rec.view_period_s
     try:
         while True:
             try:
@@ -232,6 +239,23 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
                     _, key, ns, args = op
                     topic, schema, meta, command = commands[key]
                     write(topic, schema, dumps(encode_command(command, args)), ns, ns, meta)
+                elif code == OP_FRAME:
+                    _, seen, frame = op
+                    for i, interface, t, payload in ls.frame_payloads(layout, frame):
+                        key = frame_keys[i].get(interface)
+                        if key is None or last_t.get(key) == t:
+                            continue
+                        last_t[key] = t
+                        ns = ls.to_ns(t)
+                        at = ns if seen is None else seen
+                        topic, schema, meta, robot_views, _, address = devices[key]
+                        write(topic, schema, payload, ns, at, meta)
+                        if period is not None and t >= next_view.get(key, -1.0):
+                            next_view[key] = t + period * (1.0 - 1e-9)
+                            robot_views.write(interface, address, topic, meta,
+                                              decoders[interface](payload), ns, at)
+                elif code == OP_LAYOUT:
+                    layout, frame_keys = op[1], op[2]
                 elif code == OP_TICK:
                     rec.tick(op[1])
                 elif code == OP_WRITE:

@@ -56,6 +56,8 @@ from hal.logwriter import (
     OP_COMMAND,
     OP_COMMAND_CH,
     OP_DEVICE,
+    OP_FRAME,
+    OP_LAYOUT,
     OP_METADATA,
     OP_SAMPLE,
     OP_TICK,
@@ -320,6 +322,22 @@ class Recorder:
                     ) -> int:
         """Announce a command channel to the writer process; the key of :data:`OP_COMMAND`."""
         return self._key((OP_COMMAND_CH, topic, schema, dict(meta), command))
+
+    def frame_layout(self, layout: Mapping[str, Any], keys: Sequence[Mapping[str, int]]
+                     ) -> None:
+        """Announce a backend's recording-frame layout (see
+        :func:`hal.logschema.frame_payloads`) and each robot's device keys by interface."""
+        assert self._batch is not None
+        self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
+
+    def frame(self, frame: tuple[Any, ...]) -> None:
+        """Log one recording frame (every robot's newest samples), observed at the last
+        tick (or, before the first tick, at the samples' own time)."""
+        batch = self._batch
+        assert batch is not None
+        if self._closed:
+            raise LogError(f"log {str(self.path)!r} is closed")
+        batch.append((OP_FRAME, None if self.now is None else self.now_ns, frame))
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
@@ -700,7 +718,8 @@ class RecordedRobot(Robot):
     """
 
     def __init__(self, robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
-                 index: int | None = None, count: int | None = None) -> None:
+                 index: int | None = None, count: int | None = None,
+                 framed: bool = False) -> None:
         self.inner = robot
         self.recorder = recorder
         self.name = robot.name
@@ -716,8 +735,14 @@ class RecordedRobot(Robot):
         super().__init__(robot.name, robot.id, wrapped)
         pollable = [d for d in wrapped.values() if d.interface != "comms"]
         pollable.sort(key=lambda d: d.interface != "groundtruth")  # truth first: tf
-        self._pollable = pollable
-        self._viewed = [d for d in pollable if d.interface in _VIEWED]
+        self.framed: dict[str, _Recorded] = {}
+        """Devices whose samples come from the backend's recording frames, by interface."""
+        if framed:
+            for device in pollable:
+                if (device.interface in ls.FRAME_INTERFACES
+                        and device.address == f"{device.interface}:0"):
+                    self.framed[device.interface] = device
+                    device.latest = device._inner.latest    # type: ignore[method-assign]
         self._describe(index, count)
         self._views = Views(recorder, self.name, self._mounts)
         if recorder._batch is not None:
@@ -725,6 +750,9 @@ class RecordedRobot(Robot):
                 device.key = recorder.device_key(
                     device.topic, device.schema, device.meta, self.name, device.interface,
                     device.address, self._mounts.get(device.address))
+        pollable = [d for d in pollable if d.interface not in self.framed]
+        self._pollable = pollable
+        self._viewed = [d for d in pollable if d.interface in _VIEWED]
 
     def _describe(self, index: int | None, count: int | None) -> None:
         info: dict[str, Any] = {"name": self.name, "id": self.id,
@@ -839,14 +867,19 @@ class RecordedRobot(Robot):
 
 
 def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None,
-                 index: int | None = None, count: int | None = None) -> RecordedRobot:
+                 index: int | None = None, count: int | None = None,
+                 framed: bool = False) -> RecordedRobot:
     """Wrap ``robot`` so everything its devices hand out is logged: each new sample that
     ``latest()`` returns, each message ``receive()`` returns, each command.
 
     Commands are logged at ``clock.now()`` if a clock is given, else at the recorder's last
     tick, else at the newest sample time seen. ``index``/``count`` are the robot's place in
-    its run (for the per-robot random streams a replay recreates; default: its id)."""
-    return RecordedRobot(robot, recorder, clock=clock, index=index, count=count)
+    its run (for the per-robot random streams a replay recreates; default: its id).
+    ``framed``: the samples of its ``<interface>:0`` devices of
+    :data:`hal.logschema.FRAME_INTERFACES` come from the backend's recording frames (see
+    :class:`RecordingBackend`), so those devices are not wrapped."""
+    return RecordedRobot(robot, recorder, clock=clock, index=index, count=count,
+                         framed=framed)
 
 
 # -- recording backends -------------------------------------------------------------------
@@ -869,6 +902,15 @@ class _TickClock:
         return getattr(self.inner, name)
 
 
+def uses_frames(backend: Any, recorder: Recorder) -> bool:
+    """Whether ``recorder`` can take ``backend``'s recording frames (the backend offers
+    ``recording_layout()`` and ``recording_frame()``, see
+    :func:`hal.logschema.frame_payloads`; the writer process decodes them)."""
+    return (recorder._batch is not None
+            and callable(getattr(backend, "recording_layout", None))
+            and callable(getattr(backend, "recording_frame", None)))
+
+
 class RecordingBackend:
     """A backend whose robots are recorded (see :func:`record_backend`). Everything else
     (attributes such as the simulator's ``timing``) is passed through to ``inner``.
@@ -877,14 +919,22 @@ class RecordingBackend:
     ``clock.now()`` then returns that tick's time until the next one."""
 
     def __init__(self, inner: Backend, recorder: Recorder,
-                 scene: ls.SceneDescription | None = None, *, complete: bool = False) -> None:
+                 scene: ls.SceneDescription | None = None, *, complete: bool = False,
+                 frames: bool = True) -> None:
         self.inner = inner
         self.recorder = recorder
         self.scene_description = scene
+        self.framed = frames and uses_frames(inner, recorder)
+        """Whether the samples come from the backend's recording frames (every sample is
+        then logged, as with ``complete``)."""
         self.complete = complete
         n = len(inner.robots)
-        self._robots = [record_robot(r, recorder, index=i, count=n)
+        self._robots = [record_robot(r, recorder, index=i, count=n, framed=self.framed)
                         for i, r in enumerate(inner.robots)]
+        if self.framed:
+            recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
+                                  [{k: d.key for k, d in r.framed.items()}
+                                   for r in self._robots])
         self._scene_written = False
         self._clock = _TickClock(inner.clock)
 
@@ -902,7 +952,12 @@ class RecordingBackend:
         return self._clock
 
     def poll(self) -> None:
-        """After a tick: log every new sample (``complete``) or those whose view is due."""
+        """After a tick: log every new sample (``complete``) or those whose view is due;
+        with recording frames, the frame and whatever the frames do not carry."""
+        if self.framed:
+            frame = self.inner.recording_frame()  # type: ignore[attr-defined]
+            if frame is not None:
+                self.recorder.frame(frame)
         if self.complete:
             for robot in self._robots:
                 robot.poll()
@@ -981,6 +1036,7 @@ def record_backend(
     zstd_level: int = 1,
     writer: str = "process",
     start_method: str | None = None,
+    frames: bool = True,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
@@ -990,7 +1046,9 @@ def record_backend(
     holds every sample the backend produced. ``scene`` defaults to what the backend tells
     (:meth:`SceneDescription.from_backend`: the simulator's arena and beacons). Closing the
     returned backend closes the log. ``writer``/``start_method``: see :class:`Recorder`
-    (default: a writer process)."""
+    (default: a writer process). ``frames``: take every sample from the backend's recording
+    frames when it offers them (the simulator) and the writer is a process: every sample is
+    logged (as ``complete``) for less than wrapping the devices costs."""
     recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
                         flush_interval_s=flush_interval_s, background_writer=background_writer,
                         zstd_level=zstd_level, writer=writer, start_method=start_method)
@@ -998,14 +1056,14 @@ def record_backend(
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),
         "dt_s": getattr(backend, "dt_s", None),
-        "complete": complete,
+        "complete": complete or (frames and uses_frames(backend, recorder)),
     })
     try:
         if scene is None:
             scene = ls.SceneDescription.from_backend(backend)
         stepped = isinstance(backend, SteppedBackend)
         cls = RecordingSteppedBackend if stepped else RecordingBackend
-        return cls(backend, recorder, scene, complete=complete), recorder
+        return cls(backend, recorder, scene, complete=complete, frames=frames), recorder
     except BaseException:
         recorder.close()
         raise

@@ -212,6 +212,10 @@ class SimLaser:
     def pose(self) -> Pose2d:
         return self._pose
 
+    def scan_geometry(self) -> tuple[float, float, float, float]:
+        """(min_angle, max_angle, resolution, max_range) of every scan (rad, rad, rad, m)."""
+        return (self._min, self._max, self._res, self._range)
+
 
 class SimBlobfinder:
     """``blobfinder:0``: colour blobs of other robots' markings."""
@@ -225,6 +229,10 @@ class SimBlobfinder:
         self._sample: BlobfinderData | None = None
         self._w = config.image_width
         self._h = config.image_height
+
+    def image_size(self) -> tuple[int, int]:
+        """(width, height) of the image, pixels."""
+        return (self._w, self._h)
 
     def latest(self) -> BlobfinderData | None:
         frame: Frame = self._world.frame

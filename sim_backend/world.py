@@ -58,6 +58,7 @@ many robots there are, and is independent of the controllers' generators
 from __future__ import annotations
 
 import math
+import operator
 import time
 from pathlib import Path
 from typing import Any
@@ -96,6 +97,11 @@ SEED_SALT = 0x51_3B_AC_E5
 #: Commands below these magnitudes count as "not moving" for stall detection.
 STALL_MIN_SPEED = 1e-3     # m/s
 STALL_MIN_TURN = 1e-3      # rad/s
+
+# A blob and a Pose3d as plain tuples (C-level attribute reads: recording frames).
+_blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
+                                "bottom", "range")
+_pose3 = operator.attrgetter("px", "py", "pz", "proll", "ppitch", "pyaw")
 
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
@@ -234,6 +240,37 @@ class SimBackend:
     def truth_poses(self) -> F64:
         """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
         return np.array(self.frame.truth)
+
+    # -- recording (the optional protocol of hal.logschema.frame_payloads) ------------------
+    def recording_layout(self) -> dict[str, Any]:
+        """What every recording frame's samples share: each robot's laser and camera."""
+        lasers, cameras = [], []
+        for robot in self._robots:
+            lasers.append(robot.device("laser:0").scan_geometry())
+            cameras.append(robot.device("blobfinder:0").image_size())
+        return {"count": self._n, "laser": lasers, "blobfinder": cameras}
+
+    def recording_frame(self) -> tuple[Any, ...] | None:
+        """All robots' newest samples as plain values and array bytes (the layout is
+        :func:`hal.logschema.frame_payloads`'s): what each device's ``latest()`` returns this
+        tick, for a fraction of the cost of wrapping them. None before the first frame."""
+        f = self.frame
+        if f.seq < 0:
+            return None
+        ranges, intensity = f.laser_ranges, f.laser_intensity
+        pose_of = self.odometry.pose_of
+        return (
+            f.seq, f.time_s, f.truth.tolist(), [pose_of(i) for i in range(self._n)],
+            f.velocity, f.stall,
+            None if ranges is None or intensity is None
+            else ranges.astype("<f4", copy=False).tobytes(),
+            None if ranges is None or intensity is None else intensity.tobytes(),
+            0 if ranges is None else int(ranges.shape[1]), f.scan_id,
+            None if f.blobs is None else [[_blob_row(b) for b in bs] for bs in f.blobs],
+            None if f.fiducials is None else [
+                [(it.id, _pose3(it.pose), _pose3(it.upose)) for it in items]
+                for items in f.fiducials],
+        )
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:
