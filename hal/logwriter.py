@@ -2,19 +2,21 @@
 log, done on another core than the simulation's.
 
 A :class:`~hal.recorder.Recorder` with ``writer="process"`` (the default) keeps, in the
-recording process, only what must happen there — the exact bytes of each sample and the
-arguments of each command — as small tuples in a per-tick *batch*. At every tick (and every 512
-operations, or 0.1 s of wall time, whichever comes first) the batch is pickled (tuples of
-numbers and bytes: about a microsecond) and sent over a pipe to a child process
-(:func:`serve`) that applies it to an ordinary in-process recorder: it encodes the commands, draws
-the Foxglove views of the samples marked for a view, and compresses and writes the chunks, so
-the file is exactly what the inline writer writes.
+recording process, only what must happen there, as small tuples of plain values in a *batch*:
+the exact bytes of each sample a wrapped device hands out, the arguments of each command, and —
+for a backend that offers them (the simulator) — one *recording frame* per tick holding every
+robot's newest samples as plain values and array bytes (:func:`hal.logschema.frame_payloads`).
+Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the batch is serialised
+(:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a child process
+(:func:`serve`) that applies it to an ordinary in-process recorder: it encodes commands and
+frames, draws the Foxglove views, and compresses and writes the chunks, so the file is what the
+inline writer writes.
 
 Failure behaviour:
 
 * The recording process is killed (``kill -9``): the writer sees the end of its pipe, writes
   everything it has received, finishes the file (summary and index: ``pshal log`` reads it as
-  is) and exits. Lost: the batch in flight (at most one tick, or 0.1 s).
+  is) and exits. Lost: the batch not yet sent (at most 50 ms of wall time).
 * Both are killed: the writer's open chunk is lost too (it cuts one every
   ``flush_interval_s``, 0.5 s), and ``pshal log recover`` rebuilds the index.
 * The writer dies or fails (disk full): the next hand-over, flush or close in the recording
@@ -31,6 +33,7 @@ pickled here, never state inherited from the recording process.
 from __future__ import annotations
 
 import contextlib
+import marshal
 import multiprocessing
 import pickle
 import signal
@@ -65,6 +68,21 @@ OP_FRAME = 10       # (op, publish_ns or None, frame)  see hal.logschema.frame_p
 _POLL_S = 0.1
 #: How long a flush or close waits at most for the writer's answer (s): never hang.
 _ANSWER_S = 60.0
+
+
+def encode_batch(batch: list[tuple[Any, ...]]) -> bytes:
+    """A batch as bytes: :mod:`marshal` (3x faster than pickle for a batch of frames:
+    no memo) when it holds only plain values, else pickle; the first byte tells which."""
+    try:
+        return b"m" + marshal.dumps(batch, 2)
+    except ValueError:           # e.g. a numpy scalar among the values
+        return b"p" + pickle.dumps(batch, 5)
+
+
+def decode_batch(data: bytes) -> list[tuple[Any, ...]]:
+    body = memoryview(data)[1:]
+    ops: list[tuple[Any, ...]] = marshal.loads(body) if data[:1] == b"m" else pickle.loads(body)
+    return ops
 
 
 def start_method() -> str:
@@ -130,7 +148,7 @@ class WriterProcess:
         if self._dead is not None:
             raise self._failure("write")
         try:
-            self._conn.send_bytes(pickle.dumps(batch, 5))
+            self._conn.send_bytes(encode_batch(batch))
         except OSError:            # BrokenPipe / ConnectionReset: the writer is gone
             raise self._failure("write") from None
 
@@ -226,7 +244,7 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
             except (EOFError, OSError):
                 break                # the recording process is gone: keep what we have
             busy[0] = True
-            for op in pickle.loads(data):
+            for op in decode_batch(data):
                 code = op[0]
                 if code == OP_SAMPLE:
                     _, key, payload, ns, seen, view = op
@@ -241,6 +259,8 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
                     write(topic, schema, dumps(encode_command(command, args)), ns, ns, meta)
                 elif code == OP_FRAME:
                     _, seen, frame = op
+                    if isinstance(frame, bytes):
+                        frame = marshal.loads(frame)
                     for i, interface, t, payload in ls.frame_payloads(layout, frame):
                         key = frame_keys[i].get(interface)
                         if key is None or last_t.get(key) == t:

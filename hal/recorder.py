@@ -29,6 +29,7 @@ one is handled right after it.
 
 from __future__ import annotations
 
+import marshal
 import math
 import os
 import signal
@@ -70,6 +71,7 @@ from hal.robot import Robot, parse_address
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
 _get_ident = threading.get_ident
+_marshal_dumps = marshal.dumps
 
 #: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
 #: recording process can lose at most (plus what the writer had not yet written; see
@@ -337,7 +339,11 @@ class Recorder:
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        batch.append((OP_FRAME, None if self.now is None else self.now_ns, frame))
+        try:       # serialised now, while its values are in the cache: ~3x cheaper
+            data: bytes | tuple[Any, ...] = _marshal_dumps(frame, 2)   # 2: no refs, faster
+        except ValueError:               # a value marshal does not know: pickled later
+            data = frame
+        batch.append((OP_FRAME, None if self.now is None else self.now_ns, data))
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
@@ -579,10 +585,21 @@ class _Recorded:
 
 class _RecordedPosition2d(_Recorded):
     interface = "position2d"
+    cmd_vel_key = 0                 # the writer process's cmd_vel channel, once announced
 
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
         self._inner.set_cmd_vel(vx, va, vy)
-        self._owner._record_command(self.address, "cmd_vel", (float(vx), float(va), float(vy)))
+        owner = self._owner
+        rec = owner.recorder
+        key = self.cmd_vel_key
+        if key and rec.now is not None and owner._clock is None and not rec._closed:
+            # the hot path (a writer process, at a tick): one append
+            rec._batch.append((OP_COMMAND, key, rec.now_ns,  # type: ignore[union-attr]
+                               (float(vx), float(va), float(vy))))
+            return
+        owner._record_command(self.address, "cmd_vel", (float(vx), float(va), float(vy)))
+        if rec._batch is not None:
+            self.cmd_vel_key = owner._commands[(self.address, "cmd_vel")][3]
 
     def set_motor_power(self, on: bool) -> None:
         self._inner.set_motor_power(on)
@@ -931,6 +948,8 @@ class RecordingBackend:
         n = len(inner.robots)
         self._robots = [record_robot(r, recorder, index=i, count=n, framed=self.framed)
                         for i, r in enumerate(inner.robots)]
+        self._unframed = any(r._pollable for r in self._robots)
+        """Whether some devices are not in the frames (and still polled)."""
         if self.framed:
             recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
                                   [{k: d.key for k, d in r.framed.items()}
@@ -958,6 +977,8 @@ class RecordingBackend:
             frame = self.inner.recording_frame()  # type: ignore[attr-defined]
             if frame is not None:
                 self.recorder.frame(frame)
+            if not self._unframed:
+                return
         if self.complete:
             for robot in self._robots:
                 robot.poll()
