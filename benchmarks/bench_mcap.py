@@ -9,9 +9,13 @@
    see the same machine load; the median of ``--repeats`` pairs is reported. Controllers:
    ``wander`` (reads the laser only), ``reads-all`` (wander plus reading every device each
    tick, the worst case for record-on-read) and the paper's ``transport`` (the realistic
-   load). Reported: CPU ms per tick without → with recording (all threads,
-   ``time.process_time``), the CPU and wall-time overhead, and the added CPU µs per robot and
-   tick.
+   load). Reported: CPU ms per tick of the simulating process without → with recording (all
+   its threads, ``time.process_time``), the CPU and wall-time overhead, the added CPU µs per
+   robot and tick, and the CPU the writer process spent per tick on the other core (0 for
+   the inline writer). Modes: the default (``writer="process"`` with the simulator's
+   recording frames: every sample logged, devices not wrapped), the same without views and
+   with a view of every sample, the writer process with wrapped devices (the path of any
+   other backend: samples logged on read), and the in-process writer (the old default).
 2. **Encoders.** µs per laser scan for the candidate encodings of the exact channel and of
    the Foxglove LaserScan (stdlib json, orjson, binary struct).
 3. **Replay speed.** Messages per second through ``ReplayBackend`` (decode and serve every
@@ -26,6 +30,7 @@ from __future__ import annotations
 import argparse
 import base64
 import json
+import logging
 import time
 import timeit
 from collections.abc import Callable
@@ -35,6 +40,7 @@ from typing import Any
 
 import numpy as np
 import orjson
+import structlog
 from mcap.reader import make_reader
 
 from controllers.transport import make_transport
@@ -50,14 +56,17 @@ from sim_backend.worldfile import default_world_path
 
 BEAMS = 361
 
+DEFAULT = "default: process, frames, views 2 Hz"
 MODES: dict[str, dict[str, Any] | None] = {
     "off": None,
-    "default (on read, views 2 Hz)": {},
-    "on read, no views": {"foxglove": False},
-    "on read, no views, writer thread": {"foxglove": False, "background_writer": True},
-    "on read, no views, zstd -3": {"foxglove": False, "zstd_level": -3},
-    "complete, views 2 Hz": {"complete": True},
-    "complete, views every tick": {"complete": True, "foxglove_hz": None},
+    DEFAULT: {},
+    "process, frames, no views": {"foxglove": False},
+    "process, frames, views every tick": {"foxglove_hz": None},
+    "process, wrapped (on read), views 2 Hz": {"frames": False},
+    "inline, on read, views 2 Hz (old default)": {"writer": "inline"},
+    "inline, on read, no views": {"writer": "inline", "foxglove": False},
+    "inline, complete, views every tick": {"writer": "inline", "complete": True,
+                                           "foxglove_hz": None},
 }
 
 
@@ -113,11 +122,13 @@ def step(backend: Any, controllers: list[Any]) -> None:
 
 
 def paired(mode: dict[str, Any], controller: str, ticks: int, path: Path, block: int = 20
-           ) -> tuple[float, float, float, float, int]:
+           ) -> tuple[float, float, float, float, int, float]:
     """Run the same world with and without recording side by side, alternating blocks of
-    ``block`` ticks, so both see the same machine load. Returns CPU s/tick (plain, recorded),
-    wall s/tick (plain, recorded) and the log's size."""
+    ``block`` ticks, so both see the same machine load. Returns CPU s/tick (plain, recorded;
+    the simulating process's, all its threads), wall s/tick (plain, recorded), the log's size
+    and the writer process's CPU s/tick (0 inline)."""
     runs = [build(None, controller, path), build(mode, controller, path)]
+    recorder = runs[1][0].recorder
     cpu, wall = [0.0, 0.0], [0.0, 0.0]
     for _ in range(ticks // block):
         for i, (backend, controllers) in enumerate(runs):
@@ -130,7 +141,8 @@ def paired(mode: dict[str, Any], controller: str, ticks: int, path: Path, block:
         backend.deactivate()
         backend.close()
     n = (ticks // block) * block
-    return cpu[0] / n, cpu[1] / n, wall[0] / n, wall[1] / n, path.stat().st_size
+    writer = (recorder.writer_cpu_s or 0.0) / (n + 5)
+    return cpu[0] / n, cpu[1] / n, wall[0] / n, wall[1] / n, path.stat().st_size, writer
 
 
 def bench_recording(ticks: int, repeats: int, tmp: Path) -> dict[str, Path]:
@@ -138,8 +150,8 @@ def bench_recording(ticks: int, repeats: int, tmp: Path) -> dict[str, Path]:
     for controller in ("wander", "reads-all", "transport"):
         print(f"\n== recording, 5 robots, {BEAMS}-beam scans at 10 Hz, controller {controller}, "
               f"{ticks} ticks, paired with an unrecorded run, median of {repeats} ==")
-        print(f"{'mode':34s} {'CPU ms/tick':>16s} {'+CPU':>6s} {'+wall':>6s}"
-              f" {'µs/robot-tick':>13s} {'MB/robot-hour':>13s}")
+        print(f"{'mode':42s} {'CPU ms/tick':>16s} {'+CPU':>6s} {'+wall':>6s}"
+              f" {'µs/robot-tick':>13s} {'writer ms/tick':>14s} {'MB/robot-hour':>13s}")
         for name, mode in MODES.items():
             if mode is None:
                 continue
@@ -150,15 +162,16 @@ def bench_recording(ticks: int, repeats: int, tmp: Path) -> dict[str, Path]:
                 if r < repeats - 1:
                     path.unlink()
             logs[f"{controller}: {name}"] = path
-            over_cpu = sorted(rc / pc - 1 for pc, rc, _, _, _ in results)[repeats // 2]
-            over_wall = sorted(rw / pw - 1 for _, _, pw, rw, _ in results)[repeats // 2]
+            over_cpu = sorted(rc / pc - 1 for pc, rc, *_ in results)[repeats // 2]
+            over_wall = sorted(rw / pw - 1 for _, _, pw, rw, *_ in results)[repeats // 2]
+            writer = sorted(r[5] for r in results)[repeats // 2]
             plain = sorted(pc for pc, *_ in results)[repeats // 2]
             rec = sorted(rc for _, rc, *_ in results)[repeats // 2]
             per_robot = sorted((rc - pc) / 5 for pc, rc, *_ in results)[repeats // 2]
             size = results[-1][4]
             robot_hours = 5 * ticks * 0.1 / 3600.0
-            print(f"{name:34s} {plain * 1e3:7.3f} → {rec * 1e3:6.3f} {over_cpu * 100:5.0f}% "
-                  f"{over_wall * 100:5.0f}% {per_robot * 1e6:13.1f} "
+            print(f"{name:42s} {plain * 1e3:7.3f} → {rec * 1e3:6.3f} {over_cpu * 100:5.0f}% "
+                  f"{over_wall * 100:5.0f}% {per_robot * 1e6:13.1f} {writer * 1e3:14.3f} "
                   f"{size / 1e6 / robot_hours:13.1f}")
     return logs
 
@@ -231,6 +244,7 @@ def bench_replay(path: Path, repeats: int = 3) -> None:
 
 
 def main() -> None:
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.INFO))
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3)
@@ -238,8 +252,8 @@ def main() -> None:
     bench_encoders()
     with TemporaryDirectory() as tmp:
         logs = bench_recording(args.ticks, args.repeats, Path(tmp))
-        bench_replay(logs["reads-all: complete, views every tick"])
-        bench_replay(logs["transport: default (on read, views 2 Hz)"])
+        bench_replay(logs["reads-all: process, frames, views every tick"])
+        bench_replay(logs[f"transport: {DEFAULT}"])
 
 
 if __name__ == "__main__":

@@ -60,7 +60,7 @@ OP_COMMAND = 4      # (op, key, log_ns, args)
 OP_TICK = 5         # (op, t)
 OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
-OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks)
+OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
 OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
 OP_FRAME = 10       # (op, publish_ns or None, frame)  see hal.logschema.frame_payloads
 
@@ -115,6 +115,9 @@ class WriterProcess:
         self._dead: str | None = None
         self.messages = 0
         self.ticks = 0
+        self.cpu_s = 0.0
+        """CPU time (s) the writer process used once started (not its start-up), known once
+        it has closed."""
         try:
             answer = self._answer("ready")
         except LogError as exc:
@@ -183,7 +186,7 @@ class WriterProcess:
         """Finish the file and wait for the writer to exit."""
         try:
             self.send([(OP_CLOSE,)])
-            _, self.messages, self.ticks = self._answer("closed")
+            _, self.messages, self.ticks, self.cpu_s = self._answer("closed")
         finally:
             self._conn.close()
             self._process.join(timeout=5.0)
@@ -226,6 +229,8 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
     except Exception as exc:
         _reply(conn, "error", str(exc))
         return
+    rec.quiet = True                 # the recording process logs the closing line
+    started_cpu = time.process_time()
     _reply(conn, "ready", multiprocessing.current_process().pid)
     devices: dict[int, tuple[str, str, dict[str, str], Views, str, str]] = {}
     commands: dict[int, tuple[str, str, dict[str, str], str]] = {}
@@ -298,7 +303,8 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
                     _reply(conn, "flushed", rec.messages, rec.ticks)
                 elif code == OP_CLOSE:
                     rec.close()
-                    _reply(conn, "closed", rec.messages, rec.ticks)
+                    _reply(conn, "closed", rec.messages, rec.ticks,
+                           time.process_time() - started_cpu)
                     return
             busy[0] = False
             if stop.is_set():

@@ -154,6 +154,8 @@ class Recorder:
         self.messages = 0
         """Messages written (with the writer process: as of its last flush or close)."""
         self.ticks = 0
+        self.quiet = False
+        """No "log closed" line (the writer process's own recorder)."""
         self._keys = 0
         self._proc: WriterProcess | None = None
         self._batch: deque[tuple[Any, ...]] | None = None
@@ -424,7 +426,8 @@ class Recorder:
             if self._flusher is not threading.current_thread():
                 self._flusher.join(timeout=2.0)
             log.debug("log closed", path=str(self.path), messages=self.messages,
-                      ticks=self.ticks, writer_pid=self._proc.pid)
+                      ticks=self.ticks, writer_pid=self._proc.pid,
+                      writer_cpu_s=round(self._proc.cpu_s, 3))
             return
         self._stop.set()
         with self._lock:
@@ -440,11 +443,18 @@ class Recorder:
                 self._file.close()
         if self._flusher is not threading.current_thread():
             self._flusher.join(timeout=2.0)
-        log.debug("log closed", path=str(self.path), messages=self.messages, ticks=self.ticks)
+        if not self.quiet:
+            log.debug("log closed", path=str(self.path), messages=self.messages,
+                      ticks=self.ticks)
 
     @property
     def closed(self) -> bool:
         return self._closed
+
+    @property
+    def writer_cpu_s(self) -> float | None:
+        """CPU time (s) the writer process used (once closed); None for the inline writer."""
+        return None if self._proc is None else self._proc.cpu_s
 
     def __enter__(self) -> Recorder:
         return self

@@ -4,6 +4,7 @@ every command matches bit for bit."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -18,14 +19,14 @@ from sim_backend.world import SimBackend
 TICKS = 80
 
 
-def record_sim(path: Path, controller: str, seed: int, complete: bool = False) -> int:
+def record_sim(path: Path, controller: str, seed: int, **recording: Any) -> int:
     factory = resolve(CONTROLLERS[controller])
     sim = SimBackend.from_file(None, seed=seed)
     options = {"beacons": [{"name": b.name, "id": b.id, "x": b.x, "y": b.y}
                            for b in sim.beacons]}
     backend, _ = record_backend(sim, path, {"seed": seed, "controller": controller,
                                             "controller_options": options, "world": "default"},
-                                complete=complete)
+                                **recording)
     n = len(backend.robots)
     controllers = [factory(r, g, options)
                    for r, g in zip(backend.robots, robot_rngs(seed, n), strict=True)]
@@ -47,10 +48,12 @@ def replay_with(path: Path, controller: str, seed: int) -> ReplayBackend:
 
 
 @pytest.mark.parametrize("controller", sorted(CONTROLLERS))
-@pytest.mark.parametrize("complete", [False, True], ids=["on-read", "complete"])
+@pytest.mark.parametrize("recording", [{}, {"frames": False}, {"writer": "inline"},
+                                       {"writer": "inline", "complete": True}],
+                         ids=["frames", "wrapped", "inline-on-read", "inline-complete"])
 def test_replaying_a_simulated_run_reproduces_every_command(
-        tmp_path: Path, controller: str, complete: bool) -> None:
-    n = record_sim(tmp_path / "sim.mcap", controller, seed=11, complete=complete)
+        tmp_path: Path, controller: str, recording: dict[str, Any]) -> None:
+    n = record_sim(tmp_path / "sim.mcap", controller, seed=11, **recording)
     backend = replay_with(tmp_path / "sim.mcap", controller, seed=11)
     assert backend.ticks == TICKS
     assert len(backend.logged_commands) >= n * TICKS
