@@ -38,6 +38,7 @@ from controllers.learner import ACTIONS, DIRECT, STOP, WALL_FOLLOW, QLambda
 from controllers.navigation import LaserView, Mover, PoseEstimator
 from controllers.params import TransportParams
 from controllers.strategies import ExpressedBehaviourEvaluation, Imitation
+from hal.decisions import DecisionSink
 from hal.errors import ConfigError
 from hal.geometry import Pose2d
 from hal.robot import Robot
@@ -73,6 +74,9 @@ class Arrival:
 
 
 class Transport:
+    #: Where each decision and arrival is reported (a log recorder); None: nowhere.
+    decision_sink: DecisionSink | None = None
+
     def __init__(self, robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
                  ) -> None:
         p = TransportParams.from_options(options)
@@ -167,7 +171,7 @@ class Transport:
         decided = False
         if (new_traversal or self.state < 0 or changed
                 or (period and self._since_decision >= period)):
-            self._decide(s, continuing=not new_traversal and self.state >= 0)
+            self._decide(s, continuing=not new_traversal and self.state >= 0, now=now)
             decided = True
         target_xy = (beacon.x, beacon.y)
         if self.action == DIRECT:
@@ -203,8 +207,14 @@ class Transport:
     def _arrive(self, now: float) -> None:
         t = self.tick - self._traversal_start
         reward = traversal_reward(max(t, 1), self.p.reward_ticks)
+        delta = None
         if self.state >= 0 and self.p.policy == "learn":
-            self.learner.update(self.state, self.action, reward, None)
+            delta = self.learner.update(self.state, self.action, reward, None)
+        if self.decision_sink is not None:
+            self.decision_sink.decision(
+                self.robot.name, now, event="arrival", traversal=self.traversals + 1,
+                ticks=t, reward=reward, state=self.state, behaviour=ACTIONS[self.action],
+                td_error=delta)
         self.learner.reset_trace()
         self.traversals += 1
         self.arrivals.append(Arrival(self.robot_id, self.traversals, self._ends[self.target].name,
@@ -228,11 +238,13 @@ class Transport:
     def _discount(self, duration_s: float) -> float:
         return float(self.p.gamma ** (duration_s / self.p.discount_time_s))
 
-    def _decide(self, s: int, continuing: bool) -> None:
+    def _decide(self, s: int, continuing: bool, now: float = 0.0) -> None:
         p = self.p
+        delta = None
         if p.policy == "learn":
             if continuing:
-                self.learner.update(self.state, self.action, 0.0, s, self._step_gamma())
+                delta = self.learner.update(self.state, self.action, 0.0, s,
+                                            self._step_gamma())
             a = self.learner.choose(s, p.tau, self.rng)
         elif p.policy == "random":
             a = int(self.rng.integers(len(ACTIONS)))
@@ -240,6 +252,10 @@ class Transport:
             a = _FIXED[p.policy]
         if continuing and len(self._durations) < len(self._pairs):
             self._durations.append(self._since_decision * self.dt_s)
+        if self.decision_sink is not None:
+            self.decision_sink.decision(
+                self.robot.name, now, event="decision", state=s, behaviour=ACTIONS[a],
+                td_error=delta, reward=0.0, q=[float(v) for v in self.learner.q[s]])
         self.state = s
         self.action = a
         self.decisions += 1

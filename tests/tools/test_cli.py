@@ -119,3 +119,21 @@ def test_run_record_then_replay_matches_bit_for_bit(tmp_path: Path,
     # a different controller on the same log diverges, and says where
     assert main(["replay", str(log), "--controller", "wander"]) == 1
     assert "first divergence" in capsys.readouterr().out
+
+
+def test_recorded_run_holds_the_learners_decisions(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from mcap.reader import make_reader
+
+    log = tmp_path / "run.mcap"
+    assert main(["run", "--duration", "20", "--no-progress", "--record", str(log)]) == 0
+    with log.open("rb") as f:
+        decisions = [json.loads(m.data) for _, _, m in
+                     make_reader(f).iter_messages(topics=["/r0/decisions"])]
+    assert decisions, "no decision was recorded"
+    first = decisions[0]
+    assert first["event"] == "decision" and first["robot"] == "r0"
+    assert first["behaviour"] in ("stop", "wall_follow", "direct")
+    assert 0 <= first["state"] < 32 and len(first["q"]) == 3
+    later = [d for d in decisions[1:] if d["event"] == "decision"]
+    assert any(d["td_error"] is not None for d in later)
