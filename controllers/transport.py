@@ -118,6 +118,8 @@ class Transport:
         #: Completed traversals not yet collected; the experiment tool drains this list.
         self.arrivals: list[Arrival] = []
         self.traversals = 0
+        #: Every traversal's time in ticks, in order (the summary's learning curve).
+        self.traversal_ticks: list[int] = []
         self.tick = 0
         self.target = -1            # index into (source, sink); chosen at the first step
         self.state = -1
@@ -217,6 +219,7 @@ class Transport:
                 td_error=delta)
         self.learner.reset_trace()
         self.traversals += 1
+        self.traversal_ticks.append(t)
         self.arrivals.append(Arrival(self.robot_id, self.traversals, self._ends[self.target].name,
                                      t, self.tick, now, reward))
         if self.imitation is not None:
@@ -306,6 +309,11 @@ class Transport:
             "decisions": self.decisions,
             "beacon fixes": self.estimator.fixes,
         }
+        times = self.traversal_ticks
+        if len(times) >= 2:
+            k = max(1, min(10, len(times) // 2))
+            out["first ticks"] = float(np.mean(times[:k]))
+            out["last ticks"] = float(np.mean(times[-k:]))
         if self.ebe is not None:
             out["feedback sent"] = self.ebe.feedback_sent
             out["feedback got"] = self.ebe.feedback_received

@@ -30,8 +30,9 @@ def register(sub: Any) -> None:
                    help="robot or fleet file: run on real devices instead of the simulator")
     p.add_argument("--controller", default=None,
                    help=f"controller name (default: {session.default_controller()})")
-    p.add_argument("--duration", type=float, default=120.0, metavar="S",
-                   help="seconds of (simulated or wall) time to run (default 120)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="seconds of (simulated or wall) time to run (default: 3600 simulated "
+                        "seconds in a simulation, 120 s on real robots)")
     p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
     p.add_argument("--options", metavar="FILE", default=None, help="controller options (YAML)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -44,6 +45,8 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.duration is None:
+        args.duration = 120.0 if args.robot else 3600.0
     name = args.controller or session.default_controller()
     options = session.load_options(args.options, args.overrides)
     console = stderr_console()
