@@ -16,11 +16,24 @@ as ``receive()`` hands them out. :func:`record_backend` wraps a whole backend: a
 tick marker and polls every device, so the log holds every sample even if the controller never
 read it, and a replay steps the controller at the recorded ticks.
 
+A backend that offers *recording frames* (``recording_layout()``/``recording_frame()``, see
+:func:`hal.logschema.frame_payloads`; the simulator does) is recorded without wrapping its
+sample devices: after every step one frame carries every robot's newest samples as plain
+values and array bytes, so every sample is logged (as with ``complete=True``) for a fraction
+of what wrapping ``latest()`` costs. Commands and comms are always recorded by the wrappers.
+
+By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
+in a writer process (:mod:`hal.logwriter`) on another core; the recording process only hands
+over batches of plain values every 50 ms of wall time. ``writer="inline"`` does it all here.
+Scripts that record with the writer process need the usual multiprocessing
+``if __name__ == "__main__":`` guard.
+
 What goes where (topics, schemas, exact encodings, times) is documented in
 :mod:`hal.logschema`. The log is a valid MCAP file from the first second on: chunks are zstd
 compressed and cut at least every ``flush_interval_s`` (0.5 s) of wall time and handed to the
 OS, so a process killed with ``kill -9`` loses less than a second (``pshal log recover``
-rebuilds the index). ``close()`` writes the summary and index.
+rebuilds the index; with the writer process, killing only the recording process leaves a
+finished log). ``close()`` writes the summary and index.
 
 Thread safety: writes may come from any thread (a lock guards the writer). Signal handlers
 (:func:`install_signal_handlers`) never interrupt a write half-way: a signal arriving during

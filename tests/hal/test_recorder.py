@@ -268,3 +268,18 @@ def test_views_added_afterwards_can_be_rate_limited(tmp_path: Path) -> None:
     path, _ = recorded_world(tmp_path, ticks=10, complete=True, foxglove=False)
     add_views(path, tmp_path / "viewed.mcap", foxglove_hz=5.0)
     assert len(messages(tmp_path / "viewed.mcap", "/r0/laser:0/scan")) == 6
+
+
+def test_the_writer_process_and_the_inline_writer_write_the_same_messages(
+        tmp_path: Path) -> None:
+    process, _ = recorded_world(tmp_path, ticks=12, name="process.mcap", writer="process")
+    inline, _ = recorded_world(tmp_path, ticks=12, name="inline.mcap", writer="inline")
+    def content(path: Path) -> list[tuple[str, int, int, bytes]]:
+        return [(topic, m.log_time, m.publish_time, m.data if topic != "/log" else b"")
+                for topic, m, _ in messages(path)]
+    assert content(process) == content(inline) != []
+
+
+def test_an_unknown_writer_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="writer"):
+        Recorder(tmp_path / "log.mcap", {}, writer="thread")
