@@ -283,3 +283,9 @@ def test_the_writer_process_and_the_inline_writer_write_the_same_messages(
 def test_an_unknown_writer_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="writer"):
         Recorder(tmp_path / "log.mcap", {}, writer="thread")
+
+
+def test_the_writer_process_needs_nothing_a_spawned_process_lacks(tmp_path: Path) -> None:
+    path, _ = recorded_world(tmp_path, ticks=3, name="spawned.mcap", start_method="spawn")
+    with open_log(path) as log:
+        assert log.count(logschema.TICK_TOPIC) == 3
