@@ -134,7 +134,8 @@ class QLambda:
 
     # -- policy -------------------------------------------------------------------------
     def probabilities(self, s: int, tau: float) -> list[float]:
-        return softmax(self.q[s], tau)
+        # Python floats: the same values as the float64 row, without numpy-scalar arithmetic.
+        return softmax(self.q[s].tolist(), tau)
 
     def choose(self, s: int, tau: float, rng: np.random.Generator) -> int:
         """Draw an action for ``s`` by softmax and count it as tried."""
@@ -143,13 +144,13 @@ class QLambda:
         return a
 
     def all_tried(self, s: int) -> bool:
-        return bool(np.all(self.tried[s] > 0))
+        return all(n > 0 for n in self.tried[s].tolist())
 
     def margin(self, s: int, a: int) -> float:
         """Q(s, a) minus the best other action's value in ``s``."""
-        row = self.q[s]
-        others = [float(row[b]) for b in range(row.size) if b != a]
-        return float(row[a]) - max(others)
+        row = self.q[s].tolist()
+        others = [row[b] for b in range(len(row)) if b != a]
+        return row[a] - max(others)
 
 
 def _td_step(q: npt.NDArray[np.float64], trace: npt.NDArray[np.float64], s: int, a: int,

@@ -40,6 +40,7 @@ _HEADER = struct.Struct("<BBBH")
 _BEHAVIOUR = struct.Struct("<BBH")
 _FEEDBACK = struct.Struct("<H")
 _IMITATION = struct.Struct("<fIH")
+_BEHAVIOUR_MSG = struct.Struct("<BBBHBBH")      # header + behaviour body, in one go
 HEADER_SIZE = _HEADER.size
 IMITATION_OVERHEAD = _HEADER.size + _IMITATION.size
 MAX_STATE, MAX_ACTION = 31, 2
@@ -90,7 +91,8 @@ def _check_pair(state: int, action: int) -> None:
 
 def encode_behaviour(sender: int, state: int, action: int, decision: int) -> bytes:
     _check_pair(state, action)
-    return _header(BEHAVIOUR, sender) + _BEHAVIOUR.pack(state, action, decision & 0xFFFF)
+    return _BEHAVIOUR_MSG.pack(MAGIC, VERSION, BEHAVIOUR, sender & 0xFFFF, state, action,
+                               decision & 0xFFFF)
 
 
 def encode_feedback(sender: int, target: int) -> bytes:
@@ -125,6 +127,11 @@ def encode_imitation(sender: int, reward: float, ticks: int,
 
 
 def decode(payload: bytes) -> Message:
+    if len(payload) == _BEHAVIOUR_MSG.size and payload[2] == BEHAVIOUR:
+        # The common message (every robot, every few ticks) in one unpack; same checks.
+        magic, version, _, sender, state, action, decision = _BEHAVIOUR_MSG.unpack(payload)
+        if magic == MAGIC and version == VERSION and state <= MAX_STATE and action <= MAX_ACTION:
+            return Behaviour(sender, state, action, decision)
     if len(payload) < HEADER_SIZE:
         if payload[:1] != bytes([MAGIC]):
             raise ForeignMessage(f"{len(payload)}-byte payload without our magic")

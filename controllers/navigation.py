@@ -30,6 +30,10 @@ from hal.interfaces.laser import LaserData
 
 F64 = npt.NDArray[np.float64]
 
+_INF = math.inf
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
 
 def invert(p: Pose2d) -> Pose2d:
     """The pose ``q`` with ``p.compose(q)`` = identity."""
@@ -50,6 +54,8 @@ class PoseEstimator:
         self.sensor = sensor_pose or Pose2d()
         self._initial = initial
         self._offset: Pose2d | None = None
+        # The offset as plain floats with its cos and sin (it changes only on a fix).
+        self._off = (0.0, 0.0, 0.0, 1.0, 0.0)
         self.pose = Pose2d()
         self.fixes = 0
 
@@ -58,23 +64,27 @@ class PoseEstimator:
         if self._offset is None:
             # The first odometry reading defines where we are (or the given start pose).
             start = self._initial if self._initial is not None else odom
-            self._offset = start.compose(invert(odom))
-        off = self._offset
-        c, s = math.cos(off.yaw), math.sin(off.yaw)
-        x = off.x + c * odom.x - s * odom.y
-        y = off.y + s * odom.x + c * odom.y
-        yaw = off.yaw + odom.yaw
+            self._set_offset(start.compose(invert(odom)))
+        ox, oy, oyaw, c, s = self._off
+        odx, ody, odyaw = odom.x, odom.y, odom.yaw
+        x = ox + c * odx - s * ody
+        y = oy + s * odx + c * ody
+        yaw = oyaw + odyaw
         if fiducial is not None and fiducial.items:
             fixed = self._fix(x, y, yaw, fiducial)
             if fixed is not None:
                 x, y, yaw = fixed
                 # new offset = estimate ∘ odometry⁻¹
-                dyaw = yaw - odom.yaw
+                dyaw = yaw - odyaw
                 c, s = math.cos(dyaw), math.sin(dyaw)
-                self._offset = Pose2d(x - (c * odom.x - s * odom.y),
-                                      y - (s * odom.x + c * odom.y), dyaw)
-        self.pose = Pose2d(x, y, normalize_angle(yaw))
+                self._set_offset(Pose2d(x - (c * odx - s * ody), y - (s * odx + c * ody), dyaw))
+        # normalize_angle, inline (the same expression)
+        self.pose = Pose2d(x, y, (yaw + _PI) % _TWO_PI - _PI)
         return self.pose
+
+    def _set_offset(self, offset: Pose2d) -> None:
+        self._offset = offset
+        self._off = (offset.x, offset.y, offset.yaw, math.cos(offset.yaw), math.sin(offset.yaw))
 
     def _fix(self, x: float, y: float, yaw: float, fiducial: FiducialData
              ) -> tuple[float, float, float] | None:
@@ -125,6 +135,8 @@ class LaserView:
         self._corridor_lim: F64 = np.zeros(0)
         self._xy: tuple[F64, F64] | None = None
         self._side_cache: dict[tuple[float, float, float], tuple[slice, F64, F64]] = {}
+        # free_bearing's window per clear distance: (pad, padded buffer, its window view)
+        self._window_cache: dict[float, tuple[int, F64, F64] | None] = {}
         self.ranges: npt.NDArray[np.floating[Any]] = np.zeros(0)
         self.max_range = max_range
         self.front_m = max_range
@@ -144,6 +156,7 @@ class LaserView:
             self._corridor_lim = self.half_width / np.abs(self._fwd_sin)
         self._geometry = (scan.ranges.size, scan.min_angle, scan.resolution)
         self._side_cache = {}
+        self._window_cache = {}
 
     def update(self, scan: LaserData) -> None:
         if (scan.ranges.size, scan.min_angle, scan.resolution) != self._geometry:
@@ -153,11 +166,13 @@ class LaserView:
         self.max_range = float(scan.max_range)
         self._xy = None
         rf = r[self._fwd]
-        inside = rf < self._corridor_lim
-        if inside.any():
-            xs = np.where(inside, rf * self._fwd_cos, np.inf)
-            k = int(xs.argmin())
-            self.front_m = float(xs[k])
+        # A beam inside the corridor has a finite forward distance, so an infinite minimum
+        # means no beam is inside (the first minimum is the same one either way).
+        xs = np.where(rf < self._corridor_lim, rf * self._fwd_cos, _INF)
+        k = int(xs.argmin()) if xs.size else 0
+        front = float(xs[k]) if xs.size else _INF
+        if front < _INF:
+            self.front_m = front
             self.front_side = 1.0 if self._fwd_sin[k] >= 0.0 else -1.0
         else:
             self.front_m = self.max_range
@@ -193,11 +208,12 @@ class LaserView:
             cached = self._side_geometry(sign, ahead_m, behind_m)
             self._side_cache[key] = cached
         part, lateral, limit = cached
-        rs = self.ranges[part]
-        if rs.size == 0:
+        if lateral.size == 0:
             return self.max_range
-        d = np.where(rs < limit, rs * lateral, np.inf).min()
-        return float(d) if np.isfinite(d) else self.max_range
+        rs = self.ranges[part]
+        d = float(np.where(rs < limit, rs * lateral, _INF).min())
+        # not NaN: a NaN range fails rs < limit
+        return d if d < _INF else self.max_range
 
     def _side_geometry(self, sign: float, ahead_m: float, behind_m: float
                        ) -> tuple[slice, F64, F64]:
@@ -219,19 +235,35 @@ class LaserView:
         r = self.ranges
         if r.size == 0:
             return None
-        res = abs(self._bearings[1] - self._bearings[0]) if r.size > 1 else 1.0
-        half = math.atan2(self.half_width, clear_m)
-        w = max(1, math.ceil(2 * half / max(res, 1e-9)) | 1)
-        if w >= r.size:
+        if clear_m in self._window_cache and r.size == self._bearings.size:
+            window = self._window_cache[clear_m]
+        else:
+            window = self._window(r.size, clear_m)
+            if r.size == self._bearings.size:
+                self._window_cache[clear_m] = window
+        if window is None:
             return None
-        pad = w // 2
-        padded = np.concatenate((np.full(pad, 0.0), r, np.full(pad, 0.0)))
-        window_min = np.lib.stride_tricks.sliding_window_view(padded, w).min(axis=1)
+        pad, padded, windows = window
+        # The scan between zero pads (the buffer's ends stay 0), its sliding minimum.
+        padded[pad:pad + r.size] = r
+        window_min = windows.min(axis=1)
         ok = window_min > clear_m
         if not ok.any():
             return None
         candidates = self._bearings[ok]
         return float(candidates[np.argmin(np.abs(candidates - wanted))])
+
+    def _window(self, n: int, clear_m: float) -> tuple[int, F64, F64] | None:
+        """A robot-wide window of beams for ``clear_m``: (pad, zero-padded buffer, the
+        buffer's sliding-window view); None when it spans the whole scan."""
+        res = abs(self._bearings[1] - self._bearings[0]) if n > 1 else 1.0
+        half = math.atan2(self.half_width, clear_m)
+        w = max(1, math.ceil(2 * half / max(res, 1e-9)) | 1)
+        if w >= n:
+            return None
+        pad = w // 2
+        padded = np.zeros(n + 2 * pad)
+        return pad, padded, np.lib.stride_tricks.sliding_window_view(padded, w)
 
 
 class Mover:
@@ -259,14 +291,15 @@ class Mover:
     def direct(self, pose: Pose2d, target: tuple[float, float], laser: LaserView
                ) -> tuple[float, float]:
         """Servo straight toward ``target``, around obstacles."""
-        return self._steer(pose.bearing_to(*target), laser)
+        return self._steer(pose.bearing_to(target[0], target[1]), laser)
 
     def wall_follow(self, pose: Pose2d, target: tuple[float, float], laser: LaserView
                     ) -> tuple[float, float]:
         """Follow the arena boundary on the configured side toward ``target``; seek the wall
         when none is beside the robot, approach the target directly once close to it."""
-        bearing = pose.bearing_to(*target)
-        if pose.distance_to(Pose2d(*target)) < self.wall_capture:
+        bearing = pose.bearing_to(target[0], target[1])
+        # pose.distance_to(Pose2d(*target)), without building the Pose2d
+        if math.hypot(target[0] - pose.x, target[1] - pose.y) < self.wall_capture:
             return self._steer(bearing, laser)
         sign = self._side_sign(pose, target)       # −1: wall on the right
         side = laser.side_m(sign)

@@ -16,8 +16,6 @@ tallest (or within ``same_robot_range_m`` of the nearest range) and horizontally
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 import numpy as np
 
 from hal.interfaces.blobfinder import Blob, BlobfinderData
@@ -41,7 +39,10 @@ def target_visible(fiducial: FiducialData | None, target_id: int) -> bool:
     """The fiducial sensor identifies the current target's id."""
     if fiducial is None:
         return False
-    return any(item.id == target_id for item in fiducial.items)
+    for item in fiducial.items:  # noqa: SIM110 -- a loop beats any(genexpr), every tick
+        if item.id == target_id:
+            return True
+    return False
 
 
 def robot_bits(blobs: BlobfinderData | None, min_area: int = 4,
@@ -56,25 +57,36 @@ def robot_bits(blobs: BlobfinderData | None, min_area: int = 4,
 
 
 def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float) -> int:
-    ranged = [b for b in marks if b.range > 0.0]
-    if len(ranged) == len(marks):
-        nearest = min(marks, key=lambda b: b.range)
-        group: Iterable[Blob] = (b for b in marks if b.range <= nearest.range + range_tol
-                                 and _adjacent(b, nearest))
-    else:
-        nearest = max(marks, key=lambda b: (b.height, b.area))
-        floor = ratio * nearest.height
-        group = (b for b in marks if b.height >= floor and _adjacent(b, nearest))
+    # Plain loops (this runs most ticks); each picks the *first* extreme, as min/max do.
     bits = 0
-    for b in group:
-        bits |= _COLOR_BITS[b.color]
+    if all(b.range > 0.0 for b in marks):
+        nearest = marks[0]
+        for b in marks:
+            if b.range < nearest.range:
+                nearest = b
+        reach = nearest.range + range_tol
+        for b in marks:
+            if b.range <= reach and _adjacent(b, nearest):
+                bits |= _COLOR_BITS[b.color]
+        return bits
+    heights = [b.height for b in marks]
+    best = 0
+    for i in range(1, len(marks)):
+        if (heights[i], marks[i].area) > (heights[best], marks[best].area):
+            best = i
+    nearest = marks[best]
+    floor = ratio * heights[best]
+    for b, h in zip(marks, heights, strict=True):
+        if h >= floor and _adjacent(b, nearest):
+            bits |= _COLOR_BITS[b.color]
     return bits
 
 
 def _adjacent(b: Blob, ref: Blob) -> bool:
     """Blobs of one robot touch or nearly touch horizontally (gap at most one blob height)."""
     gap = max(b.left - ref.right, ref.left - b.right, 0)
-    return gap <= max(ref.height, 1)
+    h = ref.height
+    return gap <= (h if h > 1 else 1)
 
 
 class RandomBit:

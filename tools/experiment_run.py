@@ -86,14 +86,19 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
     wall0 = time.perf_counter()
     reported = -1
 
+    last_row, last_col = shape[0] - 1, shape[1] - 1
+    clock = backend.clock
+
     def on_tick(now: float) -> bool:
         nonlocal reported
-        tick = backend.clock.ticks
+        tick = clock.ticks
         if tick % every == 0:
-            poses = backend.truth_poses()
-            col = np.clip(((poses[:, 0] + hx) / cell).astype(np.int64), 0, shape[1] - 1)
-            row = np.clip(((poses[:, 1] + hy) / cell).astype(np.int64), 0, shape[0] - 1)
-            np.add.at(occupancy, (row, col), 1)
+            # Five robots: Python floats beat numpy here. int() truncates toward zero like
+            # astype(int64); the arithmetic is the same float64 operations in the same order.
+            for x, y, _ in backend.truth_poses().tolist():
+                col = int((x + hx) / cell)
+                row = int((y + hy) / cell)
+                occupancy[min(max(row, 0), last_row), min(max(col, 0), last_col)] += 1
         changed = False
         for i, c in enumerate(controllers):
             if c.arrivals:
