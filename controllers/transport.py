@@ -133,6 +133,10 @@ class Transport:
         self._candidate = -1
         self._candidate_ticks = 0
         self._started = False
+        # Read every tick: the parameters as plain attributes (p is frozen).
+        self._blob_args = (p.blob_min_area, p.blob_same_robot_ratio, p.blob_same_robot_range_m)
+        self._state_min_ticks = p.state_min_ticks
+        self._period = p.decision_period_ticks
 
     # -- the tick -----------------------------------------------------------------------
     def step(self, now: float) -> None:
@@ -158,9 +162,7 @@ class Transport:
             beacon = self._ends[self.target]
             new_traversal = True
         s = state.encode(state.target_visible(fid, beacon.id), self.random_bit.update(now),
-                         state.robot_bits(self.blobfinder.latest(), self.p.blob_min_area,
-                                          self.p.blob_same_robot_ratio,
-                                          self.p.blob_same_robot_range_m))
+                         state.robot_bits(self.blobfinder.latest(), *self._blob_args))
         self._since_decision += 1
         # A changed state counts once it has held for state_min_ticks (1: at once), so a
         # blob flickering at the edge of the camera's view does not trigger a decision.
@@ -168,8 +170,8 @@ class Transport:
             self._candidate = s
             self._candidate_ticks = 0
         self._candidate_ticks += 1
-        changed = s != self.state and self._candidate_ticks >= self.p.state_min_ticks
-        period = self.p.decision_period_ticks
+        changed = s != self.state and self._candidate_ticks >= self._state_min_ticks
+        period = self._period
         decided = False
         if (new_traversal or self.state < 0 or changed
                 or (period and self._since_decision >= period)):
