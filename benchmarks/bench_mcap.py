@@ -2,6 +2,7 @@
 
     python benchmarks/bench_mcap.py                  # everything, a few minutes
     python benchmarks/bench_mcap.py --ticks 600 --repeats 5
+    python benchmarks/bench_mcap.py --quick          # part 1 only: default mode, wander, transport
 
 1. **Recording overhead.** The paper's world with five robots, their lasers set to 361 beams
    at 10 Hz (one scan per 100 ms tick). For each recording mode the same world runs twice side
@@ -145,15 +146,17 @@ def paired(mode: dict[str, Any], controller: str, ticks: int, path: Path, block:
     return cpu[0] / n, cpu[1] / n, wall[0] / n, wall[1] / n, path.stat().st_size, writer
 
 
-def bench_recording(ticks: int, repeats: int, tmp: Path) -> dict[str, Path]:
+def bench_recording(ticks: int, repeats: int, tmp: Path,
+                    controllers: tuple[str, ...] = ("wander", "reads-all", "transport"),
+                    only_default: bool = False) -> dict[str, Path]:
     logs: dict[str, Path] = {}
-    for controller in ("wander", "reads-all", "transport"):
+    for controller in controllers:
         print(f"\n== recording, 5 robots, {BEAMS}-beam scans at 10 Hz, controller {controller}, "
               f"{ticks} ticks, paired with an unrecorded run, median of {repeats} ==")
         print(f"{'mode':42s} {'CPU ms/tick':>16s} {'+CPU':>6s} {'+wall':>6s}"
               f" {'µs/robot-tick':>13s} {'writer ms/tick':>14s} {'MB/robot-hour':>13s}")
         for name, mode in MODES.items():
-            if mode is None:
+            if mode is None or (only_default and name != DEFAULT):
                 continue
             results = []
             for r in range(repeats):
@@ -248,7 +251,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true",
+                        help="only the default mode, wander and transport, no other parts")
     args = parser.parse_args()
+    if args.quick:
+        with TemporaryDirectory() as tmp:
+            bench_recording(args.ticks, args.repeats, Path(tmp), ("wander", "transport"),
+                            only_default=True)
+        return
     bench_encoders()
     with TemporaryDirectory() as tmp:
         logs = bench_recording(args.ticks, args.repeats, Path(tmp))

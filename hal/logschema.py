@@ -621,12 +621,17 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
     (count × beams float32 little-endian bytes) or None, laser intensity (count × beams
     uint8 bytes), beams, scan id, blobs per robot [(id, color, area, x, y, left, right,
     top, bottom, range)] or None, fiducials per robot [(id, (6 pose values), (6 upose
-    values))] or None). Every sample of a frame is stamped with its time."""
+    values))] or None). Every sample of a frame is stamped with its time. Compact forms
+    (what the simulator sends): truth as (count × 3) float64 little-endian bytes, a fiducial
+    item as one flat (id, 6 pose values, 6 upose values) tuple."""
     (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
      fiducials) = frame
     n = int(layout["count"])
     out: list[tuple[int, str, float, bytes]] = []
     if truth is not None:
+        if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
+            flat = np.frombuffer(truth, "<f8").tolist()
+            truth = list(zip(flat[0::3], flat[1::3], flat[2::3], strict=True))
         for i, (x, y, yaw) in enumerate(truth):
             out.append((i, "groundtruth", t, dumps({"t": t, "x": x, "y": y, "yaw": yaw})))
     if odometry is not None:
@@ -657,6 +662,8 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
     if fiducials is not None:
         for i, items in enumerate(fiducials):
             out.append((i, "fiducial", t, dumps({"t": t, "items": [
-                {"id": fid, "pose": list(pose), "upose": list(upose)}
-                for fid, pose, upose in items]})))
+                {"id": item[0], "pose": list(item[1:7]), "upose": list(item[7:13])}
+                if len(item) == 13 else
+                {"id": item[0], "pose": list(item[1]), "upose": list(item[2])}
+                for item in items]})))
     return out

@@ -7,10 +7,11 @@ the exact bytes of each sample a wrapped device hands out, the arguments of each
 for a backend that offers them (the simulator) — one *recording frame* per tick holding every
 robot's newest samples as plain values and array bytes (:func:`hal.logschema.frame_payloads`).
 Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the batch is serialised
-(:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a child process
-(:func:`serve`) that applies it to an ordinary in-process recorder: it encodes commands and
-frames, draws the Foxglove views, and compresses and writes the chunks, so the file is what the
-inline writer writes.
+(:mod:`marshal`; pickle if a value needs it; the frames, marshalled as they are recorded,
+follow joined in a second message, see :meth:`WriterProcess.send`) and sent over a pipe to a
+child process (:func:`serve`) that applies it to an ordinary in-process recorder: it encodes
+commands and frames, draws the Foxglove views, and compresses and writes the chunks, so the
+file is what the inline writer writes.
 
 Failure behaviour:
 
@@ -39,7 +40,7 @@ import pickle
 import signal
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from multiprocessing.connection import Connection
 from pathlib import Path
 from types import FrameType
@@ -62,7 +63,8 @@ OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
 OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
-OP_FRAME = 10       # (op, publish_ns or None, frame)  see hal.logschema.frame_payloads
+OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: see send)
+#                     the frame: see hal.logschema.frame_payloads
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
@@ -70,18 +72,29 @@ _POLL_S = 0.1
 _ANSWER_S = 60.0
 
 
-def encode_batch(batch: list[tuple[Any, ...]]) -> bytes:
+def encode_batch(batch: list[tuple[Any, ...]], frames: bool = False) -> bytes:
     """A batch as bytes: :mod:`marshal` (3x faster than pickle for a batch of frames:
-    no memo) when it holds only plain values, else pickle; the first byte tells which."""
+    no memo) when it holds only plain values, else pickle; the first byte tells which, and
+    (upper case) whether a second message with the batch's frames follows (see
+    :meth:`WriterProcess.send`)."""
     try:
-        return b"m" + marshal.dumps(batch, 2)
+        return (b"M" if frames else b"m") + marshal.dumps(batch, 2)
     except ValueError:           # e.g. a numpy scalar among the values
-        return b"p" + pickle.dumps(batch, 5)
+        return (b"P" if frames else b"p") + pickle.dumps(batch, 5)
+
+
+def frames_follow(data: bytes) -> bool:
+    """Whether the batch ``data`` is followed by a message holding its frames' bytes."""
+    return data[:1] in (b"M", b"P")
 
 
 def decode_batch(data: bytes) -> list[tuple[Any, ...]]:
     body = memoryview(data)[1:]
-    ops: list[tuple[Any, ...]] = marshal.loads(body) if data[:1] == b"m" else pickle.loads(body)
+    kind = data[:1]
+    if kind not in (b"m", b"p", b"M", b"P"):
+        raise LogError(f"log writer: unknown batch encoding {bytes(kind)!r}")
+    ops: list[tuple[Any, ...]] = (marshal.loads(body) if kind in (b"m", b"M")
+                                  else pickle.loads(body))
     return ops
 
 
@@ -146,12 +159,17 @@ class WriterProcess:
             self._dead = reason
         return LogError(f"cannot {what} log {str(self.path)!r}: {self._dead}")
 
-    def send(self, batch: list[tuple[Any, ...]]) -> None:
-        """Hand one batch of operations to the writer."""
+    def send(self, batch: list[tuple[Any, ...]], frames: Sequence[bytes] = ()) -> None:
+        """Hand one batch of operations to the writer. ``frames``: the batch's marshalled
+        frames in order (each of its ``OP_FRAME`` operations giving the length of its frame
+        in their place), sent joined in a second message: marshal would copy large bytes
+        several times slower."""
         if self._dead is not None:
             raise self._failure("write")
         try:
-            self._conn.send_bytes(encode_batch(batch))
+            self._conn.send_bytes(encode_batch(batch, bool(frames)))
+            if frames:
+                self._conn.send_bytes(b"".join(frames))
         except OSError:            # BrokenPipe / ConnectionReset: the writer is gone
             raise self._failure("write") from None
 
@@ -249,6 +267,13 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
             except (EOFError, OSError):
                 break                # the recording process is gone: keep what we have
             busy[0] = True
+            frames = memoryview(b"")
+            offset = 0
+            if frames_follow(data):
+                try:
+                    frames = memoryview(conn.recv_bytes())
+                except (EOFError, OSError):
+                    break            # gone half-way through a hand-over: keep the rest
             for op in decode_batch(data):
                 code = op[0]
                 if code == OP_SAMPLE:
@@ -264,7 +289,10 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
                     write(topic, schema, dumps(encode_command(command, args)), ns, ns, meta)
                 elif code == OP_FRAME:
                     _, seen, frame = op
-                    if isinstance(frame, bytes):
+                    if frame.__class__ is int:           # its length in ``frames``
+                        frame = marshal.loads(frames[offset:offset + frame])
+                        offset += op[2]
+                    elif not isinstance(frame, tuple):   # marshalled bytes
                         frame = marshal.loads(frame)
                     for i, interface, t, payload in ls.frame_payloads(layout, frame):
                         key = frame_keys[i].get(interface)

@@ -297,9 +297,17 @@ class Recorder:
             assert self._proc is not None
             # popleft, never swap lists: another thread may be appending right now
             popleft = batch.popleft
-            ops = [popleft() for _ in range(len(batch))]
+            ops: list[tuple[Any, ...]] = []
+            frames: list[bytes] = []
+            add, keep = ops.append, frames.append
+            for _ in range(len(batch)):
+                op = popleft()
+                if op[0] == OP_FRAME and op[2].__class__ is bytes:
+                    keep(op[2])
+                    op = (OP_FRAME, op[1], len(op[2]))
+                add(op)
             self._last_send = _monotonic()
-            self._proc.send(ops)
+            self._proc.send(ops, frames)
 
     def drain(self) -> None:
         """Hand the queued messages to the writer (and flush if the interval is over)."""
@@ -354,11 +362,14 @@ class Recorder:
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
+        seen = None if self.now is None else self.now_ns
         try:       # serialised now, while its values are in the cache: ~3x cheaper
-            data: bytes | tuple[Any, ...] = _marshal_dumps(frame, 2)   # 2: no refs, faster
+            data = _marshal_dumps(frame, 2)   # 2: no refs, faster
         except ValueError:               # a value marshal does not know: pickled later
-            data = frame
-        batch.append((OP_FRAME, None if self.now is None else self.now_ns, data))
+            batch.append((OP_FRAME, seen, frame))
+            return
+        # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
+        batch.append((OP_FRAME, seen, data))
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}

@@ -85,6 +85,7 @@ from sim_backend.devices import (
 from sim_backend.odometry import Odometry
 from sim_backend.physics import Physics
 from sim_backend.sensing import Sensing
+from sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
 log = structlog.get_logger(__name__)
@@ -102,6 +103,8 @@ STALL_MIN_TURN = 1e-3      # rad/s
 _blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
                                 "bottom", "range")
 _pose3 = operator.attrgetter("px", "py", "pz", "proll", "ppitch", "pyaw")
+# The simulator's fiducial items share one zero uncertainty: its row, read once.
+_NO_UNCERTAINTY_ROW = _pose3(NO_UNCERTAINTY)
 
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
@@ -257,18 +260,21 @@ class SimBackend:
         f = self.frame
         if f.seq < 0:
             return None
+        # Few objects per robot (marshal's cost is per object): truth as float64 bytes,
+        # rows read at C level, the shared zero uncertainty converted once.
         ranges, intensity = f.laser_ranges, f.laser_intensity
-        pose_of = self.odometry.pose_of
         return (
-            f.seq, f.time_s, f.truth.tolist(), [pose_of(i) for i in range(self._n)],
+            f.seq, f.time_s, f.truth.astype("<f8", copy=False).tobytes(),
+            list(map(self.odometry.pose_of, range(self._n))),
             f.velocity, f.stall,
             None if ranges is None or intensity is None
             else ranges.astype("<f4", copy=False).tobytes(),
             None if ranges is None or intensity is None else intensity.tobytes(),
             0 if ranges is None else int(ranges.shape[1]), f.scan_id,
-            None if f.blobs is None else [[_blob_row(b) for b in bs] for bs in f.blobs],
+            None if f.blobs is None else [list(map(_blob_row, bs)) for bs in f.blobs],
             None if f.fiducials is None else [
-                [(it.id, _pose3(it.pose), _pose3(it.upose)) for it in items]
+                [(it.id, _pose3(it.pose), _NO_UNCERTAINTY_ROW if it.upose is NO_UNCERTAINTY
+                  else _pose3(it.upose)) for it in items]
                 for items in f.fiducials],
         )
 

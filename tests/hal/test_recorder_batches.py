@@ -1,0 +1,49 @@
+"""The recorder's hand-over to its writer process: batches, and frames sent beside them."""
+
+from __future__ import annotations
+
+import marshal
+import struct
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from hal import logschema as ls
+from hal.errors import LogError
+from hal.logwriter import OP_FRAME, OP_TICK, decode_batch, encode_batch, frames_follow
+
+
+def test_a_batch_round_trips_and_tells_whether_its_frames_follow() -> None:
+    ops = [(OP_TICK, 0.1), (OP_FRAME, 100_000_000, 12)]
+    with_frames, without = encode_batch(ops, True), encode_batch(ops)
+    assert frames_follow(with_frames) and not frames_follow(without)
+    assert decode_batch(with_frames) == ops == decode_batch(without)
+
+
+def test_a_batch_marshal_cannot_take_is_pickled_and_round_trips() -> None:
+    ops = [(OP_TICK, Fraction(1, 10))]
+    data = encode_batch(ops, True)
+    assert data[:1] == b"P" and frames_follow(data)
+    assert decode_batch(data) == ops
+
+
+def test_an_unknown_batch_encoding_is_a_log_error() -> None:
+    with pytest.raises(LogError, match="unknown batch encoding"):
+        decode_batch(b"x" + marshal.dumps([]))
+
+
+def _frame(truth: object, fiducials: object) -> tuple[object, ...]:
+    ranges = np.array([[1.0, 2.0], [3.0, 4.0]], "<f4").tobytes()
+    return (3, 0.5, truth, [(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)],
+            [(0.1, 0.0, 0.2), (0.0, 0.0, 0.0)], [False, True], ranges, bytes(4), 2, 7,
+            None, fiducials)
+
+
+def test_compact_frames_give_the_same_payloads_as_plain_ones() -> None:
+    layout = {"count": 2, "laser": [(-1.0, 1.0, 2.0, 8.0)] * 2, "blobfinder": None}
+    truth = [(1.0, 2.0, 0.25), (-3.5, 4.0, -1.0)]
+    pose, zero = (1.0, 2.0, 0.0, 0.0, 0.0, 0.5), (0.0,) * 6
+    plain = _frame(truth, [[(4, pose, zero)], []])
+    compact = _frame(struct.pack("<6d", *truth[0], *truth[1]), [[(4, *pose, *zero)], []])
+    assert ls.frame_payloads(layout, compact) == ls.frame_payloads(layout, plain)
