@@ -53,18 +53,19 @@ class PoseEstimator:
         self.min_fix_m = min_fix_m
         self.sensor = sensor_pose or Pose2d()
         self._initial = initial
-        self._offset: Pose2d | None = None
-        # The offset as plain floats with its cos and sin (it changes only on a fix).
-        self._off = (0.0, 0.0, 0.0, 1.0, 0.0)
+        # The offset (x, y, yaw) as plain floats with its cos and sin (changes only on a fix);
+        # None until the first odometry reading.
+        self._off: tuple[float, float, float, float, float] | None = None
         self.pose = Pose2d()
         self.fixes = 0
 
     def update(self, odom: Pose2d, fiducial: FiducialData | None) -> Pose2d:
         # Plain floats, not Pose2d arithmetic: this runs every tick for every robot.
-        if self._offset is None:
+        if self._off is None:
             # The first odometry reading defines where we are (or the given start pose).
             start = self._initial if self._initial is not None else odom
-            self._set_offset(start.compose(invert(odom)))
+            o = start.compose(invert(odom))
+            self._off = (o.x, o.y, o.yaw, math.cos(o.yaw), math.sin(o.yaw))
         ox, oy, oyaw, c, s = self._off
         odx, ody, odyaw = odom.x, odom.y, odom.yaw
         x = ox + c * odx - s * ody
@@ -77,31 +78,30 @@ class PoseEstimator:
                 # new offset = estimate ∘ odometry⁻¹
                 dyaw = yaw - odyaw
                 c, s = math.cos(dyaw), math.sin(dyaw)
-                self._set_offset(Pose2d(x - (c * odx - s * ody), y - (s * odx + c * ody), dyaw))
+                self._off = (x - (c * odx - s * ody), y - (s * odx + c * ody), dyaw, c, s)
         # normalize_angle, inline (the same expression)
         self.pose = Pose2d(x, y, (yaw + _PI) % _TWO_PI - _PI)
         return self.pose
-
-    def _set_offset(self, offset: Pose2d) -> None:
-        self._offset = offset
-        self._off = (offset.x, offset.y, offset.yaw, math.cos(offset.yaw), math.sin(offset.yaw))
 
     def _fix(self, x: float, y: float, yaw: float, fiducial: FiducialData
              ) -> tuple[float, float, float] | None:
         fixed = False
         sx0, sy0, syaw0 = self.sensor.x, self.sensor.y, self.sensor.yaw
+        beacons, min_sq = self.beacons, self.min_fix_m * self.min_fix_m
         for item in fiducial.items:
-            where = self.beacons.get(item.id)
+            where = beacons.get(item.id)
             if where is None:
                 continue
-            px, py = item.pose.px, item.pose.py
-            if px * px + py * py < self.min_fix_m * self.min_fix_m:
+            pose = item.pose
+            px, py = pose.px, pose.py
+            if px * px + py * py < min_sq:
                 continue
             c, s = math.cos(yaw), math.sin(yaw)
             sx, sy = x + c * sx0 - s * sy0, y + s * sx0 + c * sy0
             # Heading: the bearing we expect from the estimated position vs the one measured.
             expected = math.atan2(where[1] - sy, where[0] - sx) - (yaw + syaw0)
-            yaw += self.yaw_gain * normalize_angle(expected - math.atan2(py, px))
+            err = expected - math.atan2(py, px)
+            yaw += self.yaw_gain * ((err + _PI) % _TWO_PI - _PI)    # normalize_angle(err)
             # Position: where this range and bearing put the sensor, given the heading.
             c, s = math.cos(yaw + syaw0), math.sin(yaw + syaw0)
             sx = where[0] - (c * px - s * py)
@@ -132,6 +132,7 @@ class LaserView:
         self._fwd = slice(0, 0)
         self._fwd_cos: F64 = np.zeros(0)
         self._fwd_sin: F64 = np.zeros(0)
+        self._fwd_side: list[float] = []
         self._corridor_lim: F64 = np.zeros(0)
         self._xy: tuple[F64, F64] | None = None
         self._side_cache: dict[tuple[float, float, float], tuple[slice, F64, F64]] = {}
@@ -152,6 +153,7 @@ class LaserView:
         self._fwd = slice(int(fwd[0]), int(fwd[-1]) + 1) if fwd.size else slice(0, 0)
         self._fwd_cos = self._cos[self._fwd]
         self._fwd_sin = self._sin[self._fwd]
+        self._fwd_side = [1.0 if v >= 0.0 else -1.0 for v in self._fwd_sin.tolist()]
         with np.errstate(divide="ignore"):
             self._corridor_lim = self.half_width / np.abs(self._fwd_sin)
         self._geometry = (scan.ranges.size, scan.min_angle, scan.resolution)
@@ -170,10 +172,10 @@ class LaserView:
         # means no beam is inside (the first minimum is the same one either way).
         xs = np.where(rf < self._corridor_lim, rf * self._fwd_cos, _INF)
         k = int(xs.argmin()) if xs.size else 0
-        front = float(xs[k]) if xs.size else _INF
+        front = xs.item(k) if xs.size else _INF
         if front < _INF:
             self.front_m = front
-            self.front_side = 1.0 if self._fwd_sin[k] >= 0.0 else -1.0
+            self.front_side = self._fwd_side[k]
         else:
             self.front_m = self.max_range
             self.front_side = 0.0
