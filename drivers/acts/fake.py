@@ -22,12 +22,12 @@ import select
 import socket
 import threading
 from collections.abc import Callable, Sequence
-from types import TracebackType
 from typing import Any
 
 import structlog
 
 from drivers.acts import protocol as a
+from drivers.fakethread import FakeDeviceThread
 from hal.interfaces.blobfinder import Blobfinder
 
 log = structlog.get_logger(__name__)
@@ -35,7 +35,9 @@ log = structlog.get_logger(__name__)
 SYNTHETIC_COLORS = (0xFF0000, 0x00FF00, 0xFFFF00)
 
 
-class FakeActsServer:
+class FakeActsServer(FakeDeviceThread):
+    thread_name = "fake-acts"
+
     def __init__(
         self,
         *,
@@ -65,34 +67,22 @@ class FakeActsServer:
         self._listener: socket.socket | None = None
         self._clients: list[socket.socket] = []
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self.port = 0
 
     def start(self) -> FakeActsServer:
         self._listener = socket.create_server((self._host, self._requested_port))
         self._listener.setblocking(False)
         self.port = self._listener.getsockname()[1]
-        self._thread = threading.Thread(target=self._run, name="fake-acts", daemon=True)
-        self._thread.start()
+        self._start_thread()
         return self
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+        self._stop_thread()
         self.drop_connections()
         if self._listener is not None:
             self._listener.close()
             self._listener = None
-
-    def __enter__(self) -> FakeActsServer:
-        return self.start()
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.stop()
 
     @property
     def clients(self) -> int:

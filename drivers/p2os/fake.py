@@ -50,6 +50,7 @@ from typing import Any, Protocol
 
 import structlog
 
+from drivers.fakethread import FakeDeviceThread
 from drivers.p2os import protocol as p
 from drivers.p2os.kinematics import inverse
 from drivers.p2os.params import ROBOT_PARAMS, RobotParams
@@ -162,8 +163,10 @@ class ReceivedCommand:
     arg: int | bytes | tuple[int, int] | None
 
 
-class FakeP2osRobot:
+class FakeP2osRobot(FakeDeviceThread):
     """A P2OS robot in a thread. All state readers are thread-safe snapshots."""
+
+    thread_name = "fake-p2os"
 
     def __init__(self, *, name: str = "FakeBot", robot_class: str = "Pioneer",
                  subclass: str = "p2dx", baud: int | None = None, sip_period_s: float = 0.1,
@@ -176,8 +179,7 @@ class FakeP2osRobot:
         self.watchdog_s = watchdog_s
         self.body = body
         self._lock = threading.RLock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self._link: _Link | None = None
         self._server: socket.socket | None = None
         self._requests: deque[str] = deque()
@@ -255,17 +257,12 @@ class FakeP2osRobot:
     def start(self) -> FakeP2osRobot:
         if self._thread is not None:
             return self
-        self._stop.clear()
         self._last_t = self._last_packet_t = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="fake-p2os", daemon=True)
-        self._thread.start()
+        self._start_thread()
         return self
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+        self._stop_thread()
         with self._lock:
             if self._link is not None:
                 self._link.close()
@@ -273,16 +270,6 @@ class FakeP2osRobot:
             if self._server is not None:
                 self._server.close()
                 self._server = None
-
-    def __enter__(self) -> FakeP2osRobot:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-    @property
-    def thread(self) -> threading.Thread | None:
-        return self._thread
 
     # -- state readers -----------------------------------------------------------------------
     @property

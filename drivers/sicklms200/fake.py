@@ -40,12 +40,12 @@ import threading
 import time
 import tty
 from collections.abc import Callable
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 import structlog
 
+from drivers.fakethread import FakeDeviceThread
 from drivers.sicklms200 import protocol as p
 from hal.interfaces.laser import Laser
 
@@ -61,8 +61,10 @@ SYNTHETIC_RADIUS_MM = 3000
 SYNTHETIC_REFLECTOR_M = 0.15
 
 
-class FakeSickLms200:
+class FakeSickLms200(FakeDeviceThread):
     """A fake LMS200 on a new pty (``transport="pty"``) or a TCP port on 127.0.0.1."""
+
+    thread_name = "fake-sicklms200"
 
     def __init__(
         self,
@@ -110,9 +112,8 @@ class FakeSickLms200:
         self.dropped_bytes = 0
         self._rng = np.random.default_rng(seed)
         self._parser = p.TelegramParser(replies=False)
-        self._stop = threading.Event()
+        super().__init__()
         self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
         self._host = host
         self._port = port
         self._master: int | None = None
@@ -133,15 +134,11 @@ class FakeSickLms200:
             self._listener = socket.create_server((self._host, self._port))
             self._listener.setblocking(False)
             self.port = self._listener.getsockname()[1]
-        self._thread = threading.Thread(target=self._run, name="fake-sicklms200", daemon=True)
-        self._thread.start()
+        self._start_thread()
         return self
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+        self._stop_thread()
         for fd in (self._master, self._slave):
             if fd is not None:
                 with contextlib.suppress(OSError):
@@ -151,13 +148,6 @@ class FakeSickLms200:
             if sock is not None:
                 sock.close()
         self._client = self._listener = None
-
-    def __enter__(self) -> FakeSickLms200:
-        return self.start()
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.stop()
 
     @property
     def url(self) -> str:

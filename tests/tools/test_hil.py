@@ -371,8 +371,8 @@ def test_ctrl_c_stops_the_simulated_robot_and_closes_every_link(world: Path) -> 
         assert (fake.motors_enabled, fake.wheel_speeds_mm_s) == (False, (0.0, 0.0))
         assert (rig.sim.commands.vx[0], rig.sim.commands.power[0]) == (0.0, False)
         assert [getattr(d, "connected", False) for d in rig.backend.drivers] == [False] * 4
-        threads = [rig.p2os_fakes[0].thread, rig.sick_fakes[0]._thread,
-                   rig.acts_fakes[0]._thread]
+        threads = [rig.p2os_fakes[0].thread, rig.sick_fakes[0].thread,
+                   rig.acts_fakes[0].thread]
         assert all(t is not None and t.is_alive() for t in threads)
     assert not any(t.is_alive() for t in threads if t is not None)
     assert not rig.sim.active
