@@ -40,6 +40,10 @@ from hal.interfaces.blobfinder import BlobfinderData
 
 log = structlog.get_logger(__name__)
 
+
+class _BadPacket(DisconnectedError):
+    """A malformed ACTS packet: the link is restarted (and counted as a protocol error)."""
+
 OPTIONS: dict[str, Any] = {
     "host": "localhost",
     "port": a.DEFAULT_PORT,
@@ -188,7 +192,9 @@ class ActsDriver:
         try:
             self._connect()
             self._fetch()
-        except DeviceError:
+        except DeviceError as exc:
+            with self._lock:
+                self._count_fault(exc)
             self._close_socket()
             raise
 
@@ -263,13 +269,11 @@ class ActsDriver:
             body = self._recv_exact(header.total * s.version.blob_size) if header.total else b""
             blobs = a.decode_blobs(header, body, s.version)
         except TimeoutError:
-            self._timeouts += 1
             raise DeviceTimeout(f"ACTS at {s.where} did not answer a request within "
                                 f"{s.timeout_s:g} s") from None
         except a.ProtocolError as exc:
-            self._protocol_errors += 1
             # The byte stream has no framing to resynchronise on: start a new connection.
-            raise DisconnectedError(f"ACTS at {s.where} sent a bad packet: {exc}") from None
+            raise _BadPacket(f"ACTS at {s.where} sent a bad packet: {exc}") from None
         except OSError as exc:
             raise DisconnectedError(f"ACTS at {s.where}: {exc.strerror or exc}") from None
         self._frames += 1
@@ -313,10 +317,20 @@ class ActsDriver:
         finally:
             self._reader_cpu_s = base + time.thread_time() - t0
 
+    def _count_fault(self, exc: DeviceError) -> None:
+        """Count a timeout or a malformed packet (the caller holds the lock)."""
+        if isinstance(exc, DeviceTimeout):
+            self._timeouts += 1
+        elif isinstance(exc, _BadPacket):
+            self._protocol_errors += 1
+
     def _disconnected(self, exc: DeviceError) -> None:
-        self._log.warning("acts link down", error=str(exc))
-        self._disconnects += 1
         err = exc if type(exc) is DisconnectedError else DisconnectedError(str(exc))
+        # Count and queue the error together, so a counter that shows the fault always comes
+        # with the error check() raises.
         with self._lock:
             self._error = self._error or err
+            self._disconnects += 1
+            self._count_fault(exc)
+        self._log.warning("acts link down", error=str(exc))
         self._close_socket()
