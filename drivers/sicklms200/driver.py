@@ -503,10 +503,12 @@ class SickLms200Driver:
         ))
 
     def _disconnected(self, exc: DisconnectedError) -> None:
-        self._log.warning("sicklms200 link down", error=str(exc))
-        self._disconnects += 1
+        # Queue the error and count it together: a counter that shows the drop always comes
+        # with the error check() raises.
         with self._lock:
             self._error = self._error or exc
+            self._disconnects += 1
+        self._log.warning("sicklms200 link down", error=str(exc))
         self._close_port()
 
     def _reconnect(self) -> None:
