@@ -233,6 +233,8 @@ def test_reset_odometry_sends_seto_and_reads_zero() -> None:
         driver.device.set_cmd_vel(0.5, 0.0)
         time.sleep(0.3)
         driver.device.set_cmd_vel(0.0, 0.0)
+        # the robot must have stopped first, or it moves on after SETO (seen under load)
+        assert wait_until(lambda: fake.wheel_speeds_mm_s == (0, 0))
         count = numbers(fake).count(p.Command.SETO)
         driver.device.reset_odometry()
         assert wait_until(lambda: numbers(fake).count(p.Command.SETO) == count + 1)
