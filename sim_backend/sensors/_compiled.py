@@ -141,7 +141,9 @@ def gather(a: Any, b: Any, owner: Any, exclude: int, xmin: float, xmax: float, y
     """Indices of the segments not owned by ``exclude`` (-1: none excluded) whose bounding box
     overlaps ``[xmin, xmax] × [ymin, ymax]``, into ``out``; returns how many. Without a grid
     (``nx == 0``) every segment is checked; with one, only those listed in the cells the box
-    covers, each once (``stamp[s] == query`` marks those already taken)."""
+    covers, each once (``stamp[s] == query`` marks those already taken). The box test is
+    written out in both loops on purpose: a jitted helper for it measured ~10% slower at 500
+    robots."""
     n = 0
     if nx == 0:
         for s in range(a.shape[0]):
