@@ -1,0 +1,309 @@
+"""What the ``transport`` controller costs per robot-tick, without the simulator.
+
+    python benchmarks/bench_controller.py                          # this tree's controller
+    python benchmarks/bench_controller.py --old /tmp/ctl_old       # vs another tree's, same run
+    python benchmarks/bench_controller.py --condition ebe --ticks 4000 --rounds 7
+
+One simulated run per condition is recorded first (the default world, five robots): every
+sample each robot's controller reads (odometry, laser, fiducial, blobfinder, received
+messages) tick by tick. The recording is then replayed into fresh controllers through fake
+devices that only hand back the recorded samples, so the time measured is the controller's own
+(``step`` and everything it calls), not the simulator's. Samples are what the simulator gave,
+so the replay sees exactly the ticks of a real run.
+
+With ``--old`` (the root of another checkout, e.g. ``git worktree add /tmp/ctl_old HEAD``) its
+``controllers`` package is loaded beside this tree's and both replay the same recording in
+alternating rounds, so machine load hits both alike; the report gives the fastest round of
+each (``timeit``'s best-of) and the median, and their ratios. Every replay's outputs (each
+tick's velocity command and sent payloads, and the final Q-tables and tried counts) must equal
+the first's, so the comparison also proves the two controllers behave identically on these
+ticks. Quote ratios from one run: the machine is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import statistics
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
+
+from hal.backend import running
+from hal.controller import robot_rngs
+from hal.robot import Robot
+from tools import session
+
+CONDITIONS = ("none", "ebe", "imitation")
+
+
+# -- recording -----------------------------------------------------------------------------
+@dataclass
+class RobotTape:
+    """One robot's samples, per tick (None where the controller did not read that device)."""
+
+    name: str
+    robot_id: int
+    comms_id: int | None
+    odometry: list[Any] = field(default_factory=list)
+    laser: list[Any] = field(default_factory=list)
+    fiducial: list[Any] = field(default_factory=list)
+    blobfinder: list[Any] = field(default_factory=list)
+    received: list[Any] = field(default_factory=list)
+    #: What the recorded run's controller commanded and sent (the replays must match it).
+    commands: list[Any] = field(default_factory=list)
+
+
+@dataclass
+class Recording:
+    condition: str
+    seed: int
+    options: dict[str, Any]
+    times: list[float]
+    tapes: list[RobotTape]
+
+
+class _Tap:
+    """Wraps a real device; stores what ``latest()``/``receive()`` returned at each tick."""
+
+    def __init__(self, device: Any, store: list[Any], clock: list[int], copy: bool = False
+                 ) -> None:
+        self._device = device
+        self._store = store
+        self._clock = clock
+        self._copy = copy
+        self.address = device.address
+
+    def _put(self, value: Any) -> Any:
+        while len(self._store) <= self._clock[0]:
+            self._store.append(None)
+        if self._copy and value is not None:
+            # Our own arrays: the producer may reuse its buffers after this tick.
+            value = dataclasses.replace(value, ranges=value.ranges.copy(),
+                                        intensity=value.intensity.copy())
+        self._store[self._clock[0]] = value
+        return value
+
+    def latest(self) -> Any:
+        return self._put(self._device.latest())
+
+    def receive(self) -> Any:
+        return self._put(self._device.receive())
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._device, name)
+
+
+class _TapCommands(_Tap):
+    """Also notes the commands and payloads the controller sent, as the replay does."""
+
+    def __init__(self, device: Any, store: list[Any], clock: list[int], out: list[Any]
+                 ) -> None:
+        super().__init__(device, store, clock)
+        self._out = out
+
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        self._out.append((self._clock[0], vx, va))
+        self._device.set_cmd_vel(vx, va, vy)
+
+    def set_motor_power(self, on: bool) -> None:
+        self._out.append((self._clock[0], "power", on))
+        self._device.set_motor_power(on)
+
+    def send(self, payload: bytes) -> None:
+        self._out.append((self._clock[0], payload))
+        self._device.send(payload)
+
+
+def record(condition: str, seed: int, ticks: int) -> Recording:
+    """Run the default world with this tree's transport controllers for ``ticks``."""
+    from controllers.transport import make_transport
+
+    backend: Any = session.load_sim(None, seed)
+    options = {**session.sim_context(backend), "condition": condition}
+    clock = [0]
+    tapes: list[RobotTape] = []
+    taps: list[Robot] = []
+    for robot in backend.robots:
+        comms = robot.comms() if robot.has("comms:0") else None
+        tape = RobotTape(robot.name, robot.id, comms.robot_id if comms is not None else None)
+        devices: dict[str, Any] = {
+            "position2d:0": _TapCommands(robot.position2d(), tape.odometry, clock,
+                                         tape.commands),
+            "laser:0": _Tap(robot.laser(), tape.laser, clock, copy=True),
+            "fiducial:0": _Tap(robot.fiducial(), tape.fiducial, clock),
+            "blobfinder:0": _Tap(robot.blobfinder(), tape.blobfinder, clock),
+        }
+        if comms is not None:
+            devices["comms:0"] = _TapCommands(comms, tape.received, clock, tape.commands)
+        tapes.append(tape)
+        taps.append(Robot(robot.name, robot.id, devices))
+    rngs = robot_rngs(seed, len(taps))
+    controllers = [make_transport(r, g, dict(options)) for r, g in zip(taps, rngs, strict=True)]
+    times: list[float] = []
+    with running(backend):
+        for k in range(ticks):
+            clock[0] = k
+            backend.step()
+            now = backend.clock.now()
+            times.append(now)
+            for c in controllers:
+                c.step(now)
+    for tape in tapes:
+        for store in (tape.odometry, tape.laser, tape.fiducial, tape.blobfinder, tape.received):
+            store.extend([None] * (ticks - len(store)))
+    return Recording(condition, seed, options, times, tapes)
+
+
+# -- replay --------------------------------------------------------------------------------
+class _Replay:
+    """Fake devices of one robot: hand back the tape's sample of the current tick."""
+
+    def __init__(self, samples: list[Any], clock: list[int], address: str) -> None:
+        self._samples = samples
+        self._clock = clock
+        self.address = address
+
+    def latest(self) -> Any:
+        return self._samples[self._clock[0]]
+
+
+class _ReplayPosition(_Replay):
+    def __init__(self, samples: list[Any], clock: list[int], out: list[Any]) -> None:
+        super().__init__(samples, clock, "position2d:0")
+        self._out = out
+
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        self._out.append((self._clock[0], vx, va))
+
+    def set_motor_power(self, on: bool) -> None:
+        self._out.append((self._clock[0], "power", on))
+
+
+class _ReplayComms(_Replay):
+    def __init__(self, samples: list[Any], clock: list[int], out: list[Any], robot_id: int
+                 ) -> None:
+        super().__init__(samples, clock, "comms:0")
+        self._out = out
+        self.robot_id = robot_id
+        self.dropped = 0
+
+    def receive(self) -> Any:
+        got = self._samples[self._clock[0]]
+        return () if got is None else got
+
+    def send(self, payload: bytes) -> None:
+        self._out.append((self._clock[0], payload))
+
+
+def replay(recording: Recording, make: Callable[..., Any]) -> tuple[float, Any]:
+    """Step fresh controllers (``make(robot, rng, options)``) through ``recording``.
+    Returns the seconds spent in ``step`` and the outputs (for the identity check)."""
+    clock = [0]
+    outs: list[list[Any]] = []
+    robots = []
+    for tape in recording.tapes:
+        out: list[Any] = []
+        outs.append(out)
+        devices: dict[str, Any] = {
+            "position2d:0": _ReplayPosition(tape.odometry, clock, out),
+            "laser:0": _Replay(tape.laser, clock, "laser:0"),
+            "fiducial:0": _Replay(tape.fiducial, clock, "fiducial:0"),
+            "blobfinder:0": _Replay(tape.blobfinder, clock, "blobfinder:0"),
+        }
+        if tape.comms_id is not None:
+            devices["comms:0"] = _ReplayComms(tape.received, clock, out, tape.comms_id)
+        robots.append(Robot(tape.name, tape.robot_id, devices))
+    rngs = robot_rngs(recording.seed, len(robots))
+    controllers = [make(r, g, dict(recording.options)) for r, g in zip(robots, rngs, strict=True)]
+    steps = [c.step for c in controllers]
+    perf = time.perf_counter
+    t0 = perf()
+    for k, now in enumerate(recording.times):
+        clock[0] = k
+        for step in steps:
+            step(now)
+    elapsed = perf() - t0
+    result = (outs, [c.learner.q.tobytes() for c in controllers],
+              [c.learner.tried.tobytes() for c in controllers],
+              [[dataclasses.astuple(a) for a in c.arrivals] for c in controllers])
+    return elapsed, result
+
+
+def load_transport(root: str | None) -> ModuleType:
+    """``controllers.transport`` of this tree (None) or of the checkout at ``root``, loaded
+    beside this tree's (the other tree's ``controllers`` modules are kept apart)."""
+    if root is None:
+        return importlib.import_module("controllers.transport")
+    mine = {k: v for k, v in sys.modules.items()
+            if k == "controllers" or k.startswith("controllers.")}
+    for k in mine:
+        del sys.modules[k]
+    sys.path.insert(0, root)
+    try:
+        module = importlib.import_module("controllers.transport")
+        if not (module.__file__ or "").startswith(root):
+            raise SystemExit(f"--old {root}: imported {module.__file__} instead")
+    finally:
+        sys.path.remove(root)
+        for k in [k for k in sys.modules if k == "controllers" or k.startswith("controllers.")]:
+            del sys.modules[k]
+        sys.modules.update(mine)
+    return module
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--condition", choices=(*CONDITIONS, "all"), default="all")
+    ap.add_argument("--ticks", type=int, default=3000, help="ticks recorded per condition")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rounds", type=int, default=5, help="timed replays of each controller")
+    ap.add_argument("--old", help="root of another checkout to compare with")
+    args = ap.parse_args(argv)
+    new = load_transport(None)
+    old = load_transport(args.old) if args.old else None
+    kinds: list[tuple[str, ModuleType]] = [("new", new)] + ([("old", old)] if old else [])
+    conditions = CONDITIONS if args.condition == "all" else (args.condition,)
+    identical = True
+    totals: dict[str, float] = {name: 0.0 for name, _ in kinds}
+    for condition in conditions:
+        rec = record(condition, args.seed, args.ticks)
+        robot_ticks = len(rec.times) * len(rec.tapes)
+        times: dict[str, list[float]] = {name: [] for name, _ in kinds}
+        live = [tape.commands for tape in rec.tapes]
+        reference: Any = None
+        for _ in range(args.rounds):
+            for name, module in kinds:
+                elapsed, result = replay(rec, module.make_transport)
+                times[name].append(elapsed)
+                if reference is None:
+                    reference = result
+                    if result[0] != live:
+                        identical = False
+                        print(f"  {condition}: the replay does not repeat the recorded run")
+                elif result != reference:
+                    identical = False
+                    print(f"  {condition}: {name} replay differs from the first replay")
+        line = [f"{condition:9s} {robot_ticks} robot-ticks:"]
+        for name, _ in kinds:
+            best, median = min(times[name]), statistics.median(times[name])
+            totals[name] += best
+            line.append(f"{name} best {best / robot_ticks * 1e6:6.1f} µs, "
+                        f"median {median / robot_ticks * 1e6:6.1f} µs")
+        if old is not None:
+            o, n = times["old"], times["new"]
+            line.append(f"old/new best {min(o) / min(n):.2f}×, "
+                        f"median {statistics.median(o) / statistics.median(n):.2f}×")
+        print("  ".join(line), flush=True)
+    if old is not None:
+        print(f"all conditions, sum of best rounds: old/new {totals['old'] / totals['new']:.2f}×")
+    print("outputs identical in every replay" if identical else "OUTPUTS DIFFER")
+    return 0 if identical else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
