@@ -37,7 +37,7 @@ from rich.progress import (
 
 from hal.errors import ConfigError, PshalError
 from tools import session
-from tools.experiment_run import RunSpec, run_one, run_seed
+from tools.experiment_run import STALL_TICKS, RunSpec, run_one, run_seed
 from tools.experiment_store import CONDITIONS, atomic_write_json, find_runs, run_dir
 
 QUICK_RUNS, QUICK_TRAVERSALS = 2, 10
@@ -60,6 +60,14 @@ def register(sub: Any) -> None:
     p.add_argument("--max-ticks", type=int, default=0, metavar="N",
                    help="end a run after N ticks even if robots still lack traversals "
                         "(default traversals × 5000); such runs are reported incomplete")
+    p.add_argument("--stall-ticks", type=int, default=STALL_TICKS, metavar="N",
+                   help="end a run when one of its robots has not arrived for N ticks (it "
+                        f"froze; default {STALL_TICKS}, 0 = never); reported as stalled")
+    p.add_argument("--record", metavar="FILE.mcap", default=None,
+                   help="record one run (--record-run) to an MCAP log: every sample, "
+                        "command and decision (pshal replay / pshal log info read it)")
+    p.add_argument("--record-run", metavar="CONDITION/K", default=None,
+                   help="the run --record records (default: the first condition's run 0)")
     p.add_argument("--options", metavar="FILE", default=None,
                    help="controller options (YAML)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
@@ -91,9 +99,14 @@ def run(args: argparse.Namespace) -> int:
                                                                           args.traversals)
     out = Path(args.out)
     _check_options(options)
+    if args.stall_ticks < 0:
+        raise ConfigError("pshal experiment", "--stall-ticks", args.stall_ticks,
+                          "0 (never) or a positive number of ticks")
+    recorded = _recorded_run(args, conditions, runs)
     plan = [RunSpec(out_dir=str(run_dir(out, c, k)), condition=c, run=k,
                     seed=run_seed(args.seed, k), traversals=traversals, world=args.world,
-                    options=options, max_ticks=args.max_ticks)
+                    options=options, max_ticks=args.max_ticks, stall_ticks=args.stall_ticks,
+                    record=str(Path(args.record).resolve()) if (c, k) == recorded else None)
             for k in range(runs) for c in conditions]   # interleaved: partial results cover all
     done = _complete_runs(out) if args.resume else set()
     if not args.resume:
@@ -104,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
     todo = [s for s in plan if s.key not in done]
     request = {"conditions": conditions, "runs": runs, "traversals": traversals,
                "seed": args.seed, "world": args.world, "options": options,
-               "max_ticks": args.max_ticks, "argv": sys.argv[1:]}
+               "max_ticks": args.max_ticks, "stall_ticks": args.stall_ticks,
+               "record": args.record, "record_run": "/".join(map(str, recorded or ())) or None,
+               "argv": sys.argv[1:]}
     record = out / "experiment.json"
     if args.resume and record.exists():
         # keep the original request; note each resume beside it
@@ -124,16 +139,42 @@ def run(args: argparse.Namespace) -> int:
     ctrl = sum(s["controllers_s"] for s in summaries)
     ticks = sum(s["ticks"] for s in summaries)
     robot_ticks = sum(s["ticks"] * len(s["traversals"]) for s in summaries)
-    incomplete = [s["key"] for s in summaries if not s["complete"]]
     Console().print(
         f"{len(summaries)} run(s) in {wall:.1f} s wall; {sim_s:,.0f} s simulated "
         f"({ticks:,} ticks); controllers {1e6 * ctrl / max(robot_ticks, 1):.0f} µs per robot "
         f"per tick; results in {out}")
-    if incomplete:
+    if recorded is not None and any(s["key"] == f"{recorded[0]}/run_{recorded[1]:02d}"
+                                    for s in summaries):
+        Console().print(f"recorded {recorded[0]}/{recorded[1]} to {args.record}")
+    stalled = [f"{s['key']} (robot {s['stalled']['robot']}: no arrival after tick "
+               f"{s['stalled']['since_tick']:,})" for s in summaries if s.get("stalled")]
+    capped = [s["key"] for s in summaries if not s["complete"] and not s.get("stalled")]
+    if stalled:
+        Console().print(f"[yellow]stalled before {traversals} traversals: {'; '.join(stalled)}")
+    if capped:
         Console().print(f"[yellow]hit the tick limit before {traversals} traversals: "
-                        f"{', '.join(incomplete)}")
-        return 1
-    return 0
+                        f"{', '.join(capped)}")
+    return 1 if stalled or capped else 0
+
+
+def _recorded_run(args: argparse.Namespace, conditions: list[str],
+                  runs: int) -> tuple[str, int] | None:
+    """The (condition, run) that ``--record`` records, checked against the plan."""
+    if args.record_run is not None and not args.record:
+        raise ConfigError("pshal experiment", "--record-run", args.record_run,
+                          "--record FILE.mcap as well")
+    if not args.record:
+        return None
+    if not args.record.endswith(".mcap"):
+        raise ConfigError("pshal experiment", "--record", args.record, "a FILE.mcap path")
+    if args.record_run is None:
+        return conditions[0], 0
+    condition, _, k = args.record_run.partition("/")
+    if condition not in conditions or not k.isdigit() or int(k) >= runs:
+        raise ConfigError("pshal experiment", "--record-run", args.record_run,
+                          f"CONDITION/K with CONDITION in {{{', '.join(conditions)}}} and "
+                          f"K in 0…{runs - 1}")
+    return condition, int(k)
 
 
 def _check_options(options: dict[str, Any]) -> None:

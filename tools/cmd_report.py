@@ -78,6 +78,7 @@ def analyse(data: dict[str, list[st.RunData]], block: int) -> dict[str, Any]:
         out["conditions"][cond] = {
             "runs": len(runs),
             "complete": sum(bool(r.summary.get("complete")) for r in runs),
+            "stalled": sum(r.summary.get("ended") == "stalled" for r in runs),
             "robots": max((len(r.traversals) for r in runs), default=0),
             "rows": rows,
             "stop_rates": {k: _summ(st.finite(v)) for k, v in rates.items()},
@@ -210,7 +211,9 @@ def render(result: dict[str, Any], console: Console) -> None:
                           for k, v in c["stop_rates"].items())
         console.print(f"  policy (best action, visited states): {comp}")
         console.print(f"  stop-rates: {rates}")
-        console.print(f"  {c['complete']}/{c['runs']} runs complete; {c['sim_s']:,.0f} s "
+        stalled = f" ({c['stalled']} stalled: a robot froze)" if c["stalled"] else ""
+        console.print(f"  {c['complete']}/{c['runs']} runs complete{stalled}; "
+                      f"{c['sim_s']:,.0f} s "
                       f"simulated in {c['wall_s']:,.0f} s of worker wall time")
     t = Table(title="Claims (Welch's t-test; p for the stated direction; 'by run' uses "
                     "per-run block means)")

@@ -30,6 +30,11 @@ from tools.experiment_store import (
 )
 
 CONTROLLER = "transport"
+# A robot that has not arrived for 20 000 ticks (33 simulated minutes, 80 calibrated traversals,
+# twice the longest traversal of any run that completed) has frozen, and its run cannot reach
+# its traversal count: the run ends there and says so (``ended: "stalled"``) instead of
+# simulating until the tick limit.
+STALL_TICKS = 20_000
 
 
 @dataclass(frozen=True)
@@ -44,6 +49,8 @@ class RunSpec:
     world: str | None = None
     options: dict[str, Any] = field(default_factory=dict)
     max_ticks: int = 0               # 0: traversals × 5000 ticks (a stuck run ends anyway)
+    stall_ticks: int = STALL_TICKS   # end when a robot goes this long without arriving; 0: never
+    record: str | None = None        # MCAP file to record this run to (hal.recorder)
     occupancy_cell_m: float = 0.1
     occupancy_every_ticks: int = 5
 
@@ -73,14 +80,32 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
     options = {**session.sim_context(backend), **spec.options, "condition": spec.condition}
     atomic_write_json(out / "config.json", {**asdict(spec), "controller": CONTROLLER,
                                             "controller_options": _jsonable(options)})
+    recorder: Any = None
+    restore_signals: Any = None
+    if spec.record:
+        from hal.recorder import install_signal_handlers, record_backend
+
+        backend, recorder = record_backend(backend, spec.record, {
+            "command": "experiment", "world": spec.world or "default", "seed": spec.seed,
+            "controller": CONTROLLER, "controller_options": _jsonable(options),
+            "condition": spec.condition, "run": spec.run})
+        restore_signals = install_signal_handlers(recorder)
     controllers: list[Any] = session.build_controllers(backend.robots, CONTROLLER, spec.seed,
                                                        options)
+    if recorder is not None:
+        from hal.decisions import attach_decision_sink
+
+        for controller in controllers:
+            attach_decision_sink(controller, recorder)
     n = len(controllers)
     hx, hy = (s / 2.0 for s in backend.arena_size)
     cell = spec.occupancy_cell_m
     shape = (math.ceil(2 * hy / cell), math.ceil(2 * hx / cell))
     occupancy = np.zeros(shape, dtype=np.int64)
     counts = [0] * n
+    last_arrival = [0] * n          # tick of each robot's latest arrival (0: the start)
+    stalled: dict[str, int] = {}
+    stall = spec.stall_ticks
     log = ArrivalLog(out / "arrivals.jsonl")
     every = spec.occupancy_every_ticks
     wall0 = time.perf_counter()
@@ -106,13 +131,20 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
                     log.write({"robot": i, "index": a.index, "target": a.target,
                                "ticks": a.ticks, "tick": tick, "reward": round(a.reward, 6)})
                     counts[i] += 1
+                    last_arrival[i] = tick
                     changed = True
         if changed and progress is not None:
             done = sum(min(k, spec.traversals) for k in counts)
             if done != reported:
                 progress.put((spec.key, done))
                 reported = done
-        return min(counts) >= spec.traversals
+        if min(counts) >= spec.traversals:
+            return True
+        if stall and tick - min(last_arrival) >= stall:
+            i = last_arrival.index(min(last_arrival))
+            stalled.update(robot=i, since_tick=last_arrival[i], at_tick=tick)
+            return True
+        return False
 
     try:
         with running(backend):
@@ -120,13 +152,18 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
             ticks = runner.run(max_ticks=spec.tick_limit)
     finally:
         log.close()
+        if restore_signals is not None:
+            restore_signals()
     wall = time.perf_counter() - wall0
     save_qtables(out / "qtables.npz", np.stack([c.learner.q for c in controllers]),
                  np.stack([c.learner.tried for c in controllers]))
     save_array(out / "occupancy.npy", occupancy)
+    complete = min(counts) >= spec.traversals
     summary = {
         "key": spec.key,
-        "complete": min(counts) >= spec.traversals,
+        "complete": complete,
+        "ended": "traversals" if complete else "stalled" if stalled else "tick limit",
+        "stalled": stalled or None,
         "traversals": counts,
         "ticks": ticks,
         "sim_s": ticks * backend.dt_s,

@@ -108,3 +108,66 @@ def test_bad_controller_options_fail_before_any_run(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="alpah"):
         cmd_experiment.run(parse("--out", str(tmp_path / "x"), "--set", "alpah=0.2"))
     assert not (tmp_path / "x").exists()
+
+
+def test_a_robot_that_never_arrives_stalls_the_run(tmp_path: Path, tiny_world: str) -> None:
+    summary = run_one(spec(tmp_path / "r", tiny_world, options={"policy": "stop"},
+                           max_ticks=1000, stall_ticks=40))
+    assert not summary["complete"] and summary["ended"] == "stalled"
+    assert summary["ticks"] == 40
+    assert summary["stalled"] == {"robot": 0, "since_tick": 0, "at_tick": 40}
+
+
+def test_the_stall_clock_restarts_at_every_arrival(tmp_path: Path, tiny_world: str) -> None:
+    # three direct traversals take far longer than the stall limit in all, but each one less
+    summary = run_one(spec(tmp_path / "r", tiny_world, traversals=3, stall_ticks=600))
+    assert summary["complete"] and summary["ended"] == "traversals"
+    assert summary["stalled"] is None and summary["ticks"] > 600
+
+
+def test_a_run_without_a_stall_limit_goes_to_the_tick_limit(tmp_path: Path,
+                                                            tiny_world: str) -> None:
+    summary = run_one(spec(tmp_path / "r", tiny_world, options={"policy": "stop"},
+                           max_ticks=60, stall_ticks=0))
+    assert summary["ended"] == "tick limit" and summary["ticks"] == 60
+
+
+def test_record_one_run_of_the_experiment_then_replay_it_bit_for_bit(
+        tmp_path: Path, tiny_world: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from mcap.reader import make_reader
+
+    from tools.cli import main
+
+    log = tmp_path / "none1.mcap"
+    out = tmp_path / "exp"
+    assert main(["experiment", "--runs", "2", "--traversals", "1", "--jobs", "1", "--world",
+                 tiny_world, "--out", str(out), "--no-progress", "--record", str(log),
+                 "--record-run", "none/1", "--set", "policy=direct"]) == 0
+    assert f"recorded none/1 to {log}" in " ".join(capsys.readouterr().out.split())
+    with log.open("rb") as f:
+        reader = make_reader(f)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+    run = meta["pshal.run"]
+    assert json.loads(run["seed"]) == run_seed(0, 1)
+    assert run["condition"] == "none" and json.loads(run["run"]) == 1
+    assert any(t.endswith("/decisions") for t in topics)
+    assert main(["replay", str(log), "--controller", "transport"]) == 0
+    assert "match the log bit for bit" in " ".join(capsys.readouterr().out.split())
+    assert not list((out / "none" / "run_00").glob("*.mcap"))
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (("--record-run", "none/0"), "--record-run"),
+    (("--record", "x.mcap", "--record-run", "ebe/0"), "--record-run"),
+    (("--record", "x.mcap", "--record-run", "none/7"), "--record-run"),
+    (("--record", "x.txt"), "--record"),
+    (("--stall-ticks", "-1"), "--stall-ticks"),
+])
+def test_bad_record_or_stall_options_are_named(tmp_path: Path, argv: tuple[str, ...],
+                                               named: str) -> None:
+    from hal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=named):
+        cmd_experiment.run(parse("--out", str(tmp_path / "x"), "--runs", "2", *argv))
+    assert not (tmp_path / "x").exists()
