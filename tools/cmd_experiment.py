@@ -190,11 +190,37 @@ def _complete_runs(out: Path) -> set[str]:
     return {f"{r.condition}/{r.path.name}" for r in find_runs(out) if r.complete}
 
 
-def _init_worker(log_format: str | None, log_level: str) -> None:
-    """A spawned worker starts with nothing configured: log like the parent."""
+_WORKER_QUEUE: Any = None
+ORPHAN_GRACE_S = 5.0
+
+
+def _init_worker(log_format: str | None, log_level: str, progress: Any) -> None:
+    """A spawned worker starts with nothing configured: log like the parent, keep the
+    progress queue it inherited, and watch the parent. If the parent dies (``kill -9``), the
+    run in progress notices within :data:`~tools.experiment_run.PARENT_CHECK_TICKS` ticks and
+    stops cleanly (robots stopped, logs closed); the worker then exits instead of waiting
+    forever for work that will not come."""
+    import os
+    import threading
+
     from tools import logsetup
 
+    global _WORKER_QUEUE
+    _WORKER_QUEUE = progress
     logsetup.configure(log_format, log_level)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        time.sleep(ORPHAN_GRACE_S)       # let the run stop and close its files
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _run_in_worker(spec: RunSpec) -> dict[str, Any]:
+    return run_one(spec, _WORKER_QUEUE)
 
 
 def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool,
@@ -204,8 +230,9 @@ def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool,
     total = sum(s.traversals * _robots(s) for s in todo)
     ctx = multiprocessing.get_context("spawn")
     summaries: list[dict[str, Any]] = []
-    with ctx.Manager() as manager:
-        q = manager.Queue()
+    # A plain queue inherited by the workers (no manager process that could outlive us).
+    q = ctx.Queue()
+    try:
         progress = Progress(TextColumn("[bold]traversals"), BarColumn(), MofNCompleteColumn(),
                             TextColumn("runs {task.fields[runs]}"), TimeElapsedColumn(),
                             TextColumn("ETA"), TimeRemainingColumn(), console=console,
@@ -213,10 +240,10 @@ def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool,
         per_run: dict[str, int] = {}
         with progress, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                                            initializer=_init_worker,
-                                           initargs=logging) as pool:
+                                           initargs=(*logging, q)) as pool:
             task = progress.add_task("all", total=total, runs=f"0/{len(todo)}")
             futures: dict[Future[dict[str, Any]], RunSpec] = {
-                pool.submit(run_one, spec, q): spec for spec in todo}
+                pool.submit(_run_in_worker, spec): spec for spec in todo}
             pending = set(futures)
             try:
                 while pending:
@@ -234,6 +261,10 @@ def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool,
                 # Runs not started are cancelled; --resume restarts what was cut short.
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
+        _drain(q, per_run)
+    finally:
+        q.close()
+        q.join_thread()
     return summaries
 
 

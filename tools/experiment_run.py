@@ -12,6 +12,7 @@ the controllers never see it.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hal.backend import running
+from hal.errors import PshalError
 from hal.runner import LockstepRunner
 from tools import session
 from tools.experiment_store import (
@@ -35,6 +37,10 @@ CONTROLLER = "transport"
 # its traversal count: the run ends there and says so (``ended: "stalled"``) instead of
 # simulating until the tick limit.
 STALL_TICKS = 20_000
+# How often a run checks that the process that started it is still there: a worker whose
+# ``pshal experiment`` was killed stops (its robots stopped, its arrivals kept) instead of
+# simulating on unseen (see :func:`tools.cmd_experiment._init_worker`).
+PARENT_CHECK_TICKS = 500
 
 
 @dataclass(frozen=True)
@@ -113,10 +119,14 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
 
     last_row, last_col = shape[0] - 1, shape[1] - 1
     clock = backend.clock
+    parent = os.getppid()
 
     def on_tick(now: float) -> bool:
         nonlocal reported
         tick = clock.ticks
+        if tick % PARENT_CHECK_TICKS == 0 and os.getppid() != parent:
+            raise PshalError(f"{spec.key}: the process that started this run (pid {parent}) "
+                             f"is gone; stopped at tick {tick} (--resume restarts the run)")
         if tick % every == 0:
             # Five robots: Python floats beat numpy here. int() truncates toward zero like
             # astype(int64); the arithmetic is the same float64 operations in the same order.

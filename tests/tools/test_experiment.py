@@ -171,3 +171,40 @@ def test_bad_record_or_stall_options_are_named(tmp_path: Path, argv: tuple[str, 
     with pytest.raises(ConfigError, match=named):
         cmd_experiment.run(parse("--out", str(tmp_path / "x"), "--runs", "2", *argv))
     assert not (tmp_path / "x").exists()
+
+
+def test_workers_stop_when_the_experiment_process_is_killed(tmp_path: Path,
+                                                            tiny_world: str) -> None:
+    import contextlib
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "exp"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", "experiment", "--runs", "1", "--traversals", "500",
+         "--jobs", "1", "--world", tiny_world, "--out", str(out), "--no-progress"],
+        start_new_session=True, stderr=subprocess.DEVNULL)
+    arrivals = out / "none" / "run_00" / "arrivals.jsonl"
+    try:
+        deadline = time.monotonic() + 60
+        while not (arrivals.exists() and arrivals.read_text().count("\n") >= 2):
+            assert time.monotonic() < deadline, "the run never started"
+            time.sleep(0.1)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 30
+        while True:              # the session's process group empties: no worker left behind
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            assert time.monotonic() < deadline, "a worker outlived the killed experiment"
+            time.sleep(0.1)
+    finally:
+        with contextlib.suppress(ProcessLookupError):      # already gone: nothing to clean
+            os.killpg(proc.pid, signal.SIGKILL)
+    kept = read_arrivals(arrivals)
+    assert len(kept) >= 2 and not (arrivals.parent / "summary.json").exists()
