@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hal.geometry import Pose2d, normalize_angle
+from hal.geometry import Pose2d
 from hal.interfaces.fiducial import FiducialData
 from hal.interfaces.laser import LaserData
 
@@ -33,6 +33,7 @@ F64 = npt.NDArray[np.float64]
 _INF = math.inf
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_SIXTY_DEG = math.radians(60.0)
 
 
 def invert(p: Pose2d) -> Pose2d:
@@ -56,11 +57,25 @@ class PoseEstimator:
         # The offset (x, y, yaw) as plain floats with its cos and sin (changes only on a fix);
         # None until the first odometry reading.
         self._off: tuple[float, float, float, float, float] | None = None
-        self.pose = Pose2d()
+        self._xyyaw = (0.0, 0.0, 0.0)
+        self._pose: Pose2d | None = None
         self.fixes = 0
 
+    @property
+    def pose(self) -> Pose2d:
+        """The latest estimate (built on first use after each update)."""
+        if self._pose is None:
+            self._pose = Pose2d(*self._xyyaw)
+        return self._pose
+
     def update(self, odom: Pose2d, fiducial: FiducialData | None) -> Pose2d:
-        # Plain floats, not Pose2d arithmetic: this runs every tick for every robot.
+        self.estimate(odom, fiducial)
+        return self.pose
+
+    def estimate(self, odom: Pose2d, fiducial: FiducialData | None
+                 ) -> tuple[float, float, float]:
+        """:meth:`update` as plain floats ``(x, y, yaw)``, yaw in [-π, π) (the same values),
+        without building a Pose2d: this runs every tick for every robot."""
         if self._off is None:
             # The first odometry reading defines where we are (or the given start pose).
             start = self._initial if self._initial is not None else odom
@@ -80,14 +95,22 @@ class PoseEstimator:
                 c, s = math.cos(dyaw), math.sin(dyaw)
                 self._off = (x - (c * odx - s * ody), y - (s * odx + c * ody), dyaw, c, s)
         # normalize_angle, inline (the same expression)
-        self.pose = Pose2d(x, y, (yaw + _PI) % _TWO_PI - _PI)
-        return self.pose
+        out = self._xyyaw = (x, y, (yaw + _PI) % _TWO_PI - _PI)
+        self._pose = None
+        return out
 
     def _fix(self, x: float, y: float, yaw: float, fiducial: FiducialData
              ) -> tuple[float, float, float] | None:
         fixed = False
         sx0, sy0, syaw0 = self.sensor.x, self.sensor.y, self.sensor.yaw
+        # With the sensor at the robot's origin (the usual case) the sensor-offset terms are
+        # additions of ±0.0, which change nothing unless the other operand is itself zero; the
+        # short path below skips them (and a cos/sin pair that is then the same as another)
+        # while x, y, yaw and sx, sy are non-zero, and otherwise falls back to the full terms.
+        at_origin = sx0 == 0.0 and sy0 == 0.0 and syaw0 == 0.0
+        gain, yaw_gain = self.gain, self.yaw_gain
         beacons, min_sq = self.beacons, self.min_fix_m * self.min_fix_m
+        cos, sin, atan2 = math.cos, math.sin, math.atan2
         for item in fiducial.items:
             where = beacons.get(item.id)
             if where is None:
@@ -96,19 +119,33 @@ class PoseEstimator:
             px, py = pose.px, pose.py
             if px * px + py * py < min_sq:
                 continue
-            c, s = math.cos(yaw), math.sin(yaw)
-            sx, sy = x + c * sx0 - s * sy0, y + s * sx0 + c * sy0
+            wx, wy = where
             # Heading: the bearing we expect from the estimated position vs the one measured.
-            expected = math.atan2(where[1] - sy, where[0] - sx) - (yaw + syaw0)
-            err = expected - math.atan2(py, px)
-            yaw += self.yaw_gain * ((err + _PI) % _TWO_PI - _PI)    # normalize_angle(err)
+            if at_origin and x != 0.0 and y != 0.0 and yaw != 0.0:
+                expected = atan2(wy - y, wx - x) - yaw
+            else:
+                c, s = cos(yaw), sin(yaw)
+                sx, sy = x + c * sx0 - s * sy0, y + s * sx0 + c * sy0
+                expected = atan2(wy - sy, wx - sx) - (yaw + syaw0)
+            err = expected - atan2(py, px)
+            yaw += yaw_gain * ((err + _PI) % _TWO_PI - _PI)    # normalize_angle(err)
             # Position: where this range and bearing put the sensor, given the heading.
-            c, s = math.cos(yaw + syaw0), math.sin(yaw + syaw0)
-            sx = where[0] - (c * px - s * py)
-            sy = where[1] - (s * px + c * py)
-            c, s = math.cos(yaw), math.sin(yaw)
-            x += self.gain * (sx - (c * sx0 - s * sy0) - x)
-            y += self.gain * (sy - (s * sx0 + c * sy0) - y)
+            if at_origin and yaw != 0.0:
+                c, s = cos(yaw), sin(yaw)       # = cos, sin of yaw + syaw0
+                sx = wx - (c * px - s * py)
+                sy = wy - (s * px + c * py)
+                if sx != 0.0 and sy != 0.0:
+                    x += gain * (sx - x)
+                    y += gain * (sy - y)
+                    fixed = True
+                    continue
+            else:
+                c, s = cos(yaw + syaw0), sin(yaw + syaw0)
+                sx = wx - (c * px - s * py)
+                sy = wy - (s * px + c * py)
+                c, s = cos(yaw), sin(yaw)
+            x += gain * (sx - (c * sx0 - s * sy0) - x)
+            y += gain * (sy - (s * sx0 + c * sy0) - y)
             fixed = True
         if not fixed:
             return None
@@ -293,47 +330,60 @@ class Mover:
     def direct(self, pose: Pose2d, target: tuple[float, float], laser: LaserView
                ) -> tuple[float, float]:
         """Servo straight toward ``target``, around obstacles."""
-        return self._steer(pose.bearing_to(target[0], target[1]), laser)
+        return self.direct_at(pose.x, pose.y, pose.yaw, target[0], target[1], laser)
 
     def wall_follow(self, pose: Pose2d, target: tuple[float, float], laser: LaserView
                     ) -> tuple[float, float]:
         """Follow the arena boundary on the configured side toward ``target``; seek the wall
         when none is beside the robot, approach the target directly once close to it."""
-        bearing = pose.bearing_to(target[0], target[1])
-        # pose.distance_to(Pose2d(*target)), without building the Pose2d
-        if math.hypot(target[0] - pose.x, target[1] - pose.y) < self.wall_capture:
+        return self.wall_follow_at(pose.x, pose.y, pose.yaw, target[0], target[1], laser)
+
+    # The same two behaviours on plain floats (the pose x, y, yaw and the target tx, ty), as
+    # the controller calls them every tick; pose.bearing_to and normalize_angle are written
+    # out (the same expressions).
+    def direct_at(self, x: float, y: float, yaw: float, tx: float, ty: float,
+                  laser: LaserView) -> tuple[float, float]:
+        return self._steer((math.atan2(ty - y, tx - x) - yaw + _PI) % _TWO_PI - _PI, laser)
+
+    def wall_follow_at(self, x: float, y: float, yaw: float, tx: float, ty: float,
+                       laser: LaserView) -> tuple[float, float]:
+        bearing = (math.atan2(ty - y, tx - x) - yaw + _PI) % _TWO_PI - _PI
+        if math.hypot(tx - x, ty - y) < self.wall_capture:
             return self._steer(bearing, laser)
-        sign = self._side_sign(pose, target)       # −1: wall on the right
+        sign = self._side_sign(x, y, tx, ty)       # −1: wall on the right
         side = laser.side_m(sign)
-        if laser.front_m < self.slow_m:
+        front = laser.front_m
+        if front < self.slow_m:
             # A corner or an obstacle ahead: turn away from the wall side.
-            vx = self.speed * _ramp(laser.front_m, self.stop_m, self.slow_m)
+            vx = self.speed * _ramp(front, self.stop_m, self.slow_m)
             return vx, -sign * self.turn
         # Follow a wall beside us only while that progresses toward the target.
         if side < self.wall_distance + 0.8 and math.cos(bearing) > -0.2:
             err = self.wall_distance - side           # > 0: too close to the wall
-            va = _clip(-sign * self.wall_gain * err, self.turn)
-            return self.speed, va
+            return self.speed, _clip(-sign * self.wall_gain * err, self.turn)
         # No wall beside us: head for the wall on our side, across the target line.
-        return self._steer(normalize_angle(bearing + sign * math.radians(60.0)), laser)
+        return self._steer((bearing + sign * _SIXTY_DEG + _PI) % _TWO_PI - _PI, laser)
 
-    def _side_sign(self, pose: Pose2d, target: tuple[float, float]) -> float:
+    def _side_sign(self, x: float, y: float, tx: float, ty: float) -> float:
         if self.wall_side == "right":
             return -1.0
         if self.wall_side == "left":
             return 1.0
         # nearest: the side of the travel direction on which the robot already is.
-        dx, dy = target[0] - pose.x, target[1] - pose.y
-        ox, oy = pose.x - self.center[0], pose.y - self.center[1]
+        dx, dy = tx - x, ty - y
+        ox, oy = x - self.center[0], y - self.center[1]
         return 1.0 if dx * oy - dy * ox > 0.0 else -1.0
 
     def _steer(self, bearing: float, laser: LaserView) -> tuple[float, float]:
         front = laser.front_m
         if front >= self.slow_m:
             self._escape = 0.0
-            va = _clip(self.heading_gain * bearing, self.turn)
-            vx = self.speed * max(0.0, math.cos(bearing)) ** 2
-            return vx, va
+            # _clip and max(0.0, cos) written out: the same comparisons, the same values
+            turn = self.turn
+            va = self.heading_gain * bearing
+            va = va if va > -turn else -turn
+            c = math.cos(bearing)
+            return self.speed * (c if c > 0.0 else 0.0) ** 2, (va if va < turn else turn)
         if front > self.stop_m and self._escape == 0.0:
             free = laser.free_bearing(bearing, self.slow_m)
             if free is not None:

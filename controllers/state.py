@@ -50,24 +50,42 @@ def robot_bits(blobs: BlobfinderData | None, min_area: int = 4,
     """RED | GREEN | YELLOW bits of the closest visible robot's markings (0: none visible)."""
     if blobs is None:
         return 0
-    marks = [b for b in blobs.blobs if b.color in _COLOR_BITS and b.area >= min_area]
+    # Plain loops, one pass to filter (this runs every tick for every robot).
+    color_bits = _COLOR_BITS
+    marks = []
+    ranged = True               # every mark has a range (> 0; NaN is not)
+    for b in blobs.blobs:
+        if b.color in color_bits and b.area >= min_area:
+            marks.append(b)
+            if not b.range > 0.0:
+                ranged = False
     if not marks:
         return 0
-    return _closest_robot_bits(marks, same_robot_ratio, same_robot_range_m)
+    return _closest_robot_bits(marks, same_robot_ratio, same_robot_range_m, ranged)
 
 
-def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float) -> int:
-    # Plain loops (this runs most ticks); each picks the *first* extreme, as min/max do.
+def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float,
+                        ranged: bool | None = None) -> int:
+    # Each loop picks the *first* extreme, as min/max do. _adjacent is written out inline:
+    # the gap max(b.left - right, left - b.right, 0) is at most limit (>= 1) iff both
+    # differences are (integer pixels).
+    if ranged is None:
+        ranged = all(b.range > 0.0 for b in marks)
+    color_bits = _COLOR_BITS
     bits = 0
-    if all(b.range > 0.0 for b in marks):
+    if ranged:
         nearest = marks[0]
+        near_range = nearest.range
         for b in marks:
-            if b.range < nearest.range:
-                nearest = b
-        reach = nearest.range + range_tol
+            if b.range < near_range:
+                nearest, near_range = b, b.range
+        reach = near_range + range_tol
+        left, right = nearest.left, nearest.right
+        h = nearest.bottom - nearest.top + 1
+        limit = h if h > 1 else 1
         for b in marks:
-            if b.range <= reach and _adjacent(b, nearest):
-                bits |= _COLOR_BITS[b.color]
+            if b.range <= reach and b.left - right <= limit and left - b.right <= limit:
+                bits |= color_bits[b.color]
         return bits
     heights = [b.height for b in marks]
     best = 0
@@ -78,7 +96,7 @@ def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float) -> in
     floor = ratio * heights[best]
     for b, h in zip(marks, heights, strict=True):
         if h >= floor and _adjacent(b, nearest):
-            bits |= _COLOR_BITS[b.color]
+            bits |= color_bits[b.color]
     return bits
 
 

@@ -41,11 +41,20 @@ from controllers.strategies import ExpressedBehaviourEvaluation, Imitation
 from hal.decisions import DecisionSink
 from hal.errors import ConfigError
 from hal.geometry import Pose2d
+from hal.interfaces.fiducial import FiducialItem
 from hal.robot import Robot
 
 log = structlog.get_logger(__name__)
 
 _FIXED = {"stop": STOP, "wall_follow": WALL_FOLLOW, "direct": DIRECT}
+
+
+def _find(items: tuple[FiducialItem, ...], beacon_id: int) -> FiducialItem | None:
+    """The first item identifying ``beacon_id`` (None: not identified this tick)."""
+    for item in items:
+        if item.id == beacon_id:
+            return item
+    return None
 
 
 def traversal_reward(ticks: int, shortest_ticks: float = 250.0) -> float:
@@ -137,6 +146,7 @@ class Transport:
         self._blob_args = (p.blob_min_area, p.blob_same_robot_ratio, p.blob_same_robot_range_m)
         self._state_min_ticks = p.state_min_ticks
         self._period = p.decision_period_ticks
+        self._radius = p.arrival_radius_m
 
     # -- the tick -----------------------------------------------------------------------
     def step(self, now: float) -> None:
@@ -148,21 +158,30 @@ class Transport:
             self.position.set_cmd_vel(0.0, 0.0)
             return
         fid = self.fiducial.latest()
-        pose = self.estimator.update(odo.pose, fid)
+        # The pose as plain floats (the estimator's Pose2d is built only when asked for).
+        x, y, yaw = self.estimator.estimate(odo.pose, fid)
         if not self._started:
             self._started = True
-            self.target = self._first_target(pose)
+            self.target = self._first_target(self.estimator.pose)
         self.tick += 1
         if self.comms is not None:
             self._receive()
+        items = fid.items if fid is not None else ()
         beacon = self._ends[self.target]
+        seen = _find(items, beacon.id)
         new_traversal = False
-        if self._arrived(pose, fid, beacon.id, (beacon.x, beacon.y)):
+        # Arrival: by the fiducial range when the target is identified, else by the estimate.
+        if (seen.range if seen is not None else math.hypot(beacon.x - x, beacon.y - y)
+                ) <= self._radius:
             self._arrive(now)
             beacon = self._ends[self.target]
+            seen = _find(items, beacon.id)
             new_traversal = True
-        s = state.encode(state.target_visible(fid, beacon.id), self.random_bit.update(now),
-                         state.robot_bits(self.blobfinder.latest(), *self._blob_args))
+        # state.encode(state.target_visible(...), random bit, state.robot_bits(...))
+        s = ((state.TARGET if seen is not None else 0)
+             | (state.RANDOM if self.random_bit.update(now) else 0)
+             | (state.robot_bits(self.blobfinder.latest(), *self._blob_args)
+                & state.ROBOT_BITS))
         self._since_decision += 1
         # A changed state counts once it has held for state_min_ticks (1: at once), so a
         # blob flickering at the edge of the camera's view does not trigger a decision.
@@ -170,22 +189,21 @@ class Transport:
             self._candidate = s
             self._candidate_ticks = 0
         self._candidate_ticks += 1
-        changed = s != self.state and self._candidate_ticks >= self._state_min_ticks
-        period = self._period
         decided = False
-        if (new_traversal or self.state < 0 or changed
-                or (period and self._since_decision >= period)):
+        if (new_traversal or self.state < 0
+                or (s != self.state and self._candidate_ticks >= self._state_min_ticks)
+                or (self._period and self._since_decision >= self._period)):
             self._decide(s, continuing=not new_traversal and self.state >= 0, now=now)
             decided = True
-        target_xy = (beacon.x, beacon.y)
-        if self.action == DIRECT:
+        action = self.action
+        if action == DIRECT:
             self.view.update(scan)
-            vx, va = self.mover.direct(pose, target_xy, self.view)
-        elif self.action == WALL_FOLLOW:
+            vx, va = self.mover.direct_at(x, y, yaw, beacon.x, beacon.y, self.view)
+        elif action == WALL_FOLLOW:
             self.view.update(scan)
-            vx, va = self.mover.wall_follow(pose, target_xy, self.view)
+            vx, va = self.mover.wall_follow_at(x, y, yaw, beacon.x, beacon.y, self.view)
         else:
-            vx, va = self.mover.stop()      # stopping needs no laser
+            vx, va = 0.0, 0.0               # stop (Mover.stop); stopping needs no laser
         self.position.set_cmd_vel(vx, va)
         if self.comms is not None:
             self._send(now, decided)
@@ -198,15 +216,6 @@ class Transport:
             return 1
         d = [math.hypot(b.x - pose.x, b.y - pose.y) for b in self._ends]
         return 0 if d[0] >= d[1] else 1
-
-    def _arrived(self, pose: Pose2d, fid: Any, target_id: int, xy: tuple[float, float]
-                 ) -> bool:
-        radius = self.p.arrival_radius_m
-        if fid is not None:
-            for item in fid.items:
-                if item.id == target_id:
-                    return bool(item.range <= radius)
-        return math.hypot(xy[0] - pose.x, xy[1] - pose.y) <= radius
 
     def _arrive(self, now: float) -> None:
         t = self.tick - self._traversal_start
