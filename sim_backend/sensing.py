@@ -8,6 +8,17 @@ is added to the world's ``timing``.
 Laser noise is drawn here, not in the kernel, so that each robot has its own stream (the
 kernel takes one generator for all robots): standard normals are drawn per robot in blocks of
 ticks, and applied to beams that hit, clipped to [0, range_max] — the kernel's own rule.
+
+**Two paths, the same readings.** With the compiled kernels (numba), a tick is one compiled
+call per section (:func:`~sim_backend.sensors._compiled.robot_boxes`, ``laser_tick``,
+``blob_tick``, ``fiducial_tick``) on buffers allocated once: the static part of the scene is
+copied once and only the robots' sides are rewritten, and the per-call checks, conversions and
+small numpy operations of the public functions are skipped (the world's arrays are known to be
+right). Those wrappers do the public functions' floating-point operations in the same order, so
+the readings are bit for bit those of :func:`build_scene` + :func:`laser_scans` +
+:func:`blobfinder_scans` + :func:`fiducial_scans` with ``kernel="numba"``
+(tests/sim_backend/test_sensing.py). Without numba (or with the numpy kernel chosen), a tick
+calls those public functions, as it always has.
 """
 
 from __future__ import annotations
@@ -18,12 +29,23 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from hal.geometry import Pose3d
+from hal.interfaces.blobfinder import Blob
+from hal.interfaces.fiducial import FiducialItem
 from sim_backend.devices import Frame
+from sim_backend.sensors import _compiled, raycast
+from sim_backend.sensors._records import slot_builder
 from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
-from sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
-from sim_backend.sensors.laser import LaserSpec, laser_scans
+from sim_backend.sensors.fiducial import (
+    _NO_UNCERTAINTY,
+    LOS_TOLERANCE_M,
+    FiducialSpec,
+    fiducial_scans,
+)
+from sim_backend.sensors.laser import LaserSpec, laser_scans, sensor_poses
 from sim_backend.sensors.scene import (
     StaticGeometry,
+    _tags,
     box_segments,
     build_scene,
 )
@@ -33,6 +55,10 @@ F64 = npt.NDArray[np.float64]
 
 #: Laser normals drawn per refill, all robots together (at most 64 ticks' worth).
 _NOISE_VALUES = 1 << 20
+
+_blob = slot_builder(Blob)
+_item = slot_builder(FiducialItem)
+_pose3 = slot_builder(Pose3d)
 
 
 def static_geometry_of(spec: WorldSpec) -> StaticGeometry:
@@ -89,6 +115,7 @@ class Sensing:
         self._noise: npt.NDArray[np.float32] = np.empty((0, self.n, lc.samples), np.float32)
         self._k = 0
         self.scan_id = 0
+        self._buffers: _CompiledBuffers | None = None
 
     def _laser_noise(self) -> npt.NDArray[np.float32]:
         if self._k >= self._noise.shape[0]:
@@ -104,13 +131,13 @@ class Sensing:
 
     def sense(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
         """Compute every sensor at ``truth`` (N, 3) and store the results in ``frame``."""
-        perf = time.perf_counter
-        m = self.spec.model
-        t0 = perf()
-        scene = build_scene(self.static, truth, m.length, m.width, self.side_colors,  # type: ignore[arg-type]
-                            m.origin_x)
-        t1 = perf()
-        ranges, intensity = laser_scans(scene, truth, self.laser_spec, self.exclude)
+        if raycast.DEFAULT_KERNEL == "numba" and _compiled.AVAILABLE:
+            self._sense_compiled(truth, frame, timing)
+        else:
+            self._sense_public(truth, frame, timing)
+
+    def _finish_laser(self, ranges: npt.NDArray[np.float32], intensity: npt.NDArray[np.uint8],
+                      frame: Frame) -> None:
         lc = self.spec.laser
         if lc.range_noise > 0:
             hit = ranges < lc.range_max
@@ -122,6 +149,17 @@ class Sensing:
         frame.laser_ranges = ranges
         frame.laser_intensity = intensity
         frame.scan_id = self.scan_id
+
+    def _sense_public(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
+        """Through the public functions (any kernel; the only path without numba)."""
+        perf = time.perf_counter
+        m = self.spec.model
+        t0 = perf()
+        scene = build_scene(self.static, truth, m.length, m.width, self.side_colors,  # type: ignore[arg-type]
+                            m.origin_x)
+        t1 = perf()
+        ranges, intensity = laser_scans(scene, truth, self.laser_spec, self.exclude)
+        self._finish_laser(ranges, intensity, frame)
         t2 = perf()
         frame.blobs = blobfinder_scans(scene, truth, self.blob_spec, self.exclude)
         t3 = perf()
@@ -132,3 +170,147 @@ class Sensing:
         timing["laser"] += t2 - t1
         timing["blobfinder"] += t3 - t2
         timing["fiducial"] += t4 - t3
+
+    def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
+        """One compiled call per section on preallocated buffers (see the module docstring)."""
+        buf = self._buffers
+        if buf is None:
+            buf = self._buffers = _CompiledBuffers(self)
+        perf = time.perf_counter
+        n = self.n
+        poses = truth if truth.flags.c_contiguous and truth.flags.writeable \
+            else np.array(truth, dtype=np.float64, order="C")
+        t0 = perf()
+        _compiled.robot_boxes(poses, buf.half_length, buf.half_width, buf.origin_x, buf.a,
+                              buf.b, buf.static_size)
+        if buf.a.shape[0] >= raycast.GRID_MIN_SEGMENTS:
+            grid = _compiled.build_grid(buf.a, buf.b, raycast.GRID_CELL_M, 4.0)
+        else:
+            grid = raycast._NO_GRID
+        t1 = perf()
+        ls = self.laser_spec
+        if buf.laser_offset:
+            buf.laser_origin[:] = sensor_poses(truth, ls.pose_x, ls.pose_y, 0.0)[0]
+        ranges = np.empty((n, ls.samples), dtype=np.float32)
+        intensity = np.empty((n, ls.samples), dtype=np.uint8)
+        _compiled.laser_tick(buf.a, buf.b, buf.owner, buf.reflect, *grid, poses,
+                             buf.laser_origin, buf.laser_offset, buf.laser_yaw, buf.laser_min,
+                             buf.laser_cos, buf.laser_sin, buf.laser_step, buf.laser_range,
+                             buf.exclude, buf.th0, buf.laser_dist, buf.laser_seg, ranges,
+                             intensity)
+        self._finish_laser(ranges, intensity, frame)
+        t2 = perf()
+        k = _compiled.blob_tick(buf.a, buf.b, buf.owner, buf.color, *grid, poses,
+                                buf.blob_origin, buf.pan, buf.blob_half_fov, buf.blob_half_step,
+                                buf.blob_cos, buf.blob_sin, buf.blob_step, buf.blob_range_m,
+                                buf.exclude, buf.channels, buf.height, buf.half_object,
+                                buf.px_per_rad,
+                                buf.th0, buf.blob_dist, buf.blob_seg, buf.runs, buf.blobs,
+                                buf.blob_range)
+        if k:
+            out: list[list[Blob]] = [[] for _ in range(n)]
+            blob = _blob
+            for (r, *fields), rng_m in zip(buf.blobs[:k].tolist(), buf.blob_range[:k].tolist(),
+                                          strict=True):
+                out[r].append(blob(*fields, rng_m))
+            frame.blobs = [tuple(blobs) for blobs in out]
+        else:
+            frame.blobs = [()] * n
+        t3 = perf()
+        fs = self.fiducial_spec
+        if buf.n_beacons and n:
+            if buf.fiducial_offset:
+                buf.fiducial_origin[:] = sensor_poses(truth, fs.pose_x, 0.0, 0.0)[0]
+            count = _compiled.fiducial_tick(
+                buf.a, buf.b, buf.owner, buf.beacon, *grid, poses, buf.fiducial_origin,
+                buf.fiducial_offset, buf.fid_yaw, buf.heading, buf.exclude, buf.beacon_xy,
+                buf.beacon_ids, buf.fid_min, buf.fid_max, buf.fid_max_id, buf.fid_half_fov,
+                LOS_TOLERANCE_M, buf.found, buf.where)
+            items: list[list[FiducialItem]] = [[] for _ in range(n)]
+            item, pose3, none = _item, _pose3, _NO_UNCERTAINTY
+            for (r, fid), (x, y) in zip(buf.found[:count].tolist(),
+                                        buf.where[:count].tolist(), strict=True):
+                items[r].append(item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none))
+            frame.fiducials = [tuple(v) for v in items]
+        else:
+            frame.fiducials = [()] * n
+        t4 = perf()
+        timing["scene"] += t1 - t0
+        timing["laser"] += t2 - t1
+        timing["blobfinder"] += t3 - t2
+        timing["fiducial"] += t4 - t3
+
+
+class _CompiledBuffers:
+    """What the compiled path allocates once per world: the scene's arrays (static part
+    copied in, the robots' sides rewritten every tick), the kernels' inputs as writable
+    C-contiguous arrays of exactly the types they were compiled for, and scratch/output buffers
+    sized for every robot."""
+
+    def __init__(self, sensing: Sensing) -> None:
+        n = sensing.n
+        m = sensing.spec.model
+        static = sensing.static
+        k = static.size
+        self.static_size = k
+        self.half_length = 0.5 * m.length
+        self.half_width = 0.5 * m.width
+        self.origin_x = float(m.origin_x)
+        self.a = np.empty((k + 4 * n, 2))
+        self.b = np.empty((k + 4 * n, 2))
+        self.a[:k] = static.a
+        self.b[:k] = static.b
+        # np.array copies: writable, so numba's dispatcher takes its fast path.
+        owner, color, reflect, beacon = (np.array(t) for t in _tags(
+            static, n, tuple(int(c) for c in sensing.side_colors)))
+        self.owner, self.color, self.reflect, self.beacon = owner, color, reflect, beacon
+        self.exclude = np.array(sensing.exclude, dtype=np.int64)
+        self.th0 = np.empty(n)
+        self.heading = np.empty(n)
+
+        ls = sensing.laser_spec
+        self.laser_step = float(ls.resolution if ls.samples > 1 else 0.0)
+        self.laser_cos, self.laser_sin = (np.array(x) for x in raycast._fan_directions(
+            self.laser_step, int(ls.samples)))
+        self.laser_offset = bool(ls.pose_x or ls.pose_y)
+        # Scalars as floats, as the public functions pass them (an int would compile anew).
+        self.laser_yaw = float(ls.pose_yaw)
+        self.laser_min = float(ls.min_angle)
+        self.laser_range = float(ls.max_range)
+        self.laser_origin = np.empty((n, 2))
+        self.laser_dist = np.empty((n, ls.samples))
+        self.laser_seg = np.empty((n, ls.samples), dtype=np.int64)
+
+        bs = sensing.blob_spec
+        w = bs.width
+        self.blob_step = bs.fov / w
+        self.blob_half_fov = bs.fov / 2
+        self.blob_half_step = self.blob_step / 2
+        self.blob_cos, self.blob_sin = (np.array(x) for x in raycast._fan_directions(
+            float(self.blob_step), int(w)))
+        self.channels = np.asarray(bs.channels, dtype=np.uint32).copy()
+        self.half_object = bs.object_height / 2
+        self.pan = float(bs.pan)
+        self.blob_range_m = float(bs.range)
+        self.height = int(bs.height)
+        self.px_per_rad = bs.height / bs.vertical_fov
+        self.blob_origin = np.empty((n, 2))
+        self.blob_dist = np.empty((n, w))
+        self.blob_seg = np.empty((n, w), dtype=np.int64)
+        self.runs = np.empty((n * w, 6), dtype=np.int64)
+        self.blobs = np.empty((n * w, 10), dtype=np.int64)
+        self.blob_range = np.empty(n * w)
+
+        fs = sensing.fiducial_spec
+        self.beacon_xy = np.array(sensing.beacon_xy, dtype=np.float64, order="C")
+        self.beacon_ids = np.array(sensing.beacon_ids, dtype=np.int64)
+        self.n_beacons = int(self.beacon_xy.shape[0])
+        self.fiducial_offset = bool(fs.pose_x)
+        self.fiducial_origin = np.empty((n, 2))
+        self.fid_half_fov = fs.fov / 2
+        self.fid_yaw = float(fs.pose_yaw)
+        self.fid_min = float(fs.range_min)
+        self.fid_max = float(fs.range_max)
+        self.fid_max_id = float(fs.range_max_id)
+        self.found = np.empty((n * self.n_beacons, 2), dtype=np.int64)
+        self.where = np.empty((n * self.n_beacons, 2))

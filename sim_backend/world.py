@@ -348,7 +348,6 @@ class SimBackend:
 
     def _sense_and_publish(self) -> None:
         truth = np.array(self._wrapped).reshape(-1, 3)
-        truth.setflags(write=False)
         frame = Frame(
             seq=self.frame.seq + 1,
             time_s=self._clock.now(),
@@ -356,5 +355,8 @@ class SimBackend:
             velocity=self._velocity,
             stall=self._stall,
         )
+        # Writable while the sensors read it (the compiled kernels take writable arrays
+        # without a copy), read-only before anyone else sees it.
         self.sensing.sense(truth, frame, self.timing)
+        truth.setflags(write=False)
         self.frame = frame

@@ -522,6 +522,102 @@ def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a:
             b[base + (k + 3) % 4, 1] = py
 
 
+
+# -- One sensor of every robot per call: the world's per-tick path (sim_backend.sensing) -------
+# Each wrapper does, in one compiled call, what the public functions (build_scene, laser_scans,
+# blobfinder_scans, fiducial_scans) do through several numpy and compiled calls, with the very
+# same floating-point operations in the same order (so the same readings, bit for bit), into
+# buffers the caller allocates once.
+
+
+@_jit
+def robot_boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a: Any,
+                b: Any, offset: int) -> None:
+    """:func:`boxes` after ``build_scene``'s check that every pose is finite."""
+    for r in range(poses.shape[0]):
+        if not (math.isfinite(poses[r, 0]) and math.isfinite(poses[r, 1])
+                and math.isfinite(poses[r, 2])):
+            raise ValueError("build_scene: poses must be finite")
+    boxes(poses, half_length, half_width, origin_x, a, b, offset)
+
+
+@_jit
+def laser_tick(a: Any, b: Any, owner: Any, reflect: Any, gstart: Any, gitems: Any, gx0: float,
+               gy0: float, inv_cell: float, nx: int, ny: int, poses: Any, origin: Any,
+               offset_origin: bool, pose_yaw: float, min_angle: float, rel_cos: Any,
+               rel_sin: Any, step: float, max_range: float, exclude: Any, th0: Any, dist: Any,
+               seg: Any, ranges: Any, intensity: Any) -> None:
+    """``laser_scans`` without noise: beam 0 of row ``r`` at ``(yaw + pose_yaw) + min_angle``
+    from ``origin[r]`` (the robot's x, y unless ``offset_origin``: then ``origin`` holds the
+    sensor positions already), then :func:`fan` and :func:`laser_readings`. ``th0``, ``dist``
+    and ``seg`` are scratch."""
+    for r in range(poses.shape[0]):
+        if not offset_origin:
+            origin[r, 0] = poses[r, 0]
+            origin[r, 1] = poses[r, 1]
+        th0[r] = poses[r, 2] + pose_yaw + min_angle
+    fan(a, b, owner, gstart, gitems, gx0, gy0, inv_cell, nx, ny, origin, th0, rel_cos, rel_sin,
+        step, max_range, exclude, dist, seg)
+    laser_readings(dist, seg, reflect, max_range, ranges, intensity)
+
+
+@_jit
+def blob_tick(a: Any, b: Any, owner: Any, color: Any, gstart: Any, gitems: Any, gx0: float,
+              gy0: float, inv_cell: float, nx: int, ny: int, poses: Any, origin: Any,
+              pan: float, half_fov: float, half_step: float, rel_cos: Any, rel_sin: Any,
+              step: float, max_range: float, exclude: Any, channels: Any, height: int,
+              half_object: float, px_per_rad: float, th0: Any, dist: Any, seg: Any, runs: Any,
+              out: Any, out_range: Any) -> int:
+    """``blobfinder_scans``' numbers: column rays from the robot's x, y starting at
+    ``((yaw + pan) - half_fov) + half_step``, :func:`fan`, :func:`blob_runs`; then per blob
+    ``out[n] = (row, id, colour, area, x, y, left, right, top, bottom)`` and
+    ``out_range[n]``, as ``blobfinder_scans`` derives them. Returns how many blobs.
+    ``origin``, ``th0``, ``dist``, ``seg`` and ``runs`` are scratch."""
+    for r in range(poses.shape[0]):
+        origin[r, 0] = poses[r, 0]
+        origin[r, 1] = poses[r, 1]
+        th0[r] = poses[r, 2] + pan - half_fov + half_step
+    fan(a, b, owner, gstart, gitems, gx0, gy0, inv_cell, nx, ny, origin, th0, rel_cos, rel_sin,
+        step, max_range, exclude, dist, seg)
+    k = blob_runs(seg, dist, color, channels, height, half_object, px_per_rad, runs, out_range)
+    last_row = height - 1
+    for n in range(k):
+        c0 = runs[n, 3]
+        c1 = runs[n, 4]
+        t = runs[n, 5]
+        bottom = last_row - t
+        out[n, 0] = runs[n, 0]
+        out[n, 1] = runs[n, 1]
+        out[n, 2] = runs[n, 2]
+        out[n, 3] = (c1 - c0 + 1) * (bottom - t + 1)
+        out[n, 4] = (c0 + c1) // 2
+        out[n, 5] = (t + bottom) // 2
+        out[n, 6] = c0
+        out[n, 7] = c1
+        out[n, 8] = t
+        out[n, 9] = bottom
+    return k
+
+
+@_jit
+def fiducial_tick(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: Any,
+                  gx0: float, gy0: float, inv_cell: float, nx: int, ny: int, poses: Any,
+                  origin: Any, offset_origin: bool, pose_yaw: float, heading: Any,
+                  exclude: Any, kxy: Any, kid: Any, range_min: float, range_max: float,
+                  range_max_id: float, half_fov: float, los_tol: float, out_int: Any,
+                  out_xy: Any) -> int:
+    """``fiducial_scans``' numbers: sensors at the robot's x, y (unless ``offset_origin``:
+    ``origin`` holds them already) heading ``yaw + pose_yaw``, then :func:`fiducial`.
+    ``heading`` is scratch."""
+    for r in range(poses.shape[0]):
+        if not offset_origin:
+            origin[r, 0] = poses[r, 0]
+            origin[r, 1] = poses[r, 1]
+        heading[r] = poses[r, 2] + pose_yaw
+    return fiducial(a, b, owner, beacon, gstart, gitems, gx0, gy0, inv_cell, nx, ny, origin,
+                    heading, exclude, kxy, kid, range_min, range_max, range_max_id, half_fov,
+                    los_tol, out_int, out_xy)
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel, on a tiny problem with exactly the
     argument types the sensors pass, so that the first tick of a world is not the one paying for
@@ -551,3 +647,19 @@ def warm_up() -> None:
     boxes(np.zeros((1, 3)), 0.2, 0.2, 0.0, np.zeros((4, 2)), np.zeros((4, 2)), 0)
     laser_readings(d, s, ro(np.zeros(1, dtype=np.uint8)), 1.0, np.zeros((1, 1), np.float32),
                    np.zeros((1, 1), np.uint8))
+    # The world's per-tick wrappers (sim_backend.sensing) take writable arrays throughout.
+    aw, bw = np.zeros((4, 2)), np.ones((4, 2))
+    i4w, u4w, u1w = np.full(4, -1, np.int32), np.zeros(4, np.uint32), np.zeros(4, np.uint8)
+    poses = np.zeros((1, 3))
+    robot_boxes(poses, 0.2, 0.2, 0.0, aw, bw, 0)
+    for grid in (build_grid(aw, bw, 1.0, 4.0), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
+        xy = np.zeros((1, 2))
+        laser_tick(aw, bw, i4w, u1w, *grid, poses, xy, False, 0.0, -1.0, f8 + 1, f8.copy(),
+                   0.1, 1.0, i8, f8.copy(), d.copy(), s.copy(), np.zeros((1, 1), np.float32),
+                   np.zeros((1, 1), np.uint8))
+        blob_tick(aw, bw, i4w, u4w, *grid, poses, xy, 0.0, 0.5, 0.05, f8 + 1, f8.copy(), 0.1,
+                  1.0, i8, np.ones(1, np.uint32), 60, 0.15, 1.0, f8.copy(), d.copy(), s.copy(),
+                  np.zeros((1, 6), np.int64), np.zeros((1, 10), np.int64), f8.copy())
+        fiducial_tick(aw, bw, i4w, i4w, *grid, poses, xy, False, 0.0, f8.copy(), i8, xy + 1,
+                      i8.copy(), 0.0, 5.0, 4.0, 1.0, 1e-6, np.zeros((1, 2), np.int64),
+                      xy.copy())

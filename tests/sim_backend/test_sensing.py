@@ -1,0 +1,157 @@
+"""The world's per-tick sensing: its compiled path reads exactly what the public sensor functions
+read (bit for bit), and without numba it is those public functions."""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hal.config import ConfigNode, load_yaml
+from sim_backend.bench import generated_world
+from sim_backend.devices import Frame
+from sim_backend.sensing import Sensing
+from sim_backend.sensors import _compiled, raycast
+from sim_backend.sensors.blobfinder import blobfinder_scans
+from sim_backend.sensors.fiducial import fiducial_scans
+from sim_backend.sensors.laser import laser_scans
+from sim_backend.sensors.scene import build_scene
+from sim_backend.worldfile import WorldSpec, default_world_path, parse_world
+
+compiled_only = pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba not installed")
+
+
+def default_spec(**changes: Any) -> WorldSpec:
+    value = copy.deepcopy(load_yaml(default_world_path()).value)
+    for section, fields in changes.items():
+        if isinstance(fields, dict):
+            value.setdefault(section, {}).update(fields)
+        else:
+            value[section] = fields
+    return parse_world(ConfigNode(value, "test.yaml"))
+
+
+def sensing_of(spec: WorldSpec, seed: int = 0) -> Sensing:
+    rngs = [np.random.default_rng([seed, i]) for i in range(len(spec.robots))]
+    return Sensing(spec, rngs)
+
+
+def random_poses(spec: WorldSpec, rng: np.random.Generator, crowd: bool = False) -> np.ndarray:
+    """Poses inside the arena; ``crowd``: all within 1 m of the centre (overlapping boxes)."""
+    n = len(spec.robots)
+    hx, hy = (0.5 if crowd else s / 2.0 - 0.3 for s in spec.arena_size)
+    return np.column_stack((rng.uniform(-hx, hx, n), rng.uniform(-hy, hy, n),
+                            rng.uniform(-math.pi, math.pi, n)))
+
+
+def sensed(sensing: Sensing, poses: np.ndarray, path: str) -> Frame:
+    frame = Frame(truth=poses)
+    getattr(sensing, path)(np.array(poses), frame, dict.fromkeys(
+        ("scene", "laser", "blobfinder", "fiducial"), 0.0))
+    return frame
+
+
+def assert_same_readings(a: Frame, b: Frame) -> None:
+    assert a.laser_ranges is not None and b.laser_ranges is not None
+    assert a.laser_intensity is not None and b.laser_intensity is not None
+    assert a.laser_ranges.dtype == b.laser_ranges.dtype == np.float32
+    assert a.laser_ranges.tobytes() == b.laser_ranges.tobytes()
+    assert a.laser_intensity.tobytes() == b.laser_intensity.tobytes()
+    assert not a.laser_ranges.flags.writeable and not a.laser_intensity.flags.writeable
+    assert a.scan_id == b.scan_id
+    # Exact float equality, and repr tells 0.0 from -0.0.
+    assert repr(a.blobs) == repr(b.blobs) and a.blobs == b.blobs
+    assert repr(a.fiducials) == repr(b.fiducials) and a.fiducials == b.fiducials
+
+
+def compare_paths(spec: WorldSpec, ticks: int, seed: int, crowd: bool = False) -> int:
+    """Sense ``ticks`` random pose sets on both paths; returns how many blobs and fiducial
+    items were seen (so a test can check it compared something)."""
+    fast, public = sensing_of(spec), sensing_of(spec)
+    rng = np.random.default_rng(seed)
+    seen = 0
+    for _ in range(ticks):
+        poses = random_poses(spec, rng, crowd)
+        a = sensed(fast, poses, "_sense_compiled")
+        b = sensed(public, poses, "_sense_public")
+        assert_same_readings(a, b)
+        assert a.blobs is not None and a.fiducials is not None
+        seen += sum(map(len, a.blobs)) + sum(map(len, a.fiducials))
+    return seen
+
+
+@compiled_only
+def test_compiled_path_reads_what_the_public_functions_read_in_the_papers_world() -> None:
+    assert compare_paths(default_spec(), ticks=60, seed=1) > 0
+
+
+@compiled_only
+def test_compiled_path_matches_with_robots_pressed_into_each_other() -> None:
+    assert compare_paths(default_spec(), ticks=40, seed=2, crowd=True) > 0
+
+
+@compiled_only
+def test_compiled_path_matches_with_offset_sensors_pan_and_all_colours() -> None:
+    spec = default_spec(laser={"pose": [0.12, -0.05, 10]},
+                        blobfinder={"pan": 25, "colors": None})
+    assert spec.laser.pose[0] != 0 and spec.blobfinder.pan != 0
+    assert compare_paths(spec, ticks=40, seed=3) > 0
+
+
+@compiled_only
+def test_compiled_path_matches_with_laser_noise_drawn_from_the_same_streams() -> None:
+    spec = default_spec(laser={"range_noise": 0.05})
+    assert compare_paths(spec, ticks=20, seed=4) > 0
+
+
+@compiled_only
+def test_compiled_path_matches_without_beacons() -> None:
+    spec = default_spec(beacons=[])
+    fast = sensed(sensing_of(spec), random_poses(spec, np.random.default_rng(5)),
+                  "_sense_compiled")
+    assert fast.fiducials == [()] * len(spec.robots)
+    compare_paths(spec, ticks=10, seed=5)
+
+
+@compiled_only
+def test_compiled_path_matches_in_a_large_world_that_uses_the_segment_grid() -> None:
+    spec = parse_world(generated_world(70, seed=1))
+    sensing = sensing_of(spec)
+    assert sensing.static.size + 4 * sensing.n >= raycast.GRID_MIN_SEGMENTS
+    assert compare_paths(spec, ticks=3, seed=6) > 0
+
+
+@compiled_only
+def test_compiled_path_rejects_non_finite_poses_like_build_scene() -> None:
+    spec = default_spec()
+    poses = random_poses(spec, np.random.default_rng(7))
+    poses[2, 1] = np.nan
+    with pytest.raises(ValueError, match="build_scene: poses must be finite"):
+        sensed(sensing_of(spec), poses, "_sense_compiled")
+
+
+def test_without_numba_a_tick_is_the_public_functions_with_the_numpy_kernel(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(_compiled, "AVAILABLE", False)
+    monkeypatch.setattr(raycast, "DEFAULT_KERNEL", "numpy")
+    spec = default_spec()
+    sensing = sensing_of(spec)
+    poses = random_poses(spec, np.random.default_rng(8))
+    frame = Frame(truth=poses)
+    sensing.sense(poses, frame, dict.fromkeys(("scene", "laser", "blobfinder", "fiducial"), 0.0))
+    m = spec.model
+    scene = build_scene(sensing.static, poses, m.length, m.width, sensing.side_colors,  # type: ignore[arg-type]
+                        m.origin_x)
+    ranges, intensity = laser_scans(scene, poses, sensing.laser_spec, sensing.exclude,
+                                    kernel="numpy")
+    assert frame.laser_ranges is not None and frame.laser_intensity is not None
+    assert frame.laser_ranges.tobytes() == ranges.tobytes()
+    assert frame.laser_intensity.tobytes() == intensity.tobytes()
+    assert frame.blobs == blobfinder_scans(scene, poses, sensing.blob_spec, sensing.exclude,
+                                           kernel="numpy")
+    assert frame.fiducials == fiducial_scans(scene, poses, sensing.fiducial_spec,
+                                             sensing.exclude, sensing.beacon_xy,
+                                             sensing.beacon_ids, kernel="numpy")
