@@ -36,12 +36,17 @@ from __future__ import annotations
 import contextlib
 import marshal
 import multiprocessing
+import os
 import pickle
+import secrets
 import signal
+import struct
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping, Sequence
 from multiprocessing.connection import Connection
+from multiprocessing.shared_memory import SharedMemory
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -64,12 +69,124 @@ OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
 OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
 OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: see send)
-#                     the frame: see hal.logschema.frame_payloads
+#                     or (op, publish_ns or None, ring position, marshalled length): in the
+#                     FrameRing. The frame: see hal.logschema.frame_payloads
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
 #: How long a flush or close waits at most for the writer's answer (s): never hang.
 _ANSWER_S = 60.0
+#: Bytes of the shared-memory frame ring (a 5-robot, 361-beam frame is ~10.5 KB: ~1500
+#: ticks, more than MAX_LAG_S of the fastest simulation).
+RING_BYTES = 16 << 20
+#: At most this long (s of wall time) may a batch wait in the writer before the recording
+#: process waits for it: what a kill -9 of both processes can lose beyond the writer's open
+#: chunk (flush_interval_s) and the batch not yet sent (SEND_INTERVAL_S).
+MAX_LAG_S = 0.3
+#: Prefix of the ring's name in /dev/shm (unlinked as soon as the writer has attached).
+RING_PREFIX = "pshal-log-"
+_WAIT_S = 0.0005
+_PAGE = 4096
+_U64X2 = struct.Struct("<QQ")
+
+
+class FrameRing:
+    """The recording process's end of the shared-memory ring that carries marshalled
+    recording frames to the writer process, so the pipe only carries small operations.
+
+    Layout: a 64-byte header — bytes consumed and batches done, two little-endian u64 the
+    writer stores after each batch — then ``capacity`` bytes of frames, each contiguous
+    (one that would not fit before the end starts again at 0). Positions are absolute
+    byte counts since the start; a frame at position ``p`` lies at ``64 + p % capacity``.
+    A frame is copied in with one slice assignment; :meth:`put` never overwrites what the
+    writer has not consumed (it returns None when full). Only one thread puts (the one
+    that steps the backend).
+
+    The segment's name exists only until the writer process has attached it
+    (:meth:`unlink`, called by :class:`WriterProcess` once the writer is ready, and in a
+    ``finally`` if it never is; if the recording process dies before that the
+    multiprocessing resource tracker unlinks it), so no crash leaves it in /dev/shm."""
+
+    HEADER = 64
+
+    def __init__(self, capacity: int = RING_BYTES) -> None:
+        self.capacity = int(capacity)
+        name = f"{RING_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
+        self._shm: SharedMemory | None = SharedMemory(name, create=True,
+                                                      size=self.HEADER + self.capacity)
+        self.name = name
+        buf = self._shm.buf
+        assert buf is not None
+        buf[:self.HEADER] = bytes(self.HEADER)
+        self._buf: memoryview | None = buf
+        self.head = 0
+        """Position after the last frame put (absolute)."""
+        self._consumed = 0
+        self._linked = True
+
+    def progress(self) -> tuple[int, int]:
+        """(bytes consumed, batches done) as the writer last stored them."""
+        assert self._buf is not None
+        consumed, done = _U64X2.unpack_from(self._buf, 0)
+        return consumed, done
+
+    def put(self, data: bytes) -> int | None:
+        """Copy ``data`` in; returns its position, or None if the ring has no room now
+        (the writer has not consumed enough) or ever (``data`` is larger than the ring)."""
+        n = len(data)
+        cap = self.capacity
+        head = self.head
+        pos = head % cap
+        if pos + n > cap:                    # never split a frame: start again at 0
+            head += cap - pos
+            pos = 0
+        if head + n - self._consumed > cap:
+            self._consumed = self.progress()[0]
+            if head + n - self._consumed > cap:
+                return None
+        start = self.HEADER + pos
+        self._buf[start:start + n] = data    # type: ignore[index]
+        self.head = head + n
+        return head
+
+    def map_pages(self) -> None:
+        """Touch every page once (the writer has allocated them): the first copy into a
+        page would otherwise fault, a few µs per frame."""
+        assert self._buf is not None
+        view = self._buf[_PAGE::_PAGE]      # page 0 (the header) is written already
+        view[:] = bytes(len(view))         # a write: a read would map them read-only
+        view.release()
+
+    def unlink(self) -> None:
+        """Remove the segment's name (the memory lives on while it is mapped)."""
+        if self._linked and self._shm is not None:
+            self._linked = False
+            with contextlib.suppress(FileNotFoundError):
+                self._shm.unlink()
+
+    def close(self) -> None:
+        """Unmap the segment (and unlink it if still linked)."""
+        self.unlink()
+        if self._shm is not None:
+            self._buf = None
+            self._shm.close()
+            self._shm = None
+
+
+def _attach_ring(name: str) -> SharedMemory:
+    """The writer's mapping of the ring, every page allocated (zeroed) before it answers
+    ready, while the recording process waits anyway. Python < 3.13 registers the attach
+    with the resource tracker the recording process shares with it: a no-op (the name is
+    already registered), and the recording process's unlink unregisters it."""
+    shm = SharedMemory(name)
+    zeros = bytes(1 << 20)
+    buf = shm.buf
+    assert buf is not None
+    for start in range(FrameRing.HEADER, len(buf), len(zeros)):
+        end = min(start + len(zeros), len(buf))
+        buf[start:end] = zeros[:end - start]
+    del buf
+    return shm
 
 
 def encode_batch(batch: list[tuple[Any, ...]], frames: bool = False) -> bytes:
@@ -113,31 +230,52 @@ class WriterProcess:
     path raises :class:`LogError` here."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Any], options: Mapping[str, Any],
-                 method: str | None = None) -> None:
+                 method: str | None = None, ring_bytes: int | None = RING_BYTES) -> None:
         self.path = Path(path)
         ctx = multiprocessing.get_context(method or start_method())
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["hal.logwriter", "hal.recorder"])
+        self.ring: FrameRing | None = None
+        """The shared-memory ring frames go through (None: frames go over the pipe)."""
+        if ring_bytes:
+            try:
+                self.ring = FrameRing(ring_bytes)
+            except OSError as exc:          # no /dev/shm (or full): the pipe still works
+                log.debug("no shared-memory ring for the log writer", error=str(exc))
         ours, theirs = ctx.Pipe(duplex=True)
         self._conn: Connection = ours
-        self._process = ctx.Process(  # type: ignore[attr-defined]
-            target=serve, name="pshal-log-writer", daemon=True,
-            args=(theirs, str(path), dict(metadata), dict(options)))
-        self._process.start()
-        theirs.close()
+        ring = None if self.ring is None else (self.ring.name, self.ring.capacity)
         self._dead: str | None = None
         self.messages = 0
         self.ticks = 0
         self.cpu_s = 0.0
         """CPU time (s) the writer process used once started (not its start-up), known once
         it has closed."""
+        self._sent = 0                      # batches sent
+        self._unfinished: deque[tuple[int, float]] = deque()  # (batch number, sent at)
         try:
-            answer = self._answer("ready")
-        except LogError as exc:
-            if "failed" in str(exc):
-                raise
-            raise LogError(f"{exc}; a script that records needs the usual multiprocessing "
-                           "guard `if __name__ == '__main__':` (or writer='inline')") from None
+            self._process = ctx.Process(  # type: ignore[attr-defined]
+                target=serve, name="pshal-log-writer", daemon=True,
+                args=(theirs, str(path), dict(metadata), dict(options), ring))
+            self._process.start()
+            theirs.close()
+            try:
+                answer = self._answer("ready")
+            except LogError as exc:
+                if "failed" in str(exc):
+                    raise
+                raise LogError(f"{exc}; a script that records needs the usual multiprocessing "
+                               "guard `if __name__ == '__main__':` (or writer='inline')"
+                               ) from None
+        except BaseException:
+            if self.ring is not None:
+                self.ring.close()
+            raise
+        finally:
+            if self.ring is not None:       # the writer has it mapped (or never will)
+                self.ring.unlink()
+        if self.ring is not None:
+            self.ring.map_pages()
         self.pid = int(answer[1])
 
     def _failure(self, what: str) -> LogError:
@@ -161,17 +299,71 @@ class WriterProcess:
 
     def send(self, batch: list[tuple[Any, ...]], frames: Sequence[bytes] = ()) -> None:
         """Hand one batch of operations to the writer. ``frames``: the batch's marshalled
-        frames in order (each of its ``OP_FRAME`` operations giving the length of its frame
-        in their place), sent joined in a second message: marshal would copy large bytes
-        several times slower."""
+        frames in order that are not in the ring (each of its ``OP_FRAME`` operations giving
+        the length of its frame in their place), sent joined in a second message: marshal
+        would copy large bytes several times slower.
+
+        With the ring, first waits while the writer is more than :data:`MAX_LAG_S` behind
+        (so a crash of both processes loses little)."""
         if self._dead is not None:
             raise self._failure("write")
+        if self.ring is not None and self._unfinished:
+            self._keep_up()
         try:
             self._conn.send_bytes(encode_batch(batch, bool(frames)))
             if frames:
                 self._conn.send_bytes(b"".join(frames))
         except OSError:            # BrokenPipe / ConnectionReset: the writer is gone
             raise self._failure("write") from None
+        self._sent += 1
+        if self.ring is not None:
+            self._unfinished.append((self._sent, time.monotonic()))
+
+    def _keep_up(self) -> None:
+        assert self.ring is not None
+        unfinished = self._unfinished
+        done = self.ring.progress()[1]
+        while unfinished and unfinished[0][0] <= done:
+            unfinished.popleft()
+        if unfinished and time.monotonic() - unfinished[0][1] > MAX_LAG_S:
+            number = unfinished[0][0]
+            self._wait(lambda: self.ring is not None and self.ring.progress()[1] >= number)
+
+    def _wait(self, ready: Any) -> None:
+        """Wait until ``ready()`` (the writer's progress in the ring), checking it lives."""
+        deadline = time.monotonic() + _ANSWER_S
+        checked = time.monotonic()
+        while not ready():
+            now = time.monotonic()
+            if now > deadline:
+                self._dead = f"the log writer process made no progress in {_ANSWER_S:.0f} s"
+                self._process.kill()
+                raise LogError(f"cannot write log {str(self.path)!r}: {self._dead}")
+            if now - checked > _POLL_S:
+                checked = now
+                if not self._process.is_alive() or self._conn.poll(0):
+                    raise self._failure("write")
+            time.sleep(_WAIT_S)
+
+    def put_frame(self, data: bytes, wait: bool = False) -> int | None:
+        """Copy a marshalled frame into the ring; returns its position, or None: no ring, a
+        frame larger than the ring (send it with the batch), or a full ring and not
+        ``wait`` (send the batch that fills it, then put again with ``wait``: wait for
+        the writer to consume)."""
+        ring = self.ring
+        if ring is None:
+            return None
+        position = ring.put(data)
+        if position is None and wait and len(data) <= ring.capacity:
+            if self._dead is not None:
+                raise self._failure("write")
+            self._wait(lambda: ring.put(data) is not None)
+            position = ring.head - len(data)
+        return position
+
+    def fits(self, size: int) -> bool:
+        """Whether a frame of ``size`` bytes can go through the ring at all."""
+        return self.ring is not None and size <= self.ring.capacity
 
     def _answer(self, expected: str) -> tuple[Any, ...]:
         deadline = time.monotonic() + _ANSWER_S
@@ -211,6 +403,8 @@ class WriterProcess:
             if self._process.is_alive():   # pragma: no cover - a writer stuck in the OS
                 self._process.kill()
                 self._process.join()
+            if self.ring is not None:
+                self.ring.close()
 
     def kill(self) -> None:
         """Stop the writer at once (tests: a writer that dies)."""
@@ -226,8 +420,25 @@ def _reply(conn: Connection, *message: Any) -> None:
 
 
 def serve(conn: Connection, path: str, metadata: dict[str, Any],
-          options: dict[str, Any]) -> None:
-    """The writer process's main loop (see the module docstring)."""
+          options: dict[str, Any], ring: tuple[str, int] | None = None) -> None:
+    """The writer process's main loop (see the module docstring). ``ring``: the name and
+    capacity of the recording process's :class:`FrameRing`, if it made one."""
+    shm: SharedMemory | None = None
+    try:
+        shm = None if ring is None else _attach_ring(ring[0])
+    except OSError as exc:
+        _reply(conn, "error", f"cannot map the frame ring: {exc}")
+        return
+    try:
+        _serve(conn, path, metadata, options, shm, 0 if ring is None else ring[1])
+    finally:
+        if shm is not None:
+            with contextlib.suppress(BufferError):   # a view held by a traceback: exiting
+                shm.close()
+
+
+def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[str, Any],
+           shm: SharedMemory | None, capacity: int) -> None:
     from hal import logschema as ls
     from hal.geometry import Pose2d
     from hal.recorder import Recorder, Views
@@ -248,6 +459,7 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
         _reply(conn, "error", str(exc))
         return
     rec.quiet = True                 # the recording process logs the closing line
+    rec.direct()                     # one thread here: writes go straight to the chunk
     started_cpu = time.process_time()
     _reply(conn, "ready", multiprocessing.current_process().pid)
     devices: dict[int, tuple[str, str, dict[str, str], Views, str, str]] = {}
@@ -255,14 +467,17 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
     views: dict[str, Views] = {}
     write, dumps, encode_command = rec.write, ls.dumps, ls.encode_command
     decoders = ls.DECODERS
-    layout: dict[str, Any] = {}
-    frame_keys: list[dict[str, int]] = []
-    last_t: dict[int, float] = {}
-    next_view: dict[int, float] = {}
-    period = rec.view_period_s
+    frames_in: FrameSink | None = None
+    ring = None if shm is None else shm.buf
+    header = FrameRing.HEADER
+    batches = consumed = 0
+    idle_s = rec.flush_interval_s / 4
     try:
         while True:
             try:
+                if not conn.poll(idle_s):
+                    rec.flush_if_due()
+                    continue
                 data = conn.recv_bytes()
             except (EOFError, OSError):
                 break                # the recording process is gone: keep what we have
@@ -276,41 +491,36 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
                     break            # gone half-way through a hand-over: keep the rest
             for op in decode_batch(data):
                 code = op[0]
-                if code == OP_SAMPLE:
+                if code == OP_FRAME:
+                    if len(op) == 4:                     # in the ring
+                        _, seen, position, size = op
+                        start = header + position % capacity
+                        frame = marshal.loads(ring[start:start + size])  # type: ignore[index]
+                        consumed = position + size
+                    else:
+                        _, seen, frame = op
+                        if frame.__class__ is int:       # its length in ``frames``
+                            frame = marshal.loads(frames[offset:offset + frame])
+                            offset += op[2]
+                        elif not isinstance(frame, tuple):   # marshalled bytes
+                            frame = marshal.loads(frame)
+                    assert frames_in is not None, "a recording frame before its layout"
+                    frames_in.write(frame, seen)
+                elif code == OP_COMMAND:
+                    _, key, ns, args = op
+                    topic, schema, meta, command = commands[key]
+                    write(topic, schema, dumps(encode_command(command, args)), ns, ns, meta)
+                elif code == OP_TICK:
+                    rec.tick(op[1])
+                elif code == OP_SAMPLE:
                     _, key, payload, ns, seen, view = op
                     topic, schema, meta, robot_views, interface, address = devices[key]
                     write(topic, schema, payload, ns, seen, meta)
                     if view:
                         robot_views.write(interface, address, topic, meta,
                                           decoders[interface](payload), ns, seen)
-                elif code == OP_COMMAND:
-                    _, key, ns, args = op
-                    topic, schema, meta, command = commands[key]
-                    write(topic, schema, dumps(encode_command(command, args)), ns, ns, meta)
-                elif code == OP_FRAME:
-                    _, seen, frame = op
-                    if frame.__class__ is int:           # its length in ``frames``
-                        frame = marshal.loads(frames[offset:offset + frame])
-                        offset += op[2]
-                    elif not isinstance(frame, tuple):   # marshalled bytes
-                        frame = marshal.loads(frame)
-                    for i, interface, t, payload in ls.frame_payloads(layout, frame):
-                        key = frame_keys[i].get(interface)
-                        if key is None or last_t.get(key) == t:
-                            continue
-                        last_t[key] = t
-                        ns = ls.to_ns(t)
-                        at = ns if seen is None else seen
-                        topic, schema, meta, robot_views, _, address = devices[key]
-                        write(topic, schema, payload, ns, at, meta)
-                        if period is not None and t >= next_view.get(key, -1.0):
-                            next_view[key] = t + period * (1.0 - 1e-9)
-                            robot_views.write(interface, address, topic, meta,
-                                              decoders[interface](payload), ns, at)
                 elif code == OP_LAYOUT:
-                    layout, frame_keys = op[1], op[2]
-                elif code == OP_TICK:
-                    rec.tick(op[1])
+                    frames_in = FrameSink(rec, op[1], op[2], devices)
                 elif code == OP_WRITE:
                     write(*op[1:])
                 elif code == OP_DEVICE:
@@ -334,6 +544,10 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
                     _reply(conn, "closed", rec.messages, rec.ticks,
                            time.process_time() - started_cpu)
                     return
+            batches += 1
+            if ring is not None:
+                _U64X2.pack_into(ring, 0, consumed, batches)
+            rec.flush_if_due()
             busy[0] = False
             if stop.is_set():
                 break
@@ -346,3 +560,130 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
         finally:
             raise SystemExit(1) from None
     rec.close()
+
+
+class FrameSink:
+    """Writes recording frames (see :func:`hal.logschema.frame_payloads`) into the writer
+    process's recorder: the same messages, in the same order, as writing each of
+    ``frame_payloads``'s payloads (skipping a device whose sample time has not changed)
+    and drawing the due Foxglove views — with the channels, encoders and per-robot
+    constants looked up once instead of per message.
+
+    ``keys``: per robot, the device key (of ``devices``: key → (topic, schema, meta,
+    views, interface, address)) of each interface."""
+
+    def __init__(self, rec: Any, layout: Mapping[str, Any], keys: Sequence[Mapping[str, int]],
+                 devices: Mapping[int, tuple[str, str, dict[str, str], Any, str, str]]
+                 ) -> None:
+        from hal import logschema as ls
+        self._rec = rec
+        self._ls = ls
+        self._count = int(layout["count"])
+        self._lasers = layout.get("laser")
+        self._cameras = layout.get("blobfinder")
+        self._devices = devices
+        self._keys = keys
+        self._period = rec.view_period_s
+        #: per interface, per robot: [device key, channel id (0: not yet), last t, next view]
+        self._slots: dict[str, list[list[Any] | None]] = {
+            interface: [None if keys[i].get(interface) is None
+                        else [keys[i][interface], 0, None, -1.0] for i in range(self._count)]
+            for interface in ls.FRAME_INTERFACES}
+
+    def _channel(self, slot: list[Any]) -> int:
+        topic, schema, meta, *_ = self._devices[slot[0]]
+        rec = self._rec
+        channel_id: int | None = rec._channels.get(topic)
+        if channel_id is None:
+            channel_id = rec._channel(topic, schema, meta)
+        slot[1] = channel_id
+        return channel_id
+
+    def _view(self, slot: list[Any], interface: str, sample: Any, ns: int, at: int) -> None:
+        topic, _, meta, views, _, address = self._devices[slot[0]]
+        views.write(interface, address, topic, meta, sample, ns, at)
+
+    def write(self, frame: tuple[Any, ...], seen: int | None) -> None:
+        ls = self._ls
+        (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
+         fiducials) = frame
+        ns = ls.to_ns(t)
+        at = ns if seen is None else seen
+        period = self._period
+        add = self._rec._writer.add_message
+        dumps = ls.dumps
+        written = 0
+        slots = self._slots
+        if truth is not None:
+            if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
+                flat = struct.unpack(f"<{len(truth) // 8}d", truth)
+                truth = zip(flat[0::3], flat[1::3], flat[2::3], strict=True)
+            for slot, (x, y, yaw) in zip(slots["groundtruth"], truth, strict=False):
+                if slot is None or slot[2] == t:
+                    continue
+                slot[2] = t
+                add(slot[1] or self._channel(slot), ns,
+                    dumps({"t": t, "x": x, "y": y, "yaw": yaw}), at)
+                written += 1
+                if period is not None and t >= slot[3]:
+                    slot[3] = t + period * (1.0 - 1e-9)
+                    self._view(slot, "groundtruth",
+                               ls.GroundTruthData(t, ls.Pose2d(x, y, yaw)), ns, at)
+        if odometry is not None:
+            for slot, (x, y, yaw), (vx, vy, va), st in zip(
+                    slots["position2d"], odometry, velocity, stall, strict=True):
+                if slot is None or slot[2] == t:
+                    continue
+                slot[2] = t
+                add(slot[1] or self._channel(slot), ns, dumps(
+                    {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
+                     "stall": bool(st)}), at)
+                written += 1
+                if period is not None and t >= slot[3]:
+                    slot[3] = t + period * (1.0 - 1e-9)
+                    self._view(slot, "position2d", ls.Position2dData(
+                        t, ls.Pose2d(x, y, yaw), ls.Velocity2d(vx, vy, va), bool(st)), ns, at)
+        lasers = self._lasers
+        if ranges is not None and lasers is not None:
+            n = self._count
+            m = len(intensity) // n if n else 0
+            pack = ls.LASER_HEAD.pack
+            rv, iv = memoryview(ranges), memoryview(intensity)
+            step = 4 * beams
+            for i, (slot, config) in enumerate(zip(slots["laser"], lasers, strict=True)):
+                if config is None or slot is None or slot[2] == t:
+                    continue
+                slot[2] = t
+                lo, hi, res, max_range = config
+                payload = b"".join((pack(t, lo, hi, res, max_range, scan_id, beams, m),
+                                    rv[step * i: step * (i + 1)], iv[m * i: m * (i + 1)]))
+                add(slot[1] or self._channel(slot), ns, payload, at)
+                written += 1
+                if period is not None and t >= slot[3]:
+                    slot[3] = t + period * (1.0 - 1e-9)
+                    self._view(slot, "laser", ls.decode_laser(payload), ns, at)
+        cameras = self._cameras
+        if blobs is not None and cameras is not None:
+            for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):
+                if config is None or slot is None or slot[2] == t:
+                    continue
+                slot[2] = t
+                width, height = config
+                add(slot[1] or self._channel(slot), ns, dumps(
+                    {"t": t, "width": width, "height": height, "blobs": rows}), at)
+                written += 1
+        if fiducials is not None:
+            for slot, items in zip(slots["fiducial"], fiducials, strict=False):
+                if slot is None or slot[2] == t:
+                    continue
+                slot[2] = t
+                add(slot[1] or self._channel(slot), ns, dumps({"t": t, "items": [
+                    {"id": item[0], "pose": item[1:7], "upose": item[7:13]}
+                    if len(item) == 13 else
+                    {"id": item[0], "pose": item[1], "upose": item[2]}
+                    for item in items]}), at)
+                written += 1
+        if written:
+            rec = self._rec
+            rec.messages += written
+            rec._dirty = True

@@ -173,6 +173,10 @@ class Recorder:
         self._proc: WriterProcess | None = None
         self._batch: deque[tuple[Any, ...]] | None = None
         """The writer process's next batch of operations (None: inline writer)."""
+        self._loose_frames = 0
+        """Frames in the batch that are not in the writer process's ring."""
+        self._direct = False
+        """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
             self._proc = WriterProcess(self.path, metadata or {}, {
                 "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
@@ -261,6 +265,15 @@ class Recorder:
         flush, in order."""
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
+        if self._direct:
+            channel_id = self._channels.get(topic)
+            if channel_id is None:
+                channel_id = self._channel(topic, schema, channel_metadata)
+            self._writer.add_message(channel_id, log_ns, payload,
+                                     log_ns if publish_ns is None else publish_ns)
+            self.messages += 1
+            self._dirty = True
+            return
         batch = self._batch
         if batch is not None:
             batch.append((OP_WRITE, topic, schema, payload, log_ns,
@@ -273,6 +286,25 @@ class Recorder:
                       log_ns if publish_ns is None else publish_ns, channel_metadata))
         if len(queue) >= 512:
             self.drain()
+
+    def direct(self) -> None:
+        """The writer process's mode (inline only): every write goes straight into the open
+        chunk, and no thread flushes: the caller, the only thread writing, calls
+        :meth:`flush_if_due` (between batches, and when idle)."""
+        assert self._batch is None
+        self._stop.set()
+        if self._flusher.is_alive():
+            self._flusher.join()
+        with self._lock:
+            self._drain_locked()
+        self._direct = True
+
+    def flush_if_due(self) -> None:
+        """Direct mode: flush if something was written ``flush_interval_s`` ago or more."""
+        if self._dirty and _monotonic() - self._last_flush >= self.flush_interval_s:
+            with self._lock:
+                if not self._closed:
+                    self._flush_locked()
 
     def _drain_locked(self) -> None:
         queue, channels, add = self._queue, self._channels, self._writer.add_message
@@ -297,15 +329,19 @@ class Recorder:
             assert self._proc is not None
             # popleft, never swap lists: another thread may be appending right now
             popleft = batch.popleft
-            ops: list[tuple[Any, ...]] = []
             frames: list[bytes] = []
-            add, keep = ops.append, frames.append
-            for _ in range(len(batch)):
-                op = popleft()
-                if op[0] == OP_FRAME and op[2].__class__ is bytes:
-                    keep(op[2])
-                    op = (OP_FRAME, op[1], len(op[2]))
-                add(op)
+            if not self._loose_frames:       # the frames are in the ring (or none)
+                ops = [popleft() for _ in range(len(batch))]
+            else:
+                self._loose_frames = 0
+                ops = []
+                add, keep = ops.append, frames.append
+                for _ in range(len(batch)):
+                    op = popleft()
+                    if op[0] == OP_FRAME and len(op) == 3 and op[2].__class__ is bytes:
+                        keep(op[2])
+                        op = (OP_FRAME, op[1], len(op[2]))
+                    add(op)
             self._last_send = _monotonic()
             self._proc.send(ops, frames)
 
@@ -367,9 +403,20 @@ class Recorder:
             data = _marshal_dumps(frame, 2)   # 2: no refs, faster
         except ValueError:               # a value marshal does not know: pickled later
             batch.append((OP_FRAME, seen, frame))
+            self._loose_frames += 1
             return
-        # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
-        batch.append((OP_FRAME, seen, data))
+        proc = self._proc
+        assert proc is not None
+        position = proc.put_frame(data)
+        if position is None and proc.fits(len(data)):   # the ring is full
+            self.drain()                 # what fills it goes to the writer, then wait
+            position = proc.put_frame(data, wait=True)
+        if position is None:
+            # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
+            batch.append((OP_FRAME, seen, data))
+            self._loose_frames += 1
+        else:                            # in the shared-memory ring: only where it is
+            batch.append((OP_FRAME, seen, position, len(data)))
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
