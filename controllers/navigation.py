@@ -34,6 +34,7 @@ _INF = math.inf
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _SIXTY_DEG = math.radians(60.0)
+_F32 = np.dtype(np.float32)
 
 
 def invert(p: Pose2d) -> Pose2d:
@@ -153,12 +154,51 @@ class PoseEstimator:
         return x, y, yaw
 
 
+def _round_up_f32(limit: F64) -> npt.NDArray[np.float32]:
+    """The smallest float32 >= each limit, so that for float32 ranges ``r < limit`` and
+    ``r < _round_up_f32(limit)`` are the same test (any float32 below that bound is below the
+    limit) — compared without converting the ranges to float64 first."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        up = limit.astype(np.float32)
+        low = up.astype(np.float64) < limit
+    out: npt.NDArray[np.float32] = np.where(low, np.nextafter(up, np.float32(np.inf)), up)
+    return out
+
+
+class _MaskedMinimum:
+    """For each row ``j`` of per-beam ``weight`` and ``limit`` arrays: the minimum over the
+    beams with ``r[i] < limit[j, i]`` of ``r[i] * weight[j, i]`` (inf: no such beam), and the
+    first beam that gives it. A beam outside a row's set has limit −inf.
+
+    Buffers are kept between scans, and the ranges stay float32 until the product, so a scan
+    costs three numpy calls and an argmin per call, not four allocating ones per row."""
+
+    def __init__(self, weight: F64, limit: F64) -> None:
+        self.weight = weight
+        self.limit = limit
+        self.limit32 = _round_up_f32(limit)
+        self.mask = np.empty(weight.shape, dtype=bool)
+        self.values: F64 = np.empty(weight.shape)
+
+    def __call__(self, r: npt.NDArray[np.floating[Any]]) -> list[int]:
+        """The first minimising beam of each row; the products are left in ``values``."""
+        values = self.values
+        np.less(r, self.limit32 if r.dtype == _F32 else self.limit, out=self.mask)
+        values.fill(_INF)
+        # where a beam fails the test its value stays inf, as np.where(test, r·w, inf)
+        np.multiply(r, self.weight, out=values, where=self.mask)
+        result: list[int] = values.argmin(axis=1).tolist()
+        return result
+
+
 class LaserView:
     """Obstacle summary of the latest scan; per-beam geometry cached per scan geometry.
 
     Cheap on purpose (a few small numpy calls per tick): the corridor test for beam ``i`` is
-    ``r < half_width / |sin bᵢ|`` on the forward beams, precomputed; Cartesian points are
-    computed only when a behaviour asks for them."""
+    ``r < half_width / |sin bᵢ|`` on the forward beams, precomputed; the front distance is
+    computed when first asked for after an update (together with a side distance when that is
+    asked for first: one pass for both); Cartesian points only when a behaviour asks for
+    them."""
 
     def __init__(self, half_width_m: float, max_range: float = 8.0) -> None:
         self.half_width = half_width_m
@@ -166,20 +206,21 @@ class LaserView:
         self._cos: F64 = np.zeros(0)
         self._sin: F64 = np.zeros(0)
         self._bearings: F64 = np.zeros(0)
-        self._fwd = slice(0, 0)
-        self._fwd_cos: F64 = np.zeros(0)
-        self._fwd_sin: F64 = np.zeros(0)
-        self._fwd_side: list[float] = []
-        self._corridor_lim: F64 = np.zeros(0)
+        self._beam_side: list[float] = []
+        # the front's per-beam weight (cos) and limit (the corridor test), and their minimum
+        self._front_row: tuple[F64, F64] = (np.zeros(0), np.zeros(0))
+        self._front_min: _MaskedMinimum | None = None
         self._xy: tuple[F64, F64] | None = None
-        self._side_cache: dict[tuple[float, float, float], tuple[slice, F64, F64]] = {}
+        # per (sign, ahead, behind): the side alone, and the front with the side
+        self._side_cache: dict[tuple[float, float, float],
+                               tuple[_MaskedMinimum, _MaskedMinimum]] = {}
         # free_bearing's window per clear distance: (pad, padded buffer, its window view)
         self._window_cache: dict[float, tuple[int, F64, F64] | None] = {}
         self.ranges: npt.NDArray[np.floating[Any]] = np.zeros(0)
         self.max_range = max_range
-        self.front_m = max_range
-        #: Side of the nearest obstacle in the corridor: +1 left, −1 right, 0 none.
-        self.front_side = 0.0
+        self._front_pending = False
+        self._front_m = max_range
+        self._front_side = 0.0
 
     def _prepare(self, scan: LaserData) -> None:
         b = scan.bearings
@@ -187,12 +228,14 @@ class LaserView:
         self._cos = np.cos(b)
         self._sin = np.sin(b)
         fwd = np.nonzero(self._cos > 1e-9)[0]
-        self._fwd = slice(int(fwd[0]), int(fwd[-1]) + 1) if fwd.size else slice(0, 0)
-        self._fwd_cos = self._cos[self._fwd]
-        self._fwd_sin = self._sin[self._fwd]
-        self._fwd_side = [1.0 if v >= 0.0 else -1.0 for v in self._fwd_sin.tolist()]
+        part = slice(int(fwd[0]), int(fwd[-1]) + 1) if fwd.size else slice(0, 0)
+        self._front_row = np.zeros(b.size), np.full(b.size, -np.inf)
+        self._front_row[0][part] = self._cos[part]
         with np.errstate(divide="ignore"):
-            self._corridor_lim = self.half_width / np.abs(self._fwd_sin)
+            self._front_row[1][part] = self.half_width / np.abs(self._sin[part])
+        self._front_min = _MaskedMinimum(self._front_row[0][None, :],
+                                         self._front_row[1][None, :])
+        self._beam_side = [1.0 if v >= 0.0 else -1.0 for v in self._sin.tolist()]
         self._geometry = (scan.ranges.size, scan.min_angle, scan.resolution)
         self._side_cache = {}
         self._window_cache = {}
@@ -200,22 +243,41 @@ class LaserView:
     def update(self, scan: LaserData) -> None:
         if (scan.ranges.size, scan.min_angle, scan.resolution) != self._geometry:
             self._prepare(scan)
-        r = scan.ranges
-        self.ranges = r
+        self.ranges = scan.ranges
         self.max_range = float(scan.max_range)
         self._xy = None
-        rf = r[self._fwd]
+        self._front_pending = True
+
+    @property
+    def front_m(self) -> float:
+        """Clear distance ahead in the corridor the robot sweeps (m; max range if none)."""
+        if self._front_pending:
+            self._compute_front()
+        return self._front_m
+
+    @property
+    def front_side(self) -> float:
+        """Side of the nearest obstacle in the corridor: +1 left, −1 right, 0 none."""
+        if self._front_pending:
+            self._compute_front()
+        return self._front_side
+
+    def _compute_front(self) -> None:
+        found = self._front_min
+        assert found is not None
+        (k,) = found(self.ranges)
+        self._set_front(found.values.item(0, k), k)
+
+    def _set_front(self, front: float, k: int) -> None:
         # A beam inside the corridor has a finite forward distance, so an infinite minimum
         # means no beam is inside (the first minimum is the same one either way).
-        xs = np.where(rf < self._corridor_lim, rf * self._fwd_cos, _INF)
-        k = int(xs.argmin()) if xs.size else 0
-        front = xs.item(k) if xs.size else _INF
+        self._front_pending = False
         if front < _INF:
-            self.front_m = front
-            self.front_side = self._fwd_side[k]
+            self._front_m = front
+            self._front_side = self._beam_side[k]
         else:
-            self.front_m = self.max_range
-            self.front_side = 0.0
+            self._front_m = self.max_range
+            self._front_side = 0.0
 
     @property
     def x(self) -> F64:
@@ -246,27 +308,35 @@ class LaserView:
         if cached is None:
             cached = self._side_geometry(sign, ahead_m, behind_m)
             self._side_cache[key] = cached
-        part, lateral, limit = cached
-        if lateral.size == 0:
-            return self.max_range
-        rs = self.ranges[part]
-        d = float(np.where(rs < limit, rs * lateral, _INF).min())
-        # not NaN: a NaN range fails rs < limit
+        alone, with_front = cached
+        if self._front_pending:
+            # The front is still to be computed for this scan: both in one pass.
+            k_front, k = with_front(self.ranges)
+            self._set_front(with_front.values.item(0, k_front), k_front)
+            d = with_front.values.item(1, k)
+        else:
+            (k,) = alone(self.ranges)
+            d = alone.values.item(0, k)
+        # not NaN: a NaN range fails the test
         return d if d < _INF else self.max_range
 
     def _side_geometry(self, sign: float, ahead_m: float, behind_m: float
-                       ) -> tuple[slice, F64, F64]:
+                       ) -> tuple[_MaskedMinimum, _MaskedMinimum]:
         # Beams on that side; a point r·(cos b, sin b) is within [−behind, ahead] along x
         # iff r < ahead/cos b (cos b > 0) or r < behind/|cos b| (cos b < 0).
+        n = self._sin.size
+        lateral, limit = np.zeros(n), np.full(n, -np.inf)
         on_side = np.nonzero(sign * self._sin > 1e-9)[0]
-        if on_side.size == 0:
-            return slice(0, 0), np.zeros(0), np.zeros(0)
-        part = slice(int(on_side[0]), int(on_side[-1]) + 1)
-        cos, lateral = self._cos[part], np.abs(self._sin[part])
-        with np.errstate(divide="ignore"):
-            limit = np.where(cos > 1e-9, ahead_m / cos,
-                             np.where(cos < -1e-9, behind_m / np.abs(cos), np.inf))
-        return part, lateral, limit
+        if on_side.size:
+            part = slice(int(on_side[0]), int(on_side[-1]) + 1)
+            cos = self._cos[part]
+            lateral[part] = np.abs(self._sin[part])
+            with np.errstate(divide="ignore"):
+                limit[part] = np.where(cos > 1e-9, ahead_m / cos,
+                                       np.where(cos < -1e-9, behind_m / np.abs(cos), np.inf))
+        front_w, front_l = self._front_row
+        return (_MaskedMinimum(lateral[None, :], limit[None, :]),
+                _MaskedMinimum(np.stack([front_w, lateral]), np.stack([front_l, limit])))
 
     def free_bearing(self, wanted: float, clear_m: float) -> float | None:
         """The beam bearing nearest ``wanted`` along which a robot-wide corridor is clear for

@@ -128,3 +128,53 @@ def test_wall_follow_near_the_target_approaches_directly() -> None:
 
 def test_stop_holds_position_and_heading() -> None:
     assert mover().stop() == (0.0, 0.0)
+
+
+def test_float32_bounds_are_the_same_test_as_the_float64_limits() -> None:
+    from controllers.navigation import _round_up_f32
+
+    rng = np.random.default_rng(3)
+    limits = np.concatenate([rng.uniform(0.0, 9.0, 2000), [0.0, -np.inf, np.inf, 1e-50, 1e300]])
+    up = _round_up_f32(limits)
+    # ranges right at, just below and just above each limit's float32 neighbours
+    with np.errstate(over="ignore"):
+        near = limits.astype(np.float32)
+    for r in (near, np.nextafter(near, np.float32(-np.inf)), np.nextafter(near, np.float32(9)),
+              rng.uniform(0.0, 9.0, limits.size).astype(np.float32)):
+        assert np.array_equal(r < limits, r < up)
+
+
+def _plain_front_and_side(v: LaserView, r: np.ndarray, sign: float
+                          ) -> tuple[float, float, float]:
+    """Front distance, side distance and front side by the plain np.where formulas."""
+    cos, sin = v._cos, v._sin
+    fwd = np.nonzero(cos > 1e-9)[0]
+    f = slice(fwd[0], fwd[-1] + 1)
+    with np.errstate(divide="ignore"):
+        xs = np.where(r[f] < 0.27 / np.abs(sin[f]), r[f] * cos[f], np.inf)
+    front = float(xs.min()) if xs.min() < np.inf else 8.0
+    front_side = (0.0 if xs.min() == np.inf else 1.0 if sin[f][xs.argmin()] >= 0.0 else -1.0)
+    side_beams = np.nonzero(sign * sin > 1e-9)[0]
+    s = slice(side_beams[0], side_beams[-1] + 1)
+    c = cos[s]
+    with np.errstate(divide="ignore"):
+        limit = np.where(c > 1e-9, 0.8 / c, np.where(c < -1e-9, 0.2 / np.abs(c), np.inf))
+    d = float(np.where(r[s] < limit, r[s] * np.abs(sin[s]), np.inf).min())
+    return front, (d if d < np.inf else 8.0), front_side
+
+
+def test_front_and_side_distances_equal_the_plain_formulas_in_either_order() -> None:
+    rng = np.random.default_rng(4)
+    for k in range(40):
+        r = rng.uniform(0.1, 8.0, 181).astype(np.float32)
+        r[rng.integers(0, 181, 5)] = np.nan if k % 2 else np.inf
+        if k % 5 == 0:
+            r[:] = 8.0                                   # nothing in the corridor
+        sign = 1.0 if k % 3 else -1.0
+        side_first, front_first = view(r), view(r)
+        side = side_first.side_m(sign)
+        front = front_first.front_m
+        expected = _plain_front_and_side(front_first, r, sign)
+        # one pass for both, and two passes
+        assert (side_first.front_m, side, side_first.front_side) == expected
+        assert (front, front_first.side_m(sign), front_first.front_side) == expected
