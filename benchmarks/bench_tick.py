@@ -22,18 +22,20 @@ sample the devices hand out (type, value and read-only flag of each field, float
 ``recording_frame()`` and the true poses; the digests of the variants must be equal.
 ``--no-numba`` makes ``import numba`` fail in the workers, so the numpy fallback runs.
 
-Every variant runs in its own process with the same hal/, controllers/ and tools/ (this
-tree's), only ``sim_backend`` taken from the tree named (``--old``: e.g. a ``git worktree`` of
-an older commit), so the controllers' work is the same. Variants alternate round by round
-(old-new, new-old, …); the figures are each variant's median over rounds of the mean CPU µs
-per tick (``time.thread_time``: a process waiting for its core is not charged for the wait),
-and the ratios old / new of those medians. A shared machine still stretches every figure
-(caches, memory bandwidth); the ratios of variants run alternately are what to quote.
+Both variants run in one process, tick by tick in turn (which goes first alternates every
+tick), so that whatever else the machine is doing slows both alike: the ``--old`` tree's
+``sim_backend`` (e.g. a ``git worktree`` of an older commit) is imported beside this tree's,
+and both share this tree's hal/, controllers/ and tools/, so the controllers' work is the
+same (their ratio is a check of the method: it should be 1.00). Times are CPU µs per tick
+(``time.thread_time``: a process waiting for its core is not charged for the wait); the
+figures are medians over rounds, the ratios old / new of those medians. Both worlds run the
+same seed, so they drive the same trajectories (checked at the end: same true poses).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import statistics
@@ -50,51 +52,110 @@ SHARED_PACKAGES = ("hal", "controllers", "tools", "drivers")
 PARTS = ("step", "samples", "controllers", "sim", "tick")
 
 
-def worker(ticks: int, warmup: int, seed: int, condition: str) -> dict[str, Any]:
-    """Run the paper's world with transport controllers for ``warmup + ticks`` ticks; return the
-    mean µs per tick of each part over the last ``ticks``."""
-    import sim_backend
-    from hal.backend import running
-    from sim_backend.world import SimBackend
-    from tools import session
+def _sim_backend_names() -> list[str]:
+    return [k for k in sys.modules if k == "sim_backend" or k.startswith("sim_backend.")]
 
-    backend = SimBackend.from_file(None, seed=seed)
-    options = {**session.sim_context(backend), "condition": condition}
-    controllers = session.build_controllers(backend.robots, "transport", seed, options)
-    reads = [(r.position2d(), r.laser(), r.fiducial(), r.blobfinder(), r.comms())
-             for r in backend.robots]
-    # CPU time of this thread, not wall time: on a shared machine a process that loses its
-    # core for a while would otherwise charge that wait to whatever part it was in.
-    perf = time.thread_time
-    totals = dict.fromkeys(("step", "samples", "controllers"), 0.0)
-    with running(backend):
-        clock = backend.clock
-        for k in range(warmup + ticks):
-            if k == warmup:
-                totals = dict.fromkeys(totals, 0.0)
-            t0 = perf()
-            backend.step()
-            t1 = perf()
-            for pos, laser, fid, blob, comms in reads:
-                pos.latest()
-                laser.latest()
-                fid.latest()
-                blob.latest()
-                comms.receive()
-            if clock.ticks % 5 == 0:
-                backend.truth_poses().tolist()
-            t2 = perf()
-            now = clock.now()
-            for c in controllers:
-                c.step(now)
-            t3 = perf()
-            totals["step"] += t1 - t0
-            totals["samples"] += t2 - t1
-            totals["controllers"] += t3 - t2
-    us = {k: 1e6 * v / ticks for k, v in totals.items()}
-    us["sim"] = us["step"] + us["samples"]
-    us["tick"] = us["sim"] + us["controllers"]
-    return {**us, "sim_backend": str(Path(sim_backend.__file__).resolve().parent)}
+
+def _import_world_from(directory: Path) -> Any:
+    """``SimBackend`` of the ``sim_backend`` package in ``directory``, imported beside the one
+    already imported: its modules are taken out of ``sys.modules`` again afterwards (they keep
+    working through their own references), and the ones that were there are put back. hal and
+    the rest must already be imported, so that both share them."""
+    saved = {k: sys.modules.pop(k) for k in _sim_backend_names()}
+    sys.path.insert(0, str(directory))
+    try:
+        world = importlib.import_module("sim_backend.world")
+    finally:
+        sys.path.remove(str(directory))
+        for k in _sim_backend_names():
+            del sys.modules[k]
+        sys.modules.update(saved)
+    return world.SimBackend
+
+
+class _Variant:
+    """One world with its transport controllers, stepped one tick at a time, timed in parts."""
+
+    def __init__(self, world_class: Any, seed: int, condition: str) -> None:
+        from tools import session
+
+        self.backend = backend = world_class.from_file(None, seed=seed)
+        options = {**session.sim_context(backend), "condition": condition}
+        self.controllers = session.build_controllers(backend.robots, "transport", seed, options)
+        self.reads = [(r.position2d(), r.laser(), r.fiducial(), r.blobfinder(), r.comms())
+                      for r in backend.robots]
+        self.totals = dict.fromkeys(("step", "samples", "controllers"), 0.0)
+        backend.configure()
+        backend.activate()
+
+    def tick(self) -> None:
+        # CPU time of this thread, not wall time: a process that loses its core for a while
+        # would otherwise charge the wait to whatever part it was in.
+        perf = time.thread_time
+        backend = self.backend
+        t0 = perf()
+        backend.step()
+        t1 = perf()
+        for pos, laser, fid, blob, comms in self.reads:
+            pos.latest()
+            laser.latest()
+            fid.latest()
+            blob.latest()
+            comms.receive()
+        if backend.clock.ticks % 5 == 0:
+            backend.truth_poses().tolist()
+        t2 = perf()
+        now = backend.clock.now()
+        for c in self.controllers:
+            c.step(now)
+        t3 = perf()
+        totals = self.totals
+        totals["step"] += t1 - t0
+        totals["samples"] += t2 - t1
+        totals["controllers"] += t3 - t2
+
+    def take(self, ticks: int) -> dict[str, float]:
+        """Mean µs per tick of each part since the last ``take``."""
+        us = {k: 1e6 * v / ticks for k, v in self.totals.items()}
+        self.totals = dict.fromkeys(self.totals, 0.0)
+        us["sim"] = us["step"] + us["samples"]
+        us["tick"] = us["sim"] + us["controllers"]
+        return us
+
+
+def worker(old: Path | None, ticks: int, warmup: int, rounds: int, seed: int,
+           condition: str) -> dict[str, Any]:
+    """Both variants in this process, stepped tick by tick in turn (which one goes first
+    alternates every tick); per round, each variant's mean µs per tick of each part."""
+    import sim_backend
+    import tools.session  # noqa: F401  (hal and tools first: both variants share them)
+    from sim_backend.world import SimBackend
+
+    classes = {"new": SimBackend}
+    paths = {"new": str(Path(sim_backend.__file__).resolve().parent)}
+    if old is not None:
+        with tempfile.TemporaryDirectory(prefix="bench_tick_") as tmp:
+            # A directory holding only the old sim_backend: nothing else can come from there.
+            (Path(tmp) / "sim_backend").symlink_to(old.resolve() / "sim_backend")
+            classes = {"old": _import_world_from(Path(tmp)), **classes}
+            paths["old"] = str((old / "sim_backend").resolve())
+    variants = {name: _Variant(cls, seed, condition) for name, cls in classes.items()}
+    order = list(variants.values())
+    for k in range(warmup):
+        for v in order if k % 2 else order[::-1]:
+            v.tick()
+    for v in order:
+        v.take(1)
+    per_round: dict[str, list[dict[str, float]]] = {name: [] for name in variants}
+    for _ in range(rounds):
+        for k in range(ticks):
+            for v in order if k % 2 else order[::-1]:
+                v.tick()
+        for name, v in variants.items():
+            per_round[name].append(v.take(ticks))
+    truths = [v.backend.truth_poses().tolist() for v in order]
+    return {"rounds": per_round, "sim_backend": paths,
+            "same_trajectories": all(t == truths[0] for t in truths)}
 
 
 def _feed(h: Any, value: Any) -> None:
@@ -202,7 +263,8 @@ def main() -> None:
         if args.check:
             print(json.dumps(digest(args.ticks, args.seed, args.condition)))
         else:
-            print(json.dumps(worker(args.ticks, args.warmup, args.seed, args.condition)))
+            print(json.dumps(worker(args.old, args.ticks, args.warmup, args.rounds, args.seed,
+                                    args.condition)))
         return
     with tempfile.TemporaryDirectory(prefix="bench_tick_") as tmp:
         variants = {"new": _overlay(ROOT, Path(tmp) / "new")}
@@ -216,27 +278,33 @@ def main() -> None:
             same = len({res["digest"] for res in found.values()}) == 1
             print("identical" if same else "DIFFERENT")
             sys.exit(0 if same else 1)
-        results: dict[str, list[dict[str, Any]]] = {name: [] for name in variants}
-        for r in range(args.rounds):
-            order = list(variants.items())
-            for name, path in order if r % 2 == 0 else order[::-1]:  # ABBA: drift cancels
-                res = _run_variant(path, args)
-                results[name].append(res)
-                print(f"round {r + 1} {name:>3}: " + "  ".join(
-                    f"{k} {res[k]:7.1f}" for k in PARTS) + " µs/tick", flush=True)
-    print(f"\nmedian µs per tick over {args.rounds} rounds of {args.ticks} ticks "
-          f"(5 robots, transport, condition {args.condition}):")
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--ticks", str(args.ticks),
+           "--warmup", str(args.warmup), "--rounds", str(args.rounds), "--seed", str(args.seed),
+           "--condition", args.condition]
+    if args.old is not None:
+        cmd += ["--old", str(args.old.resolve())]
+    out = subprocess.run(cmd, cwd=tempfile.gettempdir(), check=True, capture_output=True,
+                         text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    found = json.loads(out.stdout.strip().splitlines()[-1])
+    results: dict[str, list[dict[str, float]]] = found["rounds"]
+    for r in range(args.rounds):
+        for name, runs in results.items():
+            print(f"round {r + 1} {name:>3}: " + "  ".join(
+                f"{k} {runs[r][k]:7.1f}" for k in PARTS) + " µs/tick")
+    print(f"\nmedian over {args.rounds} rounds of {args.ticks} ticks, CPU µs per tick (5 robots, "
+          f"transport, condition {args.condition}, variants interleaved tick by tick):")
     medians = {name: {k: statistics.median(x[k] for x in runs) for k in PARTS}
                for name, runs in results.items()}
     for name, m in medians.items():
-        print(f"  {name:>3} ({results[name][0]['sim_backend']}): "
+        print(f"  {name:>3} ({found['sim_backend'][name]}): "
               + "  ".join(f"{k} {m[k]:7.1f}" for k in PARTS))
     if "old" in medians:
         old, new = medians["old"], medians["new"]
         print("  old / new: " + "  ".join(f"{k} {old[k] / new[k]:5.2f}×" for k in PARTS))
-        per_round = [o["sim"] / n["sim"] for o, n in zip(results["old"], results["new"],
-                                                         strict=True)]
-        print("  sim ratio per round: " + " ".join(f"{x:.2f}" for x in per_round))
+        ratios = [o["sim"] / n["sim"] for o, n in zip(results["old"], results["new"],
+                                                      strict=True)]
+        print("  sim ratio per round: " + " ".join(f"{x:.2f}" for x in ratios))
+        print(f"  both drove the same trajectories: {found['same_trajectories']}")
 
 
 if __name__ == "__main__":
