@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import contextlib
 import marshal
+import math
 import multiprocessing
 import os
 import pickle
@@ -51,9 +52,20 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import numpy as np
 import structlog
 
+from hal import logschema as _ls
 from hal.errors import LogError
+
+if _ls._orjson is not None:          # orjson's own call: no wrapper per message
+    _orjson_dumps: Any = _ls._orjson.dumps
+    _OPTS: int = _ls._OPTS
+else:  # pragma: no cover - exercised only where orjson is missing
+    def _orjson_dumps(obj: Any, option: int = 0) -> bytes:
+        return _ls.dumps(obj)
+
+    _OPTS = 0
 
 log = structlog.get_logger(__name__)
 
@@ -599,7 +611,13 @@ class FrameSink:
         slot[1] = channel_id
         return channel_id
 
-    def _view(self, slot: list[Any], interface: str, sample: Any, ns: int, at: int) -> None:
+    def _view(self, slot: list[Any], interface: str, sample: Any, ns: int, at: int,
+              pending: list[tuple[int, bytes]]) -> None:
+        """Draw a due view (after the samples written so far: the order stays)."""
+        rec = self._rec
+        rec._writer.add_messages(ns, at, pending)
+        rec.messages += len(pending)
+        pending.clear()
         topic, _, meta, views, _, address = self._devices[slot[0]]
         views.write(interface, address, topic, meta, sample, ns, at)
 
@@ -610,9 +628,11 @@ class FrameSink:
         ns = ls.to_ns(t)
         at = ns if seen is None else seen
         period = self._period
-        add = self._rec._writer.add_message
-        dumps = ls.dumps
-        written = 0
+        due = -math.inf if period is None else t   # a view is due when slot[3] <= due
+        ahead = 0.0 if period is None else period * (1.0 - 1e-9)
+        dumps, opts = _orjson_dumps, _OPTS
+        pending: list[tuple[int, bytes]] = []
+        add = pending.append
         slots = self._slots
         if truth is not None:
             if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
@@ -622,27 +642,26 @@ class FrameSink:
                 if slot is None or slot[2] == t:
                     continue
                 slot[2] = t
-                add(slot[1] or self._channel(slot), ns,
-                    dumps({"t": t, "x": x, "y": y, "yaw": yaw}), at)
-                written += 1
-                if period is not None and t >= slot[3]:
-                    slot[3] = t + period * (1.0 - 1e-9)
+                add((slot[1] or self._channel(slot),
+                     dumps({"t": t, "x": x, "y": y, "yaw": yaw}, option=opts)))
+                if slot[3] <= due:
+                    slot[3] = t + ahead
                     self._view(slot, "groundtruth",
-                               ls.GroundTruthData(t, ls.Pose2d(x, y, yaw)), ns, at)
+                               ls.GroundTruthData(t, ls.Pose2d(x, y, yaw)), ns, at, pending)
         if odometry is not None:
             for slot, (x, y, yaw), (vx, vy, va), st in zip(
                     slots["position2d"], odometry, velocity, stall, strict=True):
                 if slot is None or slot[2] == t:
                     continue
                 slot[2] = t
-                add(slot[1] or self._channel(slot), ns, dumps(
+                add((slot[1] or self._channel(slot), dumps(
                     {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
-                     "stall": bool(st)}), at)
-                written += 1
-                if period is not None and t >= slot[3]:
-                    slot[3] = t + period * (1.0 - 1e-9)
+                     "stall": bool(st)}, option=opts)))
+                if slot[3] <= due:
+                    slot[3] = t + ahead
                     self._view(slot, "position2d", ls.Position2dData(
-                        t, ls.Pose2d(x, y, yaw), ls.Velocity2d(vx, vy, va), bool(st)), ns, at)
+                        t, ls.Pose2d(x, y, yaw), ls.Velocity2d(vx, vy, va), bool(st)), ns, at,
+                        pending)
         lasers = self._lasers
         if ranges is not None and lasers is not None:
             n = self._count
@@ -655,13 +674,14 @@ class FrameSink:
                     continue
                 slot[2] = t
                 lo, hi, res, max_range = config
-                payload = b"".join((pack(t, lo, hi, res, max_range, scan_id, beams, m),
-                                    rv[step * i: step * (i + 1)], iv[m * i: m * (i + 1)]))
-                add(slot[1] or self._channel(slot), ns, payload, at)
-                written += 1
-                if period is not None and t >= slot[3]:
-                    slot[3] = t + period * (1.0 - 1e-9)
-                    self._view(slot, "laser", ls.decode_laser(payload), ns, at)
+                add((slot[1] or self._channel(slot), b"".join((
+                    pack(t, lo, hi, res, max_range, scan_id, beams, m),
+                    rv[step * i: step * (i + 1)], iv[m * i: m * (i + 1)]))))
+                if slot[3] <= due:
+                    slot[3] = t + ahead
+                    self._view(slot, "laser", _Scan(
+                        lo, res, np.frombuffer(ranges, "<f4", beams, step * i),
+                        np.frombuffer(intensity, "u1", m, m * i)), ns, at, pending)
         cameras = self._cameras
         if blobs is not None and cameras is not None:
             for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):
@@ -669,21 +689,33 @@ class FrameSink:
                     continue
                 slot[2] = t
                 width, height = config
-                add(slot[1] or self._channel(slot), ns, dumps(
-                    {"t": t, "width": width, "height": height, "blobs": rows}), at)
-                written += 1
+                add((slot[1] or self._channel(slot), dumps(
+                    {"t": t, "width": width, "height": height, "blobs": rows}, option=opts)))
         if fiducials is not None:
             for slot, items in zip(slots["fiducial"], fiducials, strict=False):
                 if slot is None or slot[2] == t:
                     continue
                 slot[2] = t
-                add(slot[1] or self._channel(slot), ns, dumps({"t": t, "items": [
+                add((slot[1] or self._channel(slot), dumps({"t": t, "items": [
                     {"id": item[0], "pose": item[1:7], "upose": item[7:13]}
                     if len(item) == 13 else
                     {"id": item[0], "pose": item[1], "upose": item[2]}
-                    for item in items]}), at)
-                written += 1
-        if written:
+                    for item in items]}, option=opts)))
+        if pending:
             rec = self._rec
-            rec.messages += written
+            rec._writer.add_messages(ns, at, pending)
+            rec.messages += len(pending)
             rec._dirty = True
+
+
+class _Scan:
+    """What a Foxglove scan view reads of a laser sample (no copy, no checks)."""
+
+    __slots__ = ("intensity", "min_angle", "ranges", "resolution")
+
+    def __init__(self, min_angle: float, resolution: float, ranges: np.ndarray,
+                 intensity: np.ndarray) -> None:
+        self.min_angle = min_angle
+        self.resolution = resolution
+        self.ranges = ranges
+        self.intensity = intensity

@@ -179,6 +179,36 @@ class FastWriter:
         if size > self._chunk_size:
             self._finish_chunk()
 
+    def add_messages(self, log_time: int, publish_time: int,
+                     messages: list[tuple[int, bytes]]) -> None:
+        """Append ``messages`` ((channel id, data) pairs) that share their times, in order:
+        what :meth:`add_message` does for each, in one call (the chunk is cut after them)."""
+        if not messages:
+            return
+        parts, index, size = self._parts, self._index, self._size
+        add = parts.append
+        for channel_id, data in messages:
+            n = len(data)
+            add(_pack_message(5, 22 + n, channel_id, 0, log_time, publish_time))
+            add(data)
+            entry = index.get(channel_id)
+            if entry is None:
+                index[channel_id] = [log_time, size]
+            else:
+                entry += (log_time, size)
+            size += _MESSAGE_OVERHEAD + n
+        self._size = size
+        if self._chunk_messages:
+            if log_time < self._chunk_start:
+                self._chunk_start = log_time
+            elif log_time > self._chunk_end:
+                self._chunk_end = log_time
+        else:
+            self._chunk_start = self._chunk_end = log_time
+        self._chunk_messages += len(messages)
+        if size > self._chunk_size:
+            self._finish_chunk()
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         rb = RecordBuilder()
         Metadata(name=name, metadata=dict(data)).write(rb)
