@@ -30,7 +30,7 @@ from sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
 F64 = npt.NDArray[np.float64]
 
 
-@dataclass(eq=False)
+@dataclass(eq=False, slots=True)
 class Frame:
     """What the world published after a tick (all robots). Arrays are replaced, not written,
     every tick; ``seq`` counts publications (configure publishes the first)."""
@@ -40,8 +40,8 @@ class Frame:
     truth: F64 = field(default_factory=lambda: np.zeros((0, 3)))      # yaw wrapped
     velocity: list[tuple[float, float, float]] = field(default_factory=list)  # robot frame
     stall: list[bool] = field(default_factory=list)
-    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B)
-    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B)
+    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B), read-only
+    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B), read-only
     scan_id: int = 0
     blobs: list[tuple[Blob, ...]] | None = None                       # per robot
     fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
@@ -117,10 +117,8 @@ class SimPosition2d:
             if frame.seq < 0:
                 return None
             i = self._i
-            x, y, yaw = self._world.odometry.pose_of(i)
-            vx, vy, va = frame.velocity[i]
-            self._sample = _position_data(frame.time_s, _pose(x, y, yaw),
-                                          _velocity(vx, vy, va), frame.stall[i])
+            self._sample = _position_data(frame.time_s, _pose(*self._world.odometry.pose_of(i)),
+                                          _velocity(*frame.velocity[i]), frame.stall[i])
             self._seq = frame.seq
         return self._sample
 
@@ -200,12 +198,15 @@ class SimLaser:
     def latest(self) -> LaserData | None:
         frame: Frame = self._world.frame
         if self._seq != frame.seq:
-            if frame.seq < 0 or frame.laser_ranges is None or frame.laser_intensity is None:
+            ranges, intensity = frame.laser_ranges, frame.laser_intensity
+            if frame.seq < 0 or ranges is None or intensity is None:
                 return None
             i = self._i
-            self._sample = trusted_laser_data(frame.time_s, self._min, self._max, self._res,
-                                              self._range, frame.laser_ranges[i],
-                                              frame.laser_intensity[i], frame.scan_id)
+            # The world's scans are read-only float32 / uint8 (N, B) arrays, never written
+            # (Frame's contract): trusted_laser_data's checks would always pass.
+            self._sample = _laser_data_unchecked(frame.time_s, self._min, self._max, self._res,
+                                                 self._range, ranges[i], intensity[i],
+                                                 frame.scan_id)
             self._seq = frame.seq
         return self._sample
 

@@ -82,24 +82,30 @@ class Odometry:
         rgain = 1.0 + cfg.rot_bias
         tn, rn2, dn2 = cfg.trans_noise, cfg.rot_noise ** 2, cfg.drift_noise ** 2
         sin, cos, sqrt, hypot = math.sin, math.cos, math.sqrt, math.hypot
-        noise = self._normals() if self._noisy else None
+        pi, tau = math.pi, 2.0 * math.pi  # _wrap, inline
         out = []
-        for i, ((ox, oy, ot), (f, lt, r)) in enumerate(zip(self._poses, motion, strict=True)):
-            g = gain
-            if noise is not None:
-                zt, zr = noise[i]
+        if self._noisy:
+            for (ox, oy, ot), (f, lt, r), (zt, zr) in zip(self._poses, motion, self._normals(),
+                                                          strict=True):
+                g = gain
                 dist = hypot(f, lt)
                 if dist > 0.0:
                     # distance error sd·√d along the direction of motion
                     g += tn * zt / sqrt(dist)
                 r = r * rgain + zr * sqrt(rn2 * abs(r) + dn2 * dist)
-            else:
+                f *= g
+                lt *= g
+                mid = ot + 0.5 * r
+                c, s = cos(mid), sin(mid)
+                out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
+        else:
+            for (ox, oy, ot), (f, lt, r) in zip(self._poses, motion, strict=True):
                 r *= rgain
-            f *= g
-            lt *= g
-            mid = ot + 0.5 * r
-            c, s = cos(mid), sin(mid)
-            out.append((ox + c * f - s * lt, oy + s * f + c * lt, _wrap(ot + r)))
+                f *= gain
+                lt *= gain
+                mid = ot + 0.5 * r
+                c, s = cos(mid), sin(mid)
+                out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
         self._poses = out
 
     def set(self, index: int, x: float, y: float, yaw: float) -> None:

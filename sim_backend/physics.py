@@ -148,11 +148,7 @@ class Physics:
         per robot."""
         if self._fast:
             get_p, get_a = _chipmunk.cpBodyGetPosition, _chipmunk.cpBodyGetAngle
-            out = []
-            for h in self._body_handles:
-                p = get_p(h)
-                out.append((p.x, p.y, get_a(h)))
-            return out
+            return [(p.x, p.y, get_a(h)) for h in self._body_handles for p in (get_p(h),)]
         return [(*b.position, b.angle) for b in self.bodies]
 
     def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float],
@@ -164,6 +160,22 @@ class Physics:
         hdt = 0.5 * dt
         lag_s = dt / self.substeps
         sin, cos = math.sin, math.cos
+        sub = dt / self.substeps
+        if self._fast and self._stepped:
+            # The hot path: one pass per robot computes its control body's velocity (the
+            # arithmetic below, written once more) and hands it straight to Chipmunk.
+            set_v, set_w = _chipmunk.cpBodySetVelocity, _chipmunk.cpBodySetAngularVelocity
+            for h, v, w, th, pw in zip(self._control_handles, vx, va, yaw, previous_va,
+                                       strict=True):
+                half = w * hdt
+                speed = v * sin(half) / half if half else v
+                heading = th + pw * lag_s + half
+                set_v(h, (speed * cos(heading), speed * sin(heading)))
+                set_w(h, w)
+            step, space = _chipmunk.cpSpaceStep, self.space._space
+            for _ in range(self.substeps):
+                step(space, sub)
+            return
         # One Python pass per robot is unavoidable (pymunk bodies are Python objects); the
         # arithmetic rides along in it, cheaper than numpy's per-call cost at small N.
         velocities = []
@@ -173,16 +185,6 @@ class Physics:
             # The command acts from one sub-step on, when the heading is th + pw·lag.
             heading = th + pw * lag_s + half
             velocities.append((speed * cos(heading), speed * sin(heading)))
-        sub = dt / self.substeps
-        if self._fast and self._stepped:
-            set_v, set_w = _chipmunk.cpBodySetVelocity, _chipmunk.cpBodySetAngularVelocity
-            for h, vel, w in zip(self._control_handles, velocities, va, strict=True):
-                set_v(h, vel)
-                set_w(h, w)
-            step, space = _chipmunk.cpSpaceStep, self.space._space
-            for _ in range(self.substeps):
-                step(space, sub)
-            return
         for control, vel, w in zip(self.controls, velocities, va, strict=True):
             control.velocity = vel
             control.angular_velocity = w

@@ -298,8 +298,11 @@ class SimBackend:
         n = self._n
         if self._state == "active":
             cmd = self.commands
-            vx = [v if p else 0.0 for v, p in zip(cmd.vx, cmd.power, strict=True)]
-            va = [w if p else 0.0 for w, p in zip(cmd.va, cmd.power, strict=True)]
+            if all(cmd.power):  # the usual case: the commands as they are, copied
+                vx, va = cmd.vx[:], cmd.va[:]
+            else:
+                vx = [v if p else 0.0 for v, p in zip(cmd.vx, cmd.power, strict=True)]
+                va = [w if p else 0.0 for w, p in zip(cmd.va, cmd.power, strict=True)]
         else:
             vx = va = [0.0] * n
         before = self._truth_raw
