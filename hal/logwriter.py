@@ -484,6 +484,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     header = FrameRing.HEADER
     batches = consumed = 0
     idle_s = rec.flush_interval_s / 4
+    add = rec._writer.add_message
+    command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
+    tick_channel = 0
     try:
         while True:
             try:
@@ -520,10 +523,29 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     frames_in.write(frame, seen)
                 elif code == OP_COMMAND:
                     _, key, ns, args = op
-                    topic, schema, meta, command = commands[key]
-                    write(topic, schema, dumps(encode_command(command, args)), ns, ns, meta)
+                    channel = command_channels.get(key)
+                    if channel is None:   # the first on its channel: the ordinary path
+                        topic, schema, meta, command = commands[key]
+                        write(topic, schema, dumps(encode_command(command, args)), ns, ns,
+                              meta)
+                        if command == "cmd_vel":
+                            command_channels[key] = rec._channels[topic]
+                    else:                 # cmd_vel: what ls.encode_command gives, directly
+                        vx, va, vy = args
+                        add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy},
+                                                       option=_OPTS), ns)
+                        rec.messages += 1
                 elif code == OP_TICK:
-                    rec.tick(op[1])
+                    t = op[1]
+                    ns = ls.to_ns(t)       # what rec.tick(t) does, without its drain
+                    rec.now, rec.now_ns = t, ns
+                    rec.ticks += 1
+                    if tick_channel:
+                        add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
+                        rec.messages += 1
+                    else:
+                        rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+                        tick_channel = rec._channels[ls.TICK_TOPIC]
                 elif code == OP_SAMPLE:
                     _, key, payload, ns, seen, view = op
                     topic, schema, meta, robot_views, interface, address = devices[key]
@@ -559,6 +581,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             batches += 1
             if ring is not None:
                 _U64X2.pack_into(ring, 0, consumed, batches)
+            rec._dirty = True
             rec.flush_if_due()
             busy[0] = False
             if stop.is_set():
@@ -578,8 +601,9 @@ class FrameSink:
     """Writes recording frames (see :func:`hal.logschema.frame_payloads`) into the writer
     process's recorder: the same messages, in the same order, as writing each of
     ``frame_payloads``'s payloads (skipping a device whose sample time has not changed)
-    and drawing the due Foxglove views — with the channels, encoders and per-robot
-    constants looked up once instead of per message.
+    followed by the due Foxglove views that :class:`hal.recorder.Views` draws — with the
+    channels, frame names and constant parts looked up once instead of per message, and one
+    frame's messages (which share their times) added to the chunk in one call.
 
     ``keys``: per robot, the device key (of ``devices``: key → (topic, schema, meta,
     views, interface, address)) of each interface."""
@@ -594,32 +618,29 @@ class FrameSink:
         self._lasers = layout.get("laser")
         self._cameras = layout.get("blobfinder")
         self._devices = devices
-        self._keys = keys
         self._period = rec.view_period_s
-        #: per interface, per robot: [device key, channel id (0: not yet), last t, next view]
-        self._slots: dict[str, list[list[Any] | None]] = {
+        #: per interface, per robot: a _Slot (None: not recorded)
+        self._slots: dict[str, list[_Slot | None]] = {
             interface: [None if keys[i].get(interface) is None
-                        else [keys[i][interface], 0, None, -1.0] for i in range(self._count)]
+                        else _Slot(keys[i][interface], devices[keys[i][interface]])
+                        for i in range(self._count)]
             for interface in ls.FRAME_INTERFACES}
 
-    def _channel(self, slot: list[Any]) -> int:
-        topic, schema, meta, *_ = self._devices[slot[0]]
+    def _channel(self, topic: str, schema: str, meta: Mapping[str, str]) -> int:
         rec = self._rec
         channel_id: int | None = rec._channels.get(topic)
         if channel_id is None:
             channel_id = rec._channel(topic, schema, meta)
-        slot[1] = channel_id
         return channel_id
 
-    def _view(self, slot: list[Any], interface: str, sample: Any, ns: int, at: int,
-              pending: list[tuple[int, bytes]]) -> None:
-        """Draw a due view (after the samples written so far: the order stays)."""
-        rec = self._rec
-        rec._writer.add_messages(ns, at, pending)
-        rec.messages += len(pending)
-        pending.clear()
-        topic, _, meta, views, _, address = self._devices[slot[0]]
-        views.write(interface, address, topic, meta, sample, ns, at)
+    def _sample_channel(self, slot: _Slot) -> int:
+        slot.channel = self._channel(slot.topic, slot.schema, slot.meta)
+        return slot.channel
+
+    def _view_channels(self, slot: _Slot, topics: Sequence[tuple[str, str]]) -> list[int]:
+        slot.view_channels = [self._channel(topic, schema, slot.meta)
+                              for topic, schema in topics]
+        return slot.view_channels
 
     def write(self, frame: tuple[Any, ...], seen: int | None) -> None:
         ls = self._ls
@@ -628,40 +649,45 @@ class FrameSink:
         ns = ls.to_ns(t)
         at = ns if seen is None else seen
         period = self._period
-        due = -math.inf if period is None else t   # a view is due when slot[3] <= due
+        due = -math.inf if period is None else t   # a view is due when next_view <= due
         ahead = 0.0 if period is None else period * (1.0 - 1e-9)
         dumps, opts = _orjson_dumps, _OPTS
         pending: list[tuple[int, bytes]] = []
         add = pending.append
         slots = self._slots
+        stamp: dict[str, int] | None = None      # the views' timestamp, made once
         if truth is not None:
             if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
                 flat = struct.unpack(f"<{len(truth) // 8}d", truth)
                 truth = zip(flat[0::3], flat[1::3], flat[2::3], strict=True)
             for slot, (x, y, yaw) in zip(slots["groundtruth"], truth, strict=False):
-                if slot is None or slot[2] == t:
+                if slot is None or slot.t == t:
                     continue
-                slot[2] = t
-                add((slot[1] or self._channel(slot),
+                slot.t = t
+                add((slot.channel or self._sample_channel(slot),
                      dumps({"t": t, "x": x, "y": y, "yaw": yaw}, option=opts)))
-                if slot[3] <= due:
-                    slot[3] = t + ahead
-                    self._view(slot, "groundtruth",
-                               ls.GroundTruthData(t, ls.Pose2d(x, y, yaw)), ns, at, pending)
+                if slot.next_view <= due:
+                    slot.next_view = t + ahead
+                    stamp = stamp or ls.fox_time(ns)
+                    pose = ls.Pose2d(x, y, yaw)
+                    slot.views._truth = pose
+                    channel = (slot.view_channels or self._view_channels(
+                        slot, ((slot.topic + "/pose", "foxglove.PoseInFrame"),)))[0]
+                    add((channel, dumps({"timestamp": stamp, "frame_id": ls.WORLD_FRAME,
+                                         "pose": ls.fox_pose(pose)}, option=opts)))
         if odometry is not None:
             for slot, (x, y, yaw), (vx, vy, va), st in zip(
                     slots["position2d"], odometry, velocity, stall, strict=True):
-                if slot is None or slot[2] == t:
+                if slot is None or slot.t == t:
                     continue
-                slot[2] = t
-                add((slot[1] or self._channel(slot), dumps(
+                slot.t = t
+                add((slot.channel or self._sample_channel(slot), dumps(
                     {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
                      "stall": bool(st)}, option=opts)))
-                if slot[3] <= due:
-                    slot[3] = t + ahead
-                    self._view(slot, "position2d", ls.Position2dData(
-                        t, ls.Pose2d(x, y, yaw), ls.Velocity2d(vx, vy, va), bool(st)), ns, at,
-                        pending)
+                if slot.next_view <= due:
+                    slot.next_view = t + ahead
+                    stamp = stamp or ls.fox_time(ns)
+                    self._odometry_views(slot, ls.Pose2d(x, y, yaw), stamp, add)
         lasers = self._lasers
         if ranges is not None and lasers is not None:
             n = self._count
@@ -670,33 +696,33 @@ class FrameSink:
             rv, iv = memoryview(ranges), memoryview(intensity)
             step = 4 * beams
             for i, (slot, config) in enumerate(zip(slots["laser"], lasers, strict=True)):
-                if config is None or slot is None or slot[2] == t:
+                if config is None or slot is None or slot.t == t:
                     continue
-                slot[2] = t
+                slot.t = t
                 lo, hi, res, max_range = config
-                add((slot[1] or self._channel(slot), b"".join((
+                add((slot.channel or self._sample_channel(slot), b"".join((
                     pack(t, lo, hi, res, max_range, scan_id, beams, m),
                     rv[step * i: step * (i + 1)], iv[m * i: m * (i + 1)]))))
-                if slot[3] <= due:
-                    slot[3] = t + ahead
-                    self._view(slot, "laser", _Scan(
-                        lo, res, np.frombuffer(ranges, "<f4", beams, step * i),
-                        np.frombuffer(intensity, "u1", m, m * i)), ns, at, pending)
+                if slot.next_view <= due:
+                    slot.next_view = t + ahead
+                    stamp = stamp or ls.fox_time(ns)
+                    self._scan_view(slot, lo, res, np.frombuffer(ranges, "<f4", beams, step * i),
+                                    np.frombuffer(intensity, "u1", m, m * i), stamp, add)
         cameras = self._cameras
         if blobs is not None and cameras is not None:
             for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):
-                if config is None or slot is None or slot[2] == t:
+                if config is None or slot is None or slot.t == t:
                     continue
-                slot[2] = t
+                slot.t = t
                 width, height = config
-                add((slot[1] or self._channel(slot), dumps(
+                add((slot.channel or self._sample_channel(slot), dumps(
                     {"t": t, "width": width, "height": height, "blobs": rows}, option=opts)))
         if fiducials is not None:
             for slot, items in zip(slots["fiducial"], fiducials, strict=False):
-                if slot is None or slot[2] == t:
+                if slot is None or slot.t == t:
                     continue
-                slot[2] = t
-                add((slot[1] or self._channel(slot), dumps({"t": t, "items": [
+                slot.t = t
+                add((slot.channel or self._sample_channel(slot), dumps({"t": t, "items": [
                     {"id": item[0], "pose": item[1:7], "upose": item[7:13]}
                     if len(item) == 13 else
                     {"id": item[0], "pose": item[1], "upose": item[2]}
@@ -707,15 +733,71 @@ class FrameSink:
             rec.messages += len(pending)
             rec._dirty = True
 
+    # The views: exactly what hal.recorder.Views.write writes for these samples.
+    def _odometry_views(self, slot: _Slot, odom: Any, stamp: dict[str, int],
+                        add: Any) -> None:
+        ls, views = self._ls, slot.views
+        if slot.address != "position2d:0":
+            return
+        name = views.robot
+        odom_frame = f"{name}/odom"
+        channels = slot.view_channels or self._view_channels(slot, (
+            (slot.topic + "/pose", "foxglove.PoseInFrame"),
+            (f"/{name}/tf", "foxglove.FrameTransform")))
+        pose_channel, tf_channel = channels
+        dumps, opts = _orjson_dumps, _OPTS
+        add((pose_channel, dumps({"timestamp": stamp, "frame_id": odom_frame,
+                                  "pose": ls.fox_pose(odom)}, option=opts)))
+        world_odom = None
+        if views._truth is not None:
+            world_odom = views._truth.compose(ls.inverse(odom))
+        elif not views._world_odom_sent:
+            world_odom = ls.Pose2d()
+            views._world_odom_sent = True
+        if world_odom is not None:
+            add((tf_channel, dumps(_transform(ls.WORLD_FRAME, odom_frame, world_odom, stamp),
+                                   option=opts)))
+        add((tf_channel, dumps(_transform(odom_frame, f"{name}/base_link", odom, stamp),
+                               option=opts)))
 
-class _Scan:
-    """What a Foxglove scan view reads of a laser sample (no copy, no checks)."""
+    def _scan_view(self, slot: _Slot, lo: float, res: float, ranges: np.ndarray,
+                   intensity: np.ndarray, stamp: dict[str, int], add: Any) -> None:
+        ls, views = self._ls, slot.views
+        if slot.scan is None:
+            mount = views.mounts.get(slot.address, ls.Pose2d())
+            slot.scan = (f"{views.robot}/base_link", ls.fox_pose(mount, 0.0))
+            self._view_channels(slot, ((slot.topic + "/scan", "foxglove.LaserScan"),))
+        frame_id, mount_pose = slot.scan
+        if not np.isfinite(ranges).all():
+            ranges = np.where(np.isfinite(ranges), ranges, np.float32(0.0))
+        add((slot.view_channels[0], _orjson_dumps(
+            {"timestamp": stamp, "frame_id": frame_id, "pose": mount_pose,
+             "start_angle": lo, "end_angle": lo + max(ranges.size - 1, 0) * res,
+             "ranges": ranges, "intensities": intensity}, option=_OPTS)))
 
-    __slots__ = ("intensity", "min_angle", "ranges", "resolution")
 
-    def __init__(self, min_angle: float, resolution: float, ranges: np.ndarray,
-                 intensity: np.ndarray) -> None:
-        self.min_angle = min_angle
-        self.resolution = resolution
-        self.ranges = ranges
-        self.intensity = intensity
+def _transform(parent: str, child: str, p: Any, stamp: dict[str, int]) -> dict[str, Any]:
+    """:func:`hal.logschema.fox_transform` with the timestamp made once per frame."""
+    x, y, yaw = p.x, p.y, p.yaw
+    yaw = yaw if math.isfinite(yaw) else 0.0
+    return {"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
+            "translation": {"x": x if math.isfinite(x) else 0.0,
+                            "y": y if math.isfinite(y) else 0.0, "z": 0.0},
+            "rotation": {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0),
+                         "w": math.cos(yaw / 2.0)}}
+
+
+class _Slot:
+    """One framed device in the writer: its channel and where its samples and views are."""
+
+    __slots__ = ("address", "channel", "meta", "next_view", "scan", "schema", "t", "topic",
+                 "view_channels", "views")
+
+    def __init__(self, key: int, device: tuple[str, str, dict[str, str], Any, str, str]
+                 ) -> None:
+        self.topic, self.schema, self.meta, self.views, _, self.address = device
+        self.channel = 0                  # 0: not registered yet
+        self.t: float | None = None       # time of the last sample written
+        self.next_view = -1.0             # sample time (s) of the next view
+        self.view_channels: list[int] = []
+        self.scan: tuple[str, dict[str, Any]] | None = None
