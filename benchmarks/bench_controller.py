@@ -200,9 +200,13 @@ class _ReplayComms(_Replay):
         self._out.append((self._clock[0], payload))
 
 
-def replay(recording: Recording, make: Callable[..., Any]) -> tuple[float, Any]:
+def replay(recording: Recording, make: Callable[..., Any], between: Callable[[], Any] | None
+           = None) -> tuple[float, Any]:
     """Step fresh controllers (``make(robot, rng, options)``) through ``recording``.
-    Returns the seconds spent in ``step`` and the outputs (for the identity check)."""
+    Returns the seconds spent in ``step`` and the outputs (for the identity check).
+
+    ``between``: called before each tick, untimed — e.g. a simulator step, which leaves the
+    caches as a real run leaves them for the controllers (colder than back-to-back replay)."""
     clock = [0]
     outs: list[list[Any]] = []
     robots = []
@@ -222,12 +226,22 @@ def replay(recording: Recording, make: Callable[..., Any]) -> tuple[float, Any]:
     controllers = [make(r, g, dict(recording.options)) for r, g in zip(robots, rngs, strict=True)]
     steps = [c.step for c in controllers]
     perf = time.perf_counter
-    t0 = perf()
-    for k, now in enumerate(recording.times):
-        clock[0] = k
-        for step in steps:
-            step(now)
-    elapsed = perf() - t0
+    if between is not None:
+        elapsed = 0.0
+        for k, now in enumerate(recording.times):
+            clock[0] = k
+            between()
+            t0 = perf()
+            for step in steps:
+                step(now)
+            elapsed += perf() - t0
+    else:
+        t0 = perf()
+        for k, now in enumerate(recording.times):
+            clock[0] = k
+            for step in steps:
+                step(now)
+        elapsed = perf() - t0
     result = (outs, [c.learner.q.tobytes() for c in controllers],
               [c.learner.tried.tobytes() for c in controllers],
               [[dataclasses.astuple(a) for a in c.arrivals] for c in controllers])
@@ -263,11 +277,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--rounds", type=int, default=5, help="timed replays of each controller")
     ap.add_argument("--old", help="root of another checkout to compare with")
+    ap.add_argument("--sim-between", action="store_true",
+                    help="step a simulated world before each replayed tick (untimed), so the "
+                         "controllers meet the caches a real run leaves them")
     args = ap.parse_args(argv)
     new = load_transport(None)
     old = load_transport(args.old) if args.old else None
     kinds: list[tuple[str, ModuleType]] = [("new", new)] + ([("old", old)] if old else [])
     conditions = CONDITIONS if args.condition == "all" else (args.condition,)
+    between = None
+    if args.sim_between:
+        # A world of its own, stepped with its robots commanded to drive in circles (their
+        # controllers are the replayed ones; this world only does a real tick's work).
+        world: Any = session.load_sim(None, args.seed + 1)
+        world.configure()
+        world.activate()
+        for i, robot in enumerate(world.robots):
+            robot.position2d().set_cmd_vel(0.2, 0.3 * (i - 2))
+        between = world.step
     identical = True
     totals: dict[str, float] = {name: 0.0 for name, _ in kinds}
     for condition in conditions:
@@ -278,7 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         reference: Any = None
         for _ in range(args.rounds):
             for name, module in kinds:
-                elapsed, result = replay(rec, module.make_transport)
+                elapsed, result = replay(rec, module.make_transport, between)
                 times[name].append(elapsed)
                 if reference is None:
                     reference = result

@@ -214,8 +214,9 @@ class LaserView:
         # per (sign, ahead, behind): the side alone, and the front with the side
         self._side_cache: dict[tuple[float, float, float],
                                tuple[_MaskedMinimum, _MaskedMinimum]] = {}
-        # free_bearing's window per clear distance: (pad, padded buffer, its window view)
-        self._window_cache: dict[float, tuple[int, F64, F64] | None] = {}
+        # free_bearing's window per clear distance (see _window)
+        self._window_cache: dict[float, tuple[int, int, npt.NDArray[np.int64],
+                                              npt.NDArray[np.bool_]] | None] = {}
         self.ranges: npt.NDArray[np.floating[Any]] = np.zeros(0)
         self.max_range = max_range
         self._front_pending = False
@@ -340,7 +341,10 @@ class LaserView:
 
     def free_bearing(self, wanted: float, clear_m: float) -> float | None:
         """The beam bearing nearest ``wanted`` along which a robot-wide corridor is clear for
-        ``clear_m``; ``None`` if there is none. Computed only when the way ahead is blocked."""
+        ``clear_m``; ``None`` if there is none. Computed only when the way ahead is blocked.
+
+        A beam's corridor is the window of beams around it (:meth:`_window`); beyond the
+        scan's ends count as range 0, so a window reaching past an end is not clear."""
         r = self.ranges
         if r.size == 0:
             return None
@@ -352,27 +356,34 @@ class LaserView:
                 self._window_cache[clear_m] = window
         if window is None:
             return None
-        pad, padded, windows = window
-        # The scan between zero pads (the buffer's ends stay 0), its sliding minimum.
-        padded[pad:pad + r.size] = r
-        window_min = windows.min(axis=1)
-        ok = window_min > clear_m
+        pad, w, counts, ok = window
+        if clear_m < 0.0:
+            # Ranges beyond the ends (0) would count as clear: the sliding minimum itself.
+            padded = np.zeros(r.size + 2 * pad)
+            padded[pad:pad + r.size] = r
+            ok = np.lib.stride_tricks.sliding_window_view(padded, w).min(axis=1) > clear_m
+        else:
+            # The window's minimum exceeds clear_m iff each of its w ranges does: count the
+            # clear beams in each window (a running sum), compared in float64 as the minimum
+            # was. ok's first and last pad entries stay False (windows past the ends).
+            clear = np.greater(r, np.float64(clear_m))
+            np.cumsum(clear, out=counts[1:])
+            np.equal(counts[w:] - counts[:counts.size - w], w, out=ok[pad:r.size - pad])
         if not ok.any():
             return None
         candidates = self._bearings[ok]
         return float(candidates[np.argmin(np.abs(candidates - wanted))])
 
-    def _window(self, n: int, clear_m: float) -> tuple[int, F64, F64] | None:
-        """A robot-wide window of beams for ``clear_m``: (pad, zero-padded buffer, the
-        buffer's sliding-window view); None when it spans the whole scan."""
+    def _window(self, n: int, clear_m: float
+                ) -> tuple[int, int, npt.NDArray[np.int64], npt.NDArray[np.bool_]] | None:
+        """A robot-wide window of ``w`` beams for ``clear_m``: (pad = w // 2, w, a running-sum
+        buffer of n + 1, the n per-beam results); None when it spans the whole scan."""
         res = abs(self._bearings[1] - self._bearings[0]) if n > 1 else 1.0
         half = math.atan2(self.half_width, clear_m)
         w = max(1, math.ceil(2 * half / max(res, 1e-9)) | 1)
         if w >= n:
             return None
-        pad = w // 2
-        padded = np.zeros(n + 2 * pad)
-        return pad, padded, np.lib.stride_tricks.sliding_window_view(padded, w)
+        return w // 2, w, np.zeros(n + 1, dtype=np.int64), np.zeros(n, dtype=bool)
 
 
 class Mover:

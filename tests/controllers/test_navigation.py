@@ -178,3 +178,39 @@ def test_front_and_side_distances_equal_the_plain_formulas_in_either_order() -> 
         # one pass for both, and two passes
         assert (side_first.front_m, side, side_first.front_side) == expected
         assert (front, front_first.side_m(sign), front_first.front_side) == expected
+
+
+def _plain_free_bearing(v: LaserView, r: np.ndarray, wanted: float, clear_m: float
+                        ) -> float | None:
+    """free_bearing by its definition: the sliding minimum over zero-padded ranges."""
+    res = abs(v._bearings[1] - v._bearings[0])
+    w = max(1, math.ceil(2 * math.atan2(v.half_width, clear_m) / res) | 1)
+    if w >= r.size:
+        return None                                  # a window wider than the scan
+    pad = w // 2
+    padded = np.zeros(r.size + 2 * pad)
+    padded[pad:pad + r.size] = r
+    ok = np.lib.stride_tricks.sliding_window_view(padded, w).min(axis=1) > clear_m
+    if not ok.any():
+        return None
+    candidates = v._bearings[ok]
+    return float(candidates[np.argmin(np.abs(candidates - wanted))])
+
+
+def test_free_bearing_is_the_nearest_beam_whose_window_minimum_is_clear() -> None:
+    rng = np.random.default_rng(5)
+    for k in range(60):
+        r = rng.uniform(0.5, 8.0, 181).astype(np.float32)
+        r[rng.integers(0, 181, 12)] = rng.uniform(0.1, 1.0, 12).astype(np.float32)
+        if k % 4 == 0:
+            r[rng.integers(0, 181, 2)] = np.nan
+        if k % 7 == 0:
+            r[:] = 0.5                                       # no way through
+        wanted = float(rng.uniform(-1.5, 1.5))
+        # a wide scan too, where a window for a (meaningless) negative clearance fits
+        for v in (view(r), LaserView(0.27)):
+            if not v.ranges.size:
+                v.update(scan(r, fov=1.95 * math.pi))
+            for clear_m in (0.9, float(np.float32(0.1)), -0.5, -20.0):
+                assert v.free_bearing(wanted, clear_m) == _plain_free_bearing(v, r, wanted,
+                                                                              clear_m)
