@@ -116,6 +116,8 @@ class Sensing:
         self._k = 0
         self.scan_id = 0
         self._buffers: _CompiledBuffers | None = None
+        #: Last tick's fiducial items by (robot, id, x, y), for reuse (compiled path).
+        self._items: dict[tuple[int, int, float, float], FiducialItem] = {}
 
     def _laser_noise(self) -> npt.NDArray[np.float32]:
         if self._k >= self._noise.shape[0]:
@@ -207,17 +209,25 @@ class Sensing:
                                 buf.px_per_rad,
                                 buf.th0, buf.blob_dist, buf.blob_seg, buf.runs, buf.blobs,
                                 buf.blob_range)
+        # Kernels list results robot by robot: group them as they come, and leave the robots
+        # that see nothing with the shared empty tuple.
+        blobs: list[tuple[Blob, ...]] = [()] * n
         if k:
-            out: list[list[Blob]] = [[] for _ in range(n)]
             blob = _blob
+            row = -1
+            group: list[Blob] = []
             for (r, *fields), rng_m in zip(buf.blobs[:k].tolist(), buf.blob_range[:k].tolist(),
                                           strict=True):
-                out[r].append(blob(*fields, rng_m))
-            frame.blobs = [tuple(blobs) for blobs in out]
-        else:
-            frame.blobs = [()] * n
+                if r != row:
+                    if group:
+                        blobs[row] = tuple(group)
+                    row, group = r, []
+                group.append(blob(*fields, rng_m))
+            blobs[row] = tuple(group)
+        frame.blobs = blobs
         t3 = perf()
         fs = self.fiducial_spec
+        fiducials: list[tuple[FiducialItem, ...]] = [()] * n
         if buf.n_beacons and n:
             if buf.fiducial_offset:
                 buf.fiducial_origin[:] = sensor_poses(truth, fs.pose_x, 0.0, 0.0)[0]
@@ -226,14 +236,31 @@ class Sensing:
                 buf.fiducial_offset, buf.fid_yaw, buf.heading, buf.exclude, buf.beacon_xy,
                 buf.beacon_ids, buf.fid_min, buf.fid_max, buf.fid_max_id, buf.fid_half_fov,
                 LOS_TOLERANCE_M, buf.found, buf.where)
-            items: list[list[FiducialItem]] = [[] for _ in range(n)]
-            item, pose3, none = _item, _pose3, _NO_UNCERTAINTY
-            for (r, fid), (x, y) in zip(buf.found[:count].tolist(),
-                                        buf.where[:count].tolist(), strict=True):
-                items[r].append(item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none))
-            frame.fiducials = [tuple(v) for v in items]
-        else:
-            frame.fiducials = [()] * n
+            seen: dict[tuple[int, int, float, float], FiducialItem] = {}
+            if count:
+                # A robot standing still sees the same beacons at the same place tick after
+                # tick: last tick's item is reused when robot, id and position are the same
+                # numbers (non-zero floats: equal means bit for bit, unlike 0.0 == -0.0).
+                last = self._items
+                item, pose3, none = _item, _pose3, _NO_UNCERTAINTY
+                row = -1
+                found: list[FiducialItem] = []
+                for (r, fid), (x, y) in zip(buf.found[:count].tolist(),
+                                            buf.where[:count].tolist(), strict=True):
+                    if r != row:
+                        if found:
+                            fiducials[row] = tuple(found)
+                        row, found = r, []
+                    key = (r, fid, x, y)
+                    it = last.get(key)
+                    if it is None:
+                        it = item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none)
+                    if x and y:
+                        seen[key] = it
+                    found.append(it)
+                fiducials[row] = tuple(found)
+            self._items = seen
+        frame.fiducials = fiducials
         t4 = perf()
         timing["scene"] += t1 - t0
         timing["laser"] += t2 - t1
