@@ -155,3 +155,35 @@ def test_without_numba_a_tick_is_the_public_functions_with_the_numpy_kernel(
     assert frame.fiducials == fiducial_scans(scene, poses, sensing.fiducial_spec,
                                              sensing.exclude, sensing.beacon_xy,
                                              sensing.beacon_ids, kernel="numpy")
+
+
+@compiled_only
+def test_a_robot_standing_still_gets_last_ticks_fiducial_items_again() -> None:
+    spec = default_spec()
+    fast, public = sensing_of(spec), sensing_of(spec)
+    poses = random_poses(spec, np.random.default_rng(9))
+    poses[0] = (-1.0, 0.7, math.pi)  # both beacons in view of robot 0, neither straight ahead
+    first = sensed(fast, poses, "_sense_compiled")
+    second = sensed(fast, poses, "_sense_compiled")
+    assert first.fiducials is not None and second.fiducials is not None
+    assert first.fiducials[0] and second.fiducials[0] == first.fiducials[0]
+    assert all(a is b for a, b in zip(second.fiducials[0], first.fiducials[0], strict=True))
+    sensed(public, poses, "_sense_public")
+    assert_same_readings(second, sensed(public, poses, "_sense_public"))
+
+
+@compiled_only
+def test_a_fiducial_item_with_a_zero_coordinate_is_built_anew_with_its_own_sign() -> None:
+    # Beacon "sink" at (3.4, 0) dead ahead of robot 0: its item's y is exactly ±0.0, which
+    # equals the other zero, so it must never be taken from last tick.
+    spec = default_spec()
+    fast, public = sensing_of(spec), sensing_of(spec)
+    poses = random_poses(spec, np.random.default_rng(10))
+    poses[0] = (1.0, 0.0, 0.0)
+    first = sensed(fast, poses, "_sense_compiled")
+    second = sensed(fast, poses, "_sense_compiled")
+    assert first.fiducials is not None and second.fiducials is not None
+    ahead = [it for it in second.fiducials[0] if it.pose.py == 0.0]
+    assert ahead and all(it is not old for it in ahead for old in first.fiducials[0])
+    sensed(public, poses, "_sense_public")
+    assert_same_readings(second, sensed(public, poses, "_sense_public"))
