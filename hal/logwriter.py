@@ -83,6 +83,9 @@ OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
 OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: see send)
 #                     or (op, publish_ns or None, ring position, marshalled length): in the
 #                     FrameRing. The frame: see hal.logschema.frame_payloads
+OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
+OP_TICK_FRAME = 12  # (op, t, ring position, marshalled length): OP_TICK, then that tick's
+#                     frame (in the FrameRing), observed at the tick
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
@@ -521,6 +524,34 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                             frame = marshal.loads(frame)
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(frame, seen)
+                elif code == OP_TICK_FRAME:
+                    _, t, position, size = op
+                    ns = ls.to_ns(t)       # what rec.tick(t) does, without its drain
+                    rec.now, rec.now_ns = t, ns
+                    rec.ticks += 1
+                    if tick_channel:
+                        add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
+                        rec.messages += 1
+                    else:
+                        rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+                        tick_channel = rec._channels[ls.TICK_TOPIC]
+                    start = header + position % capacity
+                    consumed = position + size
+                    assert frames_in is not None, "a recording frame before its layout"
+                    frames_in.write(marshal.loads(ring[start:start + size]),  # type: ignore[index]
+                                    ns)
+                elif code == OP_CMD_VEL:
+                    _, key, ns, vx, va, vy = op
+                    channel = command_channels.get(key)
+                    if channel is None:
+                        topic, schema, meta, command = commands[key]
+                        write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns,
+                              ns, meta)
+                        command_channels[key] = rec._channels[topic]
+                    else:                 # what ls.encode_command gives, directly
+                        add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy},
+                                                       option=_OPTS), ns)
+                        rec.messages += 1
                 elif code == OP_COMMAND:
                     _, key, ns, args = op
                     channel = command_channels.get(key)

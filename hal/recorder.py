@@ -67,6 +67,7 @@ from hal.geometry import Pose2d, Size2d
 from hal.interfaces import CommsMessage, Position2dGeometry
 from hal.logfile import open_log
 from hal.logwriter import (
+    OP_CMD_VEL,
     OP_COMMAND,
     OP_COMMAND_CH,
     OP_DEVICE,
@@ -75,6 +76,7 @@ from hal.logwriter import (
     OP_METADATA,
     OP_SAMPLE,
     OP_TICK,
+    OP_TICK_FRAME,
     OP_WRITE,
     WriterProcess,
 )
@@ -418,6 +420,38 @@ class Recorder:
         else:                            # in the shared-memory ring: only where it is
             batch.append((OP_FRAME, seen, position, len(data)))
 
+    def tick_frame(self, t: float, frame: tuple[Any, ...] | None) -> None:
+        """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None), in one operation
+        for the writer process: what a recorded simulator does after every step."""
+        batch = self._batch
+        proc = self._proc
+        if frame is None or batch is None or proc is None or proc.ring is None:
+            self.tick(t)
+            if frame is not None:
+                self.frame(frame)
+            return
+        if self._closed:
+            raise LogError(f"log {str(self.path)!r} is closed")
+        try:
+            data = _marshal_dumps(frame, 2)
+        except ValueError:               # a value marshal does not know: the two steps
+            self.tick(t)
+            self.frame(frame)
+            return
+        position = proc.ring.put(data)
+        if position is None:             # full (or too large for the ring)
+            self.tick(t)
+            self.frame(frame)
+            return
+        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
+        self.now = t
+        self.now_ns = ns
+        self.ticks += 1
+        batch.append((OP_TICK_FRAME, t, position, len(data)))
+        if (len(batch) >= 4096 or _monotonic() - self._last_send >= SEND_INTERVAL_S
+                or self._pending_signal is not None):
+            self.drain()
+
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
                    ) -> None:
@@ -670,16 +704,17 @@ class _RecordedPosition2d(_Recorded):
 
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
         self._inner.set_cmd_vel(vx, va, vy)
-        owner = self._owner
-        rec = owner.recorder
         key = self.cmd_vel_key
-        if key and rec.now is not None and owner._clock is None and not rec._closed:
-            # the hot path (a writer process, at a tick): one append
-            rec._batch.append((OP_COMMAND, key, rec.now_ns,  # type: ignore[union-attr]
-                               (float(vx), float(va), float(vy))))
-            return
+        if key:
+            rec = self._owner.recorder
+            if rec.now is not None and not rec._closed:
+                # the hot path (a writer process, at a tick): one append of plain floats
+                rec._batch.append((OP_CMD_VEL, key, rec.now_ns,  # type: ignore[union-attr]
+                                   float(vx), float(va), float(vy)))
+                return
+        owner = self._owner
         owner._record_command(self.address, "cmd_vel", (float(vx), float(va), float(vy)))
-        if rec._batch is not None:
+        if owner.recorder._batch is not None and owner._clock is None:
             self.cmd_vel_key = owner._commands[(self.address, "cmd_vel")][3]
 
     def set_motor_power(self, on: bool) -> None:
@@ -1116,8 +1151,13 @@ class RecordingSteppedBackend(RecordingBackend):
         return self.inner.dt_s
 
     def step(self) -> None:
-        self.inner.step()
-        self.recorder.tick(self.inner.clock.now())
+        inner = self.inner
+        inner.step()
+        if self.framed and not self._unframed:     # the simulator's path: one operation
+            self.recorder.tick_frame(inner.clock.now(),
+                                     inner.recording_frame())  # type: ignore[attr-defined]
+            return
+        self.recorder.tick(inner.clock.now())
         self.poll()
 
     def check(self) -> None:

@@ -1,0 +1,180 @@
+"""The writer process's fast lane: recording frames through a shared-memory ring that never
+overwrites what the writer has not consumed and never outlives the recording in /dev/shm, and
+a frame sink that writes exactly what the frame's payloads and the Foxglove views would."""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from test_recorder_crash import _finished, _kill, _start_recording
+
+from hal import logschema as ls
+from hal.geometry import Pose2d
+from hal.logwriter import RING_PREFIX, FrameRing, FrameSink
+from hal.recorder import Recorder, Views
+
+SHM = Path("/dev/shm")
+
+
+def _segments(pid: int | None = None) -> list[str]:
+    prefix = RING_PREFIX if pid is None else f"{RING_PREFIX}{pid}-"
+    return sorted(p.name for p in SHM.glob(prefix + "*")) if SHM.is_dir() else []
+
+
+def _consume(ring: FrameRing, upto: int) -> None:
+    """What the writer does after a batch: store how far it has read."""
+    assert ring._buf is not None
+    struct.pack_into("<QQ", ring._buf, 0, upto, 0)
+
+
+def test_the_ring_hands_out_positions_and_refuses_to_overwrite_unread_frames() -> None:
+    ring = FrameRing(1000)
+    try:
+        assert ring.put(b"a" * 400) == 0
+        assert ring.put(b"b" * 400) == 400
+        assert ring.put(b"c" * 400) is None          # would overwrite the unread "a"s
+        _consume(ring, 400)
+        position = ring.put(b"c" * 400)               # not split: starts again at 0
+        assert position == 1000
+        assert ring._buf is not None
+        start = FrameRing.HEADER + position % ring.capacity
+        assert bytes(ring._buf[start:start + 400]) == b"c" * 400
+        assert bytes(ring._buf[FrameRing.HEADER + 400:FrameRing.HEADER + 800]) == b"b" * 400
+    finally:
+        ring.close()
+
+
+def test_a_frame_larger_than_the_ring_is_refused() -> None:
+    ring = FrameRing(100)
+    try:
+        assert ring.put(bytes(101)) is None
+    finally:
+        ring.close()
+
+
+@pytest.mark.skipif(not SHM.is_dir(), reason="no /dev/shm")
+def test_the_ring_leaves_dev_shm_once_the_writer_has_it_and_is_closed(tmp_path: Path) -> None:
+    recorder = Recorder(tmp_path / "log.mcap", {})
+    try:
+        assert recorder._proc is not None and recorder._proc.ring is not None
+        assert _segments(os.getpid()) == []            # unlinked, still mapped
+        recorder.tick(0.1)
+    finally:
+        recorder.close()
+    assert _segments(os.getpid()) == []
+
+
+@pytest.mark.skipif(not SHM.is_dir(), reason="no /dev/shm")
+@pytest.mark.parametrize("both", [False, True])
+def test_a_killed_recording_leaves_no_shared_memory_behind(tmp_path: Path, both: bool) -> None:
+    proc, writer_pid, log = _start_recording(tmp_path, "process")
+    time.sleep(0.5)
+    assert _segments(proc.pid) == []
+    _kill(proc, *([writer_pid] if both else []))
+    if not both:
+        assert _finished(log)
+    assert _segments(proc.pid) == []
+
+
+# -- the frame sink -----------------------------------------------------------------------
+
+LAYOUT = {"count": 2, "laser": [(-1.5, 1.5, 1.0, 8.0), (-1.0, 1.0, 2.0, 5.0)],
+          "blobfinder": [(80, 60), None]}
+INTERFACES = ls.FRAME_INTERFACES
+
+
+def _frame(t: float, seq: int, compact: bool) -> tuple[Any, ...]:
+    rng = np.random.default_rng(seq)
+    truth = [(1.0 + t, -2.0, 0.25 * seq), (-3.5, 4.0 + t, math.pi - 0.1)]
+    ranges = rng.random((2, 4)).astype("<f4")
+    ranges[1, 2] = np.inf                            # drawn as 0 in the scan view
+    pose, zero = (0.5, 0.25, 0.0, 0.0, 0.0, 0.125), (0.0,) * 6
+    fiducials: list[list[Any]] = ([[(4, *pose, *zero)], []] if compact
+                                  else [[(4, pose, zero)], []])
+    return (seq, t,
+            struct.pack("<6d", *truth[0], *truth[1]) if compact else truth,
+            [(0.1 * seq, 0.2, -0.3), (math.nan, 1.0, 2.0)],
+            [(0.1, 0.0, 0.2), (0.0, 0.0, 0.0)], [False, True],
+            ranges.tobytes(), bytes([0, 1, 0, 0, 2, 0, 0, 0]), 4, 7 + seq,
+            [[(0, 0xFF0000, 60, 10, 29, 6, 15, 27, 32, 3.5)], []], fiducials)
+
+
+def _devices(rec: Recorder) -> tuple[dict[int, tuple[Any, ...]], list[dict[str, int]]]:
+    devices: dict[int, tuple[Any, ...]] = {}
+    keys: list[dict[str, int]] = []
+    for i in range(2):
+        name = f"r{i}"
+        views = Views(rec, name, {"laser:0": Pose2d(0.1, 0.0, 0.05 * i)})
+        keys.append({})
+        for interface in INTERFACES:
+            if interface == "blobfinder" and i == 1:
+                continue                             # a robot without that device
+            key = len(devices) + 1
+            address = f"{interface}:0"
+            devices[key] = (ls.sample_topic(name, address), ls.SAMPLE_SCHEMAS[interface],
+                            {"robot": name, "address": address}, views, interface, address)
+            keys[i][interface] = key
+    return devices, keys
+
+
+def _reference(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> None:
+    """Each payload of frame_payloads written as a sample, then its views (Views.write on
+    the decoded sample), the way a recorder writes wrapped devices' samples."""
+    rec = Recorder(path, {}, writer="inline", foxglove_hz=4.0)
+    devices, keys = _devices(rec)
+    last: dict[int, float] = {}
+    due: dict[int, float] = {}
+    assert rec.view_period_s is not None
+    for frame, seen in frames:
+        for i, interface, t, payload in ls.frame_payloads(LAYOUT, frame):
+            key = keys[i].get(interface)
+            if key is None or last.get(key) == t:
+                continue
+            last[key] = t
+            topic, schema, meta, views, _, address = devices[key]
+            ns = ls.to_ns(t)
+            at = ns if seen is None else seen
+            rec.write(topic, schema, payload, ns, at, meta)
+            if t >= due.get(key, -1.0):
+                due[key] = t + rec.view_period_s * (1.0 - 1e-9)
+                views.write(interface, address, topic, meta, ls.DECODERS[interface](payload),
+                            ns, at)
+    rec.close()
+
+
+def _sunk(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> None:
+    rec = Recorder(path, {}, writer="inline", foxglove_hz=4.0)
+    rec.direct()
+    devices, keys = _devices(rec)
+    sink = FrameSink(rec, LAYOUT, keys, devices)
+    for frame, seen in frames:
+        sink.write(frame, seen)
+    rec.close()
+
+
+def _messages(path: Path) -> list[tuple[str, int, int, int, bytes]]:
+    with open(path, "rb") as f:
+        return [(c.topic, c.id, m.log_time, m.publish_time, m.data)
+                for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+
+
+@pytest.mark.parametrize("compact", [False, True])
+def test_the_frame_sink_writes_the_payloads_and_views_in_the_same_order(
+        tmp_path: Path, compact: bool) -> None:
+    frames: list[tuple[tuple[Any, ...], int | None]] = [(_frame(0.0, 0, compact), None)]
+    for k in range(1, 8):
+        frames.append((_frame(0.1 * k, k, compact), round(0.1 * k * 1e9) + 5))
+    frames.append((_frame(0.7, 7, compact), 10**9))  # the same samples again: not rewritten
+    _reference(tmp_path / "reference.mcap", frames)
+    _sunk(tmp_path / "sunk.mcap", frames)
+    reference = _messages(tmp_path / "reference.mcap")
+    assert len({topic for topic, *_ in reference}) == 9 + 8    # samples; views and tf
+    assert _messages(tmp_path / "sunk.mcap") == reference
