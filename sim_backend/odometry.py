@@ -87,6 +87,11 @@ class Odometry:
         if self._noisy:
             for (ox, oy, ot), (f, lt, r), (zt, zr) in zip(self._poses, motion, self._normals(),
                                                           strict=True):
+                if not (f or lt or r) and ox and oy and ot:
+                    # Standing still: every term below is ±0, which leaves non-zero ox, oy and
+                    # ot as they are (x ± 0 = x), so only the wrap is left to compute.
+                    out.append((ox, oy, (ot + pi) % tau - pi))
+                    continue
                 g = gain
                 dist = hypot(f, lt)
                 if dist > 0.0:
@@ -100,6 +105,9 @@ class Odometry:
                 out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
         else:
             for (ox, oy, ot), (f, lt, r) in zip(self._poses, motion, strict=True):
+                if not (f or lt or r) and ox and oy and ot:
+                    out.append((ox, oy, (ot + pi) % tau - pi))  # standing still, as above
+                    continue
                 r *= rgain
                 f *= gain
                 lt *= gain

@@ -183,32 +183,24 @@ class Sensing:
         poses = truth if truth.flags.c_contiguous and truth.flags.writeable \
             else np.array(truth, dtype=np.float64, order="C")
         t0 = perf()
-        _compiled.robot_boxes(poses, buf.half_length, buf.half_width, buf.origin_x, buf.a,
-                              buf.b, buf.static_size)
+        _compiled.robot_boxes(poses, *buf.box_args)
         if buf.a.shape[0] >= raycast.GRID_MIN_SEGMENTS:
             grid = _compiled.build_grid(buf.a, buf.b, raycast.GRID_CELL_M, 4.0)
+            laser_head = buf.laser_scene + grid
+            blob_head = buf.blob_scene + grid
+            fid_head = buf.fid_scene + grid
         else:
-            grid = raycast._NO_GRID
+            laser_head, blob_head, fid_head = buf.laser_nogrid, buf.blob_nogrid, buf.fid_nogrid
         t1 = perf()
-        ls = self.laser_spec
         if buf.laser_offset:
+            ls = self.laser_spec
             buf.laser_origin[:] = sensor_poses(truth, ls.pose_x, ls.pose_y, 0.0)[0]
-        ranges = np.empty((n, ls.samples), dtype=np.float32)
-        intensity = np.empty((n, ls.samples), dtype=np.uint8)
-        _compiled.laser_tick(buf.a, buf.b, buf.owner, buf.reflect, *grid, poses,
-                             buf.laser_origin, buf.laser_offset, buf.laser_yaw, buf.laser_min,
-                             buf.laser_cos, buf.laser_sin, buf.laser_step, buf.laser_range,
-                             buf.exclude, buf.th0, buf.laser_dist, buf.laser_seg, ranges,
-                             intensity)
+        ranges = np.empty(buf.laser_shape, dtype=np.float32)
+        intensity = np.empty(buf.laser_shape, dtype=np.uint8)
+        _compiled.laser_tick(*laser_head, poses, *buf.laser_rest, ranges, intensity)
         self._finish_laser(ranges, intensity, frame)
         t2 = perf()
-        k = _compiled.blob_tick(buf.a, buf.b, buf.owner, buf.color, *grid, poses,
-                                buf.blob_origin, buf.pan, buf.blob_half_fov, buf.blob_half_step,
-                                buf.blob_cos, buf.blob_sin, buf.blob_step, buf.blob_range_m,
-                                buf.exclude, buf.channels, buf.height, buf.half_object,
-                                buf.px_per_rad,
-                                buf.th0, buf.blob_dist, buf.blob_seg, buf.runs, buf.blobs,
-                                buf.blob_range)
+        k = _compiled.blob_tick(*blob_head, poses, *buf.blob_rest)
         # Kernels list results robot by robot: group them as they come, and leave the robots
         # that see nothing with the shared empty tuple.
         blobs: list[tuple[Blob, ...]] = [()] * n
@@ -231,11 +223,7 @@ class Sensing:
         if buf.n_beacons and n:
             if buf.fiducial_offset:
                 buf.fiducial_origin[:] = sensor_poses(truth, fs.pose_x, 0.0, 0.0)[0]
-            count = _compiled.fiducial_tick(
-                buf.a, buf.b, buf.owner, buf.beacon, *grid, poses, buf.fiducial_origin,
-                buf.fiducial_offset, buf.fid_yaw, buf.heading, buf.exclude, buf.beacon_xy,
-                buf.beacon_ids, buf.fid_min, buf.fid_max, buf.fid_max_id, buf.fid_half_fov,
-                LOS_TOLERANCE_M, buf.found, buf.where)
+            count = _compiled.fiducial_tick(*fid_head, poses, *buf.fid_rest)
             seen: dict[tuple[int, int, float, float], FiducialItem] = {}
             if count:
                 # A robot standing still sees the same beacons at the same place tick after
@@ -341,3 +329,27 @@ class _CompiledBuffers:
         self.fid_max_id = float(fs.range_max_id)
         self.found = np.empty((n * self.n_beacons, 2), dtype=np.int64)
         self.where = np.empty((n * self.n_beacons, 2))
+
+        # Every kernel's arguments but the poses (and the grid, in large scenes), in order,
+        # gathered once: a call then unpacks two tuples instead of loading two dozen names.
+        self.box_args = (self.half_length, self.half_width, self.origin_x, self.a, self.b, k)
+        self.laser_shape = (n, ls.samples)
+        self.laser_scene = (self.a, self.b, owner, reflect)
+        self.laser_rest = (
+            self.laser_origin, self.laser_offset, self.laser_yaw, self.laser_min,
+            self.laser_cos, self.laser_sin, self.laser_step, self.laser_range, self.exclude,
+            self.th0, self.laser_dist, self.laser_seg)
+        self.blob_scene = (self.a, self.b, owner, color)
+        self.blob_rest = (
+            self.blob_origin, self.pan, self.blob_half_fov, self.blob_half_step, self.blob_cos,
+            self.blob_sin, self.blob_step, self.blob_range_m, self.exclude, self.channels,
+            self.height, self.half_object, self.px_per_rad, self.th0, self.blob_dist,
+            self.blob_seg, self.runs, self.blobs, self.blob_range)
+        self.fid_scene = (self.a, self.b, owner, beacon)
+        self.fid_rest = (
+            self.fiducial_origin, self.fiducial_offset, self.fid_yaw, self.heading,
+            self.exclude, self.beacon_xy, self.beacon_ids, self.fid_min, self.fid_max,
+            self.fid_max_id, self.fid_half_fov, LOS_TOLERANCE_M, self.found, self.where)
+        self.laser_nogrid = self.laser_scene + raycast._NO_GRID
+        self.blob_nogrid = self.blob_scene + raycast._NO_GRID
+        self.fid_nogrid = self.fid_scene + raycast._NO_GRID

@@ -141,3 +141,57 @@ def test_odometry_noise_from_the_world_file_makes_odometry_drift(sim) -> None:
     truth = backend.truth_poses()[0]
     pose = pos.latest().pose
     assert math.hypot(pose.x - truth[0], pose.y - truth[1]) > 1e-4
+
+
+def reference_update(config: OdometryConfig, poses: list[tuple[float, float, float]],
+                     motion: list[tuple[float, float, float]],
+                     normals: list[list[float]] | None) -> list[tuple[float, float, float]]:
+    """The module docstring's formulas, every robot through all of them."""
+    out = []
+    for i, ((ox, oy, ot), (f, lt, r)) in enumerate(zip(poses, motion, strict=True)):
+        g = 1.0 + config.trans_bias
+        if normals is not None:
+            zt, zr = normals[i]
+            dist = math.hypot(f, lt)
+            if dist > 0.0:
+                g += config.trans_noise * zt / math.sqrt(dist)
+            r = r * (1.0 + config.rot_bias) + zr * math.sqrt(
+                config.rot_noise ** 2 * abs(r) + config.drift_noise ** 2 * dist)
+        else:
+            r *= 1.0 + config.rot_bias
+        f *= g
+        lt *= g
+        mid = ot + 0.5 * r
+        c, s = math.cos(mid), math.sin(mid)
+        out.append((ox + c * f - s * lt, oy + s * f + c * lt,
+                    (ot + r + math.pi) % (2.0 * math.pi) - math.pi))
+    return out
+
+
+@pytest.mark.parametrize("config", [OdometryConfig(0.01, 0.02, 0.005, 0.01, -0.02),
+                                    OdometryConfig(0.0, 0.0, 0.0, 0.03, 0.0)])
+def test_standing_still_and_moving_robots_follow_the_formulas_bit_for_bit(
+        config: OdometryConfig) -> None:
+    # Robots standing still take a short cut; it must give the very same numbers, signed
+    # zeros included, also at poses with a zero coordinate.
+    rng = np.random.default_rng(4)
+    n = 8
+    start = np.column_stack((rng.uniform(-3, 3, n), rng.uniform(-2, 2, n),
+                             rng.uniform(-3, 3, n)))
+    start[1] = (0.0, 1.0, 0.5)
+    start[2] = (1.0, -0.0, 0.0)
+    odo = Odometry(config, start, rngs(5, n))
+    reference = [tuple(p) for p in odo.pose.tolist()]
+    for tick in range(200):
+        motion = [(0.0, 0.0, 0.0) if (i + tick) % 3 else
+                  (float(rng.normal(0, 0.05)), float(rng.normal(0, 0.005)),
+                   float(rng.normal(0, 0.1))) for i in range(n)]
+        motion[3] = (-0.0, 0.0, -0.0)
+        normals = odo._normals() if odo._noisy else None
+        if normals is not None:
+            odo._k -= 1  # update() draws the same normals again
+        reference = reference_update(config, reference, motion, normals)
+        odo.update(motion)
+        got = [odo.pose_of(i) for i in range(n)]
+        assert [tuple(map(float.hex, p)) for p in got] == \
+            [tuple(map(float.hex, p)) for p in reference]
