@@ -241,17 +241,20 @@ class WriterProcess:
 
     ``options`` are the in-process :class:`~hal.recorder.Recorder`'s keyword arguments
     (``flush_interval_s``, ``chunk_size``, ``foxglove``, ``foxglove_hz``, ``zstd_level``).
-    Returns once the writer has opened the file and written its first records; an unwritable
-    path raises :class:`LogError` here."""
+    ``ring_bytes``: the capacity of the :class:`FrameRing` (default :data:`RING_BYTES`; 0:
+    no ring, frames go over the pipe). Returns once the writer has opened the file and
+    written its first records; an unwritable path raises :class:`LogError` here."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Any], options: Mapping[str, Any],
-                 method: str | None = None, ring_bytes: int | None = RING_BYTES) -> None:
+                 method: str | None = None, ring_bytes: int | None = None) -> None:
         self.path = Path(path)
         ctx = multiprocessing.get_context(method or start_method())
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["hal.logwriter", "hal.recorder"])
         self.ring: FrameRing | None = None
         """The shared-memory ring frames go through (None: frames go over the pipe)."""
+        if ring_bytes is None:
+            ring_bytes = RING_BYTES
         if ring_bytes:
             try:
                 self.ring = FrameRing(ring_bytes)

@@ -4,6 +4,7 @@ a frame sink that writes exactly what the frame's payloads and the Foxglove view
 
 from __future__ import annotations
 
+import marshal
 import math
 import os
 import struct
@@ -178,3 +179,54 @@ def test_the_frame_sink_writes_the_payloads_and_views_in_the_same_order(
     reference = _messages(tmp_path / "reference.mcap")
     assert len({topic for topic, *_ in reference}) == 9 + 8    # samples; views and tf
     assert _messages(tmp_path / "sunk.mcap") == reference
+
+
+# -- frames through the writer process --------------------------------------------------------
+
+def _record_frames(path: Path, ticks: int) -> list[tuple[Any, ...]]:
+    """Record ``ticks`` frames as a simulator's recording backend does; returns them."""
+    rec = Recorder(path, {}, foxglove=False)
+    keys = [{interface: rec.device_key(ls.sample_topic(f"r{i}", f"{interface}:0"),
+                                       ls.SAMPLE_SCHEMAS[interface],
+                                       {"robot": f"r{i}", "address": f"{interface}:0"},
+                                       f"r{i}", interface, f"{interface}:0", None)
+             for interface in INTERFACES if not (interface == "blobfinder" and i == 1)}
+            for i in range(2)]
+    rec.frame_layout(LAYOUT, keys)
+    frames = [_frame(0.1 * k, k, compact=True) for k in range(ticks)]
+    try:
+        for frame in frames:
+            rec.tick_frame(frame[1], frame)
+    finally:
+        rec.close()
+    return frames
+
+
+def _laser_payloads(path: Path, robot: int) -> list[bytes]:
+    with open(path, "rb") as f:
+        return [m.data for _, _, m in make_reader(f).iter_messages(
+            topics=[f"/r{robot}/laser:0"])]
+
+
+@pytest.mark.parametrize("ring_frames", [0.0, 0.5, 2.5])
+def test_every_frame_is_written_with_a_full_ring_a_small_one_or_none(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, ring_frames: float) -> None:
+    """No ring, or one smaller than a frame: frames go over the pipe. A ring of two and a
+    half frames fills at once, and the recording waits for the writer, never overwrites."""
+    import hal.logwriter
+    size = len(marshal.dumps(_frame(0.0, 0, compact=True), 2))
+    monkeypatch.setattr(hal.logwriter, "RING_BYTES", int(ring_frames * size))
+    waits: list[int] = []
+    wait = hal.logwriter.WriterProcess._wait
+
+    def counted(self: hal.logwriter.WriterProcess, ready: Any) -> None:
+        waits.append(1)
+        wait(self, ready)
+
+    monkeypatch.setattr(hal.logwriter.WriterProcess, "_wait", counted)
+    frames = _record_frames(tmp_path / "log.mcap", ticks=40)
+    expected = [payload for frame in frames
+                for i, interface, _, payload in ls.frame_payloads(LAYOUT, frame)
+                if i == 1 and interface == "laser"]
+    assert _laser_payloads(tmp_path / "log.mcap", 1) == expected
+    assert (len(waits) > 0) == (ring_frames > 1)
