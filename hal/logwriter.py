@@ -6,25 +6,38 @@ recording process, only what must happen there, as small tuples of plain values 
 the exact bytes of each sample a wrapped device hands out, the arguments of each command, and —
 for a backend that offers them (the simulator) — one *recording frame* per tick holding every
 robot's newest samples as plain values and array bytes (:func:`hal.logschema.frame_payloads`).
-Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the batch is serialised
-(:mod:`marshal`; pickle if a value needs it; the frames, marshalled as they are recorded,
-follow joined in a second message, see :meth:`WriterProcess.send`) and sent over a pipe to a
-child process (:func:`serve`) that applies it to an ordinary in-process recorder: it encodes
-commands and frames, draws the Foxglove views, and compresses and writes the chunks, so the
-file is what the inline writer writes.
+
+A frame (~10 KB for five robots with 361-beam lasers) is marshalled as it is recorded and
+copied with one slice assignment into a shared-memory ring (:class:`FrameRing`); the batch only
+says where it is. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
+batch is serialised (:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a
+child process (:func:`serve`), which reads the frames out of the ring, writes their samples
+and due views (:class:`FrameSink`) and every other operation into an in-process recorder
+writing straight into the open chunk, and compresses and writes the chunks; after each batch
+it stores in the ring how far it has read. The file holds what the inline writer writes.
+Without shared memory (or for a frame larger than the ring) frames follow the batch in a
+second pipe message instead.
+
+The recording process never blocks while the writer keeps up. It waits only when the ring
+is full, or when a batch it sent has been waiting in the writer for more than
+:data:`MAX_LAG_S` (0.3 s; both bound the memory and what a crash can lose).
 
 Failure behaviour:
 
 * The recording process is killed (``kill -9``): the writer sees the end of its pipe, writes
-  everything it has received, finishes the file (summary and index: ``pshal log`` reads it as
-  is) and exits. Lost: the batch not yet sent (at most 50 ms of wall time).
-* Both are killed: the writer's open chunk is lost too (it cuts one every
-  ``flush_interval_s``, 0.5 s), and ``pshal log recover`` rebuilds the index.
+  everything it has received (its mapping of the ring outlives the recording process),
+  finishes the file (summary and index: ``pshal log`` reads it as is) and exits. Lost: the
+  batch not yet sent (at most 50 ms of wall time).
+* Both are killed: what the writer had received but not written (at most ``MAX_LAG_S``) and
+  its open chunk (it cuts one every ``flush_interval_s``, 0.5 s) are lost too, and
+  ``pshal log recover`` rebuilds the index.
 * The writer dies or fails (disk full): the next hand-over, flush or close in the recording
   process raises :class:`~hal.errors.LogError` naming the log and the writer's error; nothing
   waits for a dead writer.
 * SIGINT (Ctrl-C reaches the whole process group) is ignored by the writer: the recording
   process decides, flushes and closes. SIGTERM makes the writer finish the file and exit.
+* No crash leaves the ring in ``/dev/shm``: its name is unlinked as soon as the writer has
+  mapped it (see :class:`FrameRing`).
 
 The child is started with ``forkserver`` where the platform has it (a fork of a small clean
 server: tens of ms instead of the ~0.5 s of ``spawn``), else ``spawn``; both need only what is

@@ -23,8 +23,9 @@ values and array bytes, so every sample is logged (as with ``complete=True``) fo
 of what wrapping ``latest()`` costs. Commands and comms are always recorded by the wrappers.
 
 By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
-in a writer process (:mod:`hal.logwriter`) on another core; the recording process only hands
-over batches of plain values every 50 ms of wall time. ``writer="inline"`` does it all here.
+in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
+each frame into a shared-memory ring and hands over batches of plain values every 50 ms of
+wall time. ``writer="inline"`` does it all here.
 Scripts that record with the writer process need the usual multiprocessing
 ``if __name__ == "__main__":`` guard.
 
