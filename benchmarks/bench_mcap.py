@@ -4,19 +4,20 @@
     python benchmarks/bench_mcap.py --ticks 600 --repeats 5
     python benchmarks/bench_mcap.py --quick          # part 1 only: default mode, wander, transport
 
-1. **Recording overhead.** The paper's world with five robots, their lasers set to 361 beams
-   at 10 Hz (one scan per 100 ms tick). For each recording mode the same world runs twice side
-   by side in one process, without and with recording, alternating blocks of 20 ticks so both
-   see the same machine load; the median of ``--repeats`` pairs is reported. Controllers:
+1. **Recording overhead.** The paper's world with five robots, their lasers set to 361 beams at
+   10 Hz (one scan per 100 ms tick). For each recording mode the same world runs twice side by
+   side in one process, without and with recording, alternating blocks of 20 ticks so both see
+   the same machine load; the median of ``--repeats`` pairs is reported. Controllers:
    ``wander`` (reads the laser only), ``reads-all`` (wander plus reading every device each
-   tick, the worst case for record-on-read) and the paper's ``transport`` (the realistic
-   load). Reported: CPU ms per tick of the simulating process without → with recording (all
-   its threads, ``time.process_time``), the CPU and wall-time overhead, the added CPU µs per
-   robot and tick, and the CPU the writer process spent per tick on the other core (0 for
-   the inline writer). Modes: the default (``writer="process"`` with the simulator's
-   recording frames: every sample logged, devices not wrapped), the same without views and
-   with a view of every sample, the writer process with wrapped devices (the path of any
-   other backend: samples logged on read), and the in-process writer (the old default).
+   tick, the worst case for record-on-read) and the paper's ``transport`` (the realistic load).
+   Reported: CPU ms per tick of the simulating process without → with recording (all its
+   threads, ``time.process_time``), the CPU and wall-time overhead (medians, and each pair's,
+   to show the spread), the added CPU µs per robot and tick, and the CPU the writer process
+   spent per tick on the other core (0 for the inline writer). Modes: the default
+   (``writer="process"`` with the simulator's recording frames: every sample logged, devices
+   not wrapped), the same without views and with a view of every sample, the writer process
+   with wrapped devices (the path of any other backend: samples logged on read), and the
+   in-process writer (the old default).
 2. **Encoders.** µs per laser scan for the candidate encodings of the exact channel and of
    the Foxglove LaserScan (stdlib json, orjson, binary struct).
 3. **Replay speed.** Messages per second through ``ReplayBackend`` (decode and serve every
@@ -154,7 +155,8 @@ def bench_recording(ticks: int, repeats: int, tmp: Path,
         print(f"\n== recording, 5 robots, {BEAMS}-beam scans at 10 Hz, controller {controller}, "
               f"{ticks} ticks, paired with an unrecorded run, median of {repeats} ==")
         print(f"{'mode':42s} {'CPU ms/tick':>16s} {'+CPU':>6s} {'+wall':>6s}"
-              f" {'µs/robot-tick':>13s} {'writer ms/tick':>14s} {'MB/robot-hour':>13s}")
+              f" {'µs/robot-tick':>13s} {'writer ms/tick':>14s} {'MB/robot-hour':>13s}"
+              f"  {'+CPU, +wall of each pair':s}")
         for name, mode in MODES.items():
             if mode is None or (only_default and name != DEFAULT):
                 continue
@@ -165,8 +167,12 @@ def bench_recording(ticks: int, repeats: int, tmp: Path,
                 if r < repeats - 1:
                     path.unlink()
             logs[f"{controller}: {name}"] = path
-            over_cpu = sorted(rc / pc - 1 for pc, rc, *_ in results)[repeats // 2]
-            over_wall = sorted(rw / pw - 1 for _, _, pw, rw, *_ in results)[repeats // 2]
+            cpu_ratios = [rc / pc - 1 for pc, rc, *_ in results]
+            wall_ratios = [rw / pw - 1 for _, _, pw, rw, *_ in results]
+            over_cpu = sorted(cpu_ratios)[repeats // 2]
+            over_wall = sorted(wall_ratios)[repeats // 2]
+            pairs = " ".join(f"{c * 100:.0f}/{w * 100:.0f}%"
+                             for c, w in zip(cpu_ratios, wall_ratios, strict=True))
             writer = sorted(r[5] for r in results)[repeats // 2]
             plain = sorted(pc for pc, *_ in results)[repeats // 2]
             rec = sorted(rc for _, rc, *_ in results)[repeats // 2]
@@ -175,7 +181,7 @@ def bench_recording(ticks: int, repeats: int, tmp: Path,
             robot_hours = 5 * ticks * 0.1 / 3600.0
             print(f"{name:42s} {plain * 1e3:7.3f} → {rec * 1e3:6.3f} {over_cpu * 100:5.0f}% "
                   f"{over_wall * 100:5.0f}% {per_robot * 1e6:13.1f} {writer * 1e3:14.3f} "
-                  f"{size / 1e6 / robot_hours:13.1f}")
+                  f"{size / 1e6 / robot_hours:13.1f}  {pairs}")
     return logs
 
 
