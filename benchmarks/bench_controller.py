@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
-import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -200,14 +199,8 @@ class _ReplayComms(_Replay):
         self._out.append((self._clock[0], payload))
 
 
-def replay(recording: Recording, make: Callable[..., Any], between: Callable[[], Any] | None
-           = None) -> tuple[float, Any]:
-    """Step fresh controllers (``make(robot, rng, options)``) through ``recording``.
-    Returns the seconds spent in ``step`` and the outputs (for the identity check).
-
-    ``between``: called before each tick, untimed — e.g. a simulator step, which leaves the
-    caches as a real run leaves them for the controllers (colder than back-to-back replay)."""
-    clock = [0]
+def _replay_robots(recording: Recording, clock: list[int]
+                   ) -> tuple[list[Robot], list[list[Any]]]:
     outs: list[list[Any]] = []
     robots = []
     for tape in recording.tapes:
@@ -222,30 +215,47 @@ def replay(recording: Recording, make: Callable[..., Any], between: Callable[[],
         if tape.comms_id is not None:
             devices["comms:0"] = _ReplayComms(tape.received, clock, out, tape.comms_id)
         robots.append(Robot(tape.name, tape.robot_id, devices))
-    rngs = robot_rngs(recording.seed, len(robots))
-    controllers = [make(r, g, dict(recording.options)) for r, g in zip(robots, rngs, strict=True)]
-    steps = [c.step for c in controllers]
+    return robots, outs
+
+
+def replay(recording: Recording, makes: Sequence[Callable[..., Any]],
+           between: Callable[[], Any] | None = None, skip_ticks: int = 0
+           ) -> tuple[list[float], list[Any]]:
+    """Step fresh controllers of each factory (``make(robot, rng, options)``) through
+    ``recording``, all in one loop: at every tick each factory's five controllers take their
+    step, the factories in turn (the first one first on even ticks, last on odd ones), so
+    machine load and cache state fall on all of them alike. Returns each factory's seconds
+    spent in ``step`` (ticks from ``skip_ticks`` on) and its outputs (the identity check).
+
+    ``between``: called before each tick, untimed — e.g. a simulator step, which leaves the
+    caches as a real run leaves them for the controllers (colder than back-to-back replay)."""
+    clock = [0]
+    runs = []
+    for make in makes:
+        robots, outs = _replay_robots(recording, clock)
+        rngs = robot_rngs(recording.seed, len(robots))
+        controllers = [make(r, g, dict(recording.options))
+                       for r, g in zip(robots, rngs, strict=True)]
+        runs.append((controllers, outs))
+    steps = [[c.step for c in controllers] for controllers, _ in runs]
+    order = list(range(len(steps)))
+    elapsed = [0.0] * len(steps)
     perf = time.perf_counter
-    if between is not None:
-        elapsed = 0.0
-        for k, now in enumerate(recording.times):
-            clock[0] = k
+    for k, now in enumerate(recording.times):
+        clock[0] = k
+        if between is not None:
             between()
+        for j in (order if k % 2 == 0 else order[::-1]):
             t0 = perf()
-            for step in steps:
+            for step in steps[j]:
                 step(now)
-            elapsed += perf() - t0
-    else:
-        t0 = perf()
-        for k, now in enumerate(recording.times):
-            clock[0] = k
-            for step in steps:
-                step(now)
-        elapsed = perf() - t0
-    result = (outs, [c.learner.q.tobytes() for c in controllers],
-              [c.learner.tried.tobytes() for c in controllers],
-              [[dataclasses.astuple(a) for a in c.arrivals] for c in controllers])
-    return elapsed, result
+            if k >= skip_ticks:
+                elapsed[j] += perf() - t0
+    results = [(outs, [c.learner.q.tobytes() for c in controllers],
+                [c.learner.tried.tobytes() for c in controllers],
+                [[dataclasses.astuple(a) for a in c.arrivals] for c in controllers])
+               for controllers, outs in runs]
+    return elapsed, results
 
 
 def load_transport(root: str | None) -> ModuleType:
@@ -273,9 +283,11 @@ def load_transport(root: str | None) -> ModuleType:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--condition", choices=(*CONDITIONS, "all"), default="all")
-    ap.add_argument("--ticks", type=int, default=3000, help="ticks recorded per condition")
+    ap.add_argument("--ticks", type=int, default=3000, help="ticks timed per condition")
+    ap.add_argument("--skip-ticks", type=int, default=0,
+                    help="ticks replayed untimed first (a later phase of learning)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--rounds", type=int, default=5, help="timed replays of each controller")
+    ap.add_argument("--rounds", type=int, default=3, help="replays (each times all controllers)")
     ap.add_argument("--old", help="root of another checkout to compare with")
     ap.add_argument("--sim-between", action="store_true",
                     help="step a simulated world before each replayed tick (untimed), so the "
@@ -298,36 +310,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     identical = True
     totals: dict[str, float] = {name: 0.0 for name, _ in kinds}
     for condition in conditions:
-        rec = record(condition, args.seed, args.ticks)
-        robot_ticks = len(rec.times) * len(rec.tapes)
+        rec = record(condition, args.seed, args.skip_ticks + args.ticks)
+        robot_ticks = args.ticks * len(rec.tapes)
         times: dict[str, list[float]] = {name: [] for name, _ in kinds}
         live = [tape.commands for tape in rec.tapes]
-        reference: Any = None
         for _ in range(args.rounds):
-            for name, module in kinds:
-                elapsed, result = replay(rec, module.make_transport, between)
-                times[name].append(elapsed)
-                if reference is None:
-                    reference = result
-                    if result[0] != live:
-                        identical = False
-                        print(f"  {condition}: the replay does not repeat the recorded run")
-                elif result != reference:
+            elapsed, results = replay(rec, [m.make_transport for _, m in kinds], between,
+                                      args.skip_ticks)
+            for (name, _), seconds, result in zip(kinds, elapsed, results, strict=True):
+                times[name].append(seconds)
+                if result[0] != live:
                     identical = False
-                    print(f"  {condition}: {name} replay differs from the first replay")
+                    print(f"  {condition}: the {name} replay does not repeat the recorded run")
+                elif result != results[0]:
+                    identical = False
+                    print(f"  {condition}: the {name} replay's Q-tables or arrivals differ")
         line = [f"{condition:9s} {robot_ticks} robot-ticks:"]
         for name, _ in kinds:
-            best, median = min(times[name]), statistics.median(times[name])
-            totals[name] += best
-            line.append(f"{name} best {best / robot_ticks * 1e6:6.1f} µs, "
-                        f"median {median / robot_ticks * 1e6:6.1f} µs")
+            total = sum(times[name])
+            totals[name] += total
+            line.append(f"{name} {total / args.rounds / robot_ticks * 1e6:6.1f} µs")
         if old is not None:
-            o, n = times["old"], times["new"]
-            line.append(f"old/new best {min(o) / min(n):.2f}×, "
-                        f"median {statistics.median(o) / statistics.median(n):.2f}×")
+            ratios = [o / n for o, n in zip(times["old"], times["new"], strict=True)]
+            line.append(f"old/new {sum(times['old']) / sum(times['new']):.2f}× "
+                        f"(rounds {min(ratios):.2f}–{max(ratios):.2f}×)")
         print("  ".join(line), flush=True)
     if old is not None:
-        print(f"all conditions, sum of best rounds: old/new {totals['old'] / totals['new']:.2f}×")
+        print(f"all conditions: old/new {totals['old'] / totals['new']:.2f}×")
     print("outputs identical in every replay" if identical else "OUTPUTS DIFFER")
     return 0 if identical else 1
 

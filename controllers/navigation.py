@@ -35,6 +35,7 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _SIXTY_DEG = math.radians(60.0)
 _F32 = np.dtype(np.float32)
+_cos, _sin, _atan2 = math.cos, math.sin, math.atan2
 
 
 def invert(p: Pose2d) -> Pose2d:
@@ -52,8 +53,10 @@ class PoseEstimator:
         self.beacons = dict(beacons)
         self.gain = gain
         self.yaw_gain = yaw_gain
-        self.min_fix_m = min_fix_m
-        self.sensor = sensor_pose or Pose2d()
+        self._min_fix_m = min_fix_m
+        self._min_sq = min_fix_m * min_fix_m
+        self._sensor = sensor = sensor_pose or Pose2d()
+        self._at_origin = sensor.x == 0.0 and sensor.y == 0.0 and sensor.yaw == 0.0
         self._initial = initial
         # The offset (x, y, yaw) as plain floats with its cos and sin (changes only on a fix);
         # None until the first odometry reading.
@@ -61,6 +64,16 @@ class PoseEstimator:
         self._xyyaw = (0.0, 0.0, 0.0)
         self._pose: Pose2d | None = None
         self.fixes = 0
+
+    @property
+    def min_fix_m(self) -> float:
+        """Beacons closer than this give no fix (their bearing is too sensitive)."""
+        return self._min_fix_m
+
+    @property
+    def sensor(self) -> Pose2d:
+        """Where the fiducial sensor sits on the robot (robot frame; fixed at construction)."""
+        return self._sensor
 
     @property
     def pose(self) -> Pose2d:
@@ -87,71 +100,61 @@ class PoseEstimator:
         x = ox + c * odx - s * ody
         y = oy + s * odx + c * ody
         yaw = oyaw + odyaw
-        if fiducial is not None and fiducial.items:
-            fixed = self._fix(x, y, yaw, fiducial)
-            if fixed is not None:
-                x, y, yaw = fixed
-                # new offset = estimate ∘ odometry⁻¹
-                dyaw = yaw - odyaw
-                c, s = math.cos(dyaw), math.sin(dyaw)
-                self._off = (x - (c * odx - s * ody), y - (s * odx + c * ody), dyaw, c, s)
-        # normalize_angle, inline (the same expression)
-        out = self._xyyaw = (x, y, (yaw + _PI) % _TWO_PI - _PI)
-        self._pose = None
-        return out
-
-    def _fix(self, x: float, y: float, yaw: float, fiducial: FiducialData
-             ) -> tuple[float, float, float] | None:
+        items = fiducial.items if fiducial is not None else ()
         fixed = False
-        sx0, sy0, syaw0 = self.sensor.x, self.sensor.y, self.sensor.yaw
-        # With the sensor at the robot's origin (the usual case) the sensor-offset terms are
-        # additions of ±0.0, which change nothing unless the other operand is itself zero; the
-        # short path below skips them (and a cos/sin pair that is then the same as another)
-        # while x, y, yaw and sx, sy are non-zero, and otherwise falls back to the full terms.
-        at_origin = sx0 == 0.0 and sy0 == 0.0 and syaw0 == 0.0
-        gain, yaw_gain = self.gain, self.yaw_gain
-        beacons, min_sq = self.beacons, self.min_fix_m * self.min_fix_m
-        cos, sin, atan2 = math.cos, math.sin, math.atan2
-        for item in fiducial.items:
-            where = beacons.get(item.id)
+        for item in items:
+            # A fix from every known beacon far enough away.
+            where = self.beacons.get(item.id)
             if where is None:
                 continue
             pose = item.pose
             px, py = pose.px, pose.py
-            if px * px + py * py < min_sq:
+            if px * px + py * py < self._min_sq:
                 continue
             wx, wy = where
             # Heading: the bearing we expect from the estimated position vs the one measured.
-            if at_origin and x != 0.0 and y != 0.0 and yaw != 0.0:
-                expected = atan2(wy - y, wx - x) - yaw
+            # With the sensor at the robot's origin (the usual case) its offset terms are
+            # additions of ±0.0, which change nothing unless the other operand is itself zero:
+            # the short forms below skip them (and a cos/sin pair that is then the same as
+            # another) while x, y, yaw and sx, sy are non-zero; otherwise the full terms.
+            if self._at_origin and x != 0.0 and y != 0.0 and yaw != 0.0:
+                expected = _atan2(wy - y, wx - x) - yaw
             else:
-                c, s = cos(yaw), sin(yaw)
+                sx0, sy0, syaw0 = self.sensor.x, self.sensor.y, self.sensor.yaw
+                c, s = _cos(yaw), _sin(yaw)
                 sx, sy = x + c * sx0 - s * sy0, y + s * sx0 + c * sy0
-                expected = atan2(wy - sy, wx - sx) - (yaw + syaw0)
-            err = expected - atan2(py, px)
-            yaw += yaw_gain * ((err + _PI) % _TWO_PI - _PI)    # normalize_angle(err)
+                expected = _atan2(wy - sy, wx - sx) - (yaw + syaw0)
+            err = expected - _atan2(py, px)
+            yaw += self.yaw_gain * ((err + _PI) % _TWO_PI - _PI)    # normalize_angle(err)
+            fixed = True
             # Position: where this range and bearing put the sensor, given the heading.
-            if at_origin and yaw != 0.0:
-                c, s = cos(yaw), sin(yaw)       # = cos, sin of yaw + syaw0
+            if self._at_origin and yaw != 0.0:
+                c, s = _cos(yaw), _sin(yaw)       # = cos, sin of yaw + syaw0
                 sx = wx - (c * px - s * py)
                 sy = wy - (s * px + c * py)
                 if sx != 0.0 and sy != 0.0:
-                    x += gain * (sx - x)
-                    y += gain * (sy - y)
-                    fixed = True
+                    x += self.gain * (sx - x)
+                    y += self.gain * (sy - y)
                     continue
+                sx0, sy0 = self.sensor.x, self.sensor.y
             else:
-                c, s = cos(yaw + syaw0), sin(yaw + syaw0)
+                sx0, sy0, syaw0 = self.sensor.x, self.sensor.y, self.sensor.yaw
+                c, s = _cos(yaw + syaw0), _sin(yaw + syaw0)
                 sx = wx - (c * px - s * py)
                 sy = wy - (s * px + c * py)
-                c, s = cos(yaw), sin(yaw)
-            x += gain * (sx - (c * sx0 - s * sy0) - x)
-            y += gain * (sy - (s * sx0 + c * sy0) - y)
-            fixed = True
-        if not fixed:
-            return None
-        self.fixes += 1
-        return x, y, yaw
+                c, s = _cos(yaw), _sin(yaw)
+            x += self.gain * (sx - (c * sx0 - s * sy0) - x)
+            y += self.gain * (sy - (s * sx0 + c * sy0) - y)
+        if fixed:
+            self.fixes += 1
+            # new offset = estimate ∘ odometry⁻¹
+            dyaw = yaw - odyaw
+            c, s = _cos(dyaw), _sin(dyaw)
+            self._off = (x - (c * odx - s * ody), y - (s * odx + c * ody), dyaw, c, s)
+        # normalize_angle, inline (the same expression)
+        out = self._xyyaw = (x, y, (yaw + _PI) % _TWO_PI - _PI)
+        self._pose = None
+        return out
 
 
 def _round_up_f32(limit: F64) -> npt.NDArray[np.float32]:
@@ -171,24 +174,33 @@ class _MaskedMinimum:
     first beam that gives it. A beam outside a row's set has limit −inf.
 
     Buffers are kept between scans, and the ranges stay float32 until the product, so a scan
-    costs three numpy calls and an argmin per call, not four allocating ones per row."""
+    costs three numpy calls for all rows and an argmin per row (on a 1-D row view, cheaper
+    than an axis reduction); one row is kept 1-D throughout."""
 
     def __init__(self, weight: F64, limit: F64) -> None:
+        if weight.shape[0] == 1:
+            weight, limit = weight[0], limit[0]
         self.weight = weight
         self.limit = limit
         self.limit32 = _round_up_f32(limit)
         self.mask = np.empty(weight.shape, dtype=bool)
         self.values: F64 = np.empty(weight.shape)
+        self.rows: list[F64] = [self.values] if self.values.ndim == 1 else list(self.values)
 
-    def __call__(self, r: npt.NDArray[np.floating[Any]]) -> list[int]:
-        """The first minimising beam of each row; the products are left in ``values``."""
+    def __call__(self, r: npt.NDArray[np.floating[Any]]) -> list[F64]:
+        """Each row's products (inf where a beam fails the test), for :func:`_first_min`."""
         values = self.values
         np.less(r, self.limit32 if r.dtype == _F32 else self.limit, out=self.mask)
         values.fill(_INF)
         # where a beam fails the test its value stays inf, as np.where(test, r·w, inf)
         np.multiply(r, self.weight, out=values, where=self.mask)
-        result: list[int] = values.argmin(axis=1).tolist()
-        return result
+        return self.rows
+
+
+def _first_min(row: F64) -> tuple[float, int]:
+    """The minimum of a row and the first beam that has it."""
+    k = int(row.argmin())
+    return row.item(k), k
 
 
 class LaserView:
@@ -266,8 +278,8 @@ class LaserView:
     def _compute_front(self) -> None:
         found = self._front_min
         assert found is not None
-        (k,) = found(self.ranges)
-        self._set_front(found.values.item(0, k), k)
+        (row,) = found(self.ranges)
+        self._set_front(*_first_min(row))
 
     def _set_front(self, front: float, k: int) -> None:
         # A beam inside the corridor has a finite forward distance, so an infinite minimum
@@ -312,12 +324,12 @@ class LaserView:
         alone, with_front = cached
         if self._front_pending:
             # The front is still to be computed for this scan: both in one pass.
-            k_front, k = with_front(self.ranges)
-            self._set_front(with_front.values.item(0, k_front), k_front)
-            d = with_front.values.item(1, k)
+            front_row, row = with_front(self.ranges)
+            self._set_front(*_first_min(front_row))
         else:
-            (k,) = alone(self.ranges)
-            d = alone.values.item(0, k)
+            (row,) = alone(self.ranges)
+        # the minimum (no NaN among the products: argmin's value is min's)
+        d = row.item(int(row.argmin()))
         # not NaN: a NaN range fails the test
         return d if d < _INF else self.max_range
 

@@ -48,45 +48,45 @@ def target_visible(fiducial: FiducialData | None, target_id: int) -> bool:
 def robot_bits(blobs: BlobfinderData | None, min_area: int = 4,
                same_robot_ratio: float = 0.7, same_robot_range_m: float = 0.3) -> int:
     """RED | GREEN | YELLOW bits of the closest visible robot's markings (0: none visible)."""
-    if blobs is None:
+    if blobs is None or not blobs.blobs:
         return 0
-    # Plain loops, one pass to filter (this runs every tick for every robot).
+    # Plain loops (this runs every tick for every robot): one pass filters the markings and
+    # finds the nearest by range (the *first* minimum, as min() does) while every one so far
+    # has a range (> 0; NaN has none).
     color_bits = _COLOR_BITS
     marks = []
-    ranged = True               # every mark has a range (> 0; NaN is not)
+    ranged = True
+    nearest: Blob | None = None
+    near_range = 0.0
     for b in blobs.blobs:
         if b.color in color_bits and b.area >= min_area:
             marks.append(b)
-            if not b.range > 0.0:
-                ranged = False
-    if not marks:
-        return 0
-    return _closest_robot_bits(marks, same_robot_ratio, same_robot_range_m, ranged)
-
-
-def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float,
-                        ranged: bool | None = None) -> int:
-    # Each loop picks the *first* extreme, as min/max do. _adjacent is written out inline:
-    # the gap max(b.left - right, left - b.right, 0) is at most limit (>= 1) iff both
-    # differences are (integer pixels).
-    if ranged is None:
-        ranged = all(b.range > 0.0 for b in marks)
-    color_bits = _COLOR_BITS
+            if ranged:
+                r = b.range
+                if not r > 0.0:
+                    ranged = False
+                elif nearest is None or r < near_range:
+                    nearest, near_range = b, r
+    if nearest is None:
+        return 0 if not marks else _closest_by_height(marks, same_robot_ratio)
+    if not ranged:
+        return _closest_by_height(marks, same_robot_ratio)
+    # Its blobs: within the range tolerance and adjacent (_adjacent written out: the gap
+    # max(b.left - right, left - b.right, 0) is at most limit >= 1 iff both differences are).
+    reach = near_range + same_robot_range_m
+    left, right = nearest.left, nearest.right
+    h = nearest.bottom - nearest.top + 1
+    limit = h if h > 1 else 1
     bits = 0
-    if ranged:
-        nearest = marks[0]
-        near_range = nearest.range
-        for b in marks:
-            if b.range < near_range:
-                nearest, near_range = b, b.range
-        reach = near_range + range_tol
-        left, right = nearest.left, nearest.right
-        h = nearest.bottom - nearest.top + 1
-        limit = h if h > 1 else 1
-        for b in marks:
-            if b.range <= reach and b.left - right <= limit and left - b.right <= limit:
-                bits |= color_bits[b.color]
-        return bits
+    for b in marks:
+        if b.range <= reach and b.left - right <= limit and left - b.right <= limit:
+            bits |= color_bits[b.color]
+    return bits
+
+
+def _closest_by_height(marks: list[Blob], ratio: float) -> int:
+    # No ranges (ACTS): the tallest blob (then the largest) is the nearest robot's, and its
+    # blobs are those nearly as tall and adjacent. Each loop picks the *first* extreme.
     heights = [b.height for b in marks]
     best = 0
     for i in range(1, len(marks)):
@@ -94,9 +94,10 @@ def _closest_robot_bits(marks: list[Blob], ratio: float, range_tol: float,
             best = i
     nearest = marks[best]
     floor = ratio * heights[best]
+    bits = 0
     for b, h in zip(marks, heights, strict=True):
         if h >= floor and _adjacent(b, nearest):
-            bits |= color_bits[b.color]
+            bits |= _COLOR_BITS[b.color]
     return bits
 
 

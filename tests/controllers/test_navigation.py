@@ -214,3 +214,57 @@ def test_free_bearing_is_the_nearest_beam_whose_window_minimum_is_clear() -> Non
             for clear_m in (0.9, float(np.float32(0.1)), -0.5, -20.0):
                 assert v.free_bearing(wanted, clear_m) == _plain_free_bearing(v, r, wanted,
                                                                               clear_m)
+
+
+def _reference_estimates(beacons: dict[int, tuple[float, float]], sensor: Pose2d,
+                         samples: list[tuple[Pose2d, FiducialData]]) -> list[tuple]:
+    """The estimator's definition with every sensor-offset term written out (module doc)."""
+    gain, yaw_gain, min_sq = 0.3, 0.1, 0.6 * 0.6
+    off: Pose2d | None = None
+    out = []
+    for odom, fid in samples:
+        if off is None:
+            off = odom.compose(invert(odom))
+        est = off.compose(odom)
+        x, y, yaw = est.x, est.y, off.yaw + odom.yaw
+        fixed = False
+        for item in fid.items:
+            px, py = item.pose.px, item.pose.py
+            if item.id not in beacons or px * px + py * py < min_sq:
+                continue
+            wx, wy = beacons[item.id]
+            c, s = math.cos(yaw), math.sin(yaw)
+            sx, sy = x + c * sensor.x - s * sensor.y, y + s * sensor.x + c * sensor.y
+            err = math.atan2(wy - sy, wx - sx) - (yaw + sensor.yaw) - math.atan2(py, px)
+            yaw += yaw_gain * ((err + math.pi) % (2.0 * math.pi) - math.pi)
+            c, s = math.cos(yaw + sensor.yaw), math.sin(yaw + sensor.yaw)
+            sx, sy = wx - (c * px - s * py), wy - (s * px + c * py)
+            c, s = math.cos(yaw), math.sin(yaw)
+            x += gain * (sx - (c * sensor.x - s * sensor.y) - x)
+            y += gain * (sy - (s * sensor.x + c * sensor.y) - y)
+            fixed = True
+        if fixed:
+            dyaw = yaw - odom.yaw
+            c, s = math.cos(dyaw), math.sin(dyaw)
+            off = Pose2d(x - (c * odom.x - s * odom.y), y - (s * odom.x + c * odom.y), dyaw)
+        out.append((x, y, (yaw + math.pi) % (2.0 * math.pi) - math.pi))
+    return out
+
+
+@pytest.mark.parametrize("sensor", [Pose2d(), Pose2d(0.1, -0.05, 0.02)])
+def test_the_estimate_is_the_written_out_definition_bit_for_bit(sensor: Pose2d) -> None:
+    rng = np.random.default_rng(6)
+    beacons = {1: (-3.0, 0.0), 2: (3.0, 0.0)}
+    samples = []
+    for k in range(300):
+        odom = Pose2d(*rng.uniform(-2.0, 2.0, 2), float(rng.uniform(-3.0, 3.0)))
+        if k in (0, 7):
+            odom = Pose2d(0.0, 0.0, 0.0)                 # exact zeros take the full terms
+        items = tuple(FiducialItem.from_polar(int(i), float(rng.uniform(0.3, 6.0)),
+                                              float(rng.uniform(-1.0, 1.0)))
+                      for i in rng.integers(0, 4, int(rng.integers(0, 3))))
+        samples.append((odom, FiducialData(0.0, items)))
+    est = PoseEstimator(beacons, gain=0.3, yaw_gain=0.1, min_fix_m=0.6, sensor_pose=sensor)
+    got = [est.estimate(odom, fid) for odom, fid in samples]
+    assert got == _reference_estimates(beacons, sensor, samples)
+    assert est.fixes > 100

@@ -84,3 +84,13 @@ def test_random_bit_is_reproducible_for_a_seed() -> None:
     a = state.RandomBit(np.random.default_rng(9))
     b = state.RandomBit(np.random.default_rng(9))
     assert [a.update(t) for t in range(300)] == [b.update(t) for t in range(300)]
+
+
+def test_one_marking_without_a_range_means_closest_by_height_for_all() -> None:
+    # By range the green robot (1 m) would be closest; with the red blob's range missing,
+    # the tallest blobs decide: the red robot's.
+    sample = blobs(blob(GREEN, 60, 65, 10, 1.0), blob(RED, 10, 19, 20, 0.0),
+                   blob(YELLOW, 20, 25, 19, 2.0))
+    assert state.robot_bits(sample) == state.RED | state.YELLOW
+    nan_range = blobs(blob(GREEN, 60, 65, 10, 1.0), blob(RED, 10, 19, 20, float("nan")))
+    assert state.robot_bits(nan_range) == state.RED
