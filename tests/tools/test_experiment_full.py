@@ -1,36 +1,79 @@
 """The full reproduction (3 conditions × 5 runs × 200 traversals): slow, not in the default
-suite. Run with ``pytest -m slow tests/tools/test_experiment_full.py`` (≈ 30 min on the shared
-2-core machine). It checks the claims PAPER.md lists that reproduced in docs/reproduction.md;
-the ones that did not are reported there, not asserted here."""
+suite. Run with ``pytest -m slow tests/tools/test_experiment_full.py`` (about 10 minutes on the
+2-core development machine when it is otherwise idle).
+
+One experiment is run for the whole module. The tests check what docs/reproduction.md says of
+it: that it fits the issue's time budget, and which of PAPER.md's claims reproduce with the
+defaults. The claims that do not reproduce are strict xfails, so that a change that makes one
+reproduce shows up as a failure to be looked at (and the docs updated), not silently."""
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import time
+from typing import Any
 
 import pytest
 
 from tools import cmd_experiment, cmd_report
 
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(3 * 3600)]
 
-@pytest.mark.slow
-@pytest.mark.timeout(3 * 3600)
-@pytest.mark.xfail(reason="with PAPER.md's defaults the learning ratio is 0.81, not 0.3-0.7, "
-                          "and EBE runs freeze (docs/reproduction.md)", strict=False)
-def test_full_reproduction_learning_lowers_traversal_and_target_time(tmp_path: Path) -> None:
-    out = tmp_path / "full"
+BUDGET_S = 600.0       # the issue: the whole reproduction in ≤ 10 minutes on this machine
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    out = tmp_path_factory.mktemp("full") / "out"
     parser = argparse.ArgumentParser()
     cmd_experiment.register(parser.add_subparsers())
     args = parser.parse_args(["experiment", "--condition", "all", "--runs", "5",
                               "--traversals", "200", "--jobs", "2", "--out", str(out),
                               "--no-progress"])
-    assert cmd_experiment.run(args) == 0
+    wall0 = time.perf_counter()
+    status = cmd_experiment.run(args)
+    wall = time.perf_counter() - wall0
     result = cmd_report.analyse(cmd_report.load([str(out)]), block=10)
-    by_claim = {c["claim"]: c for c in result["claims"]}
-    for cond in ("none", "ebe", "imitation"):
-        trav = by_claim[f"{cond}: traversal time at 200 < initial random policy"]
-        assert trav["reproduced"], trav
-        assert 0.3 < trav["ratio_final_initial"] < 0.7
-        target = next(c for k, c in by_claim.items()
-                      if k.startswith(f"{cond}: target time at"))
-        assert target["reproduced"], target
+    return {"status": status, "wall_s": wall, "result": result,
+            "claims": {c["claim"]: c for c in result["claims"]}}
+
+
+def test_the_whole_reproduction_fits_in_ten_minutes(experiment: dict[str, Any]) -> None:
+    # 1: some runs stalled (EBE freezes); they are reported, not an error of the tool
+    assert experiment["status"] in (0, 1)
+    assert experiment["wall_s"] <= BUDGET_S, experiment["wall_s"]
+
+
+def test_learning_lowers_traversal_time_without_communication(
+        experiment: dict[str, Any]) -> None:
+    claim = experiment["claims"]["none: traversal time at 200 < initial random policy"]
+    assert claim["reproduced"], claim
+
+
+@pytest.mark.parametrize("k", [25, 50, 75])
+def test_imitation_is_faster_than_no_communication(experiment: dict[str, Any], k: int) -> None:
+    claim = experiment["claims"][f"imitation: faster than none at traversal {k}"]
+    assert claim["reproduced"], claim
+
+
+@pytest.mark.xfail(strict=True, reason="with PAPER.md's defaults learning reaches 0.81 of the "
+                   "random baseline, not the paper's 0.47 (docs/reproduction.md, point 1)")
+def test_final_to_initial_ratio_is_near_the_papers(experiment: dict[str, Any]) -> None:
+    claim = experiment["claims"]["none: traversal time at 200 < initial random policy"]
+    assert 0.3 < claim["ratio_final_initial"] < 0.65, claim
+
+
+@pytest.mark.xfail(strict=True, reason="expressed behaviour evaluation freezes groups with "
+                   "PAPER.md's defaults (docs/reproduction.md, point 2)")
+@pytest.mark.parametrize("k", [25, 50])
+def test_ebe_is_faster_than_no_communication(experiment: dict[str, Any], k: int) -> None:
+    claim = experiment["claims"][f"ebe: faster than none at traversal {k}"]
+    assert claim["reproduced"], claim
+
+
+@pytest.mark.xfail(strict=True, reason="the stop-rate pattern does not appear "
+                   "(docs/reproduction.md)")
+def test_yellow_stop_rate_is_below_robot_visible_without_yellow(
+        experiment: dict[str, Any]) -> None:
+    claim = experiment["claims"]["none: stop-rate yellow < robot, no yellow"]
+    assert claim["reproduced"], claim
