@@ -168,6 +168,28 @@ def _round_up_f32(limit: F64) -> npt.NDArray[np.float32]:
     return out
 
 
+def _reach_bounds(weight: F64, distance: float) -> npt.NDArray[np.float32]:
+    """Per beam, the smallest float32 ``t`` whose product with the beam's weight (> 0) is
+    at least ``distance`` (> 0), as numpy computes it (float64 product): a float32 range
+    ``r`` has ``r * weight < distance`` iff ``r < t``, the product being monotone in ``r``.
+    Beams with weight <= 0 get +inf (every range passes; callers bound them otherwise)."""
+    out = np.full(weight.size, np.inf, dtype=np.float32)
+    up, down = np.float32(np.inf), np.float32(-np.inf)
+    for i, w in enumerate(weight.tolist()):
+        if not w > 0.0:
+            continue
+        with np.errstate(over="ignore"):
+            t = np.float32(distance / w)
+        if float(t) * w >= distance:
+            while float(below := np.nextafter(t, down)) * w >= distance:
+                t = below
+        else:
+            while not float(t) * w >= distance:
+                t = np.nextafter(t, up)
+        out[i] = t
+    return out
+
+
 class _MaskedMinimum:
     """For each row ``j`` of per-beam ``weight`` and ``limit`` arrays: the minimum over the
     beams with ``r[i] < limit[j, i]`` of ``r[i] * weight[j, i]`` (inf: no such beam), and the
@@ -231,6 +253,9 @@ class LaserView:
                                               npt.NDArray[np.bool_]] | None] = {}
         self.ranges: npt.NDArray[np.floating[Any]] = np.zeros(0)
         self.max_range = max_range
+        # clear_ahead's per-distance float32 bound (corridor and product tests in one) and mask
+        self._clear_cache: dict[float, npt.NDArray[np.float32]] = {}
+        self._clear_mask = np.zeros(0, dtype=bool)
         self._front_pending = False
         self._front_m = max_range
         self._front_side = 0.0
@@ -252,6 +277,8 @@ class LaserView:
         self._geometry = (scan.ranges.size, scan.min_angle, scan.resolution)
         self._side_cache = {}
         self._window_cache = {}
+        self._clear_cache = {}
+        self._clear_mask = np.zeros(b.size, dtype=bool)
 
     def update(self, scan: LaserData) -> None:
         if (scan.ranges.size, scan.min_angle, scan.resolution) != self._geometry:
@@ -274,6 +301,29 @@ class LaserView:
         if self._front_pending:
             self._compute_front()
         return self._front_side
+
+    def clear_ahead(self, distance_m: float) -> bool:
+        """``front_m >= distance_m``, without computing ``front_m`` when the way is clear.
+
+        A corridor beam is nearer than ``distance_m`` iff its float32 range is below both
+        its corridor bound and the bound where its forward distance reaches ``distance_m``
+        (:func:`_reach_bounds`): one comparison, then ``any``."""
+        if not self._front_pending:
+            return self._front_m >= distance_m
+        r = self.ranges
+        # Exactly the test only for float32 ranges and a distance the max range reaches
+        # (front_m is the max range when no beam is in the corridor).
+        if r.dtype is not _F32 or not 0.0 < distance_m <= self.max_range:
+            return self.front_m >= distance_m
+        bound = self._clear_cache.get(distance_m)
+        if bound is None:
+            found = self._front_min
+            assert found is not None
+            weight = self._front_row[0]
+            bound = np.minimum(found.limit32, _reach_bounds(weight, distance_m))
+            bound[~(weight > 0.0)] = -np.inf           # beams outside the corridor's set
+            self._clear_cache[distance_m] = bound
+        return not np.less(r, bound, out=self._clear_mask).any()
 
     def _compute_front(self) -> None:
         found = self._front_min
@@ -468,8 +518,7 @@ class Mover:
         return 1.0 if dx * oy - dy * ox > 0.0 else -1.0
 
     def _steer(self, bearing: float, laser: LaserView) -> tuple[float, float]:
-        front = laser.front_m
-        if front >= self.slow_m:
+        if laser.clear_ahead(self.slow_m):              # front_m >= slow_m
             self._escape = 0.0
             # _clip and max(0.0, cos) written out: the same comparisons, the same values
             turn = self.turn
@@ -477,6 +526,7 @@ class Mover:
             va = va if va > -turn else -turn
             c = math.cos(bearing)
             return self.speed * (c if c > 0.0 else 0.0) ** 2, (va if va < turn else turn)
+        front = laser.front_m
         if front > self.stop_m and self._escape == 0.0:
             free = laser.free_bearing(bearing, self.slow_m)
             if free is not None:

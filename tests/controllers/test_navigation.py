@@ -268,3 +268,30 @@ def test_the_estimate_is_the_written_out_definition_bit_for_bit(sensor: Pose2d) 
     got = [est.estimate(odom, fid) for odom, fid in samples]
     assert got == _reference_estimates(beacons, sensor, samples)
     assert est.fixes > 100
+
+
+def test_clear_ahead_is_front_m_at_least_the_distance_even_at_the_rounding_edge() -> None:
+    from controllers.navigation import _reach_bounds
+
+    rng = np.random.default_rng(7)
+    base = view(np.full(181, 8.0))
+    weight = base._front_row[0]
+    outcomes = []
+    for k in range(200):
+        distance = float(rng.choice([0.9, 0.35, float(rng.uniform(0.05, 7.9))]))
+        r = rng.uniform(0.1, 8.0, 181).astype(np.float32)
+        if k % 2:
+            # a clear way but for ranges right at and just below the float32 where r·cos
+            # reaches the distance
+            r[:] = 8.0
+            edge = _reach_bounds(weight, distance)
+            pick = rng.integers(84, 97, 3)                 # within ±6°: in the corridor
+            r[pick] = np.where(rng.random(3) < 0.5, edge[pick],
+                               np.nextafter(edge[pick], np.float32(-np.inf)))
+        if k % 7 == 0:
+            r[rng.integers(0, 181, 3)] = np.nan
+        quick, exact = view(r), view(r)
+        outcomes.append(quick.clear_ahead(distance))
+        assert outcomes[-1] == (exact.front_m >= distance)
+        assert quick.front_m == exact.front_m            # still exact when asked afterwards
+    assert any(outcomes) and not all(outcomes)
