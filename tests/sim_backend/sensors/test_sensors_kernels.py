@@ -169,7 +169,8 @@ from sim_backend.sensors import (BlobfinderSpec, FiducialSpec, LaserSpec, blobfi
                                  build_scene, cast_rays, fiducial_scans, laser_scans,
                                  polyline_segments, static_geometry)
 warm_up()
-kernels = ("fan", "rays", "fiducial", "build_grid", "blob_runs", "boxes", "laser_readings")
+kernels = ("fan", "rays", "fiducial", "build_grid", "blob_runs", "boxes", "laser_readings",
+           "robot_boxes", "laser_tick", "blob_tick", "fiducial_tick")
 before = {k: len(getattr(_compiled, k).signatures) for k in kernels}
 walls = polyline_segments([[-5, -4], [5, -4], [5, 4], [-5, 4]], closed=True)
 beacons = np.array([[1.0, 1.0], [-2.0, 0.5]])
@@ -185,6 +186,11 @@ for grid_from in (10**9, 1):
     blobfinder_scans(scene, poses, BlobfinderSpec(), exclude)
     fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, np.array([1, 2]))
     cast_rays(scene, poses[:, :2], np.zeros((3, 2)), 5.0, exclude)
+from sim_backend.bench import generated_world
+from sim_backend.world import SimBackend
+for world in (SimBackend.from_file(None, seed=1), SimBackend.from_config(generated_world(70))):
+    world.step()  # the world's own per-tick path, also with a grid (70 robots)
+    world.step()
 after = {k: len(getattr(_compiled, k).signatures) for k in kernels}
 assert after == before, (before, after)
 """
