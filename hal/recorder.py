@@ -448,7 +448,7 @@ class Recorder:
         self.now = t
         self.now_ns = ns
         self.ticks += 1
-        batch.append((OP_TICK_FRAME, t, position, len(data)))
+        batch.append((OP_TICK_FRAME, float(t), position, len(data)))  # no numpy scalar
         if (len(batch) >= 4096 or _monotonic() - self._last_send >= SEND_INTERVAL_S
                 or self._pending_signal is not None):
             self.drain()
@@ -581,7 +581,7 @@ class Recorder:
             if self._closed:
                 raise LogError(f"log {str(self.path)!r} is closed")
             batch = self._batch
-            batch.append((OP_TICK, t))
+            batch.append((OP_TICK, float(t)))   # never a numpy scalar (marshal)
             # One hand-over per SEND_INTERVAL_S of wall time (or 4096 operations): a pipe
             # write costs ~10 µs of system time whatever its size, so a fast simulation
             # sends many ticks at once; a slow one still every tick or so. Between ticks

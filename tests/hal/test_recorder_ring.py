@@ -230,3 +230,17 @@ def test_every_frame_is_written_with_a_full_ring_a_small_one_or_none(
                 if i == 1 and interface == "laser"]
     assert _laser_payloads(tmp_path / "log.mcap", 1) == expected
     assert (len(waits) > 0) == (ring_frames > 1)
+
+
+def test_tick_times_given_as_numpy_scalars_are_logged_as_numbers(tmp_path: Path) -> None:
+    """marshal would hand a numpy float over as its raw bytes, without complaint."""
+    rec = Recorder(tmp_path / "log.mcap", {}, foxglove=False)
+    rec.frame_layout(LAYOUT, [{}, {}])
+    try:
+        rec.tick(np.float64(0.25))
+        rec.tick_frame(np.float64(0.5), _frame(0.5, 5, compact=True))
+    finally:
+        rec.close()
+    with open(tmp_path / "log.mcap", "rb") as f:
+        ticks = [m.data for _, _, m in make_reader(f).iter_messages(topics=[ls.TICK_TOPIC])]
+    assert ticks == [b'{"t":0.25}', b'{"t":0.5}']
