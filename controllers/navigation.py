@@ -36,6 +36,7 @@ _TWO_PI = 2.0 * math.pi
 _SIXTY_DEG = math.radians(60.0)
 _F32 = np.dtype(np.float32)
 _cos, _sin, _atan2 = math.cos, math.sin, math.atan2
+_count_nonzero = np.count_nonzero     # cheaper than ndarray.any() (a Python-level wrapper)
 
 
 def invert(p: Pose2d) -> Pose2d:
@@ -323,7 +324,7 @@ class LaserView:
             bound = np.minimum(found.limit32, _reach_bounds(weight, distance_m))
             bound[~(weight > 0.0)] = -np.inf           # beams outside the corridor's set
             self._clear_cache[distance_m] = bound
-        return not np.less(r, bound, out=self._clear_mask).any()
+        return not _count_nonzero(np.less(r, bound, out=self._clear_mask))
 
     def _compute_front(self) -> None:
         found = self._front_min
@@ -431,7 +432,7 @@ class LaserView:
             clear = np.greater(r, np.float64(clear_m))
             np.cumsum(clear, out=counts[1:])
             np.equal(counts[w:] - counts[:counts.size - w], w, out=ok[pad:r.size - pad])
-        if not ok.any():
+        if not _count_nonzero(ok):
             return None
         candidates = self._bearings[ok]
         return float(candidates[np.argmin(np.abs(candidates - wanted))])

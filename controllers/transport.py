@@ -164,15 +164,21 @@ class Transport:
             self._started = True
             self.target = self._first_target(self.estimator.pose)
         self.tick += 1
-        if self.comms is not None:
+        comms = self.comms
+        if comms is not None:
             self._receive()
         items = fid.items if fid is not None else ()
         beacon = self._ends[self.target]
         seen = _find(items, beacon.id)
         new_traversal = False
-        # Arrival: by the fiducial range when the target is identified, else by the estimate.
-        if (seen.range if seen is not None else math.hypot(beacon.x - x, beacon.y - y)
-                ) <= self._radius:
+        # Arrival: by the fiducial range (item.range) when the target is identified this
+        # tick, else by the estimate.
+        if seen is not None:
+            at = seen.pose
+            distance = math.hypot(at.px, at.py)
+        else:
+            distance = math.hypot(beacon.x - x, beacon.y - y)
+        if distance <= self._radius:
             self._arrive(now)
             beacon = self._ends[self.target]
             seen = _find(items, beacon.id)
@@ -205,7 +211,7 @@ class Transport:
         else:
             vx, va = 0.0, 0.0               # stop (Mover.stop); stopping needs no laser
         self.position.set_cmd_vel(vx, va)
-        if self.comms is not None:
+        if comms is not None:
             self._send(now, decided)
 
     # -- the task -----------------------------------------------------------------------
