@@ -422,8 +422,9 @@ class Recorder:
             batch.append((OP_FRAME, seen, position, len(data)))
 
     def tick_frame(self, t: float, frame: tuple[Any, ...] | None) -> None:
-        """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None), in one operation
-        for the writer process: what a recorded simulator does after every step."""
+        """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None; the writer process
+        only, like :meth:`frame`), in one operation for the writer process: what a recorded
+        simulator does after every step."""
         batch = self._batch
         proc = self._proc
         if frame is None or batch is None or proc is None or proc.ring is None:
