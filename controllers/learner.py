@@ -36,6 +36,8 @@ STOP, WALL_FOLLOW, DIRECT = 0, 1, 2
 N_STATES = 32
 N_ACTIONS = len(ACTIONS)
 
+_max_reduce = np.maximum.reduce
+
 
 def softmax(values: Sequence[float] | npt.NDArray[np.float64], tau: float) -> list[float]:
     """Boltzmann probabilities of ``values`` at temperature ``tau`` (> 0), computed stably.
@@ -156,8 +158,10 @@ class QLambda:
 def _td_step(q: npt.NDArray[np.float64], trace: npt.NDArray[np.float64], s: int, a: int,
              r: float, s_next: int | None, alpha: float, gamma: float, lam: float,
              terminal_bootstrap: float) -> float:
-    bootstrap = terminal_bootstrap if s_next is None else gamma * float(q[s_next].max())
-    delta = r + bootstrap - float(q[s, a])
+    # np.maximum.reduce is what ndarray.max calls, without its Python-level wrapper.
+    bootstrap = (terminal_bootstrap if s_next is None
+                 else gamma * float(_max_reduce(q[s_next])))
+    delta = r + bootstrap - q.item(s, a)
     trace[s, a] += 1.0
     q += (alpha * delta) * trace
     trace *= gamma * lam

@@ -174,20 +174,24 @@ def _reach_bounds(weight: F64, distance: float) -> npt.NDArray[np.float32]:
     at least ``distance`` (> 0), as numpy computes it (float64 product): a float32 range
     ``r`` has ``r * weight < distance`` iff ``r < t``, the product being monotone in ``r``.
     Beams with weight <= 0 get +inf (every range passes; callers bound them otherwise)."""
-    out = np.full(weight.size, np.inf, dtype=np.float32)
-    up, down = np.float32(np.inf), np.float32(-np.inf)
-    for i, w in enumerate(weight.tolist()):
-        if not w > 0.0:
-            continue
-        with np.errstate(over="ignore"):
-            t = np.float32(distance / w)
-        if float(t) * w >= distance:
-            while float(below := np.nextafter(t, down)) * w >= distance:
-                t = below
-        else:
-            while not float(t) * w >= distance:
-                t = np.nextafter(t, up)
-        out[i] = t
+    positive = weight > 0.0
+    w = np.where(positive, weight, 1.0)
+    with np.errstate(over="ignore", divide="ignore"):
+        t = (distance / w).astype(np.float32)          # within a few float32 steps
+    down, up = np.float32(-np.inf), np.float32(np.inf)
+    # Step down while the float32 below still reaches the distance, then up until t does.
+    for _ in range(1000):
+        below = np.nextafter(t, down)
+        step = below.astype(np.float64) * w >= distance
+        if not step.any():
+            break
+        t = np.where(step, below, t)
+    for _ in range(1000):
+        short = ~(t.astype(np.float64) * w >= distance)
+        if not short.any():
+            break
+        t = np.where(short, np.nextafter(t, up), t)
+    out: npt.NDArray[np.float32] = np.where(positive, t, up)
     return out
 
 
@@ -430,7 +434,7 @@ class LaserView:
             # clear beams in each window (a running sum), compared in float64 as the minimum
             # was. ok's first and last pad entries stay False (windows past the ends).
             clear = np.greater(r, np.float64(clear_m))
-            np.cumsum(clear, out=counts[1:])
+            clear.cumsum(out=counts[1:])
             np.equal(counts[w:] - counts[:counts.size - w], w, out=ok[pad:r.size - pad])
         if not _count_nonzero(ok):
             return None

@@ -295,3 +295,18 @@ def test_clear_ahead_is_front_m_at_least_the_distance_even_at_the_rounding_edge(
         assert outcomes[-1] == (exact.front_m >= distance)
         assert quick.front_m == exact.front_m            # still exact when asked afterwards
     assert any(outcomes) and not all(outcomes)
+
+
+def test_reach_bounds_are_the_smallest_float32_ranges_whose_product_reaches() -> None:
+    from controllers.navigation import _reach_bounds
+
+    rng = np.random.default_rng(8)
+    weight = np.concatenate([rng.uniform(1e-9, 1.0, 500), [1.0, 0.5, 0.0, -0.3]])
+    for distance in (0.9, 0.35, 1e-3, 7.5):
+        t = _reach_bounds(weight, distance)
+        for w, b in zip(weight.tolist(), t.tolist(), strict=True):
+            if w <= 0.0:
+                assert b == np.inf
+                continue
+            below = float(np.nextafter(np.float32(b), np.float32(-np.inf)))
+            assert b * w >= distance > below * w
