@@ -356,8 +356,9 @@ class WriterProcess:
         done = self.ring.progress()[1]
         while unfinished and unfinished[0][0] <= done:
             unfinished.popleft()
-        if unfinished and time.monotonic() - unfinished[0][1] > MAX_LAG_S:
-            number = unfinished[0][0]
+        late = time.monotonic() - MAX_LAG_S
+        if unfinished and unfinished[0][1] < late:     # wait for every batch sent before
+            number = max(n for n, sent in unfinished if sent < late)
             self._wait(lambda: self.ring is not None and self.ring.progress()[1] >= number)
 
     def _wait(self, ready: Any) -> None:

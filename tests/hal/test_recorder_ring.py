@@ -244,3 +244,32 @@ def test_tick_times_given_as_numpy_scalars_are_logged_as_numbers(tmp_path: Path)
     with open(tmp_path / "log.mcap", "rb") as f:
         ticks = [m.data for _, _, m in make_reader(f).iter_messages(topics=[ls.TICK_TOPIC])]
     assert ticks == [b'{"t":0.25}', b'{"t":0.5}']
+
+
+def test_the_recording_waits_for_a_writer_more_than_max_lag_behind(tmp_path: Path) -> None:
+    """A writer that stops (here: SIGSTOP for 0.6 s) holds the recording back once what it
+    has not read is MAX_LAG_S old, so a crash of both cannot lose more; nothing is lost."""
+    import signal
+    import threading
+
+    import hal.logwriter
+    rec = Recorder(tmp_path / "log.mcap", {}, foxglove=False)
+    assert rec._proc is not None
+    os.kill(rec._proc.pid, signal.SIGSTOP)
+    resume = threading.Timer(0.6, os.kill, (rec._proc.pid, signal.SIGCONT))
+    resume.start()
+    ticks, longest, last = 0, 0.0, time.monotonic()
+    try:
+        while ticks < 150:
+            rec.tick(0.01 * ticks)
+            ticks += 1
+            now = time.monotonic()
+            longest, last = max(longest, now - last), now
+            time.sleep(0.005)
+    finally:
+        resume.join()
+        rec.close()
+    assert max(0.1, 0.6 - hal.logwriter.MAX_LAG_S - 0.15) < longest < 0.6
+    with open(tmp_path / "log.mcap", "rb") as f:
+        logged = sum(1 for _ in make_reader(f).iter_messages(topics=[ls.TICK_TOPIC]))
+    assert logged == ticks
