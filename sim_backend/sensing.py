@@ -116,8 +116,10 @@ class Sensing:
         self._k = 0
         self.scan_id = 0
         self._buffers: _CompiledBuffers | None = None
-        #: Last tick's fiducial items by (robot, id, x, y), for reuse (compiled path).
-        self._items: dict[tuple[int, int, float, float], FiducialItem] = {}
+        #: Last tick's blobs and fiducial items per robot (compiled path: kept for robots
+        #: whose readings did not change).
+        self._blob_tuples: list[tuple[Blob, ...]] = [()] * self.n
+        self._item_tuples: list[tuple[FiducialItem, ...]] = [()] * self.n
 
     def _laser_noise(self) -> npt.NDArray[np.float32]:
         if self._k >= self._noise.shape[0]:
@@ -200,54 +202,34 @@ class Sensing:
         _compiled.laser_tick(*laser_head, poses, *buf.laser_rest, ranges, intensity)
         self._finish_laser(ranges, intensity, frame)
         t2 = perf()
-        k = _compiled.blob_tick(*blob_head, poses, *buf.blob_rest)
-        # Kernels list results robot by robot: group them as they come, and leave the robots
-        # that see nothing with the shared empty tuple.
-        blobs: list[tuple[Blob, ...]] = [()] * n
-        if k:
+        _, changed = _compiled.blob_tick(*blob_head, poses, *buf.blob_rest)
+        # Only the robots whose blobs changed since last tick get new ones (the kernel tells,
+        # comparing the numbers bit for bit); the others keep last tick's, which are equal.
+        blobs = self._blob_tuples.copy()
+        if changed:
             blob = _blob
-            row = -1
-            group: list[Blob] = []
-            for (r, *fields), rng_m in zip(buf.blobs[:k].tolist(), buf.blob_range[:k].tolist(),
-                                          strict=True):
-                if r != row:
-                    if group:
-                        blobs[row] = tuple(group)
-                    row, group = r, []
-                group.append(blob(*fields, rng_m))
-            blobs[row] = tuple(group)
+            for r, s0, s1 in buf.blob_changed[:changed].tolist():
+                blobs[r] = tuple([
+                    blob(f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], rng_m)
+                    for f, (rng_m,) in zip(buf.blobs[s0:s1].tolist(),
+                                           buf.blob_range[s0:s1].tolist(), strict=True)])
+        self._blob_tuples = blobs
         frame.blobs = blobs
         t3 = perf()
-        fs = self.fiducial_spec
-        fiducials: list[tuple[FiducialItem, ...]] = [()] * n
+        fiducials = self._item_tuples.copy()
         if buf.n_beacons and n:
             if buf.fiducial_offset:
+                fs = self.fiducial_spec
                 buf.fiducial_origin[:] = sensor_poses(truth, fs.pose_x, 0.0, 0.0)[0]
-            count = _compiled.fiducial_tick(*fid_head, poses, *buf.fid_rest)
-            seen: dict[tuple[int, int, float, float], FiducialItem] = {}
-            if count:
-                # A robot standing still sees the same beacons at the same place tick after
-                # tick: last tick's item is reused when robot, id and position are the same
-                # numbers (non-zero floats: equal means bit for bit, unlike 0.0 == -0.0).
-                last = self._items
+            _, changed = _compiled.fiducial_tick(*fid_head, poses, *buf.fid_rest)
+            if changed:
                 item, pose3, none = _item, _pose3, _NO_UNCERTAINTY
-                row = -1
-                found: list[FiducialItem] = []
-                for (r, fid), (x, y) in zip(buf.found[:count].tolist(),
-                                            buf.where[:count].tolist(), strict=True):
-                    if r != row:
-                        if found:
-                            fiducials[row] = tuple(found)
-                        row, found = r, []
-                    key = (r, fid, x, y)
-                    it = last.get(key)
-                    if it is None:
-                        it = item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none)
-                    if x and y:
-                        seen[key] = it
-                    found.append(it)
-                fiducials[row] = tuple(found)
-            self._items = seen
+                for r, s0, s1 in buf.fid_changed[:changed].tolist():
+                    fiducials[r] = tuple([
+                        item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none)
+                        for (_, fid), (x, y) in zip(buf.found[s0:s1].tolist(),
+                                                    buf.where[s0:s1].tolist(), strict=True)])
+        self._item_tuples = fiducials
         frame.fiducials = fiducials
         t4 = perf()
         timing["scene"] += t1 - t0
@@ -314,7 +296,14 @@ class _CompiledBuffers:
         self.blob_seg = np.empty((n, w), dtype=np.int64)
         self.runs = np.empty((n * w, 6), dtype=np.int64)
         self.blobs = np.empty((n * w, 10), dtype=np.int64)
-        self.blob_range = np.empty(n * w)
+        self.blob_range = np.empty((n * w, 1))
+        # Last tick's blob rows and per-robot offsets (regroup), this tick's offsets and the
+        # (robot, first, end) of every robot whose blobs changed.
+        self.blob_start = np.zeros(n + 1, dtype=np.int64)
+        self.blob_prev = np.zeros((n * w, 10), dtype=np.int64)
+        self.blob_prev_range = np.zeros((n * w, 1))
+        self.blob_prev_start = np.zeros(n + 1, dtype=np.int64)
+        self.blob_changed = np.zeros((n, 3), dtype=np.int64)
 
         fs = sensing.fiducial_spec
         self.beacon_xy = np.array(sensing.beacon_xy, dtype=np.float64, order="C")
@@ -329,6 +318,11 @@ class _CompiledBuffers:
         self.fid_max_id = float(fs.range_max_id)
         self.found = np.empty((n * self.n_beacons, 2), dtype=np.int64)
         self.where = np.empty((n * self.n_beacons, 2))
+        self.fid_start = np.zeros(n + 1, dtype=np.int64)
+        self.fid_prev = np.zeros((n * self.n_beacons, 2), dtype=np.int64)
+        self.fid_prev_xy = np.zeros((n * self.n_beacons, 2))
+        self.fid_prev_start = np.zeros(n + 1, dtype=np.int64)
+        self.fid_changed = np.zeros((n, 3), dtype=np.int64)
 
         # Every kernel's arguments but the poses (and the grid, in large scenes), in order,
         # gathered once: a call then unpacks two tuples instead of loading two dozen names.
@@ -344,12 +338,15 @@ class _CompiledBuffers:
             self.blob_origin, self.pan, self.blob_half_fov, self.blob_half_step, self.blob_cos,
             self.blob_sin, self.blob_step, self.blob_range_m, self.exclude, self.channels,
             self.height, self.half_object, self.px_per_rad, self.th0, self.blob_dist,
-            self.blob_seg, self.runs, self.blobs, self.blob_range)
+            self.blob_seg, self.runs, self.blobs, self.blob_range, self.blob_start,
+            self.blob_prev, self.blob_prev_range, self.blob_prev_start, self.blob_changed)
         self.fid_scene = (self.a, self.b, owner, beacon)
         self.fid_rest = (
             self.fiducial_origin, self.fiducial_offset, self.fid_yaw, self.heading,
             self.exclude, self.beacon_xy, self.beacon_ids, self.fid_min, self.fid_max,
-            self.fid_max_id, self.fid_half_fov, LOS_TOLERANCE_M, self.found, self.where)
+            self.fid_max_id, self.fid_half_fov, LOS_TOLERANCE_M, self.found, self.where,
+            self.fid_start, self.fid_prev, self.fid_prev_xy, self.fid_prev_start,
+            self.fid_changed)
         self.laser_nogrid = self.laser_scene + raycast._NO_GRID
         self.blob_nogrid = self.blob_scene + raycast._NO_GRID
         self.fid_nogrid = self.fid_scene + raycast._NO_GRID

@@ -351,13 +351,8 @@ class SimBackend:
 
     def _sense_and_publish(self) -> None:
         truth = np.array(self._wrapped).reshape(-1, 3)
-        frame = Frame(
-            seq=self.frame.seq + 1,
-            time_s=self._clock.now(),
-            truth=truth,
-            velocity=self._velocity,
-            stall=self._stall,
-        )
+        # Positional: seq, time_s, truth, velocity, stall.
+        frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
         # Writable while the sensors read it (the compiled kernels take writable arrays
         # without a copy), read-only before anyone else sees it.
         self.sensing.sense(truth, frame, self.timing)

@@ -531,6 +531,55 @@ def boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a:
 
 
 @_jit
+def regroup(ints: Any, floats: Any, k: int, start: Any, prev_ints: Any, prev_floats: Any,
+            prev_start: Any, changed: Any) -> int:
+    """Which robots' results differ from last call's. ``ints[:k]`` / ``floats[:k]`` are this
+    tick's result rows, robot ``ints[q, 0]`` ascending; ``prev_*`` last tick's (kept here).
+    Fills ``start`` (robot ``r``'s rows are ``start[r]:start[r + 1]``) and, per robot whose rows
+    are not bit for bit last tick's (count, every int, every float with its sign), one row
+    ``changed[m] = (r, first, end)``; returns how many. Then stores this tick's rows as last."""
+    robots = start.shape[0] - 1
+    for r in range(robots + 1):
+        start[r] = 0
+    for q in range(k):
+        start[ints[q, 0] + 1] += 1
+    for r in range(robots):
+        start[r + 1] += start[r]
+    width_i = ints.shape[1]
+    width_f = floats.shape[1]
+    m = 0
+    for r in range(robots):
+        s0 = start[r]
+        p0 = prev_start[r]
+        count = start[r + 1] - s0
+        same = count == prev_start[r + 1] - p0
+        q = 0
+        while same and q < count:
+            for c in range(width_i):
+                if ints[s0 + q, c] != prev_ints[p0 + q, c]:
+                    same = False
+            for c in range(width_f):
+                x = floats[s0 + q, c]
+                y = prev_floats[p0 + q, c]
+                if not (x == y and (x != 0.0 or math.copysign(1.0, x) == math.copysign(1.0, y))):
+                    same = False
+            q += 1
+        if not same:
+            changed[m, 0] = r
+            changed[m, 1] = s0
+            changed[m, 2] = s0 + count
+            m += 1
+    for q in range(k):
+        for c in range(width_i):
+            prev_ints[q, c] = ints[q, c]
+        for c in range(width_f):
+            prev_floats[q, c] = floats[q, c]
+    for r in range(robots + 1):
+        prev_start[r] = start[r]
+    return m
+
+
+@_jit
 def robot_boxes(poses: Any, half_length: float, half_width: float, origin_x: float, a: Any,
                 b: Any, offset: int) -> None:
     """:func:`boxes` after ``build_scene``'s check that every pose is finite."""
@@ -567,11 +616,13 @@ def blob_tick(a: Any, b: Any, owner: Any, color: Any, gstart: Any, gitems: Any, 
               pan: float, half_fov: float, half_step: float, rel_cos: Any, rel_sin: Any,
               step: float, max_range: float, exclude: Any, channels: Any, height: int,
               half_object: float, px_per_rad: float, th0: Any, dist: Any, seg: Any, runs: Any,
-              out: Any, out_range: Any) -> int:
+              out: Any, out_range: Any, start: Any, prev_out: Any, prev_range: Any,
+              prev_start: Any, changed: Any) -> tuple[int, int]:
     """``blobfinder_scans``' numbers: column rays from the robot's x, y starting at
     ``((yaw + pan) - half_fov) + half_step``, :func:`fan`, :func:`blob_runs`; then per blob
     ``out[n] = (row, id, colour, area, x, y, left, right, top, bottom)`` and
-    ``out_range[n]``, as ``blobfinder_scans`` derives them. Returns how many blobs.
+    ``out_range[n, 0]``, as ``blobfinder_scans`` derives them; then :func:`regroup` (``start``,
+    ``prev_*``, ``changed``). Returns how many blobs and how many robots' blobs changed.
     ``origin``, ``th0``, ``dist``, ``seg`` and ``runs`` are scratch."""
     for r in range(poses.shape[0]):
         origin[r, 0] = poses[r, 0]
@@ -579,7 +630,8 @@ def blob_tick(a: Any, b: Any, owner: Any, color: Any, gstart: Any, gitems: Any, 
         th0[r] = poses[r, 2] + pan - half_fov + half_step
     fan(a, b, owner, gstart, gitems, gx0, gy0, inv_cell, nx, ny, origin, th0, rel_cos, rel_sin,
         step, max_range, exclude, dist, seg)
-    k = blob_runs(seg, dist, color, channels, height, half_object, px_per_rad, runs, out_range)
+    k = blob_runs(seg, dist, color, channels, height, half_object, px_per_rad, runs,
+                  out_range[:, 0])
     last_row = height - 1
     for n in range(k):
         c0 = runs[n, 3]
@@ -596,7 +648,7 @@ def blob_tick(a: Any, b: Any, owner: Any, color: Any, gstart: Any, gitems: Any, 
         out[n, 7] = c1
         out[n, 8] = t
         out[n, 9] = bottom
-    return k
+    return k, regroup(out, out_range, k, start, prev_out, prev_range, prev_start, changed)
 
 
 @_jit
@@ -605,18 +657,21 @@ def fiducial_tick(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: 
                   origin: Any, offset_origin: bool, pose_yaw: float, heading: Any,
                   exclude: Any, kxy: Any, kid: Any, range_min: float, range_max: float,
                   range_max_id: float, half_fov: float, los_tol: float, out_int: Any,
-                  out_xy: Any) -> int:
+                  out_xy: Any, start: Any, prev_int: Any, prev_xy: Any, prev_start: Any,
+                  changed: Any) -> tuple[int, int]:
     """``fiducial_scans``' numbers: sensors at the robot's x, y (unless ``offset_origin``:
-    ``origin`` holds them already) heading ``yaw + pose_yaw``, then :func:`fiducial`.
-    ``heading`` is scratch."""
+    ``origin`` holds them already) heading ``yaw + pose_yaw``, then :func:`fiducial` and
+    :func:`regroup` (``start``, ``prev_*``, ``changed``). Returns how many items and how many
+    robots' items changed. ``heading`` is scratch."""
     for r in range(poses.shape[0]):
         if not offset_origin:
             origin[r, 0] = poses[r, 0]
             origin[r, 1] = poses[r, 1]
         heading[r] = poses[r, 2] + pose_yaw
-    return fiducial(a, b, owner, beacon, gstart, gitems, gx0, gy0, inv_cell, nx, ny, origin,
-                    heading, exclude, kxy, kid, range_min, range_max, range_max_id, half_fov,
-                    los_tol, out_int, out_xy)
+    k = fiducial(a, b, owner, beacon, gstart, gitems, gx0, gy0, inv_cell, nx, ny, origin,
+                 heading, exclude, kxy, kid, range_min, range_max, range_max_id, half_fov,
+                 los_tol, out_int, out_xy)
+    return k, regroup(out_int, out_xy, k, start, prev_int, prev_xy, prev_start, changed)
 
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel, on a tiny problem with exactly the
@@ -657,9 +712,12 @@ def warm_up() -> None:
         laser_tick(aw, bw, i4w, u1w, *grid, poses, xy, False, 0.0, -1.0, f8 + 1, f8.copy(),
                    0.1, 1.0, i8, f8.copy(), d.copy(), s.copy(), np.zeros((1, 1), np.float32),
                    np.zeros((1, 1), np.uint8))
+        starts = (np.zeros(2, np.int64), np.zeros(2, np.int64), np.zeros((1, 3), np.int64))
         blob_tick(aw, bw, i4w, u4w, *grid, poses, xy, 0.0, 0.5, 0.05, f8 + 1, f8.copy(), 0.1,
                   1.0, i8, np.ones(1, np.uint32), 60, 0.15, 1.0, f8.copy(), d.copy(), s.copy(),
-                  np.zeros((1, 6), np.int64), np.zeros((1, 10), np.int64), f8.copy())
+                  np.zeros((1, 6), np.int64), np.zeros((1, 10), np.int64), d.copy(), starts[0],
+                  np.zeros((1, 10), np.int64), d.copy(), starts[1], starts[2])
         fiducial_tick(aw, bw, i4w, i4w, *grid, poses, xy, False, 0.0, f8.copy(), i8, xy + 1,
                       i8.copy(), 0.0, 5.0, 4.0, 1.0, 1e-6, np.zeros((1, 2), np.int64),
-                      xy.copy())
+                      xy.copy(), starts[0], np.zeros((1, 2), np.int64), xy.copy(), starts[1],
+                      starts[2])

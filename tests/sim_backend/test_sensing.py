@@ -172,18 +172,55 @@ def test_a_robot_standing_still_gets_last_ticks_fiducial_items_again() -> None:
     assert_same_readings(second, sensed(public, poses, "_sense_public"))
 
 
+def regroup_calls(ticks: list[tuple[list[list[int]], list[list[float]]]], robots: int
+                  ) -> list[list[list[int]]]:
+    """The ``changed`` rows :func:`_compiled.regroup` reports for each tick's results."""
+    cap = 8
+    prev_i, prev_f = np.zeros((cap, 2), np.int64), np.zeros((cap, 1))
+    start, prev_start = np.zeros(robots + 1, np.int64), np.zeros(robots + 1, np.int64)
+    changed = np.zeros((robots, 3), np.int64)
+    reports = []
+    for ints, floats in ticks:
+        a_i, a_f = np.zeros((cap, 2), np.int64), np.zeros((cap, 1))
+        a_i[:len(ints)] = ints
+        a_f[:len(floats)] = floats
+        m = _compiled.regroup(a_i, a_f, len(ints), start, prev_i, prev_f, prev_start, changed)
+        reports.append(changed[:m].tolist())
+    return reports
+
+
 @compiled_only
-def test_a_fiducial_item_with_a_zero_coordinate_is_built_anew_with_its_own_sign() -> None:
-    # Beacon "sink" at (3.4, 0) dead ahead of robot 0: its item's y is exactly ±0.0, which
-    # equals the other zero, so it must never be taken from last tick.
+def test_regroup_reports_robots_whose_results_changed_bit_for_bit() -> None:
+    same = ([[0, 7], [2, 5], [2, 6]], [[1.5], [0.0], [2.0]])
+    reports = regroup_calls([
+        same,                                           # first tick: robots 0 and 2 are new
+        same,                                           # nothing changed
+        ([[0, 7], [2, 5], [2, 6]], [[1.5], [-0.0], [2.0]]),  # only a zero's sign: robot 2
+        ([[0, 7], [2, 5]], [[1.5], [-0.0]]),            # robot 2 lost an item
+        ([[0, 8], [2, 5]], [[1.5], [-0.0]]),            # robot 0's id changed
+        ([[1, 3]], [[4.0]]),                            # 0 and 2 see nothing now, 1 sees one
+    ], robots=3)
+    assert reports == [[[0, 0, 1], [2, 1, 3]], [], [[2, 1, 3]], [[2, 1, 2]], [[0, 0, 1]],
+                       [[0, 0, 0], [1, 0, 1], [2, 1, 1]]]
+
+
+@compiled_only
+def test_compiled_path_matches_tick_after_tick_when_some_robots_stand_still() -> None:
+    # Readings kept from last tick (robots that did not move) and new ones must both be the
+    # public functions' readings.
     spec = default_spec()
     fast, public = sensing_of(spec), sensing_of(spec)
-    poses = random_poses(spec, np.random.default_rng(10))
-    poses[0] = (1.0, 0.0, 0.0)
-    first = sensed(fast, poses, "_sense_compiled")
-    second = sensed(fast, poses, "_sense_compiled")
-    assert first.fiducials is not None and second.fiducials is not None
-    ahead = [it for it in second.fiducials[0] if it.pose.py == 0.0]
-    assert ahead and all(it is not old for it in ahead for old in first.fiducials[0])
-    sensed(public, poses, "_sense_public")
-    assert_same_readings(second, sensed(public, poses, "_sense_public"))
+    rng = np.random.default_rng(12)
+    poses = random_poses(spec, rng)
+    kept = 0
+    for tick in range(60):
+        moving = rng.random(len(poses)) < 0.4
+        poses[moving] = random_poses(spec, rng)[moving]
+        before = fast._blob_tuples, fast._item_tuples
+        a = sensed(fast, poses, "_sense_compiled")
+        assert_same_readings(a, sensed(public, poses, "_sense_public"))
+        assert a.blobs is not None and a.fiducials is not None
+        kept += sum(x is y and x != () for x, y in zip(a.blobs, before[0], strict=True))
+        kept += sum(x is y and x != () for x, y in zip(a.fiducials, before[1], strict=True))
+        assert tick or kept == 0
+    assert kept > 0
