@@ -36,7 +36,7 @@ STOP, WALL_FOLLOW, DIRECT = 0, 1, 2
 N_STATES = 32
 N_ACTIONS = len(ACTIONS)
 
-_max_reduce = np.maximum.reduce
+_max_reduce = np.maximum.reduce     # what ndarray.max calls, without its Python wrapper
 
 
 def softmax(values: Sequence[float] | npt.NDArray[np.float64], tau: float) -> list[float]:
@@ -158,11 +158,21 @@ class QLambda:
 def _td_step(q: npt.NDArray[np.float64], trace: npt.NDArray[np.float64], s: int, a: int,
              r: float, s_next: int | None, alpha: float, gamma: float, lam: float,
              terminal_bootstrap: float) -> float:
-    # np.maximum.reduce is what ndarray.max calls, without its Python-level wrapper.
-    bootstrap = (terminal_bootstrap if s_next is None
-                 else gamma * float(_max_reduce(q[s_next])))
+    bootstrap = terminal_bootstrap if s_next is None else gamma * _row_max(q, s_next)
     delta = r + bootstrap - q.item(s, a)
-    trace[s, a] += 1.0
+    trace[s, a] = trace.item(s, a) + 1.0
     q += (alpha * delta) * trace
     trace *= gamma * lam
     return delta
+
+
+def _row_max(q: npt.NDArray[np.float64], s: int) -> float:
+    """``float(q[s].max())``: a plain max over the row's floats, which is the same value
+    unless the maximum is a zero (±0 ties may resolve differently) or a NaN is present
+    (numpy propagates it; the sum is then NaN too) — then numpy's own maximum."""
+    row = q[s].tolist()
+    top = max(row)
+    total = sum(row)
+    if top == 0.0 or total != total:
+        return float(_max_reduce(q[s]))
+    return float(top)

@@ -513,9 +513,10 @@ class Mover:
         return self._steer((bearing + sign * _SIXTY_DEG + _PI) % _TWO_PI - _PI, laser)
 
     def _side_sign(self, x: float, y: float, tx: float, ty: float) -> float:
-        if self.wall_side == "right":
+        wall_side = self.wall_side
+        if wall_side == "right":
             return -1.0
-        if self.wall_side == "left":
+        if wall_side == "left":
             return 1.0
         # nearest: the side of the travel direction on which the robot already is.
         dx, dy = tx - x, ty - y

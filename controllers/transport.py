@@ -169,7 +169,11 @@ class Transport:
             self._receive()
         items = fid.items if fid is not None else ()
         beacon = self._ends[self.target]
-        seen = _find(items, beacon.id)
+        seen = None                 # the first item identifying the target (_find, inline)
+        for item in items:
+            if item.id == beacon.id:
+                seen = item
+                break
         new_traversal = False
         # Arrival: by the fiducial range (item.range) when the target is identified this
         # tick, else by the estimate.

@@ -154,3 +154,16 @@ def test_replay_may_discount_each_step_by_its_own_gamma() -> None:
     ql.replay([(0, 2), (1, 0)], 2.0, gammas=[0.5, 0.9])
     assert ql.q[1, 0] == pytest.approx(1.5)
     assert ql.q[0, 2] == pytest.approx(0.375)
+
+
+def test_the_bootstrap_row_maximum_is_numpys_even_for_signed_zeros_and_nan() -> None:
+    from controllers.learner import _row_max
+
+    rows = [[0.5, -1.0, 0.25], [-0.0, 0.0, -1.0], [0.0, -0.0, -2.0], [-0.0, -0.0, -0.5],
+            [1.0, math.nan, 2.0], [-math.inf, -3.0, -math.inf], [7.0, 7.0, 1.0]]
+    q = np.array(rows)
+    for s in range(len(rows)):
+        expected = float(q[s].max())
+        got = _row_max(q, s)
+        assert (got == expected or (math.isnan(got) and math.isnan(expected)))
+        assert math.copysign(1.0, got) == math.copysign(1.0, expected)
