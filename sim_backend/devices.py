@@ -108,6 +108,8 @@ class SimPosition2d:
         self._model = model
         self._seq = -2
         self._sample: Position2dData | None = None
+        self._pose_values: tuple[float, float, float] | None = None
+        self._pose = Pose2d()
         self._geometry = Position2dGeometry(Pose2d(model.origin_x, 0.0, 0.0),
                                             Size2d(model.length, model.width))
 
@@ -117,8 +119,14 @@ class SimPosition2d:
             if frame.seq < 0:
                 return None
             i = self._i
-            self._sample = _position_data(frame.time_s, _pose(*self._world.odometry.pose_of(i)),
-                                          _velocity(*frame.velocity[i]), frame.stall[i])
+            xyz = self._world.odometry.pose_of(i)
+            # A robot standing still keeps its odometric pose: the last Pose2d is reused when
+            # the numbers are the same (none zero, so equal means bit for bit).
+            if xyz != self._pose_values or 0.0 in xyz:
+                self._pose_values = xyz
+                self._pose = _pose(*xyz)
+            self._sample = _position_data(frame.time_s, self._pose, _velocity(*frame.velocity[i]),
+                                          frame.stall[i])
             self._seq = frame.seq
         return self._sample
 

@@ -89,3 +89,29 @@ def test_slot_builder_keeps_the_constructor_of_a_class_with_checks() -> None:
 
     assert slot_builder(LaserData) is LaserData
     assert slot_builder(int) is int
+
+
+def test_a_robot_standing_still_keeps_its_pose_object_and_gets_fresh_samples(sim) -> None:
+    backend = sim(robots=[{"name": "r0", "pose": [1.0, 0.5, 30]}])
+    pos = backend.robots[0].position2d()
+    backend.step()
+    first = pos.latest()
+    backend.step()  # no command: the robot stays where it is
+    second = pos.latest()
+    assert second is not first and second.timestamp > first.timestamp
+    assert second.pose == first.pose
+    assert second.pose is first.pose  # equal numbers (none zero): the same immutable Pose2d
+    pos.set_cmd_vel(0.3, 0.0)
+    backend.step()
+    third = pos.latest()
+    assert third.pose.x > second.pose.x and third.pose is not second.pose
+
+
+def test_a_pose_with_a_zero_coordinate_is_built_anew_each_tick(sim) -> None:
+    # 0.0 == -0.0: equal numbers are only the same bits when none is zero.
+    backend = sim()  # r0 at (0, 0, 0)
+    pos = backend.robots[0].position2d()
+    backend.step()
+    first = pos.latest()
+    backend.step()
+    assert pos.latest().pose == first.pose and pos.latest().pose is not first.pose
