@@ -47,6 +47,7 @@ from hal.robot import Robot
 log = structlog.get_logger(__name__)
 
 _FIXED = {"stop": STOP, "wall_follow": WALL_FOLLOW, "direct": DIRECT}
+_NOTHING_SEEN_YET = object()
 
 
 def _find(items: tuple[FiducialItem, ...], beacon_id: int) -> FiducialItem | None:
@@ -147,6 +148,8 @@ class Transport:
         self._state_min_ticks = p.state_min_ticks
         self._period = p.decision_period_ticks
         self._radius = p.arrival_radius_m
+        self._marks: object = _NOTHING_SEEN_YET     # the blob tuple _marks_bits is for
+        self._marks_bits = 0
 
     # -- the tick -----------------------------------------------------------------------
     def step(self, now: float) -> None:
@@ -187,11 +190,18 @@ class Transport:
             beacon = self._ends[self.target]
             seen = _find(items, beacon.id)
             new_traversal = True
+        # The markings seen: recomputed only for a new blob tuple (samples are immutable, and
+        # a backend may hand on last tick's tuple when nothing changed; it is kept referenced,
+        # so its identity cannot be reused by another).
+        blobs = self.blobfinder.latest()
+        marks = blobs.blobs if blobs is not None else None
+        if marks is not self._marks:
+            self._marks = marks
+            self._marks_bits = state.robot_bits(blobs, *self._blob_args) & state.ROBOT_BITS
         # state.encode(state.target_visible(...), random bit, state.robot_bits(...))
         s = ((state.TARGET if seen is not None else 0)
              | (state.RANDOM if self.random_bit.update(now) else 0)
-             | (state.robot_bits(self.blobfinder.latest(), *self._blob_args)
-                & state.ROBOT_BITS))
+             | self._marks_bits)
         self._since_decision += 1
         # A changed state counts once it has held for state_min_ticks (1: at once), so a
         # blob flickering at the edge of the camera's view does not trigger a decision.
