@@ -1,23 +1,27 @@
 """What the ``transport`` controller costs per robot-tick, without the simulator.
 
     python benchmarks/bench_controller.py                          # this tree's controller
-    python benchmarks/bench_controller.py --old /tmp/ctl_old       # vs another tree's, same run
-    python benchmarks/bench_controller.py --condition ebe --ticks 4000 --rounds 7
+    python benchmarks/bench_controller.py --old /tmp/ctl_old --sim-between   # vs another's
+    python benchmarks/bench_controller.py --condition ebe --skip-ticks 10000 --ticks 3000
 
-One simulated run per condition is recorded first (the default world, five robots): every
-sample each robot's controller reads (odometry, laser, fiducial, blobfinder, received
-messages) tick by tick. The recording is then replayed into fresh controllers through fake
-devices that only hand back the recorded samples, so the time measured is the controller's own
-(``step`` and everything it calls), not the simulator's. Samples are what the simulator gave,
-so the replay sees exactly the ticks of a real run.
+One simulated run per condition is recorded first (the default world, five robots, this
+tree's controllers): every sample each robot's controller reads (odometry, laser, fiducial,
+blobfinder, received messages) tick by tick, and what it commanded and sent. The recording is
+then replayed into fresh controllers through fake devices that only hand back the recorded
+samples (the very objects the simulator made), so the time measured is the controller's own
+(``step`` and everything it calls), not the simulator's devices'.
 
-With ``--old`` (the root of another checkout, e.g. ``git worktree add /tmp/ctl_old HEAD``) its
-``controllers`` package is loaded beside this tree's and both replay the same recording in
-alternating rounds, so machine load hits both alike; the report gives the fastest round of
-each (``timeit``'s best-of) and the median, and their ratios. Every replay's outputs (each
-tick's velocity command and sent payloads, and the final Q-tables and tried counts) must equal
-the first's, so the comparison also proves the two controllers behave identically on these
-ticks. Quote ratios from one run: the machine is shared.
+With ``--old`` (the root of another checkout, e.g. ``git worktree add /tmp/ctl_old HEAD``, or
+a folder holding just its ``controllers`` package) that ``controllers`` is loaded beside this
+tree's, and both step through the same recording in one loop, tick by tick, taking turns
+(which goes first alternates), so machine load and cache state fall on both alike; the report
+gives each one's µs per robot-tick, the ratio of their totals and the range of the per-round
+ratios. ``--sim-between`` steps a world of its own before each tick (untimed), which leaves
+the caches as a real run leaves them for the controllers. ``--skip-ticks`` replays an early
+stretch untimed (a later phase of learning). Every replay must repeat the recorded run's
+commands and payloads tick by tick and end with the same Q-tables, tried counts and arrivals,
+so the comparison also proves that the two controllers behave identically on these ticks.
+Quote ratios from one run: the machine is shared.
 """
 
 from __future__ import annotations
