@@ -5,7 +5,10 @@ results in a :class:`Frame`: a fresh set of arrays each tick, never written afte
 holds its robot's index and wraps its row into a hal sample the first time ``latest()`` is
 called in a tick, then returns that same object until the next tick — so a controller that does
 not read a sensor pays nothing for its wrapping, and a sample, once handed out, never changes.
-Every sample is stamped with the simulated time of the tick that produced it.
+Every sample is stamped with the simulated time of the tick that produced it. Each tick's sample
+is a new object; the immutable values inside it (a Pose2d, the tuple of blobs or fiducial items)
+may be the very objects of an earlier sample when their numbers are bit for bit the same (a robot
+standing still), which saves building them again.
 """
 
 from __future__ import annotations

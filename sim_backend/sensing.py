@@ -17,8 +17,11 @@ small numpy operations of the public functions are skipped (the world's arrays a
 right). Those wrappers do the public functions' floating-point operations in the same order, so
 the readings are bit for bit those of :func:`build_scene` + :func:`laser_scans` +
 :func:`blobfinder_scans` + :func:`fiducial_scans` with ``kernel="numba"``
-(tests/sim_backend/test_sensing.py). Without numba (or with the numpy kernel chosen), a tick
-calls those public functions, as it always has.
+(tests/sim_backend/test_sensing.py). The blob and fiducial kernels also tell which robots'
+readings changed since the last tick (comparing the numbers bit for bit); the others keep last
+tick's tuples of Blob / FiducialItem objects, which are equal and immutable, instead of new ones.
+Without numba (or with the numpy kernel chosen), a tick calls those public functions, as it
+always has.
 """
 
 from __future__ import annotations

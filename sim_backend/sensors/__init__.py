@@ -1,11 +1,13 @@
 """Sensor kernels of the simulator: every robot in one pass, no pymunk, no world object.
 
-The world builds a :class:`Scene` each tick (:func:`build_scene`) and calls
-:func:`laser_scans`, :func:`blobfinder_scans` and :func:`fiducial_scans` on it; all of them
-rest on :func:`cast_rays` / :func:`cast_fan`. The ray kernels are compiled with numba when it is
-installed (about 20 µs per robot per tick for scene + laser + blobfinder + fiducial), and plain
-numpy otherwise (same readings, about 10× slower); call :func:`warm_up` once at start-up to compile
-them before the first tick.
+These functions build a :class:`Scene` (:func:`build_scene`) and scan it
+(:func:`laser_scans`, :func:`blobfinder_scans`, :func:`fiducial_scans`); all of them rest on
+:func:`cast_rays` / :func:`cast_fan`. The world calls them without numba; with numba it calls
+compiled per-tick wrappers of the same arithmetic on preallocated buffers
+(:mod:`sim_backend.sensing`), which read exactly the same. The ray kernels are compiled with
+numba when it is installed (about 20 µs per robot per tick for scene + laser + blobfinder +
+fiducial), and plain numpy otherwise (same readings, about 10× slower); call :func:`warm_up`
+once at start-up to compile them before the first tick.
 """
 
 from sim_backend.sensors._compiled import warm_up
