@@ -79,6 +79,24 @@ class Imitation:
 
 Message = Behaviour | Feedback | Imitation
 
+# decode's Behaviour without the frozen dataclass __init__ (one object.__setattr__ per field):
+# the same slots set through their descriptors directly, as that __init__ does, for the
+# message every robot hears every few ticks.
+_new = object.__new__
+_SET_BEHAVIOUR = tuple(getattr(Behaviour, name).__set__
+                       for name in ("sender", "state", "action", "decision"))
+
+
+def _behaviour(sender: int, state: int, action: int, decision: int) -> Behaviour:
+    """``Behaviour(sender, state, action, decision)``, built faster."""
+    msg: Behaviour = _new(Behaviour)
+    set_sender, set_state, set_action, set_decision = _SET_BEHAVIOUR
+    set_sender(msg, sender)
+    set_state(msg, state)
+    set_action(msg, action)
+    set_decision(msg, decision)
+    return msg
+
 
 def _header(kind: int, sender: int) -> bytes:
     return _HEADER.pack(MAGIC, VERSION, kind, sender & 0xFFFF)
@@ -131,7 +149,7 @@ def decode(payload: bytes) -> Message:
         # The common message (every robot, every few ticks) in one unpack; same checks.
         magic, version, _, sender, state, action, decision = _BEHAVIOUR_MSG.unpack(payload)
         if magic == MAGIC and version == VERSION and state <= MAX_STATE and action <= MAX_ACTION:
-            return Behaviour(sender, state, action, decision)
+            return _behaviour(sender, state, action, decision)
     if len(payload) < HEADER_SIZE:
         if payload[:1] != bytes([MAGIC]):
             raise ForeignMessage(f"{len(payload)}-byte payload without our magic")

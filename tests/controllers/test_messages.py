@@ -90,3 +90,14 @@ def test_timed_imitation_keeps_the_last_pairs_with_their_durations() -> None:
     msg = m.decode(payload)
     assert isinstance(msg, m.Imitation) and msg.durations_s is not None
     assert msg.pairs[0] == pairs[96] and msg.durations_s[0] == 96.0
+
+
+def test_a_decoded_behaviour_is_an_ordinary_frozen_behaviour() -> None:
+    import dataclasses
+
+    got = m.decode(m.encode_behaviour(3, 17, 2, 300))
+    made = m.Behaviour(3, 17, 2, 300)
+    assert type(got) is m.Behaviour and got == made and hash(got) == hash(made)
+    assert dataclasses.astuple(got) == (3, 17, 2, 300)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        got.state = 1  # type: ignore[misc]
