@@ -146,7 +146,8 @@ class QLambda:
         return a
 
     def all_tried(self, s: int) -> bool:
-        return all(n > 0 for n in self.tried[s].tolist())
+        counts = self.tried[s].tolist()
+        return not counts or min(counts) > 0      # every count > 0, without a generator
 
     def margin(self, s: int, a: int) -> float:
         """Q(s, a) minus the best other action's value in ``s``."""
