@@ -184,28 +184,23 @@ class Sensing:
         if buf is None:
             buf = self._buffers = _CompiledBuffers(self)
         perf = time.perf_counter
-        n = self.n
         poses = truth if truth.flags.c_contiguous and truth.flags.writeable \
             else np.array(truth, dtype=np.float64, order="C")
-        t0 = perf()
-        _compiled.robot_boxes(poses, *buf.box_args)
-        if buf.a.shape[0] >= raycast.GRID_MIN_SEGMENTS:
-            grid = _compiled.build_grid(buf.a, buf.b, raycast.GRID_CELL_M, 4.0)
-            laser_head = buf.laser_scene + grid
-            blob_head = buf.blob_scene + grid
-            fid_head = buf.fid_scene + grid
-        else:
-            laser_head, blob_head, fid_head = buf.laser_nogrid, buf.blob_nogrid, buf.fid_nogrid
-        t1 = perf()
         if buf.laser_offset:
             ls = self.laser_spec
             buf.laser_origin[:] = sensor_poses(truth, ls.pose_x, ls.pose_y, 0.0)[0]
+        if buf.fiducial_offset:
+            buf.fiducial_origin[:] = sensor_poses(truth, self.fiducial_spec.pose_x, 0.0, 0.0)[0]
         ranges = np.empty(buf.laser_shape, dtype=np.float32)
         intensity = np.empty(buf.laser_shape, dtype=np.uint8)
-        _compiled.laser_tick(*laser_head, poses, *buf.laser_rest, ranges, intensity)
+        t0 = perf()
+        _compiled.sense_tick(poses, buf.params, buf.a.shape[0] >= raycast.GRID_MIN_SEGMENTS,
+                             raycast.GRID_CELL_M, *buf.tick_args, ranges, intensity,
+                             *buf.tick_args_after)
+        t1 = perf()
         self._finish_laser(ranges, intensity, frame)
         t2 = perf()
-        _, changed = _compiled.blob_tick(*blob_head, poses, *buf.blob_rest)
+        _, changed, _, changed_items = buf.counts.tolist()
         # Only the robots whose blobs changed since last tick get new ones (the kernel tells,
         # comparing the numbers bit for bit); the others keep last tick's, which are equal.
         blobs = self._blob_tuples.copy()
@@ -220,25 +215,32 @@ class Sensing:
         frame.blobs = blobs
         t3 = perf()
         fiducials = self._item_tuples.copy()
-        if buf.n_beacons and n:
-            if buf.fiducial_offset:
-                fs = self.fiducial_spec
-                buf.fiducial_origin[:] = sensor_poses(truth, fs.pose_x, 0.0, 0.0)[0]
-            _, changed = _compiled.fiducial_tick(*fid_head, poses, *buf.fid_rest)
-            if changed:
-                item, pose3, none = _item, _pose3, _NO_UNCERTAINTY
-                for r, s0, s1 in buf.fid_changed[:changed].tolist():
-                    fiducials[r] = tuple([
-                        item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none)
-                        for (_, fid), (x, y) in zip(buf.found[s0:s1].tolist(),
-                                                    buf.where[s0:s1].tolist(), strict=True)])
+        if changed_items:
+            item, pose3, none = _item, _pose3, _NO_UNCERTAINTY
+            for r, s0, s1 in buf.fid_changed[:changed_items].tolist():
+                fiducials[r] = tuple([
+                    item(fid, pose3(x, y, 0.0, 0.0, 0.0, 0.0), none)
+                    for (_, fid), (x, y) in zip(buf.found[s0:s1].tolist(),
+                                                buf.where[s0:s1].tolist(), strict=True)])
         self._item_tuples = fiducials
         frame.fiducials = fiducials
         t4 = perf()
-        timing["scene"] += t1 - t0
-        timing["laser"] += t2 - t1
-        timing["blobfinder"] += t3 - t2
-        timing["fiducial"] += t4 - t3
+        # The one compiled call's time, shared out in proportion to the cycles each section
+        # took in it (equally if the CPU has no cycle counter), plus each section's Python.
+        c0, c1, c2, c3, c4 = buf.cycles.tolist()
+        call = t1 - t0
+        total = c4 - c0
+        if total > 0:
+            scale = call / total
+            timing["scene"] += (c1 - c0) * scale
+            timing["laser"] += (c2 - c1) * scale + (t2 - t1)
+            timing["blobfinder"] += (c3 - c2) * scale + (t3 - t2)
+            timing["fiducial"] += (c4 - c3) * scale + (t4 - t3)
+        else:
+            timing["scene"] += call / 4
+            timing["laser"] += call / 4 + (t2 - t1)
+            timing["blobfinder"] += call / 4 + (t3 - t2)
+            timing["fiducial"] += call / 4 + (t4 - t3)
 
 
 class _CompiledBuffers:
@@ -327,29 +329,32 @@ class _CompiledBuffers:
         self.fid_prev_start = np.zeros(n + 1, dtype=np.int64)
         self.fid_changed = np.zeros((n, 3), dtype=np.int64)
 
-        # Every kernel's arguments but the poses (and the grid, in large scenes), in order,
-        # gathered once: a call then unpacks two tuples instead of loading two dozen names.
-        self.box_args = (self.half_length, self.half_width, self.origin_x, self.a, self.b, k)
+        # sense_tick's arguments, gathered once: its scalars in one array (PARAMS' order),
+        # the arrays but this tick's laser outputs in two tuples.
+        values = {
+            "half_length": self.half_length, "half_width": self.half_width,
+            "origin_x": self.origin_x, "static_size": k, "laser_offset": self.laser_offset,
+            "laser_yaw": self.laser_yaw, "laser_min": self.laser_min,
+            "laser_step": self.laser_step, "laser_range": self.laser_range, "pan": self.pan,
+            "blob_half_fov": self.blob_half_fov, "blob_half_step": self.blob_half_step,
+            "blob_step": self.blob_step, "blob_range": self.blob_range_m,
+            "height": self.height, "half_object": self.half_object,
+            "px_per_rad": self.px_per_rad, "fid_enabled": bool(self.n_beacons and n),
+            "fid_offset": self.fiducial_offset, "fid_yaw": self.fid_yaw,
+            "fid_min": self.fid_min, "fid_max": self.fid_max, "fid_max_id": self.fid_max_id,
+            "fid_half_fov": self.fid_half_fov, "los_tol": LOS_TOLERANCE_M}
+        self.params = np.array([float(values[name]) for name in _compiled.PARAMS])
         self.laser_shape = (n, ls.samples)
-        self.laser_scene = (self.a, self.b, owner, reflect)
-        self.laser_rest = (
-            self.laser_origin, self.laser_offset, self.laser_yaw, self.laser_min,
-            self.laser_cos, self.laser_sin, self.laser_step, self.laser_range, self.exclude,
-            self.th0, self.laser_dist, self.laser_seg)
-        self.blob_scene = (self.a, self.b, owner, color)
-        self.blob_rest = (
-            self.blob_origin, self.pan, self.blob_half_fov, self.blob_half_step, self.blob_cos,
-            self.blob_sin, self.blob_step, self.blob_range_m, self.exclude, self.channels,
-            self.height, self.half_object, self.px_per_rad, self.th0, self.blob_dist,
+        self.counts = np.zeros(4, dtype=np.int64)
+        self.cycles = np.zeros(5, dtype=np.int64)
+        self.tick_args = (
+            self.a, self.b, owner, reflect, color, beacon, raycast._NO_GRID[0],
+            self.laser_origin, self.laser_cos, self.laser_sin, self.exclude, self.th0,
+            self.laser_dist, self.laser_seg)
+        self.tick_args_after = (
+            self.blob_origin, self.blob_cos, self.blob_sin, self.channels, self.blob_dist,
             self.blob_seg, self.runs, self.blobs, self.blob_range, self.blob_start,
-            self.blob_prev, self.blob_prev_range, self.blob_prev_start, self.blob_changed)
-        self.fid_scene = (self.a, self.b, owner, beacon)
-        self.fid_rest = (
-            self.fiducial_origin, self.fiducial_offset, self.fid_yaw, self.heading,
-            self.exclude, self.beacon_xy, self.beacon_ids, self.fid_min, self.fid_max,
-            self.fid_max_id, self.fid_half_fov, LOS_TOLERANCE_M, self.found, self.where,
-            self.fid_start, self.fid_prev, self.fid_prev_xy, self.fid_prev_start,
-            self.fid_changed)
-        self.laser_nogrid = self.laser_scene + raycast._NO_GRID
-        self.blob_nogrid = self.blob_scene + raycast._NO_GRID
-        self.fid_nogrid = self.fid_scene + raycast._NO_GRID
+            self.blob_prev, self.blob_prev_range, self.blob_prev_start, self.blob_changed,
+            self.fiducial_origin, self.heading, self.beacon_xy, self.beacon_ids, self.found,
+            self.where, self.fid_start, self.fid_prev, self.fid_prev_xy, self.fid_prev_start,
+            self.fid_changed, self.counts, self.cycles)

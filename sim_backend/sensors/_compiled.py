@@ -24,8 +24,14 @@ import numpy as np
 numba: Any
 try:
     numba = importlib.import_module("numba")
+    cgutils: Any = importlib.import_module("numba.core.cgutils")
+    llvm_ir: Any = importlib.import_module("llvmlite.ir")
+    intrinsic: Any = importlib.import_module("numba.extending").intrinsic
 except ImportError:  # pragma: no cover - exercised only without numba
     numba = None
+
+    def intrinsic(fn: Any) -> Any:
+        return fn
 
 AVAILABLE = numba is not None
 
@@ -673,6 +679,85 @@ def fiducial_tick(a: Any, b: Any, owner: Any, beacon: Any, gstart: Any, gitems: 
                  los_tol, out_int, out_xy)
     return k, regroup(out_int, out_xy, k, start, prev_int, prev_xy, prev_start, changed)
 
+
+def _cycles_typer(typingctx: Any) -> Any:
+    """The CPU's cycle counter (``llvm.readcyclecounter``; 0 where there is none)."""
+    sig = numba.types.uint64()
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fnty = llvm_ir.FunctionType(llvm_ir.IntType(64), [])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.readcyclecounter")
+        return builder.call(fn, [])
+
+    return sig, codegen
+
+
+_cycles: Any = intrinsic(_cycles_typer)
+
+
+#: Layout of :func:`sense_tick`'s ``params`` (every scalar the four sections take, as float64:
+#: the same values; the integers among them are small and exact).
+PARAMS = ("half_length", "half_width", "origin_x", "static_size", "laser_offset", "laser_yaw",
+          "laser_min", "laser_step", "laser_range", "pan", "blob_half_fov", "blob_half_step",
+          "blob_step", "blob_range", "height", "half_object", "px_per_rad", "fid_enabled",
+          "fid_offset", "fid_yaw", "fid_min", "fid_max", "fid_max_id", "fid_half_fov",
+          "los_tol")
+
+
+@_jit
+def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any, b: Any,
+               owner: Any, reflect: Any, color: Any, beacon: Any, no_grid: Any,
+               laser_origin: Any, laser_cos: Any, laser_sin: Any, exclude: Any, th0: Any,
+               laser_dist: Any, laser_seg: Any, ranges: Any, intensity: Any, blob_origin: Any,
+               blob_cos: Any, blob_sin: Any, channels: Any, blob_dist: Any, blob_seg: Any,
+               runs: Any, blobs: Any, blob_range: Any, blob_start: Any, blob_prev: Any,
+               blob_prev_range: Any, blob_prev_start: Any, blob_changed: Any,
+               fid_origin: Any, heading: Any, kxy: Any, kid: Any, found: Any, where: Any,
+               fid_start: Any, fid_prev: Any, fid_prev_xy: Any, fid_prev_start: Any,
+               fid_changed: Any, counts: Any, cycles: Any) -> None:
+    """A whole tick of sensing in one call (one dispatch instead of four: at five robots the
+    calls' argument handling cost as much as a sensor): :func:`robot_boxes`, the grid in large
+    scenes (``use_grid``), :func:`laser_tick`, :func:`blob_tick`, :func:`fiducial_tick`, with
+    the scalars from ``params`` (:data:`PARAMS`). ``counts`` gets (blobs, robots whose blobs
+    changed, fiducial items, robots whose items changed); ``cycles`` the cycle counter before,
+    between and after the four sections, so that the caller can share the call's time out."""
+    cycles[0] = _cycles()
+    robot_boxes(poses, params[0], params[1], params[2], a, b, int(params[3]))
+    if use_grid:
+        gstart, gitems, gx0, gy0, inv_cell, nx, ny = build_grid(a, b, grid_cell, 4.0)
+    else:
+        gstart = no_grid
+        gitems = no_grid
+        gx0 = 0.0
+        gy0 = 0.0
+        inv_cell = 1.0
+        nx = 0
+        ny = 0
+    cycles[1] = _cycles()
+    laser_tick(a, b, owner, reflect, gstart, gitems, gx0, gy0, inv_cell, nx, ny, poses,
+               laser_origin, params[4] != 0.0, params[5], params[6], laser_cos, laser_sin,
+               params[7], params[8], exclude, th0, laser_dist, laser_seg, ranges, intensity)
+    cycles[2] = _cycles()
+    k, m = blob_tick(a, b, owner, color, gstart, gitems, gx0, gy0, inv_cell, nx, ny, poses,
+                     blob_origin, params[9], params[10], params[11], blob_cos, blob_sin,
+                     params[12], params[13], exclude, channels, int(params[14]), params[15],
+                     params[16], th0, blob_dist, blob_seg, runs, blobs, blob_range, blob_start,
+                     blob_prev, blob_prev_range, blob_prev_start, blob_changed)
+    counts[0] = k
+    counts[1] = m
+    cycles[3] = _cycles()
+    counts[2] = 0
+    counts[3] = 0
+    if params[17] != 0.0:
+        kf, mf = fiducial_tick(a, b, owner, beacon, gstart, gitems, gx0, gy0, inv_cell, nx, ny,
+                               poses, fid_origin, params[18] != 0.0, params[19], heading,
+                               exclude, kxy, kid, params[20], params[21], params[22],
+                               params[23], params[24], found, where, fid_start, fid_prev,
+                               fid_prev_xy, fid_prev_start, fid_changed)
+        counts[2] = kf
+        counts[3] = mf
+    cycles[4] = _cycles()
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel, on a tiny problem with exactly the
     argument types the sensors pass, so that the first tick of a world is not the one paying for
@@ -721,3 +806,23 @@ def warm_up() -> None:
                       i8.copy(), 0.0, 5.0, 4.0, 1.0, 1e-6, np.zeros((1, 2), np.int64),
                       xy.copy(), starts[0], np.zeros((1, 2), np.int64), xy.copy(), starts[1],
                       starts[2])
+    params = np.zeros(len(PARAMS))
+    params[0:4] = (0.2, 0.2, 0.0, 4.0)
+    params[PARAMS.index("height")] = 60.0
+    params[PARAMS.index("fid_enabled")] = 1.0
+    for use_grid in (False, True):
+        aw[:] = 0.0
+        bw[:] = 1.0
+        z2, z1, i2 = np.zeros((1, 2)), np.zeros(1), np.zeros((1, 2), np.int64)
+        sense_tick(np.zeros((1, 3)), params, use_grid, 1.0, np.zeros((8, 2)), np.ones((8, 2)),
+                   np.full(8, -1, np.int32), np.zeros(8, np.uint8), np.zeros(8, np.uint32),
+                   np.full(8, -1, np.int32), i8.copy(), z2.copy(), f8 + 1, f8.copy(),
+                   i8.copy(), z1.copy(), d.copy(), s.copy(), np.zeros((1, 1), np.float32),
+                   np.zeros((1, 1), np.uint8), z2.copy(), f8 + 1, f8.copy(),
+                   np.ones(1, np.uint32), d.copy(), s.copy(), np.zeros((1, 6), np.int64),
+                   np.zeros((1, 10), np.int64), d.copy(), np.zeros(2, np.int64),
+                   np.zeros((1, 10), np.int64), d.copy(), np.zeros(2, np.int64),
+                   np.zeros((1, 3), np.int64), z2.copy(), z1.copy(), z2 + 1, i8.copy(),
+                   i2.copy(), z2.copy(), np.zeros(2, np.int64), i2.copy(), z2.copy(),
+                   np.zeros(2, np.int64), np.zeros((1, 3), np.int64), np.zeros(4, np.int64),
+                   np.zeros(5, np.int64))

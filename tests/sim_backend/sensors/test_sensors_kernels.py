@@ -170,7 +170,7 @@ from sim_backend.sensors import (BlobfinderSpec, FiducialSpec, LaserSpec, blobfi
                                  polyline_segments, static_geometry)
 warm_up()
 kernels = ("fan", "rays", "fiducial", "build_grid", "blob_runs", "boxes", "laser_readings",
-           "robot_boxes", "laser_tick", "blob_tick", "fiducial_tick")
+           "robot_boxes", "laser_tick", "blob_tick", "fiducial_tick", "sense_tick")
 before = {k: len(getattr(_compiled, k).signatures) for k in kernels}
 walls = polyline_segments([[-5, -4], [5, -4], [5, 4], [-5, 4]], closed=True)
 beacons = np.array([[1.0, 1.0], [-2.0, 0.5]])
