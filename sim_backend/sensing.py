@@ -9,17 +9,21 @@ Laser noise is drawn here, not in the kernel, so that each robot has its own str
 kernel takes one generator for all robots): standard normals are drawn per robot in blocks of
 ticks, and applied to beams that hit, clipped to [0, range_max] — the kernel's own rule.
 
-**Two paths, the same readings.** With the compiled kernels (numba), a tick is one compiled
-call per section (:func:`~sim_backend.sensors._compiled.robot_boxes`, ``laser_tick``,
-``blob_tick``, ``fiducial_tick``) on buffers allocated once: the static part of the scene is
-copied once and only the robots' sides are rewritten, and the per-call checks, conversions and
-small numpy operations of the public functions are skipped (the world's arrays are known to be
-right). Those wrappers do the public functions' floating-point operations in the same order, so
-the readings are bit for bit those of :func:`build_scene` + :func:`laser_scans` +
-:func:`blobfinder_scans` + :func:`fiducial_scans` with ``kernel="numba"``
-(tests/sim_backend/test_sensing.py). The blob and fiducial kernels also tell which robots'
-readings changed since the last tick (comparing the numbers bit for bit); the others keep last
-tick's tuples of Blob / FiducialItem objects, which are equal and immutable, instead of new ones.
+**Two paths, the same readings.** With the compiled kernels (numba), a tick's sensing is one
+compiled call (:func:`~sim_backend.sensors._compiled.sense_tick`, which runs ``robot_boxes``,
+``laser_tick``, ``blob_tick`` and ``fiducial_tick``) on buffers allocated once: the static part
+of the scene is copied once and only the robots' sides are rewritten, and the per-call checks,
+conversions and small numpy operations of the public functions are skipped (the world's arrays
+are known to be right). Its time is shared out to the scene, laser, blobfinder and fiducial
+sections in proportion to the CPU cycles each took inside the call. Those wrappers do the
+public functions' floating-point operations in the same order, so the readings are bit for bit
+those of :func:`build_scene` + :func:`laser_scans` + :func:`blobfinder_scans` +
+:func:`fiducial_scans` with ``kernel="numba"`` (tests/sim_backend/test_sensing.py).
+
+The blob and fiducial kernels also tell which robots' readings changed since the last tick
+(comparing the numbers bit for bit); the others keep last tick's tuples of Blob / FiducialItem
+objects, which are equal and immutable, instead of new ones.
+
 Without numba (or with the numpy kernel chosen), a tick calls those public functions, as it
 always has.
 """
@@ -179,7 +183,7 @@ class Sensing:
         timing["fiducial"] += t4 - t3
 
     def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
-        """One compiled call per section on preallocated buffers (see the module docstring)."""
+        """One compiled call on preallocated buffers (see the module docstring)."""
         buf = self._buffers
         if buf is None:
             buf = self._buffers = _CompiledBuffers(self)
