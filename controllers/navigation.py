@@ -186,11 +186,15 @@ def _reach_bounds(weight: F64, distance: float) -> npt.NDArray[np.float32]:
         if not step.any():
             break
         t = np.where(step, below, t)
+    else:
+        raise AssertionError("reach bounds did not converge")   # pragma: no cover
     for _ in range(1000):
         short = ~(t.astype(np.float64) * w >= distance)
         if not short.any():
             break
         t = np.where(short, np.nextafter(t, up), t)
+    else:
+        raise AssertionError("reach bounds did not converge")   # pragma: no cover
     out: npt.NDArray[np.float32] = np.where(positive, t, up)
     return out
 
@@ -261,6 +265,7 @@ class LaserView:
         # clear_ahead's per-distance float32 bound (corridor and product tests in one) and mask
         self._clear_cache: dict[float, npt.NDArray[np.float32]] = {}
         self._clear_mask = np.zeros(0, dtype=bool)
+        self._clear_fast = False
         self._front_pending = False
         self._front_m = max_range
         self._front_side = 0.0
@@ -278,6 +283,9 @@ class LaserView:
             self._front_row[1][part] = self.half_width / np.abs(self._sin[part])
         self._front_min = _MaskedMinimum(self._front_row[0][None, :],
                                          self._front_row[1][None, :])
+        # clear_ahead's bounds assume every beam of the front's set points forward (cos > 0);
+        # a scan wider than a half circle can put backward beams between the forward ones.
+        self._clear_fast = bool(np.all(self._cos[part] > 0.0))
         self._beam_side = [1.0 if v >= 0.0 else -1.0 for v in self._sin.tolist()]
         self._geometry = (scan.ranges.size, scan.min_angle, scan.resolution)
         self._side_cache = {}
@@ -316,9 +324,10 @@ class LaserView:
         if not self._front_pending:
             return self._front_m >= distance_m
         r = self.ranges
-        # Exactly the test only for float32 ranges and a distance the max range reaches
-        # (front_m is the max range when no beam is in the corridor).
-        if r.dtype is not _F32 or not 0.0 < distance_m <= self.max_range:
+        # Exactly the test only for float32 ranges, forward beams and a distance the max range
+        # reaches (front_m is the max range when no beam is in the corridor).
+        if (not self._clear_fast or r.dtype is not _F32
+                or not 0.0 < distance_m <= self.max_range):
             return self.front_m >= distance_m
         bound = self._clear_cache.get(distance_m)
         if bound is None:

@@ -11,6 +11,7 @@ from controller_fakes import scan
 from controllers.navigation import LaserView, Mover, PoseEstimator, invert
 from hal.geometry import Pose2d
 from hal.interfaces.fiducial import FiducialData, FiducialItem
+from hal.interfaces.laser import LaserData
 
 
 def seen(beacon_id: int, range_m: float, bearing: float) -> FiducialData:
@@ -291,6 +292,12 @@ def test_clear_ahead_is_front_m_at_least_the_distance_even_at_the_rounding_edge(
         if k % 7 == 0:
             r[rng.integers(0, 181, 3)] = np.nan
         quick, exact = view(r), view(r)
+        if k % 10 == 3:
+            # a full-circle scan: backward beams lie between the first and last forward one
+            quick, exact = LaserView(0.27), LaserView(0.27)
+            for v in (quick, exact):
+                v.update(LaserData(0.0, 0.0, 2 * math.pi, 2 * math.pi / 181, 8.0, r,
+                                   np.zeros(181, np.uint8)))
         outcomes.append(quick.clear_ahead(distance))
         assert outcomes[-1] == (exact.front_m >= distance)
         assert quick.front_m == exact.front_m            # still exact when asked afterwards
