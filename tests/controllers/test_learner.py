@@ -167,3 +167,45 @@ def test_the_bootstrap_row_maximum_is_numpys_even_for_signed_zeros_and_nan() -> 
         got = _row_max(q, s)
         assert (got == expected or (math.isnan(got) and math.isnan(expected)))
         assert math.copysign(1.0, got) == math.copysign(1.0, expected)
+
+
+def _dense_replay(q: np.ndarray, pairs: list[tuple[int, int]], reward: float,
+                  gammas: list[float] | None, alpha: float = 0.1, gamma: float = 0.95,
+                  lam: float = 0.8) -> None:
+    """Replay as the module docstring states it, on whole numpy tables (the definition)."""
+    trace = np.zeros_like(q)
+    for i, (s, a) in enumerate(pairs):
+        g = gamma if gammas is None else gammas[i]
+        bootstrap = 0.0 if i == len(pairs) - 1 else g * float(q[pairs[i + 1][0]].max())
+        r = reward if i == len(pairs) - 1 else 0.0
+        delta = r + bootstrap - float(q[s, a])
+        trace[s, a] += 1.0
+        q += (alpha * delta) * trace
+        trace *= g * lam
+
+
+@pytest.mark.parametrize("case", ["few pairs", "many pairs", "negative zero", "huge", "nan",
+                                  "discounts"])
+def test_replay_is_the_dense_definition_byte_for_byte(case: str) -> None:
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        n = int(rng.integers(1, 400))
+        states = 4 if case == "few pairs" else 32
+        pairs = [(int(s), int(a)) for s, a in zip(rng.integers(0, states, n),
+                                                   rng.integers(0, 3, n), strict=True)]
+        q0 = rng.normal(0.0, 1.0, (32, 3))
+        q0[rng.integers(0, 32, 5), rng.integers(0, 3, 5)] = 0.0
+        if case == "negative zero":
+            q0[pairs[0][0], :] = -0.0
+        if case == "huge":
+            q0[rng.integers(0, 32, 3), 0] = 1e308
+        if case == "nan":
+            q0[rng.integers(0, 32), 1] = np.nan
+        gammas = rng.uniform(0.5, 1.0, n).tolist() if case == "discounts" else None
+        ql = QLambda()
+        ql.q[:] = q0
+        expected = q0.copy()
+        with np.errstate(all="ignore"):
+            ql.replay(pairs, 1.7, gammas)
+            _dense_replay(expected, pairs, 1.7, gammas)
+        assert ql.q.tobytes() == expected.tobytes()
