@@ -43,7 +43,6 @@ one is handled right after it.
 
 from __future__ import annotations
 
-import marshal
 import math
 import os
 import signal
@@ -79,6 +78,7 @@ from hal.logwriter import (
     OP_TICK,
     OP_TICK_FRAME,
     OP_WRITE,
+    FrameEncoder,
     WriterProcess,
 )
 from hal.mcapwrite import FastWriter
@@ -87,7 +87,6 @@ from hal.robot import Robot, parse_address
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
 _get_ident = threading.get_ident
-_marshal_dumps = marshal.dumps
 
 #: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
 #: recording process can lose at most (plus what the writer had not yet written; see
@@ -178,6 +177,8 @@ class Recorder:
         """The writer process's next batch of operations (None: inline writer)."""
         self._loose_frames = 0
         """Frames in the batch that are not in the writer process's ring."""
+        self._encoder: FrameEncoder | None = None
+        """Makes the frame records (once a frame layout is announced)."""
         self._direct = False
         """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
@@ -393,6 +394,7 @@ class Recorder:
         :func:`hal.logschema.frame_payloads`) and each robot's device keys by interface."""
         assert self._batch is not None
         self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
+        self._encoder = FrameEncoder(int(layout["count"]))
 
     def frame(self, frame: tuple[Any, ...]) -> None:
         """Log one recording frame (every robot's newest samples), observed at the last
@@ -401,25 +403,27 @@ class Recorder:
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        seen = None if self.now is None else self.now_ns
-        try:       # serialised now, while its values are in the cache: ~3x cheaper
-            data = _marshal_dumps(frame, 2)   # 2: no refs, faster
-        except ValueError:               # a value marshal does not know: pickled later
-            batch.append((OP_FRAME, seen, frame))
-            self._loose_frames += 1
-            return
+        encoder = self._encoder
+        assert encoder is not None, "a recording frame before its layout"
+        parts, size = encoder.encode(frame)
+        self._put_record(None if self.now is None else self.now_ns, parts, size)
+
+    def _put_record(self, seen: int | None, parts: list[bytes], size: int) -> None:
+        """Hand a frame record over: into the ring, waiting for room if it is full, or with
+        the next batch if it cannot go through the ring."""
+        batch = self._batch
         proc = self._proc
-        assert proc is not None
-        position = proc.put_frame(data)
-        if position is None and proc.fits(len(data)):   # the ring is full
+        assert batch is not None and proc is not None
+        position = proc.put_frame(parts, size)
+        if position is None and proc.fits(size):   # the ring is full
             self.drain()                 # what fills it goes to the writer, then wait
-            position = proc.put_frame(data, wait=True)
+            position = proc.put_frame(parts, size, wait=True)
         if position is None:
             # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
-            batch.append((OP_FRAME, seen, data))
+            batch.append((OP_FRAME, seen, b"".join(parts)))
             self._loose_frames += 1
         else:                            # in the shared-memory ring: only where it is
-            batch.append((OP_FRAME, seen, position, len(data)))
+            batch.append((OP_FRAME, seen, position, size))
 
     def tick_frame(self, t: float, frame: tuple[Any, ...] | None) -> None:
         """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None; the writer process
@@ -427,6 +431,7 @@ class Recorder:
         simulator does after every step."""
         batch = self._batch
         proc = self._proc
+        encoder = self._encoder
         if frame is None or batch is None or proc is None or proc.ring is None:
             self.tick(t)
             if frame is not None:
@@ -434,22 +439,18 @@ class Recorder:
             return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        try:
-            data = _marshal_dumps(frame, 2)
-        except ValueError:               # a value marshal does not know: the two steps
-            self.tick(t)
-            self.frame(frame)
-            return
-        position = proc.ring.put(data)
-        if position is None:             # full (or too large for the ring)
-            self.tick(t)
-            self.frame(frame)
-            return
+        assert encoder is not None, "a recording frame before its layout"
         ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
+        parts, size = encoder.encode(frame)
+        position = proc.ring.put_parts(parts, size)
+        if position is None:             # full (or too large for the ring): the two steps
+            self.tick(t)
+            self._put_record(ns, parts, size)
+            return
         self.now = t
         self.now_ns = ns
         self.ticks += 1
-        batch.append((OP_TICK_FRAME, float(t), position, len(data)))  # no numpy scalar
+        batch.append((OP_TICK_FRAME, float(t), position, size))  # no numpy scalar
         if (len(batch) >= 4096 or _monotonic() - self._last_send >= SEND_INTERVAL_S
                 or self._pending_signal is not None):
             self.drain()
