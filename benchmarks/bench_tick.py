@@ -18,8 +18,10 @@ every transport controller's ``step``. Here the tick is split in three, timed se
 "sim" = step + samples is the simulator's share.
 
 ``--check`` runs no timing: each variant steps the same world and hashes, every tick, every
-sample the devices hand out (type, value and read-only flag of each field, floats exactly),
-``recording_frame()`` and the true poses; the digests of the variants must be equal.
+sample the devices hand out (type, value and read-only flag of each field, floats exactly) and
+the true poses; the digests of the variants must be equal. (``recording_frame()`` is left out:
+its layout belongs to the recorder and changes with it; the recorder's tests hold it to the
+samples.)
 ``--no-numba`` makes ``import numba`` fail in the workers, so the numpy fallback runs.
 
 Both variants run in one process, tick by tick in turn (which goes first alternates every
@@ -210,7 +212,6 @@ def digest(ticks: int, seed: int, condition: str) -> dict[str, Any]:
                     _feed(h, sample)
                     if d.latest() is not sample:
                         raise AssertionError(f"{d.address}: latest() changed within a tick")
-            _feed(h, backend.recording_frame())
             _feed(h, backend.truth_poses())
             for c in controllers:
                 c.step(clock.now())
