@@ -127,8 +127,9 @@ def paired(mode: dict[str, Any], controller: str, ticks: int, path: Path, block:
            ) -> tuple[float, float, float, float, int, float]:
     """Run the same world with and without recording side by side, alternating blocks of
     ``block`` ticks, so both see the same machine load. Returns CPU s/tick (plain, recorded;
-    the simulating process's, all its threads), wall s/tick (plain, recorded), the log's size
-    and the writer process's CPU s/tick (0 inline)."""
+    the simulating process's, all its threads, the recording's last hand-over included),
+    wall s/tick (plain, recorded), the log's size and the writer process's CPU s/tick (0
+    inline)."""
     runs = [build(None, controller, path), build(mode, controller, path)]
     recorder = runs[1][0].recorder
     cpu, wall = [0.0, 0.0], [0.0, 0.0]
@@ -139,6 +140,12 @@ def paired(mode: dict[str, Any], controller: str, ticks: int, path: Path, block:
                 step(backend, controllers)
             cpu[i] += time.process_time() - c0
             wall[i] += time.perf_counter() - w0
+    # What the recording still holds is handed over too (frames are encoded at the hand-over):
+    # part of the recorded run's cost, though the run is over.
+    c0, w0 = time.process_time(), time.perf_counter()
+    recorder.drain()
+    cpu[1] += time.process_time() - c0
+    wall[1] += time.perf_counter() - w0
     for backend, _ in runs:
         backend.deactivate()
         backend.close()

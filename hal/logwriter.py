@@ -126,13 +126,17 @@ _U1 = np.dtype("u1")
 _is_not = operator.is_not
 _blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
                                 "bottom", "range")
-_pose_row = operator.attrgetter("px", "py", "pz", "proll", "ppitch", "pyaw")
+# A fiducial item as one flat row, read in one C call: id, pose (6), upose (6).
+_item_row = operator.attrgetter("id", *(f"{pose}.{axis}" for pose in ("pose", "upose")
+                                        for axis in ("px", "py", "pz", "proll", "ppitch",
+                                                     "pyaw")))
 
 
-def _array_bytes(array: Any, dtype: np.dtype[Any]) -> bytes:
-    """``array``'s bytes as ``dtype`` (C order): a plain copy when it is that dtype already."""
-    if array.dtype is dtype:
-        return array.tobytes()
+def _array_bytes(array: Any, dtype: np.dtype[Any]) -> bytes | memoryview:
+    """``array``'s bytes as ``dtype`` (C order): a view of its own when it is a C-contiguous
+    array of that dtype already (no copy: it is copied once, into the ring)."""
+    if array.dtype is dtype and array.flags.c_contiguous:
+        return array.data.cast("B")
     return np.ascontiguousarray(array, dtype).tobytes()
 
 
@@ -150,12 +154,12 @@ class FrameEncoder:
     * truth as float64, ranges as float32 and intensity as uint8 bytes (little-endian,
       C order), each only if present.
 
-    A *change* is a tuple of (robot index, rows) for the robots whose blob (fiducial) tuple is
-    not the object the previous record saw (a backend hands on the same immutable tuple
+    The changes are a list of (robot index, rows) for the robots whose blob (fiducial) tuple
+    is not the object the previous record saw (a backend hands on the same immutable tuple
     while a robot's readings do not change: the simulator does), with rows of plain values:
     a blob as (id, color, area, x, y, left, right, top, bottom, range), a fiducial item as
-    (id, (6 pose values), (6 upose values)); None when the frame has none. The sink keeps
-    every robot's rows, so every sample is still written each tick.
+    (id, 6 pose values, 6 upose values); None when the frame has none. The sink keeps every
+    robot's rows, so every sample is still written each tick.
 
     Records must reach the sink in the order they were made, each exactly once: one encoder
     per recording, and a record that was made is always sent."""
@@ -165,31 +169,28 @@ class FrameEncoder:
         self._blobs: list[Any] = [None] * count        # the tuples last encoded, per robot
         self._fiducials: list[Any] = [None] * count
 
-    def encode(self, frame: tuple[Any, ...]) -> tuple[list[bytes], int]:
-        """The record of ``frame`` as its parts (to copy one after the other) and its
-        length in bytes."""
+    def encode(self, frame: tuple[Any, ...]) -> tuple[list[bytes | memoryview], int]:
+        """The record of ``frame`` as its parts (to copy one after the other; views of the
+        frame's arrays among them) and its length in bytes."""
         (seq, t, truth, odometry, velocity, stall, ranges, intensity, scan_id, blobs,
          fiducials) = frame
-        blob_changes: tuple[tuple[int, tuple[Any, ...]], ...] | None = None
+        blob_changes: list[tuple[int, tuple[Any, ...]]] | None = None
         last_blobs = self._blobs
         if blobs is not None:
-            blob_changes = ()
+            blob_changes = []
             if any(map(_is_not, blobs, last_blobs)):
-                blob_changes = tuple(
-                    (i, tuple(map(_blob_row, bs)))
-                    for i, (bs, old) in enumerate(zip(blobs, last_blobs, strict=True))
-                    if bs is not old)
+                for i, (bs, old) in enumerate(zip(blobs, last_blobs, strict=True)):
+                    if bs is not old:
+                        blob_changes.append((i, tuple(map(_blob_row, bs))))
                 last_blobs = list(blobs)
-        fiducial_changes: tuple[tuple[int, tuple[Any, ...]], ...] | None = None
+        fiducial_changes: list[tuple[int, tuple[Any, ...]]] | None = None
         last_fiducials = self._fiducials
         if fiducials is not None:
-            fiducial_changes = ()
+            fiducial_changes = []
             if any(map(_is_not, fiducials, last_fiducials)):
-                fiducial_changes = tuple(
-                    (i, tuple([(it.id, _pose_row(it.pose), _pose_row(it.upose))
-                               for it in items]))
-                    for i, (items, old) in enumerate(zip(fiducials, last_fiducials, strict=True))
-                    if items is not old)
+                for i, (items, old) in enumerate(zip(fiducials, last_fiducials, strict=True)):
+                    if items is not old:
+                        fiducial_changes.append((i, tuple(map(_item_row, items))))
                 last_fiducials = list(fiducials)
         if ranges is None or intensity is None:
             scans, beams, per_robot = 0, -1, -1
@@ -202,19 +203,19 @@ class FrameEncoder:
             kind, data = b"m", marshal.dumps(values, 2)
         except ValueError:              # a value marshal does not know
             kind, data = b"p", pickle.dumps(values, 5)
-        parts = [_RECORD_HEAD.pack(kind, len(data)), data]
+        parts: list[bytes | memoryview] = [_RECORD_HEAD.pack(kind, len(data)), data]
         size = _RECORD_HEAD.size + len(data)
         if truth is not None:
-            data = _array_bytes(truth, _F8)
-            parts.append(data)
-            size += len(data)
+            array = _array_bytes(truth, _F8)
+            parts.append(array)
+            size += len(array)
         if beams >= 0:
-            data = _array_bytes(ranges, _F4)
-            parts.append(data)
-            size += len(data)
-            data = _array_bytes(intensity, _U1)
-            parts.append(data)
-            size += len(data)
+            array = _array_bytes(ranges, _F4)
+            parts.append(array)
+            size += len(array)
+            array = _array_bytes(intensity, _U1)
+            parts.append(array)
+            size += len(array)
         self._blobs, self._fiducials = last_blobs, last_fiducials   # sent from here on
         return parts, size
 
@@ -264,7 +265,7 @@ class FrameRing:
         (the writer has not consumed enough) or ever (``data`` is larger than the ring)."""
         return self.put_parts((data,), len(data))
 
-    def put_parts(self, parts: Sequence[bytes], n: int) -> int | None:
+    def put_parts(self, parts: Sequence[bytes | memoryview], n: int) -> int | None:
         """:meth:`put` of the ``n`` bytes of ``parts`` joined, copied part by part."""
         cap = self.capacity
         head = self.head
@@ -486,7 +487,7 @@ class WriterProcess:
                     raise self._failure("write")
             time.sleep(_WAIT_S)
 
-    def put_frame(self, parts: Sequence[bytes], size: int, wait: bool = False
+    def put_frame(self, parts: Sequence[bytes | memoryview], size: int, wait: bool = False
                   ) -> int | None:
         """Copy a frame record (its ``parts``, ``size`` bytes) into the ring; returns its
         position, or None: no ring, a record larger than the ring (send it with the batch),
@@ -932,7 +933,7 @@ class FrameSink:
                     continue
                 slot.t = t
                 add((slot.channel or self._sample_channel(slot), dumps({"t": t, "items": [
-                    {"id": item[0], "pose": item[1], "upose": item[2]}
+                    {"id": item[0], "pose": item[1:7], "upose": item[7:13]}
                     for item in items]}, option=opts)))
         if pending:
             rec = self._rec
