@@ -62,6 +62,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping, Sequence
+from itertools import compress
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
 from pathlib import Path
@@ -124,6 +125,7 @@ _F8 = np.dtype("<f8")
 _F4 = np.dtype("<f4")
 _U1 = np.dtype("u1")
 _is_not = operator.is_not
+_UNCHANGED: tuple[list[int], list[tuple[Any, ...]]] = ([], [])
 _blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
                                 "bottom", "range")
 # A fiducial item as one flat row, read in one C call: id, pose (6), upose (6).
@@ -135,8 +137,11 @@ _item_row = operator.attrgetter("id", *(f"{pose}.{axis}" for pose in ("pose", "u
 def _array_bytes(array: Any, dtype: np.dtype[Any]) -> bytes | memoryview:
     """``array``'s bytes as ``dtype`` (C order): a view of its own when it is a C-contiguous
     array of that dtype already (no copy: it is copied once, into the ring)."""
-    if array.dtype is dtype and array.flags.c_contiguous:
-        return array.data.cast("B")
+    if array.dtype is dtype:
+        try:
+            return array.data.cast("B")
+        except TypeError:               # not C-contiguous
+            pass
     return np.ascontiguousarray(array, dtype).tobytes()
 
 
@@ -149,12 +154,12 @@ class FrameEncoder:
     * head: ``<cI``: ``b"m"`` (:mod:`marshal`) or ``b"p"`` (pickle, for values marshal does
       not know) and the length of the serialised values;
     * the values: (seq, time s, scan id, robots in truth (0: no truth), odometry, velocity,
-      stall (as in the frame), scans, beams per scan (-1: no scans), intensities per scan,
-      blob changes, fiducial changes);
+      stall (as in the frame), scans, beams per scan, intensities per scan (-1, -1, -1: no
+      scans), blob changes, fiducial changes);
     * truth as float64, ranges as float32 and intensity as uint8 bytes (little-endian,
       C order), each only if present.
 
-    The changes are a list of (robot index, rows) for the robots whose blob (fiducial) tuple
+    The changes are ([robot index], [rows]) for the robots whose blob (fiducial) tuple
     is not the object the previous record saw (a backend hands on the same immutable tuple
     while a robot's readings do not change: the simulator does), with rows of plain values:
     a blob as (id, color, area, x, y, left, right, top, bottom, range), a fiducial item as
@@ -166,6 +171,7 @@ class FrameEncoder:
 
     def __init__(self, count: int) -> None:
         self.count = count
+        self._robots = range(count)
         self._blobs: list[Any] = [None] * count        # the tuples last encoded, per robot
         self._fiducials: list[Any] = [None] * count
 
@@ -174,28 +180,42 @@ class FrameEncoder:
         frame's arrays among them) and its length in bytes."""
         (seq, t, truth, odometry, velocity, stall, ranges, intensity, scan_id, blobs,
          fiducials) = frame
-        blob_changes: list[tuple[int, tuple[Any, ...]]] | None = None
+        # Which robots' tuples are new, found at C level (a Python loop over the robots
+        # cost more than reading the rows of the one or two that changed).
+        blob_changes: tuple[list[int], list[tuple[Any, ...]]] | None = None
         last_blobs = self._blobs
         if blobs is not None:
-            blob_changes = []
-            if any(map(_is_not, blobs, last_blobs)):
-                for i, (bs, old) in enumerate(zip(blobs, last_blobs, strict=True)):
-                    if bs is not old:
-                        blob_changes.append((i, tuple(map(_blob_row, bs))))
+            mask = list(map(_is_not, blobs, last_blobs))
+            if True in mask:
+                blob_changes = (list(compress(self._robots, mask)),
+                                [tuple(map(_blob_row, bs)) for bs in compress(blobs, mask)])
                 last_blobs = list(blobs)
-        fiducial_changes: list[tuple[int, tuple[Any, ...]]] | None = None
+            else:
+                blob_changes = _UNCHANGED
+        fiducial_changes: tuple[list[int], list[tuple[Any, ...]]] | None = None
         last_fiducials = self._fiducials
         if fiducials is not None:
-            fiducial_changes = []
-            if any(map(_is_not, fiducials, last_fiducials)):
-                for i, (items, old) in enumerate(zip(fiducials, last_fiducials, strict=True)):
-                    if items is not old:
-                        fiducial_changes.append((i, tuple(map(_item_row, items))))
+            mask = list(map(_is_not, fiducials, last_fiducials))
+            if True in mask:
+                fiducial_changes = (list(compress(self._robots, mask)),
+                                    [tuple(map(_item_row, items))
+                                     for items in compress(fiducials, mask)])
                 last_fiducials = list(fiducials)
-        if ranges is None or intensity is None:
-            scans, beams, per_robot = 0, -1, -1
-        else:
-            (scans, beams), per_robot = ranges.shape, intensity.shape[1]
+            else:
+                fiducial_changes = _UNCHANGED
+        scans = beams = per_robot = -1
+        arrays: list[bytes | memoryview] = []
+        if truth is not None:
+            arrays.append(_array_bytes(truth, _F8))
+        if ranges is not None and intensity is not None:
+            scans = len(ranges)
+            scan_bytes = _array_bytes(ranges, _F4)
+            intensity_bytes = _array_bytes(intensity, _U1)
+            arrays += (scan_bytes, intensity_bytes)
+            if scans:                  # sizes from the bytes: cheaper than numpy's shape
+                beams, per_robot = len(scan_bytes) // (4 * scans), len(intensity_bytes) // scans
+            else:
+                beams, per_robot = ranges.shape[1], intensity.shape[1]
         values = (int(seq), float(t), int(scan_id), 0 if truth is None else len(truth),
                   odometry, velocity, stall, scans, beams, per_robot, blob_changes,
                   fiducial_changes)
@@ -203,19 +223,8 @@ class FrameEncoder:
             kind, data = b"m", marshal.dumps(values, 2)
         except ValueError:              # a value marshal does not know
             kind, data = b"p", pickle.dumps(values, 5)
-        parts: list[bytes | memoryview] = [_RECORD_HEAD.pack(kind, len(data)), data]
-        size = _RECORD_HEAD.size + len(data)
-        if truth is not None:
-            array = _array_bytes(truth, _F8)
-            parts.append(array)
-            size += len(array)
-        if beams >= 0:
-            array = _array_bytes(ranges, _F4)
-            parts.append(array)
-            size += len(array)
-            array = _array_bytes(intensity, _U1)
-            parts.append(array)
-            size += len(array)
+        parts: list[bytes | memoryview] = [_RECORD_HEAD.pack(kind, len(data)), data, *arrays]
+        size = sum(map(len, parts))
         self._blobs, self._fiducials = last_blobs, last_fiducials   # sent from here on
         return parts, size
 
@@ -846,12 +855,12 @@ class FrameSink:
         blobs: list[Any] | None = None
         if blob_changes is not None:
             blobs = self._blobs
-            for i, rows in blob_changes:
+            for i, rows in zip(*blob_changes, strict=True):
                 blobs[i] = rows
         fiducials: list[Any] | None = None
         if fiducial_changes is not None:
             fiducials = self._fiducials
-            for i, rows in fiducial_changes:
+            for i, rows in zip(*fiducial_changes, strict=True):
                 fiducials[i] = rows
         self._write(t, truth, odometry, velocity, stall, ranges, intensity, beams, per_robot,
                     scan_id, blobs, fiducials, seen)

@@ -175,6 +175,9 @@ class Recorder:
         self.now: float | None = None
         """Time of the last tick (s), the time commands are logged at; None before one."""
         self.now_ns = 0
+        self.hot = False
+        """Commands go straight into the writer process's batch at ``now_ns`` (a tick has
+        been marked, the log is open)."""
         self.messages = 0
         """Messages written (with the writer process: as of its last flush or close)."""
         self.ticks = 0
@@ -468,6 +471,7 @@ class Recorder:
         self.now = t
         self.now_ns = ns
         self.ticks += 1
+        self.hot = True
         batch.append((_RAW_TICK_FRAME, float(t), ns, frame))    # no numpy scalar
         self._pending_frames += 1
         if (self._pending_frames >= MAX_PENDING_FRAMES or len(batch) >= 4096
@@ -546,6 +550,7 @@ class Recorder:
                 if self._closed:
                     return
                 self._closed = True
+                self.hot = False
                 try:
                     self._send_locked()
                 finally:
@@ -602,6 +607,7 @@ class Recorder:
         if self._batch is not None:
             if self._closed:
                 raise LogError(f"log {str(self.path)!r} is closed")
+            self.hot = True
             batch = self._batch
             batch.append((OP_TICK, float(t)))   # never a numpy scalar (marshal)
             # One hand-over per SEND_INTERVAL_S of wall time (or 4096 operations): a pipe
@@ -725,15 +731,20 @@ class _RecordedPosition2d(_Recorded):
     interface = "position2d"
     cmd_vel_key = 0                 # the writer process's cmd_vel channel, once announced
 
+    def __init__(self, inner: Any, owner: RecordedRobot, address: str) -> None:
+        super().__init__(inner, owner, address)
+        self._rec = owner.recorder
+        self._append = None if owner.recorder._batch is None else owner.recorder._batch.append
+
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
         self._inner.set_cmd_vel(vx, va, vy)
         key = self.cmd_vel_key
         if key:
-            rec = self._owner.recorder
-            if rec.now is not None and not rec._closed:
+            rec = self._rec
+            if rec.hot:
                 # the hot path (a writer process, at a tick): one append of plain floats
-                rec._batch.append((OP_CMD_VEL, key, rec.now_ns,  # type: ignore[union-attr]
-                                   float(vx), float(va), float(vy)))
+                self._append((OP_CMD_VEL, key, rec.now_ns,  # type: ignore[misc]
+                              float(vx), float(va), float(vy)))
                 return
         owner = self._owner
         owner._record_command(self.address, "cmd_vel", (float(vx), float(va), float(vy)))

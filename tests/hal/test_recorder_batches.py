@@ -64,8 +64,8 @@ def test_a_frame_record_carries_the_rows_only_of_robots_whose_blob_tuple_changed
     kept = (_blob(9),)
     first, _ = record_values(b"".join(encoder.encode(_frame([kept, (_blob(7),)]))[0]))
     again, _ = record_values(b"".join(encoder.encode(_frame([kept, (_blob(7),)]))[0]))
-    assert first[10] == [(0, (astuple(kept[0]),)), (1, (astuple(_blob(7)),))]
-    assert again[10] == [(1, (astuple(_blob(7)),))]     # equal but a new tuple: sent again
+    assert first[10] == ([0, 1], [(astuple(kept[0]),), (astuple(_blob(7)),)])
+    assert again[10] == ([1], [(astuple(_blob(7)),)])    # equal but a new tuple: sent again
 
 
 def test_a_frame_record_with_values_marshal_cannot_take_is_pickled() -> None:
