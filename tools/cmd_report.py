@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -97,16 +98,26 @@ def _summ(v: np.ndarray) -> dict[str, float]:
 
 def _claim(text: str, samples: str, a: np.ndarray, b: np.ndarray, alternative: str,
            level: float = 0.05, runs_a: np.ndarray | None = None,
-           runs_b: np.ndarray | None = None, expect: bool = True) -> dict[str, Any]:
+           runs_b: np.ndarray | None = None, expect: bool = True,
+           reaching: Sequence[tuple[int, int]] = ()) -> dict[str, Any]:
+    """A claim's test. ``reaching``: for each sample, (robots or runs that got that far, of
+    how many). If any fell short — a stalled robot never finished its traversal — the sample
+    holds only the survivors, biased toward the fast, so the claim is tested but not judged."""
     test = st.welch(a, b, alternative)
     by_run = st.welch(runs_a, runs_b, alternative) if runs_a is not None and \
         runs_b is not None else None
     significant = bool(test.p < level) if math.isfinite(test.p) else None
     holds = None if significant is None else (significant == expect)
+    short = [(n, of) for n, of in reaching if n < of]
+    if short:
+        holds = None
+        samples += "; survivors only (" + ", ".join(f"{n} of {of}" for n, of in short) + \
+            " got there): not judged"
     return {"claim": text, "samples": samples, "mean_a": float(np.mean(a)) if a.size else None,
             "mean_b": float(np.mean(b)) if b.size else None, "test": test.as_dict(),
             "test_by_run": None if by_run is None else by_run.as_dict(), "level": level,
-            "significant": significant, "reproduced": holds}
+            "significant": significant, "reproduced": holds,
+            "survivors_only": bool(short)}
 
 
 def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]]:
@@ -121,7 +132,8 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
             b, br = st.traversal_block(runs, 0, block)
             c = _claim(f"{cond}: traversal time at {final} < initial random policy",
                        f"pooled traversal times, block {final - block + 1}–{final} vs 1–{block}"
-                       f" (robots × runs reaching it)", a, b, "less", runs_a=ar, runs_b=br)
+                       f" (robots × runs reaching it)", a, b, "less", runs_a=ar, runs_b=br,
+                       reaching=[st.traversals_reaching(runs, final, block)])
             c["ratio_final_initial"] = _ratio(c)
             c["paper_ratio"] = 524.8 / 1112.5
             out.append(c)
@@ -132,7 +144,8 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
             c = _claim(f"{cond}: target time at {final_g} < initial",
                        f"pooled target times, block of {5 * block} ending at interval "
                        f"{final_g} vs the first {5 * block} (runs reaching it)", ga, gb, "less",
-                       runs_a=gar, runs_b=gbr)
+                       runs_a=gar, runs_b=gbr,
+                       reaching=[st.targets_reaching(runs, final_g, block)])
             c["ratio_final_initial"] = _ratio(c)
             c["paper_ratio"] = 100.0 / 245.2
             out.append(c)
@@ -154,7 +167,9 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
                 out.append(_claim(text, f"pooled traversal times, block {k - block + 1}–{k}"
                                   if k >= block else "first block", a, b,
                                   "less" if expect else "two-sided", runs_a=ar, runs_b=br,
-                                  expect=expect))
+                                  expect=expect,
+                                  reaching=[st.traversals_reaching(runs, k, block),
+                                            st.traversals_reaching(base, k, block)]))
             for k in (125, 250, 375):
                 a, ar = st.target_block(runs, k, block)
                 b, br = st.target_block(base, k, block)
@@ -165,7 +180,9 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
                                       f"({100 * (1 - level):.0f} %)",
                                       f"pooled target times, block of {5 * block} ending at "
                                       f"{k}", a, b, "less", level=level, runs_a=ar,
-                                      runs_b=br))
+                                      runs_b=br,
+                                      reaching=[st.targets_reaching(runs, k, block),
+                                                st.targets_reaching(base, k, block)]))
     for cond, runs in data.items():
         rates = st.stop_rates(runs)
         yellow = st.finite(rates["yellow"])
@@ -196,12 +213,12 @@ def render(result: dict[str, Any], console: Console) -> None:
     for cond, c in result["conditions"].items():
         t = Table(title=f"{TITLES.get(cond, cond)} — ours beside the paper's (ticks); block "
                         f"{block} traversals / {5 * block} target times; {c['runs']} run(s) "
-                        f"× {c['robots']} robots")
-        for col in ("t_i", "T_i", "s_i", "paper T_i", "paper s_i", "t_g", "T_g", "s_g",
+                        f"× {c['robots']} robots; n_i: traversal times pooled")
+        for col in ("t_i", "T_i", "s_i", "n_i", "paper T_i", "paper s_i", "t_g", "T_g", "s_g",
                     "paper T_g", "paper s_g", "T_i/5"):
             t.add_column(col, justify="right")
         for r in c["rows"]:
-            t.add_row(str(r["t_i"]), _f(r["T_i"]), _f(r["s_i"]), _f(r["paper_T_i"]),
+            t.add_row(str(r["t_i"]), _f(r["T_i"]), _f(r["s_i"]), str(r["n_i"]), _f(r["paper_T_i"]),
                       _f(r["paper_s_i"]), str(r["t_g"]), _f(r["T_g"]), _f(r["s_g"]),
                       _f(r["paper_T_g"]), _f(r["paper_s_g"]), _f(r["T_i_over_5"]))
         console.print(t)

@@ -119,6 +119,20 @@ def traversal_block(runs: Sequence[RunData], index: int, block: int) -> tuple[F6
     return (np.concatenate(pooled) if pooled else np.zeros(0)), np.array(means)
 
 
+def traversals_reaching(runs: Sequence[RunData], index: int, block: int) -> tuple[int, int]:
+    """How many robots (over all runs) made it to the end of row ``index``'s block, of how
+    many there were."""
+    _, hi = block_bounds(index, block)
+    robots = [r for run in runs for r in run.traversals]
+    return sum(r.size >= hi for r in robots), len(robots)
+
+
+def targets_reaching(runs: Sequence[RunData], index: int, block: int) -> tuple[int, int]:
+    """How many runs have the target times of row ``index``'s block, of how many runs."""
+    _, hi = block_bounds(index, block)
+    return sum(run.target_times.size >= hi for run in runs), len(runs)
+
+
 def target_block(runs: Sequence[RunData], index: int, block: int) -> tuple[F64, F64]:
     lo, hi = block_bounds(index, block)
     pooled, means = [], []

@@ -115,3 +115,25 @@ def test_report_without_runs_is_a_clear_error(tmp_path: Path) -> None:
 
     with pytest.raises(PshalError, match="no runs"):
         cmd_report.load([str(tmp_path)])
+
+
+def test_a_claim_on_survivors_only_is_tested_but_not_judged(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+
+    def times(n: int, mean: float) -> list[int]:
+        return [int(t) for t in rng.normal(mean, 10.0, n)]
+
+    for k in range(3):
+        make_run(tmp_path, "none", k, [times(50, 1000), times(50, 1000)])
+    # ebe: fast while it lasts, but in runs 1 and 2 one robot froze after 30 traversals,
+    # so only the survivors reach traversal 50
+    make_run(tmp_path, "ebe", 0, [times(50, 300), times(50, 300)])
+    make_run(tmp_path, "ebe", 1, [times(30, 300), times(50, 300)])
+    make_run(tmp_path, "ebe", 2, [times(30, 300), times(50, 300)])
+    data = cmd_report.load([str(tmp_path)])
+    by_claim = {c["claim"]: c for c in cmd_report.claims(data, block=5)}
+    early = by_claim["ebe: faster than none at traversal 25"]
+    assert early["significant"] and early["reproduced"] and not early["survivors_only"]
+    late = by_claim["ebe: faster than none at traversal 50"]
+    assert late["significant"] and late["reproduced"] is None and late["survivors_only"]
+    assert "4 of 6 got there" in late["samples"]
