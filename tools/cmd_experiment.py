@@ -1,7 +1,7 @@
 """``pshal experiment``: the paper's experiment, independent runs in parallel processes.
 
     pshal experiment --condition all --runs 5 --traversals 200 --jobs 2 --out results/
-    pshal experiment --quick --out /tmp/quick          # 2 runs × 10 traversals × 3 conditions
+    pshal experiment --quick --out /tmp/quick          # 2 runs × 25 traversals × 3 conditions
     pshal experiment --resume --out results/           # finish what a crash or Ctrl-C left
     pshal experiment --calibrate                        # one robot, direct approach: ≈ 250 ticks?
 
@@ -40,7 +40,7 @@ from tools import session
 from tools.experiment_run import STALL_TICKS, RunSpec, run_one, run_seed
 from tools.experiment_store import CONDITIONS, atomic_write_json, find_runs, run_dir
 
-QUICK_RUNS, QUICK_TRAVERSALS = 2, 10
+QUICK_RUNS, QUICK_TRAVERSALS = 2, 25
 
 
 def register(sub: Any) -> None:
