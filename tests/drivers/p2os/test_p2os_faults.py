@@ -204,6 +204,12 @@ class TestCablePulledOverTcp:
             fake.serve_tcp(port)
             assert wait_until(lambda: driver.connected, timeout_s=3.0)
             resync = [c.number for c in fake.commands[n:]]
-            # the robot was still open and streaming SIPs: the driver sent CLOSE, then synced
-            assert resync[:5] == [p.Command.SYNC0, p.Command.CLOSE, p.Command.SYNC0,
-                                  p.Command.SYNC1, p.Command.SYNC2]
+            # the robot was still open and streaming SIPs: the driver's SYNC0 probe found it
+            # so and it sent CLOSE, then a fresh handshake. Under load a probe or SYNC0 may be
+            # retried, so SYNC0s may repeat; the order may not change.
+            close = resync.index(p.Command.CLOSE)
+            assert close >= 1 and set(resync[:close]) == {p.Command.SYNC0}
+            after = resync[close + 1:]
+            sync1 = after.index(p.Command.SYNC1)
+            assert sync1 >= 1 and set(after[:sync1]) == {p.Command.SYNC0}
+            assert after[sync1 + 1] == p.Command.SYNC2
