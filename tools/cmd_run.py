@@ -62,13 +62,10 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
     restore_signals = None
     recorder: Any = None
     if args.record:
-        from hal.recorder import install_signal_handlers, record_backend
-
-        backend, recorder = record_backend(backend, args.record, {
+        backend, recorder, restore_signals = session.start_recording(backend, args.record, {
             "command": "run", "world": args.world or "default", "seed": args.seed,
             "controller": name, "controller_options": options,
         })
-        restore_signals = install_signal_handlers(recorder)
     try:
         return _run_sim_loop(args, backend, name, options, console, recorder)
     finally:
@@ -81,10 +78,7 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: di
                   console: Console, recorder: Any = None) -> int:
     controllers = session.build_controllers(backend.robots, name, args.seed, options)
     if recorder is not None:
-        from hal.decisions import attach_decision_sink
-
-        for controller in controllers:
-            attach_decision_sink(controller, recorder)
+        session.record_decisions(controllers, recorder)
     n = len(backend.robots)
     distance = np.zeros(n)
     stall_ticks = np.zeros(n, dtype=np.int64)

@@ -89,20 +89,14 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
     recorder: Any = None
     restore_signals: Any = None
     if spec.record:
-        from hal.recorder import install_signal_handlers, record_backend
-
-        backend, recorder = record_backend(backend, spec.record, {
+        backend, recorder, restore_signals = session.start_recording(backend, spec.record, {
             "command": "experiment", "world": spec.world or "default", "seed": spec.seed,
             "controller": CONTROLLER, "controller_options": _jsonable(options),
             "condition": spec.condition, "run": spec.run})
-        restore_signals = install_signal_handlers(recorder)
     controllers: list[Any] = session.build_controllers(backend.robots, CONTROLLER, spec.seed,
                                                        options)
     if recorder is not None:
-        from hal.decisions import attach_decision_sink
-
-        for controller in controllers:
-            attach_decision_sink(controller, recorder)
+        session.record_decisions(controllers, recorder)
     n = len(controllers)
     hx, hy = (s / 2.0 for s in backend.arena_size)
     cell = spec.occupancy_cell_m

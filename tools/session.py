@@ -94,3 +94,22 @@ def load_sim(world: str | Path | None, seed: int) -> Backend:
 
 def path_length(poses_before: np.ndarray, poses_after: np.ndarray) -> np.ndarray:
     return np.hypot(*(poses_after[:, :2] - poses_before[:, :2]).T)
+
+
+def start_recording(backend: Any, path: str | Path,
+                    metadata: Mapping[str, Any]) -> tuple[Any, Any, Any]:
+    """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`) with SIGINT and
+    SIGTERM flushing the log: returns the recording backend to use in its place, the recorder
+    and the function that puts the previous signal handlers back."""
+    from hal.recorder import install_signal_handlers, record_backend
+
+    recording, recorder = record_backend(backend, path, metadata)
+    return recording, recorder, install_signal_handlers(recorder)
+
+
+def record_decisions(controllers: Sequence[Any], recorder: Any) -> None:
+    """Have every controller that reports its decisions report them to ``recorder``."""
+    from hal.decisions import attach_decision_sink
+
+    for controller in controllers:
+        attach_decision_sink(controller, recorder)
