@@ -18,14 +18,17 @@ read it, and a replay steps the controller at the recorded ticks.
 
 A backend that offers *recording frames* (``recording_layout()``/``recording_frame()``, see
 :func:`hal.logschema.frame_payloads`; the simulator does) is recorded without wrapping its
-sample devices: after every step one frame carries every robot's newest samples as plain
-values and array bytes, so every sample is logged (as with ``complete=True``) for a fraction
-of what wrapping ``latest()`` costs. Commands and comms are always recorded by the wrappers.
+sample devices: after every step one frame carries every robot's newest samples (its arrays,
+plain values, the blob and fiducial tuples), so every sample is logged (as with
+``complete=True``) for a fraction of what wrapping ``latest()`` costs. Commands and comms are
+always recorded by the wrappers.
 
 By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
-in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
-each frame into a shared-memory ring and hands over batches of plain values every 50 ms of
-wall time. ``writer="inline"`` does it all here.
+in a writer process (:mod:`hal.logwriter`) on another core; the recording process only turns
+each frame into a compact record (:class:`hal.logwriter.FrameEncoder`: array bytes, a few
+plain values, the blobs and fiducials of the robots whose readings changed) copied into a
+shared-memory ring, and hands over batches of plain values every 50 ms of wall time.
+``writer="inline"`` does it all here.
 Scripts that record with the writer process need the usual multiprocessing
 ``if __name__ == "__main__":`` guard.
 
@@ -92,15 +95,6 @@ _get_ident = threading.get_ident
 #: recording process can lose at most (plus what the writer had not yet written; see
 #: :mod:`hal.logwriter`).
 SEND_INTERVAL_S = 0.05
-
-#: At most this many recording frames wait in a batch (each holds on to its backend's
-#: arrays, ~10 KB for five robots) before the batch is handed over.
-MAX_PENDING_FRAMES = 512
-
-# Operations that wait in the batch until the hand-over turns them into their writer
-# process operations (never sent as they are):
-_RAW_TICK_FRAME = -1    # (op, t, ns, frame): OP_TICK_FRAME, or OP_TICK and OP_FRAME
-_RAW_FRAME = -2         # (op, publish_ns or None, frame): OP_FRAME
 
 #: Footprint drawn for a robot whose position2d cannot tell its geometry (a Pioneer 3-DX).
 DEFAULT_FOOTPRINT = Size2d(0.44, 0.38)
@@ -187,8 +181,8 @@ class Recorder:
         self._proc: WriterProcess | None = None
         self._batch: deque[tuple[Any, ...]] | None = None
         """The writer process's next batch of operations (None: inline writer)."""
-        self._pending_frames = 0
-        """Recording frames added to the batch since the last hand-over (not yet encoded)."""
+        self._loose_frames = 0
+        """Frame records in the batch that are not in the writer process's ring."""
         self._encoder: FrameEncoder | None = None
         """Makes the frame records (once a frame layout is announced)."""
         self._direct = False
@@ -200,6 +194,7 @@ class Recorder:
             }, start_method)
             self._batch = deque()
             self._last_send = _monotonic()
+            self._last_tick = self._last_send
             self._stop = threading.Event()
             self._flusher = threading.Thread(target=self._send_loop, name="pshal-log-send",
                                              daemon=True)
@@ -344,56 +339,24 @@ class Recorder:
         if batch:
             assert self._proc is not None
             # popleft, never swap lists: another thread may be appending right now
-            self._pending_frames = 0
-            self._send_encoding(batch.popleft, len(batch))
-
-    def _send_encoding(self, popleft: Callable[[], tuple[Any, ...]], count: int) -> None:
-        """Hand over ``count`` operations, encoding the recording frames among them (all at
-        once, while the encoder's code and data stay in the CPU's caches: several times
-        cheaper than encoding each after its tick) into the ring, or beside the batch if
-        they cannot go through it. A full ring: what fills it goes to the writer, then the
-        recording waits for room."""
-        proc = self._proc
-        assert proc is not None
-        ring = proc.ring
-        ops: list[tuple[Any, ...]] = []
-        frames: list[bytes] = []
-        add = ops.append
-        for _ in range(count):
-            op = popleft()
-            code = op[0]
-            if code >= 0:
-                add(op)
-                continue
-            assert self._encoder is not None
-            try:
-                parts, size = self._encoder.encode(op[-1])
-            except (TypeError, ValueError, AttributeError, IndexError) as exc:
-                raise LogError(f"log {str(self.path)!r}: cannot record the recording frame "
-                               f"of seq {op[-1][0]!r}: {type(exc).__name__}: {exc}") from None
-            position = None if ring is None else ring.put_parts(parts, size)
-            if position is None and proc.fits(size):      # the ring is full
-                self._last_send = _monotonic()
-                proc.send(ops, frames)
-                ops, frames = [], []
-                add = ops.append
-                position = proc.put_frame(parts, size, wait=True)
-            if code == _RAW_TICK_FRAME:
-                _, t, ns, _ = op
-                if position is not None:
-                    add((OP_TICK_FRAME, t, position, size))
-                    continue
-                add((OP_TICK, t))
-                seen = ns
+            popleft = batch.popleft
+            frames: list[bytes] = []
+            if not self._loose_frames:       # the frames are in the ring (or none)
+                ops = [popleft() for _ in range(len(batch))]
             else:
-                seen = op[1]
-            if position is None:   # beside the batch (WriterProcess.send): not marshalled
-                frames.append(b"".join(parts))
-                add((OP_FRAME, seen, size))
-            else:
-                add((OP_FRAME, seen, position, size))
-        self._last_send = _monotonic()
-        proc.send(ops, frames)
+                # (A loose frame added meanwhile by another thread is marshalled inside the
+                # batch instead: slower, still right.)
+                self._loose_frames = 0
+                ops = []
+                add, keep = ops.append, frames.append
+                for _ in range(len(batch)):
+                    op = popleft()
+                    if op[0] == OP_FRAME and len(op) == 3 and op[2].__class__ is bytes:
+                        keep(op[2])
+                        op = (OP_FRAME, op[1], len(op[2]))
+                    add(op)
+            self._last_send = _monotonic()
+            self._proc.send(ops, frames)
 
     def drain(self) -> None:
         """Hand the queued messages to the writer (and flush if the interval is over)."""
@@ -442,40 +405,69 @@ class Recorder:
         self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
         self._encoder = FrameEncoder(int(layout["count"]))
 
+    def _encode(self, frame: tuple[Any, ...]) -> tuple[list[bytes | memoryview], int]:
+        assert self._encoder is not None, "a recording frame before its layout"
+        try:
+            return self._encoder.encode(frame)
+        except (TypeError, ValueError, AttributeError, IndexError) as exc:
+            raise LogError(f"log {str(self.path)!r}: cannot record the recording frame of "
+                           f"seq {frame[0]!r}: {type(exc).__name__}: {exc}") from None
+
     def frame(self, frame: tuple[Any, ...]) -> None:
         """Log one recording frame (every robot's newest samples), observed at the last
-        tick (or, before the first tick, at the samples' own time). The frame is encoded
-        at the next hand-over (within ``SEND_INTERVAL_S``): its values must not change."""
+        tick (or, before the first tick, at the samples' own time)."""
         batch = self._batch
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        assert self._encoder is not None, "a recording frame before its layout"
-        batch.append((_RAW_FRAME, None if self.now is None else self.now_ns, frame))
-        self._pending_frames += 1
+        parts, size = self._encode(frame)
+        self._put_record(None if self.now is None else self.now_ns, parts, size)
+
+    def _put_record(self, seen: int | None, parts: list[bytes | memoryview], size: int
+                    ) -> None:
+        """Hand a frame record over: into the ring, waiting for room if it is full, or with
+        the next batch if it cannot go through the ring."""
+        batch = self._batch
+        proc = self._proc
+        assert batch is not None and proc is not None
+        position = proc.put_frame(parts, size)
+        if position is None and proc.fits(size):   # the ring is full
+            self.drain()                 # what fills it goes to the writer, then wait
+            position = proc.put_frame(parts, size, wait=True)
+        if position is None:
+            # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
+            batch.append((OP_FRAME, seen, b"".join(parts)))
+            self._loose_frames += 1
+        else:                            # in the shared-memory ring: only where it is
+            batch.append((OP_FRAME, seen, position, size))
 
     def tick_frame(self, t: float, frame: tuple[Any, ...] | None) -> None:
         """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None; the writer process
         only, like :meth:`frame`), in one operation for the writer process: what a recorded
         simulator does after every step."""
         batch = self._batch
-        if frame is None or batch is None:
+        proc = self._proc
+        if frame is None or batch is None or proc is None or proc.ring is None:
             self.tick(t)
             if frame is not None:
                 self.frame(frame)
             return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        assert self._encoder is not None, "a recording frame before its layout"
         ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
+        parts, size = self._encode(frame)
+        position = proc.ring.put_parts(parts, size)
+        if position is None:             # full (or too large for the ring): the two steps
+            self.tick(t)
+            self._put_record(ns, parts, size)
+            return
         self.now = t
         self.now_ns = ns
         self.ticks += 1
         self.hot = True
-        batch.append((_RAW_TICK_FRAME, float(t), ns, frame))    # no numpy scalar
-        self._pending_frames += 1
-        if (self._pending_frames >= MAX_PENDING_FRAMES or len(batch) >= 4096
-                or _monotonic() - self._last_send >= SEND_INTERVAL_S
+        batch.append((OP_TICK_FRAME, float(t), position, size))  # no numpy scalar
+        self._last_tick = now = _monotonic()
+        if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
                 or self._pending_signal is not None):
             self.drain()
 
@@ -516,9 +508,12 @@ class Recorder:
             self._flush_locked()
 
     def _send_loop(self) -> None:
-        """The writer process's hand-over between ticks (a recording that pauses)."""
+        """The writer process's hand-over between ticks: a recording that pauses for
+        ``SEND_INTERVAL_S`` (while ticks come, each hands over when it is due)."""
         while not self._stop.wait(SEND_INTERVAL_S):
-            if self._batch and _monotonic() - self._last_send >= SEND_INTERVAL_S:
+            now = _monotonic()
+            if (self._batch and now - self._last_send >= SEND_INTERVAL_S
+                    and now - self._last_tick >= SEND_INTERVAL_S):
                 with self._lock:
                     if self._closed:
                         return
@@ -614,7 +609,8 @@ class Recorder:
             # write costs ~10 µs of system time whatever its size, so a fast simulation
             # sends many ticks at once; a slow one still every tick or so. Between ticks
             # the send thread hands over what waits longer than that.
-            if (len(batch) >= 4096 or _monotonic() - self._last_send >= SEND_INTERVAL_S
+            self._last_tick = now = _monotonic()
+            if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
                     or self._pending_signal is not None):
                 self.drain()
             return

@@ -17,10 +17,11 @@ from mcap.reader import make_reader
 from test_recorder_crash import _finished, _kill, _start_recording
 
 from hal import logschema as ls
+from hal.errors import LogError
 from hal.geometry import Pose2d, Pose3d
 from hal.interfaces import Blob, FiducialItem
 from hal.logwriter import RING_PREFIX, FrameEncoder, FrameRing, FrameSink
-from hal.recorder import Recorder, Views
+from hal.recorder import Recorder, Views, record_backend
 
 SHM = Path("/dev/shm")
 
@@ -287,3 +288,31 @@ def test_the_recording_waits_for_a_writer_more_than_max_lag_behind(tmp_path: Pat
     with open(tmp_path / "log.mcap", "rb") as f:
         logged = sum(1 for _ in make_reader(f).iter_messages(topics=[ls.TICK_TOPIC]))
     assert logged == ticks
+
+
+def test_a_frame_that_cannot_be_encoded_is_a_log_error(
+        tmp_path: Path) -> None:
+    """At the latest when the batch is handed over, naming the log and the frame."""
+    rec = Recorder(tmp_path / "log.mcap", {}, foxglove=False)
+    rec.frame_layout(LAYOUT, [{}, {}])
+    try:
+        rec.tick_frame(0.1, _frame(0.1, 1))
+        with pytest.raises(LogError, match=r"log\.mcap.*recording frame of seq 2"):
+            rec.tick_frame(0.2, (2, 0.2, "not a truth array"))
+            rec.drain()
+    finally:
+        rec.close()
+
+
+def test_a_command_after_the_log_is_closed_is_a_log_error(tmp_path: Path) -> None:
+    from recorder_fakes import FakeWorld
+
+    backend, rec = record_backend(FakeWorld(1), tmp_path / "log.mcap", {})
+    backend.configure()
+    backend.activate()
+    position = backend.robots[0].position2d()
+    backend.step()
+    position.set_cmd_vel(0.1, 0.0)              # the hot path
+    rec.close()
+    with pytest.raises(LogError, match="closed"):
+        position.set_cmd_vel(0.2, 0.0)
