@@ -614,22 +614,25 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
     A backend that can describe all its robots' newest samples at once (the simulator) offers
     ``recording_layout()`` (once) and ``recording_frame()`` (per tick), and the recorder
     logs these instead of wrapping every ``latest()``: a few array copies per tick instead
-    of microseconds per sample (:class:`hal.logwriter.FrameEncoder`). ``layout``: ``count``
-    robots; ``laser``: per robot (min_angle, max_angle, resolution, max_range) or None;
-    ``blobfinder``: per robot (image width, height) or None. ``frame``: (seq, time s,
-    truth (count × 3 array: x, y, yaw) or None, odometry [(x, y, yaw)] per robot or None,
-    velocity [(vx, vy, va)], stall [bool], laser ranges (count × beams array, float32) or
-    None, laser intensity (count × beams or count × 0 array, uint8), scan id, blobs per
-    robot (a tuple of :class:`~hal.interfaces.Blob`) or None, fiducials per robot (a tuple
-    of :class:`~hal.interfaces.FiducialItem`) or None). Every sample of a frame is stamped
-    with its time. Scalars are Python numbers (never numpy scalars); a blob or fiducial
-    tuple is never changed once in a frame (the recorder re-reads a robot's only when it
-    is not the object of the previous frame)."""
-    (_, t, truth, odometry, velocity, stall, ranges, intensity, scan_id, blobs,
+    of microseconds per sample. ``layout``: ``count`` robots; ``laser``: per robot
+    (min_angle, max_angle, resolution, max_range) or None; ``blobfinder``: per robot
+    (image width, height) or None. ``frame``: (seq, time s, truth [(x, y, yaw)] or None,
+    odometry [(x, y, yaw)] or None, velocity [(vx, vy, va)], stall [bool], laser ranges
+    (count × beams float32 little-endian bytes) or None, laser intensity (count × beams
+    uint8 bytes), beams, scan id, blobs per robot [(id, color, area, x, y, left, right,
+    top, bottom, range)] or None, fiducials per robot [(id, (6 pose values), (6 upose
+    values))] or None). Every sample of a frame is stamped with its time. Compact forms
+    (what the simulator sends): truth as (count × 3) float64 little-endian bytes, a fiducial
+    item as one flat (id, 6 pose values, 6 upose values) tuple."""
+    (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
      fiducials) = frame
+    n = int(layout["count"])
     out: list[tuple[int, str, float, bytes]] = []
     if truth is not None:
-        for i, (x, y, yaw) in enumerate(np.asarray(truth, "<f8").tolist()):
+        if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
+            flat = np.frombuffer(truth, "<f8").tolist()
+            truth = list(zip(flat[0::3], flat[1::3], flat[2::3], strict=True))
+        for i, (x, y, yaw) in enumerate(truth):
             out.append((i, "groundtruth", t, dumps({"t": t, "x": x, "y": y, "yaw": yaw})))
     if odometry is not None:
         for i, ((x, y, yaw), (vx, vy, va), st) in enumerate(
@@ -638,17 +641,16 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
                 {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
                  "stall": bool(st)})))
     lasers = layout.get("laser")
-    if ranges is not None and intensity is not None and lasers is not None:
-        ranges = np.asarray(ranges, "<f4")
-        intensity = np.asarray(intensity, "u1")
-        beams, m = ranges.shape[1], intensity.shape[1]
+    if ranges is not None and lasers is not None:
+        m = len(intensity) // n if n else 0
         for i, config in enumerate(lasers):
             if config is None:
                 continue
             lo, hi, res, max_range = config
             out.append((i, "laser", t,
                         LASER_HEAD.pack(t, lo, hi, res, max_range, scan_id, beams, m)
-                        + ranges[i].tobytes() + intensity[i].tobytes()))
+                        + ranges[4 * beams * i: 4 * beams * (i + 1)]
+                        + intensity[m * i: m * (i + 1)]))
     cameras = layout.get("blobfinder")
     if blobs is not None and cameras is not None:
         for i, config in enumerate(cameras):
@@ -656,10 +658,12 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
                 width, height = config
                 out.append((i, "blobfinder", t, dumps(
                     {"t": t, "width": width, "height": height,
-                     "blobs": [_blob_row(b) for b in blobs[i]]})))
+                     "blobs": [list(row) for row in blobs[i]]})))
     if fiducials is not None:
         for i, items in enumerate(fiducials):
             out.append((i, "fiducial", t, dumps({"t": t, "items": [
-                {"id": item.id, "pose": _pose3(item.pose), "upose": _pose3(item.upose)}
+                {"id": item[0], "pose": list(item[1:7]), "upose": list(item[7:13])}
+                if len(item) == 13 else
+                {"id": item[0], "pose": list(item[1]), "upose": list(item[2])}
                 for item in items]})))
     return out

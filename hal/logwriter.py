@@ -5,20 +5,18 @@ A :class:`~hal.recorder.Recorder` with ``writer="process"`` (the default) keeps,
 recording process, only what must happen there, as small tuples of plain values in a *batch*:
 the exact bytes of each sample a wrapped device hands out, the arguments of each command, and —
 for a backend that offers them (the simulator) — one *recording frame* per tick holding every
-robot's newest samples (:func:`hal.logschema.frame_payloads`).
+robot's newest samples as plain values and array bytes (:func:`hal.logschema.frame_payloads`).
 
-A frame (~10 KB for five robots with 361-beam lasers) is turned into a *frame record* as it
-is recorded (:class:`FrameEncoder`: its arrays' bytes as they are, a few plain values, and the
-blobs and fiducial items only of the robots whose readings changed) and copied into a
-shared-memory ring (:class:`FrameRing`); the batch only says where it is. Every
-``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the batch is serialised
-(:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a child process
-(:func:`serve`), which reads the records out of the ring, writes their samples and due views
-(:class:`FrameSink`) and every other operation into an in-process recorder writing straight
-into the open chunk, and compresses and writes the chunks; after each batch it stores in the
-ring how far it has read. The file holds what the inline writer writes. Without shared memory
-(or for a record larger than the ring) records follow the batch in a second pipe message
-instead.
+A frame (~10 KB for five robots with 361-beam lasers) is marshalled as it is recorded and
+copied with one slice assignment into a shared-memory ring (:class:`FrameRing`); the batch only
+says where it is. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
+batch is serialised (:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a
+child process (:func:`serve`), which reads the frames out of the ring, writes their samples
+and due views (:class:`FrameSink`) and every other operation into an in-process recorder
+writing straight into the open chunk, and compresses and writes the chunks; after each batch
+it stores in the ring how far it has read. The file holds what the inline writer writes.
+Without shared memory (or for a frame larger than the ring) frames follow the batch in a
+second pipe message instead.
 
 The recording process never blocks while the writer keeps up. It waits only when the ring
 is full, or when a batch it sent has been waiting in the writer for more than
@@ -52,7 +50,6 @@ import contextlib
 import marshal
 import math
 import multiprocessing
-import operator
 import os
 import pickle
 import secrets
@@ -62,7 +59,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping, Sequence
-from itertools import compress
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
 from pathlib import Path
@@ -97,12 +93,12 @@ OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
 OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
-OP_FRAME = 10       # (op, publish_ns or None, frame record, or its length: see send)
-#                     or (op, publish_ns or None, ring position, record length): in the
-#                     FrameRing. The record: see FrameEncoder
+OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: see send)
+#                     or (op, publish_ns or None, ring position, marshalled length): in the
+#                     FrameRing. The frame: see hal.logschema.frame_payloads
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
-OP_TICK_FRAME = 12  # (op, t, ring position, record length): OP_TICK, then that tick's
-#                     frame record (in the FrameRing), observed at the tick
+OP_TICK_FRAME = 12  # (op, t, ring position, marshalled length): OP_TICK, then that tick's
+#                     frame (in the FrameRing), observed at the tick
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
@@ -120,118 +116,11 @@ RING_PREFIX = "pshal-log-"
 _WAIT_S = 0.0005
 _PAGE = 4096
 _U64X2 = struct.Struct("<QQ")
-_RECORD_HEAD = struct.Struct("<cI")    # how the plain values are serialised, their length
-_F8 = np.dtype("<f8")
-_F4 = np.dtype("<f4")
-_U1 = np.dtype("u1")
-_is_not = operator.is_not
-_UNCHANGED: tuple[list[int], list[tuple[Any, ...]]] = ([], [])
-_blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
-                                "bottom", "range")
-# A fiducial item as one flat row, read in one C call: id, pose (6), upose (6).
-_item_row = operator.attrgetter("id", *(f"{pose}.{axis}" for pose in ("pose", "upose")
-                                        for axis in ("px", "py", "pz", "proll", "ppitch",
-                                                     "pyaw")))
-
-
-def _array_bytes(array: Any, dtype: np.dtype[Any]) -> bytes | memoryview:
-    """``array``'s bytes as ``dtype`` (C order): a view of its own when it is a C-contiguous
-    array of that dtype already (no copy: it is copied once, into the ring)."""
-    if array.dtype is dtype:
-        try:
-            return array.data.cast("B")
-        except TypeError:               # not C-contiguous
-            pass
-    return np.ascontiguousarray(array, dtype).tobytes()
-
-
-class FrameEncoder:
-    """Turns recording frames (see :func:`hal.logschema.frame_payloads`) into *frame
-    records*, in the recording process, for a :class:`FrameSink` in the writer process.
-
-    A record is a few plain values and array bytes, not a Python structure to traverse:
-
-    * head: ``<cI``: ``b"m"`` (:mod:`marshal`) or ``b"p"`` (pickle, for values marshal does
-      not know) and the length of the serialised values;
-    * the values: (seq, time s, scan id, robots in truth (0: no truth), odometry, velocity,
-      stall (as in the frame), scans, beams per scan, intensities per scan (-1, -1, -1: no
-      scans), blob changes, fiducial changes);
-    * truth as float64, ranges as float32 and intensity as uint8 bytes (little-endian,
-      C order), each only if present.
-
-    The changes are ([robot index], [rows]) for the robots whose blob (fiducial) tuple
-    is not the object the previous record saw (a backend hands on the same immutable tuple
-    while a robot's readings do not change: the simulator does), with rows of plain values:
-    a blob as (id, color, area, x, y, left, right, top, bottom, range), a fiducial item as
-    (id, 6 pose values, 6 upose values); None when the frame has none. The sink keeps every
-    robot's rows, so every sample is still written each tick.
-
-    Records must reach the sink in the order they were made, each exactly once: one encoder
-    per recording, and a record that was made is always sent."""
-
-    def __init__(self, count: int) -> None:
-        self.count = count
-        self._robots = range(count)
-        self._blobs: list[Any] = [None] * count        # the tuples last encoded, per robot
-        self._fiducials: list[Any] = [None] * count
-
-    def encode(self, frame: tuple[Any, ...]) -> tuple[list[bytes | memoryview], int]:
-        """The record of ``frame`` as its parts (to copy one after the other; views of the
-        frame's arrays among them) and its length in bytes."""
-        (seq, t, truth, odometry, velocity, stall, ranges, intensity, scan_id, blobs,
-         fiducials) = frame
-        # Which robots' tuples are new, found at C level (a Python loop over the robots
-        # cost more than reading the rows of the one or two that changed).
-        blob_changes: tuple[list[int], list[tuple[Any, ...]]] | None = None
-        last_blobs = self._blobs
-        if blobs is not None:
-            mask = list(map(_is_not, blobs, last_blobs))
-            if True in mask:
-                blob_changes = (list(compress(self._robots, mask)),
-                                [tuple(map(_blob_row, bs)) for bs in compress(blobs, mask)])
-                last_blobs = list(blobs)
-            else:
-                blob_changes = _UNCHANGED
-        fiducial_changes: tuple[list[int], list[tuple[Any, ...]]] | None = None
-        last_fiducials = self._fiducials
-        if fiducials is not None:
-            mask = list(map(_is_not, fiducials, last_fiducials))
-            if True in mask:
-                fiducial_changes = (list(compress(self._robots, mask)),
-                                    [tuple(map(_item_row, items))
-                                     for items in compress(fiducials, mask)])
-                last_fiducials = list(fiducials)
-            else:
-                fiducial_changes = _UNCHANGED
-        scans = beams = per_robot = -1
-        arrays: list[bytes | memoryview] = []
-        if truth is not None:
-            arrays.append(_array_bytes(truth, _F8))
-        if ranges is not None and intensity is not None:
-            scans = len(ranges)
-            scan_bytes = _array_bytes(ranges, _F4)
-            intensity_bytes = _array_bytes(intensity, _U1)
-            arrays += (scan_bytes, intensity_bytes)
-            if scans:                  # sizes from the bytes: cheaper than numpy's shape
-                beams, per_robot = len(scan_bytes) // (4 * scans), len(intensity_bytes) // scans
-            else:
-                beams, per_robot = ranges.shape[1], intensity.shape[1]
-        values = (int(seq), float(t), int(scan_id), 0 if truth is None else len(truth),
-                  odometry, velocity, stall, scans, beams, per_robot, blob_changes,
-                  fiducial_changes)
-        try:
-            kind, data = b"m", marshal.dumps(values, 2)
-        except ValueError:              # a value marshal does not know
-            kind, data = b"p", pickle.dumps(values, 5)
-        parts: list[bytes | memoryview] = [_RECORD_HEAD.pack(kind, len(data)), data, *arrays]
-        size = sum(map(len, parts))
-        self._blobs, self._fiducials = last_blobs, last_fiducials   # sent from here on
-        return parts, size
 
 
 class FrameRing:
-    """The recording process's end of the shared-memory ring that carries frame records
-    (:class:`FrameEncoder`) to the writer process, so the pipe only carries small operations.
+    """The recording process's end of the shared-memory ring that carries marshalled
+    recording frames to the writer process, so the pipe only carries small operations.
 
     Layout: a 64-byte header — bytes consumed and batches done, two little-endian u64 the
     writer stores after each batch — then ``capacity`` bytes of frames, each contiguous
@@ -272,10 +161,7 @@ class FrameRing:
     def put(self, data: bytes) -> int | None:
         """Copy ``data`` in; returns its position, or None if the ring has no room now
         (the writer has not consumed enough) or ever (``data`` is larger than the ring)."""
-        return self.put_parts((data,), len(data))
-
-    def put_parts(self, parts: Sequence[bytes | memoryview], n: int) -> int | None:
-        """:meth:`put` of the ``n`` bytes of ``parts`` joined, copied part by part."""
+        n = len(data)
         cap = self.capacity
         head = self.head
         pos = head % cap
@@ -286,13 +172,8 @@ class FrameRing:
             self._consumed = self.progress()[0]
             if head + n - self._consumed > cap:
                 return None
-        buf = self._buf
-        assert buf is not None
         start = self.HEADER + pos
-        for part in parts:
-            end = start + len(part)
-            buf[start:end] = part
-            start = end
+        self._buf[start:start + n] = data    # type: ignore[index]
         self.head = head + n
         return head
 
@@ -448,9 +329,9 @@ class WriterProcess:
         return LogError(f"cannot {what} log {str(self.path)!r}: {self._dead}")
 
     def send(self, batch: list[tuple[Any, ...]], frames: Sequence[bytes] = ()) -> None:
-        """Hand one batch of operations to the writer. ``frames``: the batch's frame records
-        in order that are not in the ring (each of its ``OP_FRAME`` operations giving the
-        length of its record in their place), sent joined in a second message: marshal
+        """Hand one batch of operations to the writer. ``frames``: the batch's marshalled
+        frames in order that are not in the ring (each of its ``OP_FRAME`` operations giving
+        the length of its frame in their place), sent joined in a second message: marshal
         would copy large bytes several times slower.
 
         With the ring, first waits while the writer is more than :data:`MAX_LAG_S` behind
@@ -496,21 +377,20 @@ class WriterProcess:
                     raise self._failure("write")
             time.sleep(_WAIT_S)
 
-    def put_frame(self, parts: Sequence[bytes | memoryview], size: int, wait: bool = False
-                  ) -> int | None:
-        """Copy a frame record (its ``parts``, ``size`` bytes) into the ring; returns its
-        position, or None: no ring, a record larger than the ring (send it with the batch),
-        or a full ring and not ``wait`` (send the batch that fills it, then put again with
-        ``wait``: wait for the writer to consume)."""
+    def put_frame(self, data: bytes, wait: bool = False) -> int | None:
+        """Copy a marshalled frame into the ring; returns its position, or None: no ring, a
+        frame larger than the ring (send it with the batch), or a full ring and not
+        ``wait`` (send the batch that fills it, then put again with ``wait``: wait for
+        the writer to consume)."""
         ring = self.ring
         if ring is None:
             return None
-        position = ring.put_parts(parts, size)
-        if position is None and wait and size <= ring.capacity:
+        position = ring.put(data)
+        if position is None and wait and len(data) <= ring.capacity:
             if self._dead is not None:
                 raise self._failure("write")
-            self._wait(lambda: ring.put_parts(parts, size) is not None)
-            position = ring.head - size
+            self._wait(lambda: ring.put(data) is not None)
+            position = ring.head - len(data)
         return position
 
     def fits(self, size: int) -> bool:
@@ -647,20 +527,20 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             for op in decode_batch(data):
                 code = op[0]
                 if code == OP_FRAME:
-                    assert frames_in is not None, "a recording frame before its layout"
                     if len(op) == 4:                     # in the ring
                         _, seen, position, size = op
                         start = header + position % capacity
-                        frames_in.write_record(ring[start:start + size],  # type: ignore[index]
-                                               seen)
+                        frame = marshal.loads(ring[start:start + size])  # type: ignore[index]
                         consumed = position + size
                     else:
-                        _, seen, record = op
-                        if record.__class__ is int:      # its length in ``frames``
-                            frames_in.write_record(frames[offset:offset + record], seen)
-                            offset += record
-                        else:
-                            frames_in.write_record(record, seen)
+                        _, seen, frame = op
+                        if frame.__class__ is int:       # its length in ``frames``
+                            frame = marshal.loads(frames[offset:offset + frame])
+                            offset += op[2]
+                        elif not isinstance(frame, tuple):   # marshalled bytes
+                            frame = marshal.loads(frame)
+                    assert frames_in is not None, "a recording frame before its layout"
+                    frames_in.write(frame, seen)
                 elif code == OP_TICK_FRAME:
                     _, t, position, size = op
                     ns = ls.to_ns(t)       # what rec.tick(t) does, without its drain
@@ -675,7 +555,8 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     start = header + position % capacity
                     consumed = position + size
                     assert frames_in is not None, "a recording frame before its layout"
-                    frames_in.write_record(ring[start:start + size], ns)  # type: ignore[index]
+                    frames_in.write(marshal.loads(ring[start:start + size]),  # type: ignore[index]
+                                    ns)
                 elif code == OP_CMD_VEL:
                     _, key, ns, vx, va, vy = op
                     channel = command_channels.get(key)
@@ -764,36 +645,13 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     rec.close()
 
 
-def record_values(record: bytes | memoryview) -> tuple[tuple[Any, ...], int]:
-    """The plain values of a frame record (see :class:`FrameEncoder`) and where its arrays
-    start."""
-    kind, n = _RECORD_HEAD.unpack_from(record, 0)
-    offset = _RECORD_HEAD.size + n
-    body = record[_RECORD_HEAD.size:offset]
-    if kind == b"m":
-        values = marshal.loads(body)
-    elif kind == b"p":
-        values = pickle.loads(body)
-    else:
-        raise LogError(f"log writer: unknown frame record encoding {bytes(kind)!r}")
-    return values, offset
-
-
-def _stall(value: Any) -> bool:
-    if isinstance(value, bytes):
-        raise LogError("a recording frame's stall flag is raw bytes: a numpy scalar, which "
-                       "marshal hands over as its bytes (frames hold Python numbers only)")
-    return bool(value)
-
-
 class FrameSink:
-    """Writes the records of recording frames (made by one :class:`FrameEncoder`, in order;
-    frames: see :func:`hal.logschema.frame_payloads`) into the writer process's recorder:
-    the same messages, in the same order, as writing each of ``frame_payloads``'s payloads
-    of the frame (skipping a device whose sample time has not changed) followed by the due
-    Foxglove views that :class:`hal.recorder.Views` draws — with the channels, frame names
-    and constant parts looked up once instead of per message, and one frame's messages
-    (which share their times) added to the chunk in one call.
+    """Writes recording frames (see :func:`hal.logschema.frame_payloads`) into the writer
+    process's recorder: the same messages, in the same order, as writing each of
+    ``frame_payloads``'s payloads (skipping a device whose sample time has not changed)
+    followed by the due Foxglove views that :class:`hal.recorder.Views` draws — with the
+    channels, frame names and constant parts looked up once instead of per message, and one
+    frame's messages (which share their times) added to the chunk in one call.
 
     ``keys``: per robot, the device key (of ``devices``: key → (topic, schema, meta,
     views, interface, address)) of each interface."""
@@ -815,9 +673,6 @@ class FrameSink:
                         else _Slot(keys[i][interface], devices[keys[i][interface]])
                         for i in range(self._count)]
             for interface in ls.FRAME_INTERFACES}
-        # Every robot's blob and fiducial rows as of the last record (None: never given).
-        self._blobs: list[Any] = [None] * self._count
-        self._fiducials: list[Any] = [None] * self._count
 
     def _channel(self, topic: str, schema: str, meta: Mapping[str, str]) -> int:
         rec = self._rec
@@ -835,41 +690,10 @@ class FrameSink:
                               for topic, schema in topics]
         return slot.view_channels
 
-    def write_record(self, record: bytes | memoryview, seen: int | None) -> None:
-        """Write the samples (and due views) of one frame record, observed at ``seen`` (ns;
-        None: at the samples' time)."""
-        values, offset = record_values(record)
-        (_, t, scan_id, robots, odometry, velocity, stall, scans, beams, per_robot,
-         blob_changes, fiducial_changes) = values
-        truth: Any = None
-        if robots:
-            flat = struct.unpack_from(f"<{3 * robots}d", record, offset)
-            offset += 24 * robots
-            truth = zip(flat[0::3], flat[1::3], flat[2::3], strict=True)
-        ranges = intensity = None
-        if beams >= 0:
-            view = memoryview(record)
-            end = offset + 4 * beams * scans
-            ranges = view[offset:end]
-            intensity = view[end:end + per_robot * scans]
-        blobs: list[Any] | None = None
-        if blob_changes is not None:
-            blobs = self._blobs
-            for i, rows in zip(*blob_changes, strict=True):
-                blobs[i] = rows
-        fiducials: list[Any] | None = None
-        if fiducial_changes is not None:
-            fiducials = self._fiducials
-            for i, rows in zip(*fiducial_changes, strict=True):
-                fiducials[i] = rows
-        self._write(t, truth, odometry, velocity, stall, ranges, intensity, beams, per_robot,
-                    scan_id, blobs, fiducials, seen)
-
-    def _write(self, t: float, truth: Any, odometry: Any, velocity: Any, stall: Any,
-               ranges: memoryview | None, intensity: memoryview | None, beams: int,
-               m: int, scan_id: int, blobs: list[Any] | None, fiducials: list[Any] | None,
-               seen: int | None) -> None:
+    def write(self, frame: tuple[Any, ...], seen: int | None) -> None:
         ls = self._ls
+        (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
+         fiducials) = frame
         ns = ls.to_ns(t)
         at = ns if seen is None else seen
         period = self._period
@@ -881,6 +705,9 @@ class FrameSink:
         slots = self._slots
         stamp: dict[str, int] | None = None      # the views' timestamp, made once
         if truth is not None:
+            if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
+                flat = struct.unpack(f"<{len(truth) // 8}d", truth)
+                truth = zip(flat[0::3], flat[1::3], flat[2::3], strict=True)
             for slot, (x, y, yaw) in zip(slots["groundtruth"], truth, strict=False):
                 if slot is None or slot.t == t:
                     continue
@@ -904,15 +731,17 @@ class FrameSink:
                 slot.t = t
                 add((slot.channel or self._sample_channel(slot), dumps(
                     {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
-                     "stall": st if st.__class__ is bool else _stall(st)}, option=opts)))
+                     "stall": bool(st)}, option=opts)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
                     stamp = stamp or ls.fox_time(ns)
                     self._odometry_views(slot, ls.Pose2d(x, y, yaw), stamp, add)
         lasers = self._lasers
-        if ranges is not None and intensity is not None and lasers is not None:
+        if ranges is not None and lasers is not None:
+            n = self._count
+            m = len(intensity) // n if n else 0
             pack = ls.LASER_HEAD.pack
-            rv, iv = ranges, intensity
+            rv, iv = memoryview(ranges), memoryview(intensity)
             step = 4 * beams
             for i, (slot, config) in enumerate(zip(slots["laser"], lasers, strict=True)):
                 if config is None or slot is None or slot.t == t:
@@ -930,7 +759,7 @@ class FrameSink:
         cameras = self._cameras
         if blobs is not None and cameras is not None:
             for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):
-                if config is None or slot is None or rows is None or slot.t == t:
+                if config is None or slot is None or slot.t == t:
                     continue
                 slot.t = t
                 width, height = config
@@ -938,11 +767,13 @@ class FrameSink:
                     {"t": t, "width": width, "height": height, "blobs": rows}, option=opts)))
         if fiducials is not None:
             for slot, items in zip(slots["fiducial"], fiducials, strict=False):
-                if slot is None or items is None or slot.t == t:
+                if slot is None or slot.t == t:
                     continue
                 slot.t = t
                 add((slot.channel or self._sample_channel(slot), dumps({"t": t, "items": [
                     {"id": item[0], "pose": item[1:7], "upose": item[7:13]}
+                    if len(item) == 13 else
+                    {"id": item[0], "pose": item[1], "upose": item[2]}
                     for item in items]}, option=opts)))
         if pending:
             rec = self._rec

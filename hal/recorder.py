@@ -18,17 +18,14 @@ read it, and a replay steps the controller at the recorded ticks.
 
 A backend that offers *recording frames* (``recording_layout()``/``recording_frame()``, see
 :func:`hal.logschema.frame_payloads`; the simulator does) is recorded without wrapping its
-sample devices: after every step one frame carries every robot's newest samples (its arrays,
-plain values, the blob and fiducial tuples), so every sample is logged (as with
-``complete=True``) for a fraction of what wrapping ``latest()`` costs. Commands and comms are
-always recorded by the wrappers.
+sample devices: after every step one frame carries every robot's newest samples as plain
+values and array bytes, so every sample is logged (as with ``complete=True``) for a fraction
+of what wrapping ``latest()`` costs. Commands and comms are always recorded by the wrappers.
 
 By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
-in a writer process (:mod:`hal.logwriter`) on another core; the recording process only turns
-each frame into a compact record (:class:`hal.logwriter.FrameEncoder`: array bytes, a few
-plain values, the blobs and fiducials of the robots whose readings changed) copied into a
-shared-memory ring, and hands over batches of plain values every 50 ms of wall time.
-``writer="inline"`` does it all here.
+in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
+each frame into a shared-memory ring and hands over batches of plain values every 50 ms of
+wall time. ``writer="inline"`` does it all here.
 Scripts that record with the writer process need the usual multiprocessing
 ``if __name__ == "__main__":`` guard.
 
@@ -46,6 +43,7 @@ one is handled right after it.
 
 from __future__ import annotations
 
+import marshal
 import math
 import os
 import signal
@@ -81,7 +79,6 @@ from hal.logwriter import (
     OP_TICK,
     OP_TICK_FRAME,
     OP_WRITE,
-    FrameEncoder,
     WriterProcess,
 )
 from hal.mcapwrite import FastWriter
@@ -90,6 +87,7 @@ from hal.robot import Robot, parse_address
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
 _get_ident = threading.get_ident
+_marshal_dumps = marshal.dumps
 
 #: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
 #: recording process can lose at most (plus what the writer had not yet written; see
@@ -182,9 +180,7 @@ class Recorder:
         self._batch: deque[tuple[Any, ...]] | None = None
         """The writer process's next batch of operations (None: inline writer)."""
         self._loose_frames = 0
-        """Frame records in the batch that are not in the writer process's ring."""
-        self._encoder: FrameEncoder | None = None
-        """Makes the frame records (once a frame layout is announced)."""
+        """Frames in the batch that are not in the writer process's ring."""
         self._direct = False
         """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
@@ -344,8 +340,6 @@ class Recorder:
             if not self._loose_frames:       # the frames are in the ring (or none)
                 ops = [popleft() for _ in range(len(batch))]
             else:
-                # (A loose frame added meanwhile by another thread is marshalled inside the
-                # batch instead: slower, still right.)
                 self._loose_frames = 0
                 ops = []
                 add, keep = ops.append, frames.append
@@ -403,15 +397,6 @@ class Recorder:
         :func:`hal.logschema.frame_payloads`) and each robot's device keys by interface."""
         assert self._batch is not None
         self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
-        self._encoder = FrameEncoder(int(layout["count"]))
-
-    def _encode(self, frame: tuple[Any, ...]) -> tuple[list[bytes | memoryview], int]:
-        assert self._encoder is not None, "a recording frame before its layout"
-        try:
-            return self._encoder.encode(frame)
-        except (TypeError, ValueError, AttributeError, IndexError) as exc:
-            raise LogError(f"log {str(self.path)!r}: cannot record the recording frame of "
-                           f"seq {frame[0]!r}: {type(exc).__name__}: {exc}") from None
 
     def frame(self, frame: tuple[Any, ...]) -> None:
         """Log one recording frame (every robot's newest samples), observed at the last
@@ -420,26 +405,25 @@ class Recorder:
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        parts, size = self._encode(frame)
-        self._put_record(None if self.now is None else self.now_ns, parts, size)
-
-    def _put_record(self, seen: int | None, parts: list[bytes | memoryview], size: int
-                    ) -> None:
-        """Hand a frame record over: into the ring, waiting for room if it is full, or with
-        the next batch if it cannot go through the ring."""
-        batch = self._batch
+        seen = None if self.now is None else self.now_ns
+        try:       # serialised now, while its values are in the cache: ~3x cheaper
+            data = _marshal_dumps(frame, 2)   # 2: no refs, faster
+        except ValueError:               # a value marshal does not know: pickled later
+            batch.append((OP_FRAME, seen, frame))
+            self._loose_frames += 1
+            return
         proc = self._proc
-        assert batch is not None and proc is not None
-        position = proc.put_frame(parts, size)
-        if position is None and proc.fits(size):   # the ring is full
+        assert proc is not None
+        position = proc.put_frame(data)
+        if position is None and proc.fits(len(data)):   # the ring is full
             self.drain()                 # what fills it goes to the writer, then wait
-            position = proc.put_frame(parts, size, wait=True)
+            position = proc.put_frame(data, wait=True)
         if position is None:
             # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
-            batch.append((OP_FRAME, seen, b"".join(parts)))
+            batch.append((OP_FRAME, seen, data))
             self._loose_frames += 1
         else:                            # in the shared-memory ring: only where it is
-            batch.append((OP_FRAME, seen, position, size))
+            batch.append((OP_FRAME, seen, position, len(data)))
 
     def tick_frame(self, t: float, frame: tuple[Any, ...] | None) -> None:
         """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None; the writer process
@@ -454,18 +438,23 @@ class Recorder:
             return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
-        parts, size = self._encode(frame)
-        position = proc.ring.put_parts(parts, size)
-        if position is None:             # full (or too large for the ring): the two steps
+        try:
+            data = _marshal_dumps(frame, 2)
+        except ValueError:               # a value marshal does not know: the two steps
             self.tick(t)
-            self._put_record(ns, parts, size)
+            self.frame(frame)
             return
+        position = proc.ring.put(data)
+        if position is None:             # full (or too large for the ring)
+            self.tick(t)
+            self.frame(frame)
+            return
+        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
         self.now = t
         self.now_ns = ns
         self.ticks += 1
         self.hot = True
-        batch.append((OP_TICK_FRAME, float(t), position, size))  # no numpy scalar
+        batch.append((OP_TICK_FRAME, float(t), position, len(data)))  # no numpy scalar
         self._last_tick = now = _monotonic()
         if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
                 or self._pending_signal is not None):
@@ -509,7 +498,8 @@ class Recorder:
 
     def _send_loop(self) -> None:
         """The writer process's hand-over between ticks: a recording that pauses for
-        ``SEND_INTERVAL_S`` (while ticks come, each hands over when it is due)."""
+        ``SEND_INTERVAL_S`` (while ticks come, each hands over when it is due, so this
+        thread never works inside another run's timing, as in ``bench_mcap``)."""
         while not self._stop.wait(SEND_INTERVAL_S):
             now = _monotonic()
             if (self._batch and now - self._last_send >= SEND_INTERVAL_S

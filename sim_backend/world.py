@@ -58,6 +58,7 @@ many robots there are, and is independent of the controllers' generators
 from __future__ import annotations
 
 import math
+import operator
 import time
 from pathlib import Path
 from typing import Any
@@ -84,6 +85,7 @@ from sim_backend.devices import (
 from sim_backend.odometry import Odometry
 from sim_backend.physics import Physics
 from sim_backend.sensing import Sensing
+from sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
 log = structlog.get_logger(__name__)
@@ -97,6 +99,12 @@ SEED_SALT = 0x51_3B_AC_E5
 STALL_MIN_SPEED = 1e-3     # m/s
 STALL_MIN_TURN = 1e-3      # rad/s
 
+# A blob and a Pose3d as plain tuples (C-level attribute reads: recording frames).
+_blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
+                                "bottom", "range")
+_pose3 = operator.attrgetter("px", "py", "pz", "proll", "ppitch", "pyaw")
+# The simulator's fiducial items share one zero uncertainty: its row, read once.
+_NO_UNCERTAINTY_ROW = _pose3(NO_UNCERTAINTY)
 
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
@@ -246,19 +254,29 @@ class SimBackend:
         return {"count": self._n, "laser": lasers, "blobfinder": cameras}
 
     def recording_frame(self) -> tuple[Any, ...] | None:
-        """All robots' newest samples, as :func:`hal.logschema.frame_payloads` lays them
-        out: what each device's ``latest()`` returns this tick, for a fraction of the cost
-        of wrapping them. The frame's own arrays, blob and fiducial tuples (read-only,
-        never changed; a robot whose readings did not change keeps last tick's tuple), the
-        odometric poses as plain floats. None before the first frame."""
+        """All robots' newest samples as plain values and array bytes (the layout is
+        :func:`hal.logschema.frame_payloads`'s): what each device's ``latest()`` returns this
+        tick, for a fraction of the cost of wrapping them. None before the first frame."""
         f = self.frame
         if f.seq < 0:
             return None
+        # Few objects per robot (marshal's cost is per object): truth as float64 bytes,
+        # rows read at C level, the shared zero uncertainty converted once.
         ranges, intensity = f.laser_ranges, f.laser_intensity
-        if ranges is None or intensity is None:
-            ranges = intensity = None
-        return (f.seq, f.time_s, f.truth, list(map(self.odometry.pose_of, range(self._n))),
-                f.velocity, f.stall, ranges, intensity, f.scan_id, f.blobs, f.fiducials)
+        return (
+            f.seq, f.time_s, f.truth.astype("<f8", copy=False).tobytes(),
+            list(map(self.odometry.pose_of, range(self._n))),
+            f.velocity, f.stall,
+            None if ranges is None or intensity is None
+            else ranges.astype("<f4", copy=False).tobytes(),
+            None if ranges is None or intensity is None else intensity.tobytes(),
+            0 if ranges is None else int(ranges.shape[1]), f.scan_id,
+            None if f.blobs is None else [list(map(_blob_row, bs)) for bs in f.blobs],
+            None if f.fiducials is None else [
+                [(it.id, _pose3(it.pose), _NO_UNCERTAINTY_ROW if it.upose is NO_UNCERTAINTY
+                  else _pose3(it.upose)) for it in items]
+                for items in f.fiducials],
+        )
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:

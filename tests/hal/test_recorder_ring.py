@@ -4,6 +4,7 @@ a frame sink that writes exactly what the frame's payloads and the Foxglove view
 
 from __future__ import annotations
 
+import marshal
 import math
 import os
 import struct
@@ -18,9 +19,8 @@ from test_recorder_crash import _finished, _kill, _start_recording
 
 from hal import logschema as ls
 from hal.errors import LogError
-from hal.geometry import Pose2d, Pose3d
-from hal.interfaces import Blob, FiducialItem
-from hal.logwriter import RING_PREFIX, FrameEncoder, FrameRing, FrameSink
+from hal.geometry import Pose2d
+from hal.logwriter import RING_PREFIX, FrameRing, FrameSink
 from hal.recorder import Recorder, Views, record_backend
 
 SHM = Path("/dev/shm")
@@ -93,29 +93,20 @@ LAYOUT = {"count": 2, "laser": [(-1.5, 1.5, 1.0, 8.0), (-1.0, 1.0, 2.0, 5.0)],
 INTERFACES = ls.FRAME_INTERFACES
 
 
-def _frame(t: float, seq: int, previous: tuple[Any, ...] | None = None) -> tuple[Any, ...]:
-    """A frame as the simulator makes it; with ``previous``, robot 0 keeps the previous
-    frame's blob and fiducial tuples on odd ``seq`` (its readings did not change)."""
+def _frame(t: float, seq: int, compact: bool) -> tuple[Any, ...]:
     rng = np.random.default_rng(seq)
-    truth = np.array([(1.0 + t, -2.0, 0.25 * seq), (-3.5, 4.0 + t, math.pi - 0.1)])
+    truth = [(1.0 + t, -2.0, 0.25 * seq), (-3.5, 4.0 + t, math.pi - 0.1)]
     ranges = rng.random((2, 4)).astype("<f4")
     ranges[1, 2] = np.inf                            # drawn as 0 in the scan view
-    pose = Pose3d(0.5, 0.25, 0.0, 0.0, 0.0, 0.125 * seq)
-    blobs = [(Blob(0, 0xFF0000, 60 + seq, 10, 29, 6, 15, 27, 32, 3.5),), ()]
-    fiducials = [(FiducialItem(4, pose),), (FiducialItem(2, pose, Pose3d(0.1)),)]
-    if previous is not None and seq % 2:
-        blobs[0], fiducials[0] = previous[9][0], previous[10][0]
-    return (seq, t, truth, [(0.1 * seq, 0.2, -0.3), (math.nan, 1.0, 2.0)],
+    pose, zero = (0.5, 0.25, 0.0, 0.0, 0.0, 0.125), (0.0,) * 6
+    fiducials: list[list[Any]] = ([[(4, *pose, *zero)], []] if compact
+                                  else [[(4, pose, zero)], []])
+    return (seq, t,
+            struct.pack("<6d", *truth[0], *truth[1]) if compact else truth,
+            [(0.1 * seq, 0.2, -0.3), (math.nan, 1.0, 2.0)],
             [(0.1, 0.0, 0.2), (0.0, 0.0, 0.0)], [False, True],
-            ranges, np.array([[0, 1, 0, 0], [2, 0, 0, 0]], np.uint8), 7 + seq, blobs,
-            fiducials)
-
-
-def _frames(ticks: int) -> list[tuple[Any, ...]]:
-    frames = [_frame(0.0, 0)]
-    for k in range(1, ticks):
-        frames.append(_frame(0.1 * k, k, frames[-1]))
-    return frames
+            ranges.tobytes(), bytes([0, 1, 0, 0, 2, 0, 0, 0]), 4, 7 + seq,
+            [[(0, 0xFF0000, 60, 10, 29, 6, 15, 27, 32, 3.5)], []], fiducials)
 
 
 def _devices(rec: Recorder) -> tuple[dict[int, tuple[Any, ...]], list[dict[str, int]]]:
@@ -166,12 +157,8 @@ def _sunk(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> None:
     rec.direct()
     devices, keys = _devices(rec)
     sink = FrameSink(rec, LAYOUT, keys, devices)
-    encoder = FrameEncoder(2)
     for frame, seen in frames:
-        parts, size = encoder.encode(frame)
-        record = b"".join(parts)
-        assert len(record) == size
-        sink.write_record(record, seen)
+        sink.write(frame, seen)
     rec.close()
 
 
@@ -181,14 +168,13 @@ def _messages(path: Path) -> list[tuple[str, int, int, int, bytes]]:
                 for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
 
 
+@pytest.mark.parametrize("compact", [False, True])
 def test_the_frame_sink_writes_the_payloads_and_views_in_the_same_order(
-        tmp_path: Path) -> None:
-    """Also for a robot whose blob and fiducial tuples are handed on unchanged (sent once,
-    logged every tick)."""
-    made = _frames(8)
-    frames: list[tuple[tuple[Any, ...], int | None]] = [(made[0], None)]
-    frames += [(frame, round(frame[1] * 1e9) + 5) for frame in made[1:]]
-    frames.append((made[-1], 10**9))               # the same samples again: not rewritten
+        tmp_path: Path, compact: bool) -> None:
+    frames: list[tuple[tuple[Any, ...], int | None]] = [(_frame(0.0, 0, compact), None)]
+    for k in range(1, 8):
+        frames.append((_frame(0.1 * k, k, compact), round(0.1 * k * 1e9) + 5))
+    frames.append((_frame(0.7, 7, compact), 10**9))  # the same samples again: not rewritten
     _reference(tmp_path / "reference.mcap", frames)
     _sunk(tmp_path / "sunk.mcap", frames)
     reference = _messages(tmp_path / "reference.mcap")
@@ -208,7 +194,7 @@ def _record_frames(path: Path, ticks: int) -> list[tuple[Any, ...]]:
              for interface in INTERFACES if not (interface == "blobfinder" and i == 1)}
             for i in range(2)]
     rec.frame_layout(LAYOUT, keys)
-    frames = _frames(ticks)
+    frames = [_frame(0.1 * k, k, compact=True) for k in range(ticks)]
     try:
         for frame in frames:
             rec.tick_frame(frame[1], frame)
@@ -229,7 +215,7 @@ def test_every_frame_is_written_with_a_full_ring_a_small_one_or_none(
     """No ring, or one smaller than a frame: frames go over the pipe. A ring of two and a
     half frames fills at once, and the recording waits for the writer, never overwrites."""
     import hal.logwriter
-    size = FrameEncoder(2).encode(_frame(0.0, 0))[1]
+    size = len(marshal.dumps(_frame(0.0, 0, compact=True), 2))
     monkeypatch.setattr(hal.logwriter, "RING_BYTES", int(ring_frames * size))
     waits: list[int] = []
     wait = hal.logwriter.WriterProcess._wait
@@ -253,7 +239,7 @@ def test_tick_times_given_as_numpy_scalars_are_logged_as_numbers(tmp_path: Path)
     rec.frame_layout(LAYOUT, [{}, {}])
     try:
         rec.tick(np.float64(0.25))
-        rec.tick_frame(np.float64(0.5), _frame(0.5, 5))
+        rec.tick_frame(np.float64(0.5), _frame(0.5, 5, compact=True))
     finally:
         rec.close()
     with open(tmp_path / "log.mcap", "rb") as f:
@@ -290,20 +276,6 @@ def test_the_recording_waits_for_a_writer_more_than_max_lag_behind(tmp_path: Pat
     assert logged == ticks
 
 
-def test_a_frame_that_cannot_be_encoded_is_a_log_error(
-        tmp_path: Path) -> None:
-    """At the latest when the batch is handed over, naming the log and the frame."""
-    rec = Recorder(tmp_path / "log.mcap", {}, foxglove=False)
-    rec.frame_layout(LAYOUT, [{}, {}])
-    try:
-        rec.tick_frame(0.1, _frame(0.1, 1))
-        with pytest.raises(LogError, match=r"log\.mcap.*recording frame of seq 2"):
-            rec.tick_frame(0.2, (2, 0.2, "not a truth array"))
-            rec.drain()
-    finally:
-        rec.close()
-
-
 def test_a_command_after_the_log_is_closed_is_a_log_error(tmp_path: Path) -> None:
     from recorder_fakes import FakeWorld
 
@@ -312,7 +284,7 @@ def test_a_command_after_the_log_is_closed_is_a_log_error(tmp_path: Path) -> Non
     backend.activate()
     position = backend.robots[0].position2d()
     backend.step()
-    position.set_cmd_vel(0.1, 0.0)              # the hot path
+    position.set_cmd_vel(0.1, 0.0)              # the hot path: straight into the batch
     rec.close()
     with pytest.raises(LogError, match="closed"):
         position.set_cmd_vel(0.2, 0.0)
