@@ -623,10 +623,7 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
     top, bottom, range)] or None, fiducials per robot [(id, (6 pose values), (6 upose
     values))] or None). Every sample of a frame is stamped with its time. Compact forms
     (what the simulator sends): truth as (count × 3) float64 little-endian bytes, a fiducial
-    item as one flat (id, 6 pose values, 6 upose values) tuple; with ``objects`` true in the
-    layout, each robot's blobs and fiducials as a tuple of :class:`~hal.interfaces.Blob` /
-    :class:`~hal.interfaces.FiducialItem`, the same tuple object as in the previous frame
-    while its readings did not change (the recorder then reads only the new ones)."""
+    item as one flat (id, 6 pose values, 6 upose values) tuple."""
     (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
      fiducials) = frame
     n = int(layout["count"])
@@ -661,12 +658,8 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
                 width, height = config
                 out.append((i, "blobfinder", t, dumps(
                     {"t": t, "width": width, "height": height,
-                     "blobs": [list(row) if isinstance(row, tuple | list) else _blob_row(row)
-                               for row in blobs[i]]})))
+                     "blobs": [list(row) for row in blobs[i]]})))
     if fiducials is not None:
-        fiducials = [[item if isinstance(item, tuple | list) else
-                      (item.id, *_pose3(item.pose), *_pose3(item.upose)) for item in items]
-                     for items in fiducials]
         for i, items in enumerate(fiducials):
             out.append((i, "fiducial", t, dumps({"t": t, "items": [
                 {"id": item[0], "pose": list(item[1:7]), "upose": list(item[7:13])}

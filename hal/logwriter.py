@@ -673,10 +673,6 @@ class FrameSink:
                         else _Slot(keys[i][interface], devices[keys[i][interface]])
                         for i in range(self._count)]
             for interface in ls.FRAME_INTERFACES}
-        # Every robot's blob and fiducial rows as of the last frame (a frame gives None for
-        # a robot whose readings did not change).
-        self._blobs: list[Any] = [()] * self._count
-        self._fiducials: list[Any] = [()] * self._count
 
     def _channel(self, topic: str, schema: str, meta: Mapping[str, str]) -> int:
         rec = self._rec
@@ -760,12 +756,6 @@ class FrameSink:
                     stamp = stamp or ls.fox_time(ns)
                     self._scan_view(slot, lo, res, np.frombuffer(ranges, "<f4", beams, step * i),
                                     np.frombuffer(intensity, "u1", m, m * i), stamp, add)
-        if blobs is not None:            # None: the robot's rows of the previous frame
-            blobs = self._blobs = [k if r is None else r
-                                   for r, k in zip(blobs, self._blobs, strict=False)]
-        if fiducials is not None:
-            fiducials = self._fiducials = [k if r is None else r for r, k in
-                                           zip(fiducials, self._fiducials, strict=False)]
         cameras = self._cameras
         if blobs is not None and cameras is not None:
             for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):

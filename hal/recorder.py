@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import marshal
 import math
-import operator
 import os
 import signal
 import threading
@@ -89,12 +88,6 @@ log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
 _get_ident = threading.get_ident
 _marshal_dumps = marshal.dumps
-# A blob, and a fiducial item as one flat row (id, 6 pose, 6 upose values): C-level reads.
-_blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
-                                "bottom", "range")
-_item_row = operator.attrgetter("id", *(f"{pose}.{axis}" for pose in ("pose", "upose")
-                                        for axis in ("px", "py", "pz", "proll", "ppitch",
-                                                     "pyaw")))
 
 #: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
 #: recording process can lose at most (plus what the writer had not yet written; see
@@ -188,8 +181,6 @@ class Recorder:
         """The writer process's next batch of operations (None: inline writer)."""
         self._loose_frames = 0
         """Frames in the batch that are not in the writer process's ring."""
-        self._objects = False                # frames carry blob and fiducial objects
-        self._last_rows: list[Any] = [(), ()]   # the last frame's blob and fiducial tuples
         self._direct = False
         """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
@@ -406,35 +397,10 @@ class Recorder:
         :func:`hal.logschema.frame_payloads`) and each robot's device keys by interface."""
         assert self._batch is not None
         self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
-        self._objects = bool(layout.get("objects"))
-        self._last_rows = [[None] * int(layout["count"])] * 2
 
     def frame(self, frame: tuple[Any, ...]) -> None:
         """Log one recording frame (every robot's newest samples), observed at the last
         tick (or, before the first tick, at the samples' own time)."""
-        self._frame(self._rows(frame))
-
-    def _rows(self, frame: tuple[Any, ...]) -> tuple[Any, ...]:
-        """``frame`` as the writer process takes it: each robot's blobs and fiducials as
-        rows of plain values (read from the backend's objects if the layout says
-        ``objects``), or None where the robot's tuple is the previous frame's (the writer
-        keeps the rows). Each frame goes through here once, in order."""
-        blobs, fiducials = frame[10], frame[11]
-        if blobs is None and fiducials is None:
-            return frame
-        last_blobs, last_fiducials = self._last_rows
-        objects = self._objects
-        if blobs is not None:
-            self._last_rows[0] = blobs
-            blobs = [None if b is o else list(map(_blob_row, b)) if objects else b
-                     for b, o in zip(blobs, last_blobs, strict=True)]
-        if fiducials is not None:
-            self._last_rows[1] = fiducials
-            fiducials = [None if f is o else list(map(_item_row, f)) if objects else f
-                         for f, o in zip(fiducials, last_fiducials, strict=True)]
-        return (*frame[:10], blobs, fiducials)
-
-    def _frame(self, frame: tuple[Any, ...]) -> None:
         batch = self._batch
         assert batch is not None
         if self._closed:
@@ -472,17 +438,16 @@ class Recorder:
             return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        frame = self._rows(frame)
         try:
             data = _marshal_dumps(frame, 2)
         except ValueError:               # a value marshal does not know: the two steps
             self.tick(t)
-            self._frame(frame)
+            self.frame(frame)
             return
         position = proc.ring.put(data)
         if position is None:             # full (or too large for the ring)
             self.tick(t)
-            self._frame(frame)
+            self.frame(frame)
             return
         ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
         self.now = t

@@ -58,6 +58,7 @@ many robots there are, and is independent of the controllers' generators
 from __future__ import annotations
 
 import math
+import operator
 import time
 from pathlib import Path
 from typing import Any
@@ -84,6 +85,7 @@ from sim_backend.devices import (
 from sim_backend.odometry import Odometry
 from sim_backend.physics import Physics
 from sim_backend.sensing import Sensing
+from sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
 log = structlog.get_logger(__name__)
@@ -96,6 +98,13 @@ SEED_SALT = 0x51_3B_AC_E5
 #: Commands below these magnitudes count as "not moving" for stall detection.
 STALL_MIN_SPEED = 1e-3     # m/s
 STALL_MIN_TURN = 1e-3      # rad/s
+
+# A blob and a Pose3d as plain tuples (C-level attribute reads: recording frames).
+_blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
+                                "bottom", "range")
+_pose3 = operator.attrgetter("px", "py", "pz", "proll", "ppitch", "pyaw")
+# The simulator's fiducial items share one zero uncertainty: its row, read once.
+_NO_UNCERTAINTY_ROW = _pose3(NO_UNCERTAINTY)
 
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
@@ -242,7 +251,7 @@ class SimBackend:
         for robot in self._robots:
             lasers.append(robot.device("laser:0").scan_geometry())
             cameras.append(robot.device("blobfinder:0").image_size())
-        return {"count": self._n, "laser": lasers, "blobfinder": cameras, "objects": True}
+        return {"count": self._n, "laser": lasers, "blobfinder": cameras}
 
     def recording_frame(self) -> tuple[Any, ...] | None:
         """All robots' newest samples as plain values and array bytes (the layout is
@@ -251,8 +260,8 @@ class SimBackend:
         f = self.frame
         if f.seq < 0:
             return None
-        # Few objects per robot (marshal's cost is per object): truth as float64 bytes; the
-        # recorder reads only the blob and fiducial tuples that are not last tick's.
+        # Few objects per robot (marshal's cost is per object): truth as float64 bytes,
+        # rows read at C level, the shared zero uncertainty converted once.
         ranges, intensity = f.laser_ranges, f.laser_intensity
         return (
             f.seq, f.time_s, f.truth.astype("<f8", copy=False).tobytes(),
@@ -262,7 +271,11 @@ class SimBackend:
             else ranges.astype("<f4", copy=False).tobytes(),
             None if ranges is None or intensity is None else intensity.tobytes(),
             0 if ranges is None else int(ranges.shape[1]), f.scan_id,
-            f.blobs, f.fiducials,       # tuples of Blob / FiducialItem, kept while unchanged
+            None if f.blobs is None else [list(map(_blob_row, bs)) for bs in f.blobs],
+            None if f.fiducials is None else [
+                [(it.id, _pose3(it.pose), _NO_UNCERTAINTY_ROW if it.upose is NO_UNCERTAINTY
+                  else _pose3(it.upose)) for it in items]
+                for items in f.fiducials],
         )
 
     # -- internals --------------------------------------------------------------------------

@@ -19,8 +19,7 @@ from test_recorder_crash import _finished, _kill, _start_recording
 
 from hal import logschema as ls
 from hal.errors import LogError
-from hal.geometry import Pose2d, Pose3d
-from hal.interfaces import Blob, FiducialItem
+from hal.geometry import Pose2d
 from hal.logwriter import RING_PREFIX, FrameRing, FrameSink
 from hal.recorder import Recorder, Views, record_backend
 
@@ -185,21 +184,7 @@ def test_the_frame_sink_writes_the_payloads_and_views_in_the_same_order(
 
 # -- frames through the writer process --------------------------------------------------------
 
-def _object_frames(ticks: int) -> list[tuple[Any, ...]]:
-    """Frames with blob and fiducial objects, as the simulator makes them: robot 0 hands on
-    the previous frame's tuples on odd ticks (its readings did not change)."""
-    frames: list[tuple[Any, ...]] = []
-    for k in range(ticks):
-        pose = Pose3d(0.5, 0.25, 0.0, 0.0, 0.0, 0.125 * k)
-        blobs = [(Blob(0, 0xFF0000, 60 + k, 10, 29, 6, 15, 27, 32, 3.5),), ()]
-        items = [(FiducialItem(4, pose),), (FiducialItem(2, pose, Pose3d(0.1)),)]
-        if k % 2:
-            blobs[0], items[0] = frames[-1][10][0], frames[-1][11][0]
-        frames.append((*_frame(0.1 * k, k, compact=True)[:10], blobs, items))
-    return frames
-
-
-def _record_frames(path: Path, ticks: int, objects: bool = False) -> list[tuple[Any, ...]]:
+def _record_frames(path: Path, ticks: int) -> list[tuple[Any, ...]]:
     """Record ``ticks`` frames as a simulator's recording backend does; returns them."""
     rec = Recorder(path, {}, foxglove=False)
     keys = [{interface: rec.device_key(ls.sample_topic(f"r{i}", f"{interface}:0"),
@@ -208,9 +193,8 @@ def _record_frames(path: Path, ticks: int, objects: bool = False) -> list[tuple[
                                        f"r{i}", interface, f"{interface}:0", None)
              for interface in INTERFACES if not (interface == "blobfinder" and i == 1)}
             for i in range(2)]
-    rec.frame_layout({**LAYOUT, "objects": objects}, keys)
-    frames = (_object_frames(ticks) if objects
-              else [_frame(0.1 * k, k, compact=True) for k in range(ticks)])
+    rec.frame_layout(LAYOUT, keys)
+    frames = [_frame(0.1 * k, k, compact=True) for k in range(ticks)]
     try:
         for frame in frames:
             rec.tick_frame(frame[1], frame)
@@ -304,17 +288,3 @@ def test_a_command_after_the_log_is_closed_is_a_log_error(tmp_path: Path) -> Non
     rec.close()
     with pytest.raises(LogError, match="closed"):
         position.set_cmd_vel(0.2, 0.0)
-
-
-def test_blob_and_fiducial_tuples_handed_on_unchanged_are_still_logged_every_tick(
-        tmp_path: Path) -> None:
-    frames = _record_frames(tmp_path / "log.mcap", ticks=12, objects=True)
-    layout = {**LAYOUT, "objects": True}
-    for robot, interface in ((0, "blobfinder"), (0, "fiducial"), (1, "fiducial")):
-        expected = [payload for frame in frames
-                    for i, name, _, payload in ls.frame_payloads(layout, frame)
-                    if i == robot and name == interface]
-        with open(tmp_path / "log.mcap", "rb") as f:
-            logged = [m.data for _, _, m in make_reader(f).iter_messages(
-                topics=[f"/r{robot}/{interface}:0"])]
-        assert logged == expected and len(logged) == 12
