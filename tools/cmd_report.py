@@ -170,6 +170,8 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
                                   expect=expect,
                                   reaching=[st.traversals_reaching(runs, k, block),
                                             st.traversals_reaching(base, k, block)]))
+            for k in (25, 50, 75):
+                out.append(_sooner_claim(cond, runs, base, k))
             for k in (125, 250, 375):
                 a, ar = st.target_block(runs, k, block)
                 b, br = st.target_block(base, k, block)
@@ -191,6 +193,25 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
                               "one stop-rate per Q-table (robot × run), visited states only",
                               yellow, st.finite(rates[other]), "less"))
     return out
+
+
+def _sooner_claim(cond: str, runs: list[st.RunData], base: list[st.RunData],
+                  k: int) -> dict[str, Any]:
+    """The convergence claim without survivorship: every robot's time to make ``k``
+    traversals, robots that never got there censored at their run's end (log-rank)."""
+    a, b = st.time_to_traversals(runs, k), st.time_to_traversals(base, k)
+    p = st.logrank_sooner(a, b)
+    significant = bool(p < 0.05) if math.isfinite(p) else None
+    return {"claim": f"{cond}: reaches traversal {k} sooner than none (log-rank)",
+            "samples": f"each robot's tick of its {k}th arrival, robots that never got there "
+                       f"censored at their run's end ({a.censored.size} vs {b.censored.size} "
+                       "censored); means column: Kaplan–Meier median ticks",
+            "mean_a": a.median(), "mean_b": b.median(),
+            "test": {"p": p, "n_a": int(a.reached.size + a.censored.size),
+                     "n_b": int(b.reached.size + b.censored.size), "alternative": "greater",
+                     "test": "logrank"},
+            "test_by_run": None, "level": 0.05, "significant": significant,
+            "reproduced": significant, "survivors_only": False}
 
 
 def _ratio(c: dict[str, Any]) -> float | None:

@@ -80,6 +80,7 @@ class RunData:
     tried: npt.NDArray[np.int64] | None = None
     occupancy: F64 | None = None
     summary: dict[str, Any] = field(default_factory=dict)
+    arrival_ticks: list[F64] = field(default_factory=list)   # per robot, in index order
 
 
 def load_run(run: RunFiles) -> RunData:
@@ -89,6 +90,10 @@ def load_run(run: RunFiles) -> RunData:
     for a in arrivals:
         per_robot[a["robot"]].append((a["index"], a["ticks"]))
     traversals = [np.array([t for _, t in sorted(r)], dtype=np.float64) for r in per_robot]
+    at: list[list[tuple[int, int]]] = [[] for _ in range(robots)]
+    for a in arrivals:
+        at[a["robot"]].append((a["index"], a["tick"]))
+    arrival_ticks = [np.array([t for _, t in sorted(r)], dtype=np.float64) for r in at]
     ticks = np.sort(np.array([a["tick"] for a in arrivals], dtype=np.float64))
     target = np.diff(ticks)
     q = run.qtables()
@@ -97,7 +102,7 @@ def load_run(run: RunFiles) -> RunData:
                    target_times=target, qtables=None if q is None else q[0],
                    tried=None if q is None else q[1],
                    occupancy=None if occ is None else occ.astype(np.float64),
-                   summary=run.summary or {})
+                   summary=run.summary or {}, arrival_ticks=arrival_ticks)
 
 
 def block_bounds(index: int, block: int) -> tuple[int, int]:
@@ -131,6 +136,57 @@ def targets_reaching(runs: Sequence[RunData], index: int, block: int) -> tuple[i
     """How many runs have the target times of row ``index``'s block, of how many runs."""
     _, hi = block_bounds(index, block)
     return sum(run.target_times.size >= hi for run in runs), len(runs)
+
+
+@dataclass(frozen=True)
+class TimeToTraversals:
+    """Each robot's tick of its ``k``-th arrival; a robot whose run ended before (a stall, the
+    tick limit) is right-censored at the run's last tick: it took at least that long."""
+
+    k: int
+    reached: F64
+    censored: F64
+
+    @property
+    def data(self) -> Any:
+        from scipy import stats
+
+        return stats.CensoredData(uncensored=self.reached, right=self.censored)
+
+    def median(self) -> float:
+        """Kaplan–Meier median (NaN if more than half never got there)."""
+        from scipy import stats
+
+        if self.reached.size == 0:
+            return math.nan
+        sf = stats.ecdf(self.data).sf
+        below = np.nonzero(sf.probabilities <= 0.5)[0]
+        return float(sf.quantiles[below[0]]) if below.size else math.nan
+
+
+def time_to_traversals(runs: Sequence[RunData], k: int) -> TimeToTraversals:
+    reached: list[float] = []
+    censored: list[float] = []
+    for run in runs:
+        robots = max(len(run.summary.get("traversals") or ()), len(run.arrival_ticks))
+        end = float(run.summary.get("ticks", math.nan))
+        for i in range(robots):
+            ticks = run.arrival_ticks[i] if i < len(run.arrival_ticks) else np.zeros(0)
+            if ticks.size >= k:
+                reached.append(float(ticks[k - 1]))
+            elif math.isfinite(end):
+                censored.append(end)
+    return TimeToTraversals(k, np.array(reached), np.array(censored))
+
+
+def logrank_sooner(a: TimeToTraversals, b: TimeToTraversals) -> float:
+    """One-sided log-rank p: robots of ``a`` make ``k`` traversals sooner than those of ``b``
+    (a higher arrival rate), censored robots included. NaN when either has no arrival."""
+    from scipy import stats
+
+    if a.reached.size == 0 or b.reached.size == 0:
+        return math.nan
+    return float(stats.logrank(a.data, b.data, alternative="greater").pvalue)
 
 
 def target_block(runs: Sequence[RunData], index: int, block: int) -> tuple[F64, F64]:

@@ -63,11 +63,17 @@ def test_final_to_initial_ratio_is_near_the_papers(experiment: dict[str, Any]) -
     assert 0.3 < claim["ratio_final_initial"] < 0.65, claim
 
 
+@pytest.mark.parametrize("k", [25, 50, 75])
+def test_imitation_robots_reach_k_traversals_sooner(experiment: dict[str, Any], k: int) -> None:
+    claim = experiment["claims"][f"imitation: reaches traversal {k} sooner than none (log-rank)"]
+    assert claim["reproduced"], claim
+
+
 @pytest.mark.xfail(strict=True, reason="expressed behaviour evaluation freezes groups with "
                    "PAPER.md's defaults (docs/reproduction.md, point 2)")
 @pytest.mark.parametrize("k", [25, 50])
-def test_ebe_is_faster_than_no_communication(experiment: dict[str, Any], k: int) -> None:
-    claim = experiment["claims"][f"ebe: faster than none at traversal {k}"]
+def test_ebe_robots_reach_k_traversals_sooner(experiment: dict[str, Any], k: int) -> None:
+    claim = experiment["claims"][f"ebe: reaches traversal {k} sooner than none (log-rank)"]
     assert claim["reproduced"], claim
 
 

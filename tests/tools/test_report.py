@@ -15,7 +15,7 @@ from tools.experiment_store import ArrivalLog, atomic_write_json, save_array, sa
 
 
 def make_run(root: Path, condition: str, run: int, times: list[list[int]],
-             q: np.ndarray | None = None) -> Path:
+             q: np.ndarray | None = None, ticks: int | None = None) -> Path:
     """A run directory whose robot r has traversal times ``times[r]`` (ticks)."""
     d = root / condition / f"run_{run:02d}"
     atomic_write_json(d / "config.json", {"condition": condition, "run": run})
@@ -35,8 +35,11 @@ def make_run(root: Path, condition: str, run: int, times: list[list[int]],
         q = np.zeros((robots, 32, 3))
     save_qtables(d / "qtables.npz", q, np.ones((robots, 32, 3), dtype=np.int64))
     save_array(d / "occupancy.npy", np.ones((60, 80), dtype=np.int64))
-    atomic_write_json(d / "summary.json", {"complete": True, "wall_s": 1.0, "sim_s": 10.0,
-                                           "arena_size": [8.0, 6.0]})
+    summary = {"complete": True, "wall_s": 1.0, "sim_s": 10.0, "arena_size": [8.0, 6.0],
+               "traversals": [len(ts) for ts in times]}
+    if ticks is not None:
+        summary["ticks"] = ticks
+    atomic_write_json(d / "summary.json", summary)
     return d
 
 
@@ -137,3 +140,26 @@ def test_a_claim_on_survivors_only_is_tested_but_not_judged(tmp_path: Path) -> N
     late = by_claim["ebe: faster than none at traversal 50"]
     assert late["significant"] and late["reproduced"] is None and late["survivors_only"]
     assert "4 of 6 got there" in late["samples"]
+
+
+def test_time_to_k_traversals_counts_the_robots_that_never_got_there(tmp_path: Path) -> None:
+    # none: six robots make 25 traversals by tick 20 000. ebe A: all six by 10 000. ebe B: three
+    # by 10 000, three froze after 5 and their runs ended at 30 000 — survivors are fast, the
+    # group is not: by 20 000 half of B has not arrived 25 times and all of none has.
+    for k in range(3):
+        make_run(tmp_path / "none", "none", k, [[800] * 25] * 2, ticks=20_000)
+    for k in range(3):
+        make_run(tmp_path / "fast", "ebe", k, [[400] * 25] * 2, ticks=10_000)
+        make_run(tmp_path / "frozen", "ebe", k, [[400] * 25, [400] * 5], ticks=30_000)
+    base = cmd_report.load([str(tmp_path / "none")])["none"]
+    fast = cmd_report.load([str(tmp_path / "fast")])["ebe"]
+    frozen = cmd_report.load([str(tmp_path / "frozen")])["ebe"]
+    t = st.time_to_traversals(frozen, 25)
+    assert t.reached.tolist() == [10_000.0] * 3 and t.censored.tolist() == [30_000.0] * 3
+    assert cmd_report._sooner_claim("ebe", fast, base, 25)["reproduced"] is True
+    claim = cmd_report._sooner_claim("ebe", frozen, base, 25)
+    assert claim["reproduced"] is False and claim["test"]["p"] > 0.5
+    assert "3 vs 0 censored" in claim["samples"]
+    # the block means of the survivors alone would have said the opposite
+    survivors = st.traversal_block(frozen, 25, 5)[0]
+    assert survivors.mean() < st.traversal_block(base, 25, 5)[0].mean()
