@@ -50,9 +50,13 @@ def test_learning_lowers_traversal_time_without_communication(
     assert claim["reproduced"], claim
 
 
-@pytest.mark.parametrize("k", [25, 50, 75])
-def test_imitation_is_faster_than_no_communication(experiment: dict[str, Any], k: int) -> None:
-    claim = experiment["claims"][f"imitation: faster than none at traversal {k}"]
+@pytest.mark.parametrize("name", [
+    *(f"imitation: faster than none at traversal {k}" for k in (25, 50, 75)),
+    *(f"imitation: reaches traversal {k} sooner than none (log-rank)" for k in (25, 50, 75)),
+])
+def test_imitation_converges_faster_than_no_communication(experiment: dict[str, Any],
+                                                          name: str) -> None:
+    claim = experiment["claims"][name]
     assert claim["reproduced"], claim
 
 
@@ -61,12 +65,6 @@ def test_imitation_is_faster_than_no_communication(experiment: dict[str, Any], k
 def test_final_to_initial_ratio_is_near_the_papers(experiment: dict[str, Any]) -> None:
     claim = experiment["claims"]["none: traversal time at 200 < initial random policy"]
     assert 0.3 < claim["ratio_final_initial"] < 0.65, claim
-
-
-@pytest.mark.parametrize("k", [25, 50, 75])
-def test_imitation_robots_reach_k_traversals_sooner(experiment: dict[str, Any], k: int) -> None:
-    claim = experiment["claims"][f"imitation: reaches traversal {k} sooner than none (log-rank)"]
-    assert claim["reproduced"], claim
 
 
 @pytest.mark.xfail(strict=True, reason="expressed behaviour evaluation freezes groups with "
