@@ -1,5 +1,5 @@
 """The full reproduction (3 conditions × 5 runs × 200 traversals): slow, not in the default
-suite. Run with ``pytest -m slow tests/tools/test_experiment_full.py`` (about 10 minutes on the
+suite. Run with ``pytest -m slow tests/tools/test_experiment_full.py`` (about 7 minutes on the
 2-core development machine when it is otherwise idle).
 
 One experiment is run for the whole module. The tests check what docs/reproduction.md says of
