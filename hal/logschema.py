@@ -605,6 +605,54 @@ FRAME_INTERFACES = ("groundtruth", "position2d", "laser", "blobfinder", "fiducia
 """The interfaces a recording frame carries (position2d, groundtruth: ``:0`` of each robot)."""
 
 
+FRAME_VERSION = 2
+"""The newest recording-frame layout (``layout["version"]``; absent: 1)."""
+
+
+def expand_frame(layout: Mapping[str, Any], frame: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A recording frame of layout ``version`` 2 in the form of version 1 (the same frame of
+    a layout without ``version`` is returned as it is). Version 2 differs in three fields,
+    all in native byte order (the writer runs on the recording machine): odometry is one
+    block of float64 — every robot's x, y, yaw, then every robot's vx, vy, va, then every
+    stall as 0/1 — with velocity and stall None; blobs are (rows, ranges): int64 (k, 10) rows
+    robot, id, color, area, x, y, left, right, top, bottom, robot ascending, and float64 (k,)
+    ranges; fiducials are (rows, xy): int64 (j, 2) robot, id and float64 (j, 2) x, y, each
+    item's pose (x, y, 0, 0, 0, 0) and its uncertainty ``layout["fiducial_upose"]``."""
+    if layout.get("version", 1) == 1:
+        return frame
+    if layout["version"] != FRAME_VERSION:
+        raise LogError(f"recording frame layout version {layout['version']!r}; expected 1 "
+                       f"or {FRAME_VERSION}")
+    (seq, t, truth, motion, _, _, ranges, intensity, beams, scan_id, blobs,
+     fiducials) = frame
+    n = int(layout["count"])
+    odometry = velocity = stall = None
+    if motion is not None:
+        v = np.frombuffer(motion, np.float64).tolist()
+        odometry = list(zip(v[0:3 * n:3], v[1:3 * n:3], v[2:3 * n:3], strict=True))
+        velocity = list(zip(v[3 * n:6 * n:3], v[3 * n + 1:6 * n:3], v[3 * n + 2:6 * n:3],
+                            strict=True))
+        stall = [s != 0.0 for s in v[6 * n:]]
+    if blobs is not None:
+        rows_b, ranges_b = blobs
+        per_robot: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]
+        rows = np.frombuffer(rows_b, np.int64).reshape(-1, 10).tolist()
+        for row, rng in zip(rows, np.frombuffer(ranges_b, np.float64).tolist(), strict=True):
+            per_robot[row[0]].append((*row[1:], rng))
+        blobs = per_robot
+    if fiducials is not None:
+        rows_f, xy_f = fiducials
+        upose = tuple(layout["fiducial_upose"])
+        items: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]
+        for (r, fid), (x, y) in zip(np.frombuffer(rows_f, np.int64).reshape(-1, 2).tolist(),
+                                    np.frombuffer(xy_f, np.float64).reshape(-1, 2).tolist(),
+                                    strict=True):
+            items[r].append((fid, (x, y, 0.0, 0.0, 0.0, 0.0), upose))
+        fiducials = items
+    return (seq, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
+            fiducials)
+
+
 def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
                    ) -> list[tuple[int, str, float, bytes]]:
     """The exact sample channels' messages of one *recording frame*: (robot index, interface,
@@ -623,7 +671,11 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
     top, bottom, range)] or None, fiducials per robot [(id, (6 pose values), (6 upose
     values))] or None). Every sample of a frame is stamped with its time. Compact forms
     (what the simulator sends): truth as (count × 3) float64 little-endian bytes, a fiducial
-    item as one flat (id, 6 pose values, 6 upose values) tuple."""
+    item as one flat (id, 6 pose values, 6 upose values) tuple.
+
+    Layout ``version`` 2 (the simulator's packed frames, see :func:`expand_frame`): odometry,
+    blobs and fiducials as a few byte blocks, decoded here into the same messages."""
+    frame = expand_frame(layout, frame)
     (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
      fiducials) = frame
     n = int(layout["count"])

@@ -665,6 +665,8 @@ class FrameSink:
         self._count = int(layout["count"])
         self._lasers = layout.get("laser")
         self._cameras = layout.get("blobfinder")
+        self._layout = dict(layout)
+        self._packed = layout.get("version", 1) != 1
         self._devices = devices
         self._period = rec.view_period_s
         #: per interface, per robot: a _Slot (None: not recorded)
@@ -692,6 +694,8 @@ class FrameSink:
 
     def write(self, frame: tuple[Any, ...], seen: int | None) -> None:
         ls = self._ls
+        if self._packed:
+            frame = ls.expand_frame(self._layout, frame)
         (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
          fiducials) = frame
         ns = ls.to_ns(t)

@@ -26,6 +26,13 @@ objects, which are equal and immutable, instead of new ones.
 
 Without numba (or with the numpy kernel chosen), a tick calls those public functions, as it
 always has.
+
+**Raw rows for recording.** Once ``keep_rows`` is set (the world sets it when a recorder asks
+for its recording layout), every tick's frame also carries all robots' blobs and fiducial items
+as four byte blocks (``Frame.blob_rows``, ``blob_ranges``, ``fiducial_rows``,
+``fiducial_xy``): on the compiled path a copy of what the kernel wrote in its buffers (a
+memoryview slice each, no numpy call), on the numpy path built from the tuples (slower, the
+same bytes). See :func:`rows_of`.
 """
 
 from __future__ import annotations
@@ -66,6 +73,23 @@ _NOISE_VALUES = 1 << 20
 _blob = slot_builder(Blob)
 _item = slot_builder(FiducialItem)
 _pose3 = slot_builder(Pose3d)
+
+
+def rows_of(blobs: Sequence[Sequence[Blob]], fiducials: Sequence[Sequence[FiducialItem]]
+            ) -> tuple[bytes, bytes, bytes, bytes]:
+    """The raw rows of :class:`~sim_backend.devices.Frame` (``blob_rows``, ``blob_ranges``,
+    ``fiducial_rows``, ``fiducial_xy``) for these per-robot blobs and items: the bytes the
+    compiled kernel writes for the same readings. The items must be the simulator's (pose z,
+    roll, pitch, yaw 0; the shared zero uncertainty)."""
+    blob_rows = [(r, b.id, b.color, b.area, b.x, b.y, b.left, b.right, b.top, b.bottom)
+                 for r, bs in enumerate(blobs) for b in bs]
+    ranges = [b.range for bs in blobs for b in bs]
+    item_rows = [(r, it.id) for r, items in enumerate(fiducials) for it in items]
+    xy = [(it.pose.px, it.pose.py) for items in fiducials for it in items]
+    return (np.array(blob_rows, dtype=np.int64).reshape(-1, 10).tobytes(),
+            np.array(ranges, dtype=np.float64).tobytes(),
+            np.array(item_rows, dtype=np.int64).reshape(-1, 2).tobytes(),
+            np.array(xy, dtype=np.float64).reshape(-1, 2).tobytes())
 
 
 def static_geometry_of(spec: WorldSpec) -> StaticGeometry:
@@ -127,6 +151,8 @@ class Sensing:
         #: whose readings did not change).
         self._blob_tuples: list[tuple[Blob, ...]] = [()] * self.n
         self._item_tuples: list[tuple[FiducialItem, ...]] = [()] * self.n
+        #: Whether each frame also gets the raw blob and fiducial rows (module docstring).
+        self.keep_rows = False
 
     def _laser_noise(self) -> npt.NDArray[np.float32]:
         if self._k >= self._noise.shape[0]:
@@ -181,6 +207,9 @@ class Sensing:
         timing["laser"] += t2 - t1
         timing["blobfinder"] += t3 - t2
         timing["fiducial"] += t4 - t3
+        if self.keep_rows:
+            (frame.blob_rows, frame.blob_ranges, frame.fiducial_rows,
+             frame.fiducial_xy) = rows_of(frame.blobs, frame.fiducials)
 
     def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
         """One compiled call on preallocated buffers (see the module docstring)."""
@@ -204,7 +233,12 @@ class Sensing:
         t1 = perf()
         self._finish_laser(ranges, intensity, frame)
         t2 = perf()
-        _, changed, _, changed_items = buf.counts.tolist()
+        k, changed, kf, changed_items = buf.counts.tolist()
+        if self.keep_rows:       # the kernel's rows as they are: four C-level copies
+            frame.blob_rows = bytes(buf.blobs_bytes[:80 * k])
+            frame.blob_ranges = bytes(buf.blob_range_bytes[:8 * k])
+            frame.fiducial_rows = bytes(buf.found_bytes[:16 * kf])
+            frame.fiducial_xy = bytes(buf.where_bytes[:16 * kf])
         # Only the robots whose blobs changed since last tick get new ones (the kernel tells,
         # comparing the numbers bit for bit); the others keep last tick's, which are equal.
         blobs = self._blob_tuples.copy()
@@ -332,6 +366,11 @@ class _CompiledBuffers:
         self.fid_prev_xy = np.zeros((n * self.n_beacons, 2))
         self.fid_prev_start = np.zeros(n + 1, dtype=np.int64)
         self.fid_changed = np.zeros((n, 3), dtype=np.int64)
+        # Byte views of the kernel's output rows (Sensing.keep_rows: sliced and copied per
+        # tick); a flat uint8 view's buffer, as memoryview.cast refuses arrays with no rows.
+        self.blobs_bytes, self.blob_range_bytes, self.found_bytes, self.where_bytes = (
+            x.reshape(-1).view(np.uint8).data
+            for x in (self.blobs, self.blob_range, self.found, self.where))
 
         # sense_tick's arguments, gathered once: its scalars in one array (PARAMS' order),
         # the arrays but this tick's laser outputs in two tuples.

@@ -59,7 +59,10 @@ from __future__ import annotations
 
 import math
 import operator
+import struct
+import sys
 import time
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +87,7 @@ from sim_backend.devices import (
 )
 from sim_backend.odometry import Odometry
 from sim_backend.physics import Physics
-from sim_backend.sensing import Sensing
+from sim_backend.sensing import Sensing, rows_of
 from sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
@@ -99,14 +102,20 @@ SEED_SALT = 0x51_3B_AC_E5
 STALL_MIN_SPEED = 1e-3     # m/s
 STALL_MIN_TURN = 1e-3      # rad/s
 
-# A blob and a Pose3d as plain tuples (C-level attribute reads: recording frames).
-_blob_row = operator.attrgetter("id", "color", "area", "x", "y", "left", "right", "top",
-                                "bottom", "range")
-_pose3 = operator.attrgetter("px", "py", "pz", "proll", "ppitch", "pyaw")
-# The simulator's fiducial items share one zero uncertainty: its row, read once.
-_NO_UNCERTAINTY_ROW = _pose3(NO_UNCERTAINTY)
+# The simulator's fiducial items share one zero uncertainty: its row (recording layout).
+_NO_UNCERTAINTY_ROW: tuple[float, ...] = operator.attrgetter(
+    "px", "py", "pz", "proll", "ppitch", "pyaw")(NO_UNCERTAINTY)
+
+#: Whether native byte order is the frames' little-endian (arrays go out unconverted).
+_LITTLE = sys.byteorder == "little"
 
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
+
+
+def _le_bytes(array: npt.NDArray[Any], dtype: str) -> bytes:
+    """An array's bytes as ``dtype`` (little-endian); no conversion where that is how it is
+    stored. (A memoryview, which marshal takes too, measured slower than this copy.)"""
+    return array.tobytes() if _LITTLE else array.astype(dtype).tobytes()
 
 
 class SimBackend:
@@ -150,6 +159,8 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
+        # A recording frame's motion block: odometry, velocity, stall as float64.
+        self._motion = struct.Struct(f"={7 * n}d")
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
@@ -246,37 +257,50 @@ class SimBackend:
 
     # -- recording (the optional protocol of hal.logschema.frame_payloads) ------------------
     def recording_layout(self) -> dict[str, Any]:
-        """What every recording frame's samples share: each robot's laser and camera."""
+        """What every recording frame's samples share: each robot's laser and camera, the
+        frame layout (``version`` 2: packed rows, see :meth:`recording_frame`) and the
+        fiducial items' shared uncertainty. From now on each tick keeps its raw rows."""
         lasers, cameras = [], []
         for robot in self._robots:
             lasers.append(robot.device("laser:0").scan_geometry())
             cameras.append(robot.device("blobfinder:0").image_size())
-        return {"count": self._n, "laser": lasers, "blobfinder": cameras}
+        self.sensing.keep_rows = True
+        return {"count": self._n, "laser": lasers, "blobfinder": cameras, "version": 2,
+                "fiducial_upose": _NO_UNCERTAINTY_ROW}
 
     def recording_frame(self) -> tuple[Any, ...] | None:
-        """All robots' newest samples as plain values and array bytes (the layout is
-        :func:`hal.logschema.frame_payloads`'s): what each device's ``latest()`` returns this
-        tick, for a fraction of the cost of wrapping them. None before the first frame."""
+        """All robots' newest samples as a few byte blocks (layout version 2 of
+        :func:`hal.logschema.frame_payloads`): what each device's ``latest()`` returns this
+        tick, for a fraction of the cost of wrapping them. None before the first frame.
+
+        Marshal's cost is per object, so each kind of data is one ``bytes``: truth (float64
+        LE), motion (``=`` float64: every robot's odometry x, y, yaw, then every velocity vx,
+        vy, va, then every stall 0/1), the lasers, and the frame's raw blob and fiducial rows
+        (:class:`~.devices.Frame`), as the kernel wrote them."""
         f = self.frame
         if f.seq < 0:
             return None
-        # Few objects per robot (marshal's cost is per object): truth as float64 bytes,
-        # rows read at C level, the shared zero uncertainty converted once.
         ranges, intensity = f.laser_ranges, f.laser_intensity
-        return (
-            f.seq, f.time_s, f.truth.astype("<f8", copy=False).tobytes(),
-            list(map(self.odometry.pose_of, range(self._n))),
-            f.velocity, f.stall,
-            None if ranges is None or intensity is None
-            else ranges.astype("<f4", copy=False).tobytes(),
-            None if ranges is None or intensity is None else intensity.tobytes(),
-            0 if ranges is None else int(ranges.shape[1]), f.scan_id,
-            None if f.blobs is None else [list(map(_blob_row, bs)) for bs in f.blobs],
-            None if f.fiducials is None else [
-                [(it.id, _pose3(it.pose), _NO_UNCERTAINTY_ROW if it.upose is NO_UNCERTAINTY
-                  else _pose3(it.upose)) for it in items]
-                for items in f.fiducials],
-        )
+        blobs: tuple[bytes, bytes] | None = None
+        fiducials: tuple[bytes, bytes] | None = None
+        if f.blobs is not None and f.fiducials is not None:
+            if f.blob_rows is None or f.blob_ranges is None or f.fiducial_rows is None \
+                    or f.fiducial_xy is None:     # published before recording began
+                (f.blob_rows, f.blob_ranges, f.fiducial_rows,
+                 f.fiducial_xy) = rows_of(f.blobs, f.fiducials)
+            blobs = (f.blob_rows, f.blob_ranges)
+            fiducials = (f.fiducial_rows, f.fiducial_xy)
+        # Odometry, velocity and stall in one pack (packing them in step, before the
+        # sensors evict them from the cache, measured no cheaper).
+        from_iterable = chain.from_iterable
+        motion = self._motion.pack(*from_iterable(self.odometry._poses),
+                                   *from_iterable(f.velocity), *f.stall)
+        if ranges is None or intensity is None:
+            return (f.seq, f.time_s, _le_bytes(f.truth, "<f8"), motion, None, None, None, None,
+                    0, f.scan_id, blobs, fiducials)
+        return (f.seq, f.time_s, _le_bytes(f.truth, "<f8"), motion, None, None,
+                _le_bytes(ranges, "<f4"), _le_bytes(intensity, "u1"), ranges.shape[1],
+                f.scan_id, blobs, fiducials)
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:

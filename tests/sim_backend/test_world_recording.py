@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import jsonschema
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 
 from hal import logschema
 from hal.recorder import record_backend
+from sim_backend.sensing import rows_of
+from sim_backend.sensors import _compiled, raycast
 from sim_backend.world import SimBackend
 
 FOXGLOVE = Path(__file__).resolve().parents[1] / "data" / "foxglove"
@@ -39,11 +43,114 @@ def test_frame_payloads_are_byte_for_byte_the_devices_samples_encoded() -> None:
                     sample.timestamp, logschema.ENCODERS[interface](sample)), interface
 
 
+KERNELS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    not _compiled.AVAILABLE, reason="numba not installed"))]
+
+
+def _driven(sim: SimBackend, ticks: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for _ in range(ticks):
+        for robot in sim.robots:
+            robot.position2d().set_cmd_vel(rng.uniform(-0.2, 0.5), rng.uniform(-1.0, 1.0))
+        sim.step()
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_each_frame_keeps_raw_rows_equal_to_its_blobs_and_items_once_recording_asks(
+        kernel: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(raycast, "DEFAULT_KERNEL", kernel)
+    sim = SimBackend.from_file(None, seed=5)
+    sim.configure()
+    _driven(sim, 3, 5)
+    assert sim.frame.blob_rows is None          # nobody asked: nothing kept
+    assert sim.recording_layout()["version"] == logschema.FRAME_VERSION
+    seen = 0
+    for _ in range(40):
+        _driven(sim, 1, seen)
+        f = sim.frame
+        assert f.blobs is not None and f.fiducials is not None
+        assert (f.blob_rows, f.blob_ranges, f.fiducial_rows, f.fiducial_xy) == rows_of(
+            f.blobs, f.fiducials)
+        seen += sum(map(len, f.blobs)) + sum(map(len, f.fiducials))
+    assert seen > 0                              # some rows were compared
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_packed_frames_give_the_plain_frames_payloads_on_each_kernel(
+        kernel: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(raycast, "DEFAULT_KERNEL", kernel)
+    sim = SimBackend.from_file(None, seed=6)
+    sim.configure()
+    sim.activate()
+    _driven(sim, 2, 6)
+    layout = sim.recording_layout()             # after the first frames: rows built late
+    plain_layout = {k: layout[k] for k in ("count", "laser", "blobfinder")}
+    for tick in range(40):
+        f = sim.frame
+        assert f.blobs is not None and f.fiducials is not None
+        plain = (f.seq, f.time_s, f.truth.tolist(),
+                 [sim.odometry.pose_of(i) for i in range(len(sim.robots))], f.velocity,
+                 f.stall, f.laser_ranges.tobytes() if f.laser_ranges is not None else None,
+                 f.laser_intensity.tobytes() if f.laser_intensity is not None else None,
+                 sim.spec.laser.samples, f.scan_id,
+                 [[(b.id, b.color, b.area, b.x, b.y, b.left, b.right, b.top, b.bottom,
+                    b.range) for b in bs] for bs in f.blobs],
+                 [[(it.id, (it.pose.px, it.pose.py, it.pose.pz, it.pose.proll,
+                            it.pose.ppitch, it.pose.pyaw),
+                    (it.upose.px, it.upose.py, it.upose.pz, it.upose.proll,
+                     it.upose.ppitch, it.upose.pyaw)) for it in items]
+                  for items in f.fiducials])
+        packed = sim.recording_frame()
+        assert packed is not None
+        assert logschema.frame_payloads(layout, packed) == logschema.frame_payloads(
+            plain_layout, plain), tick
+        _driven(sim, 1, tick)
+
+
+def test_a_recording_logs_exactly_the_samples_an_unrecorded_twin_hands_out(
+        tmp_path: Path) -> None:
+    """Through the writer process (packed frames decoded by its frame sink), every sample
+    message is byte for byte the device's own sample encoded, tick by tick."""
+    twin = SimBackend.from_file(None, seed=7)
+    backend, _ = record_backend(SimBackend.from_file(None, seed=7), tmp_path / "r.mcap",
+                                {"seed": 7}, foxglove_hz=None)
+    assert backend.framed
+    expected: dict[str, list[bytes]] = {}
+
+    def sample_twin() -> None:
+        for i, robot in enumerate(twin.robots):
+            for interface in logschema.FRAME_INTERFACES:
+                expected.setdefault(f"/r{i}/{interface}:0", []).append(
+                    logschema.ENCODERS[interface](robot.device(f"{interface}:0").latest()))
+
+    twin.configure()
+    twin.activate()
+    backend.configure()
+    backend.activate()
+    sample_twin()
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        for a, b in zip(twin.robots, backend.robots, strict=True):
+            vx, va = rng.uniform(-0.2, 0.5), rng.uniform(-1.0, 1.0)
+            a.position2d().set_cmd_vel(vx, va)
+            b.position2d().set_cmd_vel(vx, va)
+        twin.step()
+        backend.step()
+        sample_twin()
+    backend.close()
+    got: dict[str, list[bytes]] = {}
+    with open(tmp_path / "r.mcap", "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if channel.topic in expected:
+                got.setdefault(channel.topic, []).append(message.data)
+    assert got == expected
+
+
 def test_no_frame_before_the_world_is_configured() -> None:
     assert SimBackend.from_file(None, seed=1).recording_frame() is None
 
 
-def _recorded(path: Path, ticks: int, **options: object) -> tuple[int, bool]:
+def _recorded(path: Path, ticks: int, **options: Any) -> tuple[int, bool]:
     sim = SimBackend.from_file(None, seed=2)
     backend, _ = record_backend(sim, path, {"seed": 2}, foxglove_hz=None, **options)
     framed = backend.framed
