@@ -627,8 +627,9 @@ def expand_frame(layout: Mapping[str, Any], frame: tuple[Any, ...]) -> tuple[Any
      fiducials) = frame
     n = int(layout["count"])
     odometry = velocity = stall = None
+    # memoryview casts, not numpy: a few C calls per block (the writer decodes every frame).
     if motion is not None:
-        v = np.frombuffer(motion, np.float64).tolist()
+        v = memoryview(motion).cast("d").tolist()
         odometry = list(zip(v[0:3 * n:3], v[1:3 * n:3], v[2:3 * n:3], strict=True))
         velocity = list(zip(v[3 * n:6 * n:3], v[3 * n + 1:6 * n:3], v[3 * n + 2:6 * n:3],
                             strict=True))
@@ -636,17 +637,18 @@ def expand_frame(layout: Mapping[str, Any], frame: tuple[Any, ...]) -> tuple[Any
     if blobs is not None:
         rows_b, ranges_b = blobs
         per_robot: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]
-        rows = np.frombuffer(rows_b, np.int64).reshape(-1, 10).tolist()
-        for row, rng in zip(rows, np.frombuffer(ranges_b, np.float64).tolist(), strict=True):
+        flat = memoryview(rows_b).cast("q").tolist()
+        for j, rng in enumerate(memoryview(ranges_b).cast("d").tolist()):
+            row = flat[10 * j:10 * j + 10]
             per_robot[row[0]].append((*row[1:], rng))
         blobs = per_robot
     if fiducials is not None:
         rows_f, xy_f = fiducials
         upose = tuple(layout["fiducial_upose"])
         items: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]
-        for (r, fid), (x, y) in zip(np.frombuffer(rows_f, np.int64).reshape(-1, 2).tolist(),
-                                    np.frombuffer(xy_f, np.float64).reshape(-1, 2).tolist(),
-                                    strict=True):
+        ids = memoryview(rows_f).cast("q").tolist()
+        xy = memoryview(xy_f).cast("d").tolist()
+        for r, fid, x, y in zip(ids[0::2], ids[1::2], xy[0::2], xy[1::2], strict=True):
             items[r].append((fid, (x, y, 0.0, 0.0, 0.0, 0.0), upose))
         fiducials = items
     return (seq, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
