@@ -64,6 +64,12 @@ class Odometry:
     def pose_of(self, index: int) -> tuple[float, float, float]:
         return self._poses[index]
 
+    @property
+    def pose_tuples(self) -> list[tuple[float, float, float]]:
+        """Every robot's odometric pose as plain floats: the live list, not a copy (read it,
+        never change it; the recording frames pack it as it is)."""
+        return self._poses
+
     def _normals(self) -> list[list[float]]:
         """Two standard normals per robot for this tick, from each robot's own stream."""
         if self._k >= len(self._block):

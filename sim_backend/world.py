@@ -293,7 +293,7 @@ class SimBackend:
         # Odometry, velocity and stall in one pack (packing them in step, before the
         # sensors evict them from the cache, measured no cheaper).
         from_iterable = chain.from_iterable
-        motion = self._motion.pack(*from_iterable(self.odometry._poses),
+        motion = self._motion.pack(*from_iterable(self.odometry.pose_tuples),
                                    *from_iterable(f.velocity), *f.stall)
         if ranges is None or intensity is None:
             return (f.seq, f.time_s, _le_bytes(f.truth, "<f8"), motion, None, None, None, None,
