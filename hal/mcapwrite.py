@@ -168,16 +168,7 @@ class FastWriter:
             index += (log_time, size)
         size += _MESSAGE_OVERHEAD + n
         self._size = size
-        if self._chunk_messages:
-            if log_time < self._chunk_start:
-                self._chunk_start = log_time
-            elif log_time > self._chunk_end:
-                self._chunk_end = log_time
-        else:
-            self._chunk_start = self._chunk_end = log_time
-        self._chunk_messages += 1
-        if size > self._chunk_size:
-            self._finish_chunk()
+        self._added(log_time, 1)
 
     def add_messages(self, log_time: int, publish_time: int,
                      messages: list[tuple[int, bytes]]) -> None:
@@ -198,6 +189,11 @@ class FastWriter:
                 entry += (log_time, size)
             size += _MESSAGE_OVERHEAD + n
         self._size = size
+        self._added(log_time, len(messages))
+
+    def _added(self, log_time: int, count: int) -> None:
+        """``count`` messages at ``log_time`` went into the open chunk (its size already
+        counted): widen the chunk's time span, cut it if it is full."""
         if self._chunk_messages:
             if log_time < self._chunk_start:
                 self._chunk_start = log_time
@@ -205,8 +201,8 @@ class FastWriter:
                 self._chunk_end = log_time
         else:
             self._chunk_start = self._chunk_end = log_time
-        self._chunk_messages += len(messages)
-        if size > self._chunk_size:
+        self._chunk_messages += count
+        if self._size > self._chunk_size:
             self._finish_chunk()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
