@@ -507,6 +507,26 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     add = rec._writer.add_message
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
+
+    def tick(t: float) -> int:
+        """What ``rec.tick(t)`` does, without its drain; returns the tick's time in ns."""
+        nonlocal tick_channel
+        ns = ls.to_ns(t)
+        rec.now, rec.now_ns = t, ns
+        rec.ticks += 1
+        if tick_channel:
+            add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
+            rec.messages += 1
+        else:
+            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+            tick_channel = rec._channels[ls.TICK_TOPIC]
+        return ns
+
+    def cmd_vel(channel: int, ns: int, vx: float, va: float, vy: float) -> None:
+        """A cmd_vel on its known channel: what ``ls.encode_command`` gives, directly."""
+        add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy}, option=_OPTS), ns)
+        rec.messages += 1
+
     try:
         while True:
             try:
@@ -543,15 +563,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     frames_in.write(frame, seen)
                 elif code == OP_TICK_FRAME:
                     _, t, position, size = op
-                    ns = ls.to_ns(t)       # what rec.tick(t) does, without its drain
-                    rec.now, rec.now_ns = t, ns
-                    rec.ticks += 1
-                    if tick_channel:
-                        add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
-                        rec.messages += 1
-                    else:
-                        rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
-                        tick_channel = rec._channels[ls.TICK_TOPIC]
+                    ns = tick(t)
                     start = header + position % capacity
                     consumed = position + size
                     assert frames_in is not None, "a recording frame before its layout"
@@ -565,10 +577,8 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                         write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns,
                               ns, meta)
                         command_channels[key] = rec._channels[topic]
-                    else:                 # what ls.encode_command gives, directly
-                        add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy},
-                                                       option=_OPTS), ns)
-                        rec.messages += 1
+                    else:
+                        cmd_vel(channel, ns, vx, va, vy)
                 elif code == OP_COMMAND:
                     _, key, ns, args = op
                     channel = command_channels.get(key)
@@ -578,22 +588,10 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                               meta)
                         if command == "cmd_vel":
                             command_channels[key] = rec._channels[topic]
-                    else:                 # cmd_vel: what ls.encode_command gives, directly
-                        vx, va, vy = args
-                        add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy},
-                                                       option=_OPTS), ns)
-                        rec.messages += 1
+                    else:                 # a cmd_vel on its known channel
+                        cmd_vel(channel, ns, *args)
                 elif code == OP_TICK:
-                    t = op[1]
-                    ns = ls.to_ns(t)       # what rec.tick(t) does, without its drain
-                    rec.now, rec.now_ns = t, ns
-                    rec.ticks += 1
-                    if tick_channel:
-                        add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
-                        rec.messages += 1
-                    else:
-                        rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
-                        tick_channel = rec._channels[ls.TICK_TOPIC]
+                    tick(op[1])
                 elif code == OP_SAMPLE:
                     _, key, payload, ns, seen, view = op
                     topic, schema, meta, robot_views, interface, address = devices[key]
