@@ -129,16 +129,7 @@ class PshalLog:
                 stream.seek(ci.chunk_start_offset)
                 record = stream.read(ci.chunk_length)
                 chunk = Chunk.read(_stream(memoryview(record)[9:]))
-                if chunk.compression == "zstd":
-                    raw = decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-                elif chunk.compression == "":
-                    raw = chunk.data
-                elif chunk.compression == "lz4":
-                    import lz4.frame
-
-                    raw = lz4.frame.decompress(chunk.data)
-                else:
-                    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+                raw = _decompressed(chunk, decompress)
                 pos, end = 0, len(raw)
                 while pos < end:
                     opcode, length = unpack_record(raw, pos)
@@ -242,19 +233,25 @@ def _parse_simple(opcode: int, body: memoryview
     return None
 
 
-def _chunk_records(body: memoryview) -> list[Schema | Channel | Message]:
-    chunk = Chunk.read(_stream(body))
+def _decompressed(chunk: Chunk, zstd_decompress: Any) -> bytes:
+    """A chunk's records, uncompressed (``zstd_decompress``: a zstandard decompressor's
+    ``decompress``, kept by callers that read many chunks)."""
     if chunk.compression == "zstd":
-        raw = zstandard.ZstdDecompressor().decompress(chunk.data,
-                                                       max_output_size=chunk.uncompressed_size)
-    elif chunk.compression == "":
-        raw = chunk.data
-    elif chunk.compression == "lz4":
+        raw: bytes = zstd_decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        return raw
+    if chunk.compression == "":
+        return chunk.data
+    if chunk.compression == "lz4":
         import lz4.frame
 
         raw = lz4.frame.decompress(chunk.data)
-    else:
-        raise ValueError(f"unknown compression {chunk.compression!r}")
+        return raw
+    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+
+
+def _chunk_records(body: memoryview) -> list[Schema | Channel | Message]:
+    chunk = Chunk.read(_stream(body))
+    raw = _decompressed(chunk, zstandard.ZstdDecompressor().decompress)
     if len(raw) != chunk.uncompressed_size:
         raise ValueError("chunk size mismatch")
     if chunk.uncompressed_crc != 0 and zlib.crc32(raw) != chunk.uncompressed_crc:
