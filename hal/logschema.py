@@ -605,54 +605,99 @@ FRAME_INTERFACES = ("groundtruth", "position2d", "laser", "blobfinder", "fiducia
 """The interfaces a recording frame carries (position2d, groundtruth: ``:0`` of each robot)."""
 
 
-FRAME_VERSION = 2
+FRAME_VERSION = 3
 """The newest recording-frame layout (``layout["version"]``; absent: 1)."""
 
+PACKED_HEAD = struct.Struct("=qdqiiii")
+"""A packed frame's head (layout version 3): seq, time s, scan id, robots n, laser beams b
+(-1: no laser readings), blobs k and fiducial items j (-1: no blob or fiducial readings)."""
 
-def expand_frame(layout: Mapping[str, Any], frame: tuple[Any, ...]) -> tuple[Any, ...]:
-    """A recording frame of layout ``version`` 2 in the form of version 1 (the same frame of
-    a layout without ``version`` is returned as it is). Version 2 differs in three fields,
-    all in native byte order (the writer runs on the recording machine): odometry is one
-    block of float64 — every robot's x, y, yaw, then every robot's vx, vy, va, then every
-    stall as 0/1 — with velocity and stall None; blobs are (rows, ranges): int64 (k, 10) rows
-    robot, id, color, area, x, y, left, right, top, bottom, robot ascending, and float64 (k,)
-    ranges; fiducials are (rows, xy): int64 (j, 2) robot, id and float64 (j, 2) x, y, each
-    item's pose (x, y, 0, 0, 0, 0) and its uncertainty ``layout["fiducial_upose"]``."""
+
+@dataclass(frozen=True)
+class PackedOffsets:
+    """Where each block of a packed frame (layout version 3) starts, in bytes."""
+
+    motion: int
+    truth: int
+    ranges: int
+    intensity: int
+    blob_rows: int
+    blob_ranges: int
+    fiducial_rows: int
+    fiducial_xy: int
+    end: int
+
+
+def packed_offsets(n: int, beams: int, k: int, j: int) -> PackedOffsets:
+    """The block offsets of a packed frame of ``n`` robots, ``beams`` laser beams, ``k``
+    blobs and ``j`` fiducial items (negative counts: no such block). Every block starts on
+    8 bytes: the head, motion (float64 (7n,): every robot's odometry x, y, yaw, then every
+    velocity vx, vy, va, then every stall 0/1), truth (float64 (n, 3)), laser ranges
+    (float32 (n, b)), intensity (uint8 (n, b), padded to 8), blob rows (int64 (k, 10):
+    robot, id, color, area, x, y, left, right, top, bottom, robot ascending), blob ranges
+    (float64 (k,)), fiducial rows (int64 (j, 2): robot, id), fiducial x, y (float64 (j, 2))."""
+    motion = PACKED_HEAD.size
+    truth = motion + 56 * n
+    ranges = truth + 24 * n
+    m = n * max(beams, 0)
+    intensity = ranges + 4 * m
+    blob_rows = intensity + ((m + 7) & ~7)
+    blob_ranges = blob_rows + 80 * max(k, 0)
+    fiducial_rows = blob_ranges + 8 * max(k, 0)
+    fiducial_xy = fiducial_rows + 16 * max(j, 0)
+    return PackedOffsets(motion, truth, ranges, intensity, blob_rows, blob_ranges,
+                         fiducial_rows, fiducial_xy, fiducial_xy + 16 * max(j, 0))
+
+
+def expand_frame(layout: Mapping[str, Any], frame: Any) -> tuple[Any, ...]:
+    """A recording frame in the form of version 1 (the same frame of a layout without
+    ``version`` is returned as it is). Version 3 frames are one bytes-like block each, the
+    *packed frame* (:data:`PACKED_HEAD`, then the blocks of :func:`packed_offsets`), all in
+    native byte order (the writer runs on the recording machine): the simulator copies its
+    readings into it as its kernels wrote them and the writer process decodes it here. Its
+    fiducial items have the pose (x, y, 0, 0, 0, 0) and the uncertainty
+    ``layout["fiducial_upose"]``."""
     if layout.get("version", 1) == 1:
         return frame
     if layout["version"] != FRAME_VERSION:
         raise LogError(f"recording frame layout version {layout['version']!r}; expected 1 "
                        f"or {FRAME_VERSION}")
-    (seq, t, truth, motion, _, _, ranges, intensity, beams, scan_id, blobs,
-     fiducials) = frame
-    n = int(layout["count"])
-    odometry = velocity = stall = None
+    data = memoryview(frame)
+    if data.nbytes < PACKED_HEAD.size:
+        raise LogError(f"packed recording frame of {data.nbytes} bytes: shorter than its head")
+    seq, t, scan_id, n, beams, k, j = PACKED_HEAD.unpack_from(data, 0)
+    at = packed_offsets(n, beams, k, j)
+    if n != int(layout["count"]) or data.nbytes != at.end:
+        raise LogError(f"packed recording frame {seq}: {data.nbytes} bytes for {n} robots, "
+                       f"{beams} beams, {k} blobs, {j} fiducial items (expected {at.end} bytes "
+                       f"and {layout['count']} robots)")
     # memoryview casts, not numpy: a few C calls per block (the writer decodes every frame).
-    if motion is not None:
-        v = memoryview(motion).cast("d").tolist()
-        odometry = list(zip(v[0:3 * n:3], v[1:3 * n:3], v[2:3 * n:3], strict=True))
-        velocity = list(zip(v[3 * n:6 * n:3], v[3 * n + 1:6 * n:3], v[3 * n + 2:6 * n:3],
-                            strict=True))
-        stall = [s != 0.0 for s in v[6 * n:]]
-    if blobs is not None:
-        rows_b, ranges_b = blobs
-        per_robot: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]
-        flat = memoryview(rows_b).cast("q").tolist()
-        for j, rng in enumerate(memoryview(ranges_b).cast("d").tolist()):
-            row = flat[10 * j:10 * j + 10]
-            per_robot[row[0]].append((*row[1:], rng))
-        blobs = per_robot
-    if fiducials is not None:
-        rows_f, xy_f = fiducials
+    v = data[at.motion:at.truth].cast("d").tolist()
+    odometry = list(zip(v[0:3 * n:3], v[1:3 * n:3], v[2:3 * n:3], strict=True))
+    velocity = list(zip(v[3 * n:6 * n:3], v[3 * n + 1:6 * n:3], v[3 * n + 2:6 * n:3],
+                        strict=True))
+    stall = [s != 0.0 for s in v[6 * n:]]
+    truth = bytes(data[at.truth:at.ranges])
+    ranges = intensity = None
+    if beams >= 0:
+        ranges = bytes(data[at.ranges:at.intensity])
+        intensity = bytes(data[at.intensity:at.intensity + n * beams])
+    blobs: list[list[tuple[Any, ...]]] | None = None
+    fiducials: list[list[tuple[Any, ...]]] | None = None
+    if k >= 0:
+        blobs = [[] for _ in range(n)]
+        flat = data[at.blob_rows:at.blob_ranges].cast("q").tolist()
+        for i, rng in enumerate(data[at.blob_ranges:at.fiducial_rows].cast("d").tolist()):
+            row = flat[10 * i:10 * i + 10]
+            blobs[row[0]].append((*row[1:], rng))
         upose = tuple(layout["fiducial_upose"])
-        items: list[list[tuple[Any, ...]]] = [[] for _ in range(n)]
-        ids = memoryview(rows_f).cast("q").tolist()
-        xy = memoryview(xy_f).cast("d").tolist()
+        fiducials = [[] for _ in range(n)]
+        ids = data[at.fiducial_rows:at.fiducial_xy].cast("q").tolist()
+        xy = data[at.fiducial_xy:at.end].cast("d").tolist()
         for r, fid, x, y in zip(ids[0::2], ids[1::2], xy[0::2], xy[1::2], strict=True):
-            items[r].append((fid, (x, y, 0.0, 0.0, 0.0, 0.0), upose))
-        fiducials = items
-    return (seq, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
-            fiducials)
+            fiducials[r].append((fid, (x, y, 0.0, 0.0, 0.0, 0.0), upose))
+    return (seq, t, truth, odometry, velocity, stall, ranges, intensity, max(beams, 0),
+            scan_id, blobs, fiducials)
 
 
 def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
@@ -675,8 +720,8 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
     (what the simulator sends): truth as (count × 3) float64 little-endian bytes, a fiducial
     item as one flat (id, 6 pose values, 6 upose values) tuple.
 
-    Layout ``version`` 2 (the simulator's packed frames, see :func:`expand_frame`): odometry,
-    blobs and fiducials as a few byte blocks, decoded here into the same messages."""
+    Layout ``version`` 3 (the simulator's packed frames, see :func:`expand_frame`): the
+    whole frame as one block of bytes, decoded here into the same messages."""
     frame = expand_frame(layout, frame)
     (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
      fiducials) = frame

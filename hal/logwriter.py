@@ -99,6 +99,10 @@ OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: 
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
 OP_TICK_FRAME = 12  # (op, t, ring position, marshalled length): OP_TICK, then that tick's
 #                     frame (in the FrameRing), observed at the tick
+OP_PACKED_FRAME = 13  # (op, publish_ns or None, ring position, length): OP_FRAME of a packed
+#                       frame (layout version 3: bytes, see hal.logschema.expand_frame) as it
+#                       is in the FrameRing, not marshalled
+OP_TICK_PACKED = 14   # (op, t, ring position, length): OP_TICK_FRAME of a packed frame
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
@@ -158,7 +162,7 @@ class FrameRing:
         consumed, done = _U64X2.unpack_from(self._buf, 0)
         return consumed, done
 
-    def put(self, data: bytes) -> int | None:
+    def put(self, data: bytes | memoryview) -> int | None:
         """Copy ``data`` in; returns its position, or None if the ring has no room now
         (the writer has not consumed enough) or ever (``data`` is larger than the ring)."""
         n = len(data)
@@ -377,9 +381,10 @@ class WriterProcess:
                     raise self._failure("write")
             time.sleep(_WAIT_S)
 
-    def put_frame(self, data: bytes, wait: bool = False) -> int | None:
-        """Copy a marshalled frame into the ring; returns its position, or None: no ring, a
-        frame larger than the ring (send it with the batch), or a full ring and not
+    def put_frame(self, data: bytes | memoryview, wait: bool = False) -> int | None:
+        """Copy a frame (marshalled, or packed) into the ring; returns its position, or
+        None: no ring, a frame larger than the ring (send it with the batch), or a full ring
+        and not
         ``wait`` (send the batch that fills it, then put again with ``wait``: wait for
         the writer to consume)."""
         ring = self.ring
@@ -561,6 +566,19 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                             frame = marshal.loads(frame)
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(frame, seen)
+                elif code == OP_TICK_PACKED:
+                    _, t, position, size = op
+                    ns = tick(t)
+                    start = header + position % capacity
+                    consumed = position + size
+                    assert frames_in is not None, "a recording frame before its layout"
+                    frames_in.write(bytes(ring[start:start + size]), ns)  # type: ignore[index]
+                elif code == OP_PACKED_FRAME:
+                    _, seen, position, size = op
+                    start = header + position % capacity
+                    consumed = position + size
+                    assert frames_in is not None, "a recording frame before its layout"
+                    frames_in.write(bytes(ring[start:start + size]), seen)  # type: ignore[index]
                 elif code == OP_TICK_FRAME:
                     _, t, position, size = op
                     ns = tick(t)
@@ -624,6 +642,8 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     _reply(conn, "closed", rec.messages, rec.ticks,
                            time.process_time() - started_cpu)
                     return
+                else:     # a recording process of another pshal version: never skip data
+                    raise LogError(f"unknown log writer operation {code!r}")
             batches += 1
             if ring is not None:
                 _U64X2.pack_into(ring, 0, consumed, batches)
@@ -690,10 +710,10 @@ class FrameSink:
                               for topic, schema in topics]
         return slot.view_channels
 
-    def write(self, frame: tuple[Any, ...], seen: int | None) -> None:
+    def write(self, packed: tuple[Any, ...] | bytes, seen: int | None) -> None:
         ls = self._ls
-        if self._packed:
-            frame = ls.expand_frame(self._layout, frame)
+        frame = ls.expand_frame(self._layout, packed) if self._packed else packed
+        assert isinstance(frame, tuple)
         (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
          fiducials) = frame
         ns = ls.to_ns(t)

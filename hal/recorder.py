@@ -75,9 +75,11 @@ from hal.logwriter import (
     OP_FRAME,
     OP_LAYOUT,
     OP_METADATA,
+    OP_PACKED_FRAME,
     OP_SAMPLE,
     OP_TICK,
     OP_TICK_FRAME,
+    OP_TICK_PACKED,
     OP_WRITE,
     WriterProcess,
 )
@@ -398,20 +400,25 @@ class Recorder:
         assert self._batch is not None
         self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
 
-    def frame(self, frame: tuple[Any, ...]) -> None:
-        """Log one recording frame (every robot's newest samples), observed at the last
+    def frame(self, frame: tuple[Any, ...] | memoryview | bytes) -> None:
+        """Log one recording frame (every robot's newest samples; a tuple, or a packed frame
+        of layout version 3, see :func:`hal.logschema.expand_frame`), observed at the last
         tick (or, before the first tick, at the samples' own time)."""
         batch = self._batch
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
         seen = None if self.now is None else self.now_ns
-        try:       # serialised now, while its values are in the cache: ~3x cheaper
-            data = _marshal_dumps(frame, 2)   # 2: no refs, faster
-        except ValueError:               # a value marshal does not know: pickled later
-            batch.append((OP_FRAME, seen, frame))
-            self._loose_frames += 1
-            return
+        packed = frame.__class__ is not tuple
+        if packed:
+            data: bytes | memoryview = frame      # type: ignore[assignment]
+        else:
+            try:   # serialised now, while its values are in the cache: ~3x cheaper
+                data = _marshal_dumps(frame, 2)   # 2: no refs, faster
+            except ValueError:           # a value marshal does not know: pickled later
+                batch.append((OP_FRAME, seen, frame))
+                self._loose_frames += 1
+                return
         proc = self._proc
         assert proc is not None
         position = proc.put_frame(data)
@@ -420,15 +427,18 @@ class Recorder:
             position = proc.put_frame(data, wait=True)
         if position is None:
             # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
-            batch.append((OP_FRAME, seen, data))
+            batch.append((OP_FRAME, seen, _marshal_dumps(bytes(data), 2) if packed else data))
             self._loose_frames += 1
+        elif packed:                     # in the shared-memory ring as it is
+            batch.append((OP_PACKED_FRAME, seen, position, len(data)))
         else:                            # in the shared-memory ring: only where it is
             batch.append((OP_FRAME, seen, position, len(data)))
 
-    def tick_frame(self, t: float, frame: tuple[Any, ...] | None) -> None:
+    def tick_frame(self, t: float, frame: tuple[Any, ...] | memoryview | None) -> None:
         """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None; the writer process
         only, like :meth:`frame`), in one operation for the writer process: what a recorded
-        simulator does after every step."""
+        simulator does after every step. A packed frame (see :meth:`frame`) is copied into
+        the writer's ring as it is."""
         batch = self._batch
         proc = self._proc
         if frame is None or batch is None or proc is None or proc.ring is None:
@@ -438,12 +448,17 @@ class Recorder:
             return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        try:
-            data = _marshal_dumps(frame, 2)
-        except ValueError:               # a value marshal does not know: the two steps
-            self.tick(t)
-            self.frame(frame)
-            return
+        if frame.__class__ is tuple:
+            try:
+                data: bytes | memoryview = _marshal_dumps(frame, 2)
+            except ValueError:           # a value marshal does not know: the two steps
+                self.tick(t)
+                self.frame(frame)
+                return
+            op = OP_TICK_FRAME
+        else:
+            data = frame                 # type: ignore[assignment]
+            op = OP_TICK_PACKED
         position = proc.ring.put(data)
         if position is None:             # full (or too large for the ring)
             self.tick(t)
@@ -454,7 +469,7 @@ class Recorder:
         self.now_ns = ns
         self.ticks += 1
         self.hot = True
-        batch.append((OP_TICK_FRAME, float(t), position, len(data)))  # no numpy scalar
+        batch.append((op, float(t), position, len(data)))  # no numpy scalar
         self._last_tick = now = _monotonic()
         if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
                 or self._pending_signal is not None):

@@ -48,16 +48,6 @@ class Frame:
     scan_id: int = 0
     blobs: list[tuple[Blob, ...]] | None = None                       # per robot
     fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
-    # The same blobs and fiducial items as raw rows in native byte order, all robots in one
-    # block each, robot ascending (kept only once recording frames are asked for; see
-    # Sensing.keep_rows): blob_rows int64 (k, 10) robot, id, color, area, x, y, left, right,
-    # top, bottom; blob_ranges float64 (k,) m; fiducial_rows int64 (j, 2) robot, id;
-    # fiducial_xy float64 (j, 2) x, y m in the sensor frame (pose z, roll, pitch, yaw 0, the
-    # shared zero uncertainty).
-    blob_rows: bytes | None = None
-    blob_ranges: bytes | None = None
-    fiducial_rows: bytes | None = None
-    fiducial_xy: bytes | None = None
 
 
 @dataclass(eq=False)

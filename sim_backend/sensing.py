@@ -27,18 +27,20 @@ objects, which are equal and immutable, instead of new ones.
 Without numba (or with the numpy kernel chosen), a tick calls those public functions, as it
 always has.
 
-**Raw rows for recording.** Once ``keep_rows`` is set (the world sets it when a recorder asks
-for its recording layout), every tick's frame also carries all robots' blobs and fiducial items
-as four byte blocks (``Frame.blob_rows``, ``blob_ranges``, ``fiducial_rows``,
-``fiducial_xy``): on the compiled path a copy of what the kernel wrote in its buffers (a
-memoryview slice each, no numpy call), on the numpy path built from the tuples (slower, the
-same bytes). See :func:`rows_of`.
+**Packed records for recording.** Once ``recording`` is set (the world sets it when a recorder
+asks for its recording layout), every tick also copies all robots' truth, laser readings, blobs
+and fiducial items into one preallocated :class:`FrameRecord` (layout version 3 of
+:func:`hal.logschema.expand_frame`): on the compiled path the rows as the kernel wrote them in
+its buffers, on the numpy path built from the tuples (slower, the same bytes; see
+:func:`rows_of`). The world adds the motion block and hands the record to the recorder, which
+copies it into the writer process's ring as it is.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -46,6 +48,7 @@ import numpy.typing as npt
 from hal.geometry import Pose3d
 from hal.interfaces.blobfinder import Blob
 from hal.interfaces.fiducial import FiducialItem
+from hal.logschema import packed_offsets
 from sim_backend.devices import Frame
 from sim_backend.sensors import _compiled, raycast
 from sim_backend.sensors._records import slot_builder
@@ -77,9 +80,9 @@ _pose3 = slot_builder(Pose3d)
 
 def rows_of(blobs: Sequence[Sequence[Blob]], fiducials: Sequence[Sequence[FiducialItem]]
             ) -> tuple[bytes, bytes, bytes, bytes]:
-    """The raw rows of :class:`~sim_backend.devices.Frame` (``blob_rows``, ``blob_ranges``,
-    ``fiducial_rows``, ``fiducial_xy``) for these per-robot blobs and items: the bytes the
-    compiled kernel writes for the same readings. The items must be the simulator's (pose z,
+    """The raw rows of a :class:`FrameRecord` (blob rows, blob ranges, fiducial rows,
+    fiducial x, y) for these per-robot blobs and items: the bytes the compiled kernel writes
+    for the same readings. The items must be the simulator's (pose z,
     roll, pitch, yaw 0; the shared zero uncertainty)."""
     blob_rows = [(r, b.id, b.color, b.area, b.x, b.y, b.left, b.right, b.top, b.bottom)
                  for r, bs in enumerate(blobs) for b in bs]
@@ -90,6 +93,63 @@ def rows_of(blobs: Sequence[Sequence[Blob]], fiducials: Sequence[Sequence[Fiduci
             np.array(ranges, dtype=np.float64).tobytes(),
             np.array(item_rows, dtype=np.int64).reshape(-1, 2).tobytes(),
             np.array(xy, dtype=np.float64).reshape(-1, 2).tobytes())
+
+
+class FrameRecord:
+    """One tick's packed recording frame (layout version 3 of
+    :func:`hal.logschema.expand_frame`), rewritten in place every tick: :meth:`pack` copies
+    in the truth, the laser readings and the blob and fiducial rows; the world packs the head
+    and motion block (which need its odometry) at offset 0. Valid for frame :attr:`seq`
+    until the next tick."""
+
+    def __init__(self, n: int, beams: int, rows: int = 64) -> None:
+        """Room for ``rows`` blob and fiducial rows at first (it grows as needed)."""
+        self.n = n
+        self.beams = beams
+        self.seq = -1
+        """The frame the record holds (-1: none yet)."""
+        self.length = 0
+        self.blobs = -1
+        self.items = -1
+        at = packed_offsets(n, beams, 0, 0)
+        self._at = at
+        self.truth_at = at.truth
+        """Where the truth block starts (what the compiled kernel writes from)."""
+        self._allocate(at.end + 88 * rows)
+
+    def _allocate(self, size: int) -> None:
+        n, beams, at = self.n, self.beams, self._at
+        self.data = np.zeros(size, np.uint8)
+        self.view = self.data.data
+        """The record's bytes (format ``B``): what the recorder copies."""
+        self._truth = self.data[at.truth:at.ranges].view(np.float64).reshape(n, 3)
+        self._ranges = self.data[at.ranges:at.intensity].view(np.float32).reshape(n, beams)
+        self._intensity = self.data[at.intensity:at.intensity + n * beams].reshape(n, beams)
+
+    def pack(self, seq: int, truth: F64, ranges: npt.NDArray[np.float32],
+             intensity: npt.NDArray[np.uint8], rows: Sequence[Any] | None) -> None:
+        """Copy one frame's readings in. ``rows``: blob rows, blob ranges, fiducial rows,
+        fiducial x, y as bytes-like blocks (:func:`rows_of`), or None (no blob or fiducial
+        readings)."""
+        o = self._at.blob_rows
+        end = o + (0 if rows is None else sum(map(len, rows)))
+        if end > self.data.size:
+            self._allocate(2 * end)
+        self._truth[...] = truth
+        self._ranges[...] = ranges
+        self._intensity[...] = intensity
+        if rows is None:
+            self.blobs = self.items = -1
+        else:
+            view = self.view
+            for block in rows:
+                size = len(block)
+                view[o:o + size] = block
+                o += size
+            self.blobs = len(rows[1]) // 8
+            self.items = len(rows[2]) // 16
+        self.seq = seq
+        self.length = end
 
 
 def static_geometry_of(spec: WorldSpec) -> StaticGeometry:
@@ -151,8 +211,9 @@ class Sensing:
         #: whose readings did not change).
         self._blob_tuples: list[tuple[Blob, ...]] = [()] * self.n
         self._item_tuples: list[tuple[FiducialItem, ...]] = [()] * self.n
-        #: Whether each frame also gets the raw blob and fiducial rows (module docstring).
-        self.keep_rows = False
+        #: Whether each tick also packs a :class:`FrameRecord` (module docstring).
+        self.recording = False
+        self.record: FrameRecord | None = None
 
     def _laser_noise(self) -> npt.NDArray[np.float32]:
         if self._k >= self._noise.shape[0]:
@@ -166,6 +227,21 @@ class Sensing:
         self._k += 1
         return z
 
+    def _new_record(self, rows: int = 64) -> FrameRecord:
+        self.record = FrameRecord(self.n, int(self.spec.laser.samples), rows)
+        return self.record
+
+    def pack_record(self, frame: Frame) -> FrameRecord:
+        """Pack ``frame``'s readings into the record from its tuples (the numpy path, or a
+        frame sensed before recording began)."""
+        record = self.record or self._new_record()
+        rows = None
+        if frame.blobs is not None and frame.fiducials is not None:
+            rows = rows_of(frame.blobs, frame.fiducials)
+        assert frame.laser_ranges is not None and frame.laser_intensity is not None
+        record.pack(frame.seq, frame.truth, frame.laser_ranges, frame.laser_intensity, rows)
+        return record
+
     def sense(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
         """Compute every sensor at ``truth`` (N, 3) and store the results in ``frame``."""
         if raycast.DEFAULT_KERNEL == "numba" and _compiled.AVAILABLE:
@@ -174,9 +250,10 @@ class Sensing:
             self._sense_public(truth, frame, timing)
 
     def _finish_laser(self, ranges: npt.NDArray[np.float32], intensity: npt.NDArray[np.uint8],
-                      frame: Frame) -> None:
+                      frame: Frame, noisy: bool = False) -> None:
+        """Add the laser's range noise (unless the kernel has, ``noisy``) and publish."""
         lc = self.spec.laser
-        if lc.range_noise > 0:
+        if lc.range_noise > 0 and not noisy:
             hit = ranges < lc.range_max
             ranges = np.where(hit, np.clip(ranges + self._laser_noise(), 0.0, lc.range_max),
                               ranges).astype(np.float32)
@@ -207,9 +284,8 @@ class Sensing:
         timing["laser"] += t2 - t1
         timing["blobfinder"] += t3 - t2
         timing["fiducial"] += t4 - t3
-        if self.keep_rows:
-            (frame.blob_rows, frame.blob_ranges, frame.fiducial_rows,
-             frame.fiducial_xy) = rows_of(frame.blobs, frame.fiducials)
+        if self.recording:
+            self.pack_record(frame)
 
     def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
         """One compiled call on preallocated buffers (see the module docstring)."""
@@ -226,19 +302,21 @@ class Sensing:
             buf.fiducial_origin[:] = sensor_poses(truth, self.fiducial_spec.pose_x, 0.0, 0.0)[0]
         ranges = np.empty(buf.laser_shape, dtype=np.float32)
         intensity = np.empty(buf.laser_shape, dtype=np.uint8)
+        if self.recording and buf.record is None:
+            buf.start_recording(self._new_record(buf.blobs.shape[0] + buf.found.shape[0]))
+        noise = self._laser_noise() if buf.noisy else buf.no_noise
+        record = buf.record
         t0 = perf()
         _compiled.sense_tick(poses, buf.params, buf.a.shape[0] >= raycast.GRID_MIN_SEGMENTS,
                              raycast.GRID_CELL_M, *buf.tick_args, ranges, intensity,
-                             *buf.tick_args_after)
+                             *buf.tick_args_after, noise,
+                             buf.no_record if record is None else record.data)
         t1 = perf()
-        self._finish_laser(ranges, intensity, frame)
+        self._finish_laser(ranges, intensity, frame, noisy=True)
         t2 = perf()
-        k, changed, kf, changed_items = buf.counts.tolist()
-        if self.keep_rows:       # the kernel's rows as they are: four C-level copies
-            frame.blob_rows = bytes(buf.blobs_bytes[:80 * k])
-            frame.blob_ranges = bytes(buf.blob_range_bytes[:8 * k])
-            frame.fiducial_rows = bytes(buf.found_bytes[:16 * kf])
-            frame.fiducial_xy = bytes(buf.where_bytes[:16 * kf])
+        k, changed, kf, changed_items, end = buf.counts.tolist()
+        if record is not None:   # the kernel packed this tick's record
+            record.seq, record.blobs, record.items, record.length = frame.seq, k, kf, end
         # Only the robots whose blobs changed since last tick get new ones (the kernel tells,
         # comparing the numbers bit for bit); the others keep last tick's, which are equal.
         blobs = self._blob_tuples.copy()
@@ -366,12 +444,6 @@ class _CompiledBuffers:
         self.fid_prev_xy = np.zeros((n * self.n_beacons, 2))
         self.fid_prev_start = np.zeros(n + 1, dtype=np.int64)
         self.fid_changed = np.zeros((n, 3), dtype=np.int64)
-        # Byte views of the kernel's output rows (Sensing.keep_rows: sliced and copied per
-        # tick); a flat uint8 view's buffer, as memoryview.cast refuses arrays with no rows.
-        self.blobs_bytes, self.blob_range_bytes, self.found_bytes, self.where_bytes = (
-            x.reshape(-1).view(np.uint8).data
-            for x in (self.blobs, self.blob_range, self.found, self.where))
-
         # sense_tick's arguments, gathered once: its scalars in one array (PARAMS' order),
         # the arrays but this tick's laser outputs in two tuples.
         values = {
@@ -386,9 +458,17 @@ class _CompiledBuffers:
             "fid_offset": self.fiducial_offset, "fid_yaw": self.fid_yaw,
             "fid_min": self.fid_min, "fid_max": self.fid_max, "fid_max_id": self.fid_max_id,
             "fid_half_fov": self.fid_half_fov, "los_tol": LOS_TOLERANCE_M}
+        # The laser's noise is added in the kernel (drawn by the world, row by row as the
+        # numpy path draws it); no packed record until recording starts.
+        self.noisy = sensing.spec.laser.range_noise > 0
+        self.no_noise = np.zeros((1, 1), np.float32)
+        values["laser_noise"] = self.noisy
+        values["record_at"] = -1
+        self.record: FrameRecord | None = None
+        self.no_record = np.zeros(8, np.uint8)
         self.params = np.array([float(values[name]) for name in _compiled.PARAMS])
         self.laser_shape = (n, ls.samples)
-        self.counts = np.zeros(4, dtype=np.int64)
+        self.counts = np.zeros(5, dtype=np.int64)
         self.cycles = np.zeros(5, dtype=np.int64)
         self.tick_args = (
             self.a, self.b, owner, reflect, color, beacon, raycast._NO_GRID[0],
@@ -401,3 +481,9 @@ class _CompiledBuffers:
             self.fiducial_origin, self.heading, self.beacon_xy, self.beacon_ids, self.found,
             self.where, self.fid_start, self.fid_prev, self.fid_prev_xy, self.fid_prev_start,
             self.fid_changed, self.counts, self.cycles)
+
+    def start_recording(self, record: FrameRecord) -> None:
+        """From the next tick on, the kernel packs every tick into ``record`` (which has
+        room for every blob and fiducial row these buffers can hold)."""
+        self.record = record
+        self.params[_compiled.PARAMS.index("record_at")] = record.truth_at

@@ -60,7 +60,6 @@ from __future__ import annotations
 import math
 import operator
 import struct
-import sys
 import time
 from itertools import chain
 from pathlib import Path
@@ -74,6 +73,7 @@ from hal.clock import SimClock
 from hal.config import ConfigNode, load_yaml
 from hal.errors import DeviceError
 from hal.geometry import normalize_angle
+from hal.logschema import FRAME_VERSION, PACKED_HEAD
 from hal.robot import Robot
 from sim_backend.comms import CommsHub, SimComms
 from sim_backend.devices import (
@@ -87,7 +87,7 @@ from sim_backend.devices import (
 )
 from sim_backend.odometry import Odometry
 from sim_backend.physics import Physics
-from sim_backend.sensing import Sensing, rows_of
+from sim_backend.sensing import Sensing
 from sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
 from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
@@ -106,16 +106,7 @@ STALL_MIN_TURN = 1e-3      # rad/s
 _NO_UNCERTAINTY_ROW: tuple[float, ...] = operator.attrgetter(
     "px", "py", "pz", "proll", "ppitch", "pyaw")(NO_UNCERTAINTY)
 
-#: Whether native byte order is the frames' little-endian (arrays go out unconverted).
-_LITTLE = sys.byteorder == "little"
-
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
-
-
-def _le_bytes(array: npt.NDArray[Any], dtype: str) -> bytes:
-    """An array's bytes as ``dtype`` (little-endian); no conversion where that is how it is
-    stored. (A memoryview, which marshal takes too, measured slower than this copy.)"""
-    return array.tobytes() if _LITTLE else array.astype(dtype).tobytes()
 
 
 class SimBackend:
@@ -159,8 +150,8 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
-        # A recording frame's motion block: odometry, velocity, stall as float64.
-        self._motion = struct.Struct(f"={7 * n}d")
+        # A packed recording frame's head and motion block (odometry, velocity, stall).
+        self._packed_head = struct.Struct(PACKED_HEAD.format + f"{7 * n}d")
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
@@ -258,49 +249,34 @@ class SimBackend:
     # -- recording (the optional protocol of hal.logschema.frame_payloads) ------------------
     def recording_layout(self) -> dict[str, Any]:
         """What every recording frame's samples share: each robot's laser and camera, the
-        frame layout (``version`` 2: packed rows, see :meth:`recording_frame`) and the
-        fiducial items' shared uncertainty. From now on each tick keeps its raw rows."""
+        frame layout (``version`` 3: packed frames, see :meth:`recording_frame`) and the
+        fiducial items' shared uncertainty. From now on each tick packs its record."""
         lasers, cameras = [], []
         for robot in self._robots:
             lasers.append(robot.device("laser:0").scan_geometry())
             cameras.append(robot.device("blobfinder:0").image_size())
-        self.sensing.keep_rows = True
-        return {"count": self._n, "laser": lasers, "blobfinder": cameras, "version": 2,
-                "fiducial_upose": _NO_UNCERTAINTY_ROW}
+        self.sensing.recording = True
+        return {"count": self._n, "laser": lasers, "blobfinder": cameras,
+                "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}
 
-    def recording_frame(self) -> tuple[Any, ...] | None:
-        """All robots' newest samples as a few byte blocks (layout version 2 of
+    def recording_frame(self) -> memoryview | None:
+        """All robots' newest samples as one packed frame (layout version 3 of
         :func:`hal.logschema.frame_payloads`): what each device's ``latest()`` returns this
-        tick, for a fraction of the cost of wrapping them. None before the first frame.
-
-        Marshal's cost is per object, so each kind of data is one ``bytes``: truth (float64
-        LE), motion (``=`` float64: every robot's odometry x, y, yaw, then every velocity vx,
-        vy, va, then every stall 0/1), the lasers, and the frame's raw blob and fiducial rows
-        (:class:`~.devices.Frame`), as the kernel wrote them."""
+        tick, for a fraction of the cost of wrapping them. A view of the sensing's
+        :class:`~sim_backend.sensing.FrameRecord`, valid until the next step (copy it to keep
+        it). None before the first frame."""
         f = self.frame
         if f.seq < 0:
             return None
-        ranges, intensity = f.laser_ranges, f.laser_intensity
-        blobs: tuple[bytes, bytes] | None = None
-        fiducials: tuple[bytes, bytes] | None = None
-        if f.blobs is not None and f.fiducials is not None:
-            if f.blob_rows is None or f.blob_ranges is None or f.fiducial_rows is None \
-                    or f.fiducial_xy is None:     # published before recording began
-                (f.blob_rows, f.blob_ranges, f.fiducial_rows,
-                 f.fiducial_xy) = rows_of(f.blobs, f.fiducials)
-            blobs = (f.blob_rows, f.blob_ranges)
-            fiducials = (f.fiducial_rows, f.fiducial_xy)
-        # Odometry, velocity and stall in one pack (packing them in step, before the
-        # sensors evict them from the cache, measured no cheaper).
+        record = self.sensing.record
+        if record is None or record.seq != f.seq:     # sensed before recording began
+            record = self.sensing.pack_record(f)
         from_iterable = chain.from_iterable
-        motion = self._motion.pack(*from_iterable(self.odometry.pose_tuples),
-                                   *from_iterable(f.velocity), *f.stall)
-        if ranges is None or intensity is None:
-            return (f.seq, f.time_s, _le_bytes(f.truth, "<f8"), motion, None, None, None, None,
-                    0, f.scan_id, blobs, fiducials)
-        return (f.seq, f.time_s, _le_bytes(f.truth, "<f8"), motion, None, None,
-                _le_bytes(ranges, "<f4"), _le_bytes(intensity, "u1"), ranges.shape[1],
-                f.scan_id, blobs, fiducials)
+        self._packed_head.pack_into(
+            record.view, 0, f.seq, f.time_s, f.scan_id, self._n, record.beams, record.blobs,
+            record.items, *from_iterable(self.odometry.pose_tuples),
+            *from_iterable(f.velocity), *f.stall)
+        return record.view[:record.length]
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:

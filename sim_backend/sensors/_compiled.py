@@ -701,7 +701,64 @@ PARAMS = ("half_length", "half_width", "origin_x", "static_size", "laser_offset"
           "laser_min", "laser_step", "laser_range", "pan", "blob_half_fov", "blob_half_step",
           "blob_step", "blob_range", "height", "half_object", "px_per_rad", "fid_enabled",
           "fid_offset", "fid_yaw", "fid_min", "fid_max", "fid_max_id", "fid_half_fov",
-          "los_tol")
+          "los_tol", "laser_noise", "record_at")
+
+
+@_jit
+def laser_noise(ranges: Any, z: Any, max_range: Any) -> None:
+    """What the world's numpy noise does, in place and in float32: each beam that hit
+    (``ranges < max_range``) gets ``z`` added, clipped to [0, max_range]."""
+    zero = np.float32(0.0)
+    for r in range(ranges.shape[0]):
+        for i in range(ranges.shape[1]):
+            v = ranges[r, i]
+            if v < max_range:
+                v = v + z[r, i]
+                ranges[r, i] = min(max(v, zero), max_range)
+
+
+@_jit
+def pack_record(record: Any, at: int, poses: Any, ranges: Any, intensity: Any, blobs: Any,
+                blob_range: Any, k: int, found: Any, where: Any, kf: int) -> int:
+    """Copy one tick's readings into a packed recording frame from byte ``at`` (its truth
+    block; the layout of :func:`hal.logschema.packed_offsets`): truth, laser ranges and
+    intensity (padded to 8 bytes), ``k`` blob rows and ranges (``blob_range`` (k, 1)), ``kf``
+    fiducial rows and x, y.
+    Returns the frame's end."""
+    n, beams = ranges.shape
+    truth = record[at:at + 24 * n].view(np.float64)
+    for r in range(n):
+        truth[3 * r] = poses[r, 0]
+        truth[3 * r + 1] = poses[r, 1]
+        truth[3 * r + 2] = poses[r, 2]
+    o = at + 24 * n
+    m = n * beams
+    out_ranges = record[o:o + 4 * m].view(np.float32)
+    out_intensity = record[o + 4 * m:o + 5 * m]
+    for r in range(n):
+        for i in range(beams):
+            out_ranges[r * beams + i] = ranges[r, i]
+            out_intensity[r * beams + i] = intensity[r, i]
+    o += 4 * m + ((m + 7) & ~7)
+    rows = record[o:o + 80 * k].view(np.int64)
+    for j in range(k):
+        for c in range(10):
+            rows[10 * j + c] = blobs[j, c]
+    o += 80 * k
+    rng = record[o:o + 8 * k].view(np.float64)
+    for j in range(k):
+        rng[j] = blob_range[j, 0]
+    o += 8 * k
+    ids = record[o:o + 16 * kf].view(np.int64)
+    for j in range(kf):
+        ids[2 * j] = found[j, 0]
+        ids[2 * j + 1] = found[j, 1]
+    o += 16 * kf
+    xy = record[o:o + 16 * kf].view(np.float64)
+    for j in range(kf):
+        xy[2 * j] = where[j, 0]
+        xy[2 * j + 1] = where[j, 1]
+    return o + 16 * kf
 
 
 @_jit
@@ -714,13 +771,16 @@ def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any
                blob_prev_range: Any, blob_prev_start: Any, blob_changed: Any,
                fid_origin: Any, heading: Any, kxy: Any, kid: Any, found: Any, where: Any,
                fid_start: Any, fid_prev: Any, fid_prev_xy: Any, fid_prev_start: Any,
-               fid_changed: Any, counts: Any, cycles: Any) -> None:
+               fid_changed: Any, counts: Any, cycles: Any, noise: Any, record: Any) -> None:
     """A whole tick of sensing in one call (one dispatch instead of four: at five robots the
     calls' argument handling cost as much as a sensor): :func:`robot_boxes`, the grid in large
-    scenes (``use_grid``), :func:`laser_tick`, :func:`blob_tick`, :func:`fiducial_tick`, with
-    the scalars from ``params`` (:data:`PARAMS`). ``counts`` gets (blobs, robots whose blobs
-    changed, fiducial items, robots whose items changed); ``cycles`` the cycle counter before,
-    between and after the four sections, so that the caller can share the call's time out."""
+    scenes (``use_grid``), :func:`laser_tick` (and :func:`laser_noise` with ``noise`` if
+    ``laser_noise``), :func:`blob_tick`, :func:`fiducial_tick`, and, if ``record_at`` is not
+    negative, :func:`pack_record` into ``record`` — with the scalars from ``params``
+    (:data:`PARAMS`). ``counts`` gets (blobs, robots whose blobs changed, fiducial items,
+    robots whose items changed, the record's end); ``cycles`` the cycle counter before,
+    between and after the four sections (the noise counts as laser, the record as
+    fiducial), so that the caller can share the call's time out."""
     cycles[0] = _cycles()
     robot_boxes(poses, params[0], params[1], params[2], a, b, int(params[3]))
     if use_grid:
@@ -737,6 +797,8 @@ def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any
     laser_tick(a, b, owner, reflect, gstart, gitems, gx0, gy0, inv_cell, nx, ny, poses,
                laser_origin, params[4] != 0.0, params[5], params[6], laser_cos, laser_sin,
                params[7], params[8], exclude, th0, laser_dist, laser_seg, ranges, intensity)
+    if params[25] != 0.0:
+        laser_noise(ranges, noise, np.float32(params[8]))
     cycles[2] = _cycles()
     k, m = blob_tick(a, b, owner, color, gstart, gitems, gx0, gy0, inv_cell, nx, ny, poses,
                      blob_origin, params[9], params[10], params[11], blob_cos, blob_sin,
@@ -756,6 +818,9 @@ def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any
                                fid_prev_xy, fid_prev_start, fid_changed)
         counts[2] = kf
         counts[3] = mf
+    if params[26] >= 0.0:
+        counts[4] = pack_record(record, int(params[26]), poses, ranges, intensity, blobs,
+                                blob_range, k, found, where, counts[2])
     cycles[4] = _cycles()
 
 def warm_up() -> None:
@@ -810,6 +875,8 @@ def warm_up() -> None:
     params[0:4] = (0.2, 0.2, 0.0, 4.0)
     params[PARAMS.index("height")] = 60.0
     params[PARAMS.index("fid_enabled")] = 1.0
+    params[PARAMS.index("laser_noise")] = 1.0
+    params[PARAMS.index("record_at")] = 8.0
     for use_grid in (False, True):
         aw[:] = 0.0
         bw[:] = 1.0
@@ -824,5 +891,5 @@ def warm_up() -> None:
                    np.zeros((1, 10), np.int64), d.copy(), np.zeros(2, np.int64),
                    np.zeros((1, 3), np.int64), z2.copy(), z1.copy(), z2 + 1, i8.copy(),
                    i2.copy(), z2.copy(), np.zeros(2, np.int64), i2.copy(), z2.copy(),
-                   np.zeros(2, np.int64), np.zeros((1, 3), np.int64), np.zeros(4, np.int64),
-                   np.zeros(5, np.int64))
+                   np.zeros(2, np.int64), np.zeros((1, 3), np.int64), np.zeros(5, np.int64),
+                   np.zeros(5, np.int64), np.zeros((1, 1), np.float32), np.zeros(512, np.uint8))

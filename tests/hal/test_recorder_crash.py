@@ -129,6 +129,17 @@ def test_a_dead_writer_process_is_a_log_error_not_a_hang(tmp_path: Path) -> None
         recorder.close()
 
 
+def test_an_operation_the_writer_does_not_know_is_a_log_error_not_skipped(
+        tmp_path: Path) -> None:
+    """A writer of another pshal version must not drop what it cannot read in silence."""
+    recorder = Recorder(tmp_path / "log.mcap", {}, writer="process")
+    recorder.tick(0.1)
+    assert recorder._batch is not None
+    recorder._batch.append((99, "from the future"))
+    with pytest.raises(LogError, match="unknown log writer operation 99"):
+        recorder.close()
+
+
 def _multi_chunk_log(path: Path, ticks: int = 60) -> list[tuple[int, int, int, bytes]]:
     world = FakeWorld(2, seed=2, beams=91)
     world.configure()

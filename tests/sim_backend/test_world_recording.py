@@ -56,21 +56,28 @@ def _driven(sim: SimBackend, ticks: int, seed: int) -> None:
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_each_frame_keeps_raw_rows_equal_to_its_blobs_and_items_once_recording_asks(
+def test_each_tick_packs_the_rows_of_its_blobs_and_items_once_recording_asks(
         kernel: str, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(raycast, "DEFAULT_KERNEL", kernel)
     sim = SimBackend.from_file(None, seed=5)
     sim.configure()
     _driven(sim, 3, 5)
-    assert sim.frame.blob_rows is None          # nobody asked: nothing kept
+    assert sim.sensing.record is None           # nobody asked: nothing packed
     assert sim.recording_layout()["version"] == logschema.FRAME_VERSION
     seen = 0
     for _ in range(40):
         _driven(sim, 1, seen)
-        f = sim.frame
-        assert f.blobs is not None and f.fiducials is not None
-        assert (f.blob_rows, f.blob_ranges, f.fiducial_rows, f.fiducial_xy) == rows_of(
-            f.blobs, f.fiducials)
+        f, record = sim.frame, sim.sensing.record
+        assert f.blobs is not None and f.fiducials is not None and record is not None
+        assert record.seq == f.seq                  # packed by the tick itself
+        rows = b"".join(rows_of(f.blobs, f.fiducials))
+        at = logschema.packed_offsets(len(sim.robots), record.beams, record.blobs,
+                                      record.items)
+        assert record.length == at.end
+        assert bytes(record.view[at.blob_rows:at.end]) == rows
+        assert bytes(record.view[at.truth:at.ranges]) == f.truth.tobytes()
+        assert f.laser_ranges is not None
+        assert bytes(record.view[at.ranges:at.intensity]) == f.laser_ranges.tobytes()
         seen += sum(map(len, f.blobs)) + sum(map(len, f.fiducials))
     assert seen > 0                              # some rows were compared
 
