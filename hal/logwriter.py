@@ -97,12 +97,16 @@ OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: 
 #                     or (op, publish_ns or None, ring position, marshalled length): in the
 #                     FrameRing. The frame: see hal.logschema.frame_payloads
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
-OP_TICK_FRAME = 12  # (op, t, ring position, marshalled length): OP_TICK, then that tick's
-#                     frame (in the FrameRing), observed at the tick
+OP_TICK_FRAME = 12  # (op, t, ring position, marshalled length, commands): OP_CMDS of the
+#                     commands, OP_TICK, then that tick's frame (in the FrameRing), observed
+#                     at the tick
 OP_PACKED_FRAME = 13  # (op, publish_ns or None, ring position, length): OP_FRAME of a packed
 #                       frame (layout version 3: bytes, see hal.logschema.expand_frame) as it
 #                       is in the FrameRing, not marshalled
-OP_TICK_PACKED = 14   # (op, t, ring position, length): OP_TICK_FRAME of a packed frame
+OP_TICK_PACKED = 14   # (op, t, ring position, length, commands): OP_TICK_FRAME of a
+#                       packed frame
+OP_CMDS = 15        # (op, [(robot index, vx, va, vy)]): cmd_vels of a backend's command
+#                     journal, at the last tick, on the robots' "cmd_vel" keys of OP_LAYOUT
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
 _POLL_S = 0.1
@@ -532,6 +536,25 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy}, option=_OPTS), ns)
         rec.messages += 1
 
+    cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
+
+    def journaled(journal: Sequence[tuple[int, float, float, float]]) -> None:
+        """OP_CMDS: each command as OP_CMD_VEL on its robot's key, at the last tick."""
+        ns = rec.now_ns
+        for i, vx, va, vy in journal:
+            key = cmd_keys[i] if i < len(cmd_keys) else 0
+            if not key:
+                raise LogError(f"a journaled command of robot index {i}, which has no "
+                               f"cmd_vel channel")
+            channel = command_channels.get(key)
+            if channel is None:
+                topic, schema, meta, command = commands[key]
+                write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns, ns,
+                      meta)
+                command_channels[key] = rec._channels[topic]
+            else:
+                cmd_vel(channel, ns, vx, va, vy)
+
     try:
         while True:
             try:
@@ -567,7 +590,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(frame, seen)
                 elif code == OP_TICK_PACKED:
-                    _, t, position, size = op
+                    _, t, position, size, journal = op
+                    if journal:
+                        journaled(journal)
                     ns = tick(t)
                     start = header + position % capacity
                     consumed = position + size
@@ -580,7 +605,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(bytes(ring[start:start + size]), seen)  # type: ignore[index]
                 elif code == OP_TICK_FRAME:
-                    _, t, position, size = op
+                    _, t, position, size, journal = op
+                    if journal:
+                        journaled(journal)
                     ns = tick(t)
                     start = header + position % capacity
                     consumed = position + size
@@ -619,6 +646,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                                           decoders[interface](payload), ns, seen)
                 elif code == OP_LAYOUT:
                     frames_in = FrameSink(rec, op[1], op[2], devices)
+                    cmd_keys[:] = [keys.get("cmd_vel", 0) for keys in op[2]]
+                elif code == OP_CMDS:
+                    journaled(op[1])
                 elif code == OP_WRITE:
                     write(*op[1:])
                 elif code == OP_DEVICE:

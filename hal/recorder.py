@@ -69,6 +69,7 @@ from hal.interfaces import CommsMessage, Position2dGeometry
 from hal.logfile import open_log
 from hal.logwriter import (
     OP_CMD_VEL,
+    OP_CMDS,
     OP_COMMAND,
     OP_COMMAND_CH,
     OP_DEVICE,
@@ -434,42 +435,53 @@ class Recorder:
         else:                            # in the shared-memory ring: only where it is
             batch.append((OP_FRAME, seen, position, len(data)))
 
-    def tick_frame(self, t: float, frame: tuple[Any, ...] | memoryview | None) -> None:
-        """:meth:`tick` at ``t`` (s), then :meth:`frame` (if not None; the writer process
-        only, like :meth:`frame`), in one operation for the writer process: what a recorded
-        simulator does after every step. A packed frame (see :meth:`frame`) is copied into
-        the writer's ring as it is."""
+    def commands(self, journal: Sequence[tuple[int, float, float, float]]) -> None:
+        """Log a backend's velocity commands (robot index, vx, va, vy, in the order given)
+        at the last tick, each on its robot's cmd_vel channel (announced in
+        :meth:`frame_layout`'s keys as ``"cmd_vel"``). The writer process only."""
+        if len(journal):
+            if self._closed:
+                raise LogError(f"log {str(self.path)!r} is closed")
+            assert self._batch is not None
+            self._batch.append((OP_CMDS, journal))
+
+    def tick_frame(self, t: float, frame: tuple[Any, ...] | memoryview | None,
+                   commands: Sequence[tuple[int, float, float, float]] = ()) -> None:
+        """:meth:`commands` (those given since the last tick), :meth:`tick` at ``t`` (s),
+        then :meth:`frame` (if not None; the writer process only, like :meth:`frame`), in one
+        operation for the writer process: what a recorded simulator does after every step.
+        A packed frame (see :meth:`frame`) is copied into the writer's ring as it is."""
         batch = self._batch
         proc = self._proc
-        if frame is None or batch is None or proc is None or proc.ring is None:
+        data: bytes | memoryview | None = None
+        position = None
+        if frame is not None and batch is not None and proc is not None \
+                and proc.ring is not None:
+            if self._closed:
+                raise LogError(f"log {str(self.path)!r} is closed")
+            if frame.__class__ is tuple:
+                op = OP_TICK_FRAME
+                try:
+                    data = _marshal_dumps(frame, 2)
+                except ValueError:       # a value marshal does not know: the steps apart
+                    data = None
+            else:
+                op = OP_TICK_PACKED
+                data = frame             # type: ignore[assignment]
+            if data is not None:
+                position = proc.ring.put(data)
+        if position is None:             # no ring, full, or a frame it cannot take
+            self.commands(commands)
             self.tick(t)
             if frame is not None:
                 self.frame(frame)
             return
-        if self._closed:
-            raise LogError(f"log {str(self.path)!r} is closed")
-        if frame.__class__ is tuple:
-            try:
-                data: bytes | memoryview = _marshal_dumps(frame, 2)
-            except ValueError:           # a value marshal does not know: the two steps
-                self.tick(t)
-                self.frame(frame)
-                return
-            op = OP_TICK_FRAME
-        else:
-            data = frame                 # type: ignore[assignment]
-            op = OP_TICK_PACKED
-        position = proc.ring.put(data)
-        if position is None:             # full (or too large for the ring)
-            self.tick(t)
-            self.frame(frame)
-            return
-        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises if bad
+        assert batch is not None and data is not None
         self.now = t
-        self.now_ns = ns
+        self.now_ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises
         self.ticks += 1
         self.hot = True
-        batch.append((op, float(t), position, len(data)))  # no numpy scalar
+        batch.append((op, float(t), position, len(data), commands))  # no numpy scalar
         self._last_tick = now = _monotonic()
         if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
                 or self._pending_signal is not None):
@@ -895,6 +907,7 @@ class RecordedRobot(Robot):
         self._last_time: float | None = None
         self._mounts: dict[str, Pose2d] = {}
         self._commands: dict[tuple[str, str], tuple[str, str, dict[str, str], int]] = {}
+        self._before_command: Callable[[], None] | None = None
         self._footprint = DEFAULT_FOOTPRINT
         wrapped: dict[str, _Recorded] = {}
         for address in robot.addresses:
@@ -1006,17 +1019,14 @@ class RecordedRobot(Robot):
                                  ls.encode_comms(message, dropped), ls.to_ns(message.timestamp),
                                  ls.to_ns(seen), device.meta)
 
-    def _record_command(self, address: str, command: str, args: tuple[Any, ...]) -> None:
-        rec = self.recorder
-        if self._clock is not None:
-            ns = ls.to_ns(self._clock.now())
-        elif rec.now is not None:
-            ns = rec.now_ns
-        else:
-            ns = ls.to_ns(self._last_time or 0.0)
+    def _command_channel(self, address: str, command: str, args: tuple[Any, ...]
+                         ) -> tuple[str, str, dict[str, str], int]:
+        """The channel of ``command`` on ``address`` (topic, schema, metadata, writer key),
+        announced the first time (``args``, a sample of its arguments, are checked)."""
         key = (address, command)
         channel = self._commands.get(key)
         if channel is None:
+            rec = self.recorder
             topic = ls.command_topic(self.name, address, command)
             schema = ls.COMMAND_SCHEMAS[command]
             meta = {"robot": self.name, "address": address, "command": command}
@@ -1024,7 +1034,31 @@ class RecordedRobot(Robot):
             number = (rec.command_key(topic, schema, meta, command)
                       if rec._batch is not None else 0)
             channel = self._commands[key] = (topic, schema, meta, number)
-        topic, schema, meta, number = channel
+        return channel
+
+    def journal_cmd_vel(self, flush: Callable[[], None]) -> int:
+        """Leave ``position2d:0``'s velocity commands to the backend's command journal (see
+        :class:`RecordingBackend`): its ``set_cmd_vel`` is the backend's own from now on.
+        ``flush`` logs the journal so far (called before any other command, to keep their
+        order). Returns the cmd_vel channel's writer key (0: no position2d:0 in frames)."""
+        device = self.framed.get("position2d")
+        if device is None or self.recorder._batch is None:
+            return 0
+        self._before_command = flush
+        device.set_cmd_vel = device._inner.set_cmd_vel  # type: ignore[attr-defined]
+        return self._command_channel(device.address, "cmd_vel", (0.0, 0.0, 0.0))[3]
+
+    def _record_command(self, address: str, command: str, args: tuple[Any, ...]) -> None:
+        rec = self.recorder
+        if self._before_command is not None:
+            self._before_command()
+        if self._clock is not None:
+            ns = ls.to_ns(self._clock.now())
+        elif rec.now is not None:
+            ns = rec.now_ns
+        else:
+            ns = ls.to_ns(self._last_time or 0.0)
+        topic, schema, meta, number = self._command_channel(address, command, args)
         batch = rec._batch
         if batch is not None:
             if rec._closed:
@@ -1101,10 +1135,22 @@ class RecordingBackend:
                         for i, r in enumerate(inner.robots)]
         self._unframed = any(r._pollable for r in self._robots)
         """Whether some devices are not in the frames (and still polled)."""
+        self._take_commands: Callable[[], list[tuple[int, float, float, float]]] | None = None
+        """The backend's command journal (see :meth:`flush_commands`), if it keeps one."""
+        keys = [{k: d.key for k, d in r.framed.items()} for r in self._robots]
+        if self.framed and callable(getattr(inner, "journal_commands", None)) \
+                and callable(getattr(inner, "take_commands", None)):
+            # Velocity commands go into the backend's journal instead of through a wrapper
+            # per call; the journal is logged with every tick's frame.
+            inner.journal_commands()  # type: ignore[attr-defined]
+            self._take_commands = inner.take_commands  # type: ignore[attr-defined]
+            for robot, robot_keys in zip(self._robots, keys, strict=True):
+                key = robot.journal_cmd_vel(self.flush_commands)
+                if key:
+                    robot_keys["cmd_vel"] = key
         if self.framed:
             recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
-                                  [{k: d.key for k, d in r.framed.items()}
-                                   for r in self._robots])
+                                  keys)
         self._scene_written = False
         self._clock = _TickClock(inner.clock)
 
@@ -1157,15 +1203,23 @@ class RecordingBackend:
 
     def close(self) -> None:
         try:
+            if not self.recorder.closed:
+                self.flush_commands()    # those given after the last tick
             self.inner.close()
         finally:
             self.recorder.close()
+
+    def flush_commands(self) -> None:
+        """Log the velocity commands in the backend's journal (at the last tick)."""
+        if self._take_commands is not None:
+            self.recorder.commands(self._take_commands())
 
     def check(self) -> None:
         """The runner's once-per-tick call on wall-time backends: also marks a tick."""
         self.inner.check()
         self._clock.held = None
         t = self.inner.clock.now()
+        self.flush_commands()
         self.recorder.tick(t)
         self._clock.held = t
         self.poll()
@@ -1187,11 +1241,15 @@ class RecordingSteppedBackend(RecordingBackend):
 
     def step(self) -> None:
         inner = self.inner
+        take = self._take_commands
+        commands = () if take is None else take()   # given before this step
         inner.step()
         if self.framed and not self._unframed:     # the simulator's path: one operation
             self.recorder.tick_frame(inner.clock.now(),
-                                     inner.recording_frame())  # type: ignore[attr-defined]
+                                     inner.recording_frame(),  # type: ignore[attr-defined]
+                                     commands)
             return
+        self.recorder.commands(commands)
         self.recorder.tick(inner.clock.now())
         self.poll()
 

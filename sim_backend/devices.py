@@ -147,10 +147,14 @@ class SimPosition2d:
             _finite(va, where + " va")
             _finite(vy, where + " vy")  # a differential drive ignores vy, but never NaN
         m = self._model
-        cmd: Commands = self._world.commands
+        world = self._world
+        cmd: Commands = world.commands
         speed, turn = m.max_speed, m.max_turn
         cmd.vx[self._i] = float(-speed if vx < -speed else speed if vx > speed else vx)
         cmd.va[self._i] = float(-turn if va < -turn else turn if va > turn else va)
+        journal = world.command_journal
+        if journal is not None:    # a recorder takes the commands as they were given
+            journal.append((self._i, float(vx), float(va), float(vy)))
 
     def set_motor_power(self, on: bool) -> None:
         self._world.commands.power[self._i] = bool(on)

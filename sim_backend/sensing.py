@@ -122,19 +122,21 @@ class FrameRecord:
         self.data = np.zeros(size, np.uint8)
         self.view = self.data.data
         """The record's bytes (format ``B``): what the recorder copies."""
+        self._motion = self.data[at.motion:at.truth].view(np.float64)
         self._truth = self.data[at.truth:at.ranges].view(np.float64).reshape(n, 3)
         self._ranges = self.data[at.ranges:at.intensity].view(np.float32).reshape(n, beams)
         self._intensity = self.data[at.intensity:at.intensity + n * beams].reshape(n, beams)
 
-    def pack(self, seq: int, truth: F64, ranges: npt.NDArray[np.float32],
+    def pack(self, seq: int, motion: F64, truth: F64, ranges: npt.NDArray[np.float32],
              intensity: npt.NDArray[np.uint8], rows: Sequence[Any] | None) -> None:
-        """Copy one frame's readings in. ``rows``: blob rows, blob ranges, fiducial rows,
-        fiducial x, y as bytes-like blocks (:func:`rows_of`), or None (no blob or fiducial
-        readings)."""
+        """Copy one frame's readings in. ``motion``: the motion block (float64 (7n,));
+        ``rows``: blob rows, blob ranges, fiducial rows, fiducial x, y as bytes-like blocks
+        (:func:`rows_of`), or None (no blob or fiducial readings)."""
         o = self._at.blob_rows
         end = o + (0 if rows is None else sum(map(len, rows)))
         if end > self.data.size:
             self._allocate(2 * end)
+        self._motion[...] = motion
         self._truth[...] = truth
         self._ranges[...] = ranges
         self._intensity[...] = intensity
@@ -231,23 +233,28 @@ class Sensing:
         self.record = FrameRecord(self.n, int(self.spec.laser.samples), rows)
         return self.record
 
-    def pack_record(self, frame: Frame) -> FrameRecord:
-        """Pack ``frame``'s readings into the record from its tuples (the numpy path, or a
-        frame sensed before recording began)."""
+    def pack_record(self, frame: Frame, motion: F64) -> FrameRecord:
+        """Pack ``frame``'s readings and ``motion`` (its motion block, float64 (7n,)) into
+        the record, the rows from its tuples (the numpy path, or a frame sensed before
+        recording began)."""
         record = self.record or self._new_record()
         rows = None
         if frame.blobs is not None and frame.fiducials is not None:
             rows = rows_of(frame.blobs, frame.fiducials)
         assert frame.laser_ranges is not None and frame.laser_intensity is not None
-        record.pack(frame.seq, frame.truth, frame.laser_ranges, frame.laser_intensity, rows)
+        record.pack(frame.seq, motion, frame.truth, frame.laser_ranges, frame.laser_intensity,
+                    rows)
         return record
 
-    def sense(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
-        """Compute every sensor at ``truth`` (N, 3) and store the results in ``frame``."""
+    def sense(self, truth: F64, frame: Frame, timing: dict[str, float],
+              motion: F64 | None = None) -> None:
+        """Compute every sensor at ``truth`` (N, 3) and store the results in ``frame``; if
+        ``recording``, pack them with ``motion`` (the record's motion block, float64 (7n,):
+        the world's odometry, velocity and stall) into :attr:`record`."""
         if raycast.DEFAULT_KERNEL == "numba" and _compiled.AVAILABLE:
-            self._sense_compiled(truth, frame, timing)
+            self._sense_compiled(truth, frame, timing, motion)
         else:
-            self._sense_public(truth, frame, timing)
+            self._sense_public(truth, frame, timing, motion)
 
     def _finish_laser(self, ranges: npt.NDArray[np.float32], intensity: npt.NDArray[np.uint8],
                       frame: Frame, noisy: bool = False) -> None:
@@ -264,7 +271,8 @@ class Sensing:
         frame.laser_intensity = intensity
         frame.scan_id = self.scan_id
 
-    def _sense_public(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
+    def _sense_public(self, truth: F64, frame: Frame, timing: dict[str, float],
+                      motion: F64 | None = None) -> None:
         """Through the public functions (any kernel; the only path without numba)."""
         perf = time.perf_counter
         m = self.spec.model
@@ -284,10 +292,11 @@ class Sensing:
         timing["laser"] += t2 - t1
         timing["blobfinder"] += t3 - t2
         timing["fiducial"] += t4 - t3
-        if self.recording:
-            self.pack_record(frame)
+        if self.recording and motion is not None:
+            self.pack_record(frame, motion)
 
-    def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float]) -> None:
+    def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float],
+                        motion: F64 | None = None) -> None:
         """One compiled call on preallocated buffers (see the module docstring)."""
         buf = self._buffers
         if buf is None:
@@ -302,20 +311,24 @@ class Sensing:
             buf.fiducial_origin[:] = sensor_poses(truth, self.fiducial_spec.pose_x, 0.0, 0.0)[0]
         ranges = np.empty(buf.laser_shape, dtype=np.float32)
         intensity = np.empty(buf.laser_shape, dtype=np.uint8)
-        if self.recording and buf.record is None:
+        if self.recording and buf.record is None and motion is not None:
             buf.start_recording(self._new_record(buf.blobs.shape[0] + buf.found.shape[0]))
         noise = self._laser_noise() if buf.noisy else buf.no_noise
-        record = buf.record
+        record = buf.record if motion is not None else None
         t0 = perf()
         _compiled.sense_tick(poses, buf.params, buf.a.shape[0] >= raycast.GRID_MIN_SEGMENTS,
                              raycast.GRID_CELL_M, *buf.tick_args, ranges, intensity,
                              *buf.tick_args_after, noise,
-                             buf.no_record if record is None else record.data)
+                             buf.no_record if record is None else record.data,
+                             buf.no_motion if motion is None else motion)
         t1 = perf()
         self._finish_laser(ranges, intensity, frame, noisy=True)
         t2 = perf()
         k, changed, kf, changed_items, end = buf.counts.tolist()
         if record is not None:   # the kernel packed this tick's record
+            if end < 0:
+                raise RuntimeError(f"recording frame record of {record.data.size} bytes has "
+                                   f"no room for {k} blobs and {kf} fiducial items")
             record.seq, record.blobs, record.items, record.length = frame.seq, k, kf, end
         # Only the robots whose blobs changed since last tick get new ones (the kernel tells,
         # comparing the numbers bit for bit); the others keep last tick's, which are equal.
@@ -466,6 +479,7 @@ class _CompiledBuffers:
         values["record_at"] = -1
         self.record: FrameRecord | None = None
         self.no_record = np.zeros(8, np.uint8)
+        self.no_motion = np.zeros(7 * n)
         self.params = np.array([float(values[name]) for name in _compiled.PARAMS])
         self.laser_shape = (n, ls.samples)
         self.counts = np.zeros(5, dtype=np.int64)

@@ -150,8 +150,12 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
-        # A packed recording frame's head and motion block (odometry, velocity, stall).
-        self._packed_head = struct.Struct(PACKED_HEAD.format + f"{7 * n}d")
+        self.command_journal: list[tuple[int, float, float, float]] | None = None
+        """Every velocity command as given (robot index, vx, va, vy), in order, once a
+        recorder asked (:meth:`journal_commands`); None before."""
+        # A recording frame's motion block: odometry, velocity, stall as float64.
+        self._motion = np.zeros(7 * n)
+        self._motion_struct = struct.Struct(f"={7 * n}d")
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
@@ -270,13 +274,32 @@ class SimBackend:
             return None
         record = self.sensing.record
         if record is None or record.seq != f.seq:     # sensed before recording began
-            record = self.sensing.pack_record(f)
-        from_iterable = chain.from_iterable
-        self._packed_head.pack_into(
-            record.view, 0, f.seq, f.time_s, f.scan_id, self._n, record.beams, record.blobs,
-            record.items, *from_iterable(self.odometry.pose_tuples),
-            *from_iterable(f.velocity), *f.stall)
+            record = self.sensing.pack_record(f, np.array(self._motion_values()))
+        PACKED_HEAD.pack_into(record.view, 0, f.seq, f.time_s, f.scan_id, self._n,
+                              record.beams, record.blobs, record.items)
         return record.view[:record.length]
+
+    def journal_commands(self) -> None:
+        """From now on keep every ``set_cmd_vel`` as given, for :meth:`take_commands` (what a
+        recorder logs instead of wrapping each robot's ``set_cmd_vel``)."""
+        if self.command_journal is None:
+            self.command_journal = []
+
+    def take_commands(self) -> list[tuple[int, float, float, float]]:
+        """The velocity commands given since the last call (robot index, vx, va, vy), in
+        order; empty unless :meth:`journal_commands` was called."""
+        journal = self.command_journal
+        if not journal:
+            return []
+        self.command_journal = []
+        return journal
+
+    def _motion_values(self) -> list[float]:
+        """A packed frame's motion block: every robot's odometry x, y, yaw, then velocity
+        vx, vy, va, then stall (as it stands after the last step)."""
+        from_iterable = chain.from_iterable
+        return [*from_iterable(self.odometry.pose_tuples), *from_iterable(self._velocity),
+                *self._stall]
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:
@@ -350,11 +373,21 @@ class SimBackend:
         self._wrapped = wrapped
 
     def _sense_and_publish(self) -> None:
+        motion = None
+        if self.sensing.recording:
+            # The record's motion block (odometry, velocity, stall), packed while its values
+            # are in the cache (a struct pack is the cheapest way from floats to an array);
+            # the kernel copies it into the record.
+            from_iterable = chain.from_iterable
+            motion = self._motion
+            self._motion_struct.pack_into(
+                motion.data, 0, *from_iterable(self.odometry.pose_tuples),
+                *from_iterable(self._velocity), *self._stall)
         truth = np.array(self._wrapped).reshape(-1, 3)
         # Positional: seq, time_s, truth, velocity, stall.
         frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
         # Writable while the sensors read it (the compiled kernels take writable arrays
         # without a copy), read-only before anyone else sees it.
-        self.sensing.sense(truth, frame, self.timing)
+        self.sensing.sense(truth, frame, self.timing, motion)
         truth.setflags(write=False)
         self.frame = frame

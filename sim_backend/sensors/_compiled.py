@@ -718,21 +718,29 @@ def laser_noise(ranges: Any, z: Any, max_range: Any) -> None:
 
 
 @_jit
-def pack_record(record: Any, at: int, poses: Any, ranges: Any, intensity: Any, blobs: Any,
-                blob_range: Any, k: int, found: Any, where: Any, kf: int) -> int:
-    """Copy one tick's readings into a packed recording frame from byte ``at`` (its truth
-    block; the layout of :func:`hal.logschema.packed_offsets`): truth, laser ranges and
+def pack_record(record: Any, at: int, motion: Any, poses: Any, ranges: Any, intensity: Any,
+                blobs: Any, blob_range: Any, k: int, found: Any, where: Any, kf: int) -> int:
+    """Copy one tick's readings into a packed recording frame, ``at`` being where its truth
+    block starts (the layout of :func:`hal.logschema.packed_offsets`): the ``motion`` block
+    (float64 (7n,), just before the truth), truth, laser ranges and
     intensity (padded to 8 bytes), ``k`` blob rows and ranges (``blob_range`` (k, 1)), ``kf``
     fiducial rows and x, y.
-    Returns the frame's end."""
+    Returns the frame's end, or -1 (and writes nothing) if ``record`` has no room for it.
+    """
     n, beams = ranges.shape
+    m = n * beams
+    end = at + 24 * n + 4 * m + ((m + 7) & ~7) + 88 * k + 32 * kf
+    if at < 8 * motion.size or end > record.size:
+        return -1
+    moved = record[at - 8 * motion.size:at].view(np.float64)
+    for i in range(motion.size):
+        moved[i] = motion[i]
     truth = record[at:at + 24 * n].view(np.float64)
     for r in range(n):
         truth[3 * r] = poses[r, 0]
         truth[3 * r + 1] = poses[r, 1]
         truth[3 * r + 2] = poses[r, 2]
     o = at + 24 * n
-    m = n * beams
     out_ranges = record[o:o + 4 * m].view(np.float32)
     out_intensity = record[o + 4 * m:o + 5 * m]
     for r in range(n):
@@ -771,16 +779,17 @@ def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any
                blob_prev_range: Any, blob_prev_start: Any, blob_changed: Any,
                fid_origin: Any, heading: Any, kxy: Any, kid: Any, found: Any, where: Any,
                fid_start: Any, fid_prev: Any, fid_prev_xy: Any, fid_prev_start: Any,
-               fid_changed: Any, counts: Any, cycles: Any, noise: Any, record: Any) -> None:
+               fid_changed: Any, counts: Any, cycles: Any, noise: Any, record: Any,
+               motion: Any) -> None:
     """A whole tick of sensing in one call (one dispatch instead of four: at five robots the
     calls' argument handling cost as much as a sensor): :func:`robot_boxes`, the grid in large
     scenes (``use_grid``), :func:`laser_tick` (and :func:`laser_noise` with ``noise`` if
     ``laser_noise``), :func:`blob_tick`, :func:`fiducial_tick`, and, if ``record_at`` is not
-    negative, :func:`pack_record` into ``record`` — with the scalars from ``params``
-    (:data:`PARAMS`). ``counts`` gets (blobs, robots whose blobs changed, fiducial items,
-    robots whose items changed, the record's end); ``cycles`` the cycle counter before,
-    between and after the four sections (the noise counts as laser, the record as
-    fiducial), so that the caller can share the call's time out."""
+    negative, :func:`pack_record` of ``motion`` and the readings into ``record``; the scalars
+    from ``params`` (:data:`PARAMS`). ``counts`` gets (blobs, robots whose blobs changed,
+    fiducial items, robots whose items changed, the record's end); ``cycles`` the cycle
+    counter before, between and after the four sections (the noise counts as laser, the
+    record as fiducial), so that the caller can share the call's time out."""
     cycles[0] = _cycles()
     robot_boxes(poses, params[0], params[1], params[2], a, b, int(params[3]))
     if use_grid:
@@ -819,8 +828,8 @@ def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any
         counts[2] = kf
         counts[3] = mf
     if params[26] >= 0.0:
-        counts[4] = pack_record(record, int(params[26]), poses, ranges, intensity, blobs,
-                                blob_range, k, found, where, counts[2])
+        counts[4] = pack_record(record, int(params[26]), motion, poses, ranges, intensity,
+                                blobs, blob_range, k, found, where, counts[2])
     cycles[4] = _cycles()
 
 def warm_up() -> None:
@@ -876,7 +885,7 @@ def warm_up() -> None:
     params[PARAMS.index("height")] = 60.0
     params[PARAMS.index("fid_enabled")] = 1.0
     params[PARAMS.index("laser_noise")] = 1.0
-    params[PARAMS.index("record_at")] = 8.0
+    params[PARAMS.index("record_at")] = 64.0
     for use_grid in (False, True):
         aw[:] = 0.0
         bw[:] = 1.0
@@ -892,4 +901,5 @@ def warm_up() -> None:
                    np.zeros((1, 3), np.int64), z2.copy(), z1.copy(), z2 + 1, i8.copy(),
                    i2.copy(), z2.copy(), np.zeros(2, np.int64), i2.copy(), z2.copy(),
                    np.zeros(2, np.int64), np.zeros((1, 3), np.int64), np.zeros(5, np.int64),
-                   np.zeros(5, np.int64), np.zeros((1, 1), np.float32), np.zeros(512, np.uint8))
+                   np.zeros(5, np.int64), np.zeros((1, 1), np.float32), np.zeros(512, np.uint8),
+                   np.zeros(7))

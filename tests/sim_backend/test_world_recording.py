@@ -13,6 +13,7 @@ import pytest
 from mcap.reader import make_reader
 
 from hal import logschema
+from hal.errors import CommandError
 from hal.recorder import record_backend
 from sim_backend.sensing import rows_of
 from sim_backend.sensors import _compiled, raycast
@@ -199,3 +200,71 @@ def test_the_inline_writer_records_through_the_device_wrappers(tmp_path: Path) -
     assert not framed
     _, framed = _recorded(tmp_path / "wrapped.mcap", ticks=2, frames=False)
     assert not framed
+
+
+@pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba not installed")
+def test_the_kernel_never_packs_past_the_end_of_its_record() -> None:
+    """numba checks no bounds: a record without room for the frame is left as it was."""
+    n, beams, k, kf = 2, 3, 1, 1
+    at = logschema.packed_offsets(n, beams, k, kf)
+    args = (np.arange(7.0 * n), np.ones((n, 3)), np.ones((n, beams), np.float32),
+            np.ones((n, beams), np.uint8), np.ones((k, 10), np.int64), np.ones((k, 1)), k,
+            np.ones((kf, 2), np.int64), np.ones((kf, 2)), kf)
+    fits = np.zeros(at.end, np.uint8)
+    assert _compiled.pack_record(fits, at.truth, *args) == at.end
+    assert fits[at.motion:].any()
+    short = np.zeros(at.end - 1, np.uint8)
+    assert _compiled.pack_record(short, at.truth, *args) == -1
+    assert not short.any()
+
+
+def test_the_command_journal_keeps_each_velocity_command_as_given_once_asked() -> None:
+    sim = SimBackend.from_file(None, seed=3)
+    sim.configure()
+    robot = sim.robots[1].position2d()
+    robot.set_cmd_vel(0.1, 0.2)
+    assert sim.take_commands() == []             # nobody asked
+    sim.journal_commands()
+    robot.set_cmd_vel(0.1, 0.2)
+    robot.set_cmd_vel(9.0, -0.5, 0.0)            # logged as given, clamped when applied
+    with pytest.raises(CommandError):
+        robot.set_cmd_vel(float("nan"), 0.0)     # refused: not journaled
+    assert sim.take_commands() == [(1, 0.1, 0.2, 0.0), (1, 9.0, -0.5, 0.0)]
+    assert sim.take_commands() == []
+    assert sim.commands.vx[1] == sim.spec.model.max_speed < 9.0
+
+
+def test_a_recorded_simulator_logs_every_velocity_command_in_order_at_its_tick(
+        tmp_path: Path) -> None:
+    from hal.geometry import Pose2d
+    backend, _ = record_backend(SimBackend.from_file(None, seed=3), tmp_path / "c.mcap",
+                                {"seed": 3})
+    backend.configure()
+    backend.activate()
+    given: list[tuple[float, float]] = []
+    pos = backend.robots[0].position2d()
+    for tick in range(6):
+        for k in range(2):                       # two commands in one tick: both logged
+            given.append((0.05 * tick, 0.1 * k - 0.05))
+            pos.set_cmd_vel(*given[-1])
+        backend.step()
+    given.append((0.3, 0.0))
+    pos.set_cmd_vel(*given[-1])                  # after the last tick
+    pos.set_odometry(Pose2d(1.0, 2.0, 0.0))      # another command: logged after it
+    backend.close()
+    logged, order, ticks = [], [], []
+    with open(tmp_path / "c.mcap", "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if channel.topic == logschema.TICK_TOPIC:
+                ticks.append(message.log_time)
+            if channel.topic.startswith("/r0/position2d:0/"):
+                order.append(channel.topic.rsplit("/", 1)[1])
+                if channel.topic.endswith("/cmd_vel"):
+                    body = json.loads(message.data)
+                    logged.append(((body["vx"], body["va"]), message.log_time))
+    assert [v for v, _ in logged] == given
+    # each at the last tick before it was given (0 before the first)
+    assert len(ticks) == 6
+    assert [t for _, t in logged] == [0, 0] + [t for t in ticks[:5] for _ in range(2)] + [
+        ticks[5]]
+    assert order[-1] == "set_odometry" and order.count("cmd_vel") == len(given)
