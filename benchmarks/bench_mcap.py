@@ -18,6 +18,12 @@
    not wrapped), the same without views and with a view of every sample, the writer process
    with wrapped devices (the path of any other backend: samples logged on read), and the
    in-process writer (the old default).
+   The pairs share the writer process's work out between the two runs' blocks (it catches up
+   while the unrecorded run steps), so they measure what recording costs the simulating
+   process, not whether the writer keeps up. **Standalone runs** measure that: the same
+   world run on its own, unrecorded and recorded in turn (``--standalone-ticks`` each,
+   ``--repeats`` pairs), wall time from the first tick to the log closed; when the writer
+   needs more CPU per tick than the simulation, the simulation waits for it.
 2. **Encoders.** µs per laser scan for the candidate encodings of the exact channel and of
    the Foxglove LaserScan (stdlib json, orjson, binary struct).
 3. **Replay speed.** Messages per second through ``ReplayBackend`` (decode and serve every
@@ -192,6 +198,45 @@ def bench_recording(ticks: int, repeats: int, tmp: Path,
     return logs
 
 
+def standalone(controller: str, ticks: int, path: Path, recorded: bool
+               ) -> tuple[float, float, float]:
+    """One run on its own: wall s/tick from the first tick to the log closed, the
+    simulating process's CPU s/tick, the writer process's CPU s/tick (0 unrecorded)."""
+    backend, controllers = build({} if recorded else None, controller, path)
+    w0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(ticks):
+        step(backend, controllers)
+    backend.deactivate()
+    backend.close()
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    writer = (backend.recorder.writer_cpu_s or 0.0) if recorded else 0.0
+    return wall / ticks, cpu / ticks, writer / ticks
+
+
+def bench_standalone(ticks: int, repeats: int, tmp: Path,
+                     controllers: tuple[str, ...] = ("wander", "transport")) -> None:
+    print(f"\n== standalone runs, default mode: {ticks} ticks unrecorded, then recorded, "
+          f"{repeats} pairs, medians ==")
+    print(f"{'controller':12s} {'wall ms/tick':>16s} {'+wall':>6s} {'+CPU':>6s}"
+          f" {'writer ms/tick':>14s}  {'+wall of each pair'}")
+    for controller in controllers:
+        pairs = []
+        for r in range(repeats):
+            path = tmp / f"standalone-{controller}-{r}.mcap"
+            pairs.append((standalone(controller, ticks, path, False),
+                          standalone(controller, ticks, path, True)))
+            path.unlink()
+        walls = sorted(rec[0] / plain[0] - 1 for plain, rec in pairs)
+        cpus = sorted(rec[1] / plain[1] - 1 for plain, rec in pairs)
+        plain_wall = sorted(plain[0] for plain, _ in pairs)[repeats // 2]
+        rec_wall = sorted(rec[0] for _, rec in pairs)[repeats // 2]
+        writer = sorted(rec[2] for _, rec in pairs)[repeats // 2]
+        each = " ".join(f"{rec[0] / plain[0] - 1:+.0%}" for plain, rec in pairs)
+        print(f"{controller:12s} {plain_wall * 1e3:7.3f} → {rec_wall * 1e3:6.3f} "
+              f"{walls[repeats // 2] * 100:5.0f}% {cpus[repeats // 2] * 100:5.0f}% "
+              f"{writer * 1e3:14.3f}  {each}")
+
+
 def bench_encoders() -> None:
     rng = np.random.default_rng(0)
     ranges = (rng.random(BEAMS) * 8).astype(np.float32)
@@ -264,17 +309,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--standalone-ticks", type=int, default=3000)
     parser.add_argument("--quick", action="store_true",
-                        help="only the default mode, wander and transport, no other parts")
+                        help="only the default mode, wander and transport (paired and "
+                             "standalone), no other parts")
     args = parser.parse_args()
     if args.quick:
         with TemporaryDirectory() as tmp:
             bench_recording(args.ticks, args.repeats, Path(tmp), ("wander", "transport"),
                             only_default=True)
+            bench_standalone(args.standalone_ticks, args.repeats, Path(tmp))
         return
     bench_encoders()
     with TemporaryDirectory() as tmp:
         logs = bench_recording(args.ticks, args.repeats, Path(tmp))
+        bench_standalone(args.standalone_ticks, args.repeats, Path(tmp))
         bench_replay(logs["reads-all: process, frames, views every tick"])
         bench_replay(logs[f"transport: {DEFAULT}"])
 
