@@ -22,8 +22,9 @@
    while the unrecorded run steps), so they measure what recording costs the simulating
    process, not whether the writer keeps up. **Standalone runs** measure that: the same
    world run on its own, unrecorded and recorded in turn (``--standalone-ticks`` each,
-   ``--repeats`` pairs), wall time from the first tick to the log closed; when the writer
-   needs more CPU per tick than the simulation, the simulation waits for it.
+   ``--repeats`` pairs): wall time of the ticks (once the writer is ``MAX_LAG_S`` behind,
+   the simulation waits for it, so a writer that needs more CPU per tick than the
+   simulation sets the pace) and, apart, the closing (the writer finishing that backlog).
 2. **Encoders.** µs per laser scan for the candidate encodings of the exact channel and of
    the Foxglove LaserScan (stdlib json, orjson, binary struct).
 3. **Replay speed.** Messages per second through ``ReplayBackend`` (decode and serve every
@@ -199,18 +200,20 @@ def bench_recording(ticks: int, repeats: int, tmp: Path,
 
 
 def standalone(controller: str, ticks: int, path: Path, recorded: bool
-               ) -> tuple[float, float, float]:
-    """One run on its own: wall s/tick from the first tick to the log closed, the
-    simulating process's CPU s/tick, the writer process's CPU s/tick (0 unrecorded)."""
+               ) -> tuple[float, float, float, float]:
+    """One run on its own: wall and CPU s/tick of the simulating process's ticks, the
+    writer process's CPU s/tick (0 unrecorded, its whole life) and the closing's wall s."""
     backend, controllers = build({} if recorded else None, controller, path)
     w0, c0 = time.perf_counter(), time.process_time()
     for _ in range(ticks):
         step(backend, controllers)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    w1 = time.perf_counter()
     backend.deactivate()
     backend.close()
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    closing = time.perf_counter() - w1
     writer = (backend.recorder.writer_cpu_s or 0.0) if recorded else 0.0
-    return wall / ticks, cpu / ticks, writer / ticks
+    return wall / ticks, cpu / ticks, writer / ticks, closing
 
 
 def bench_standalone(ticks: int, repeats: int, tmp: Path,
@@ -218,7 +221,7 @@ def bench_standalone(ticks: int, repeats: int, tmp: Path,
     print(f"\n== standalone runs, default mode: {ticks} ticks unrecorded, then recorded, "
           f"{repeats} pairs, medians ==")
     print(f"{'controller':12s} {'wall ms/tick':>16s} {'+wall':>6s} {'+CPU':>6s}"
-          f" {'writer ms/tick':>14s}  {'+wall of each pair'}")
+          f" {'writer ms/tick':>14s} {'closing s':>9s}  {'+wall of each pair'}")
     for controller in controllers:
         pairs = []
         for r in range(repeats):
@@ -231,10 +234,11 @@ def bench_standalone(ticks: int, repeats: int, tmp: Path,
         plain_wall = sorted(plain[0] for plain, _ in pairs)[repeats // 2]
         rec_wall = sorted(rec[0] for _, rec in pairs)[repeats // 2]
         writer = sorted(rec[2] for _, rec in pairs)[repeats // 2]
+        closing = sorted(rec[3] for _, rec in pairs)[repeats // 2]
         each = " ".join(f"{rec[0] / plain[0] - 1:+.0%}" for plain, rec in pairs)
         print(f"{controller:12s} {plain_wall * 1e3:7.3f} → {rec_wall * 1e3:6.3f} "
               f"{walls[repeats // 2] * 100:5.0f}% {cpus[repeats // 2] * 100:5.0f}% "
-              f"{writer * 1e3:14.3f}  {each}")
+              f"{writer * 1e3:14.3f} {closing:9.2f}  {each}")
 
 
 def bench_encoders() -> None:
@@ -309,7 +313,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--standalone-ticks", type=int, default=3000)
+    parser.add_argument("--standalone-ticks", type=int, default=6000)
     parser.add_argument("--quick", action="store_true",
                         help="only the default mode, wander and transport (paired and "
                              "standalone), no other parts")
