@@ -58,15 +58,16 @@ def frames(ticks: int) -> tuple[dict[str, Any], list[bytes], list[str]]:
     return layout, out, names
 
 
-def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: list[str]
-              ) -> tuple[float, float, int]:
+def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: list[str],
+              views_hz: float = 2.0, zstd_level: int = 1) -> tuple[float, float, int]:
     """Write every frame through the frame sink into ``path``: CPU s per tick in all and in
     closing chunks, and the chunks' raw bytes."""
     from hal import logschema as ls
     from hal import logwriter as lw
     from hal import recorder as rc
 
-    rec = rc.Recorder(path, {"seed": 1}, writer="inline", foxglove_hz=2.0)
+    rec = rc.Recorder(path, {"seed": 1}, writer="inline", foxglove=views_hz > 0,
+                      foxglove_hz=views_hz if views_hz > 0 else None, zstd_level=zstd_level)
     rec.quiet = True
     rec.direct()
     devices: dict[int, tuple[str, str, dict[str, str], Any, str, str]] = {}
@@ -120,20 +121,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--views-hz", type=float, default=2.0, help="0: no views")
+    parser.add_argument("--zstd-level", type=int, default=1)
     args = parser.parse_args()
     layout, packed, names = frames(args.ticks)
     best = (1e9, 0.0, 0)
     with TemporaryDirectory() as tmp:
         path = Path(tmp) / "sink.mcap"
         for _ in range(args.repeats):
-            result = write_log(path, layout, packed, names)
+            result = write_log(path, layout, packed, names, args.views_hz, args.zstd_level)
             best = min(best, result)
         sha = digest(path)
+        size = path.stat().st_size
     per_tick, chunks, raw = best
-    print(f"== the writer's frame sink, 5 robots, {BEAMS} beams, views 2 Hz, {args.ticks} "
-          f"ticks, best of {args.repeats} ==")
+    print(f"== the writer's frame sink, 5 robots, {BEAMS} beams, views {args.views_hz:g} Hz, "
+          f"zstd {args.zstd_level}, {args.ticks} ticks, best of {args.repeats} ==")
     print(f"{per_tick * 1e6:.1f} µs/tick CPU, of which closing chunks {chunks * 1e6:.1f}; "
-          f"{raw / args.ticks / 1024:.1f} KB/tick before compression; messages {sha[:16]}")
+          f"{raw / args.ticks / 1024:.1f} KB/tick before compression, "
+          f"{size / (5 * args.ticks * 0.1 / 3600) / 1e6:.1f} MB/robot-hour; "
+          f"messages {sha[:16]}")
 
 
 if __name__ == "__main__":
