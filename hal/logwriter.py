@@ -7,9 +7,12 @@ the exact bytes of each sample a wrapped device hands out, the arguments of each
 for a backend that offers them (the simulator) — one *recording frame* per tick holding every
 robot's newest samples as plain values and array bytes (:func:`hal.logschema.frame_payloads`).
 
-A frame (~10 KB for five robots with 361-beam lasers) is marshalled as it is recorded and
-copied with one slice assignment into a shared-memory ring (:class:`FrameRing`); the batch only
-says where it is. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
+A frame (~10 KB for five robots with 361-beam lasers) is copied with one slice assignment
+into a shared-memory ring (:class:`FrameRing`) — the simulator's as the packed block its
+sensing kernel filled (layout version 3, :func:`hal.logschema.expand_frame`), a frame of
+plain values marshalled first —; the batch only says where it is. A backend that journals its
+velocity commands (the simulator) hands them over with each tick's frame instead of one
+operation per command. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
 batch is serialised (:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a
 child process (:func:`serve`), which reads the frames out of the ring, writes their samples
 and due views (:class:`FrameSink`) and every other operation into an in-process recorder

@@ -18,9 +18,13 @@ read it, and a replay steps the controller at the recorded ticks.
 
 A backend that offers *recording frames* (``recording_layout()``/``recording_frame()``, see
 :func:`hal.logschema.frame_payloads`; the simulator does) is recorded without wrapping its
-sample devices: after every step one frame carries every robot's newest samples as plain
-values and array bytes, so every sample is logged (as with ``complete=True``) for a fraction
-of what wrapping ``latest()`` costs. Commands and comms are always recorded by the wrappers.
+sample devices: after every step one frame carries every robot's newest samples (the
+simulator's: one packed block its sensing kernel fills), so every sample is logged (as with
+``complete=True``) for a fraction of what wrapping ``latest()`` costs. A backend that also
+journals its velocity commands (``journal_commands()``/``take_commands()``; the simulator
+does) has them logged from the journal with each tick's frame, in the order given and at the
+tick they were given in, instead of through a wrapper per call; other commands and comms are
+always recorded by the wrappers.
 
 By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
 in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
