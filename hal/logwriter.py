@@ -541,6 +541,16 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
 
+    def keyed_cmd_vel(key: int, ns: int, vx: float, va: float, vy: float) -> None:
+        """OP_CMD_VEL: a cmd_vel on the channel of writer key ``key``."""
+        channel = command_channels.get(key)
+        if channel is None:      # the first on its channel: the ordinary path
+            topic, schema, meta, command = commands[key]
+            write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns, ns, meta)
+            command_channels[key] = rec._channels[topic]
+        else:
+            cmd_vel(channel, ns, vx, va, vy)
+
     def journaled(journal: Sequence[tuple[int, float, float, float]]) -> None:
         """OP_CMDS: each command as OP_CMD_VEL on its robot's key, at the last tick."""
         ns = rec.now_ns
@@ -549,14 +559,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             if not key:
                 raise LogError(f"a journaled command of robot index {i}, which has no "
                                f"cmd_vel channel")
-            channel = command_channels.get(key)
-            if channel is None:
-                topic, schema, meta, command = commands[key]
-                write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns, ns,
-                      meta)
-                command_channels[key] = rec._channels[topic]
-            else:
-                cmd_vel(channel, ns, vx, va, vy)
+            keyed_cmd_vel(key, ns, vx, va, vy)
 
     try:
         while True:
@@ -592,7 +595,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                             frame = marshal.loads(frame)
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(frame, seen)
-                elif code == OP_TICK_PACKED:
+                elif code in (OP_TICK_PACKED, OP_TICK_FRAME):
                     _, t, position, size, journal = op
                     if journal:
                         journaled(journal)
@@ -600,33 +603,17 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     start = header + position % capacity
                     consumed = position + size
                     assert frames_in is not None, "a recording frame before its layout"
-                    frames_in.write(bytes(ring[start:start + size]), ns)  # type: ignore[index]
+                    block = ring[start:start + size]  # type: ignore[index]
+                    frames_in.write(bytes(block) if code == OP_TICK_PACKED
+                                    else marshal.loads(block), ns)
                 elif code == OP_PACKED_FRAME:
                     _, seen, position, size = op
                     start = header + position % capacity
                     consumed = position + size
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(bytes(ring[start:start + size]), seen)  # type: ignore[index]
-                elif code == OP_TICK_FRAME:
-                    _, t, position, size, journal = op
-                    if journal:
-                        journaled(journal)
-                    ns = tick(t)
-                    start = header + position % capacity
-                    consumed = position + size
-                    assert frames_in is not None, "a recording frame before its layout"
-                    frames_in.write(marshal.loads(ring[start:start + size]),  # type: ignore[index]
-                                    ns)
                 elif code == OP_CMD_VEL:
-                    _, key, ns, vx, va, vy = op
-                    channel = command_channels.get(key)
-                    if channel is None:
-                        topic, schema, meta, command = commands[key]
-                        write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns,
-                              ns, meta)
-                        command_channels[key] = rec._channels[topic]
-                    else:
-                        cmd_vel(channel, ns, vx, va, vy)
+                    keyed_cmd_vel(*op[1:])
                 elif code == OP_COMMAND:
                     _, key, ns, args = op
                     channel = command_channels.get(key)
