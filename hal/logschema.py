@@ -671,17 +671,19 @@ def expand_frame(layout: Mapping[str, Any], frame: Any) -> tuple[Any, ...]:
         raise LogError(f"packed recording frame {seq}: {data.nbytes} bytes for {n} robots, "
                        f"{beams} beams, {k} blobs, {j} fiducial items (expected {at.end} bytes "
                        f"and {layout['count']} robots)")
-    # memoryview casts, not numpy: a few C calls per block (the writer decodes every frame).
-    v = data[at.motion:at.truth].cast("d").tolist()
+    # memoryview casts, not numpy: a few C calls per block (the writer decodes every frame);
+    # the motion block and the truth after it in one.
+    v = data[at.motion:at.ranges].cast("d").tolist()
+    m = 7 * n
     odometry = list(zip(v[0:3 * n:3], v[1:3 * n:3], v[2:3 * n:3], strict=True))
     velocity = list(zip(v[3 * n:6 * n:3], v[3 * n + 1:6 * n:3], v[3 * n + 2:6 * n:3],
                         strict=True))
-    stall = [s != 0.0 for s in v[6 * n:]]
-    truth = bytes(data[at.truth:at.ranges])
+    stall = [s != 0.0 for s in v[6 * n:m]]
+    truth = list(zip(v[m::3], v[m + 1::3], v[m + 2::3], strict=True))
     ranges = intensity = None
-    if beams >= 0:
-        ranges = bytes(data[at.ranges:at.intensity])
-        intensity = bytes(data[at.intensity:at.intensity + n * beams])
+    if beams >= 0:            # views of the frame's bytes, not copies
+        ranges = data[at.ranges:at.intensity]
+        intensity = data[at.intensity:at.intensity + n * beams]
     blobs: list[list[tuple[Any, ...]]] | None = None
     fiducials: list[list[tuple[Any, ...]]] | None = None
     if k >= 0:
