@@ -97,10 +97,10 @@ def rows_of(blobs: Sequence[Sequence[Blob]], fiducials: Sequence[Sequence[Fiduci
 
 class FrameRecord:
     """One tick's packed recording frame (layout version 3 of
-    :func:`hal.logschema.expand_frame`), rewritten in place every tick: :meth:`pack` copies
-    in the truth, the laser readings and the blob and fiducial rows; the world packs the head
-    and motion block (which need its odometry) at offset 0. Valid for frame :attr:`seq`
-    until the next tick."""
+    :func:`hal.logschema.expand_frame`), rewritten in place every tick: the compiled kernel
+    (or, on the numpy path, :meth:`pack`) copies in the world's motion block, the truth, the
+    laser readings and the blob and fiducial rows; the world packs the head at offset 0.
+    Valid for frame :attr:`seq` until the next tick."""
 
     def __init__(self, n: int, beams: int, rows: int = 64) -> None:
         """Room for ``rows`` blob and fiducial rows at first (it grows as needed)."""

@@ -274,7 +274,7 @@ class SimBackend:
             return None
         record = self.sensing.record
         if record is None or record.seq != f.seq:     # sensed before recording began
-            record = self.sensing.pack_record(f, np.array(self._motion_values()))
+            record = self.sensing.pack_record(f, self._packed_motion())
         PACKED_HEAD.pack_into(record.view, 0, f.seq, f.time_s, f.scan_id, self._n,
                               record.beams, record.blobs, record.items)
         return record.view[:record.length]
@@ -294,12 +294,16 @@ class SimBackend:
         self.command_journal = []
         return journal
 
-    def _motion_values(self) -> list[float]:
-        """A packed frame's motion block: every robot's odometry x, y, yaw, then velocity
-        vx, vy, va, then stall (as it stands after the last step)."""
+    def _packed_motion(self) -> F64:
+        """A packed frame's motion block, packed into the world's one array (a struct pack
+        is the cheapest way from floats to an array): every robot's odometry x, y, yaw, then
+        velocity vx, vy, va, then stall, as they stand after the last step."""
         from_iterable = chain.from_iterable
-        return [*from_iterable(self.odometry.pose_tuples), *from_iterable(self._velocity),
-                *self._stall]
+        motion = self._motion
+        self._motion_struct.pack_into(
+            motion.data, 0, *from_iterable(self.odometry.pose_tuples),
+            *from_iterable(self._velocity), *self._stall)
+        return motion
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:
@@ -373,16 +377,9 @@ class SimBackend:
         self._wrapped = wrapped
 
     def _sense_and_publish(self) -> None:
-        motion = None
-        if self.sensing.recording:
-            # The record's motion block (odometry, velocity, stall), packed while its values
-            # are in the cache (a struct pack is the cheapest way from floats to an array);
-            # the kernel copies it into the record.
-            from_iterable = chain.from_iterable
-            motion = self._motion
-            self._motion_struct.pack_into(
-                motion.data, 0, *from_iterable(self.odometry.pose_tuples),
-                *from_iterable(self._velocity), *self._stall)
+        # The record's motion block, packed while its values are in the cache; the kernel
+        # copies it into the record.
+        motion = self._packed_motion() if self.sensing.recording else None
         truth = np.array(self._wrapped).reshape(-1, 3)
         # Positional: seq, time_s, truth, velocity, stall.
         frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
