@@ -5,7 +5,7 @@
 The paper's world with five robots and 361-beam lasers runs once; its packed recording frames
 are kept. Then the writer's frame sink (``hal.logwriter.FrameSink``, what the writer process
 runs for each tick) writes them into an in-process log, alone: decoding, the exact sample
-messages, the Foxglove views at 2 Hz, chunking and zstd. Reported: CPU µs per tick (best of
+messages, the Foxglove views at 1 Hz, chunking and zstd. Reported: CPU µs per tick (best of
 ``--repeats`` passes over the frames), the part of it spent closing chunks (zstd most of it),
 the raw bytes per tick, and a digest of the log's messages (to check that a change to the
 writer writes the same log). To compare two versions, run this in each tree (one process per
@@ -59,7 +59,7 @@ def frames(ticks: int) -> tuple[dict[str, Any], list[bytes], list[str]]:
 
 
 def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: list[str],
-              views_hz: float = 2.0, zstd_level: int = 1) -> tuple[float, float, int]:
+              views_hz: float = 1.0, zstd_level: int = -1) -> tuple[float, float, int]:
     """Write every frame through the frame sink into ``path``: CPU s per tick in all and in
     closing chunks, and the chunks' raw bytes."""
     from hal import logschema as ls
@@ -121,8 +121,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--views-hz", type=float, default=2.0, help="0: no views")
-    parser.add_argument("--zstd-level", type=int, default=1)
+    parser.add_argument("--views-hz", type=float, default=1.0,
+                        help="0: no views (default: the recorder's, 1 Hz)")
+    parser.add_argument("--zstd-level", type=int, default=-1,
+                        help="default: the recorder's, -1")
     args = parser.parse_args()
     layout, packed, names = frames(args.ticks)
     best = (1e9, 0.0, 0)

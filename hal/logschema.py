@@ -613,6 +613,19 @@ PACKED_HEAD = struct.Struct("=qdqiiii")
 (-1: no laser readings), blobs k and fiducial items j (-1: no blob or fiducial readings)."""
 
 
+def journal_commands(data: bytes | memoryview) -> list[tuple[int, float, float, float]]:
+    """A backend's velocity-command journal (float64 quadruples robot index, vx, va, vy in
+    native byte order, as the simulator keeps it: one C call per command) as tuples."""
+    view = memoryview(data)
+    if view.nbytes % 32:
+        raise LogError(f"velocity-command journal of {view.nbytes} bytes: not a whole number "
+                       "of (robot, vx, va, vy) float64 quadruples")
+    flat = view.cast("B").cast("d").tolist()
+    return [(int(i), vx, va, vy)
+            for i, vx, va, vy in zip(flat[0::4], flat[1::4], flat[2::4], flat[3::4],
+                                     strict=True)]
+
+
 @dataclass(frozen=True)
 class PackedOffsets:
     """Where each block of a packed frame (layout version 3) starts, in bytes."""

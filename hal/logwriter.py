@@ -108,7 +108,8 @@ OP_PACKED_FRAME = 13  # (op, publish_ns or None, ring position, length): OP_FRAM
 #                       is in the FrameRing, not marshalled
 OP_TICK_PACKED = 14   # (op, t, ring position, length, commands): OP_TICK_FRAME of a
 #                       packed frame
-OP_CMDS = 15        # (op, [(robot index, vx, va, vy)]): cmd_vels of a backend's command
+OP_CMDS = 15        # (op, [(robot index, vx, va, vy)] or their journal's bytes, see
+#                     hal.logschema.journal_commands): cmd_vels of a backend's command
 #                     journal, at the last tick, on the robots' "cmd_vel" keys of OP_LAYOUT
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
@@ -169,6 +170,11 @@ class FrameRing:
         consumed, done = _U64X2.unpack_from(self._buf, 0)
         return consumed, done
 
+    def refresh_consumed(self) -> int:
+        """Read how far the writer has consumed (absolute position) and keep it."""
+        self._consumed = self.progress()[0]
+        return self._consumed
+
     def put(self, data: bytes | memoryview) -> int | None:
         """Copy ``data`` in; returns its position, or None if the ring has no room now
         (the writer has not consumed enough) or ever (``data`` is larger than the ring)."""
@@ -179,10 +185,8 @@ class FrameRing:
         if pos + n > cap:                    # never split a frame: start again at 0
             head += cap - pos
             pos = 0
-        if head + n - self._consumed > cap:
-            self._consumed = self.progress()[0]
-            if head + n - self._consumed > cap:
-                return None
+        if head + n - self._consumed > cap and head + n - self.refresh_consumed() > cap:
+            return None
         start = self.HEADER + pos
         self._buf[start:start + n] = data    # type: ignore[index]
         self.head = head + n
@@ -524,7 +528,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         """What ``rec.tick(t)`` does, without its drain; returns the tick's time in ns."""
         nonlocal tick_channel
         ns = ls.to_ns(t)
-        rec.now, rec.now_ns = t, ns
+        rec.now = t
         rec.ticks += 1
         if tick_channel:
             add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
@@ -551,9 +555,13 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         else:
             cmd_vel(channel, ns, vx, va, vy)
 
-    def journaled(journal: Sequence[tuple[int, float, float, float]]) -> None:
-        """OP_CMDS: each command as OP_CMD_VEL on its robot's key, at the last tick."""
+    def journaled(journal: Sequence[tuple[int, float, float, float]] | bytes) -> None:
+        """OP_CMDS: each command (tuples, or a journal's bytes: see
+        :func:`hal.logschema.journal_commands`) as OP_CMD_VEL on its robot's key, at the
+        last tick."""
         ns = rec.now_ns
+        if isinstance(journal, bytes | bytearray | memoryview):
+            journal = ls.journal_commands(journal)
         for i, vx, va, vy in journal:
             key = cmd_keys[i] if i < len(cmd_keys) else 0
             if not key:

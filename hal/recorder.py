@@ -86,6 +86,7 @@ from hal.logwriter import (
     OP_TICK_FRAME,
     OP_TICK_PACKED,
     OP_WRITE,
+    FrameRing,
     WriterProcess,
 )
 from hal.mcapwrite import FastWriter
@@ -124,8 +125,9 @@ class Recorder:
     and the creation time.
 
     The Foxglove viewing channels (LaserScan, poses, transforms) are written for at most
-    ``foxglove_hz`` samples per second of log time per device (default 2 Hz: full-rate JSON
-    scans would cost more than the simulation, see ``benchmarks/bench_mcap.py``);
+    ``foxglove_hz`` samples per second of log time per device (default 1 Hz: the views are
+    JSON, and full-rate JSON scans would cost more than the simulation, see
+    ``benchmarks/bench_mcap.py``; ``pshal log views`` adds views at any rate afterwards);
     ``foxglove_hz=None`` writes a view of every sample, ``foxglove=False`` no views and no
     scene. The exact pshal channels always get every sample.
 
@@ -137,7 +139,9 @@ class Recorder:
     writer process (default: forkserver where available, else spawn).
     ``background_writer=True`` (inline only) compresses and writes closed chunks in a worker
     thread (see :mod:`hal.mcapwrite`); off by default because on a busy machine the thread
-    hand-over cost more than it saved.
+    hand-over cost more than it saved. ``zstd_level`` (default -1, zstd's fastest level above
+    the "fast" ones) compresses these logs about 1.5x faster than level 1, for files about
+    14 % larger (``benchmarks/bench_writer.py``).
     """
 
     def __init__(
@@ -148,9 +152,9 @@ class Recorder:
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
         foxglove: bool = True,
-        foxglove_hz: float | None = 2.0,
+        foxglove_hz: float | None = 1.0,
         background_writer: bool = False,
-        zstd_level: int = 1,
+        zstd_level: int = -1,
         writer: str = "process",
         start_method: str | None = None,
     ) -> None:
@@ -173,7 +177,6 @@ class Recorder:
         self._closed = False
         self.now: float | None = None
         """Time of the last tick (s), the time commands are logged at; None before one."""
-        self.now_ns = 0
         self.hot = False
         """Commands go straight into the writer process's batch at ``now_ns`` (a tick has
         been marked, the log is open)."""
@@ -188,6 +191,8 @@ class Recorder:
         """The writer process's next batch of operations (None: inline writer)."""
         self._loose_frames = 0
         """Frames in the batch that are not in the writer process's ring."""
+        self._ring: FrameRing | None = None
+        """The writer process's shared-memory frame ring (None: none, or inline)."""
         self._direct = False
         """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
@@ -196,6 +201,7 @@ class Recorder:
                 "foxglove": foxglove, "foxglove_hz": foxglove_hz, "zstd_level": zstd_level,
             }, start_method)
             self._batch = deque()
+            self._ring = self._proc.ring
             self._last_send = _monotonic()
             self._last_tick = self._last_send
             self._stop = threading.Event()
@@ -449,12 +455,55 @@ class Recorder:
             assert self._batch is not None
             self._batch.append((OP_CMDS, journal))
 
+    @property
+    def now_ns(self) -> int:
+        """:attr:`now` in integer ns (0 before the first tick)."""
+        t = self.now
+        if t is None:
+            return 0
+        return round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)
+
     def tick_frame(self, t: float, frame: tuple[Any, ...] | memoryview | None,
-                   commands: Sequence[tuple[int, float, float, float]] = ()) -> None:
-        """:meth:`commands` (those given since the last tick), :meth:`tick` at ``t`` (s),
-        then :meth:`frame` (if not None; the writer process only, like :meth:`frame`), in one
+                   commands: Sequence[tuple[int, float, float, float]] | bytes = b"") -> None:
+        """:meth:`commands` (those given since the last tick: tuples, or a journal's bytes,
+        see :func:`hal.logschema.journal_commands`), :meth:`tick` at ``t`` (s), then
+        :meth:`frame` (if not None; the writer process only, like :meth:`frame`), in one
         operation for the writer process: what a recorded simulator does after every step.
-        A packed frame (see :meth:`frame`) is copied into the writer's ring as it is."""
+        A packed frame (see :meth:`frame`) is copied into the writer's ring as it is.
+
+        The hot path of a recorded simulation: a packed frame that fits in the ring costs
+        one copy, one tuple and a clock read here (the ring's put inlined)."""
+        ring = self._ring
+        if (ring is not None and frame is not None and frame.__class__ is not tuple
+                and not self._closed and 0.0 <= t < 1e10):
+            n = len(frame)               # type: ignore[arg-type]
+            cap = ring.capacity
+            head = ring.head
+            pos = head % cap
+            if pos + n > cap:            # never split a frame: start again at 0
+                head += cap - pos
+                pos = 0
+            if head + n - ring._consumed <= cap or (
+                    head + n - ring.refresh_consumed() <= cap):
+                start = 64 + pos         # FrameRing.HEADER
+                ring._buf[start:start + n] = frame  # type: ignore[index]
+                ring.head = head + n
+                self.now = t
+                self.ticks += 1
+                self.hot = True
+                batch = self._batch
+                batch.append((OP_TICK_PACKED, float(t), head, n, commands))  # type: ignore[union-attr]
+                self._last_tick = now = _monotonic()
+                if (now - self._last_send >= SEND_INTERVAL_S or len(batch) >= 4096  # type: ignore[arg-type]
+                        or self._pending_signal is not None):
+                    self.drain()
+                return
+        self._tick_frame_slowly(t, frame, commands)
+
+    def _tick_frame_slowly(self, t: float, frame: tuple[Any, ...] | memoryview | None,
+                           commands: Sequence[tuple[int, float, float, float]] | bytes
+                           ) -> None:
+        """:meth:`tick_frame` of a marshalled frame, or when the ring cannot take it now."""
         batch = self._batch
         proc = self._proc
         data: bytes | memoryview | None = None
@@ -473,6 +522,7 @@ class Recorder:
                 op = OP_TICK_PACKED
                 data = frame             # type: ignore[assignment]
             if data is not None:
+                ls.to_ns(t)              # raises for a time no log can hold
                 position = proc.ring.put(data)
         if position is None:             # no ring, full, or a frame it cannot take
             self.commands(commands)
@@ -482,7 +532,6 @@ class Recorder:
             return
         assert batch is not None and data is not None
         self.now = t
-        self.now_ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)  # to_ns raises
         self.ticks += 1
         self.hot = True
         batch.append((op, float(t), position, len(data), commands))  # no numpy scalar
@@ -618,7 +667,6 @@ class Recorder:
         at ``t`` and samples observed from now on become visible at ``t`` in a replay."""
         ns = ls.to_ns(t)
         self.now = t
-        self.now_ns = ns
         self.ticks += 1
         if self._batch is not None:
             if self._closed:
@@ -1139,15 +1187,20 @@ class RecordingBackend:
                         for i, r in enumerate(inner.robots)]
         self._unframed = any(r._pollable for r in self._robots)
         """Whether some devices are not in the frames (and still polled)."""
-        self._take_commands: Callable[[], list[tuple[int, float, float, float]]] | None = None
-        """The backend's command journal (see :meth:`flush_commands`), if it keeps one."""
+        self._take_commands: Callable[[], Any] | None = None
+        """The backend's command journal (see :meth:`flush_commands`), if it keeps one:
+        ``take_command_bytes`` (see :func:`hal.logschema.journal_commands`) where it has
+        one, else ``take_commands`` (tuples)."""
         keys = [{k: d.key for k, d in r.framed.items()} for r in self._robots]
+        take = getattr(inner, "take_command_bytes", None)
+        if not callable(take):
+            take = getattr(inner, "take_commands", None)
         if self.framed and callable(getattr(inner, "journal_commands", None)) \
-                and callable(getattr(inner, "take_commands", None)):
+                and callable(take):
             # Velocity commands go into the backend's journal instead of through a wrapper
             # per call; the journal is logged with every tick's frame.
             inner.journal_commands()  # type: ignore[attr-defined]
-            self._take_commands = inner.take_commands  # type: ignore[attr-defined]
+            self._take_commands = take
             for robot, robot_keys in zip(self._robots, keys, strict=True):
                 key = robot.journal_cmd_vel(self.flush_commands)
                 if key:
@@ -1155,6 +1208,8 @@ class RecordingBackend:
         if self.framed:
             recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
                                   keys)
+        self._frames_only = self.framed and not self._unframed
+        """Every sample comes from the frames: a step is one recorder call."""
         self._scene_written = False
         self._clock = _TickClock(inner.clock)
 
@@ -1246,9 +1301,9 @@ class RecordingSteppedBackend(RecordingBackend):
     def step(self) -> None:
         inner = self.inner
         take = self._take_commands
-        commands = () if take is None else take()   # given before this step
+        commands = b"" if take is None else take()   # given before this step
         inner.step()
-        if self.framed and not self._unframed:     # the simulator's path: one operation
+        if self._frames_only:                        # the simulator's path: one operation
             self.recorder.tick_frame(inner.clock.now(),
                                      inner.recording_frame(),  # type: ignore[attr-defined]
                                      commands)
@@ -1269,10 +1324,10 @@ def record_backend(
     scene: ls.SceneDescription | None = None,
     complete: bool = False,
     foxglove: bool = True,
-    foxglove_hz: float | None = 2.0,
+    foxglove_hz: float | None = 1.0,
     flush_interval_s: float = 0.5,
     background_writer: bool = False,
-    zstd_level: int = 1,
+    zstd_level: int = -1,
     writer: str = "process",
     start_method: str | None = None,
     frames: bool = True,

@@ -154,7 +154,7 @@ class SimPosition2d:
         cmd.va[self._i] = float(-turn if va < -turn else turn if va > turn else va)
         journal = world.command_journal
         if journal is not None:    # a recorder takes the commands as they were given
-            journal.append((self._i, float(vx), float(va), float(vy)))
+            journal.extend((self._i, vx, va, vy))
 
     def set_motor_power(self, on: bool) -> None:
         self._world.commands.power[self._i] = bool(on)

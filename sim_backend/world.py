@@ -61,6 +61,7 @@ import math
 import operator
 import struct
 import time
+from array import array
 from itertools import chain
 from pathlib import Path
 from typing import Any
@@ -73,7 +74,7 @@ from hal.clock import SimClock
 from hal.config import ConfigNode, load_yaml
 from hal.errors import DeviceError
 from hal.geometry import normalize_angle
-from hal.logschema import FRAME_VERSION, PACKED_HEAD
+from hal.logschema import FRAME_VERSION, PACKED_HEAD, journal_commands
 from hal.robot import Robot
 from sim_backend.comms import CommsHub, SimComms
 from sim_backend.devices import (
@@ -150,9 +151,10 @@ class SimBackend:
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
-        self.command_journal: list[tuple[int, float, float, float]] | None = None
-        """Every velocity command as given (robot index, vx, va, vy), in order, once a
-        recorder asked (:meth:`journal_commands`); None before."""
+        self.command_journal: array[float] | None = None
+        """Every velocity command as given, in order, once a recorder asked
+        (:meth:`journal_commands`): flat float64 quadruples robot index, vx, va, vy (one
+        C call per command, no Python objects kept); None before."""
         # A recording frame's motion block: odometry, velocity, stall as float64.
         self._motion = np.zeros(7 * n)
         self._motion_struct = struct.Struct(f"={7 * n}d")
@@ -283,16 +285,24 @@ class SimBackend:
         """From now on keep every ``set_cmd_vel`` as given, for :meth:`take_commands` (what a
         recorder logs instead of wrapping each robot's ``set_cmd_vel``)."""
         if self.command_journal is None:
-            self.command_journal = []
+            self.command_journal = array("d")
+
+    def take_command_bytes(self) -> bytes:
+        """The velocity commands given since the last call, as the journal holds them:
+        float64 quadruples robot index, vx, va, vy in native byte order (see
+        :func:`hal.logschema.journal_commands`); empty unless :meth:`journal_commands` was
+        called."""
+        journal = self.command_journal
+        if not journal:
+            return b""
+        data = journal.tobytes()
+        del journal[:]
+        return data
 
     def take_commands(self) -> list[tuple[int, float, float, float]]:
         """The velocity commands given since the last call (robot index, vx, va, vy), in
         order; empty unless :meth:`journal_commands` was called."""
-        journal = self.command_journal
-        if not journal:
-            return []
-        self.command_journal = []
-        return journal
+        return journal_commands(self.take_command_bytes())
 
     def _packed_motion(self) -> F64:
         """A packed frame's motion block, packed into the world's one array (a struct pack
