@@ -445,8 +445,9 @@ class Recorder:
         else:                            # in the shared-memory ring: only where it is
             batch.append((OP_FRAME, seen, position, len(data)))
 
-    def commands(self, journal: Sequence[tuple[int, float, float, float]]) -> None:
-        """Log a backend's velocity commands (robot index, vx, va, vy, in the order given)
+    def commands(self, journal: Sequence[tuple[int, float, float, float]] | bytes) -> None:
+        """Log a backend's velocity commands (robot index, vx, va, vy, in the order given;
+        or a journal's bytes, see :func:`hal.logschema.journal_commands`)
         at the last tick, each on its robot's cmd_vel channel (announced in
         :meth:`frame_layout`'s keys as ``"cmd_vel"``). The writer process only."""
         if len(journal):
@@ -476,7 +477,7 @@ class Recorder:
         ring = self._ring
         if (ring is not None and frame is not None and frame.__class__ is not tuple
                 and not self._closed and 0.0 <= t < 1e10):
-            n = len(frame)               # type: ignore[arg-type]
+            n = len(frame)
             cap = ring.capacity
             head = ring.head
             pos = head % cap
@@ -486,7 +487,7 @@ class Recorder:
             if head + n - ring._consumed <= cap or (
                     head + n - ring.refresh_consumed() <= cap):
                 start = 64 + pos         # FrameRing.HEADER
-                ring._buf[start:start + n] = frame  # type: ignore[index]
+                ring._buf[start:start + n] = frame  # type: ignore[index,assignment]
                 ring.head = head + n
                 self.now = t
                 self.ticks += 1
