@@ -58,7 +58,7 @@ def _switch_off(name: str, backend: Any) -> None:
         ring = recorder._proc.ring
 
         def ring_only(t: float, frame: Any, commands: Any = ()) -> None:
-            recorder.now, recorder.now_ns = t, round(t * 1e9)
+            recorder.now = t
             ring.put(frame)
             ring._consumed = ring.head   # never full: nobody reads it
         recorder.tick_frame = ring_only

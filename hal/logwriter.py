@@ -555,12 +555,12 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         else:
             cmd_vel(channel, ns, vx, va, vy)
 
-    def journaled(journal: Sequence[tuple[int, float, float, float]] | bytes) -> None:
+    def journaled(journal: Any) -> None:
         """OP_CMDS: each command (tuples, or a journal's bytes: see
         :func:`hal.logschema.journal_commands`) as OP_CMD_VEL on its robot's key, at the
         last tick."""
         ns = rec.now_ns
-        if isinstance(journal, bytes | bytearray | memoryview):
+        if not isinstance(journal, list | tuple):    # a journal's bytes (or its array)
             journal = ls.journal_commands(journal)
         for i, vx, va, vy in journal:
             key = cmd_keys[i] if i < len(cmd_keys) else 0

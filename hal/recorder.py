@@ -53,6 +53,7 @@ import os
 import signal
 import threading
 import time
+from array import array
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -94,6 +95,8 @@ from hal.robot import Robot, parse_address
 
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
+#: A recorded simulation's tick reads the clock (is a hand-over due?) every this many ticks.
+_CHECK_TICKS = 8
 _get_ident = threading.get_ident
 _marshal_dumps = marshal.dumps
 
@@ -202,6 +205,7 @@ class Recorder:
             }, start_method)
             self._batch = deque()
             self._ring = self._proc.ring
+            self._countdown = _CHECK_TICKS
             self._last_send = _monotonic()
             self._last_tick = self._last_send
             self._stop = threading.Event()
@@ -492,12 +496,18 @@ class Recorder:
                 self.now = t
                 self.ticks += 1
                 self.hot = True
-                batch = self._batch
-                batch.append((OP_TICK_PACKED, float(t), head, n, commands))  # type: ignore[union-attr]
-                self._last_tick = now = _monotonic()
-                if (now - self._last_send >= SEND_INTERVAL_S or len(batch) >= 4096  # type: ignore[arg-type]
-                        or self._pending_signal is not None):
-                    self.drain()
+                self._batch.append(  # type: ignore[union-attr]
+                    (OP_TICK_PACKED, float(t), head, n, commands))
+                # The clock is read every _CHECK_TICKS ticks (a send is due every
+                # SEND_INTERVAL_S; between ticks slower than that the send thread hands over).
+                self._countdown -= 1
+                if self._countdown <= 0 or self._pending_signal is not None:
+                    self._countdown = _CHECK_TICKS
+                    self._last_tick = now = _monotonic()
+                    if (now - self._last_send >= SEND_INTERVAL_S
+                            or len(self._batch) >= 4096  # type: ignore[arg-type]
+                            or self._pending_signal is not None):
+                        self.drain()
                 return
         self._tick_frame_slowly(t, frame, commands)
 
@@ -1193,6 +1203,9 @@ class RecordingBackend:
         ``take_command_bytes`` (see :func:`hal.logschema.journal_commands`) where it has
         one, else ``take_commands`` (tuples)."""
         keys = [{k: d.key for k, d in r.framed.items()} for r in self._robots]
+        self._swap_journal = False
+        """The backend's ``command_journal`` is an ``array('d')`` of quadruples (the
+        simulator): each step takes it by putting a new one in its place (no call)."""
         take = getattr(inner, "take_command_bytes", None)
         if not callable(take):
             take = getattr(inner, "take_commands", None)
@@ -1202,6 +1215,8 @@ class RecordingBackend:
             # per call; the journal is logged with every tick's frame.
             inner.journal_commands()  # type: ignore[attr-defined]
             self._take_commands = take
+            journal = getattr(inner, "command_journal", None)
+            self._swap_journal = isinstance(journal, array) and journal.typecode == "d"
             for robot, robot_keys in zip(self._robots, keys, strict=True):
                 key = robot.journal_cmd_vel(self.flush_commands)
                 if key:
@@ -1209,6 +1224,7 @@ class RecordingBackend:
         if self.framed:
             recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
                                   keys)
+        self._inner_clock = inner.clock
         self._frames_only = self.framed and not self._unframed
         """Every sample comes from the frames: a step is one recorder call."""
         self._scene_written = False
@@ -1301,11 +1317,17 @@ class RecordingSteppedBackend(RecordingBackend):
 
     def step(self) -> None:
         inner = self.inner
-        take = self._take_commands
-        commands = b"" if take is None else take()   # given before this step
+        commands: Any = b""                          # given before this step
+        if self._swap_journal:
+            journal = inner.command_journal          # type: ignore[attr-defined]
+            if journal:
+                inner.command_journal = array("d")   # type: ignore[attr-defined]
+                commands = journal                   # marshalled as its bytes
+        elif self._take_commands is not None:
+            commands = self._take_commands()
         inner.step()
         if self._frames_only:                        # the simulator's path: one operation
-            self.recorder.tick_frame(inner.clock.now(),
+            self.recorder.tick_frame(self._inner_clock.now(),
                                      inner.recording_frame(),  # type: ignore[attr-defined]
                                      commands)
             return

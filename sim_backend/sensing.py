@@ -98,8 +98,9 @@ def rows_of(blobs: Sequence[Sequence[Blob]], fiducials: Sequence[Sequence[Fiduci
 class FrameRecord:
     """One tick's packed recording frame (layout version 3 of
     :func:`hal.logschema.expand_frame`), rewritten in place every tick: the compiled kernel
-    (or, on the numpy path, :meth:`pack`) copies in the world's motion block, the truth, the
-    laser readings and the blob and fiducial rows; the world packs the head at offset 0.
+    (or, on the numpy path, :meth:`pack`) copies in the truth, the laser readings and the
+    blob and fiducial rows (and the motion array it is given); the world packs the head and
+    the motion block at offset 0 (``SimBackend.recording_frame``).
     Valid for frame :attr:`seq` until the next tick."""
 
     def __init__(self, n: int, beams: int, rows: int = 64) -> None:

@@ -158,6 +158,8 @@ class SimBackend:
         # A recording frame's motion block: odometry, velocity, stall as float64.
         self._motion = np.zeros(7 * n)
         self._motion_struct = struct.Struct(f"={7 * n}d")
+        # ... and the head with it, packed in one call per tick (see recording_frame).
+        self._head_motion = struct.Struct(PACKED_HEAD.format + f"{7 * n}d")
         self._state = "unconfigured"
 
     # -- construction ---------------------------------------------------------------------
@@ -270,15 +272,21 @@ class SimBackend:
         :func:`hal.logschema.frame_payloads`): what each device's ``latest()`` returns this
         tick, for a fraction of the cost of wrapping them. A view of the sensing's
         :class:`~sim_backend.sensing.FrameRecord`, valid until the next step (copy it to keep
-        it). None before the first frame."""
+        it). None before the first frame. Its motion block is the world's as it stands: ask
+        right after the step (a recorder does)."""
         f = self.frame
         if f.seq < 0:
             return None
         record = self.sensing.record
         if record is None or record.seq != f.seq:     # sensed before recording began
             record = self.sensing.pack_record(f, self._packed_motion())
-        PACKED_HEAD.pack_into(record.view, 0, f.seq, f.time_s, f.scan_id, self._n,
-                              record.beams, record.blobs, record.items)
+        # The head and the motion block in one pack (the kernel copied the world's motion
+        # array without its values: packing them here costs no call more than the head).
+        from_iterable = chain.from_iterable
+        self._head_motion.pack_into(
+            record.view, 0, f.seq, f.time_s, f.scan_id, self._n, record.beams,
+            record.blobs, record.items, *from_iterable(self.odometry.pose_tuples),
+            *from_iterable(self._velocity), *self._stall)
         return record.view[:record.length]
 
     def journal_commands(self) -> None:
@@ -387,9 +395,9 @@ class SimBackend:
         self._wrapped = wrapped
 
     def _sense_and_publish(self) -> None:
-        # The record's motion block, packed while its values are in the cache; the kernel
-        # copies it into the record.
-        motion = self._packed_motion() if self.sensing.recording else None
+        # Recording: the kernel packs this tick's record; its motion block and head are
+        # packed by recording_frame (the kernel's copy of the motion array is overwritten).
+        motion = self._motion if self.sensing.recording else None
         truth = np.array(self._wrapped).reshape(-1, 3)
         # Positional: seq, time_s, truth, velocity, stall.
         frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
