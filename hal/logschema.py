@@ -621,9 +621,7 @@ def journal_commands(data: bytes | memoryview) -> list[tuple[int, float, float, 
         raise LogError(f"velocity-command journal of {view.nbytes} bytes: not a whole number "
                        "of (robot, vx, va, vy) float64 quadruples")
     flat = view.cast("B").cast("d").tolist()
-    return [(int(i), vx, va, vy)
-            for i, vx, va, vy in zip(flat[0::4], flat[1::4], flat[2::4], flat[3::4],
-                                     strict=True)]
+    return list(zip(map(int, flat[0::4]), flat[1::4], flat[2::4], flat[3::4], strict=True))
 
 
 @dataclass(frozen=True)
@@ -641,6 +639,7 @@ class PackedOffsets:
     end: int
 
 
+@functools.lru_cache(maxsize=256)
 def packed_offsets(n: int, beams: int, k: int, j: int) -> PackedOffsets:
     """The block offsets of a packed frame of ``n`` robots, ``beams`` laser beams, ``k``
     blobs and ``j`` fiducial items (negative counts: no such block). Every block starts on

@@ -562,12 +562,26 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         ns = rec.now_ns
         if not isinstance(journal, list | tuple):    # a journal's bytes (or its array)
             journal = ls.journal_commands(journal)
+        pending: list[tuple[int, bytes]] = []       # on known channels: added at once
         for i, vx, va, vy in journal:
             key = cmd_keys[i] if i < len(cmd_keys) else 0
             if not key:
                 raise LogError(f"a journaled command of robot index {i}, which has no "
                                f"cmd_vel channel")
-            keyed_cmd_vel(key, ns, vx, va, vy)
+            channel = command_channels.get(key)
+            if channel is None:      # the first on its channel, in order after the others
+                add_pending(ns, pending)
+                pending = []
+                keyed_cmd_vel(key, ns, vx, va, vy)
+            else:
+                pending.append((channel, _orjson_dumps({"vx": vx, "va": va, "vy": vy},
+                                                       option=_OPTS)))
+        add_pending(ns, pending)
+
+    def add_pending(ns: int, pending: list[tuple[int, bytes]]) -> None:
+        if pending:
+            rec._writer.add_messages(ns, ns, pending)
+            rec.messages += len(pending)
 
     try:
         while True:

@@ -1,0 +1,133 @@
+"""What recording adds to a simulation run, measured the way a user runs one: ``pshal run``.
+
+    python benchmarks/bench_record_run.py                     # transport, 9 pairs
+    python benchmarks/bench_record_run.py --controller wander --pairs 15 --duration 300
+
+Each run is a fresh process doing what ``pshal run [--record FILE]`` does on the built-in
+world (five robots, 361-beam scans at 10 Hz, the controllers' decisions recorded too): load
+the world, start the recording, build the controllers, run ``--duration`` simulated seconds
+in lockstep, close. Unrecorded and recorded runs alternate; a pair is one of each, back to
+back, so both see the same machine. Reported, as the median over the pairs of each pair's
+ratio (recorded / unrecorded − 1), with every pair's figure to show the spread:
+
+- **ticks**: wall time of the ticks alone (the simulation loop; a recording that cannot keep
+  up makes the simulation wait here);
+- **run**: wall time of the whole process, start-up and closing the log included (what
+  ``time pshal run`` shows);
+- **sim CPU**: CPU time of the simulating process;
+- **writer/tick**: the writer process's CPU time per tick over the unrecorded run's wall
+  time per tick (above 1, the writer sets the pace: it has one core, the simulation the
+  other).
+
+Fresh processes matter: in one process, two worlds' memory layouts alone moved a paired
+comparison by ±15 %. The machine is shared and noisy: quote the medians of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from tempfile import TemporaryDirectory
+from typing import Any
+
+
+def child(controller: str, duration: float, record: str | None) -> None:
+    """One run (see the module docstring); prints its figures as one JSON line."""
+    import logging
+    import resource
+
+    import structlog
+
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
+    from hal.backend import running
+    from hal.runner import LockstepRunner
+    from tools import session
+
+    backend: Any = session.load_sim(None, 0)
+    options = session.sim_context(backend)
+    recorder = restore = None
+    if record:
+        backend, recorder, restore = session.start_recording(
+            backend, record, {"command": "bench_record_run", "seed": 0,
+                              "controller": controller})
+    controllers = session.build_controllers(backend.robots, controller, 0, options)
+    if recorder is not None:
+        session.record_decisions(controllers, recorder)
+    with running(backend):
+        start = time.perf_counter()
+        LockstepRunner(backend, controllers).run(duration_s=duration)
+        ticks_s = time.perf_counter() - start
+        ticks = backend.clock.ticks
+    if restore is not None:
+        restore()
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({"ticks": ticks, "ticks_s": ticks_s,
+                      "cpu_s": usage.ru_utime + usage.ru_stime,
+                      "writer_cpu_s": 0.0 if recorder is None else recorder.writer_cpu_s}))
+
+
+def run_once(controller: str, duration: float, record: Path | None) -> dict[str, float]:
+    command = [sys.executable, __file__, "--child", "--controller", controller,
+               "--duration", str(duration)]
+    if record is not None:
+        command += ["--record", str(record)]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise SystemExit(f"benchmark run failed ({done.returncode}):\n{done.stderr}")
+    figures: dict[str, float] = json.loads(done.stdout.strip().splitlines()[-1])
+    figures["run_s"] = wall
+    return figures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--controller", default="transport")
+    parser.add_argument("--duration", type=float, default=600.0,
+                        help="simulated seconds per run (default 600: 6000 ticks)")
+    parser.add_argument("--pairs", type=int, default=9)
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--record", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        child(args.controller, args.duration, args.record)
+        return
+    pairs = []
+    with TemporaryDirectory() as tmp:
+        log = Path(tmp) / "run.mcap"
+        for _ in range(args.pairs):
+            plain = run_once(args.controller, args.duration, None)
+            recorded = run_once(args.controller, args.duration, log)
+            size = log.stat().st_size
+            log.unlink()
+            pairs.append((plain, recorded, size))
+
+    def ratios(key: str) -> list[float]:
+        return [r[key] / p[key] - 1.0 for p, r, _ in pairs]
+
+    ticks = pairs[0][0]["ticks"]
+    print(f"== pshal run, controller {args.controller}, {ticks:.0f} ticks "
+          f"({args.duration:g} s simulated), 5 robots, 361-beam scans at 10 Hz, "
+          f"{args.pairs} pairs of fresh processes ==")
+    plain_tick = statistics.median(p["ticks_s"] / p["ticks"] for p, _, _ in pairs)
+    print(f"unrecorded: {plain_tick * 1e6:.0f} µs per tick (median)")
+    for key, name in (("ticks_s", "ticks"), ("run_s", "run"), ("cpu_s", "sim CPU")):
+        values = ratios(key)
+        spread = " ".join(f"{v * 100:+.0f}" for v in values)
+        print(f"{name:10s} {statistics.median(values) * 100:+6.1f} %   pairs: {spread}")
+    writer = [r["writer_cpu_s"] / r["ticks"] / (p["ticks_s"] / p["ticks"]) for p, r, _ in pairs]
+    print(f"{'writer/tick':10s} {statistics.median(writer):6.2f}     pairs: "
+          + " ".join(f"{w:.2f}" for w in writer))
+    size = statistics.median(s for _, _, s in pairs)
+    robot_hours = 5 * args.duration / 3600.0
+    print(f"log: {size / 1e6 / robot_hours:.1f} MB per robot-hour")
+
+
+if __name__ == "__main__":
+    main()
