@@ -59,7 +59,7 @@ def frames(ticks: int) -> tuple[dict[str, Any], list[bytes], list[str]]:
 
 
 def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: list[str],
-              views_hz: float = 1.0, zstd_level: int = -1) -> tuple[float, float, int]:
+              views_hz: float = 1.0, zstd_level: int = -5) -> tuple[float, float, int]:
     """Write every frame through the frame sink into ``path``: CPU s per tick in all and in
     closing chunks, and the chunks' raw bytes."""
     from hal import logschema as ls
@@ -123,8 +123,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--views-hz", type=float, default=1.0,
                         help="0: no views (default: the recorder's, 1 Hz)")
-    parser.add_argument("--zstd-level", type=int, default=-1,
-                        help="default: the recorder's, -1")
+    parser.add_argument("--zstd-level", type=int, default=-5,
+                        help="default: the recorder's, -5")
     args = parser.parse_args()
     layout, packed, names = frames(args.ticks)
     best = (1e9, 0.0, 0)

@@ -9,9 +9,16 @@ Pure functions, no I/O: ``encode_*`` turn a HAL sample into a JSON-ready ``dict`
   base64 inside JSON), never as decimal text, so float32 ranges and any NaN/inf survive.
 
 Every channel is JSON (``message_encoding="json"``, schema encoding ``jsonschema``), so any MCAP
-viewer shows every message — except the exact laser channel, a little-endian struct
-(``pshal-struct``, layout in :data:`LASER_LAYOUT` and in the file's schema record), because
-JSON cost ten times more per scan. Two families of channels (one per robot and interface):
+viewer shows every message — except two kinds of exact channels written every tick:
+
+* position2d and ground truth are ROS 2 CDR (``cdr``, schema encoding ``ros2msg``: the
+  definitions in :data:`ROS2MSG_SCHEMAS`), which Foxglove and Lichtblick decode and plot
+  without ROS or plugins, at a struct pack per sample instead of a dict and a JSON dump;
+* the laser is a little-endian struct (``pshal-struct``, layout in :data:`LASER_LAYOUT` and
+  in the file's schema record), because JSON cost ten times more per scan.
+
+Logs written before position2d and ground truth were CDR (JSON) still decode. Two families
+of channels (one per robot and interface):
 
 * **pshal channels** (schema names ``pshal.*``) are exact and are what a replay reads:
   ``/r0/laser:0``, ``/r0/position2d:0``, ``/r0/position2d:0/cmd_vel``, ``/r0/decisions`` …
@@ -229,13 +236,33 @@ LASER_LAYOUT = (
 )
 BINARY_SCHEMAS: dict[str, bytes] = {"pshal.LaserData": LASER_LAYOUT}
 
+#: The exact position2d and ground-truth channels are ROS 2 CDR (XCDR1, little endian, the
+#: encapsulation header then the fields; float64s need no padding after it), with their
+#: ``ros2msg`` definitions stored as the schemas: Foxglove and Lichtblick decode them natively.
+CDR_ENCODING = "cdr"
+CDR_LE = b"\x00\x01\x00\x00"
+POSITION2D_CDR = struct.Struct("<4s7d?")
+GROUNDTRUTH_CDR = struct.Struct("<4s4d")
+pack_position2d = POSITION2D_CDR.pack
+pack_groundtruth = GROUNDTRUTH_CDR.pack
+ROS2MSG_SCHEMAS: dict[str, bytes] = {
+    "pshal_msgs/msg/Position2dData": (
+        b"# position2d sample (pshal): odometric pose (m, rad), velocity (m/s, rad/s, robot\n"
+        b"# frame), stall; t = timestamp (s)\n"
+        b"float64 t\nfloat64 x\nfloat64 y\nfloat64 yaw\nfloat64 vx\nfloat64 vy\n"
+        b"float64 va\nbool stall\n"),
+    "pshal_msgs/msg/GroundTruthData": (
+        b"# true pose in the world frame (m, rad); simulators only (pshal); t = timestamp (s)\n"
+        b"float64 t\nfloat64 x\nfloat64 y\nfloat64 yaw\n"),
+}
+
 #: Schema name of each interface's sample channel.
 SAMPLE_SCHEMAS: dict[str, str] = {
-    "position2d": "pshal.Position2dData",
+    "position2d": "pshal_msgs/msg/Position2dData",
     "laser": "pshal.LaserData",
     "blobfinder": "pshal.BlobfinderData",
     "fiducial": "pshal.FiducialData",
-    "groundtruth": "pshal.GroundTruthData",
+    "groundtruth": "pshal_msgs/msg/GroundTruthData",
     "comms": "pshal.CommsMessage",
 }
 
@@ -261,6 +288,7 @@ def foxglove_schema(name: str) -> bytes:
 # -- samples ↔ dicts --------------------------------------------------------------------------
 
 def encode_position2d(s: Position2dData) -> dict[str, Any]:
+    """The JSON form (logs written before position2d was CDR; :func:`decode_position2d`)."""
     p, v = s.pose, s.velocity
     return {"t": s.timestamp, "x": p.x, "y": p.y, "yaw": p.yaw,
             "vx": v.vx, "vy": v.vy, "va": v.va, "stall": bool(s.stall)}
@@ -270,6 +298,28 @@ def decode_position2d(d: Mapping[str, Any]) -> Position2dData:
     return Position2dData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
                           Velocity2d(_num(d["vx"]), _num(d["vy"]), _num(d["va"])),
                           bool(d["stall"]))
+
+
+def encode_position2d_cdr(s: Position2dData) -> bytes:
+    """The exact position2d message (:data:`POSITION2D_CDR`)."""
+    p, v = s.pose, s.velocity
+    return pack_position2d(CDR_LE, s.timestamp, p.x, p.y, p.yaw, v.vx, v.vy, v.va,
+                           bool(s.stall))
+
+
+def decode_position2d_message(data: bytes) -> Position2dData:
+    """An exact position2d message: CDR, or the JSON of older logs."""
+    if data[:1] == b"{":
+        return decode_position2d(loads(data))
+    _check_cdr(data, POSITION2D_CDR, "position2d")
+    _, t, x, y, yaw, vx, vy, va, stall = POSITION2D_CDR.unpack(data)
+    return Position2dData(t, Pose2d(x, y, yaw), Velocity2d(vx, vy, va), stall)
+
+
+def _check_cdr(data: bytes, layout: struct.Struct, what: str) -> None:
+    if len(data) != layout.size or data[:4] != CDR_LE:
+        raise ValueError(f"{what} message of {len(data)} bytes starting {bytes(data[:4])!r}: "
+                         f"not the {layout.size}-byte little-endian CDR record")
 
 
 def encode_laser(s: LaserData) -> bytes:
@@ -325,11 +375,26 @@ def decode_fiducial(d: Mapping[str, Any]) -> FiducialData:
 
 
 def encode_groundtruth(s: GroundTruthData) -> dict[str, Any]:
+    """The JSON form (logs written before ground truth was CDR)."""
     return {"t": s.timestamp, "x": s.pose.x, "y": s.pose.y, "yaw": s.pose.yaw}
 
 
 def decode_groundtruth(d: Mapping[str, Any]) -> GroundTruthData:
     return GroundTruthData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])))
+
+
+def encode_groundtruth_cdr(s: GroundTruthData) -> bytes:
+    """The exact ground-truth message (:data:`GROUNDTRUTH_CDR`)."""
+    return pack_groundtruth(CDR_LE, s.timestamp, s.pose.x, s.pose.y, s.pose.yaw)
+
+
+def decode_groundtruth_message(data: bytes) -> GroundTruthData:
+    """An exact ground-truth message: CDR, or the JSON of older logs."""
+    if data[:1] == b"{":
+        return decode_groundtruth(loads(data))
+    _check_cdr(data, GROUNDTRUTH_CDR, "groundtruth")
+    _, t, x, y, yaw = GROUNDTRUTH_CDR.unpack(data)
+    return GroundTruthData(t, Pose2d(x, y, yaw))
 
 
 def encode_comms(m: CommsMessage, dropped: int = 0) -> dict[str, Any]:
@@ -353,11 +418,11 @@ def _json_codec(encode: Callable[[Any], dict[str, Any]],
 
 
 _CODECS: dict[str, tuple[Callable[[Any], bytes], Callable[[bytes], Any]]] = {
-    "position2d": _json_codec(encode_position2d, decode_position2d),
+    "position2d": (encode_position2d_cdr, decode_position2d_message),
     "laser": (encode_laser, decode_laser),
     "blobfinder": _json_codec(encode_blobfinder, decode_blobfinder),
     "fiducial": _json_codec(encode_fiducial, decode_fiducial),
-    "groundtruth": _json_codec(encode_groundtruth, decode_groundtruth),
+    "groundtruth": (encode_groundtruth_cdr, decode_groundtruth_message),
 }
 
 #: Interface → sample → message bytes (exact).
@@ -370,6 +435,8 @@ def schema_record(name: str) -> tuple[str, str, bytes]:
     """(schema encoding, message encoding, schema data) of a schema name."""
     if name in BINARY_SCHEMAS:
         return BINARY_ENCODING, BINARY_ENCODING, BINARY_SCHEMAS[name]
+    if name in ROS2MSG_SCHEMAS:
+        return "ros2msg", CDR_ENCODING, ROS2MSG_SCHEMAS[name]
     if name in PSHAL_SCHEMAS:
         return "jsonschema", "json", PSHAL_SCHEMAS[name]
     if name in FOXGLOVE_SCHEMAS:
@@ -746,13 +813,12 @@ def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
             flat = np.frombuffer(truth, "<f8").tolist()
             truth = list(zip(flat[0::3], flat[1::3], flat[2::3], strict=True))
         for i, (x, y, yaw) in enumerate(truth):
-            out.append((i, "groundtruth", t, dumps({"t": t, "x": x, "y": y, "yaw": yaw})))
+            out.append((i, "groundtruth", t, pack_groundtruth(CDR_LE, t, x, y, yaw)))
     if odometry is not None:
         for i, ((x, y, yaw), (vx, vy, va), st) in enumerate(
                 zip(odometry, velocity, stall, strict=True)):
-            out.append((i, "position2d", t, dumps(
-                {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
-                 "stall": bool(st)})))
+            out.append((i, "position2d", t, pack_position2d(CDR_LE, t, x, y, yaw, vx, vy, va,
+                                                            bool(st))))
     lasers = layout.get("laser")
     if ranges is not None and lasers is not None:
         m = len(intensity) // n if n else 0

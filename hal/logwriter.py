@@ -764,6 +764,7 @@ class FrameSink:
         due = -math.inf if period is None else t   # a view is due when next_view <= due
         ahead = 0.0 if period is None else period * (1.0 - 1e-9)
         dumps, opts = _orjson_dumps, _OPTS
+        pack_groundtruth, pack_position2d, cdr = ls.pack_groundtruth, ls.pack_position2d, ls.CDR_LE
         pending: list[tuple[int, bytes]] = []
         add = pending.append
         slots = self._slots
@@ -777,7 +778,7 @@ class FrameSink:
                     continue
                 slot.t = t
                 add((slot.channel or self._sample_channel(slot),
-                     dumps({"t": t, "x": x, "y": y, "yaw": yaw}, option=opts)))
+                     pack_groundtruth(cdr, t, x, y, yaw)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
                     stamp = stamp or ls.fox_time(ns)
@@ -793,9 +794,8 @@ class FrameSink:
                 if slot is None or slot.t == t:
                     continue
                 slot.t = t
-                add((slot.channel or self._sample_channel(slot), dumps(
-                    {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "va": va,
-                     "stall": bool(st)}, option=opts)))
+                add((slot.channel or self._sample_channel(slot), pack_position2d(
+                    cdr, t, x, y, yaw, vx, vy, va, st != 0)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
                     stamp = stamp or ls.fox_time(ns)

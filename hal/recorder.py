@@ -142,9 +142,10 @@ class Recorder:
     writer process (default: forkserver where available, else spawn).
     ``background_writer=True`` (inline only) compresses and writes closed chunks in a worker
     thread (see :mod:`hal.mcapwrite`); off by default because on a busy machine the thread
-    hand-over cost more than it saved. ``zstd_level`` (default -1, zstd's fastest level above
-    the "fast" ones) compresses these logs about 1.5x faster than level 1, for files about
-    14 % larger (``benchmarks/bench_writer.py``).
+    hand-over cost more than it saved. ``zstd_level`` (default -5, one of zstd's fast levels):
+    on these logs the writer's work per tick takes 11 % fewer instructions than at level -1
+    and 1.5x less time than at level 1, for files 3 % larger than level -1's
+    (``benchmarks/bench_writer.py``).
     """
 
     def __init__(
@@ -157,7 +158,7 @@ class Recorder:
         foxglove: bool = True,
         foxglove_hz: float | None = 1.0,
         background_writer: bool = False,
-        zstd_level: int = -1,
+        zstd_level: int = -5,
         writer: str = "process",
         start_method: str | None = None,
     ) -> None:
@@ -1350,7 +1351,7 @@ def record_backend(
     foxglove_hz: float | None = 1.0,
     flush_interval_s: float = 0.5,
     background_writer: bool = False,
-    zstd_level: int = -1,
+    zstd_level: int = -5,
     writer: str = "process",
     start_method: str | None = None,
     frames: bool = True,

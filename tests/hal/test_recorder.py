@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from recorder_fakes import FakeWorld, make_fake_wanderer
 
 from hal import LockstepRunner, logschema, robot_rngs, running
@@ -21,10 +22,23 @@ from hal.recorder import Recorder, add_views, record_backend, record_robot
 
 
 def messages(path: Path, topic: str | None = None) -> list[tuple[str, Any, Any]]:
+    """(topic, message, body): JSON decoded, CDR decoded by the ROS 2 decoder (mcap_ros2) into
+    a dict of its fields, anything else as bytes."""
+    cdr = DecoderFactory()
+    out: list[tuple[str, Any, Any]] = []
     with open(path, "rb") as f:
-        return [(c.topic, m, json.loads(m.data) if c.message_encoding == "json" else m.data)
-                for _, c, m in make_reader(f).iter_messages(
-                    topics=None if topic is None else [topic], log_time_order=False)]
+        for schema, c, m in make_reader(f).iter_messages(
+                topics=None if topic is None else [topic], log_time_order=False):
+            body: Any = m.data
+            if c.message_encoding == "json":
+                body = json.loads(m.data)
+            elif c.message_encoding == "cdr":
+                decode = cdr.decoder_for("cdr", schema)
+                assert decode is not None
+                decoded = decode(m.data)
+                body = {name: getattr(decoded, name) for name in type(decoded).__slots__}
+            out.append((c.topic, m, body))
+    return out
 
 
 def recorded_world(tmp_path: Path, ticks: int = 10, name: str = "run.mcap", **options: Any
@@ -181,7 +195,7 @@ def test_without_foxglove_only_pshal_channels_are_written(tmp_path: Path) -> Non
     path, _ = recorded_world(tmp_path, foxglove=False)
     with open_log(path) as log:
         schemas = {s.name for s in log.schemas.values()}
-    assert schemas and all(name.startswith("pshal.") for name in schemas)
+    assert schemas and all(name.startswith(("pshal.", "pshal_msgs/")) for name in schemas)
 
 
 def test_complete_recording_logs_samples_the_controller_never_read(tmp_path: Path) -> None:

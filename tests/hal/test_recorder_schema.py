@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from pathlib import Path
 
 import jsonschema
@@ -64,6 +65,61 @@ def test_blobfinder_fiducial_groundtruth_round_trip() -> None:
     assert roundtrip("blobfinder", blobs) == blobs
     assert roundtrip("fiducial", fid) == fid
     assert roundtrip("groundtruth", truth) == truth
+
+
+def test_position2d_and_truth_are_ros2_cdr_that_the_ros2_decoder_reads_bit_for_bit() -> None:
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    nan_bits = struct.pack("<d", math.nan)
+    s = Position2dData(0.1 + 0.2, Pose2d(math.inf, -0.0, math.nan),
+                       Velocity2d(5e-324, -1e308, 1 / 3), True)
+    truth = GroundTruthData(7.5, Pose2d(-0.0, 2 / 3, -math.pi))
+    factory = DecoderFactory()
+    for schema_id, (interface, sample, fields) in enumerate((
+            ("position2d", s, ("t", "x", "y", "yaw", "vx", "vy", "va", "stall")),
+            ("groundtruth", truth, ("t", "x", "y", "yaw"))), 1):
+        name = logschema.SAMPLE_SCHEMAS[interface]
+        schema_encoding, message_encoding, text = logschema.schema_record(name)
+        assert (schema_encoding, message_encoding) == ("ros2msg", "cdr")
+        data = logschema.ENCODERS[interface](sample)
+        assert data[:4] == b"\x00\x01\x00\x00"                # CDR, little endian
+        decode = factory.decoder_for("cdr", Schema(id=schema_id, name=name,
+                                                   encoding=schema_encoding, data=text))
+        assert decode is not None
+        ros = decode(data)
+        assert tuple(type(ros).__slots__) == fields
+        ours = logschema.DECODERS[interface](data)
+        values = [getattr(ros, f) for f in fields]
+        if interface == "position2d":
+            expect = [s.timestamp, math.inf, -0.0, math.nan, 5e-324, -1e308, 1 / 3, True]
+            assert ours.stall is True and ours.pose.x == math.inf
+            assert struct.pack("<d", ours.pose.yaw) == nan_bits
+        else:
+            expect = [7.5, -0.0, 2 / 3, -math.pi]
+            assert ours == truth
+        assert [struct.pack("<d", v) if isinstance(v, float) else v for v in values] == [
+            struct.pack("<d", v) if isinstance(v, float) else v for v in expect]
+
+
+def test_position2d_and_truth_of_older_json_logs_still_decode() -> None:
+    s = Position2dData(1.0, Pose2d(0.5, -0.5, 0.25), Velocity2d(0.1, 0.0, -0.2), False)
+    truth = GroundTruthData(1.0, Pose2d(3.0, 4.0, 0.5))
+    assert logschema.DECODERS["position2d"](
+        logschema.dumps(logschema.encode_position2d(s))) == s
+    assert logschema.DECODERS["groundtruth"](
+        logschema.dumps(logschema.encode_groundtruth(truth))) == truth
+
+
+@pytest.mark.parametrize("interface", ["position2d", "groundtruth"])
+def test_a_garbled_cdr_sample_is_refused_with_its_size(interface: str) -> None:
+    sample = (Position2dData(1.0, Pose2d(), Velocity2d(), False) if interface == "position2d"
+              else GroundTruthData(1.0, Pose2d()))
+    data = logschema.ENCODERS[interface](sample)
+    with pytest.raises(ValueError, match=f"{interface} message of {len(data) - 1} bytes"):
+        logschema.DECODERS[interface](data[:-1])
+    with pytest.raises(ValueError, match="not the"):
+        logschema.DECODERS[interface](b"\x00\x00\x00\x00" + data[4:])   # big-endian CDR
 
 
 def test_comms_message_and_commands_round_trip() -> None:
