@@ -143,9 +143,8 @@ class Recorder:
     ``background_writer=True`` (inline only) compresses and writes closed chunks in a worker
     thread (see :mod:`hal.mcapwrite`); off by default because on a busy machine the thread
     hand-over cost more than it saved. ``zstd_level`` (default -5, one of zstd's fast levels):
-    on these logs the writer's work per tick takes 11 % fewer instructions than at level -1
-    and 1.5x less time than at level 1, for files 3 % larger than level -1's
-    (``benchmarks/bench_writer.py``).
+    on these logs the writer's whole work per tick takes 11 % fewer instructions than at
+    level -1 (valgrind), for files 3 % larger (``benchmarks/bench_writer.py``).
     """
 
     def __init__(
