@@ -258,6 +258,26 @@ def decode_batch(data: bytes) -> list[tuple[Any, ...]]:
     return ops
 
 
+def place_writer(pid: int) -> int | None:
+    """Keep the writer process ``pid`` on one CPU, the last the recording process may use,
+    if it may use two or more; returns that CPU (None: not placed).
+
+    Left to the scheduler, the writer (woken by the simulation's hand-overs) often ran on the
+    simulation's core: a recorded transport run's ticks took +21–33 % wall time and +11–20 %
+    CPU in the simulating process, with the writer kept on one CPU +8–14 % and +5–8 % (median
+    of 6–10 pairs, ``benchmarks/bench_record_run.py``). The simulation is not pinned: the OS
+    keeps it off the busy CPU."""
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) < 2:
+            return None
+        os.sched_setaffinity(pid, {cpus[-1]})
+    except (AttributeError, OSError) as exc:   # no affinity on this platform: not needed
+        log.debug("log writer not placed on a CPU", error=str(exc))
+        return None
+    return cpus[-1]
+
+
 def start_method() -> str:
     """``forkserver`` where available (POSIX), else ``spawn``."""
     methods = multiprocessing.get_all_start_methods()
@@ -323,6 +343,8 @@ class WriterProcess:
         if self.ring is not None:
             self.ring.map_pages()
         self.pid = int(answer[1])
+        self.cpu = place_writer(self.pid)
+        """The CPU the writer is kept on (None: wherever the OS puts it)."""
 
     def _failure(self, what: str) -> LogError:
         """The error to raise once the writer is gone: its own message if it sent one."""

@@ -288,3 +288,22 @@ def test_a_command_after_the_log_is_closed_is_a_log_error(tmp_path: Path) -> Non
     rec.close()
     with pytest.raises(LogError, match="closed"):
         position.set_cmd_vel(0.2, 0.0)
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs two CPUs and CPU affinity")
+def test_the_writer_process_is_kept_on_the_last_cpu_and_not_with_one(tmp_path: Path) -> None:
+    cpus = sorted(os.sched_getaffinity(0))
+    rec = Recorder(tmp_path / "a.mcap", {})
+    try:
+        assert rec._proc is not None and rec._proc.cpu == cpus[-1]
+        assert os.sched_getaffinity(rec._proc.pid) == {cpus[-1]}
+    finally:
+        rec.close()
+    os.sched_setaffinity(0, {cpus[0]})     # a recording process that may use one CPU only
+    try:
+        rec = Recorder(tmp_path / "b.mcap", {})
+        assert rec._proc is not None and rec._proc.cpu is None      # left where it is
+        rec.close()
+    finally:
+        os.sched_setaffinity(0, set(cpus))
