@@ -65,14 +65,14 @@ from sim_backend.worldfile import default_world_path
 
 BEAMS = 361
 
-DEFAULT = "default: process, frames, views 2 Hz"
+DEFAULT = "default: process, frames, views 1 Hz"
 MODES: dict[str, dict[str, Any] | None] = {
     "off": None,
     DEFAULT: {},
     "process, frames, no views": {"foxglove": False},
     "process, frames, views every tick": {"foxglove_hz": None},
-    "process, wrapped (on read), views 2 Hz": {"frames": False},
-    "inline, on read, views 2 Hz (old default)": {"writer": "inline"},
+    "process, wrapped (on read), views 1 Hz": {"frames": False},
+    "inline, on read, views 1 Hz (old default)": {"writer": "inline"},
     "inline, on read, no views": {"writer": "inline", "foxglove": False},
     "inline, complete, views every tick": {"writer": "inline", "complete": True,
                                            "foxglove_hz": None},

@@ -260,13 +260,14 @@ def decode_batch(data: bytes) -> list[tuple[Any, ...]]:
 
 def place_writer(pid: int) -> int | None:
     """Keep the writer process ``pid`` on one CPU, the last the recording process may use,
-    if it may use two or more; returns that CPU (None: not placed).
+    if it may use two or more; returns that CPU (None: not placed). :class:`WriterProcess`
+    then keeps the thread that records (the simulation's) off that CPU until it closes.
 
     Left to the scheduler, the writer (woken by the simulation's hand-overs) often ran on the
     simulation's core: a recorded transport run's ticks took +21–33 % wall time and +11–20 %
     CPU in the simulating process, with the writer kept on one CPU +8–14 % and +5–8 % (median
-    of 6–10 pairs, ``benchmarks/bench_record_run.py``). The simulation is not pinned: the OS
-    keeps it off the busy CPU."""
+    of 6–10 pairs, ``benchmarks/bench_record_run.py``); with the simulation kept off the
+    writer's CPU as well, its added CPU fell from +13 % to +4 % of the whole run (10 pairs)."""
     try:
         cpus = sorted(os.sched_getaffinity(0))
         if len(cpus) < 2:
@@ -345,6 +346,10 @@ class WriterProcess:
         self.pid = int(answer[1])
         self.cpu = place_writer(self.pid)
         """The CPU the writer is kept on (None: wherever the OS puts it)."""
+        self._affinity: set[int] | None = None
+        if self.cpu is not None:         # and the recording thread off it, until close
+            self._affinity = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, self._affinity - {self.cpu})
 
     def _failure(self, what: str) -> LogError:
         """The error to raise once the writer is gone: its own message if it sent one."""
@@ -475,6 +480,13 @@ class WriterProcess:
                 self._process.join()
             if self.ring is not None:
                 self.ring.close()
+            self._restore_affinity()
+
+    def _restore_affinity(self) -> None:
+        if self._affinity is not None:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(0, self._affinity)
+            self._affinity = None
 
     def kill(self) -> None:
         """Stop the writer at once (tests: a writer that dies)."""

@@ -137,6 +137,9 @@ class Recorder:
     ``writer="process"`` (the default) hands each tick's samples and commands to a writer
     process (:mod:`hal.logwriter`) that encodes them, draws the views, compresses and writes:
     the recording process keeps only a few µs per tick of it (``benchmarks/bench_mcap.py``).
+    Where the recording thread may use two or more CPUs, the writer process is kept on the
+    last of them and the recording thread off it while the log is open
+    (:func:`hal.logwriter.place_writer`: left to the scheduler they often shared a core).
     ``writer="inline"`` does everything in this process (no child process; what the writer
     process itself runs). ``start_method`` picks the multiprocessing start method of the
     writer process (default: forkserver where available, else spawn).

@@ -298,8 +298,10 @@ def test_the_writer_process_is_kept_on_the_last_cpu_and_not_with_one(tmp_path: P
     try:
         assert rec._proc is not None and rec._proc.cpu == cpus[-1]
         assert os.sched_getaffinity(rec._proc.pid) == {cpus[-1]}
+        assert os.sched_getaffinity(0) == set(cpus[:-1])      # the recording thread: off it
     finally:
         rec.close()
+    assert os.sched_getaffinity(0) == set(cpus)               # and back once closed
     os.sched_setaffinity(0, {cpus[0]})     # a recording process that may use one CPU only
     try:
         rec = Recorder(tmp_path / "b.mcap", {})
