@@ -14,7 +14,8 @@ ratio (recorded / unrecorded − 1), with every pair's figure to show the spread
   up makes the simulation wait here);
 - **run**: wall time of the whole process, start-up and closing the log included (what
   ``time pshal run`` shows);
-- **sim CPU**: CPU time of the simulating process;
+- **ticks CPU**: CPU time of the thread that runs them (the simulation);
+- **sim CPU**: CPU time of the simulating process, all threads, start-up included;
 - **writer/tick**: the writer process's CPU time per tick over the unrecorded run's wall
   time per tick (above 1, the writer sets the pace: it has one core, the simulation the
   other).
@@ -59,14 +60,15 @@ def child(controller: str, duration: float, record: str | None) -> None:
     if recorder is not None:
         session.record_decisions(controllers, recorder)
     with running(backend):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         LockstepRunner(backend, controllers).run(duration_s=duration)
         ticks_s = time.perf_counter() - start
+        ticks_cpu_s = time.thread_time() - start_cpu
         ticks = backend.clock.ticks
     if restore is not None:
         restore()
     usage = resource.getrusage(resource.RUSAGE_SELF)
-    print(json.dumps({"ticks": ticks, "ticks_s": ticks_s,
+    print(json.dumps({"ticks": ticks, "ticks_s": ticks_s, "ticks_cpu_s": ticks_cpu_s,
                       "cpu_s": usage.ru_utime + usage.ru_stime,
                       "writer_cpu_s": 0.0 if recorder is None else recorder.writer_cpu_s}))
 
@@ -117,7 +119,8 @@ def main() -> None:
           f"{args.pairs} pairs of fresh processes ==")
     plain_tick = statistics.median(p["ticks_s"] / p["ticks"] for p, _, _ in pairs)
     print(f"unrecorded: {plain_tick * 1e6:.0f} µs per tick (median)")
-    for key, name in (("ticks_s", "ticks"), ("run_s", "run"), ("cpu_s", "sim CPU")):
+    for key, name in (("ticks_s", "ticks"), ("ticks_cpu_s", "ticks CPU"), ("run_s", "run"),
+                      ("cpu_s", "sim CPU")):
         values = ratios(key)
         spread = " ".join(f"{v * 100:+.0f}" for v in values)
         print(f"{name:10s} {statistics.median(values) * 100:+6.1f} %   pairs: {spread}")
