@@ -22,12 +22,19 @@ ratio (recorded / unrecorded − 1), with every pair's figure to show the spread
 
 Fresh processes matter: in one process, two worlds' memory layouts alone moved a paired
 comparison by ±15 %. The machine is shared and noisy: quote the medians of one run.
+
+``--neighbour`` also runs, per pair, the unrecorded run again beside a Python busy loop on
+the last CPU (nothing shared with the simulation): what merely keeping the second CPU busy
+costs the simulation at the time. On the shared 2-core machine that was 0 % at a quiet hour
+and +44 % (median of 8, −9 … +97 %) at a busy one, which puts any recording figure measured
+then in proportion: the writer process keeps that CPU about 80 % busy.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -73,13 +80,25 @@ def child(controller: str, duration: float, record: str | None) -> None:
                       "writer_cpu_s": 0.0 if recorder is None else recorder.writer_cpu_s}))
 
 
-def run_once(controller: str, duration: float, record: Path | None) -> dict[str, float]:
+def run_once(controller: str, duration: float, record: Path | None,
+             neighbour: bool = False) -> dict[str, float]:
     command = [sys.executable, __file__, "--child", "--controller", controller,
                "--duration", str(duration)]
     if record is not None:
         command += ["--record", str(record)]
+    busy = None
+    if neighbour:   # a busy loop on the last CPU (the writer's), the run kept off it
+        cpus = sorted(os.sched_getaffinity(0))
+        busy = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                                preexec_fn=lambda: os.sched_setaffinity(0, {cpus[-1]}))
+        command = ["taskset", "-c", ",".join(map(str, cpus[:-1])), *command]
     start = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+    finally:
+        if busy is not None:
+            busy.kill()
+            busy.wait()
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"benchmark run failed ({done.returncode}):\n{done.stderr}")
@@ -94,6 +113,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=600.0,
                         help="simulated seconds per run (default 600: 6000 ticks)")
     parser.add_argument("--pairs", type=int, default=9)
+    parser.add_argument("--neighbour", action="store_true",
+                        help="also time the unrecorded run beside a busy loop on the last CPU")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--record", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -101,6 +122,7 @@ def main() -> None:
         child(args.controller, args.duration, args.record)
         return
     pairs = []
+    crowded: list[float] = []
     with TemporaryDirectory() as tmp:
         log = Path(tmp) / "run.mcap"
         for _ in range(args.pairs):
@@ -109,6 +131,9 @@ def main() -> None:
             size = log.stat().st_size
             log.unlink()
             pairs.append((plain, recorded, size))
+            if args.neighbour:
+                crowded.append(run_once(args.controller, args.duration, None, True)["ticks_s"]
+                               / plain["ticks_s"] - 1.0)
 
     def ratios(key: str) -> list[float]:
         return [r[key] / p[key] - 1.0 for p, r, _ in pairs]
@@ -127,6 +152,10 @@ def main() -> None:
     writer = [r["writer_cpu_s"] / r["ticks"] / (p["ticks_s"] / p["ticks"]) for p, r, _ in pairs]
     print(f"{'writer/tick':10s} {statistics.median(writer):6.2f}     pairs: "
           + " ".join(f"{w:.2f}" for w in writer))
+    if crowded:
+        print(f"{'neighbour':10s} {statistics.median(crowded) * 100:+6.1f} %   pairs: "
+              + " ".join(f"{c * 100:+.0f}" for c in crowded)
+              + "   (unrecorded ticks beside a busy loop on the last CPU)")
     size = statistics.median(s for _, _, s in pairs)
     robot_hours = 5 * args.duration / 3600.0
     print(f"log: {size / 1e6 / robot_hours:.1f} MB per robot-hour")
