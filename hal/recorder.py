@@ -480,27 +480,17 @@ class Recorder:
         A packed frame (see :meth:`frame`) is copied into the writer's ring as it is.
 
         The hot path of a recorded simulation: a packed frame that fits in the ring costs
-        one copy, one tuple and a clock read here (the ring's put inlined)."""
+        one copy and one tuple here, and a clock read every few ticks."""
         ring = self._ring
         if (ring is not None and frame is not None and frame.__class__ is not tuple
                 and not self._closed and 0.0 <= t < 1e10):
-            n = len(frame)
-            cap = ring.capacity
-            head = ring.head
-            pos = head % cap
-            if pos + n > cap:            # never split a frame: start again at 0
-                head += cap - pos
-                pos = 0
-            if head + n - ring._consumed <= cap or (
-                    head + n - ring.refresh_consumed() <= cap):
-                start = 64 + pos         # FrameRing.HEADER
-                ring._buf[start:start + n] = frame  # type: ignore[index,assignment]
-                ring.head = head + n
+            head = ring.put(frame)       # type: ignore[arg-type]
+            if head is not None:
                 self.now = t
                 self.ticks += 1
                 self.hot = True
                 self._batch.append(  # type: ignore[union-attr]
-                    (OP_TICK_PACKED, float(t), head, n, commands))
+                    (OP_TICK_PACKED, float(t), head, len(frame), commands))
                 # The clock is read every _CHECK_TICKS ticks (a send is due every
                 # SEND_INTERVAL_S; between ticks slower than that the send thread hands over).
                 self._countdown -= 1
