@@ -155,10 +155,9 @@ class SimBackend:
         """Every velocity command as given, in order, once a recorder asked
         (:meth:`journal_commands`): flat float64 quadruples robot index, vx, va, vy (one
         C call per command, no Python objects kept); None before."""
-        # A recording frame's motion block: odometry, velocity, stall as float64.
+        # The array the sensing copies into a record's motion block (its values do not
+        # matter: recording_frame packs the head and the motion block over it in one call).
         self._motion = np.zeros(7 * n)
-        self._motion_struct = struct.Struct(f"={7 * n}d")
-        # ... and the head with it, packed in one call per tick (see recording_frame).
         self._head_motion = struct.Struct(PACKED_HEAD.format + f"{7 * n}d")
         self._state = "unconfigured"
 
@@ -279,9 +278,9 @@ class SimBackend:
             return None
         record = self.sensing.record
         if record is None or record.seq != f.seq:     # sensed before recording began
-            record = self.sensing.pack_record(f, self._packed_motion())
-        # The head and the motion block in one pack (the kernel copied the world's motion
-        # array without its values: packing them here costs no call more than the head).
+            record = self.sensing.pack_record(f, self._motion)
+        # The head and the motion block (odometry x, y, yaw of every robot, then velocity
+        # vx, vy, va, then stall) in one pack: it costs no call more than the head.
         from_iterable = chain.from_iterable
         self._head_motion.pack_into(
             record.view, 0, f.seq, f.time_s, f.scan_id, self._n, record.beams,
@@ -311,17 +310,6 @@ class SimBackend:
         """The velocity commands given since the last call (robot index, vx, va, vy), in
         order; empty unless :meth:`journal_commands` was called."""
         return journal_commands(self.take_command_bytes())
-
-    def _packed_motion(self) -> F64:
-        """A packed frame's motion block, packed into the world's one array (a struct pack
-        is the cheapest way from floats to an array): every robot's odometry x, y, yaw, then
-        velocity vx, vy, va, then stall, as they stand after the last step."""
-        from_iterable = chain.from_iterable
-        motion = self._motion
-        self._motion_struct.pack_into(
-            motion.data, 0, *from_iterable(self.odometry.pose_tuples),
-            *from_iterable(self._velocity), *self._stall)
-        return motion
 
     # -- internals --------------------------------------------------------------------------
     def _require_open(self) -> None:
