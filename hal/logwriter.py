@@ -594,7 +594,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         :func:`hal.logschema.journal_commands`) as OP_CMD_VEL on its robot's key, at the
         last tick."""
         ns = rec.now_ns
-        if not isinstance(journal, list | tuple):    # a journal's bytes (or its array)
+        if not isinstance(journal, list | tuple):    # a journal's bytes
             journal = ls.journal_commands(journal)
         pending: list[tuple[int, bytes]] = []       # on known channels: added at once
         for i, vx, va, vy in journal:

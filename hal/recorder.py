@@ -53,7 +53,6 @@ import os
 import signal
 import threading
 import time
-from array import array
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -1196,9 +1195,6 @@ class RecordingBackend:
         ``take_command_bytes`` (see :func:`hal.logschema.journal_commands`) where it has
         one, else ``take_commands`` (tuples)."""
         keys = [{k: d.key for k, d in r.framed.items()} for r in self._robots]
-        self._swap_journal = False
-        """The backend's ``command_journal`` is an ``array('d')`` of quadruples (the
-        simulator): each step takes it by putting a new one in its place (no call)."""
         take = getattr(inner, "take_command_bytes", None)
         if not callable(take):
             take = getattr(inner, "take_commands", None)
@@ -1208,8 +1204,6 @@ class RecordingBackend:
             # per call; the journal is logged with every tick's frame.
             inner.journal_commands()  # type: ignore[attr-defined]
             self._take_commands = take
-            journal = getattr(inner, "command_journal", None)
-            self._swap_journal = isinstance(journal, array) and journal.typecode == "d"
             for robot, robot_keys in zip(self._robots, keys, strict=True):
                 key = robot.journal_cmd_vel(self.flush_commands)
                 if key:
@@ -1310,14 +1304,8 @@ class RecordingSteppedBackend(RecordingBackend):
 
     def step(self) -> None:
         inner = self.inner
-        commands: Any = b""                          # given before this step
-        if self._swap_journal:
-            journal = inner.command_journal          # type: ignore[attr-defined]
-            if journal:
-                inner.command_journal = array("d")   # type: ignore[attr-defined]
-                commands = journal                   # marshalled as its bytes
-        elif self._take_commands is not None:
-            commands = self._take_commands()
+        take = self._take_commands
+        commands = b"" if take is None else take()   # given before this step
         inner.step()
         if self._frames_only:                        # the simulator's path: one operation
             self.recorder.tick_frame(self._inner_clock.now(),
