@@ -170,11 +170,6 @@ class FrameRing:
         consumed, done = _U64X2.unpack_from(self._buf, 0)
         return consumed, done
 
-    def refresh_consumed(self) -> int:
-        """Read how far the writer has consumed (absolute position) and keep it."""
-        self._consumed = self.progress()[0]
-        return self._consumed
-
     def put(self, data: bytes | memoryview) -> int | None:
         """Copy ``data`` in; returns its position, or None if the ring has no room now
         (the writer has not consumed enough) or ever (``data`` is larger than the ring)."""
@@ -185,8 +180,10 @@ class FrameRing:
         if pos + n > cap:                    # never split a frame: start again at 0
             head += cap - pos
             pos = 0
-        if head + n - self._consumed > cap and head + n - self.refresh_consumed() > cap:
-            return None
+        if head + n - self._consumed > cap:
+            self._consumed = self.progress()[0]
+            if head + n - self._consumed > cap:
+                return None
         start = self.HEADER + pos
         self._buf[start:start + n] = data    # type: ignore[index]
         self.head = head + n
