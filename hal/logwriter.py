@@ -44,7 +44,9 @@ Failure behaviour:
 
 The child is started with ``forkserver`` where the platform has it (a fork of a small clean
 server: tens of ms instead of the ~0.5 s of ``spawn``), else ``spawn``; both need only what is
-pickled here, never state inherited from the recording process.
+pickled here, never state inherited from the recording process. The start happens in the
+background (:class:`WriterProcess`): the first one in a process also starts the server
+(~0.4 s here), which overlaps with the rest of the run's set-up instead of delaying it.
 """
 
 from __future__ import annotations
@@ -190,8 +192,8 @@ class FrameRing:
         return head
 
     def map_pages(self) -> None:
-        """Touch every page once (the writer has allocated them): the first copy into a
-        page would otherwise fault, a few µs per frame."""
+        """Touch every page once, before the first frame: the first copy into a page would
+        otherwise fault, a few µs per frame."""
         assert self._buf is not None
         view = self._buf[_PAGE::_PAGE]      # page 0 (the header) is written already
         view[:] = bytes(len(view))         # a write: a read would map them read-only
@@ -214,19 +216,12 @@ class FrameRing:
 
 
 def _attach_ring(name: str) -> SharedMemory:
-    """The writer's mapping of the ring, every page allocated (zeroed) before it answers
-    ready, while the recording process waits anyway. Python < 3.13 registers the attach
-    with the resource tracker the recording process shares with it: a no-op (the name is
-    already registered), and the recording process's unlink unregisters it."""
-    shm = SharedMemory(name)
-    zeros = bytes(1 << 20)
-    buf = shm.buf
-    assert buf is not None
-    for start in range(FrameRing.HEADER, len(buf), len(zeros)):
-        end = min(start + len(zeros), len(buf))
-        buf[start:end] = zeros[:end - start]
-    del buf
-    return shm
+    """The writer's mapping of the ring. The recording process may be putting frames in
+    already (the writer starts in the background): nothing here writes to it. Python < 3.13
+    registers the attach with the resource tracker the recording process shares with it: a
+    no-op (the name is already registered), and the recording process's unlink unregisters
+    it."""
+    return SharedMemory(name)
 
 
 def encode_batch(batch: list[tuple[Any, ...]], frames: bool = False) -> bytes:
@@ -288,8 +283,13 @@ class WriterProcess:
     ``options`` are the in-process :class:`~hal.recorder.Recorder`'s keyword arguments
     (``flush_interval_s``, ``chunk_size``, ``foxglove``, ``foxglove_hz``, ``zstd_level``).
     ``ring_bytes``: the capacity of the :class:`FrameRing` (default :data:`RING_BYTES`; 0:
-    no ring, frames go over the pipe). Returns once the writer has opened the file and
-    written its first records; an unwritable path raises :class:`LogError` here."""
+    no ring, frames go over the pipe).
+
+    Returns at once: the writer starts in the background (a first writer also starts the
+    forkserver, ~0.4 s here), while the recording process goes on setting up its run; frames
+    go into the ring meanwhile, and the first hand-over, flush or close waits until the
+    writer is ready (and raises its :class:`LogError` if it could not start). The caller
+    checks that ``path`` can be written first (as :class:`~hal.recorder.Recorder` does)."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Any], options: Mapping[str, Any],
                  method: str | None = None, ring_bytes: int | None = None) -> None:
@@ -317,12 +317,28 @@ class WriterProcess:
         it has closed."""
         self._sent = 0                      # batches sent
         self._unfinished: deque[tuple[int, float]] = deque()  # (batch number, sent at)
+        self._pid = 0
+        self._cpu: int | None = None
+        self._recording_thread = threading.get_native_id()   # kept off the writer's CPU
+        self._affinity: set[int] | None = None
+        self._start_error: BaseException | None = None
+        self._process = ctx.Process(  # type: ignore[attr-defined]
+            target=serve, name="pshal-log-writer", daemon=True,
+            args=(theirs, str(path), dict(metadata), dict(options), ring))
+        self._starting: threading.Thread | None = threading.Thread(
+            target=self._start, args=(theirs,), name="pshal-log-writer-start", daemon=True)
+        self._starting.start()
+        if self.ring is not None:
+            self.ring.map_pages()
+
+    def _start(self, theirs: Connection) -> None:
+        """The background start (see the class docstring): start the writer, wait for it to
+        say it is ready, place it on its CPU. An error is kept for :meth:`_ready`."""
         try:
-            self._process = ctx.Process(  # type: ignore[attr-defined]
-                target=serve, name="pshal-log-writer", daemon=True,
-                args=(theirs, str(path), dict(metadata), dict(options), ring))
-            self._process.start()
-            theirs.close()
+            try:
+                self._process.start()
+            finally:
+                theirs.close()
             try:
                 answer = self._answer("ready")
             except LogError as exc:
@@ -331,22 +347,49 @@ class WriterProcess:
                 raise LogError(f"{exc}; a script that records needs the usual multiprocessing "
                                "guard `if __name__ == '__main__':` (or writer='inline')"
                                ) from None
-        except BaseException:
-            if self.ring is not None:
-                self.ring.close()
-            raise
+            self._pid = int(answer[1])
+            self._cpu = place_writer(self._pid)
+            if self._cpu is not None:     # and the recording thread off it, until close
+                thread = self._recording_thread
+                try:
+                    self._affinity = os.sched_getaffinity(thread)
+                    os.sched_setaffinity(thread, self._affinity - {self._cpu})
+                except OSError as exc:        # the recording thread has ended: nothing to do
+                    self._affinity = None
+                    log.debug("recording thread not placed", error=str(exc))
+        except BaseException as exc:
+            self._start_error = exc
         finally:
             if self.ring is not None:       # the writer has it mapped (or never will)
                 self.ring.unlink()
-        if self.ring is not None:
-            self.ring.map_pages()
-        self.pid = int(answer[1])
-        self.cpu = place_writer(self.pid)
-        """The CPU the writer is kept on (None: wherever the OS puts it)."""
-        self._affinity: set[int] | None = None
-        if self.cpu is not None:         # and the recording thread off it, until close
-            self._affinity = os.sched_getaffinity(0)
-            os.sched_setaffinity(0, self._affinity - {self.cpu})
+
+    def _ready(self) -> None:
+        """Wait until the writer is ready; raise why it could not start, if it could not."""
+        starting = self._starting
+        if starting is not None:
+            starting.join()
+            self._starting = None
+        if self._start_error is not None:
+            if self._dead is None:
+                self._dead = str(self._start_error)
+            error = self._start_error
+            if isinstance(error, LogError):
+                raise LogError(str(error))
+            raise LogError(f"cannot write log {str(self.path)!r}: the log writer process "
+                           f"could not start: {error!r}") from error
+
+    @property
+    def pid(self) -> int:
+        """The writer's process id (waits until it is ready)."""
+        self._ready()
+        return self._pid
+
+    @property
+    def cpu(self) -> int | None:
+        """The CPU the writer is kept on (None: wherever the OS puts it; waits until it is
+        ready)."""
+        self._ready()
+        return self._cpu
 
     def _failure(self, what: str) -> LogError:
         """The error to raise once the writer is gone: its own message if it sent one."""
@@ -375,6 +418,7 @@ class WriterProcess:
 
         With the ring, first waits while the writer is more than :data:`MAX_LAG_S` behind
         (so a crash of both processes loses little)."""
+        self._ready()
         if self._dead is not None:
             raise self._failure("write")
         if self.ring is not None and self._unfinished:
@@ -427,6 +471,7 @@ class WriterProcess:
             return None
         position = ring.put(data)
         if position is None and wait and len(data) <= ring.capacity:
+            self._ready()
             if self._dead is not None:
                 raise self._failure("write")
             self._wait(lambda: ring.put(data) is not None)
@@ -471,10 +516,11 @@ class WriterProcess:
             _, self.messages, self.ticks, self.cpu_s = self._answer("closed")
         finally:
             self._conn.close()
-            self._process.join(timeout=5.0)
-            if self._process.is_alive():   # pragma: no cover - a writer stuck in the OS
-                self._process.kill()
-                self._process.join()
+            if self._process.pid is not None:   # started (it may have failed since)
+                self._process.join(timeout=5.0)
+                if self._process.is_alive():   # pragma: no cover - a writer stuck in the OS
+                    self._process.kill()
+                    self._process.join()
             if self.ring is not None:
                 self.ring.close()
             self._restore_affinity()
@@ -482,11 +528,12 @@ class WriterProcess:
     def _restore_affinity(self) -> None:
         if self._affinity is not None:
             with contextlib.suppress(OSError):
-                os.sched_setaffinity(0, self._affinity)
+                os.sched_setaffinity(self._recording_thread, self._affinity)
             self._affinity = None
 
     def kill(self) -> None:
         """Stop the writer at once (tests: a writer that dies)."""
+        self._ready()
         self._process.kill()
         self._process.join()
 

@@ -201,7 +201,14 @@ class Recorder:
         self._direct = False
         """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
-            self._proc = WriterProcess(self.path, metadata or {}, {
+            # What the writer would find wrong at its start is found here, at once: the writer
+            # starts in the background (WriterProcess) and says so only at the first hand-over.
+            metadata = {str(k): _metadata_value(v) for k, v in (metadata or {}).items()}
+            try:
+                open(self.path, "wb").close()   # created here; the writer opens it
+            except OSError as exc:
+                raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
+            self._proc = WriterProcess(self.path, metadata, {
                 "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
                 "foxglove": foxglove, "foxglove_hz": foxglove_hz, "zstd_level": zstd_level,
             }, start_method)

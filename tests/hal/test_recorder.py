@@ -211,11 +211,14 @@ def test_data_reaches_the_file_within_the_flush_interval_while_recording(
     try:
         recorder.tick(0.1)
         deadline = time.monotonic() + 2.0
+        found = []
         while time.monotonic() < deadline:
-            found = [r for r in scan(tmp_path / "live.mcap").records
-                     if getattr(r, "channel_id", None) is not None]
-            if found:
-                break
+            # empty until the writer process has started (it starts in the background)
+            if (tmp_path / "live.mcap").stat().st_size:
+                found = [r for r in scan(tmp_path / "live.mcap").records
+                         if getattr(r, "channel_id", None) is not None]
+                if found:
+                    break
             time.sleep(0.05)
         assert len(found) == 1
     finally:

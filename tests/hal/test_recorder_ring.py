@@ -4,6 +4,7 @@ a frame sink that writes exactly what the frame's payloads and the Foxglove view
 
 from __future__ import annotations
 
+import json
 import marshal
 import math
 import os
@@ -20,7 +21,7 @@ from test_recorder_crash import _finished, _kill, _start_recording
 from hal import logschema as ls
 from hal.errors import LogError
 from hal.geometry import Pose2d
-from hal.logwriter import RING_PREFIX, FrameRing, FrameSink
+from hal.logwriter import OP_TICK, RING_PREFIX, FrameRing, FrameSink, WriterProcess
 from hal.recorder import Recorder, Views, record_backend
 
 SHM = Path("/dev/shm")
@@ -67,6 +68,7 @@ def test_the_ring_leaves_dev_shm_once_the_writer_has_it_and_is_closed(tmp_path: 
     recorder = Recorder(tmp_path / "log.mcap", {})
     try:
         assert recorder._proc is not None and recorder._proc.ring is not None
+        assert recorder._proc.pid                      # waits until the writer is ready
         assert _segments(os.getpid()) == []            # unlinked, still mapped
         recorder.tick(0.1)
     finally:
@@ -288,6 +290,31 @@ def test_a_command_after_the_log_is_closed_is_a_log_error(tmp_path: Path) -> Non
     rec.close()
     with pytest.raises(LogError, match="closed"):
         position.set_cmd_vel(0.2, 0.0)
+
+
+def test_a_writer_that_cannot_start_says_why_at_the_first_hand_over(tmp_path: Path) -> None:
+    # The writer starts in the background: constructing returns at once, frames may go into
+    # the ring meanwhile, and what stopped the writer is raised by the next hand-over.
+    proc = WriterProcess(tmp_path / "a.mcap", {}, {"flush_interval_s": -1.0})
+    assert proc.ring is not None and proc.ring.put(bytes(100)) == 0
+    with pytest.raises(LogError, match=r"a\.mcap.*flush interval must be positive"):
+        proc.send([(OP_TICK, 0.1)])
+    with pytest.raises(LogError, match="flush interval must be positive"):
+        proc.close()                       # says so again, and leaves nothing behind
+    assert _segments(os.getpid()) == []
+
+
+def test_what_is_recorded_while_the_writer_starts_is_all_written(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "a.mcap", {})
+    assert rec._proc is not None and rec._proc._starting is not None   # not waited for yet
+    for k in range(5):
+        rec.tick(0.1 * (k + 1))
+        rec.decision("r0", 0.1 * (k + 1), k=k)
+    rec.close()
+    with open(tmp_path / "a.mcap", "rb") as f:
+        got = [json.loads(m.data)["k"] for _, c, m in make_reader(f).iter_messages()
+               if c.topic == ls.decision_topic("r0")]
+    assert got == list(range(5))
 
 
 @pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
