@@ -27,7 +27,10 @@ comparison by ±15 %. The machine is shared and noisy: quote the medians of one 
 the last CPU (nothing shared with the simulation): what merely keeping the second CPU busy
 costs the simulation at the time. On the shared 2-core machine that was 0 % at a quiet hour
 and +44 % (median of 8, −9 … +97 %) at a busy one, which puts any recording figure measured
-then in proportion: the writer process keeps that CPU about 80 % busy.
+then in proportion: the writer process keeps that CPU about 80 % busy. ``beyond it`` is the
+recorded run's ticks against that run's: what recording adds to a second CPU kept busy
+anyway (the busy loop keeps it busier than the writer does, so this leans low when the
+penalty is large; at a quiet hour it is the ``ticks`` figure again, give or take the noise).
 """
 
 from __future__ import annotations
@@ -122,7 +125,8 @@ def main() -> None:
         child(args.controller, args.duration, args.record)
         return
     pairs = []
-    crowded: list[float] = []
+    crowded: list[float] = []      # unrecorded beside the busy loop / unrecorded − 1
+    beyond: list[float] = []       # recorded / unrecorded beside the busy loop − 1
     with TemporaryDirectory() as tmp:
         log = Path(tmp) / "run.mcap"
         for _ in range(args.pairs):
@@ -132,8 +136,9 @@ def main() -> None:
             log.unlink()
             pairs.append((plain, recorded, size))
             if args.neighbour:
-                crowded.append(run_once(args.controller, args.duration, None, True)["ticks_s"]
-                               / plain["ticks_s"] - 1.0)
+                busy = run_once(args.controller, args.duration, None, True)["ticks_s"]
+                crowded.append(busy / plain["ticks_s"] - 1.0)
+                beyond.append(recorded["ticks_s"] / busy - 1.0)
 
     def ratios(key: str) -> list[float]:
         return [r[key] / p[key] - 1.0 for p, r, _ in pairs]
@@ -156,6 +161,9 @@ def main() -> None:
         print(f"{'neighbour':10s} {statistics.median(crowded) * 100:+6.1f} %   pairs: "
               + " ".join(f"{c * 100:+.0f}" for c in crowded)
               + "   (unrecorded ticks beside a busy loop on the last CPU)")
+        print(f"{'beyond it':10s} {statistics.median(beyond) * 100:+6.1f} %   pairs: "
+              + " ".join(f"{b * 100:+.0f}" for b in beyond)
+              + "   (recorded ticks against those: what recording adds to a busy second CPU)")
     size = statistics.median(s for _, _, s in pairs)
     robot_hours = 5 * args.duration / 3600.0
     print(f"log: {size / 1e6 / robot_hours:.1f} MB per robot-hour")
