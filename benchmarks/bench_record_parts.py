@@ -61,11 +61,11 @@ def _switch_off(name: str, backend: Any) -> None:
             recorder.now = t
             ring.put(frame)
             ring._consumed = ring.head   # never full: nobody reads it
-        recorder.tick_frame = ring_only
+        backend.inner.record_ticks(ring_only)
     if level == 3:
-        recorder.tick_frame = lambda t, frame, commands=(): None
+        backend.inner.record_ticks(lambda t, frame, commands=(): None)
     if level >= 4:                       # the recorder not called after a step
-        backend.step = backend.inner.step
+        backend.inner.record_ticks(None)
     if level >= 5:
         backend.inner.sensing.recording = False
 

@@ -136,9 +136,9 @@ def main() -> None:
             log.unlink()
             pairs.append((plain, recorded, size))
             if args.neighbour:
-                busy = run_once(args.controller, args.duration, None, True)["ticks_s"]
-                crowded.append(busy / plain["ticks_s"] - 1.0)
-                beyond.append(recorded["ticks_s"] / busy - 1.0)
+                beside = run_once(args.controller, args.duration, None, True)["ticks_s"]
+                crowded.append(beside / plain["ticks_s"] - 1.0)
+                beyond.append(recorded["ticks_s"] / beside - 1.0)
 
     def ratios(key: str) -> list[float]:
         return [r[key] / p[key] - 1.0 for p, r, _ in pairs]
@@ -164,9 +164,9 @@ def main() -> None:
         print(f"{'beyond it':10s} {statistics.median(beyond) * 100:+6.1f} %   pairs: "
               + " ".join(f"{b * 100:+.0f}" for b in beyond)
               + "   (recorded ticks against those: what recording adds to a busy second CPU)")
-    size = statistics.median(s for _, _, s in pairs)
+    median_size = statistics.median(s for _, _, s in pairs)
     robot_hours = 5 * args.duration / 3600.0
-    print(f"log: {size / 1e6 / robot_hours:.1f} MB per robot-hour")
+    print(f"log: {median_size / 1e6 / robot_hours:.1f} MB per robot-hour")
 
 
 if __name__ == "__main__":

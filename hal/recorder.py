@@ -191,6 +191,8 @@ class Recorder:
         self.quiet = False
         """No "log closed" line (the writer process's own recorder)."""
         self._keys = 0
+        self._decision_channels: dict[str, tuple[str, dict[str, str]]] = {}
+        """Per robot: the topic and channel metadata of its decisions."""
         self._proc: WriterProcess | None = None
         self._batch: deque[tuple[Any, ...]] | None = None
         """The writer process's next batch of operations (None: inline writer)."""
@@ -483,32 +485,43 @@ class Recorder:
         see :func:`hal.logschema.journal_commands`), :meth:`tick` at ``t`` (s), then
         :meth:`frame` (if not None; the writer process only, like :meth:`frame`), in one
         operation for the writer process: what a recorded simulator does after every step.
-        A packed frame (see :meth:`frame`) is copied into the writer's ring as it is.
+        A packed frame (see :meth:`frame`) is copied into the writer's ring as it is."""
+        if frame.__class__ is not tuple and self._ring is not None \
+                and commands.__class__ is bytes and t.__class__ is float:
+            self.tick_packed(t, frame, commands)  # type: ignore[arg-type]
+        else:
+            self._tick_frame_slowly(t, frame, commands)
 
-        The hot path of a recorded simulation: a packed frame that fits in the ring costs
-        one copy and one tuple here, and a clock read every few ticks."""
+    def tick_packed(self, t: float, frame: memoryview | None, commands: bytes) -> None:
+        """:meth:`tick_frame` of a packed frame (or None), a float time and a journal's bytes:
+        what a backend that records its own steps calls after each one (the simulator's
+        ``record_ticks``).
+
+        The hot path of a recorded simulation: a frame that fits in the ring costs one copy
+        and one tuple here, and a clock read every few ticks."""
         ring = self._ring
-        if (ring is not None and frame is not None and frame.__class__ is not tuple
-                and not self._closed and 0.0 <= t < 1e10):
-            head = ring.put(frame)       # type: ignore[arg-type]
-            if head is not None:
-                self.now = t
-                self.ticks += 1
-                self.hot = True
-                self._batch.append(  # type: ignore[union-attr]
-                    (OP_TICK_PACKED, float(t), head, len(frame), commands))
-                # The clock is read every _CHECK_TICKS ticks (a send is due every
-                # SEND_INTERVAL_S; between ticks slower than that the send thread hands over).
-                self._countdown -= 1
-                if self._countdown <= 0 or self._pending_signal is not None:
-                    self._countdown = _CHECK_TICKS
-                    self._last_tick = now = _monotonic()
-                    if (now - self._last_send >= SEND_INTERVAL_S
-                            or len(self._batch) >= 4096  # type: ignore[arg-type]
-                            or self._pending_signal is not None):
-                        self.drain()
-                return
-        self._tick_frame_slowly(t, frame, commands)
+        head = None
+        if (ring is not None and frame is not None and not self._closed
+                and 0.0 <= t < 1e10):
+            head = ring.put(frame)
+        if head is None:                 # no ring, full, closed, or no frame: step by step
+            self._tick_frame_slowly(t, frame, commands)
+            return
+        self.now = t
+        self.ticks += 1
+        self.hot = True
+        self._batch.append(  # type: ignore[union-attr]
+            (OP_TICK_PACKED, t, head, len(frame), commands))  # type: ignore[arg-type]
+        # The clock is read every _CHECK_TICKS ticks (a send is due every SEND_INTERVAL_S;
+        # between ticks slower than that the send thread hands over).
+        self._countdown -= 1
+        if self._countdown <= 0 or self._pending_signal is not None:
+            self._countdown = _CHECK_TICKS
+            self._last_tick = now = _monotonic()
+            if (now - self._last_send >= SEND_INTERVAL_S
+                    or len(self._batch) >= 4096  # type: ignore[arg-type]
+                    or self._pending_signal is not None):
+                self.drain()
 
     def _tick_frame_slowly(self, t: float, frame: tuple[Any, ...] | memoryview | None,
                            commands: Sequence[tuple[int, float, float, float]] | bytes
@@ -701,10 +714,13 @@ class Recorder:
         ``/<robot>/decisions`` (see :class:`hal.decisions.DecisionSink`)."""
         if "robot" in fields or "t" in fields:
             raise ValueError("decision fields may not be called 'robot' or 't'")
-        ns = ls.to_ns(t)
-        self.write_json(ls.decision_topic(robot_name), "pshal.Decision",
-                        {"robot": robot_name, "t": t, **fields}, ns,
-                        channel_metadata={"robot": robot_name})
+        channel = self._decision_channels.get(robot_name)
+        if channel is None:
+            channel = self._decision_channels[robot_name] = (
+                ls.decision_topic(robot_name), {"robot": robot_name})
+        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)   # ls.to_ns, sooner
+        self.write(channel[0], "pshal.Decision", ls.dumps({"robot": robot_name, "t": t, **fields}),
+                   ns, ns, channel[1])
 
     def log_text(self, message: str, t: float | None = None, level: int = 2,
                  name: str = "pshal") -> None:
@@ -1223,6 +1239,8 @@ class RecordingBackend:
         """Every sample comes from the frames: a step is one recorder call."""
         self._scene_written = False
         self._clock = _TickClock(inner.clock)
+        self.clock: Clock = self._clock
+        """What the controllers' time comes from: the backend's, held at each tick."""
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "inner":
@@ -1232,10 +1250,6 @@ class RecordingBackend:
     @property
     def robots(self) -> Sequence[RecordedRobot]:
         return self._robots
-
-    @property
-    def clock(self) -> Clock:
-        return self._clock
 
     def poll(self) -> None:
         """After a tick: log every new sample (``complete``) or those whose view is due;
@@ -1275,6 +1289,8 @@ class RecordingBackend:
         try:
             if not self.recorder.closed:
                 self.flush_commands()    # those given after the last tick
+            if getattr(self, "_records_itself", False):
+                self.inner.record_ticks(None)  # type: ignore[attr-defined]
             self.inner.close()
         finally:
             self.recorder.close()
@@ -1296,14 +1312,27 @@ class RecordingBackend:
 
 
 class RecordingSteppedBackend(RecordingBackend):
-    """A recorded :class:`~hal.backend.SteppedBackend`: each step is a tick."""
+    """A recorded :class:`~hal.backend.SteppedBackend`: each step is a tick.
+
+    A backend that records its own steps (the simulator's ``record_ticks``: after each step
+    it hands the recorder the step's time, frame and commands) is stepped directly: this
+    backend's ``step`` and ``clock`` are then the backend's own, so that a recorded step
+    costs no call more than that hand-over."""
 
     inner: SteppedBackend
 
-    @property
-    def clock(self) -> Clock:
-        """The backend's own clock (it only moves in ``step``)."""
-        return self.inner.clock
+    def __init__(self, inner: SteppedBackend, recorder: Recorder,
+                 scene: ls.SceneDescription | None = None, *, complete: bool = False,
+                 frames: bool = True) -> None:
+        super().__init__(inner, recorder, scene, complete=complete, frames=frames)
+        self.clock = inner.clock         # the backend's own (it only moves in ``step``)
+        record_ticks = getattr(inner, "record_ticks", None)
+        self._records_itself = (self._frames_only and self._take_commands is not None
+                                and callable(record_ticks))
+        if self._records_itself:
+            assert record_ticks is not None
+            record_ticks(recorder.tick_packed)
+            self.step = inner.step  # type: ignore[method-assign]
 
     @property
     def dt_s(self) -> float:
@@ -1366,9 +1395,11 @@ def record_backend(
     try:
         if scene is None:
             scene = ls.SceneDescription.from_backend(backend)
-        stepped = isinstance(backend, SteppedBackend)
-        cls = RecordingSteppedBackend if stepped else RecordingBackend
-        return cls(backend, recorder, scene, complete=complete, frames=frames), recorder
+        if isinstance(backend, SteppedBackend):
+            return RecordingSteppedBackend(backend, recorder, scene, complete=complete,
+                                           frames=frames), recorder
+        return RecordingBackend(backend, recorder, scene, complete=complete,
+                                frames=frames), recorder
     except BaseException:
         recorder.close()
         raise

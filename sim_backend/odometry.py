@@ -45,30 +45,26 @@ class Odometry:
                  rngs: Sequence[np.random.Generator]) -> None:
         self.config = config
         poses = np.asarray(start, dtype=np.float64).reshape(-1, 3).tolist()
-        self._poses: list[tuple[float, float, float]] = [
+        self.pose_tuples: list[tuple[float, float, float]] = [
             (x, y, _wrap(t)) for x, y, t in poses]
-        if len(rngs) != len(self._poses):
-            raise ValueError(f"{len(rngs)} generators for {len(self._poses)} robots")
+        """Every robot's odometric pose as plain floats: the live list, replaced every tick
+        (read it, never change it; the recording frames pack it as it is)."""
+        if len(rngs) != len(self.pose_tuples):
+            raise ValueError(f"{len(rngs)} generators for {len(self.pose_tuples)} robots")
         self._rngs = list(rngs)
         self._noisy = (config.trans_noise > 0 or config.rot_noise > 0
                        or config.drift_noise > 0)
         self._block: list[list[list[float]]] = []
-        self._block_ticks = max(4, min(256, _BLOCK_VALUES // max(len(self._poses), 1)))
+        self._block_ticks = max(4, min(256, _BLOCK_VALUES // max(len(self.pose_tuples), 1)))
         self._k = 0
 
     @property
     def pose(self) -> F64:
         """(N, 3) odometric poses, a copy."""
-        return np.array(self._poses, dtype=np.float64).reshape(-1, 3)
+        return np.array(self.pose_tuples, dtype=np.float64).reshape(-1, 3)
 
     def pose_of(self, index: int) -> tuple[float, float, float]:
-        return self._poses[index]
-
-    @property
-    def pose_tuples(self) -> list[tuple[float, float, float]]:
-        """Every robot's odometric pose as plain floats: the live list, not a copy (read it,
-        never change it; the recording frames pack it as it is)."""
-        return self._poses
+        return self.pose_tuples[index]
 
     def _normals(self) -> list[list[float]]:
         """Two standard normals per robot for this tick, from each robot's own stream."""
@@ -91,7 +87,7 @@ class Odometry:
         pi, tau = math.pi, 2.0 * math.pi  # _wrap, inline
         out = []
         if self._noisy:
-            for (ox, oy, ot), (f, lt, r), (zt, zr) in zip(self._poses, motion, self._normals(),
+            for (ox, oy, ot), (f, lt, r), (zt, zr) in zip(self.pose_tuples, motion, self._normals(),
                                                           strict=True):
                 if not (f or lt or r) and ox and oy and ot:
                     # Standing still: every term below is ±0, which leaves non-zero ox, oy and
@@ -110,7 +106,7 @@ class Odometry:
                 c, s = cos(mid), sin(mid)
                 out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
         else:
-            for (ox, oy, ot), (f, lt, r) in zip(self._poses, motion, strict=True):
+            for (ox, oy, ot), (f, lt, r) in zip(self.pose_tuples, motion, strict=True):
                 if not (f or lt or r) and ox and oy and ot:
                     out.append((ox, oy, (ot + pi) % tau - pi))  # standing still, as above
                     continue
@@ -120,11 +116,11 @@ class Odometry:
                 mid = ot + 0.5 * r
                 c, s = cos(mid), sin(mid)
                 out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
-        self._poses = out
+        self.pose_tuples = out
 
     def set(self, index: int, x: float, y: float, yaw: float) -> None:
         """Set robot ``index``'s odometric pose (m, m, rad)."""
-        self._poses[index] = (x, y, _wrap(yaw))
+        self.pose_tuples[index] = (x, y, _wrap(yaw))
 
 
 def _wrap(a: float) -> float:

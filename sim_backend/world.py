@@ -62,6 +62,7 @@ import operator
 import struct
 import time
 from array import array
+from collections.abc import Callable
 from itertools import chain
 from pathlib import Path
 from typing import Any
@@ -152,6 +153,7 @@ class SimBackend:
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
         self.command_journal: array[float] | None = None
+        self._on_tick: Callable[[float, memoryview | None, bytes], None] | None = None
         """Every velocity command as given, in order, once a recorder asked
         (:meth:`journal_commands`): flat float64 quadruples robot index, vx, va, vy (one
         C call per command, no Python objects kept); None before."""
@@ -248,6 +250,9 @@ class SimBackend:
         self._clock.tick()
         timing["physics"] += perf() - t1
         self._sense_and_publish()
+        on_tick = self._on_tick
+        if on_tick is not None:
+            on_tick(self._clock.now(), self.recording_frame(), self.take_command_bytes())
 
     def truth_poses(self) -> F64:
         """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
@@ -293,6 +298,15 @@ class SimBackend:
         recorder logs instead of wrapping each robot's ``set_cmd_vel``)."""
         if self.command_journal is None:
             self.command_journal = array("d")
+
+    def record_ticks(self, on_tick: Callable[[float, memoryview | None, bytes], None] | None
+                     ) -> None:
+        """After every step from now on, call ``on_tick(t, frame, commands)`` with the step's
+        time, its :meth:`recording_frame` and the velocity commands given before it
+        (:meth:`take_command_bytes`): what a recorder does after each step, here without
+        a wrapper around the step (a recorded step costs as few calls as it can; None: no
+        more). Call :meth:`recording_layout` and :meth:`journal_commands` first."""
+        self._on_tick = on_tick
 
     def take_command_bytes(self) -> bytes:
         """The velocity commands given since the last call, as the journal holds them:

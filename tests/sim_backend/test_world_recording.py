@@ -268,3 +268,39 @@ def test_a_recorded_simulator_logs_every_velocity_command_in_order_at_its_tick(
     assert [t for _, t in logged] == [0, 0] + [t for t in ticks[:5] for _ in range(2)] + [
         ticks[5]]
     assert order[-1] == "set_odometry" and order.count("cmd_vel") == len(given)
+
+
+def test_record_ticks_hands_over_each_steps_time_frame_and_commands_until_stopped() -> None:
+    sim = SimBackend.from_file(None, seed=3)
+    sim.configure()
+    sim.activate()
+    sim.recording_layout()
+    sim.journal_commands()
+    seen: list[tuple[float, bytes, list[tuple[int, float, float, float]]]] = []
+    sim.record_ticks(lambda t, frame, commands: seen.append(
+        (t, bytes(frame), logschema.journal_commands(commands))))
+    pos = sim.robots[2].position2d()
+    for tick in range(3):
+        pos.set_cmd_vel(0.1 * tick, 0.2)
+        sim.step()
+        assert seen[-1][0] == sim.clock.now()
+        assert seen[-1][1] == bytes(sim.recording_frame())   # the frame of that very step
+        assert seen[-1][2] == [(2, 0.1 * tick, 0.2, 0.0)]    # given before it
+    sim.record_ticks(None)
+    sim.step()
+    assert len(seen) == 3
+
+
+def test_a_recorded_simulator_is_stepped_directly_and_unhooked_at_close(
+        tmp_path: Path) -> None:
+    sim = SimBackend.from_file(None, seed=3)
+    backend, recorder = record_backend(sim, tmp_path / "d.mcap", {"seed": 3})
+    assert backend.step == sim.step and backend.clock is sim.clock   # no wrapper around them
+    assert sim._on_tick == recorder.tick_packed
+    backend.configure()
+    backend.activate()
+    for _ in range(3):
+        backend.step()
+    assert recorder.ticks == 3
+    backend.close()
+    assert sim._on_tick is None
