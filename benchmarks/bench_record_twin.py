@@ -18,7 +18,9 @@ varies by ±20 % on the shared 2-core machine, where the twins' blocks agree to 
 Reported, over the blocks after the first tenth (warm-up): each twin's wall µs per tick, the
 recording's added wall time (total, and the median over the blocks of each block pair's
 ratio), and the writer process's CPU per recorded tick. ``--control`` runs two plain twins
-instead: the method's own error (it was −0.5 % and −0.5 % in two runs).
+instead: the method's own error (it was −0.5 % and −0.5 % in two runs). ``--idle-writer``
+leaves the writer process idle (it takes every frame out of the ring and writes none): the
+difference from a normal run is what the writer's work beside the simulation costs it.
 """
 
 from __future__ import annotations
@@ -37,10 +39,11 @@ from tempfile import TemporaryDirectory
 from typing import Any
 
 
-def twin(controller: str, record: str | None) -> None:
+def twin(controller: str, record: str | None, idle_writer: bool = False) -> None:
     """One twin: set up, then run the blocks it is asked for on stdin (a tick count per
     line, 0 to stop), answering each with its wall and CPU seconds; then close and print
-    the writer's CPU seconds and the log's size as one JSON line."""
+    the writer's CPU seconds and the log's size as one JSON line. ``idle_writer``: the
+    writer process takes every frame out of the ring and writes none of them."""
     import structlog
 
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
@@ -54,7 +57,15 @@ def twin(controller: str, record: str | None) -> None:
     backend: Any = session.load_sim(None, 0)
     options = session.sim_context(backend)
     recorder = restore = None
-    if record:
+    if record and idle_writer:
+        import hal.logwriter
+        from hal.recorder import install_signal_handlers, record_backend
+
+        hal.logwriter.FrameSink.write = lambda self, packed, seen: None  # type: ignore
+        # forked, so that the writer process has the change too
+        backend, recorder = record_backend(backend, record, {"seed": 0}, start_method="fork")
+        restore = install_signal_handlers(recorder)
+    elif record:
         backend, recorder, restore = session.start_recording(
             backend, record, {"command": "bench_record_twin", "seed": 0,
                               "controller": controller})
@@ -86,11 +97,14 @@ def main() -> None:
     parser.add_argument("--block", type=int, default=20, help="ticks per block (default 20)")
     parser.add_argument("--control", action="store_true",
                         help="two plain twins: the method's own error")
+    parser.add_argument("--idle-writer", action="store_true",
+                        help="the writer process takes the frames but writes none: what its "
+                             "work costs the simulation beside it")
     parser.add_argument("--twin", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--record", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.twin is not None:
-        twin(args.controller, args.record)
+        twin(args.controller, args.record, args.idle_writer)
         return
     with TemporaryDirectory() as tmp:
         log = str(Path(tmp) / "run.mcap")
@@ -99,7 +113,7 @@ def main() -> None:
         for name in names:
             command = [sys.executable, __file__, "--twin", name, "--controller", args.controller]
             if name == "recorded":
-                command += ["--record", log]
+                command += ["--record", log] + (["--idle-writer"] if args.idle_writer else [])
             procs[name] = subprocess.Popen(command, stdin=subprocess.PIPE,
                                            stdout=subprocess.PIPE, text=True)
         wall: dict[str, list[float]] = {name: [] for name in names}
