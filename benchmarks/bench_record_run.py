@@ -42,33 +42,46 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from tempfile import TemporaryDirectory
 from typing import Any
 
 
-def child(controller: str, duration: float, record: str | None) -> None:
-    """One run (see the module docstring); prints its figures as one JSON line."""
+def set_up(controller: str, record: str | None, command: str,
+           start_recording: Callable[..., tuple[Any, Any, Any]] | None = None
+           ) -> tuple[Any, list[Any], Any, Any]:
+    """What ``pshal run [--record FILE]`` sets up on the built-in world (seed 0): returns the
+    backend, the controllers, the recorder and the function that puts the signal handlers
+    back (both None unrecorded). ``start_recording``: instead of
+    :func:`tools.session.start_recording`, with its arguments."""
     import logging
-    import resource
 
     import structlog
 
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
-    from hal.backend import running
-    from hal.runner import LockstepRunner
     from tools import session
 
     backend: Any = session.load_sim(None, 0)
     options = session.sim_context(backend)
     recorder = restore = None
     if record:
-        backend, recorder, restore = session.start_recording(
-            backend, record, {"command": "bench_record_run", "seed": 0,
-                              "controller": controller})
+        backend, recorder, restore = (start_recording or session.start_recording)(
+            backend, record, {"command": command, "seed": 0, "controller": controller})
     controllers = session.build_controllers(backend.robots, controller, 0, options)
     if recorder is not None:
         session.record_decisions(controllers, recorder)
+    return backend, controllers, recorder, restore
+
+
+def child(controller: str, duration: float, record: str | None) -> None:
+    """One run (see the module docstring); prints its figures as one JSON line."""
+    import resource
+
+    from hal.backend import running
+    from hal.runner import LockstepRunner
+
+    backend, controllers, recorder, restore = set_up(controller, record, "bench_record_run")
     with running(backend):
         start, start_cpu = time.perf_counter(), time.thread_time()
         LockstepRunner(backend, controllers).run(duration_s=duration)

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import random
 import statistics
@@ -38,40 +37,33 @@ from pathlib import Path
 from tempfile import TemporaryDirectory
 from typing import Any
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_record_run  # a sibling script
+
 
 def twin(controller: str, record: str | None, idle_writer: bool = False) -> None:
     """One twin: set up, then run the blocks it is asked for on stdin (a tick count per
     line, 0 to stop), answering each with its wall and CPU seconds; then close and print
     the writer's CPU seconds and the log's size as one JSON line. ``idle_writer``: the
     writer process takes every frame out of the ring and writes none of them."""
-    import structlog
-
-    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
     from hal.backend import running
     from hal.runner import LockstepRunner
-    from tools import session
 
     cpus = sorted(os.sched_getaffinity(0))
     if not record and len(cpus) > 1:   # where a recording keeps its simulation: off the
         os.sched_setaffinity(0, set(cpus[:-1]))   # writer's CPU (not beside the other's)
-    backend: Any = session.load_sim(None, 0)
-    options = session.sim_context(backend)
-    recorder = restore = None
-    if record and idle_writer:
+
+    def start_idle(backend: Any, path: str, metadata: dict[str, Any]) -> tuple[Any, Any, Any]:
         import hal.logwriter
         from hal.recorder import install_signal_handlers, record_backend
 
         hal.logwriter.FrameSink.write = lambda self, packed, seen: None  # type: ignore
         # forked, so that the writer process has the change too
-        backend, recorder = record_backend(backend, record, {"seed": 0}, start_method="fork")
-        restore = install_signal_handlers(recorder)
-    elif record:
-        backend, recorder, restore = session.start_recording(
-            backend, record, {"command": "bench_record_twin", "seed": 0,
-                              "controller": controller})
-    controllers = session.build_controllers(backend.robots, controller, 0, options)
-    if recorder is not None:
-        session.record_decisions(controllers, recorder)
+        backend, recorder = record_backend(backend, path, metadata, start_method="fork")
+        return backend, recorder, install_signal_handlers(recorder)
+
+    backend, controllers, recorder, restore = bench_record_run.set_up(
+        controller, record, "bench_record_twin", start_idle if idle_writer else None)
     runner = LockstepRunner(backend, controllers)
     out = sys.stdout
     with running(backend):
