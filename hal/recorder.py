@@ -1198,6 +1198,9 @@ class RecordingBackend:
     On a wall-time backend the runner's once-per-tick ``check()`` marks the tick, and
     ``clock.now()`` then returns that tick's time until the next one."""
 
+    _records_itself = False
+    """The backend hands the recorder each step itself (see :class:`RecordingSteppedBackend`)."""
+
     def __init__(self, inner: Backend, recorder: Recorder,
                  scene: ls.SceneDescription | None = None, *, complete: bool = False,
                  frames: bool = True) -> None:
@@ -1289,7 +1292,7 @@ class RecordingBackend:
         try:
             if not self.recorder.closed:
                 self.flush_commands()    # those given after the last tick
-            if getattr(self, "_records_itself", False):
+            if self._records_itself:
                 self.inner.record_ticks(None)  # type: ignore[attr-defined]
             self.inner.close()
         finally:
