@@ -1237,9 +1237,9 @@ class RecordingBackend:
         if self.framed:
             recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
                                   keys)
-        self._inner_clock = inner.clock
         self._frames_only = self.framed and not self._unframed
-        """Every sample comes from the frames: a step is one recorder call."""
+        """Every sample comes from the frames (a backend that records its own steps can then
+        hand the recorder everything a step does, see :class:`RecordingSteppedBackend`)."""
         self._scene_written = False
         self._clock = _TickClock(inner.clock)
         self.clock: Clock = self._clock
@@ -1346,11 +1346,6 @@ class RecordingSteppedBackend(RecordingBackend):
         take = self._take_commands
         commands = b"" if take is None else take()   # given before this step
         inner.step()
-        if self._frames_only:                        # the simulator's path: one operation
-            self.recorder.tick_frame(self._inner_clock.now(),
-                                     inner.recording_frame(),  # type: ignore[attr-defined]
-                                     commands)
-            return
         self.recorder.commands(commands)
         self.recorder.tick(inner.clock.now())
         self.poll()
