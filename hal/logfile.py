@@ -174,6 +174,10 @@ def open_log(path: str | Path) -> PshalLog:
         raise LogError(f"log {str(p)!r} is truncated or was never finished ({exc}); salvage "
                        f"it with 'pshal log recover {p} OUT.mcap'") from None
     schemas = {s.name for s in summary.schemas.values()}
+    if ls.RUN_METADATA in metadata and not summary.channels:
+        stream.close()
+        raise LogError(f"{str(p)!r} is a pshal log with nothing recorded in it (no channels: "
+                       "the recording stopped before its first hand-over to the writer)")
     if ls.RUN_METADATA not in metadata or not any(s.startswith("pshal.") for s in schemas):
         stream.close()
         topics = ", ".join(sorted(c.topic for c in summary.channels.values())[:6]) or "none"

@@ -9,6 +9,8 @@ import marshal
 import math
 import os
 import struct
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -16,11 +18,12 @@ from typing import Any
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from test_recorder_crash import _finished, _kill, _start_recording
+from test_recorder_crash import ROOT, _finished, _kill, _start_recording
 
 from hal import logschema as ls
 from hal.errors import LogError
 from hal.geometry import Pose2d
+from hal.logfile import open_log, scan
 from hal.logwriter import OP_TICK, RING_PREFIX, FrameRing, FrameSink, WriterProcess
 from hal.recorder import Recorder, Views, record_backend
 
@@ -86,6 +89,50 @@ def test_a_killed_recording_leaves_no_shared_memory_behind(tmp_path: Path, both:
     if not both:
         assert _finished(log)
     assert _segments(proc.pid) == []
+
+
+STARTING = """
+import sys, time
+from hal.recorder import Recorder
+if __name__ == "__main__":
+    rec = Recorder(sys.argv[1], {"seed": 0})
+    for k in range(50):                   # ticks while the writer is still starting
+        rec.tick(0.1 * (k + 1))
+    print("made", flush=True)
+    time.sleep(60)
+"""
+
+
+@pytest.mark.skipif(not SHM.is_dir(), reason="no /dev/shm")
+def test_a_recording_killed_while_its_writer_starts_leaves_nothing_broken(
+        tmp_path: Path) -> None:
+    script = tmp_path / "starting.py"
+    script.write_text(STARTING)
+    log = tmp_path / "starting.mcap"
+    proc = subprocess.Popen([sys.executable, str(script), str(log)], cwd=ROOT,
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().split() == ["made"]
+    _kill(proc)
+    deadline = time.monotonic() + 10.0
+    while _segments(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _segments(proc.pid) == []
+    # The writer, if it had started, finishes the file (with what it was handed, if
+    # anything); else the file stays empty.
+    time.sleep(2.0)
+    if not log.stat().st_size:
+        with pytest.raises(LogError, match="empty file"):
+            scan(log)
+        return
+    with open(log, "rb") as f:                 # finished: a summary, the run's metadata
+        reader = make_reader(f)
+        assert reader.get_summary() is not None
+        assert ls.RUN_METADATA in {m.name for m in reader.iter_metadata()}
+        ticks = [m.log_time for _, c, m in reader.iter_messages() if c.topic == ls.TICK_TOPIC]
+    assert ticks == [ls.to_ns(0.1 * (k + 1)) for k in range(len(ticks))]   # none invented
+    if not ticks:
+        with pytest.raises(LogError, match="nothing recorded"):
+            open_log(log)
 
 
 # -- the frame sink -----------------------------------------------------------------------
