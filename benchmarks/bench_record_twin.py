@@ -18,7 +18,7 @@ varies by ±20 % on the shared 2-core machine, where the twins' blocks agree to 
 Reported, over the blocks after the first tenth (warm-up): each twin's wall µs per tick, the
 recording's added wall time (total, and the median over the blocks of each block pair's
 ratio), and the writer process's CPU per recorded tick. ``--control`` runs two plain twins
-instead: the method's own error (between −1.1 % and +0.9 % in six runs). ``--idle-writer``
+instead: the method's own error (between −1.1 % and +0.9 % in five runs). ``--idle-writer``
 leaves the writer process idle (it takes every frame out of the ring and writes none): the
 difference from a normal run is what the writer's work beside the simulation costs it.
 """
