@@ -153,10 +153,11 @@ class SimBackend:
         self._stall: list[bool] = [False] * n
         self._applied: tuple[list[float], list[float]] = ([0.0] * n, [0.0] * n)
         self.command_journal: array[float] | None = None
-        self._on_tick: Callable[[float, memoryview | None, bytes], None] | None = None
         """Every velocity command as given, in order, once a recorder asked
         (:meth:`journal_commands`): flat float64 quadruples robot index, vx, va, vy (one
         C call per command, no Python objects kept); None before."""
+        self._on_tick: Callable[[float, memoryview | None, bytes], None] | None = None
+        """Called after every step (see :meth:`record_ticks`); None: nobody asked."""
         # The array the sensing copies into a record's motion block (its values do not
         # matter: recording_frame packs the head and the motion block over it in one call).
         self._motion = np.zeros(7 * n)
