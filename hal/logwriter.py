@@ -616,9 +616,13 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             tick_channel = rec._channels[ls.TICK_TOPIC]
         return ns
 
+    def cmd_vel_payload(vx: float, va: float, vy: float) -> bytes:
+        """What ``ls.encode_command`` gives for a cmd_vel, directly."""
+        return _orjson_dumps({"vx": vx, "va": va, "vy": vy}, option=_OPTS)
+
     def cmd_vel(channel: int, ns: int, vx: float, va: float, vy: float) -> None:
-        """A cmd_vel on its known channel: what ``ls.encode_command`` gives, directly."""
-        add(channel, ns, _orjson_dumps({"vx": vx, "va": va, "vy": vy}, option=_OPTS), ns)
+        """A cmd_vel on its known channel."""
+        add(channel, ns, cmd_vel_payload(vx, va, vy), ns)
         rec.messages += 1
 
     cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
@@ -652,8 +656,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                 pending = []
                 keyed_cmd_vel(key, ns, vx, va, vy)
             else:
-                pending.append((channel, _orjson_dumps({"vx": vx, "va": va, "vy": vy},
-                                                       option=_OPTS)))
+                pending.append((channel, cmd_vel_payload(vx, va, vy)))
         add_pending(ns, pending)
 
     def add_pending(ns: int, pending: list[tuple[int, bytes]]) -> None:
