@@ -718,7 +718,7 @@ class Recorder:
         if channel is None:
             channel = self._decision_channels[robot_name] = (
                 ls.decision_topic(robot_name), {"robot": robot_name})
-        ns = round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)   # ls.to_ns, sooner
+        ns = ls.to_ns(t)
         self.write(channel[0], "pshal.Decision", ls.dumps({"robot": robot_name, "t": t, **fields}),
                    ns, ns, channel[1])
 
