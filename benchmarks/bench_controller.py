@@ -36,10 +36,10 @@ from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
 
-from hal.backend import running
-from hal.controller import robot_rngs
-from hal.robot import Robot
-from tools import session
+from pshal.hal.backend import running
+from pshal.hal.controller import robot_rngs
+from pshal.hal.robot import Robot
+from pshal.tools import session
 
 CONDITIONS = ("none", "ebe", "imitation")
 
@@ -124,7 +124,7 @@ class _TapCommands(_Tap):
 
 def record(condition: str, seed: int, ticks: int) -> Recording:
     """Run the default world with this tree's transport controllers for ``ticks``."""
-    from controllers.transport import make_transport
+    from pshal.controllers.transport import make_transport
 
     backend: Any = session.load_sim(None, seed)
     options = {**session.sim_context(backend), "condition": condition}
@@ -266,14 +266,14 @@ def load_transport(root: str | None) -> ModuleType:
     """``controllers.transport`` of this tree (None) or of the checkout at ``root``, loaded
     beside this tree's (the other tree's ``controllers`` modules are kept apart)."""
     if root is None:
-        return importlib.import_module("controllers.transport")
+        return importlib.import_module("pshal.controllers.transport")
     mine = {k: v for k, v in sys.modules.items()
             if k == "controllers" or k.startswith("controllers.")}
     for k in mine:
         del sys.modules[k]
     sys.path.insert(0, root)
     try:
-        module = importlib.import_module("controllers.transport")
+        module = importlib.import_module("pshal.controllers.transport")
         if not (module.__file__ or "").startswith(root):
             raise SystemExit(f"--old {root}: imported {module.__file__} instead")
     finally:

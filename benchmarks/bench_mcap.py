@@ -52,16 +52,16 @@ import orjson
 import structlog
 from mcap.reader import make_reader
 
-from controllers.transport import make_transport
-from controllers.wander import make_wander
-from drivers.replay import ReplayBackend
-from hal import logschema as ls
-from hal.config import parse_yaml
-from hal.controller import robot_rngs
-from hal.interfaces import LaserData
-from hal.recorder import record_backend
-from sim_backend.world import SimBackend
-from sim_backend.worldfile import default_world_path
+from pshal.controllers.transport import make_transport
+from pshal.controllers.wander import make_wander
+from pshal.drivers.replay import ReplayBackend
+from pshal.hal import logschema as ls
+from pshal.hal.config import parse_yaml
+from pshal.hal.controller import robot_rngs
+from pshal.hal.interfaces import LaserData
+from pshal.hal.recorder import record_backend
+from pshal.sim_backend.world import SimBackend
+from pshal.sim_backend.worldfile import default_world_path
 
 BEAMS = 361
 

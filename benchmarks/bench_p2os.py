@@ -27,11 +27,11 @@ import math
 import threading
 import time
 
-from drivers.p2os.driver import P2osDriver
-from drivers.p2os.fake import FakeP2osRobot
-from hal.clock import WallClock
-from hal.config import ConfigNode
-from tools import logsetup
+from pshal.drivers.p2os.driver import P2osDriver
+from pshal.drivers.p2os.fake import FakeP2osRobot
+from pshal.hal.clock import WallClock
+from pshal.hal.config import ConfigNode
+from pshal.tools import logsetup
 
 
 def thread_cpu_s(thread: threading.Thread) -> float:

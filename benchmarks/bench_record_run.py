@@ -60,7 +60,7 @@ def set_up(controller: str, record: str | None, command: str,
     import structlog
 
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
-    from tools import session
+    from pshal.tools import session
 
     backend: Any = session.load_sim(None, 0)
     options = session.sim_context(backend)
@@ -78,8 +78,8 @@ def child(controller: str, duration: float, record: str | None) -> None:
     """One run (see the module docstring); prints its figures as one JSON line."""
     import resource
 
-    from hal.backend import running
-    from hal.runner import LockstepRunner
+    from pshal.hal.backend import running
+    from pshal.hal.runner import LockstepRunner
 
     backend, controllers, recorder, restore = set_up(controller, record, "bench_record_run")
     with running(backend):

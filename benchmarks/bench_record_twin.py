@@ -46,18 +46,18 @@ def twin(controller: str, record: str | None, idle_writer: bool = False) -> None
     line, 0 to stop), answering each with its wall and CPU seconds; then close and print
     the writer's CPU seconds and the log's size as one JSON line. ``idle_writer``: the
     writer process takes every frame out of the ring and writes none of them."""
-    from hal.backend import running
-    from hal.runner import LockstepRunner
+    from pshal.hal.backend import running
+    from pshal.hal.runner import LockstepRunner
 
     cpus = sorted(os.sched_getaffinity(0))
     if not record and len(cpus) > 1:   # where a recording keeps its simulation: off the
         os.sched_setaffinity(0, set(cpus[:-1]))   # writer's CPU (not beside the other's)
 
     def start_idle(backend: Any, path: str, metadata: dict[str, Any]) -> tuple[Any, Any, Any]:
-        import hal.logwriter
-        from hal.recorder import install_signal_handlers, record_backend
+        from pshal.hal import logwriter
+        from pshal.hal.recorder import install_signal_handlers, record_backend
 
-        hal.logwriter.FrameSink.write = lambda self, packed, seen: None  # type: ignore
+        logwriter.FrameSink.write = lambda self, packed, seen: None  # type: ignore
         # forked, so that the writer process has the change too
         backend, recorder = record_backend(backend, path, metadata, start_method="fork")
         return backend, recorder, install_signal_handlers(recorder)

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from sim_backend.sensors import (
+from pshal.sim_backend.sensors import (
     BlobfinderSpec,
     FiducialSpec,
     LaserSpec,

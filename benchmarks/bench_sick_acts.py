@@ -22,13 +22,13 @@ import multiprocessing as mp
 import time
 from typing import Any
 
-from drivers.acts.driver import ActsDriver
-from drivers.acts.fake import FakeActsServer
-from drivers.sicklms200.driver import SickLms200Driver
-from drivers.sicklms200.fake import FakeSickLms200
-from hal.clock import WallClock
-from hal.config import ConfigNode
-from tools import logsetup
+from pshal.drivers.acts.driver import ActsDriver
+from pshal.drivers.acts.fake import FakeActsServer
+from pshal.drivers.sicklms200.driver import SickLms200Driver
+from pshal.drivers.sicklms200.fake import FakeSickLms200
+from pshal.hal.clock import WallClock
+from pshal.hal.config import ConfigNode
+from pshal.tools import logsetup
 
 
 def _serve_sick(rate_hz: float, out: Any, stop: Any) -> None:

@@ -66,7 +66,7 @@ def _import_world_from(directory: Path) -> Any:
     saved = {k: sys.modules.pop(k) for k in _sim_backend_names()}
     sys.path.insert(0, str(directory))
     try:
-        world = importlib.import_module("sim_backend.world")
+        world = importlib.import_module("pshal.sim_backend.world")
     finally:
         sys.path.remove(str(directory))
         for k in _sim_backend_names():
@@ -79,7 +79,7 @@ class _Variant:
     """One world with its transport controllers, stepped one tick at a time, timed in parts."""
 
     def __init__(self, world_class: Any, seed: int, condition: str) -> None:
-        from tools import session
+        from pshal.tools import session
 
         self.backend = backend = world_class.from_file(None, seed=seed)
         options = {**session.sim_context(backend), "condition": condition}
@@ -129,9 +129,9 @@ def worker(old: Path | None, ticks: int, warmup: int, rounds: int, seed: int,
            condition: str) -> dict[str, Any]:
     """Both variants in this process, stepped tick by tick in turn (which one goes first
     alternates every tick); per round, each variant's mean µs per tick of each part."""
-    import sim_backend
-    import tools.session  # noqa: F401  (hal and tools first: both variants share them)
-    from sim_backend.world import SimBackend
+    import pshal.sim_backend as sim_backend
+    import pshal.tools.session  # noqa: F401  (hal and tools first: both variants share them)
+    from pshal.sim_backend.world import SimBackend
 
     classes = {"new": SimBackend}
     paths = {"new": str(Path(sim_backend.__file__).resolve().parent)}
@@ -190,11 +190,11 @@ def digest(ticks: int, seed: int, condition: str) -> dict[str, Any]:
     """Step the experiment's world ``ticks`` times; the SHA-256 of everything it published."""
     import hashlib
 
-    import sim_backend
-    from hal.backend import running
-    from sim_backend.sensors import _compiled
-    from sim_backend.world import SimBackend
-    from tools import session
+    import pshal.sim_backend as sim_backend
+    from pshal.hal.backend import running
+    from pshal.sim_backend.sensors import _compiled
+    from pshal.sim_backend.world import SimBackend
+    from pshal.tools import session
 
     backend = SimBackend.from_file(None, seed=seed)
     options = {**session.sim_context(backend), "condition": condition}

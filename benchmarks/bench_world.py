@@ -20,8 +20,8 @@ import math
 import time
 from typing import Any
 
-from sim_backend.bench import generated_world
-from sim_backend.world import TIMING_SECTIONS, SimBackend
+from pshal.sim_backend.bench import generated_world
+from pshal.sim_backend.world import TIMING_SECTIONS, SimBackend
 
 #: Ticks per timed batch; the fastest batch estimates the speed without interference.
 BATCH = 16

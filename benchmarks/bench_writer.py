@@ -35,9 +35,9 @@ BEAMS = 361
 
 def frames(ticks: int) -> tuple[dict[str, Any], list[bytes], list[str]]:
     """The layout, ``ticks`` packed frames and the robots' names of a seeded run."""
-    from hal.config import parse_yaml
-    from sim_backend.world import SimBackend
-    from sim_backend.worldfile import default_world_path
+    from pshal.hal.config import parse_yaml
+    from pshal.sim_backend.world import SimBackend
+    from pshal.sim_backend.worldfile import default_world_path
 
     text = Path(default_world_path()).read_text().replace("samples: 180", f"samples: {BEAMS}")
     sim = SimBackend.from_config(parse_yaml(text, "default.yaml (361 beams)"), seed=1)
@@ -62,9 +62,9 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
               views_hz: float = 1.0, zstd_level: int = -5) -> tuple[float, float, int]:
     """Write every frame through the frame sink into ``path``: CPU s per tick in all and in
     closing chunks, and the chunks' raw bytes."""
-    from hal import logschema as ls
-    from hal import logwriter as lw
-    from hal import recorder as rc
+    from pshal.hal import logschema as ls
+    from pshal.hal import logwriter as lw
+    from pshal.hal import recorder as rc
 
     rec = rc.Recorder(path, {"seed": 1}, writer="inline", foxglove=views_hz > 0,
                       foxglove_hz=views_hz if views_hz > 0 else None, zstd_level=zstd_level)

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hal.geometry import Pose2d
-from hal.interfaces.fiducial import FiducialData
-from hal.interfaces.laser import LaserData
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.fiducial import FiducialData
+from pshal.hal.interfaces.laser import LaserData
 
 F64 = npt.NDArray[np.float64]
 

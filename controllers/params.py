@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from hal.errors import ConfigError
+from pshal.hal.errors import ConfigError
 
 SOURCE = "transport controller options"
 

@@ -7,6 +7,6 @@ A factory has the signature of :data:`hal.controller.ControllerFactory`:
 from __future__ import annotations
 
 CONTROLLERS: dict[str, str] = {
-    "wander": "controllers.wander:make_wander",
-    "transport": "controllers.transport:make_transport",
+    "wander": "pshal.controllers.wander:make_wander",
+    "transport": "pshal.controllers.transport:make_transport",
 }

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hal.interfaces.blobfinder import Blob, BlobfinderData
-from hal.interfaces.fiducial import FiducialData
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.hal.interfaces.fiducial import FiducialData
 
 TARGET, RANDOM, RED, GREEN, YELLOW = 1, 2, 4, 8, 16
 BIT_NAMES = ("target", "random", "red", "green", "yellow")

@@ -21,8 +21,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from controllers import messages
-from controllers.learner import QLambda
+from pshal.controllers import messages
+from pshal.controllers.learner import QLambda
 
 
 class ExpressedBehaviourEvaluation:

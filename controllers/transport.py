@@ -33,16 +33,16 @@ from typing import Any
 import numpy as np
 import structlog
 
-from controllers import messages, state
-from controllers.learner import ACTIONS, DIRECT, STOP, WALL_FOLLOW, QLambda
-from controllers.navigation import LaserView, Mover, PoseEstimator
-from controllers.params import TransportParams
-from controllers.strategies import ExpressedBehaviourEvaluation, Imitation
-from hal.decisions import DecisionSink
-from hal.errors import ConfigError
-from hal.geometry import Pose2d
-from hal.interfaces.fiducial import FiducialItem
-from hal.robot import Robot
+from pshal.controllers import messages, state
+from pshal.controllers.learner import ACTIONS, DIRECT, STOP, WALL_FOLLOW, QLambda
+from pshal.controllers.navigation import LaserView, Mover, PoseEstimator
+from pshal.controllers.params import TransportParams
+from pshal.controllers.strategies import ExpressedBehaviourEvaluation, Imitation
+from pshal.hal.decisions import DecisionSink
+from pshal.hal.errors import ConfigError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.fiducial import FiducialItem
+from pshal.hal.robot import Robot
 
 log = structlog.get_logger(__name__)
 

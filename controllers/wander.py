@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from hal.robot import Robot
+from pshal.hal.robot import Robot
 
 
 class Wander:

@@ -37,14 +37,14 @@ from typing import Any
 
 import numpy as np
 
-from hal.clock import Clock
-from hal.config import ConfigNode
-from hal.errors import PshalError
-from hal.geometry import Pose2d
-from hal.hardware import driver_options
-from hal.interfaces.fiducial import FiducialData, FiducialItem
-from hal.interfaces.laser import LaserData
-from hal.robot import format_address, parse_address
+from pshal.hal.clock import Clock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import PshalError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.hardware import driver_options
+from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
+from pshal.hal.interfaces.laser import LaserData
+from pshal.hal.robot import format_address, parse_address
 
 OPTIONS: dict[str, Any] = {
     "laser": "laser:0",

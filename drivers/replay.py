@@ -34,12 +34,12 @@ from typing import Any
 import structlog
 from mcap.records import Channel, Message
 
-from hal import logschema as ls
-from hal.errors import CommandError, DeviceError, LogError
-from hal.geometry import Pose2d
-from hal.interfaces import CommsMessage, Position2dGeometry
-from hal.logfile import PshalLog, RobotInfo, open_log
-from hal.robot import Robot, parse_address
+from pshal.hal import logschema as ls
+from pshal.hal.errors import CommandError, DeviceError, LogError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces import CommsMessage, Position2dGeometry
+from pshal.hal.logfile import PshalLog, RobotInfo, open_log
+from pshal.hal.robot import Robot, parse_address
 
 log = structlog.get_logger(__name__)
 

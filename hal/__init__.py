@@ -1,10 +1,10 @@
 """pshal's hardware abstraction: interface data types, device protocols, robots, backends,
 clocks, the runner and config loading. Imports nothing of the other pshal packages."""
 
-from hal.backend import Backend, SteppedBackend, running
-from hal.clock import Clock, SimClock, WallClock
-from hal.controller import Controller, ControllerFactory, robot_rngs
-from hal.errors import (
+from pshal.hal.backend import Backend, SteppedBackend, running
+from pshal.hal.clock import Clock, SimClock, WallClock
+from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
+from pshal.hal.errors import (
     CommandError,
     ConfigError,
     ControllerError,
@@ -15,9 +15,9 @@ from hal.errors import (
     PshalError,
     UnknownInterfaceError,
 )
-from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d, normalize_angle
-from hal.robot import Robot
-from hal.runner import FixedRateRunner, LockstepRunner
+from pshal.hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d, normalize_angle
+from pshal.hal.robot import Robot
+from pshal.hal.runner import FixedRateRunner, LockstepRunner
 
 __version__ = "0.1.0"
 

@@ -17,8 +17,8 @@ from typing import Protocol, runtime_checkable
 
 import structlog
 
-from hal.clock import Clock
-from hal.robot import Robot
+from pshal.hal.clock import Clock
+from pshal.hal.robot import Robot
 
 log = structlog.get_logger(__name__)
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from hal.errors import ConfigError
+from pshal.hal.errors import ConfigError
 
 _MISSING: Any = object()
 

@@ -15,7 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from hal.robot import Robot
+from pshal.hal.robot import Robot
 
 
 @runtime_checkable

@@ -26,11 +26,11 @@ from typing import Any, Protocol, runtime_checkable
 
 import structlog
 
-from hal import registry
-from hal.clock import Clock, WallClock
-from hal.config import ConfigNode, load_yaml
-from hal.errors import PshalError
-from hal.robot import Robot, format_address, parse_address
+from pshal.hal import registry
+from pshal.hal.clock import Clock, WallClock
+from pshal.hal.config import ConfigNode, load_yaml
+from pshal.hal.errors import PshalError
+from pshal.hal.robot import Robot, format_address, parse_address
 
 log = structlog.get_logger(__name__)
 

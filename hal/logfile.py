@@ -37,8 +37,8 @@ from mcap.records import (
 from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
 
-from hal import logschema as ls
-from hal.errors import LogError
+from pshal.hal import logschema as ls
+from pshal.hal.errors import LogError
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")

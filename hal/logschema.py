@@ -48,9 +48,9 @@ from typing import Any
 
 import numpy as np
 
-from hal.errors import LogError
-from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
-from hal.interfaces import (
+from pshal.hal.errors import LogError
+from pshal.hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from pshal.hal.interfaces import (
     Blob,
     BlobfinderData,
     CommsMessage,
@@ -282,7 +282,7 @@ def foxglove_schema(name: str) -> bytes:
     """The JSON schema stored for a Foxglove channel: Foxglove's published schema, shipped in
     ``hal/foxglove_schemas`` (MIT, see the LICENSE there)."""
     short = name.split(".", 1)[1]
-    return (resources.files("hal.foxglove_schemas") / f"{short}.json").read_bytes()
+    return (resources.files("pshal.hal.foxglove_schemas") / f"{short}.json").read_bytes()
 
 
 # -- samples ↔ dicts --------------------------------------------------------------------------

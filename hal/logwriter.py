@@ -73,8 +73,8 @@ from typing import Any
 import numpy as np
 import structlog
 
-from hal import logschema as _ls
-from hal.errors import LogError
+from pshal.hal import logschema as _ls
+from pshal.hal.errors import LogError
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -296,7 +296,7 @@ class WriterProcess:
         self.path = Path(path)
         ctx = multiprocessing.get_context(method or start_method())
         if ctx.get_start_method() == "forkserver":
-            ctx.set_forkserver_preload(["hal.logwriter", "hal.recorder"])
+            ctx.set_forkserver_preload(["pshal.hal.logwriter", "pshal.hal.recorder"])
         self.ring: FrameRing | None = None
         """The shared-memory ring frames go through (None: frames go over the pipe)."""
         if ring_bytes is None:
@@ -565,9 +565,9 @@ def serve(conn: Connection, path: str, metadata: dict[str, Any],
 
 def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[str, Any],
            shm: SharedMemory | None, capacity: int) -> None:
-    from hal import logschema as ls
-    from hal.geometry import Pose2d
-    from hal.recorder import Recorder, Views
+    from pshal.hal import logschema as ls
+    from pshal.hal.geometry import Pose2d
+    from pshal.hal.recorder import Recorder, Views
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     stop = threading.Event()
@@ -800,7 +800,7 @@ class FrameSink:
     def __init__(self, rec: Any, layout: Mapping[str, Any], keys: Sequence[Mapping[str, int]],
                  devices: Mapping[int, tuple[str, str, dict[str, str], Any, str, str]]
                  ) -> None:
-        from hal import logschema as ls
+        from pshal.hal import logschema as ls
         self._rec = rec
         self._ls = ls
         self._count = int(layout["count"])

@@ -64,14 +64,14 @@ from typing import Any
 
 import structlog
 
-from hal import logschema as ls
-from hal.backend import Backend, SteppedBackend
-from hal.clock import Clock
-from hal.errors import LogError, PshalError
-from hal.geometry import Pose2d, Size2d
-from hal.interfaces import CommsMessage, Position2dGeometry
-from hal.logfile import open_log
-from hal.logwriter import (
+from pshal.hal import logschema as ls
+from pshal.hal.backend import Backend, SteppedBackend
+from pshal.hal.clock import Clock
+from pshal.hal.errors import LogError, PshalError
+from pshal.hal.geometry import Pose2d, Size2d
+from pshal.hal.interfaces import CommsMessage, Position2dGeometry
+from pshal.hal.logfile import open_log
+from pshal.hal.logwriter import (
     OP_CMD_VEL,
     OP_CMDS,
     OP_COMMAND,
@@ -89,8 +89,8 @@ from hal.logwriter import (
     FrameRing,
     WriterProcess,
 )
-from hal.mcapwrite import FastWriter
-from hal.robot import Robot, parse_address
+from pshal.hal.mcapwrite import FastWriter
+from pshal.hal.robot import Robot, parse_address
 
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic

@@ -14,16 +14,16 @@ import importlib
 from importlib.metadata import entry_points
 from typing import Any
 
-from hal.errors import PshalError
+from pshal.hal.errors import PshalError
 
 #: Built-in backends and drivers. Values are import paths, never imported here.
 BUILTIN: dict[str, str] = {
-    "sim": "sim_backend.world:SimBackend",
-    "p2os": "drivers.p2os.driver:P2osDriver",
-    "sicklms200": "drivers.sicklms200.driver:SickLms200Driver",
-    "acts": "drivers.acts.driver:ActsDriver",
-    "laserbeacon": "drivers.laserbeacon:LaserBeaconFiducial",
-    "replay": "drivers.replay:ReplayBackend",
+    "sim": "pshal.sim_backend.world:SimBackend",
+    "p2os": "pshal.drivers.p2os.driver:P2osDriver",
+    "sicklms200": "pshal.drivers.sicklms200.driver:SickLms200Driver",
+    "acts": "pshal.drivers.acts.driver:ActsDriver",
+    "laserbeacon": "pshal.drivers.laserbeacon:LaserBeaconFiducial",
+    "replay": "pshal.drivers.replay:ReplayBackend",
 }
 
 ENTRY_POINT_GROUP = "pshal.backends"

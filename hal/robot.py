@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, cast
 
-from hal.errors import ConfigError, UnknownInterfaceError
-from hal.interfaces import (
+from pshal.hal.errors import ConfigError, UnknownInterfaceError
+from pshal.hal.interfaces import (
     Blobfinder,
     Comms,
     Fiducial,

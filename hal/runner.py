@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 
 import structlog
 
-from hal.backend import Backend, SteppedBackend
-from hal.clock import WallClock
-from hal.controller import Controller
-from hal.errors import ControllerError, PshalError
-from hal.robot import Robot
+from pshal.hal.backend import Backend, SteppedBackend
+from pshal.hal.clock import WallClock
+from pshal.hal.controller import Controller
+from pshal.hal.errors import ControllerError, PshalError
+from pshal.hal.robot import Robot
 
 log = structlog.get_logger(__name__)
 

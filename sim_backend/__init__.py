@@ -1,6 +1,6 @@
 """The Stage-like simulator backend: pymunk bodies and contacts, numpy sensors.
 
-    from sim_backend import SimBackend, default_world_path
+    from pshal.sim_backend import SimBackend, default_world_path
     backend = SimBackend.from_file(None, seed=0)      # the paper's arena, five Pioneers
 
 Modules: :mod:`.worldfile` (world files → specs), :mod:`.physics` (pymunk), :mod:`.odometry`,
@@ -14,16 +14,16 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from sim_backend.bench import generated_world
-    from sim_backend.world import SimBackend
-    from sim_backend.worldfile import Beacon, default_world_path, load_world
+    from pshal.sim_backend.bench import generated_world
+    from pshal.sim_backend.world import SimBackend
+    from pshal.sim_backend.worldfile import Beacon, default_world_path, load_world
 
 _LAZY = {
-    "SimBackend": "sim_backend.world",
-    "Beacon": "sim_backend.worldfile",
-    "default_world_path": "sim_backend.worldfile",
-    "load_world": "sim_backend.worldfile",
-    "generated_world": "sim_backend.bench",
+    "SimBackend": "pshal.sim_backend.world",
+    "Beacon": "pshal.sim_backend.worldfile",
+    "default_world_path": "pshal.sim_backend.worldfile",
+    "load_world": "pshal.sim_backend.worldfile",
+    "generated_world": "pshal.sim_backend.bench",
 }
 
 __all__ = ["Beacon", "SimBackend", "default_world_path", "generated_world", "load_world"]

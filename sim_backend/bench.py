@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from hal.config import ConfigNode
+from pshal.hal.config import ConfigNode
 
 #: The paper's arena area per robot (8 × 6 m / 5 robots), m².
 AREA_PER_ROBOT_M2 = 8.0 * 6.0 / 5.0

@@ -18,11 +18,11 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from hal.errors import CommandError
-from hal.geometry import Pose2d
-from hal.interfaces.comms import CommsMessage
-from sim_backend.sensors._records import slot_builder
-from sim_backend.worldfile import CommsConfig
+from pshal.hal.errors import CommandError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.comms import CommsMessage
+from pshal.sim_backend.sensors._records import slot_builder
+from pshal.sim_backend.worldfile import CommsConfig
 
 F64 = npt.NDArray[np.float64]
 

@@ -20,15 +20,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hal.errors import CommandError
-from hal.geometry import Pose2d, Size2d, Velocity2d
-from hal.interfaces.blobfinder import Blob, BlobfinderData
-from hal.interfaces.fiducial import FiducialData, FiducialItem
-from hal.interfaces.groundtruth import GroundTruthData
-from hal.interfaces.laser import LaserData
-from hal.interfaces.position2d import Position2dData, Position2dGeometry
-from sim_backend.sensors._records import slot_builder
-from sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
+from pshal.hal.errors import CommandError
+from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
+from pshal.hal.interfaces.groundtruth import GroundTruthData
+from pshal.hal.interfaces.laser import LaserData
+from pshal.hal.interfaces.position2d import Position2dData, Position2dGeometry
+from pshal.sim_backend.sensors._records import slot_builder
+from pshal.sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
 
 F64 = npt.NDArray[np.float64]
 

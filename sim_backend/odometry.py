@@ -30,7 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from sim_backend.worldfile import OdometryConfig
+from pshal.sim_backend.worldfile import OdometryConfig
 
 F64 = npt.NDArray[np.float64]
 

@@ -45,7 +45,7 @@ import numpy as np
 import numpy.typing as npt
 import pymunk
 
-from sim_backend.worldfile import WorldSpec
+from pshal.sim_backend.worldfile import WorldSpec
 
 F64 = npt.NDArray[np.float64]
 

@@ -45,28 +45,28 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hal.geometry import Pose3d
-from hal.interfaces.blobfinder import Blob
-from hal.interfaces.fiducial import FiducialItem
-from hal.logschema import packed_offsets
-from sim_backend.devices import Frame
-from sim_backend.sensors import _compiled, raycast
-from sim_backend.sensors._records import slot_builder
-from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
-from sim_backend.sensors.fiducial import (
+from pshal.hal.geometry import Pose3d
+from pshal.hal.interfaces.blobfinder import Blob
+from pshal.hal.interfaces.fiducial import FiducialItem
+from pshal.hal.logschema import packed_offsets
+from pshal.sim_backend.devices import Frame
+from pshal.sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.sensors._records import slot_builder
+from pshal.sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
+from pshal.sim_backend.sensors.fiducial import (
     _NO_UNCERTAINTY,
     LOS_TOLERANCE_M,
     FiducialSpec,
     fiducial_scans,
 )
-from sim_backend.sensors.laser import LaserSpec, laser_scans, sensor_poses
-from sim_backend.sensors.scene import (
+from pshal.sim_backend.sensors.laser import LaserSpec, laser_scans, sensor_poses
+from pshal.sim_backend.sensors.scene import (
     StaticGeometry,
     _tags,
     box_segments,
     build_scene,
 )
-from sim_backend.worldfile import WorldSpec
+from pshal.sim_backend.worldfile import WorldSpec
 
 F64 = npt.NDArray[np.float64]
 

@@ -71,14 +71,14 @@ import numpy as np
 import numpy.typing as npt
 import structlog
 
-from hal.clock import SimClock
-from hal.config import ConfigNode, load_yaml
-from hal.errors import DeviceError
-from hal.geometry import normalize_angle
-from hal.logschema import FRAME_VERSION, PACKED_HEAD, journal_commands
-from hal.robot import Robot
-from sim_backend.comms import CommsHub, SimComms
-from sim_backend.devices import (
+from pshal.hal.clock import SimClock
+from pshal.hal.config import ConfigNode, load_yaml
+from pshal.hal.errors import DeviceError
+from pshal.hal.geometry import normalize_angle
+from pshal.hal.logschema import FRAME_VERSION, PACKED_HEAD, journal_commands
+from pshal.hal.robot import Robot
+from pshal.sim_backend.comms import CommsHub, SimComms
+from pshal.sim_backend.devices import (
     Commands,
     Frame,
     SimBlobfinder,
@@ -87,11 +87,11 @@ from sim_backend.devices import (
     SimLaser,
     SimPosition2d,
 )
-from sim_backend.odometry import Odometry
-from sim_backend.physics import Physics
-from sim_backend.sensing import Sensing
-from sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
-from sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
+from pshal.sim_backend.odometry import Odometry
+from pshal.sim_backend.physics import Physics
+from pshal.sim_backend.sensing import Sensing
+from pshal.sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
+from pshal.sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
 
 log = structlog.get_logger(__name__)
 

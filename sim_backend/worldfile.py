@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hal.config import ConfigNode, load_yaml
+from pshal.hal.config import ConfigNode, load_yaml
 
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",

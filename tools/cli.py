@@ -9,19 +9,19 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from hal.errors import PshalError
-from tools import logsetup
+from pshal.hal.errors import PshalError
+from pshal.tools import logsetup
 
 #: Modules that each add one subcommand, in the order ``pshal --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
-    "tools.cmd_run",
-    "tools.cmd_bench",
-    "tools.cmd_fake",
-    "tools.cmd_hil",
-    "tools.cmd_experiment",
-    "tools.cmd_report",
-    "tools.cmd_replay",
-    "tools.cmd_log",
+    "pshal.tools.cmd_run",
+    "pshal.tools.cmd_bench",
+    "pshal.tools.cmd_fake",
+    "pshal.tools.cmd_hil",
+    "pshal.tools.cmd_experiment",
+    "pshal.tools.cmd_report",
+    "pshal.tools.cmd_replay",
+    "pshal.tools.cmd_log",
 )
 
 

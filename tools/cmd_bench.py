@@ -15,10 +15,10 @@ from typing import Any
 
 from rich.table import Table
 
-from hal.backend import running
-from hal.runner import LockstepRunner
-from tools import session
-from tools.output import stdout_console
+from pshal.hal.backend import running
+from pshal.hal.runner import LockstepRunner
+from pshal.tools import session
+from pshal.tools.output import stdout_console
 
 SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
@@ -36,8 +36,8 @@ def register(sub: Any) -> None:
 
 def measure(n_robots: int, seconds: float, seed: int = 0) -> dict[str, Any]:
     """Run one world for about ``seconds`` of wall time; return its figures."""
-    from sim_backend.bench import generated_world
-    from sim_backend.world import SimBackend
+    from pshal.sim_backend.bench import generated_world
+    from pshal.sim_backend.world import SimBackend
 
     if n_robots == 5:
         backend: Any = SimBackend.from_file(None, seed=seed)

@@ -35,10 +35,10 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from hal.errors import ConfigError, PshalError
-from tools import session
-from tools.experiment_run import STALL_TICKS, RunSpec, run_one, run_seed
-from tools.experiment_store import CONDITIONS, atomic_write_json, find_runs, run_dir
+from pshal.hal.errors import ConfigError, PshalError
+from pshal.tools import session
+from pshal.tools.experiment_run import STALL_TICKS, RunSpec, run_one, run_seed
+from pshal.tools.experiment_store import CONDITIONS, atomic_write_json, find_runs, run_dir
 
 QUICK_RUNS, QUICK_TRAVERSALS = 2, 25
 
@@ -88,7 +88,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     options = session.load_options(args.options, args.overrides)
     if args.calibrate:
-        from tools.experiment_calibrate import calibrate
+        from pshal.tools.experiment_calibrate import calibrate
 
         return calibrate(args, options)
     if args.jobs < 1 or args.runs < 1 or args.traversals < 1:
@@ -179,7 +179,7 @@ def _recorded_run(args: argparse.Namespace, conditions: list[str],
 
 def _check_options(options: dict[str, Any]) -> None:
     """Fail before spawning anything if the controller options are wrong."""
-    from controllers.params import TransportParams
+    from pshal.controllers.params import TransportParams
 
     TransportParams.from_options({k: v for k, v in options.items() if k != "condition"})
 
@@ -203,7 +203,7 @@ def _init_worker(log_format: str | None, log_level: str, progress: Any) -> None:
     import os
     import threading
 
-    from tools import logsetup
+    from pshal.tools import logsetup
 
     global _WORKER_QUEUE
     _WORKER_QUEUE = progress
@@ -282,7 +282,7 @@ _ROBOTS_CACHE: dict[str | None, int] = {}
 
 def _robots(spec: RunSpec) -> int:
     if spec.world not in _ROBOTS_CACHE:
-        from sim_backend.worldfile import load_world
+        from pshal.sim_backend.worldfile import load_world
 
         _ROBOTS_CACHE[spec.world] = len(load_world(spec.world).robots)
     return _ROBOTS_CACHE[spec.world]

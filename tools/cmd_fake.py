@@ -6,7 +6,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-FAKE_MODULES = ("tools.fake_p2os", "tools.fake_sick", "tools.fake_acts")
+FAKE_MODULES = ("pshal.tools.fake_p2os", "pshal.tools.fake_sick", "pshal.tools.fake_acts")
 
 
 def register(sub: Any) -> None:

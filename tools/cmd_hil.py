@@ -17,9 +17,9 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from hal.errors import ConfigError
-from tools import session
-from tools.hil import HilResult, HilRig, RunPaths, run_direct
+from pshal.hal.errors import ConfigError
+from pshal.tools import session
+from pshal.tools.hil import HilResult, HilRig, RunPaths, run_direct
 
 
 def register(sub: Any) -> None:

@@ -16,8 +16,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from hal.logfile import log_info, recover
-from hal.recorder import add_views
+from pshal.hal.logfile import log_info, recover
+from pshal.hal.recorder import add_views
 
 
 def register(subparsers: Any) -> None:

@@ -19,13 +19,13 @@ from typing import Any
 
 from rich.console import Console
 
-from drivers.replay import ReplayBackend, compare_commands
-from hal import logschema as ls
-from hal.backend import running
-from hal.controller import Controller, robot_rngs
-from hal.errors import ConfigError, LogError
-from hal.registry import resolve
-from hal.runner import LockstepRunner
+from pshal.drivers.replay import ReplayBackend, compare_commands
+from pshal.hal import logschema as ls
+from pshal.hal.backend import running
+from pshal.hal.controller import Controller, robot_rngs
+from pshal.hal.errors import ConfigError, LogError
+from pshal.hal.registry import resolve
+from pshal.hal.runner import LockstepRunner
 
 
 def register(subparsers: Any) -> None:
@@ -63,7 +63,7 @@ def _options(backend: ReplayBackend) -> Mapping[str, Any]:
 
 
 def _controllers(backend: ReplayBackend, name: str) -> list[Controller]:
-    from controllers.registry import CONTROLLERS
+    from pshal.controllers.registry import CONTROLLERS
 
     if name not in CONTROLLERS:
         raise ConfigError("--controller", "", name, "one of " + ", ".join(sorted(CONTROLLERS)))

@@ -22,9 +22,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from hal.errors import PshalError
-from tools import experiment_stats as st
-from tools.experiment_store import CONDITIONS, find_runs
+from pshal.hal.errors import PshalError
+from pshal.tools import experiment_stats as st
+from pshal.tools.experiment_store import CONDITIONS, find_runs
 
 TITLES = {"none": "Table 1 — no communication",
           "ebe": "Table 2 — expressed behaviour evaluation",

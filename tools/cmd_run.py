@@ -12,10 +12,10 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from hal.backend import running
-from hal.runner import FixedRateRunner, LockstepRunner
-from tools import session
-from tools.output import stderr_console, stdout_console
+from pshal.hal.backend import running
+from pshal.hal.runner import FixedRateRunner, LockstepRunner
+from pshal.tools import session
+from pshal.tools.output import stderr_console, stdout_console
 
 log = structlog.get_logger(__name__)
 
@@ -149,7 +149,7 @@ def _fmt(value: Any) -> str:
 
 def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
                   console: Console) -> int:
-    from hal.hardware import load_robot_file
+    from pshal.hal.hardware import load_robot_file
 
     backend = load_robot_file(args.robot)
     controllers = session.build_controllers(backend.robots, name, args.seed, options)

@@ -17,18 +17,18 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
-from hal.backend import running
-from hal.config import ConfigNode
-from hal.errors import ConfigError
-from hal.runner import LockstepRunner
-from tools import session
+from pshal.hal.backend import running
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import ConfigError
+from pshal.hal.runner import LockstepRunner
+from pshal.tools import session
 
 CALIBRATION_TRAVERSALS = 12
 TARGET_TICKS = 250.0
 
 
 def single_robot_world(world: str | None) -> ConfigNode:
-    from sim_backend.worldfile import default_world_path
+    from pshal.sim_backend.worldfile import default_world_path
 
     path = default_world_path() if world is None else world
     with open(path, encoding="utf-8") as f:
@@ -40,7 +40,7 @@ def single_robot_world(world: str | None) -> ConfigNode:
 def measure(world: str | None, options: dict[str, Any], seed: int = 0,
             traversals: int = CALIBRATION_TRAVERSALS) -> list[int]:
     """Traversal times (ticks) of one robot using direct approach, first traversal excluded."""
-    from sim_backend.world import SimBackend
+    from pshal.sim_backend.world import SimBackend
 
     backend = SimBackend.from_config(single_robot_world(world), seed=seed)
     opts = {**session.sim_context(backend), **options, "policy": "direct"}
@@ -57,7 +57,7 @@ def measure(world: str | None, options: dict[str, Any], seed: int = 0,
 
 
 def calibrate(args: argparse.Namespace, options: dict[str, Any]) -> int:
-    from controllers.params import TransportParams
+    from pshal.controllers.params import TransportParams
 
     base = TransportParams.from_options(options)
     if args.speeds:

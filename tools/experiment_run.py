@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from hal.backend import running
-from hal.errors import PshalError
-from hal.runner import LockstepRunner
-from tools import session
-from tools.experiment_store import (
+from pshal.hal.backend import running
+from pshal.hal.errors import PshalError
+from pshal.hal.runner import LockstepRunner
+from pshal.tools import session
+from pshal.tools.experiment_store import (
     ArrivalLog,
     atomic_write_json,
     save_array,

@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from tools.experiment_store import RunFiles
+from pshal.tools.experiment_store import RunFiles
 
 F64 = npt.NDArray[np.float64]
 

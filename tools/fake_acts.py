@@ -10,7 +10,7 @@ import argparse
 import time
 from typing import Any
 
-from drivers.acts.fake import FakeActsServer
+from pshal.drivers.acts.fake import FakeActsServer
 
 
 def add_parser(fakes: Any) -> None:

@@ -11,9 +11,9 @@ import argparse
 import time
 from typing import Any
 
-from drivers.p2os.driver import BAUD_RATES
-from drivers.p2os.fake import FakeP2osRobot
-from drivers.p2os.params import ROBOT_PARAMS
+from pshal.drivers.p2os.driver import BAUD_RATES
+from pshal.drivers.p2os.fake import FakeP2osRobot
+from pshal.drivers.p2os.params import ROBOT_PARAMS
 
 
 def add_parser(fakes: Any) -> None:

@@ -10,7 +10,7 @@ import argparse
 import time
 from typing import Any
 
-from drivers.sicklms200.fake import FakeSickLms200
+from pshal.drivers.sicklms200.fake import FakeSickLms200
 
 
 def add_parser(fakes: Any) -> None:

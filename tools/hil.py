@@ -57,22 +57,22 @@ import numpy.typing as npt
 import structlog
 import yaml
 
-from drivers.acts.fake import FakeActsServer
-from drivers.p2os.fake import FakeP2osRobot
-from drivers.p2os.kinematics import inverse
-from drivers.sicklms200.fake import FakeSickLms200
-from hal.config import load_yaml
-from hal.controller import Controller, ControllerFactory, robot_rngs
-from hal.errors import ConfigError, PshalError
-from hal.geometry import Pose2d
-from hal.hardware import HardwareBackend, load_robot_file
-from hal.interfaces.blobfinder import BlobfinderData
-from hal.interfaces.laser import LaserData
-from hal.interfaces.position2d import Position2d, Position2dData, Position2dGeometry
-from hal.robot import Robot
-from hal.runner import FixedRateRunner, LockstepRunner
-from sim_backend.world import SimBackend
-from tools import session
+from pshal.drivers.acts.fake import FakeActsServer
+from pshal.drivers.p2os.fake import FakeP2osRobot
+from pshal.drivers.p2os.kinematics import inverse
+from pshal.drivers.sicklms200.fake import FakeSickLms200
+from pshal.hal.config import load_yaml
+from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
+from pshal.hal.errors import ConfigError, PshalError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.hardware import HardwareBackend, load_robot_file
+from pshal.hal.interfaces.blobfinder import BlobfinderData
+from pshal.hal.interfaces.laser import LaserData
+from pshal.hal.interfaces.position2d import Position2d, Position2dData, Position2dGeometry
+from pshal.hal.robot import Robot
+from pshal.hal.runner import FixedRateRunner, LockstepRunner
+from pshal.sim_backend.world import SimBackend
+from pshal.tools import session
 
 log = structlog.get_logger(__name__)
 

@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from controllers.registry import CONTROLLERS
-from hal import registry
-from hal.backend import Backend
-from hal.config import load_yaml
-from hal.controller import Controller, robot_rngs
-from hal.errors import ConfigError, PshalError
-from hal.robot import Robot
+from pshal.controllers.registry import CONTROLLERS
+from pshal.hal import registry
+from pshal.hal.backend import Backend
+from pshal.hal.config import load_yaml
+from pshal.hal.controller import Controller, robot_rngs
+from pshal.hal.errors import ConfigError, PshalError
+from pshal.hal.robot import Robot
 
 
 def default_controller() -> str:
@@ -86,7 +86,7 @@ class RobotStats:
 
 
 def load_sim(world: str | Path | None, seed: int) -> Backend:
-    from sim_backend.world import SimBackend
+    from pshal.sim_backend.world import SimBackend
 
     backend: Backend = SimBackend.from_file(world, seed=seed)
     return backend
@@ -101,7 +101,7 @@ def start_recording(backend: Any, path: str | Path,
     """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`) with SIGINT and
     SIGTERM flushing the log: returns the recording backend to use in its place, the recorder
     and the function that puts the previous signal handlers back."""
-    from hal.recorder import install_signal_handlers, record_backend
+    from pshal.hal.recorder import install_signal_handlers, record_backend
 
     recording, recorder = record_backend(backend, path, metadata)
     return recording, recorder, install_signal_handlers(recorder)
@@ -109,7 +109,7 @@ def start_recording(backend: Any, path: str | Path,
 
 def record_decisions(controllers: Sequence[Any], recorder: Any) -> None:
     """Have every controller that reports its decisions report them to ``recorder``."""
-    from hal.decisions import attach_decision_sink
+    from pshal.hal.decisions import attach_decision_sink
 
     for controller in controllers:
         attach_decision_sink(controller, recorder)

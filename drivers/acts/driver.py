@@ -31,12 +31,12 @@ from typing import Any
 
 import structlog
 
-from drivers.acts import protocol as a
-from hal.clock import Clock
-from hal.config import ConfigNode
-from hal.errors import DeviceError, DeviceTimeout, DisconnectedError
-from hal.hardware import driver_options
-from hal.interfaces.blobfinder import BlobfinderData
+from pshal.drivers.acts import protocol as a
+from pshal.hal.clock import Clock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.hardware import driver_options
+from pshal.hal.interfaces.blobfinder import BlobfinderData
 
 log = structlog.get_logger(__name__)
 

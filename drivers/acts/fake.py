@@ -26,9 +26,9 @@ from typing import Any
 
 import structlog
 
-from drivers.acts import protocol as a
-from drivers.fakethread import FakeDeviceThread
-from hal.interfaces.blobfinder import Blobfinder
+from pshal.drivers.acts import protocol as a
+from pshal.drivers.fakethread import FakeDeviceThread
+from pshal.hal.interfaces.blobfinder import Blobfinder
 
 log = structlog.get_logger(__name__)
 

@@ -23,8 +23,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import Enum
 
-from hal.errors import DeviceError
-from hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.hal.errors import DeviceError
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
 
 CHANNELS = 32
 MAX_BLOBS_PER_CHANNEL = 10

@@ -47,15 +47,15 @@ from typing import Any
 import serial
 import structlog
 
-from drivers.p2os import protocol as p
-from drivers.p2os.kinematics import Odometry, speed_turn, vel2_wheels
-from drivers.p2os.params import RobotParams, by_type, lookup
-from hal.clock import Clock
-from hal.config import ConfigNode
-from hal.errors import CommandError, DeviceError, DeviceTimeout, DisconnectedError
-from hal.geometry import Pose2d, Size2d
-from hal.hardware import driver_options
-from hal.interfaces.position2d import Position2dData, Position2dGeometry
+from pshal.drivers.p2os import protocol as p
+from pshal.drivers.p2os.kinematics import Odometry, speed_turn, vel2_wheels
+from pshal.drivers.p2os.params import RobotParams, by_type, lookup
+from pshal.hal.clock import Clock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import CommandError, DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.geometry import Pose2d, Size2d
+from pshal.hal.hardware import driver_options
+from pshal.hal.interfaces.position2d import Position2dData, Position2dGeometry
 
 log = structlog.get_logger(__name__)
 

@@ -50,12 +50,12 @@ from typing import Any, Protocol
 
 import structlog
 
-from drivers.fakethread import FakeDeviceThread
-from drivers.p2os import protocol as p
-from drivers.p2os.kinematics import inverse
-from drivers.p2os.params import ROBOT_PARAMS, RobotParams
-from hal.geometry import Pose2d, normalize_angle
-from hal.interfaces.position2d import Position2d
+from pshal.drivers.fakethread import FakeDeviceThread
+from pshal.drivers.p2os import protocol as p
+from pshal.drivers.p2os.kinematics import inverse
+from pshal.drivers.p2os.params import ROBOT_PARAMS, RobotParams
+from pshal.hal.geometry import Pose2d, normalize_angle
+from pshal.hal.interfaces.position2d import Position2d
 
 log = structlog.get_logger(__name__)
 

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import math
 
-from drivers.p2os.params import RobotParams
-from drivers.p2os.protocol import Sip
-from hal.geometry import Pose2d, Velocity2d, normalize_angle
+from pshal.drivers.p2os.params import RobotParams
+from pshal.drivers.p2os.protocol import Sip
+from pshal.hal.geometry import Pose2d, Velocity2d, normalize_angle
 
 POS_BITS = 15
 POS_MODULUS = 1 << POS_BITS

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hal.errors import DeviceError
+from pshal.hal.errors import DeviceError
 
 
 @dataclass(frozen=True, slots=True)

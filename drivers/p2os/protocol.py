@@ -23,7 +23,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import IntEnum
 
-from hal.errors import DeviceError
+from pshal.hal.errors import DeviceError
 
 HEADER = b"\xfa\xfb"
 #: Largest COUNT the robot accepts (P2OS ignores longer packets), so N ≤ 198 data bytes.

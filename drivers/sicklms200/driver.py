@@ -51,13 +51,13 @@ import numpy as np
 import serial
 import structlog
 
-from drivers.sicklms200 import protocol as p
-from hal.clock import Clock
-from hal.config import ConfigNode
-from hal.errors import DeviceError, DeviceTimeout, DisconnectedError
-from hal.geometry import Pose2d
-from hal.hardware import driver_options
-from hal.interfaces.laser import LaserData
+from pshal.drivers.sicklms200 import protocol as p
+from pshal.hal.clock import Clock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.hardware import driver_options
+from pshal.hal.interfaces.laser import LaserData
 
 log = structlog.get_logger(__name__)
 

@@ -45,9 +45,9 @@ from typing import Any
 import numpy as np
 import structlog
 
-from drivers.fakethread import FakeDeviceThread
-from drivers.sicklms200 import protocol as p
-from hal.interfaces.laser import Laser
+from pshal.drivers.fakethread import FakeDeviceThread
+from pshal.drivers.sicklms200 import protocol as p
+from pshal.hal.interfaces.laser import Laser
 
 log = structlog.get_logger(__name__)
 

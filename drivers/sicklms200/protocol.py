@@ -24,7 +24,7 @@ from enum import IntEnum
 import numpy as np
 import numpy.typing as npt
 
-from hal.errors import DeviceError
+from pshal.hal.errors import DeviceError
 
 STX = 0x02
 ACK = 0x06

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-from hal.geometry import Pose3d
+from pshal.hal.geometry import Pose3d
 
 
 @dataclass(frozen=True, slots=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from hal.geometry import Pose2d
+from pshal.hal.geometry import Pose2d
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from hal.geometry import Pose2d, Size2d, Velocity2d
+from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,12 +10,12 @@ fiducial), and plain numpy otherwise (same readings, about 10× slower); call :f
 once at start-up to compile them before the first tick.
 """
 
-from sim_backend.sensors._compiled import warm_up
-from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
-from sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
-from sim_backend.sensors.laser import LaserSpec, laser_scans
-from sim_backend.sensors.raycast import cast_fan, cast_rays
-from sim_backend.sensors.scene import (
+from pshal.sim_backend.sensors._compiled import warm_up
+from pshal.sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
+from pshal.sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
+from pshal.sim_backend.sensors.laser import LaserSpec, laser_scans
+from pshal.sim_backend.sensors.raycast import cast_fan, cast_rays
+from pshal.sim_backend.sensors.scene import (
     DEFAULT_SIDE_COLORS,
     FRONT,
     LEFT,

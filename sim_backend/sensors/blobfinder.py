@@ -25,12 +25,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from hal.interfaces.blobfinder import Blob
-from sim_backend.sensors import _compiled, raycast
-from sim_backend.sensors._records import slot_builder
-from sim_backend.sensors.laser import sensor_poses
-from sim_backend.sensors.raycast import Kernel, cast_fan
-from sim_backend.sensors.scene import Scene
+from pshal.hal.interfaces.blobfinder import Blob
+from pshal.sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.sensors._records import slot_builder
+from pshal.sim_backend.sensors.laser import sensor_poses
+from pshal.sim_backend.sensors.raycast import Kernel, cast_fan
+from pshal.sim_backend.sensors.scene import Scene
 
 _blob = slot_builder(Blob)
 

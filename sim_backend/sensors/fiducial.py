@@ -21,13 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from hal.geometry import Pose3d
-from hal.interfaces.fiducial import FiducialItem
-from sim_backend.sensors import _compiled, raycast
-from sim_backend.sensors._records import slot_builder
-from sim_backend.sensors.laser import sensor_poses
-from sim_backend.sensors.raycast import Kernel, cast_rays
-from sim_backend.sensors.scene import Scene
+from pshal.hal.geometry import Pose3d
+from pshal.hal.interfaces.fiducial import FiducialItem
+from pshal.sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.sensors._records import slot_builder
+from pshal.sim_backend.sensors.laser import sensor_poses
+from pshal.sim_backend.sensors.raycast import Kernel, cast_rays
+from pshal.sim_backend.sensors.scene import Scene
 
 #: A first hit this close (m) before the beacon centre still counts as line of sight.
 LOS_TOLERANCE_M = 1e-6

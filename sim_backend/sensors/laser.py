@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sim_backend.sensors import _compiled, raycast
-from sim_backend.sensors.raycast import Kernel, cast_fan
-from sim_backend.sensors.scene import Scene
+from pshal.sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.sensors.raycast import Kernel, cast_fan
+from pshal.sim_backend.sensors.scene import Scene
 
 
 @dataclass(frozen=True)

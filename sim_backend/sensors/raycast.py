@@ -45,8 +45,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from sim_backend.sensors import _compiled
-from sim_backend.sensors.scene import Scene
+from pshal.sim_backend.sensors import _compiled
+from pshal.sim_backend.sensors.scene import Scene
 
 Kernel = Literal["numba", "numpy"]
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from sim_backend.sensors import _compiled
+from pshal.sim_backend.sensors import _compiled
 
 #: Side indices of a robot's box, in the order :func:`robot_segments` emits them.
 FRONT = 0

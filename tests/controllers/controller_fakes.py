@@ -7,13 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from hal.geometry import Pose2d, Size2d, Velocity2d
-from hal.interfaces.blobfinder import Blob, BlobfinderData
-from hal.interfaces.comms import CommsMessage
-from hal.interfaces.fiducial import FiducialData, FiducialItem
-from hal.interfaces.laser import LaserData
-from hal.interfaces.position2d import Position2dData, Position2dGeometry
-from hal.robot import Robot
+from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.hal.interfaces.comms import CommsMessage
+from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
+from pshal.hal.interfaces.laser import LaserData
+from pshal.hal.interfaces.position2d import Position2dData, Position2dGeometry
+from pshal.hal.robot import Robot
 
 
 class FakePosition2d:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.learner import QLambda, sample, softmax
+from pshal.controllers.learner import QLambda, sample, softmax
 
 # α = 0.5, γ = 0.9, λ = 0.5 → γλ = 0.45: easy to follow by hand.
 ALPHA, GAMMA, LAM = 0.5, 0.9, 0.5
@@ -157,7 +157,7 @@ def test_replay_may_discount_each_step_by_its_own_gamma() -> None:
 
 
 def test_the_bootstrap_row_maximum_is_numpys_even_for_signed_zeros_and_nan() -> None:
-    from controllers.learner import _row_max
+    from pshal.controllers.learner import _row_max
 
     rows = [[0.5, -1.0, 0.25], [-0.0, 0.0, -1.0], [0.0, -0.0, -2.0], [-0.0, -0.0, -0.5],
             [1.0, math.nan, 2.0], [-math.inf, -3.0, -math.inf], [7.0, 7.0, 1.0]]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from controllers import messages as m
+from pshal.controllers import messages as m
 
 
 def test_behaviour_round_trips_in_nine_bytes() -> None:

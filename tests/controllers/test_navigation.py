@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from controller_fakes import scan
 
-from controllers.navigation import LaserView, Mover, PoseEstimator, invert
-from hal.geometry import Pose2d
-from hal.interfaces.fiducial import FiducialData, FiducialItem
-from hal.interfaces.laser import LaserData
+from pshal.controllers.navigation import LaserView, Mover, PoseEstimator, invert
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
+from pshal.hal.interfaces.laser import LaserData
 
 
 def seen(beacon_id: int, range_m: float, bearing: float) -> FiducialData:
@@ -132,7 +132,7 @@ def test_stop_holds_position_and_heading() -> None:
 
 
 def test_float32_bounds_are_the_same_test_as_the_float64_limits() -> None:
-    from controllers.navigation import _round_up_f32
+    from pshal.controllers.navigation import _round_up_f32
 
     rng = np.random.default_rng(3)
     limits = np.concatenate([rng.uniform(0.0, 9.0, 2000), [0.0, -np.inf, np.inf, 1e-50, 1e300]])
@@ -272,7 +272,7 @@ def test_the_estimate_is_the_written_out_definition_bit_for_bit(sensor: Pose2d) 
 
 
 def test_clear_ahead_is_front_m_at_least_the_distance_even_at_the_rounding_edge() -> None:
-    from controllers.navigation import _reach_bounds
+    from pshal.controllers.navigation import _reach_bounds
 
     rng = np.random.default_rng(7)
     base = view(np.full(181, 8.0))
@@ -305,7 +305,7 @@ def test_clear_ahead_is_front_m_at_least_the_distance_even_at_the_rounding_edge(
 
 
 def test_reach_bounds_are_the_smallest_float32_ranges_whose_product_reaches() -> None:
-    from controllers.navigation import _reach_bounds
+    from pshal.controllers.navigation import _reach_bounds
 
     rng = np.random.default_rng(8)
     weight = np.concatenate([rng.uniform(1e-9, 1.0, 500), [1.0, 0.5, 0.0, -0.3]])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from controller_fakes import blob
 
-from controllers import state
-from hal.interfaces.blobfinder import BlobfinderData
-from hal.interfaces.fiducial import FiducialData, FiducialItem
+from pshal.controllers import state
+from pshal.hal.interfaces.blobfinder import BlobfinderData
+from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
 
 RED, GREEN, YELLOW = 0xFF0000, 0x00FF00, 0xFFFF00
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers import messages as m
-from controllers.learner import QLambda
-from controllers.strategies import ExpressedBehaviourEvaluation, Imitation
+from pshal.controllers import messages as m
+from pshal.controllers.learner import QLambda
+from pshal.controllers.strategies import ExpressedBehaviourEvaluation, Imitation
 
 
 def evaluator(q_row: list[float], tried: list[int]) -> ExpressedBehaviourEvaluation:

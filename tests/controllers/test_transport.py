@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from controller_fakes import BEACONS, blob, fake_robot
 
-from controllers import messages as m
-from controllers.learner import DIRECT, QLambda
-from controllers.params import TransportParams
-from controllers.transport import Transport, make_transport, traversal_reward
-from hal.errors import ConfigError
-from hal.geometry import Pose2d
+from pshal.controllers import messages as m
+from pshal.controllers.learner import DIRECT, QLambda
+from pshal.controllers.params import TransportParams
+from pshal.controllers.transport import Transport, make_transport, traversal_reward
+from pshal.hal.errors import ConfigError
+from pshal.hal.geometry import Pose2d
 
 
 def controller(**options: object) -> tuple[Transport, dict]:

@@ -9,16 +9,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from drivers.laserbeacon import LaserBeaconFiducial, find_beacons
-from drivers.sicklms200.fake import FakeSickLms200
-from hal import registry
-from hal.clock import WallClock
-from hal.config import ConfigNode
-from hal.errors import ConfigError
-from hal.geometry import Pose2d, Velocity2d
-from hal.hardware import build_robot
-from hal.interfaces.laser import LaserData
-from hal.interfaces.position2d import Position2dData
+from pshal.drivers.laserbeacon import LaserBeaconFiducial, find_beacons
+from pshal.drivers.sicklms200.fake import FakeSickLms200
+from pshal.hal import registry
+from pshal.hal.clock import WallClock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import ConfigError
+from pshal.hal.geometry import Pose2d, Velocity2d
+from pshal.hal.hardware import build_robot
+from pshal.hal.interfaces.laser import LaserData
+from pshal.hal.interfaces.position2d import Position2dData
 
 RES = math.radians(0.5)
 N = 361  # 180° at 0.5°: beam 180 looks straight ahead

@@ -14,11 +14,18 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hal"))
 from recorder_fakes import FakeWorld, make_fake_wanderer
 
-from drivers.replay import ReplayBackend, compare_commands
-from hal import FixedRateRunner, LockstepRunner, SteppedBackend, WallClock, robot_rngs, running
-from hal.errors import CommandError, DeviceError, LogError
-from hal.logschema import Command
-from hal.recorder import Recorder, record_backend, record_robot
+from pshal.drivers.replay import ReplayBackend, compare_commands
+from pshal.hal import (
+    FixedRateRunner,
+    LockstepRunner,
+    SteppedBackend,
+    WallClock,
+    robot_rngs,
+    running,
+)
+from pshal.hal.errors import CommandError, DeviceError, LogError
+from pshal.hal.logschema import Command
+from pshal.hal.recorder import Recorder, record_backend, record_robot
 
 
 def record(path: Path, seed: int = 1, ticks: int = 30, n: int = 2, **options: Any) -> list[Any]:

@@ -8,13 +8,13 @@ from typing import Any
 
 import pytest
 
-from controllers.registry import CONTROLLERS
-from drivers.replay import ReplayBackend, compare_commands
-from hal import LockstepRunner, robot_rngs, running
-from hal.logschema import loads
-from hal.recorder import record_backend
-from hal.registry import resolve
-from sim_backend.world import SimBackend
+from pshal.controllers.registry import CONTROLLERS
+from pshal.drivers.replay import ReplayBackend, compare_commands
+from pshal.hal import LockstepRunner, robot_rngs, running
+from pshal.hal.logschema import loads
+from pshal.hal.recorder import record_backend
+from pshal.hal.registry import resolve
+from pshal.sim_backend.world import SimBackend
 
 TICKS = 80
 

@@ -15,13 +15,13 @@ from typing import Any
 import pytest
 import serial
 
-from drivers.acts.driver import ActsDriver
-from drivers.laserbeacon import KnownBeacon, LaserBeaconFiducial
-from drivers.p2os.driver import P2osDriver
-from drivers.sicklms200 import protocol as sick
-from drivers.sicklms200.driver import SickLms200Driver
-from hal.errors import ConfigError, DeviceError
-from hal.hardware import HardwareBackend, load_robot_file
+from pshal.drivers.acts.driver import ActsDriver
+from pshal.drivers.laserbeacon import KnownBeacon, LaserBeaconFiducial
+from pshal.drivers.p2os.driver import P2osDriver
+from pshal.drivers.sicklms200 import protocol as sick
+from pshal.drivers.sicklms200.driver import SickLms200Driver
+from pshal.hal.errors import ConfigError, DeviceError
+from pshal.hal.hardware import HardwareBackend, load_robot_file
 
 PIONEER = Path(str(resources.files("drivers") / "robots" / "pioneer2dx.yaml"))
 

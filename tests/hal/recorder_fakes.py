@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from hal.clock import SimClock
-from hal.errors import CommandError
-from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
-from hal.interfaces import (
+from pshal.hal.clock import SimClock
+from pshal.hal.errors import CommandError
+from pshal.hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from pshal.hal.interfaces import (
     Blob,
     BlobfinderData,
     CommsMessage,
@@ -24,7 +24,7 @@ from hal.interfaces import (
     Position2dData,
     Position2dGeometry,
 )
-from hal.robot import Robot
+from pshal.hal.robot import Robot
 
 BEAMS = 361
 

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from hal.config import load_yaml, parse_yaml
-from hal.errors import ConfigError
+from pshal.hal.config import load_yaml, parse_yaml
+from pshal.hal.errors import ConfigError
 
 
 def test_missing_file_names_the_path(tmp_path: Path) -> None:

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from hal.geometry import Pose2d, Velocity2d, normalize_angle
-from hal.interfaces import FiducialItem, LaserData, Position2dData
+from pshal.hal.geometry import Pose2d, Velocity2d, normalize_angle
+from pshal.hal.interfaces import FiducialItem, LaserData, Position2dData
 
 
 def scan(ranges: list[float]) -> LaserData:

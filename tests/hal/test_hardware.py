@@ -5,11 +5,11 @@ from typing import Any
 
 import pytest
 
-from hal import registry
-from hal.clock import Clock
-from hal.config import ConfigNode
-from hal.errors import ConfigError, PshalError
-from hal.hardware import load_robot_file
+from pshal.hal import registry
+from pshal.hal.clock import Clock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import ConfigError, PshalError
+from pshal.hal.hardware import load_robot_file
 
 EVENTS: list[str] = []
 

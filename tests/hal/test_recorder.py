@@ -13,12 +13,12 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from recorder_fakes import FakeWorld, make_fake_wanderer
 
-from hal import LockstepRunner, logschema, robot_rngs, running
-from hal.decisions import DecisionSink, attach_decision_sink
-from hal.errors import CommandError, LogError
-from hal.geometry import Pose2d
-from hal.logfile import open_log, scan
-from hal.recorder import Recorder, add_views, record_backend, record_robot
+from pshal.hal import LockstepRunner, logschema, robot_rngs, running
+from pshal.hal.decisions import DecisionSink, attach_decision_sink
+from pshal.hal.errors import CommandError, LogError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.logfile import open_log, scan
+from pshal.hal.recorder import Recorder, add_views, record_backend, record_robot
 
 
 def messages(path: Path, topic: str | None = None) -> list[tuple[str, Any, Any]]:

@@ -9,9 +9,9 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from hal import logschema as ls
-from hal.errors import LogError
-from hal.logwriter import OP_FRAME, OP_TICK, decode_batch, encode_batch, frames_follow
+from pshal.hal import logschema as ls
+from pshal.hal.errors import LogError
+from pshal.hal.logwriter import OP_FRAME, OP_TICK, decode_batch, encode_batch, frames_follow
 
 
 def test_a_batch_round_trips_and_tells_whether_its_frames_follow() -> None:

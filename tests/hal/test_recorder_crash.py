@@ -17,16 +17,16 @@ from mcap.records import Message
 from mcap.writer import Writer
 from recorder_fakes import FakeWorld
 
-from hal.errors import LogError
-from hal.logfile import log_info, open_log, recover, scan
-from hal.recorder import Recorder, install_signal_handlers, record_robot
+from pshal.hal.errors import LogError
+from pshal.hal.logfile import log_info, open_log, recover, scan
+from pshal.hal.recorder import Recorder, install_signal_handlers, record_robot
 
 ROOT = Path(__file__).resolve().parents[2]
 
 RECORDING = textwrap.dedent("""
     import sys, time
     import numpy as np
-    from hal.recorder import Recorder
+    from pshal.hal.recorder import Recorder
     if __name__ == "__main__":
         rec = Recorder(sys.argv[1], {"seed": 0}, writer=sys.argv[2])
         payload = np.random.default_rng(0).random(361).astype(np.float32).tobytes()

@@ -20,12 +20,12 @@ import pytest
 from mcap.reader import make_reader
 from test_recorder_crash import ROOT, _finished, _kill, _start_recording
 
-from hal import logschema as ls
-from hal.errors import LogError
-from hal.geometry import Pose2d
-from hal.logfile import open_log, scan
-from hal.logwriter import OP_TICK, RING_PREFIX, FrameRing, FrameSink, WriterProcess
-from hal.recorder import Recorder, Views, record_backend
+from pshal.hal import logschema as ls
+from pshal.hal.errors import LogError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.logfile import open_log, scan
+from pshal.hal.logwriter import OP_TICK, RING_PREFIX, FrameRing, FrameSink, WriterProcess
+from pshal.hal.recorder import Recorder, Views, record_backend
 
 SHM = Path("/dev/shm")
 
@@ -93,7 +93,7 @@ def test_a_killed_recording_leaves_no_shared_memory_behind(tmp_path: Path, both:
 
 STARTING = """
 import sys, time
-from hal.recorder import Recorder
+from pshal.hal.recorder import Recorder
 if __name__ == "__main__":
     rec = Recorder(sys.argv[1], {"seed": 0})
     for k in range(50):                   # ticks while the writer is still starting
@@ -263,17 +263,17 @@ def test_every_frame_is_written_with_a_full_ring_a_small_one_or_none(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, ring_frames: float) -> None:
     """No ring, or one smaller than a frame: frames go over the pipe. A ring of two and a
     half frames fills at once, and the recording waits for the writer, never overwrites."""
-    import hal.logwriter
+    from pshal.hal import logwriter
     size = len(marshal.dumps(_frame(0.0, 0, compact=True), 2))
-    monkeypatch.setattr(hal.logwriter, "RING_BYTES", int(ring_frames * size))
+    monkeypatch.setattr(logwriter, "RING_BYTES", int(ring_frames * size))
     waits: list[int] = []
-    wait = hal.logwriter.WriterProcess._wait
+    wait = logwriter.WriterProcess._wait
 
-    def counted(self: hal.logwriter.WriterProcess, ready: Any) -> None:
+    def counted(self: logwriter.WriterProcess, ready: Any) -> None:
         waits.append(1)
         wait(self, ready)
 
-    monkeypatch.setattr(hal.logwriter.WriterProcess, "_wait", counted)
+    monkeypatch.setattr(logwriter.WriterProcess, "_wait", counted)
     frames = _record_frames(tmp_path / "log.mcap", ticks=40)
     expected = [payload for frame in frames
                 for i, interface, _, payload in ls.frame_payloads(LAYOUT, frame)
@@ -302,7 +302,7 @@ def test_the_recording_waits_for_a_writer_more_than_max_lag_behind(tmp_path: Pat
     import signal
     import threading
 
-    import hal.logwriter
+    from pshal.hal import logwriter
     rec = Recorder(tmp_path / "log.mcap", {}, foxglove=False)
     assert rec._proc is not None
     os.kill(rec._proc.pid, signal.SIGSTOP)
@@ -319,7 +319,7 @@ def test_the_recording_waits_for_a_writer_more_than_max_lag_behind(tmp_path: Pat
     finally:
         resume.join()
         rec.close()
-    assert max(0.1, 0.6 - hal.logwriter.MAX_LAG_S - 0.15) < longest < 0.6
+    assert max(0.1, 0.6 - logwriter.MAX_LAG_S - 0.15) < longest < 0.6
     with open(tmp_path / "log.mcap", "rb") as f:
         logged = sum(1 for _ in make_reader(f).iter_messages(topics=[ls.TICK_TOPIC]))
     assert logged == ticks

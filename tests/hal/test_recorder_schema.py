@@ -14,9 +14,9 @@ import pytest
 from mcap.reader import make_reader
 from recorder_fakes import FakeWorld, make_fake_wanderer
 
-from hal import LockstepRunner, logschema, robot_rngs, running
-from hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
-from hal.interfaces import (
+from pshal.hal import LockstepRunner, logschema, robot_rngs, running
+from pshal.hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from pshal.hal.interfaces import (
     Blob,
     BlobfinderData,
     CommsMessage,
@@ -26,7 +26,7 @@ from hal.interfaces import (
     LaserData,
     Position2dData,
 )
-from hal.recorder import record_backend
+from pshal.hal.recorder import record_backend
 
 FOXGLOVE = Path(__file__).resolve().parents[1] / "data" / "foxglove"
 

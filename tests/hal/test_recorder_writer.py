@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
-from hal.mcapwrite import FastWriter
+from pshal.hal.mcapwrite import FastWriter
 
 
 def write_sample_file(stream: io.BytesIO | Any, background: bool) -> None:

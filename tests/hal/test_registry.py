@@ -5,17 +5,17 @@ import sys
 
 import pytest
 
-from hal import registry
+from pshal.hal import registry
 
 
 def test_known_names_are_listed_without_importing_them() -> None:
     table = registry.available()
-    assert table["sim"] == "sim_backend.world:SimBackend"
+    assert table["sim"] == "pshal.sim_backend.world:SimBackend"
     assert "p2os" in table and "sicklms200" in table
 
 
 def test_resolve_imports_module_and_attribute() -> None:
-    assert registry.resolve("hal.clock:SimClock").__name__ == "SimClock"
+    assert registry.resolve("pshal.hal.clock:SimClock").__name__ == "SimClock"
 
 
 def test_unknown_name_lists_the_known_ones() -> None:
@@ -31,7 +31,7 @@ def test_malformed_target(bad: str) -> None:
 
 def test_missing_attribute_is_reported() -> None:
     with pytest.raises(registry.UnknownBackendError, match="has no 'Nope'"):
-        registry.resolve("hal.clock:Nope")
+        registry.resolve("pshal.hal.clock:Nope")
 
 
 def test_importing_hal_imports_no_backend() -> None:

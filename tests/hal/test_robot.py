@@ -2,8 +2,8 @@
 
 import pytest
 
-from hal.errors import ConfigError, UnknownInterfaceError
-from hal.robot import Robot, parse_address
+from pshal.hal.errors import ConfigError, UnknownInterfaceError
+from pshal.hal.robot import Robot, parse_address
 
 
 def test_parse_address_defaults_index_zero() -> None:

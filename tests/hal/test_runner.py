@@ -4,11 +4,11 @@ from collections.abc import Sequence
 
 import pytest
 
-from hal.backend import running
-from hal.clock import SimClock, WallClock
-from hal.errors import ControllerError
-from hal.robot import Robot
-from hal.runner import FixedRateRunner, LockstepRunner
+from pshal.hal.backend import running
+from pshal.hal.clock import SimClock, WallClock
+from pshal.hal.errors import ControllerError
+from pshal.hal.robot import Robot
+from pshal.hal.runner import FixedRateRunner, LockstepRunner
 
 
 class FakeBackend:

@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-from hal.config import ConfigNode
-from sim_backend.world import SimBackend
+from pshal.hal.config import ConfigNode
+from pshal.sim_backend.world import SimBackend
 
 BASE_WORLD: dict[str, Any] = {
     "arena": {"size": [6, 4]},

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from sim_backend.bench import generated_world
-from sim_backend.world import SimBackend
-from sim_backend.worldfile import parse_world
+from pshal.sim_backend.bench import generated_world
+from pshal.sim_backend.world import SimBackend
+from pshal.sim_backend.worldfile import parse_world
 
 
 @pytest.mark.parametrize("n", [1, 5, 50, 500])

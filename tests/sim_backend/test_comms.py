@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from hal.errors import CommandError
-from hal.interfaces.comms import Comms
+from pshal.hal.errors import CommandError
+from pshal.hal.interfaces.comms import Comms
 
 
 def pair(sim, distance: float, **sections):
@@ -127,8 +127,8 @@ def test_everyone_in_range_hears_a_broadcast(sim) -> None:
 def test_small_and_large_delivery_paths_agree() -> None:
     import numpy as np
 
-    from sim_backend.comms import CommsHub
-    from sim_backend.worldfile import CommsConfig
+    from pshal.sim_backend.comms import CommsHub
+    from pshal.sim_backend.worldfile import CommsConfig
 
     rng = np.random.default_rng(5)
     truth = np.column_stack([rng.uniform(-4, 4, 40), rng.uniform(-3, 3, 40), np.zeros(40)])

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hal.interfaces.laser import LaserData
-from sim_backend.devices import trusted_laser_data
+from pshal.hal.interfaces.laser import LaserData
+from pshal.sim_backend.devices import trusted_laser_data
 
 
 def frozen(array: np.ndarray) -> np.ndarray:
@@ -49,7 +49,7 @@ def test_mismatched_intensity_is_still_refused() -> None:
 
 
 def test_position_sample_is_rebuilt_after_set_odometry_within_a_tick(sim) -> None:
-    from hal.geometry import Pose2d
+    from pshal.hal.geometry import Pose2d
 
     pos = sim().robots[0].position2d()
     first = pos.latest()
@@ -69,12 +69,11 @@ def test_position_sample_is_rebuilt_after_set_odometry_within_a_tick(sim) -> Non
     ("FiducialData", (0.4, ())),
 ])
 def test_slot_builder_builds_the_same_object_as_the_constructor(cls: str, args: tuple) -> None:
-    import hal.geometry
-    import hal.interfaces
-    from hal.geometry import Pose2d, Velocity2d
-    from sim_backend.devices import slot_builder
+    from pshal.hal import geometry, interfaces
+    from pshal.hal.geometry import Pose2d, Velocity2d
+    from pshal.sim_backend.devices import slot_builder
 
-    target = getattr(hal.geometry, cls, None) or getattr(hal.interfaces, cls)
+    target = getattr(geometry, cls, None) or getattr(interfaces, cls)
     values = tuple(Pose2d(1, 2, 3) if a == "pose" else Velocity2d(1, 0, 2) if a == "velocity"
                    else a for a in args)
     build = slot_builder(target)
@@ -85,7 +84,7 @@ def test_slot_builder_builds_the_same_object_as_the_constructor(cls: str, args: 
 
 
 def test_slot_builder_keeps_the_constructor_of_a_class_with_checks() -> None:
-    from sim_backend.devices import slot_builder
+    from pshal.sim_backend.devices import slot_builder
 
     assert slot_builder(LaserData) is LaserData
     assert slot_builder(int) is int

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hal.geometry import Pose2d
-from sim_backend.odometry import Odometry
-from sim_backend.worldfile import OdometryConfig
+from pshal.hal.geometry import Pose2d
+from pshal.sim_backend.odometry import Odometry
+from pshal.sim_backend.worldfile import OdometryConfig
 
 RUNS = 400  # independent robots (streams) per statistical test
 

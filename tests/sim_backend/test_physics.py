@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hal.errors import CommandError
+from pshal.hal.errors import CommandError
 
 ONE_SECOND = 10  # ticks of 100 ms
 
@@ -195,8 +195,8 @@ def test_reported_velocity_is_the_achieved_one(sim) -> None:
 
 
 def test_direct_chipmunk_path_matches_the_public_api_bit_for_bit(world_node) -> None:
-    from sim_backend.physics import FAST_PATH_AVAILABLE, Physics
-    from sim_backend.worldfile import parse_world
+    from pshal.sim_backend.physics import FAST_PATH_AVAILABLE, Physics
+    from pshal.sim_backend.worldfile import parse_world
 
     if not FAST_PATH_AVAILABLE:
         pytest.skip("this pymunk build exposes no cffi library")
@@ -219,8 +219,8 @@ def test_direct_chipmunk_path_matches_the_public_api_bit_for_bit(world_node) -> 
 
 
 def test_random_driving_never_leaves_the_arena_or_overlaps_robots() -> None:
-    from sim_backend.world import SimBackend
-    from sim_backend.worldfile import footprint
+    from pshal.sim_backend.world import SimBackend
+    from pshal.sim_backend.worldfile import footprint
 
     backend = SimBackend.from_file(None, seed=0)
     rng = np.random.default_rng(11)

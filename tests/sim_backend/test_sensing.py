@@ -10,16 +10,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hal.config import ConfigNode, load_yaml
-from sim_backend.bench import generated_world
-from sim_backend.devices import Frame
-from sim_backend.sensing import Sensing
-from sim_backend.sensors import _compiled, raycast
-from sim_backend.sensors.blobfinder import blobfinder_scans
-from sim_backend.sensors.fiducial import fiducial_scans
-from sim_backend.sensors.laser import laser_scans
-from sim_backend.sensors.scene import build_scene
-from sim_backend.worldfile import WorldSpec, default_world_path, parse_world
+from pshal.hal.config import ConfigNode, load_yaml
+from pshal.sim_backend.bench import generated_world
+from pshal.sim_backend.devices import Frame
+from pshal.sim_backend.sensing import Sensing
+from pshal.sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.sensors.blobfinder import blobfinder_scans
+from pshal.sim_backend.sensors.fiducial import fiducial_scans
+from pshal.sim_backend.sensors.laser import laser_scans
+from pshal.sim_backend.sensors.scene import build_scene
+from pshal.sim_backend.worldfile import WorldSpec, default_world_path, parse_world
 
 compiled_only = pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba not installed")
 

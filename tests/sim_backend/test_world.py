@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from hal.backend import SteppedBackend, running
-from hal.clock import SimClock
-from hal.errors import DeviceError
-from hal.interfaces import Blobfinder, Fiducial, GroundTruth, Laser, Position2d
-from hal.registry import load
-from sim_backend.world import SimBackend
-from sim_backend.worldfile import Beacon, default_world_path
+from pshal.hal.backend import SteppedBackend, running
+from pshal.hal.clock import SimClock
+from pshal.hal.errors import DeviceError
+from pshal.hal.interfaces import Blobfinder, Fiducial, GroundTruth, Laser, Position2d
+from pshal.hal.registry import load
+from pshal.sim_backend.world import SimBackend
+from pshal.sim_backend.worldfile import Beacon, default_world_path
 
 DEVICES = ("position2d:0", "laser:0", "blobfinder:0", "fiducial:0", "comms:0",
            "groundtruth:0")

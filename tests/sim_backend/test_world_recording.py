@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from hal import logschema
-from hal.errors import CommandError
-from hal.recorder import record_backend
-from sim_backend.sensing import rows_of
-from sim_backend.sensors import _compiled, raycast
-from sim_backend.world import SimBackend
+from pshal.hal import logschema
+from pshal.hal.errors import CommandError
+from pshal.hal.recorder import record_backend
+from pshal.sim_backend.sensing import rows_of
+from pshal.sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.world import SimBackend
 
 FOXGLOVE = Path(__file__).resolve().parents[1] / "data" / "foxglove"
 
@@ -236,7 +236,7 @@ def test_the_command_journal_keeps_each_velocity_command_as_given_once_asked() -
 
 def test_a_recorded_simulator_logs_every_velocity_command_in_order_at_its_tick(
         tmp_path: Path) -> None:
-    from hal.geometry import Pose2d
+    from pshal.hal.geometry import Pose2d
     backend, _ = record_backend(SimBackend.from_file(None, seed=3), tmp_path / "c.mcap",
                                 {"seed": 3})
     backend.configure()

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from hal.errors import ConfigError
-from sim_backend.worldfile import default_world_path, load_world, parse_world
+from pshal.hal.errors import ConfigError
+from pshal.sim_backend.worldfile import default_world_path, load_world, parse_world
 
 
 def test_default_world_is_the_papers_arena() -> None:

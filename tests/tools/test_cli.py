@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from controllers import registry as controller_registry
-from tools.cli import main
+from pshal.controllers import registry as controller_registry
+from pshal.tools.cli import main
 
 
 @pytest.fixture(autouse=True)
@@ -66,7 +66,7 @@ def test_controller_that_raises_stops_the_robots(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setitem(controller_registry.CONTROLLERS, "exploding",
                         f"{__name__}:make_exploding")
     stopped: list[object] = []
-    from sim_backend.world import SimBackend
+    from pshal.sim_backend.world import SimBackend
 
     original = SimBackend.deactivate
 

@@ -10,15 +10,15 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hal.errors import PshalError
-from tools import cmd_experiment
-from tools.experiment_run import RunSpec, run_one, run_seed
-from tools.experiment_store import find_runs, read_arrivals
+from pshal.hal.errors import PshalError
+from pshal.tools import cmd_experiment
+from pshal.tools.experiment_run import RunSpec, run_one, run_seed
+from pshal.tools.experiment_store import find_runs, read_arrivals
 
 
 @pytest.fixture
 def tiny_world(tmp_path: Path) -> str:
-    from sim_backend.worldfile import default_world_path
+    from pshal.sim_backend.worldfile import default_world_path
 
     data = yaml.safe_load(default_world_path().read_text())
     data["robots"] = [{"name": "r0", "pose": [-2.6, 0.0, 0]}]
@@ -103,7 +103,7 @@ def test_command_runs_resumes_and_refuses_to_overwrite(tmp_path: Path, tiny_worl
 
 
 def test_bad_controller_options_fail_before_any_run(tmp_path: Path) -> None:
-    from hal.errors import ConfigError
+    from pshal.hal.errors import ConfigError
 
     with pytest.raises(ConfigError, match="alpah"):
         cmd_experiment.run(parse("--out", str(tmp_path / "x"), "--set", "alpah=0.2"))
@@ -136,7 +136,7 @@ def test_record_one_run_of_the_experiment_then_replay_it_bit_for_bit(
         tmp_path: Path, tiny_world: str, capsys: pytest.CaptureFixture[str]) -> None:
     from mcap.reader import make_reader
 
-    from tools.cli import main
+    from pshal.tools.cli import main
 
     log = tmp_path / "none1.mcap"
     out = tmp_path / "exp"
@@ -166,7 +166,7 @@ def test_record_one_run_of_the_experiment_then_replay_it_bit_for_bit(
 ])
 def test_bad_record_or_stall_options_are_named(tmp_path: Path, argv: tuple[str, ...],
                                                named: str) -> None:
-    from hal.errors import ConfigError
+    from pshal.hal.errors import ConfigError
 
     with pytest.raises(ConfigError, match=named):
         cmd_experiment.run(parse("--out", str(tmp_path / "x"), "--runs", "2", *argv))
@@ -184,7 +184,7 @@ def test_workers_stop_when_the_experiment_process_is_killed(tmp_path: Path,
 
     out = tmp_path / "exp"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tools.cli", "experiment", "--runs", "1", "--traversals", "500",
+        [sys.executable, "-m", "pshal", "experiment", "--runs", "1", "--traversals", "500",
          "--jobs", "1", "--world", tiny_world, "--out", str(out), "--no-progress"],
         start_new_session=True, stderr=subprocess.DEVNULL)
     arrivals = out / "none" / "run_00" / "arrivals.jsonl"

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from tools import cmd_experiment, cmd_report
+from pshal.tools import cmd_experiment, cmd_report
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(3 * 3600)]
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.experiment_store import (
+from pshal.tools.experiment_store import (
     ArrivalLog,
     atomic_write_json,
     load_qtables,

@@ -22,18 +22,18 @@ import numpy as np
 import pytest
 import yaml
 
-from drivers.p2os.kinematics import inverse, speed_turn, vel2_wheels
-from drivers.p2os.params import ROBOT_PARAMS
-from drivers.p2os.protocol import Command as P2osCommand
-from hal.errors import ConfigError
-from hal.geometry import Pose2d
-from hal.interfaces.blobfinder import Blob, BlobfinderData
-from hal.interfaces.fiducial import FiducialData
-from hal.interfaces.laser import LaserData
-from hal.robot import Robot
-from sim_backend.world import SimBackend
-from tools import cmd_hil
-from tools.hil import HilResult, HilRig, RunPaths, choose_robots, run_direct, run_hil
+from pshal.drivers.p2os.kinematics import inverse, speed_turn, vel2_wheels
+from pshal.drivers.p2os.params import ROBOT_PARAMS
+from pshal.drivers.p2os.protocol import Command as P2osCommand
+from pshal.hal.errors import ConfigError
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.hal.interfaces.fiducial import FiducialData
+from pshal.hal.interfaces.laser import LaserData
+from pshal.hal.robot import Robot
+from pshal.sim_backend.world import SimBackend
+from pshal.tools import cmd_hil
+from pshal.tools.hil import HilResult, HilRig, RunPaths, choose_robots, run_direct, run_hil
 
 TICK_S = 0.1
 

@@ -16,12 +16,12 @@ from rich.console import Console
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hal"))
 from recorder_fakes import FakeWanderer, FakeWorld, make_fake_wanderer
 
-from controllers.registry import CONTROLLERS
-from hal import LockstepRunner, robot_rngs, running
-from hal.errors import ConfigError, LogError
-from hal.recorder import record_backend
-from hal.robot import Robot
-from tools import cmd_log, cmd_replay
+from pshal.controllers.registry import CONTROLLERS
+from pshal.hal import LockstepRunner, robot_rngs, running
+from pshal.hal.errors import ConfigError, LogError
+from pshal.hal.recorder import record_backend
+from pshal.hal.robot import Robot
+from pshal.tools import cmd_log, cmd_replay
 
 
 class _Contrary(FakeWanderer):

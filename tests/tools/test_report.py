@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tools import cmd_report
-from tools import experiment_stats as st
-from tools.experiment_store import ArrivalLog, atomic_write_json, save_array, save_qtables
+from pshal.tools import cmd_report
+from pshal.tools import experiment_stats as st
+from pshal.tools.experiment_store import ArrivalLog, atomic_write_json, save_array, save_qtables
 
 
 def make_run(root: Path, condition: str, run: int, times: list[list[int]],
@@ -114,7 +114,7 @@ def test_report_json_contains_tables_and_claims(tmp_path: Path,
 
 
 def test_report_without_runs_is_a_clear_error(tmp_path: Path) -> None:
-    from hal.errors import PshalError
+    from pshal.hal.errors import PshalError
 
     with pytest.raises(PshalError, match="no runs"):
         cmd_report.load([str(tmp_path)])

@@ -9,14 +9,14 @@ from typing import Any
 
 import pytest
 
-from drivers.acts import protocol as a
-from drivers.acts.driver import ActsDriver
-from drivers.acts.fake import FakeActsServer
-from hal import registry
-from hal.clock import WallClock
-from hal.config import ConfigNode, parse_yaml
-from hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
-from hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.drivers.acts import protocol as a
+from pshal.drivers.acts.driver import ActsDriver
+from pshal.drivers.acts.fake import FakeActsServer
+from pshal.hal import registry
+from pshal.hal.clock import WallClock
+from pshal.hal.config import ConfigNode, parse_yaml
+from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
 
 FAST = {"timeout_s": 0.3, "reconnect_s": 0.1, "rate_hz": 50.0}
 

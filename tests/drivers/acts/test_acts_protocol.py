@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.acts import protocol as a
-from hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.drivers.acts import protocol as a
+from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
 
 V10, V12, V20 = a.Version.V1_0, a.Version.V1_2, a.Version.V2_0
 EXAMPLE = a.ActsBlob(channel=0, area=100, x=80, y=60, left=75, right=85, top=55, bottom=65)

@@ -7,10 +7,10 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from drivers.p2os.driver import P2osDriver
-from drivers.p2os.fake import FakeP2osRobot
-from hal.clock import Clock, WallClock
-from hal.config import ConfigNode
+from pshal.drivers.p2os.driver import P2osDriver
+from pshal.drivers.p2os.fake import FakeP2osRobot
+from pshal.hal.clock import Clock, WallClock
+from pshal.hal.config import ConfigNode
 
 #: Options that keep the tests fast: short handshake replies and periods.
 FAST = {"timeout_s": 0.05, "reconnect_s": 0.05, "pulse_s": 0.1, "sip_timeout_s": 0.5}

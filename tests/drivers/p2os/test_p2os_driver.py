@@ -10,15 +10,15 @@ from typing import cast
 import pytest
 from p2os_support import connected, fake_robot, make_driver, wait_for_sips, wait_until
 
-from drivers.p2os import protocol as p
-from drivers.p2os.driver import BAUD_RATES, P2osDriver
-from drivers.p2os.fake import FakeP2osRobot
-from drivers.p2os.params import UnknownRobotError
-from hal import registry
-from hal.errors import CommandError, ConfigError, DeviceTimeout
-from hal.geometry import Pose2d, Velocity2d
-from hal.hardware import Driver, load_robot_file
-from hal.interfaces.position2d import Position2d, Position2dData
+from pshal.drivers.p2os import protocol as p
+from pshal.drivers.p2os.driver import BAUD_RATES, P2osDriver
+from pshal.drivers.p2os.fake import FakeP2osRobot
+from pshal.drivers.p2os.params import UnknownRobotError
+from pshal.hal import registry
+from pshal.hal.errors import CommandError, ConfigError, DeviceTimeout
+from pshal.hal.geometry import Pose2d, Velocity2d
+from pshal.hal.hardware import Driver, load_robot_file
+from pshal.hal.interfaces.position2d import Position2d, Position2dData
 
 
 def numbers(fake: FakeP2osRobot) -> list[int]:
@@ -47,8 +47,8 @@ def test_unknown_option_is_a_config_error_naming_the_key() -> None:
 
 
 def test_missing_port_is_a_config_error() -> None:
-    from hal.clock import WallClock
-    from hal.config import ConfigNode
+    from pshal.hal.clock import WallClock
+    from pshal.hal.config import ConfigNode
     with pytest.raises(ConfigError, match="port"):
         P2osDriver("position2d:0", ConfigNode({"driver": "p2os"}, "robot.yaml"), {},
                    WallClock())
@@ -416,7 +416,7 @@ def test_a_robot_file_builds_a_working_p2os_robot(tmp_path: Path) -> None:
 
 
 def test_simulator_to_fake_robot_to_driver_to_controller() -> None:
-    world = pytest.importorskip("sim_backend.world")
+    world = pytest.importorskip("pshal.sim_backend.world")
     backend = world.SimBackend.from_file(None, seed=1)
     backend.configure()
     backend.activate()

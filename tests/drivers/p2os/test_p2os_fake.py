@@ -15,8 +15,8 @@ from contextlib import contextmanager
 import pytest
 from p2os_support import fake_robot, make_driver, wait_until
 
-from drivers.p2os import protocol as p
-from drivers.p2os.fake import FakeP2osRobot
+from pshal.drivers.p2os import protocol as p
+from pshal.drivers.p2os.fake import FakeP2osRobot
 
 
 @contextmanager

@@ -9,8 +9,8 @@ import time
 import pytest
 from p2os_support import connected, fake_robot, make_driver, wait_for_sips, wait_until
 
-from drivers.p2os import protocol as p
-from hal.errors import DeviceError, DeviceTimeout, DisconnectedError
+from pshal.drivers.p2os import protocol as p
+from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
 
 
 def test_a_device_that_never_answers_times_out_naming_the_port() -> None:

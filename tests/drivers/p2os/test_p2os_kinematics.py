@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivers.p2os import protocol as p
-from drivers.p2os.kinematics import (
+from pshal.drivers.p2os import protocol as p
+from pshal.drivers.p2os.kinematics import (
     Odometry,
     battery_v,
     sonar_ranges_mm,
@@ -19,8 +19,8 @@ from drivers.p2os.kinematics import (
     vel2_wheels,
     velocity,
 )
-from drivers.p2os.params import lookup
-from hal.geometry import Pose2d
+from pshal.drivers.p2os.params import lookup
+from pshal.hal.geometry import Pose2d
 
 P2DX = lookup("Pioneer", "p2dx")
 MM = P2DX.dist_conv / 1000.0

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from drivers.p2os.params import ROBOT_PARAMS, UnknownRobotError, by_type, lookup
+from pshal.drivers.p2os.params import ROBOT_PARAMS, UnknownRobotError, by_type, lookup
 
 
 def test_p2dx_conversion_factors_are_those_of_p2os_md() -> None:

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.p2os import protocol as p
+from pshal.drivers.p2os import protocol as p
 
 
 def h(text: str) -> bytes:

@@ -12,14 +12,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from drivers.sicklms200 import protocol as p
-from drivers.sicklms200.driver import SickLms200Driver
-from drivers.sicklms200.fake import FakeSickLms200
-from hal import registry
-from hal.clock import WallClock
-from hal.config import ConfigNode
-from hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
-from hal.interfaces.laser import LaserData
+from pshal.drivers.sicklms200 import protocol as p
+from pshal.drivers.sicklms200.driver import SickLms200Driver
+from pshal.drivers.sicklms200.fake import FakeSickLms200
+from pshal.hal import registry
+from pshal.hal.clock import WallClock
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.interfaces.laser import LaserData
 
 FAST = {"settle_s": 0.0, "timeout_s": 0.3, "retries": 2, "reconnect_s": 0.1,
         "data_timeout_s": 0.5}

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import serial
 
-from drivers.sicklms200 import protocol as p
-from drivers.sicklms200.fake import FakeSickLms200
-from hal.geometry import Pose2d
-from hal.interfaces.laser import LaserData
+from pshal.drivers.sicklms200 import protocol as p
+from pshal.drivers.sicklms200.fake import FakeSickLms200
+from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.laser import LaserData
 
 
 def exchange(port: serial.Serial, telegram: p.Telegram, wait_s: float = 0.3,

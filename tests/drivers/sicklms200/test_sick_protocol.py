@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.sicklms200 import protocol as p
+from pshal.drivers.sicklms200 import protocol as p
 
 
 def hx(text: str) -> bytes:

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from sim_backend.sensors import _compiled, raycast
+from pshal.sim_backend.sensors import _compiled, raycast
 
 KERNELS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
     not _compiled.AVAILABLE, reason="numba not installed"))]

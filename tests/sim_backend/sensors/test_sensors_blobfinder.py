@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hal.interfaces.blobfinder import Blob
-from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
-from sim_backend.sensors.scene import StaticGeometry, build_scene, static_geometry
+from pshal.hal.interfaces.blobfinder import Blob
+from pshal.sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
+from pshal.sim_backend.sensors.scene import StaticGeometry, build_scene, static_geometry
 
 pytestmark = pytest.mark.usefixtures("kernel")
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hal.interfaces.fiducial import FiducialItem
-from sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
-from sim_backend.sensors.scene import (
+from pshal.hal.interfaces.fiducial import FiducialItem
+from pshal.sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
+from pshal.sim_backend.sensors.scene import (
     StaticGeometry,
     build_scene,
     concatenate_static,

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from sim_backend.sensors import _compiled
-from sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
-from sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
-from sim_backend.sensors.laser import LaserSpec, laser_scans
-from sim_backend.sensors.raycast import cast_fan, cast_rays
-from sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
+from pshal.sim_backend.sensors import _compiled
+from pshal.sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
+from pshal.sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
+from pshal.sim_backend.sensors.laser import LaserSpec, laser_scans
+from pshal.sim_backend.sensors.raycast import cast_fan, cast_rays
+from pshal.sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
 
 pytestmark = pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba not installed")
 
@@ -112,7 +112,7 @@ def test_fast_atan2_error_is_within_the_angle_slack() -> None:
 @pytest.mark.parametrize("cell_m", [0.5, 2.0])
 def test_grid_culling_changes_no_reading(monkeypatch: pytest.MonkeyPatch, cell_m: float) -> None:
     # A 30 × 20 m arena with 60 robots and 12 beacons: long walls span many cells, robots a few.
-    from sim_backend.sensors import raycast
+    from pshal.sim_backend.sensors import raycast
 
     rng = np.random.default_rng(21)
     walls = polyline_segments([[-15, -10], [15, -10], [15, 10], [-15, 10]], closed=True)
@@ -164,8 +164,8 @@ def test_cast_fan_equals_cast_rays_at_the_same_angles(impl: str) -> None:
 
 WARM_UP_CHECK = """
 import numpy as np
-from sim_backend.sensors import _compiled, raycast, warm_up
-from sim_backend.sensors import (BlobfinderSpec, FiducialSpec, LaserSpec, blobfinder_scans,
+from pshal.sim_backend.sensors import _compiled, raycast, warm_up
+from pshal.sim_backend.sensors import (BlobfinderSpec, FiducialSpec, LaserSpec, blobfinder_scans,
                                  build_scene, cast_rays, fiducial_scans, laser_scans,
                                  polyline_segments, static_geometry)
 warm_up()
@@ -186,8 +186,8 @@ for grid_from in (10**9, 1):
     blobfinder_scans(scene, poses, BlobfinderSpec(), exclude)
     fiducial_scans(scene, poses, FiducialSpec(), exclude, beacons, np.array([1, 2]))
     cast_rays(scene, poses[:, :2], np.zeros((3, 2)), 5.0, exclude)
-from sim_backend.bench import generated_world
-from sim_backend.world import SimBackend
+from pshal.sim_backend.bench import generated_world
+from pshal.sim_backend.world import SimBackend
 for world in (SimBackend.from_file(None, seed=1), SimBackend.from_config(generated_world(70))):
     world.step()  # the world's own per-tick path, also with a grid (70 robots)
     world.step()

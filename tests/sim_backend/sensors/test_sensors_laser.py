@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_backend.sensors.laser import LaserSpec, laser_scans
-from sim_backend.sensors.scene import (
+from pshal.sim_backend.sensors.laser import LaserSpec, laser_scans
+from pshal.sim_backend.sensors.scene import (
     StaticGeometry,
     build_scene,
     polyline_segments,

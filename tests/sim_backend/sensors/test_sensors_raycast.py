@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_backend.sensors.raycast import cast_fan, cast_rays
-from sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
+from pshal.sim_backend.sensors.raycast import cast_fan, cast_rays
+from pshal.sim_backend.sensors.scene import Scene, build_scene, polyline_segments, static_geometry
 
 pytestmark = pytest.mark.usefixtures("kernel")
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_backend.sensors.scene import (
+from pshal.sim_backend.sensors.scene import (
     DEFAULT_SIDE_COLORS,
     FRONT,
     LEFT,
@@ -108,7 +108,7 @@ def test_closed_polyline_joins_last_point_to_first() -> None:
 
 
 def test_build_scene_without_numba_gives_the_same_scene(monkeypatch: pytest.MonkeyPatch) -> None:
-    from sim_backend.sensors import _compiled
+    from pshal.sim_backend.sensors import _compiled
 
     static = static_geometry(polyline_segments([[0, 0], [4, 0], [4, 4]], closed=True),
                              beacon_xy=[[2.0, 2.0]])
@@ -128,10 +128,10 @@ def test_build_scene_rejects_non_finite_poses() -> None:
 
 
 def test_record_builder_makes_the_same_objects_as_the_constructor() -> None:
-    from hal.geometry import Pose3d
-    from hal.interfaces.blobfinder import Blob
-    from hal.interfaces.fiducial import FiducialItem
-    from sim_backend.sensors._records import slot_builder
+    from pshal.hal.geometry import Pose3d
+    from pshal.hal.interfaces.blobfinder import Blob
+    from pshal.hal.interfaces.fiducial import FiducialItem
+    from pshal.sim_backend.sensors._records import slot_builder
 
     assert slot_builder(Blob)(1, 0xFF0000, 12, 4, 29, 2, 6, 28, 31, 2.5) == Blob(
         1, 0xFF0000, 12, 4, 29, 2, 6, 28, 31, 2.5)

@@ -1,0 +1,7 @@
+"""``python -m pshal``: the ``pshal`` command."""
+
+import sys
+
+from pshal.tools.cli import main
+
+sys.exit(main())
