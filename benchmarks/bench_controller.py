@@ -268,7 +268,7 @@ def load_transport(root: str | None) -> ModuleType:
     if root is None:
         return importlib.import_module("pshal.controllers.transport")
     mine = {k: v for k, v in sys.modules.items()
-            if k == "controllers" or k.startswith("controllers.")}
+            if k == "pshal" or k.startswith("pshal.")}
     for k in mine:
         del sys.modules[k]
     sys.path.insert(0, root)
@@ -278,7 +278,7 @@ def load_transport(root: str | None) -> ModuleType:
             raise SystemExit(f"--old {root}: imported {module.__file__} instead")
     finally:
         sys.path.remove(root)
-        for k in [k for k in sys.modules if k == "controllers" or k.startswith("controllers.")]:
+        for k in [k for k in sys.modules if k == "pshal" or k.startswith("pshal.")]:
             del sys.modules[k]
         sys.modules.update(mine)
     return module

@@ -34,4 +34,4 @@ def __getattr__(name: str) -> Any:
         import importlib
 
         return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'sim_backend' has no attribute {name!r}")
+    raise AttributeError(f"module 'pshal.sim_backend' has no attribute {name!r}")

@@ -206,7 +206,7 @@ class WorldSpec:
 
 def default_world_path() -> Path:
     """Path of the built-in world: the paper's 8 × 6 m arena, source and sink, 5 Pioneers."""
-    return Path(str(resources.files("sim_backend") / "worlds" / "default.yaml"))
+    return Path(str(resources.files("pshal.sim_backend") / "worlds" / "default.yaml"))
 
 
 def load_world(path: str | Path | None = None) -> WorldSpec:

@@ -1,16 +1,20 @@
 """The ``pshal`` command. Each subcommand lives in its own module with a
 ``register(subparsers)`` function that adds its parser and sets ``func`` to a callable
-``func(args) -> int`` (the exit status)."""
+``func(args) -> int`` (the exit status).
+
+A command module imports only what its parser needs at the top (argparse, the value types)
+and the rest inside its functions, so ``pshal --help`` and a mistyped option answer at once
+instead of after loading numpy, numba and the simulator.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
-
-from pshal.hal.errors import PshalError
-from pshal.tools import logsetup
+from typing import Any, NoReturn
 
 #: Modules that each add one subcommand, in the order ``pshal --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -24,34 +28,84 @@ COMMAND_MODULES: tuple[str, ...] = (
     "pshal.tools.cmd_log",
 )
 
+LOG_FORMATS = ("console", "json")
+LOG_LEVELS = ("debug", "info", "warning", "error")
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+
+class PshalParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, ``pshal CMD: error: WHAT``, exit 2, and
+    whose every subcommand also takes the global options (``pshal run --log-level info``)."""
+
+    def __init__(self, *args: Any, global_options: bool = True, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # The command's own prog, for the errors main() prints; the innermost parser's wins.
+        self.set_defaults(_prog=self.prog)
+        if global_options:
+            group = self.add_argument_group("global options (also before the command)")
+            # SUPPRESS: given after the command, they replace the top level's; else no trace.
+            group.add_argument("--log-format", choices=LOG_FORMATS, default=argparse.SUPPRESS,
+                               help="log lines as console text or JSON (default: console on a "
+                                    "terminal, JSON otherwise)")
+            group.add_argument("--log-level", choices=LOG_LEVELS, default=argparse.SUPPRESS,
+                               help="the least severe log lines shown (default: warning)")
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("pshal")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def build_parser() -> PshalParser:
+    parser = PshalParser(
         prog="pshal",
-        description="Player/Stage-compatible robots in Python: simulate, drive, record, replay.",
+        description="Player/Stage-compatible robots in Python: simulate, drive real Pioneers, "
+                    "record, replay, and run the paper's experiment.",
+        epilog="Run 'pshal COMMAND --help' for a command's options.",
     )
-    parser.add_argument("--log-format", choices=("console", "json"), default=None,
-                        help="log renderer (default: console on a terminal, json otherwise)")
-    parser.add_argument("--log-level", default="warning",
-                        choices=("debug", "info", "warning", "error"))
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.set_defaults(log_format=None, log_level="warning")
+    parser.add_argument("--version", action="version", version=f"pshal {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                title="commands")
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
     return parser
 
 
+def _quiet_broken_pipe() -> int:
+    """stdout's reader went away (``pshal bench --json | head -2``): end quietly, as Unix
+    tools do, and keep Python from complaining while it flushes stdout at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return 141   # 128 + SIGPIPE, what a shell reports for a tool ended by a closed pipe
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
+    from pshal.hal.errors import PshalError
+    from pshal.tools import logsetup
+
     logsetup.configure(args.log_format, args.log_level)
     try:
         status: int = args.func(args)
     except PshalError as exc:
-        print(f"pshal {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{args._prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"pshal {args.command}: interrupted; robots stopped", file=sys.stderr)
+        print(f"{args._prog}: interrupted; robots stopped", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
     return status
 
 

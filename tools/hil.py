@@ -79,7 +79,7 @@ log = structlog.get_logger(__name__)
 F64 = npt.NDArray[np.float64]
 
 #: The lab's robot file; the fleet file of a HIL run is made from it.
-PIONEER2DX = Path(str(resources.files("drivers") / "robots" / "pioneer2dx.yaml"))
+PIONEER2DX = Path(str(resources.files("pshal.drivers") / "robots" / "pioneer2dx.yaml"))
 
 #: Ticks the stepping thread may run back to back to catch up with wall time.
 MAX_CATCH_UP = 3

@@ -1,17 +1,38 @@
-"""Consoles for what the commands print: tables go to stdout, progress and errors to stderr.
+"""Consoles for what the commands print: results to stdout, progress and errors to stderr.
 
-Rich falls back to 80 columns when stdout is not a terminal (CI logs, pipes); the per-robot
-tables need more, so a piped console is at least 120 columns wide.
+A terminal gets its real width (``COLUMNS`` where the shell sets it), so a progress bar fits
+its line and redraws in place. Anything else — a pipe, a file, a CI log, a test's capture —
+is never wrapped or truncated, whatever ``COLUMNS`` says: one result stays one line for
+``grep``, and a table's numbers stay whole. The consoles are made when a command prints, not
+at import, so they see the streams of that moment.
 """
 
 from __future__ import annotations
 
-from rich.console import Console
+import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+#: The width of a console that is not a terminal: wide enough that nothing pshal prints wraps
+#: (rich needs a number; tables take only the width their cells need).
+UNWRAPPED_WIDTH = 100_000
+
+
+def console(*, stderr: bool = False) -> Console:
+    """A console on stdout (or stderr): a terminal's own width, or no wrapping at all."""
+    from rich.console import Console
+
+    stream = sys.stderr if stderr else sys.stdout
+    if stream.isatty():
+        return Console(file=stream)
+    return Console(file=stream, width=UNWRAPPED_WIDTH, soft_wrap=True)
 
 
 def stdout_console() -> Console:
-    return Console(width=max(Console().width, 120))
+    return console()
 
 
 def stderr_console() -> Console:
-    return Console(stderr=True, width=max(Console(stderr=True).width, 120))
+    return console(stderr=True)

@@ -23,7 +23,7 @@ from pshal.drivers.sicklms200.driver import SickLms200Driver
 from pshal.hal.errors import ConfigError, DeviceError
 from pshal.hal.hardware import HardwareBackend, load_robot_file
 
-PIONEER = Path(str(resources.files("drivers") / "robots" / "pioneer2dx.yaml"))
+PIONEER = Path(str(resources.files("pshal.drivers") / "robots" / "pioneer2dx.yaml"))
 
 
 class NoIo:

@@ -36,9 +36,11 @@ def test_missing_attribute_is_reported() -> None:
 
 def test_importing_hal_imports_no_backend() -> None:
     code = (
-        "import sys, hal, hal.registry, hal.hardware; hal.registry.available(); "
-        "print(sorted({m.split('.')[0] for m in sys.modules} & "
-        "{'drivers', 'sim_backend', 'controllers', 'tools', 'serial', 'pymunk'}))"
+        "import sys, pshal.hal, pshal.hal.registry, pshal.hal.hardware; "
+        "pshal.hal.registry.available(); "
+        "print(sorted({'.'.join(m.split('.')[:2]) for m in sys.modules} & "
+        "{'pshal.drivers', 'pshal.sim_backend', 'pshal.controllers', 'pshal.tools', "
+        "'serial', 'pymunk'}))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
