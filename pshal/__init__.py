@@ -7,9 +7,16 @@ Installed, every part of pshal sits under this one import root: ``pshal.hal`` (t
 ``pshal/`` holds links to them, so a checkout imports exactly as an installed copy does.
 """
 
-from importlib.metadata import PackageNotFoundError, version
 
-try:
-    __version__ = version("pshal")
-except PackageNotFoundError:  # a checkout used without installing it
-    __version__ = "0+unknown"
+
+def __getattr__(name: str) -> str:
+    # Looked up when asked for: importlib.metadata costs ~30 ms that ``pshal --help`` and
+    # every subprocess would otherwise pay.
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("pshal")
+        except PackageNotFoundError:  # a checkout used without installing it
+            return "0+unknown"
+    raise AttributeError(f"module 'pshal' has no attribute {name!r}")
