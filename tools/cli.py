@@ -87,7 +87,18 @@ def _quiet_broken_pipe() -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit:
+        sys.stdout.flush()   # --help into a closed pipe fails here, not at the exit
+        raise
     from pshal.hal.errors import PshalError
     from pshal.tools import logsetup
 
@@ -100,12 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{args._prog}: interrupted; robots stopped", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return _quiet_broken_pipe()
-    try:
-        sys.stdout.flush()
-    except BrokenPipeError:
-        return _quiet_broken_pipe()
+    sys.stdout.flush()   # a closed pipe is found here, while main() can still answer it
     return status
 
 

@@ -9,6 +9,7 @@ at import, so they see the streams of that moment.
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import TYPE_CHECKING
 
@@ -26,8 +27,20 @@ def console(*, stderr: bool = False) -> Console:
 
     stream = sys.stderr if stderr else sys.stdout
     if stream.isatty():
-        return Console(file=stream)
+        return Console(file=stream, width=terminal_width(stream.fileno()))
     return Console(file=stream, width=UNWRAPPED_WIDTH, soft_wrap=True)
+
+
+def terminal_width(fd: int) -> int:
+    """``COLUMNS`` where the shell sets it, else the width of the terminal on ``fd`` (rich
+    would ask the process's standard streams, which need not be the one printed to)."""
+    columns = os.environ.get("COLUMNS", "")
+    if columns.isdigit() and int(columns) > 0:
+        return int(columns)
+    try:
+        return os.get_terminal_size(fd).columns or 80
+    except OSError:
+        return 80
 
 
 def stdout_console() -> Console:
