@@ -8,6 +8,28 @@
       laser:0:      {driver: sicklms200, port: /dev/ttyS1, baud: 38400}
       blobfinder:0: {driver: acts, host: localhost, port: 5001}
       fiducial:0:   {driver: laserbeacon, laser: "laser:0"}
+    arena:                      # what the controllers know in advance (optional)
+      size: [8, 6]              # m, x length × y width, centred on the origin
+      beacons:
+        - {name: source, id: 1, x: -3.4, y: 0.0}
+        - {name: sink,   id: 2, x: 3.4,  y: 0.0}
+
+A fleet file lists robots and shares one arena::
+
+    arena: {size: [8, 6], beacons: [...]}
+    robots:
+      - {name: p1, devices: {...}}
+      - {name: p2, devices: {...}}
+
+**The arena** is what a lab knows about the place its robots run in, as the simulator tells
+its controllers about a simulated world: ``size`` is ``[x_length, y_width]`` in metres with the
+arena centred on the origin (as in a world file), ``beacons`` the fixed posts a controller
+navigates by, each ``{name, id, x, y}`` — a unique name (the transport task looks for
+``source`` and ``sink``), the id the fiducial sensor reports for it, and its position in
+metres. Positions are in the frame the robots' odometry reports. Every key is optional and
+checked (a beacon outside ``size`` is an error). :meth:`HardwareBackend.context` hands it to
+the controllers as their ``beacons`` and ``arena_size`` options; a file without ``arena`` gives
+them nothing.
 
 A *driver* is a class registered in :mod:`hal.registry`, built as
 ``DriverClass(address, options, devices, clock)`` where ``options`` is the device's
@@ -15,12 +37,14 @@ A *driver* is a class registered in :mod:`hal.registry`, built as
 so far on this robot (so a fiducial finder can sit on ``laser:0``), and ``clock`` the wall
 clock that stamps samples. It has the lifecycle methods of :class:`Driver` and provides one HAL
 device as ``driver.device``. Drivers are configured and activated in file order and
-deactivated and closed in reverse order.
+deactivated and closed in reverse order. ``activate`` turns a base's motors on (the default
+the position2d interface documents); ``deactivate`` stops them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -50,7 +74,7 @@ class Driver(Protocol):
         ...
 
     def activate(self) -> None:
-        """Start streaming; motors may be enabled."""
+        """Start streaming; a base turns its motors on."""
         ...
 
     def deactivate(self) -> None:
@@ -65,14 +89,44 @@ class Driver(Protocol):
         ...
 
 
+@dataclass(frozen=True, slots=True)
+class ArenaBeacon:
+    """A fixed post the controllers know: name, fiducial id, position (m)."""
+
+    name: str
+    id: int
+    x: float
+    y: float
+
+
+@dataclass(frozen=True, slots=True)
+class Arena:
+    """A robot file's ``arena``: its size (m, centred on the origin) and known beacons."""
+
+    size: tuple[float, float] | None = None
+    beacons: tuple[ArenaBeacon, ...] = ()
+
+    def context(self) -> dict[str, Any]:
+        """The controller options this arena gives: ``beacons`` (a list of ``{name, id, x,
+        y}``, as the simulator gives them) and ``arena_size``, each only when the file has it."""
+        out: dict[str, Any] = {}
+        if self.beacons:
+            out["beacons"] = [{"name": b.name, "id": b.id, "x": b.x, "y": b.y}
+                              for b in self.beacons]
+        if self.size is not None:
+            out["arena_size"] = self.size
+        return out
+
+
 class HardwareBackend:
     """Robots assembled from drivers; runs on wall time (FixedRateRunner)."""
 
     def __init__(self, robots: Sequence[Robot], drivers: Sequence[Driver],
-                 clock: Clock | None = None) -> None:
+                 clock: Clock | None = None, arena: Arena | None = None) -> None:
         self._robots = list(robots)
         self._drivers = list(drivers)
         self._clock = clock or WallClock()
+        self._arena = arena or Arena()
         self._configured: list[Driver] = []
 
     @property
@@ -86,6 +140,16 @@ class HardwareBackend:
     @property
     def drivers(self) -> Sequence[Driver]:
         return self._drivers
+
+    @property
+    def arena(self) -> Arena:
+        return self._arena
+
+    def context(self) -> dict[str, Any]:
+        """What the controllers may know in advance, from the file's ``arena``: ``beacons``
+        and ``arena_size`` (``{}`` when the file has no arena). Merge it under the user's
+        options: ``{**backend.context(), **options}``."""
+        return self._arena.context()
 
     def configure(self) -> None:
         for driver in self._drivers:
@@ -121,12 +185,43 @@ class HardwareBackend:
 
 
 ROBOT_KEYS = {"name", "id", "devices", "rate_hz"}
+ARENA_KEYS = {"size", "beacons"}
+BEACON_KEYS = {"name", "id", "x", "y"}
 
 
-def build_robot(node: ConfigNode, clock: Clock, robot_id: int = 0
-                ) -> tuple[Robot, list[Driver]]:
-    """Build one robot and its drivers from a robot-file node."""
-    node.check_keys(ROBOT_KEYS)
+def parse_arena(node: ConfigNode) -> Arena:
+    """An ``arena`` section (see the module docstring); errors name the file and key."""
+    node.check_keys(ARENA_KEYS)
+    size: tuple[float, float] | None = None
+    if node.has("size"):
+        length, width = node.vector("size", 2, positive=True,
+                                    what="[x_length, y_width] in metres")
+        size = (length, width)
+    beacons: list[ArenaBeacon] = []
+    for entry in node.sequence("beacons", []):
+        entry.check_keys(BEACON_KEYS)
+        beacon = ArenaBeacon(entry.string("name"), entry.integer("id", min=0),
+                             entry.number("x"), entry.number("y"))
+        for other in beacons:
+            if other.name == beacon.name:
+                raise entry.error(beacon.name, "a name no other beacon has", "name")
+            if other.id == beacon.id:
+                raise entry.error(beacon.id, f"an id no other beacon has ({other.name!r} "
+                                  f"has {other.id})", "id")
+        if size is not None:
+            for key, value, extent in (("x", beacon.x, size[0]), ("y", beacon.y, size[1])):
+                if abs(value) > extent / 2.0:
+                    raise entry.error(value, f"a position inside the {size[0]:g} × "
+                                      f"{size[1]:g} m arena (|{key}| <= {extent / 2.0:g}, "
+                                      "centred on the origin)", key)
+        beacons.append(beacon)
+    return Arena(size, tuple(beacons))
+
+
+def build_robot(node: ConfigNode, clock: Clock, robot_id: int = 0,
+                allowed: set[str] = ROBOT_KEYS) -> tuple[Robot, list[Driver]]:
+    """Build one robot and its drivers from a robot-file node (keys: ``allowed``)."""
+    node.check_keys(allowed)
     name = node.string("name", "robot")
     rid = node.integer("id", robot_id, min=0)
     devices_node = node.child("devices")
@@ -154,14 +249,19 @@ def load_robot_file(path: str | Path, clock: Clock | None = None) -> HardwareBac
     """A :class:`HardwareBackend` for a robot file, or a fleet file (``robots: [...]``)."""
     clock = clock or WallClock()
     root = load_yaml(path)
-    nodes: Sequence[ConfigNode] = root.sequence("robots") if root.has("robots") else [root]
+    if root.has("robots"):  # a fleet: its robots share the one arena
+        root.check_keys({"robots", "arena"})
+        nodes, allowed = root.sequence("robots"), ROBOT_KEYS
+    else:
+        nodes, allowed = [root], ROBOT_KEYS | {"arena"}
+    arena = parse_arena(root.child("arena", {}))
     robots: list[Robot] = []
     drivers: list[Driver] = []
     for i, node in enumerate(nodes):
-        robot, robot_drivers = build_robot(node, clock, i)
+        robot, robot_drivers = build_robot(node, clock, i, allowed)
         robots.append(robot)
         drivers.extend(robot_drivers)
-    return HardwareBackend(robots, drivers, clock)
+    return HardwareBackend(robots, drivers, clock, arena)
 
 
 def driver_options(options: ConfigNode, allowed: Mapping[str, Any]) -> None:

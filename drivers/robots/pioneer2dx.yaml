@@ -2,6 +2,7 @@
 # PTZ camera tracked by ACTS, and laser beacons as the fiducial sensor.
 #
 #   pshal run --robot drivers/robots/pioneer2dx.yaml --controller wander --duration 60
+#   pshal run --robot drivers/robots/pioneer2dx.yaml               # the transport task
 #
 # Ports are only opened when the run starts (configure); loading this file does no I/O.
 # Every option is documented in the driver's module docstring (drivers/p2os/driver.py,
@@ -53,3 +54,17 @@ devices:
     beacons:
       - {id: 1, width: 0.15}
       - {id: 2, width: 0.30}
+
+# The arena the controllers know in advance, as the simulator tells them about its world: the
+# paper's 8 × 6 m arena (centred on the origin) with the source and sink beacons where the
+# built-in world has them (sim_backend/worlds/default.yaml). The ids are the fiducial ids above.
+# Positions are in the frame the robot's odometry reports, and the P2OS driver zeroes odometry
+# when the run starts: put the robot at the arena's centre facing the sink (+x), or tell the
+# transport controller where it starts, in that frame (yaw in radians):
+#   pshal run --robot drivers/robots/pioneer2dx.yaml --set 'initial_pose=[-2.0, -1.5, 0.0]'
+# Measure the lab's arena and posts and correct these numbers.
+arena:
+  size: [8, 6]              # m, x length × y width
+  beacons:
+    - {name: source, id: 1, x: -3.4, y: 0.0}
+    - {name: sink,   id: 2, x: 3.4,  y: 0.0}

@@ -110,6 +110,34 @@ def test_the_fiducial_finds_source_1_and_sink_2_in_the_lasers_reflector_bits(
     assert finder._laser is drivers["laser:0"].device
 
 
+def test_the_pioneer_file_knows_the_arena_and_beacons_of_the_built_in_world(
+        pioneer: HardwareBackend) -> None:
+    from pshal.sim_backend.worldfile import load_world
+
+    world = load_world(None)
+    assert pioneer.context() == {
+        "beacons": [{"name": b.name, "id": b.id, "x": b.x, "y": b.y} for b in world.beacons],
+        "arena_size": world.arena_size,
+    }
+
+
+def test_the_arenas_beacons_are_the_ones_the_fiducial_finder_identifies(
+        pioneer: HardwareBackend) -> None:
+    finder = drivers_by_address(pioneer)["fiducial:0"]
+    assert sorted(b["id"] for b in pioneer.context()["beacons"]) == sorted(
+        k.id for k in finder.known)
+
+
+def test_the_default_controller_builds_on_the_pioneer_file_from_its_arena_alone(
+        pioneer: HardwareBackend) -> None:
+    from pshal.tools import session
+
+    (controller,) = session.build_controllers(pioneer.robots, session.default_controller(), 0,
+                                              pioneer.context())
+    assert [(b.name, b.x) for b in controller.p.beacons] == [  # type: ignore[attr-defined]
+        ("source", -3.4), ("sink", 3.4)]
+
+
 def test_loading_the_file_opens_no_port_and_no_socket(no_io: NoIo) -> None:
     backend = load_robot_file(PIONEER)
     assert no_io.opened == []
@@ -132,6 +160,7 @@ def test_configure_is_where_the_first_port_is_opened(pioneer: HardwareBackend,
     ("[red, green, yellow]", "[red, green, purple]", "devices.blobfinder:0.channels[2]"),
     ('laser: "laser:0"', 'laser: "laser:1"', "devices.fiducial:0.laser"),
     ("{id: 2, width: 0.30}", "{id: 2, width: -0.30}", "devices.fiducial:0.beacons[1].width"),
+    ("{name: sink,   id: 2, x: 3.4,", "{name: sink,   id: 2, x: 34,", "arena.beacons[1].x"),
 ])
 def test_a_mistake_in_a_robot_file_names_the_file_and_the_key(
         tmp_path: Path, no_io: NoIo, old: str, new: str, key: str) -> None:

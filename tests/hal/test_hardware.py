@@ -121,3 +121,82 @@ devices:
     with pytest.raises(PshalError, match="failed to stop"):
         backend.deactivate()
     assert "deactivate position2d:0" in EVENTS
+
+
+ARENA = """
+arena:
+  size: [8, 6]
+  beacons:
+    - {name: source, id: 1, x: -3.4, y: 0.0}
+    - {name: sink, id: 2, x: 3.4, y: 0.5}
+"""
+
+
+def test_a_robot_files_arena_is_the_controllers_context(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: fake}\n" + ARENA)
+    assert load_robot_file(path).context() == {
+        "beacons": [{"name": "source", "id": 1, "x": -3.4, "y": 0.0},
+                    {"name": "sink", "id": 2, "x": 3.4, "y": 0.5}],
+        "arena_size": (8.0, 6.0),
+    }
+
+
+def test_a_robot_file_without_an_arena_gives_no_context(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: fake}\n")
+    assert load_robot_file(path).context() == {}
+
+
+def test_an_arena_without_a_size_gives_only_the_beacons(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices: {position2d:0: {driver: fake}}\n"
+                           "arena: {beacons: [{name: source, id: 1, x: 10.0, y: 0.0}]}\n")
+    assert load_robot_file(path).context() == {
+        "beacons": [{"name": "source", "id": 1, "x": 10.0, "y": 0.0}]}
+
+
+def test_a_fleet_shares_one_arena(tmp_path: Path) -> None:
+    path = write(tmp_path, ARENA + """
+robots:
+  - {name: a, devices: {position2d:0: {driver: fake}}}
+  - {name: b, devices: {position2d:0: {driver: fake}}}
+""")
+    backend = load_robot_file(path)
+    assert ([r.name for r in backend.robots], [b["name"] for b in backend.context()["beacons"]]
+            ) == (["a", "b"], ["source", "sink"])
+
+
+def test_a_fleet_robot_of_its_own_arena_is_an_error(tmp_path: Path) -> None:
+    path = write(tmp_path, """
+robots:
+  - {name: a, devices: {position2d:0: {driver: fake}}, arena: {size: [8, 6]}}
+""")
+    with pytest.raises(ConfigError, match=r"robot.yaml: robots\[0\].arena: got 'arena'"):
+        load_robot_file(path)
+
+
+def test_an_unknown_key_beside_a_fleets_robots_is_an_error(tmp_path: Path) -> None:
+    path = write(tmp_path, "arina: {}\nrobots:\n  - {devices: {position2d:0: {driver: fake}}}\n")
+    with pytest.raises(ConfigError, match="robot.yaml: arina: .*did you mean 'arena'"):
+        load_robot_file(path)
+
+
+@pytest.mark.parametrize(("old", "new", "key", "expected"), [
+    ("x: 3.4, y: 0.5", "x: 4.4, y: 0.5", "arena.beacons[1].x", "inside the 8 × 6 m arena"),
+    ("x: 3.4, y: 0.5", "x: 3.4, y: -3.5", "arena.beacons[1].y", "inside the 8 × 6 m arena"),
+    ("x: 3.4, y: 0.5", "x: .nan, y: 0.5", "arena.beacons[1].x", "a finite number"),
+    ("x: 3.4, y: 0.5", "y: 0.5", "arena.beacons[1].x", "this key to be present"),
+    ("name: sink, id: 2", "name: sink, id: 1", "arena.beacons[1].id", "no other beacon"),
+    ("name: sink, id: 2", "name: source, id: 2", "arena.beacons[1].name", "no other beacon"),
+    ("name: sink, id: 2", "name: sink, id: -2", "arena.beacons[1].id", "an integer >= 0"),
+    ("name: sink, id: 2", "name: sink, id: 2, z: 1", "arena.beacons[1].z", "one of: id"),
+    ("size: [8, 6]", "size: [8, 0]", "arena.size", "item 1 must be > 0"),
+    ("size: [8, 6]", "sise: [8, 6]", "arena.sise", "did you mean 'size'"),
+])
+def test_a_mistake_in_the_arena_names_the_file_and_the_key(
+        tmp_path: Path, old: str, new: str, key: str, expected: str) -> None:
+    text = "devices: {position2d:0: {driver: fake}}\n" + ARENA
+    assert text.count(old) == 1
+    path = write(tmp_path, text.replace(old, new))
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    assert (caught.value.source, caught.value.key_path) == (str(path), key)
+    assert expected in str(caught.value)
