@@ -67,7 +67,8 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
     from pshal.hal import recorder as rc
 
     rec = rc.Recorder(path, {"seed": 1}, writer="inline", foxglove=views_hz > 0,
-                      foxglove_hz=views_hz if views_hz > 0 else None, zstd_level=zstd_level)
+                      foxglove_hz=views_hz if views_hz > 0 else None, zstd_level=zstd_level,
+                      overwrite=True)   # each repeat writes the same file again
     rec.quiet = True
     rec.direct()
     devices: dict[int, tuple[str, str, dict[str, str], Any, str, str]] = {}

@@ -7,14 +7,20 @@
 * :func:`recover` — rewrite every complete, CRC-valid record of a truncated file into a valid,
   indexed MCAP file (like ``mcap recover``). A chunk that was cut, or whose CRC or compressed
   data is wrong, is dropped whole: recovery never invents a message.
+* :func:`replacing` — how :func:`recover` and :func:`hal.recorder.add_views` write: into a
+  temporary file beside the destination, moved into place only once complete, and never onto
+  their own input.
 """
 
 from __future__ import annotations
 
 import io
+import os
+import secrets
 import struct
 import zlib
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -61,6 +67,21 @@ def _read_magic(path: Path) -> IO[bytes]:
         raise LogError(f"{str(path)!r} is {what}; expected an MCAP log written by pshal")
     f.seek(0)
     return f
+
+
+def _bare(f: IO[bytes]) -> bool:
+    """Whether an MCAP file (``f``, its magic bytes checked) holds no complete record."""
+    f.seek(len(MAGIC))
+    head = f.read(9)
+    size = f.seek(0, io.SEEK_END)
+    f.seek(0)
+    return len(head) < 9 or len(MAGIC) + 9 + int.from_bytes(head[1:], "little") > size
+
+
+def _bare_error(path: Path) -> LogError:
+    return LogError(f"{str(path)!r} has MCAP's magic bytes but no complete record after them "
+                    "(the recording stopped before anything was written); there is nothing "
+                    "in it to read or recover")
 
 
 @dataclass
@@ -169,9 +190,13 @@ def open_log(path: str | Path) -> PshalLog:
         if summary is None or summary.statistics is None:
             raise McapError("no summary section")
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    except _ERRORS as exc:
+    except (*_ERRORS, OSError) as exc:   # OSError: a file too short to seek to its footer
+        bare = _bare(stream)
         stream.close()
-        raise LogError(f"log {str(p)!r} is truncated or was never finished ({exc}); salvage "
+        if bare:
+            raise _bare_error(p) from None
+        why = str(exc) or type(exc).__name__
+        raise LogError(f"log {str(p)!r} is truncated or was never finished ({why}); salvage "
                        f"it with 'pshal log recover {p} OUT.mcap'") from None
     schemas = {s.name for s in summary.schemas.values()}
     if ls.RUN_METADATA in metadata and not summary.channels:
@@ -329,21 +354,21 @@ class RecoveryReport:
 
 
 def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
-    """Write every complete record of ``src`` into a valid, indexed MCAP file ``dst``."""
+    """Write every complete record of ``src`` into a valid, indexed MCAP file ``dst``.
+
+    ``dst`` appears only when it is complete (see :func:`replacing`); ``src`` is never
+    written, and a ``dst`` that is ``src`` (or a link to it) is a :class:`LogError`."""
     src_p, dst_p = Path(src), Path(dst)
-    if src_p.resolve() == dst_p.resolve():
-        raise LogError(f"recover would overwrite its input {str(src_p)!r}; name another output")
+    refuse_input(src_p, dst_p, "recover")
     result = scan(src_p)
+    if result.header is None and not result.records:
+        raise _bare_error(src_p)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     messages = metadata = 0
     start: int | None = None
     end: int | None = None
-    try:
-        out = open(dst_p, "wb")  # noqa: SIM115
-    except OSError as exc:
-        raise LogError(f"cannot write {str(dst_p)!r}: {exc.strerror}") from None
-    with out:
+    with replacing(dst_p, src_p, "recover") as part, open(part, "wb") as out:
         writer = Writer(out, compression=CompressionType.ZSTD)
         header = result.header
         writer.start(profile=header.profile if header else "",
@@ -377,6 +402,59 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
         writer.finish()
     return RecoveryReport(messages, result.chunks, result.bad_chunks, metadata,
                           result.bytes_used, result.bytes_total, start, end)
+
+
+# -- writing a log from another one -----------------------------------------------------------
+
+def _same_file(a: Path, b: Path) -> bool:
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return a.resolve() == b.resolve()
+
+
+def refuse_input(src: Path, dst: Path, what: str) -> None:
+    """A :class:`LogError` if ``dst`` is the file ``src`` (by any name: ``./x``, a symlink, a
+    hard link), which writing would destroy before it is read."""
+    if _same_file(src, dst):
+        raise LogError(f"{what} would overwrite its input {str(src)!r} (the output "
+                       f"{str(dst)!r} is the same file); name another output")
+
+
+@contextmanager
+def replacing(dst: Path, src: Path, what: str) -> Iterator[Path]:
+    """A new temporary file beside ``dst`` to write; moved onto ``dst`` (replacing any file
+    there) when the block ends normally, deleted if it raises. So a failure midway leaves
+    no partial ``dst``, and whatever was at ``dst`` is kept until the new file is whole.
+
+        with replacing(Path("out.mcap"), Path("in.mcap"), "recover") as part:
+            part.write_bytes(data)
+    """
+    refuse_input(src, dst, what)
+    if dst.is_dir():
+        raise LogError(f"cannot write {str(dst)!r}: it is a directory")
+    part = None
+    for _ in range(8):
+        candidate = dst.with_name(f".{dst.name}.{secrets.token_hex(4)}.part")
+        try:
+            open(candidate, "xb").close()   # created empty; the caller writes it
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise LogError(f"cannot write {str(dst)!r}: {exc.strerror}") from None
+        part = candidate
+        break
+    if part is None:  # pragma: no cover - eight random names all taken
+        raise LogError(f"cannot write {str(dst)!r}: no free temporary name beside it")
+    try:
+        yield part
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    try:
+        os.replace(part, dst)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        raise LogError(f"cannot write {str(dst)!r}: {exc.strerror or exc}") from None
 
 
 # -- summaries --------------------------------------------------------------------------------
@@ -428,7 +506,7 @@ def _finished_reader(path: Path) -> tuple[IO[bytes], SeekingReader, Summary] | N
         summary = reader.get_summary()
         if summary is not None and summary.statistics is not None:
             return stream, reader, summary
-    except _ERRORS:
+    except (*_ERRORS, OSError):   # OSError: a file too short to seek to its footer
         pass
     stream.close()
     return None
@@ -443,6 +521,8 @@ def log_info(path: str | Path) -> LogInfo:
         with stream:
             return _info_from_summary(p, reader, summary)
     result = scan(p)
+    if result.header is None and not result.records:
+        raise _bare_error(p)
     schemas: dict[int, str] = {}
     chans: dict[int, ChannelInfo] = {}
     meta: dict[str, dict[str, str]] = {}

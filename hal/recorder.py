@@ -60,7 +60,7 @@ from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import FrameType, TracebackType
-from typing import Any
+from typing import IO, Any
 
 import structlog
 
@@ -70,7 +70,7 @@ from pshal.hal.clock import Clock
 from pshal.hal.errors import LogError, PshalError
 from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.interfaces import CommsMessage, Position2dGeometry
-from pshal.hal.logfile import open_log
+from pshal.hal.logfile import open_log, refuse_input, replacing
 from pshal.hal.logwriter import (
     OP_CMD_VEL,
     OP_CMDS,
@@ -147,6 +147,9 @@ class Recorder:
     hand-over cost more than it saved. ``zstd_level`` (default -5, one of zstd's fast levels):
     on these logs the writer's whole work per tick takes 11 % fewer instructions than at
     level -1 (valgrind), for files 3 % larger (``benchmarks/bench_writer.py``).
+
+    ``path`` must not exist (a :class:`LogError` says so: a log is never overwritten by
+    accident); ``overwrite=True`` replaces an existing file.
     """
 
     def __init__(
@@ -162,6 +165,7 @@ class Recorder:
         zstd_level: int = -5,
         writer: str = "process",
         start_method: str | None = None,
+        overwrite: bool = False,
     ) -> None:
         if writer not in ("process", "inline"):
             raise ValueError(f"writer must be 'process' or 'inline'; got {writer!r}")
@@ -206,13 +210,11 @@ class Recorder:
             # What the writer would find wrong at its start is found here, at once: the writer
             # starts in the background (WriterProcess) and says so only at the first hand-over.
             metadata = {str(k): _metadata_value(v) for k, v in (metadata or {}).items()}
-            try:
-                open(self.path, "wb").close()   # created here; the writer opens it
-            except OSError as exc:
-                raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
+            self._create(overwrite).close()   # created here; the writer opens it again
             self._proc = WriterProcess(self.path, metadata, {
                 "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
                 "foxglove": foxglove, "foxglove_hz": foxglove_hz, "zstd_level": zstd_level,
+                "overwrite": True,            # the file this recorder has just created
             }, start_method)
             self._batch = deque()
             self._ring = self._proc.ring
@@ -224,10 +226,7 @@ class Recorder:
                                              daemon=True)
             self._flusher.start()
             return
-        try:
-            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        except OSError as exc:
-            raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
+        self._file = self._create(overwrite)
         self._writer = FastWriter(self._file, profile=ls.PROFILE,
                                   library=f"pshal/{pshal_version()}", chunk_size=chunk_size,
                                   background=background_writer, zstd_level=zstd_level)
@@ -246,6 +245,21 @@ class Recorder:
         self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
                                          daemon=True)
         self._flusher.start()
+
+    def _create(self, overwrite: bool) -> IO[bytes]:
+        """The log file, opened for writing: created, or (``overwrite``) truncated."""
+        try:
+            # "xb" creates the file or fails, in one step: no window in which another
+            # program's file at the same path could be truncated.
+            return open(self.path, "wb" if overwrite else "xb")
+        except FileExistsError:
+            if self.path.is_dir():
+                raise LogError(f"cannot write log {str(self.path)!r}: it is a directory") from None
+            raise LogError(f"log {str(self.path)!r} exists; a recording never replaces a file "
+                           "unless told to (overwrite=True; on the command line, --force)"
+                           ) from None
+        except OSError as exc:
+            raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
 
     # -- low level ------------------------------------------------------------------------
     def _enter(self) -> bool:
@@ -1369,6 +1383,7 @@ def record_backend(
     writer: str = "process",
     start_method: str | None = None,
     frames: bool = True,
+    overwrite: bool = False,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
@@ -1380,10 +1395,12 @@ def record_backend(
     returned backend closes the log. ``writer``/``start_method``: see :class:`Recorder`
     (default: a writer process). ``frames``: take every sample from the backend's recording
     frames when it offers them (the simulator) and the writer is a process: every sample is
-    logged (as ``complete``) for less than wrapping the devices costs."""
+    logged (as ``complete``) for less than wrapping the devices costs. ``overwrite``: replace
+    an existing file at ``path`` (otherwise a :class:`LogError`)."""
     recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
                         flush_interval_s=flush_interval_s, background_writer=background_writer,
-                        zstd_level=zstd_level, writer=writer, start_method=start_method)
+                        zstd_level=zstd_level, writer=writer, start_method=start_method,
+                        overwrite=overwrite)
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),
@@ -1411,9 +1428,17 @@ def add_views(src: str | Path, dst: str | Path, foxglove_hz: float | None = None
     replays exactly like the original. Returns the number of view messages written.
 
     Recording with ``foxglove=False, complete=True`` and adding the views afterwards gives a
-    full-rate Foxglove file at the lowest recording cost."""
-    with open_log(src) as log:
-        recorder = Recorder(dst, dict(log.run), foxglove_hz=foxglove_hz, writer="inline")
+    full-rate Foxglove file at the lowest recording cost.
+
+    ``src`` is only read: ``dst`` is written as a temporary file beside it and moved into
+    place (replacing any file there) only once complete, so a failure midway leaves no
+    partial ``dst``; a ``dst`` that is ``src`` (or a link to it) is a :class:`LogError`."""
+    src_p, dst_p = Path(src), Path(dst)
+    refuse_input(src_p, dst_p, "adding views")
+    with open_log(src_p) as log, replacing(dst_p, src_p, "adding views") as part:
+        recorder = Recorder(part, dict(log.run), foxglove_hz=foxglove_hz, writer="inline",
+                            overwrite=True)
+        recorder.quiet = True              # no "log closed" line naming the temporary file
         try:
             for name, data in log.metadata.items():
                 if name != ls.RUN_METADATA:

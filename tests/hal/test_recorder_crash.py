@@ -167,11 +167,12 @@ def test_truncating_at_random_offsets_never_crashes_recovery_nor_invents_message
     assert log_info(original).chunks > 5
     rng = np.random.default_rng(1234)
     offsets = sorted({0, 1, 8, 9, len(data) - 1, *rng.integers(0, len(data), 60).tolist()})
+    header_end = 8 + 9 + int.from_bytes(data[9:17], "little")   # magic, then the header
     saved_before = -1
     for offset in offsets:
         cut = tmp_path / "cut.mcap"
         cut.write_bytes(data[:offset])
-        if offset < 8:
+        if offset < header_end:   # not MCAP, or no complete record: nothing to recover
             with pytest.raises(LogError):
                 recover(cut, tmp_path / "out.mcap")
             continue
