@@ -24,12 +24,17 @@ reconnect_s     retry period after the link was lost                            
 Lifecycle: :meth:`P2osDriver.configure` opens the port, finds the baud rate, does the SYNC
 handshake, OPEN, and sets sonars off, motors **off** and odometry to zero; a reader thread then
 parses SIPs into :class:`~hal.interfaces.position2d.Position2dData` samples and sends the
-commands. Motors stay off until the controller calls ``set_motor_power(True)``. If the link
-drops (the port raises or hits EOF, or SIPs stop) :meth:`check` raises
-:class:`~hal.errors.DisconnectedError` once, samples stop updating, nothing is written until
-the driver has reopened the port and redone the handshake (it restores the motor power the
-controller asked for, with zero velocity; odometry continues where it stopped). Commands
-given while disconnected are dropped.
+commands. :meth:`~P2osDriver.activate` turns the motors **on** (the position2d interface's
+default, the simulator's too), so a controller that never calls ``set_motor_power`` drives
+here as it does in simulation; ``set_motor_power(False)`` turns them off, and a non-zero
+velocity commanded while they are off (the robot ignores it) logs one warning per powered-off
+period. :meth:`~P2osDriver.deactivate` stops the robot and turns the motors off,
+and :meth:`~P2osDriver.close` sends motors off, STOP and CLOSE; a reader thread that fails
+sends motors off and STOP before it closes the port. If the link drops (the port raises or
+hits EOF, or SIPs stop) :meth:`check` raises :class:`~hal.errors.DisconnectedError` once,
+samples stop updating, nothing is written until the driver has reopened the port and redone
+the handshake (it restores the motor power the controller asked for, with zero velocity;
+odometry continues where it stopped). Commands given while disconnected are dropped.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ import numbers
 import threading
 import time
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -119,6 +124,8 @@ class _Commands:
     moving: bool = False
     motor_wanted: bool = False
     motor_sent: bool | None = None
+    #: a non-zero velocity went to motors that were off, and that was logged (until back on)
+    warned_unpowered: bool = False
     reset_odometry: bool = False
     stop_now: bool = False
     done: threading.Condition = field(default_factory=threading.Condition)
@@ -228,7 +235,13 @@ class P2osDriver:
         self._thread.start()
 
     def activate(self) -> None:
-        """Nothing to start: SIPs already stream; motors wait for ``set_motor_power``."""
+        """Motors on (SIPs already stream); waits (≤ 1 s) until sent, so the controller's
+        first command finds them on."""
+        cmd = self._cmd
+        with cmd.done:
+            cmd.motor_wanted = True
+            cmd.warned_unpowered = False
+        self._wait_sent(lambda: cmd.motor_sent is not True)
 
     def deactivate(self) -> None:
         """Zero velocity and motors off; waits (≤ 1 s) until sent. Safe to repeat."""
@@ -238,12 +251,17 @@ class P2osDriver:
             cmd.seq += 1
             cmd.motor_wanted = False
             cmd.stop_now = True
+        self._wait_sent(lambda: cmd.stop_now or cmd.motor_sent is not False)
+
+    def _wait_sent(self, pending: Callable[[], bool], timeout_s: float = 1.0) -> None:
+        """Wait while the reader thread runs, the link is up and ``pending()`` (read under
+        the command lock) holds, at most ``timeout_s``."""
         if self._thread is None or not self._thread.is_alive():
             return
-        deadline = time.monotonic() + 1.0
+        deadline = time.monotonic() + timeout_s
+        cmd = self._cmd
         with cmd.done:
-            while (self._connected and (cmd.stop_now or cmd.motor_sent is not False)
-                   and time.monotonic() < deadline):
+            while self._connected and pending() and time.monotonic() < deadline:
                 cmd.done.wait(0.05)
 
     def close(self) -> None:
@@ -252,9 +270,11 @@ class P2osDriver:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        with self._cmd.done:
+            self._cmd.motor_wanted = False
         if self._ser is not None and self._connected:
             with contextlib.suppress(_LinkDown):
-                self._write(p.stop() + p.close())
+                self._write(p.enable(False) + p.stop() + p.close())
         self._close_port()
 
     def check(self) -> None:
@@ -297,20 +317,31 @@ class P2osDriver:
                 raise CommandError(
                     f"{self.address} ({self.port}): set_cmd_vel {name} must be a finite "
                     f"number; got {value!r}")
+        command = speed_turn(vx, va, max_speed_m_s=self.max_speed_m_s,
+                             max_turn_rad_s=self.max_turn_rad_s)
+        cmd = self._cmd
+        if command != (0, 0) and not cmd.motor_wanted and not cmd.warned_unpowered:
+            with cmd.done:
+                warn = not cmd.motor_wanted and not cmd.warned_unpowered
+                cmd.warned_unpowered = True
+            if warn:
+                self._log.warning("velocity commanded while the motors are off; the robot "
+                                  "will not move until set_motor_power(True)",
+                                  vx=float(vx), va=float(va))
         if not self._connected:
             self._counts["dropped_commands"] += 1
             return
-        command = speed_turn(vx, va, max_speed_m_s=self.max_speed_m_s,
-                             max_turn_rad_s=self.max_turn_rad_s)
-        with self._cmd.done:
-            self._cmd.speed_turn = command
-            self._cmd.seq += 1
-            self._cmd.last_cmd_t = time.monotonic()
+        with cmd.done:
+            cmd.speed_turn = command
+            cmd.seq += 1
+            cmd.last_cmd_t = time.monotonic()
 
     def set_motor_power(self, on: bool) -> None:
         with self._cmd.done:
             self._cmd.motor_wanted = bool(on)
-            if not on:
+            if on:
+                self._cmd.warned_unpowered = False
+            else:
                 self._cmd.speed_turn = (0, 0)
                 self._cmd.seq += 1
 
@@ -496,6 +527,9 @@ class P2osDriver:
         except Exception as exc:  # a bug must not die silently in this thread
             self._log.error("p2os reader thread failed", error=repr(exc))
             self._set_error(DeviceError(f"{self.port}: p2os reader thread failed: {exc!r}"))
+            if self._ser is not None and self._connected:
+                with contextlib.suppress(_LinkDown):  # nobody will stop the robot after this
+                    self._write(p.enable(False) + p.stop())
             self._close_port()
 
     def _step(self) -> None:

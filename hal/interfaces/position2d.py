@@ -3,6 +3,13 @@
 Data: odometric pose (x, y in m, yaw in rad, in the odometry frame), velocity (vx, vy in m/s in
 the robot frame, va in rad/s) and ``stall`` (the motors are pushing against something).
 Commands: velocity (vx, va; vy is ignored by a differential drive), motor power, set odometry.
+
+**Motor power.** Every backend has the motors on once the backend is activated (the
+lifecycle's ``activate``: the simulator from the start, as Stage; a P2OS robot when the run
+starts), and stopped and off after ``deactivate``. A controller need not call
+``set_motor_power`` at all; ``set_motor_power(False)`` makes the base ignore velocity commands
+until ``set_motor_power(True)``, and a non-zero velocity commanded meanwhile logs one warning
+per robot and powered-off period.
 """
 
 from __future__ import annotations
@@ -47,7 +54,8 @@ class Position2d(Protocol):
         ...
 
     def set_motor_power(self, on: bool) -> None:
-        """Enable or disable the motors (``PLAYER_POSITION2D_REQ_MOTOR_POWER``)."""
+        """Enable or disable the motors (``PLAYER_POSITION2D_REQ_MOTOR_POWER``); they are on
+        after activation (see the module docstring)."""
         ...
 
     def set_odometry(self, pose: Pose2d) -> None:

@@ -88,11 +88,17 @@ def test_driver_at_a_fixed_wrong_baud_times_out_naming_the_port() -> None:
 def test_handshake_opens_the_robot_with_motors_off_sonars_off_and_odometry_reset() -> None:
     fake = fake_robot()
     path = fake.pty()
-    with connected(fake, path) as driver:
+    fake.start()
+    driver = make_driver(path)
+    try:
+        driver.configure()  # configured, not yet activated
         wait_for_sips(driver, 1)
         sent = numbers(fake)
         assert (fake.is_open, fake.motors_enabled, sent[:3], sent[-3:]) == (
             True, False, [0, 1, 2], [p.Command.SONAR, p.Command.ENABLE, p.Command.SETO])
+    finally:
+        driver.close()
+        fake.stop()
 
 
 def test_unknown_robot_subclass_fails_configure_suggesting_robot_type() -> None:
@@ -115,10 +121,12 @@ def test_robot_type_overrides_the_sync2_subclass() -> None:
         assert driver.params is not None and driver.params.subclass == "p2de"
 
 
-def test_velocity_commands_do_nothing_until_motor_power_is_on() -> None:
+def test_velocity_commands_do_nothing_while_the_motors_are_off() -> None:
     fake = fake_robot()
     path = fake.pty()
     with connected(fake, path) as driver:
+        driver.device.set_motor_power(False)
+        assert wait_until(lambda: not fake.motors_enabled)
         driver.device.set_cmd_vel(0.3, 0.0)
         wait_for_sips(driver, 2)
         assert fake.wheel_speeds_mm_s == (0.0, 0.0)
@@ -322,16 +330,18 @@ def test_deactivate_stops_and_disables_the_motors() -> None:
             (0.0, 0.0), False))
 
 
-def test_close_sends_stop_then_close() -> None:
+def test_close_sends_motors_off_stop_then_close() -> None:
     fake = fake_robot()
     path = fake.pty()
     fake.start()
     driver = make_driver(path)
     try:
         driver.configure()
-        driver.close()
+        driver.activate()
+        driver.close()  # without deactivate
         assert wait_until(lambda: not fake.is_open)
-        assert numbers(fake)[-2:] == [p.Command.STOP, p.Command.CLOSE]
+        assert ([(c.number, c.arg) for c in fake.commands[-3:]], fake.motors_enabled) == (
+            [(p.Command.ENABLE, 0), (p.Command.STOP, None), (p.Command.CLOSE, None)], False)
     finally:
         fake.stop()
 
