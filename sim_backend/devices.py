@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import structlog
 
 from pshal.hal.errors import CommandError
 from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
@@ -31,6 +32,8 @@ from pshal.sim_backend.sensors._records import slot_builder
 from pshal.sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
 
 F64 = npt.NDArray[np.float64]
+
+log = structlog.get_logger(__name__)
 
 
 @dataclass(eq=False, slots=True)
@@ -100,7 +103,11 @@ def trusted_laser_data(timestamp: float, min_angle: float, max_angle: float,
 
 
 class SimPosition2d:
-    """``position2d:0``: odometric pose, achieved velocity and stall; velocity commands."""
+    """``position2d:0``: odometric pose, achieved velocity and stall; velocity commands.
+
+    Motors are on from the start (the position2d interface's default); after
+    ``set_motor_power(False)`` the robot ignores velocities, and the first non-zero one
+    commanded in that powered-off period logs a warning."""
 
     address = "position2d:0"
 
@@ -113,6 +120,8 @@ class SimPosition2d:
         self._sample: Position2dData | None = None
         self._pose_values: tuple[float, float, float] | None = None
         self._pose = Pose2d()
+        #: motors turned off and no warning yet about a velocity sent to them
+        self._warn_unpowered = False
         self._geometry = Position2dGeometry(Pose2d(model.origin_x, 0.0, 0.0),
                                             Size2d(model.length, model.width))
 
@@ -155,9 +164,19 @@ class SimPosition2d:
         journal = world.command_journal
         if journal is not None:    # a recorder takes the commands as they were given
             journal.extend((self._i, vx, va, vy))
+        if self._warn_unpowered and (vx or va):
+            self._warn_unpowered = False
+            log.warning("velocity commanded while the motors are off; the robot will not "
+                        "move until set_motor_power(True)", robot=self._name,
+                        address=self.address, vx=float(vx), va=float(va))
 
     def set_motor_power(self, on: bool) -> None:
-        self._world.commands.power[self._i] = bool(on)
+        power = self._world.commands.power
+        if not on and power[self._i]:      # a powered-off period begins
+            self._warn_unpowered = True
+        elif on:
+            self._warn_unpowered = False
+        power[self._i] = bool(on)
 
     def set_odometry(self, pose: Pose2d) -> None:
         where = f"robot {self._name!r} position2d:0 set_odometry"

@@ -1,9 +1,13 @@
-"""Device samples: cheap to build, equal to the hal types built the ordinary way."""
+"""Device samples: cheap to build, equal to the hal types built the ordinary way; a velocity
+to motors turned off is warned about once."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
+from structlog.testing import capture_logs
 
 from pshal.hal.interfaces.laser import LaserData
 from pshal.sim_backend.devices import trusted_laser_data
@@ -114,3 +118,57 @@ def test_a_pose_with_a_zero_coordinate_is_built_anew_each_tick(sim) -> None:
     first = pos.latest()
     backend.step()
     assert pos.latest().pose == first.pose and pos.latest().pose is not first.pose
+
+
+UNPOWERED = "velocity commanded while the motors are off"
+
+
+@pytest.fixture
+def position() -> Any:
+    from pshal.sim_backend.world import SimBackend
+
+    return SimBackend.from_file(None, seed=0).robots[1].position2d()
+
+
+def unpowered_warnings(logs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [e for e in logs if e["log_level"] == "warning" and UNPOWERED in e["event"]]
+
+
+def test_motors_are_on_from_the_start_so_velocities_do_not_warn(position: Any) -> None:
+    with capture_logs() as logs:
+        position.set_cmd_vel(0.3, 0.1)
+    assert unpowered_warnings(logs) == []
+
+
+def test_a_velocity_to_motors_turned_off_logs_one_warning_naming_the_robot(
+        position: Any) -> None:
+    with capture_logs() as logs:
+        position.set_motor_power(False)
+        for _ in range(5):
+            position.set_cmd_vel(0.3, -0.2)
+        position.set_motor_power(True)
+    (warning,) = unpowered_warnings(logs)
+    assert (warning["robot"], warning["address"], warning["vx"], warning["va"]) == (
+        "r1", "position2d:0", 0.3, -0.2)
+
+
+def test_a_zero_velocity_to_motors_turned_off_does_not_warn(position: Any) -> None:
+    with capture_logs() as logs:
+        position.set_motor_power(False)
+        position.set_cmd_vel(0.0, 0.0)
+        position.set_motor_power(True)
+    assert unpowered_warnings(logs) == []
+
+
+def test_each_powered_off_period_warns_once(position: Any) -> None:
+    with capture_logs() as logs:
+        position.set_motor_power(False)
+        position.set_cmd_vel(0.3, 0.0)
+        position.set_motor_power(False)     # still the same period
+        position.set_cmd_vel(0.3, 0.0)
+        position.set_motor_power(True)
+        position.set_cmd_vel(0.3, 0.0)
+        position.set_motor_power(False)     # a new period
+        position.set_cmd_vel(0.0, 0.3)
+        position.set_motor_power(True)
+    assert [e["va"] for e in unpowered_warnings(logs)] == [0.0, 0.3]
