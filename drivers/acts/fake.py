@@ -52,6 +52,8 @@ class FakeActsServer(FakeDeviceThread):
         history: int = 50,
     ) -> None:
         self.version = a.Version.parse(version)
+        if width < 1 or height < 1:
+            raise ValueError(f"an image of {width} × {height} pixels has no pixels")
         self.width = width
         self.height = height
         self.colors = tuple(colors)
@@ -153,8 +155,23 @@ class FakeActsServer(FakeDeviceThread):
         if self.source is not None:
             data = self.source.latest()
             return () if data is None else a.from_blobfinder(data, self.colors, self.version)
+        # Within ACTS 1.0's byte (0 … 254), every coordinate inside the image.
         w, h = min(self.width, 254), min(self.height, 254)
         x = 10 + (self.frames_sent * 3) % max(1, w - 20)
-        red = a.ActsBlob(0, 100, x, h // 2, x - 5, x + 5, h // 2 - 5, h // 2 + 5)
-        green = a.ActsBlob(1, 36, w // 4, h // 4, w // 4 - 3, w // 4 + 3, h // 4 - 3, h // 4 + 3)
+        red = _synthetic_blob(0, 100, x, h // 2, 5, w, h)
+        green = _synthetic_blob(1, 36, w // 4, h // 4, 3, w, h)
         return (red, green)
+
+
+def _synthetic_blob(channel: int, area: int, x: int, y: int, half: int, width: int,
+                    height: int) -> a.ActsBlob:
+    """A square blob of half-side ``half`` around (x, y), cut to a ``width`` × ``height``
+    image."""
+    def cx(v: int) -> int:
+        return max(0, min(v, width - 1))
+
+    def cy(v: int) -> int:
+        return max(0, min(v, height - 1))
+
+    return a.ActsBlob(channel, area, cx(x), cy(y), cx(x - half), cx(x + half), cy(y - half),
+                      cy(y + half))
