@@ -86,6 +86,20 @@ class Arrival:
 class Transport:
     #: Where each decision and arrival is reported (a log recorder); None: nowhere.
     decision_sink: DecisionSink | None = None
+    #: What each entry of :meth:`summary` means (``pshal run`` prints it under the table).
+    summary_legend: Mapping[str, str] = {
+        "traversals": "trips completed between source and sink",
+        "decisions": "behaviour choices the learner made",
+        "beacon fixes": "position corrections from beacons seen",
+        "first ticks": "mean time of the first traversals, in ticks of 100 ms (the first 10, "
+                       "or the first half when there are fewer than 20)",
+        "last ticks": "the same for the last traversals (learning shows as last < first)",
+        "feedback sent": "approvals sent for other robots' expressed behaviour (ebe)",
+        "feedback got": "approvals received from other robots (ebe)",
+        "imitations sent": "own fastest traversals broadcast (imitation)",
+        "replayed": "other robots' traversals replayed into the learner (imitation)",
+        "dropped msgs": "messages refused as malformed or foreign",
+    }
 
     def __init__(self, robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
                  ) -> None:

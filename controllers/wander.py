@@ -3,6 +3,9 @@
 Options (all optional): ``speed`` m/s (0.3), ``turn`` rad/s (0.8), ``safe_m`` (0.6) distance
 at which the robot starts turning away, ``stop_m`` (0.35) distance at which it stops advancing.
 The turn direction while blocked is held until the way is clear, so the robot does not dither.
+An unknown option or a bad value raises :class:`hal.errors.ConfigError`
+(``wander options: speed: got 'fast'; expected a finite number``); the context every
+controller is given (:data:`hal.controller.CONTEXT_KEYS`) is accepted and not used.
 """
 
 from __future__ import annotations
@@ -12,19 +15,39 @@ from typing import Any
 
 import numpy as np
 
+from pshal.hal.config import ConfigNode
+from pshal.hal.controller import CONTEXT_KEYS
 from pshal.hal.robot import Robot
+
+SOURCE = "wander options"
+#: The user's options and their defaults.
+DEFAULTS: dict[str, float] = {"speed": 0.3, "turn": 0.8, "safe_m": 0.6, "stop_m": 0.35}
+
+
+def check_options(options: Mapping[str, Any]) -> dict[str, float]:
+    """The wander's options from ``options`` (defaults filled in), or a ConfigError naming the
+    option, its value and what was expected (with "did you mean" for a misspelt name)."""
+    node = ConfigNode({k: v for k, v in options.items() if k not in CONTEXT_KEYS}, SOURCE)
+    node.check_keys(DEFAULTS)
+    return {
+        "speed": node.number("speed", DEFAULTS["speed"], min=0.0),
+        "turn": node.number("turn", DEFAULTS["turn"], min=0.0),
+        "safe_m": node.number("safe_m", DEFAULTS["safe_m"], positive=True),
+        "stop_m": node.number("stop_m", DEFAULTS["stop_m"], min=0.0),
+    }
 
 
 class Wander:
     def __init__(self, robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
                  ) -> None:
+        checked = check_options(options)
         self.position = robot.position2d()
         self.laser = robot.laser()
         self.rng = rng
-        self.speed = float(options.get("speed", 0.3))
-        self.turn = float(options.get("turn", 0.8))
-        self.safe_m = float(options.get("safe_m", 0.6))
-        self.stop_m = float(options.get("stop_m", 0.35))
+        self.speed = checked["speed"]
+        self.turn = checked["turn"]
+        self.safe_m = checked["safe_m"]
+        self.stop_m = checked["stop_m"]
         self._escape_sign = 0.0
         self._powered = False
         self._mask_key: tuple[int, float, float] | None = None

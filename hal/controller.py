@@ -6,6 +6,12 @@ wall clock and no global random state: its randomness comes from the generator i
 with, so the same seed gives the same run.
 
 A controller factory has the signature ``factory(robot, rng, options) -> Controller``.
+``options`` holds the user's options (``--options FILE``, ``--set key=value``) and what the
+runner tells every controller in advance (:data:`CONTEXT_KEYS`); a controller checks the
+user's options and raises :class:`~hal.errors.ConfigError` for an unknown or bad one.
+
+Optional: ``summary() -> dict`` (per-robot figures ``pshal run`` prints at the end) and
+``summary_legend`` (a mapping from each of those names to a few words saying what it means).
 """
 
 from __future__ import annotations
@@ -26,6 +32,12 @@ class Controller(Protocol):
 
 
 ControllerFactory = Callable[[Robot, np.random.Generator, Mapping[str, Any]], Controller]
+
+#: Options the runner adds for every controller, as a lab knows its room in advance: the
+#: beacons (a list of ``{name, id, x, y}``, world frame, m), the arena's size ``(x, y)`` in m
+#: and the tick length ``dt_s`` in s (simulation). A controller that does not use them
+#: accepts and ignores them.
+CONTEXT_KEYS = frozenset({"beacons", "arena_size", "dt_s"})
 
 
 def robot_rngs(seed: int, count: int) -> list[np.random.Generator]:
