@@ -1,64 +1,178 @@
-"""``pshal run``: run a controller on a simulated world (headless) or on real robots."""
+"""``pshal run``: run a controller on a simulated world (headless) or on real robots.
+
+Every value is checked before anything starts: the numbers where they are parsed, the
+combinations (a world file or ``--robot``; ``--rate`` and ``--record`` only where they mean
+something) and the ``--record`` file (:func:`tools.files.check_output`) right after. A
+simulation ends with a summary: a header, a row per robot, a mean row and a legend, or with
+``--json`` one JSON object on stdout; Ctrl-C prints the summary of what ran so far.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import time
-from typing import Any
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-import structlog
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
+from pshal.hal.errors import PshalError
+from pshal.tools.argtypes import positive_float, seed
+from pshal.tools.files import check_output
 
-from pshal.hal.backend import running
-from pshal.hal.runner import FixedRateRunner, LockstepRunner
-from pshal.tools import session
-from pshal.tools.output import stderr_console, stdout_console
+if TYPE_CHECKING:
+    from rich.console import Console
 
-log = structlog.get_logger(__name__)
+DESCRIPTION = """\
+Run a controller on a simulated world, headless and faster than real time, or on
+real robots described by a robot or fleet file (--robot). A simulation ends with
+a table: one row per robot, a mean row and what each column means (--json: the
+same as one JSON object). Ctrl-C stops the robots and prints what ran so far."""
+
+#: Shown where the list of controllers goes; replaced by the list when the help is printed, so
+#: the installed packages' entry points are read for --help only, not at every start.
+_CONTROLLER_LIST = "\0controllers\0"
+
+#: The summary's own columns, in a few words.
+LEGEND: dict[str, str] = {
+    "distance m": "path driven (true poses)",
+    "stalled s": "time spent pushing against something without moving (position2d stall)",
+    "final pose": "true pose at the end: x, y in m, yaw in degrees",
+}
+
+
+class _RunHelp(argparse.RawDescriptionHelpFormatter):
+    def add_text(self, text: str | None) -> None:
+        super().add_text(controller_list() if text == _CONTROLLER_LIST else text)
+
+
+def controller_list() -> str:
+    """The controllers ``--controller`` takes, each with what it does and the devices it needs
+    (read from the registry's data and the installed packages' metadata: nothing imported)."""
+    import textwrap
+
+    from pshal.controllers import registry
+
+    def entry(name: str, text: str) -> list[str]:
+        return textwrap.wrap(text, 78, initial_indent=f"  {name:<12}",
+                             subsequent_indent=" " * 14, break_on_hyphens=False)
+
+    lines = [f"controllers (--controller NAME; default {registry.DEFAULT}):"]
+    for name in sorted(registry.CONTROLLERS):
+        lines += entry(name, registry.ABOUT.get(name, ""))
+        needs = registry.DEVICES.get(name)
+        if needs:
+            lines += entry("", "needs: " + ", ".join(needs))
+    for name, target in sorted(registry.plugins().items()):
+        lines += entry(name, f"from an installed package ({target})")
+    lines += ["Your own controller: --controller package.module:factory, importable from",
+              "the current folder; docs/writing-a-controller.md in pshal's repository says",
+              "how to write one."]
+    return "\n".join(lines)
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("run", help="run a controller on a world (default: the paper's arena)",
-                       description="Run a controller headless on a simulated world, or on real "
-                                   "robots described by a robot file (--robot).")
+                       description=DESCRIPTION, epilog=_CONTROLLER_LIST,
+                       formatter_class=_RunHelp)
     p.add_argument("world", nargs="?", default=None,
-                   help="world file (YAML); default: the built-in paper arena with five Pioneers")
+                   help="world file (YAML or Stage .world) to simulate; default: the paper's "
+                        "arena with five Pioneers")
     p.add_argument("--robot", metavar="FILE", default=None,
-                   help="robot or fleet file: run on real devices instead of the simulator")
-    p.add_argument("--controller", default=None,
-                   help=f"controller name (default: {session.default_controller()})")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="seconds of (simulated or wall) time to run (default: 3600 simulated "
-                        "seconds in a simulation, 120 s on real robots)")
-    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
-    p.add_argument("--options", metavar="FILE", default=None, help="controller options (YAML)")
+                   help="robot or fleet file: run on real robots instead of a simulation")
+    p.add_argument("--controller", default=None, metavar="NAME",
+                   help="which controller to run (the list is below)")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S",
+                   help="seconds to run (default: 3600 simulated seconds in a simulation, "
+                        "120 s on real robots)")
+    p.add_argument("--seed", type=seed, default=0,
+                   help="run seed: the same seed gives the same simulated run (default 0)")
+    p.add_argument("--options", metavar="FILE", default=None,
+                   help="the controller's options, a YAML file")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one controller option (repeatable)")
-    p.add_argument("--rate", type=float, default=10.0, help="controller rate on hardware, Hz")
+                   help="set one of the controller's options (repeatable); the controller "
+                        "checks each")
+    p.add_argument("--rate", type=positive_float, default=None, metavar="HZ",
+                   help="how often each controller steps on real robots (default 10 Hz); "
+                        "only with --robot (a simulation steps them once per tick)")
     p.add_argument("--record", metavar="FILE.mcap", default=None,
-                   help="record every sample, command and decision to an MCAP log")
+                   help="record every sample, command and decision of a simulation to an "
+                        "MCAP log")
+    p.add_argument("--force", action="store_true",
+                   help="let --record overwrite an existing file")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as one JSON object on stdout, nothing else")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """The combinations that mean nothing, refused before anything starts."""
+    if args.robot and args.world:
+        raise PshalError(f"a world file ({args.world}) and --robot ({args.robot}) exclude each "
+                         "other: a world is simulated, --robot drives real robots; give one")
+    if args.rate is not None and not args.robot:
+        raise PshalError("--rate is the controller rate on real robots, only for --robot; a "
+                         "simulation steps every controller once per tick")
+    if args.record and args.robot:
+        raise PshalError("--record: recording real robots is not available yet; record a "
+                         "simulation (drop --robot) or drop --record")
+    if args.record:
+        inputs = [p for p in (args.world, args.options) if p]
+        check_output(args.record, force=args.force, inputs=inputs, option="--record")
+
+
 def run(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    check_arguments(args)
+    from pshal.tools import session
+    from pshal.tools.output import stderr_console
+
     if args.duration is None:
         args.duration = 120.0 if args.robot else 3600.0
     name = args.controller or session.default_controller()
+    session.controller_factory(name)     # an unknown or broken controller: say so now
     options = session.load_options(args.options, args.overrides)
     console = stderr_console()
     if args.robot:
         return _run_hardware(args, name, options, console)
-    return _run_sim(args, name, options, console)
+    return _run_sim(args, name, options, console, started)
+
+
+def _compile_kernels(console: Console) -> None:
+    """Compile the simulator's sensor kernels now if numba has not cached them, saying so: the
+    first run after an install otherwise sits silent for half a minute in its first tick."""
+    from pshal.sim_backend.sensors import warm_up
+    from pshal.tools import session
+
+    cached = session.sensor_kernels_cached()
+    if cached:
+        return
+    if cached is False:
+        console.print("compiling the sensor kernels (first run only, about 30 s)…")
+    t0 = time.perf_counter()
+    warm_up()
+    took = time.perf_counter() - t0
+    if cached is None and took > 2.0:
+        console.print(f"compiled the sensor kernels in {took:.0f} s (first run only)")
 
 
 def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
-             console: Console) -> int:
+             console: Console, started: float) -> int:
+    from pshal.tools import session
+
+    _compile_kernels(console)
     backend: Any = session.load_sim(args.world, args.seed)
     options = {**session.sim_context(backend), **options}
+    header = {
+        "world": args.world or "default",
+        "world_name": backend.spec.name,
+        "controller": name,
+        "seed": args.seed,
+        "robot_count": len(backend.robots),
+        "duration_s": args.duration,
+    }
     restore_signals = None
     recorder: Any = None
     if args.record:
@@ -67,15 +181,40 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
             "controller": name, "controller_options": options,
         })
     try:
-        return _run_sim_loop(args, backend, name, options, console, recorder)
+        summary = _run_sim_loop(args, backend, name, options, console, recorder, started)
     finally:
         if restore_signals is not None:
             restore_signals()
             console.print(f"recorded to {args.record}")
+    summary.header = header
+    _print_summary(summary, as_json=args.json)
+    if not summary.complete:
+        raise KeyboardInterrupt
+    return 0
+
+
+@dataclass
+class Summary:
+    """What a simulated run did: the header fields, a row per robot, the times."""
+
+    header: dict[str, Any]
+    rows: list[dict[str, Any]]
+    legend: dict[str, str]
+    simulated_s: float
+    wall_s: float             # the simulation loop
+    setup_s: float            # from the command's start to the first tick (compiling included)
+    complete: bool = True
 
 
 def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: dict[str, Any],
-                  console: Console, recorder: Any = None) -> int:
+                  console: Console, recorder: Any, started: float) -> Summary:
+    import numpy as np
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from pshal.hal.backend import running
+    from pshal.hal.runner import LockstepRunner
+    from pshal.tools import session
+
     controllers = session.build_controllers(backend.robots, name, args.seed, options)
     if recorder is not None:
         session.record_decisions(controllers, recorder)
@@ -83,6 +222,7 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: di
     distance = np.zeros(n)
     stall_ticks = np.zeros(n, dtype=np.int64)
     positions = [r.position2d() for r in backend.robots]
+    complete = True
     with running(backend):
         last = backend.truth_poses().copy()
         progress = Progress(
@@ -111,52 +251,152 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: di
         with progress:
             task = progress.add_task("run", total=args.duration, rtf="–")
             runner = LockstepRunner(backend, controllers, on_tick=on_tick)
-            runner.run(duration_s=args.duration)
+            try:
+                runner.run(duration_s=args.duration)
+            except KeyboardInterrupt:
+                complete = False     # the runner has stopped the robots; summarise so far
             wall = time.perf_counter() - wall0
             progress.update(task, completed=backend.clock.now(),
-                            rtf=f"{backend.clock.now() / wall:,.0f}")
-    _summary(console, backend, controllers, distance, stall_ticks, wall)
-    return 0
+                            rtf=f"{backend.clock.now() / max(wall, 1e-9):,.0f}")
+        rows, legend = _rows(backend, controllers, distance, stall_ticks)
+        simulated = backend.clock.now()
+    return Summary(header={}, rows=rows, legend=legend, simulated_s=simulated, wall_s=wall,
+                   setup_s=wall0 - started, complete=complete)
 
 
-def _summary(console: Console, backend: Any, controllers: list[Any], distance: np.ndarray,
-             stall_ticks: np.ndarray, wall_s: float) -> None:
-    sim_s = backend.clock.now()
-    extra: list[dict[str, Any]] = [
-        dict(c.summary()) if hasattr(c, "summary") else {} for c in controllers
-    ]
-    extra_keys: list[str] = []
-    for row in extra:
-        extra_keys.extend(k for k in row if k not in extra_keys)
-    table = Table(title=f"{sim_s:.0f} s simulated in {wall_s:.1f} s wall "
-                        f"({sim_s / max(wall_s, 1e-9):,.0f}× real time)")
-    for col in ("robot", "distance m", "stalled s", "final pose (x, y, yaw°)", *extra_keys):
-        table.add_column(col, justify="right")
+def _rows(backend: Any, controllers: Sequence[Any], distance: Any, stall_ticks: Any
+          ) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """A row per robot (the summary's columns, then the controller's own) and the legend of
+    every column that appears."""
+    legend = dict(LEGEND)
     poses = backend.truth_poses()
+    rows = []
     for i, robot in enumerate(backend.robots):
-        x, y, yaw = poses[i]
-        table.add_row(
-            robot.name, f"{distance[i]:.1f}", f"{stall_ticks[i] * backend.dt_s:.1f}",
-            f"{x:+.2f}, {y:+.2f}, {np.degrees(yaw):+.0f}",
-            *(_fmt(extra[i].get(k, "")) for k in extra_keys),
-        )
-    stdout_console().print(table)
+        x, y, yaw = (float(v) for v in poses[i])
+        own = dict(controllers[i].summary()) if hasattr(controllers[i], "summary") else {}
+        for key in own:
+            if key not in legend:
+                words = getattr(controllers[i], "summary_legend", {}).get(key)
+                if words:
+                    legend[key] = words
+        rows.append({"robot": robot.name, "distance_m": float(distance[i]),
+                     "stalled_s": float(stall_ticks[i] * backend.dt_s),
+                     "final_pose": {"x": x, "y": y, "yaw_deg": math.degrees(yaw)},
+                     "controller": own})
+    return rows, legend
+
+
+def _means(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The mean over robots of every number column (of the robots that have it)."""
+    def mean(values: list[Any]) -> float | None:
+        nums = [float(v) for v in values if _is_number(v)]
+        return sum(nums) / len(nums) if nums else None
+
+    keys: list[str] = []
+    for row in rows:
+        keys.extend(k for k in row["controller"] if k not in keys)
+    return {
+        "distance_m": mean([r["distance_m"] for r in rows]),
+        "stalled_s": mean([r["stalled_s"] for r in rows]),
+        "controller": {k: mean([r["controller"][k] for r in rows if k in r["controller"]])
+                       for k in keys},
+    }
+
+
+def _is_number(value: Any) -> bool:
+    import numbers
+
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _jsonable(value: Any) -> Any:
+    """numpy scalars and arrays, tuples: as JSON has them."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _title(summary: Summary) -> str:
+    h, sim_s, wall_s = summary.header, summary.simulated_s, summary.wall_s
+    world = (f"{h['world_name']} (the built-in arena)" if h["world"] == "default"
+             else f"{h['world']} ({h['world_name']})")
+    done = "" if summary.complete else f" — interrupted after {sim_s:.1f} s"
+    return (f"world {world}, controller {h['controller']}, seed {h['seed']}, "
+            f"{h['robot_count']} robots, {h['duration_s']:g} s{done}\n"
+            f"{sim_s:.0f} s simulated in {_secs(wall_s)} wall "
+            f"({sim_s / max(wall_s, 1e-9):,.0f}× real time) after {_secs(summary.setup_s)} of "
+            f"set-up; {_secs(summary.setup_s + wall_s)} in all")
+
+
+def _secs(s: float) -> str:
+    return f"{s:.2f} s" if s < 10 else f"{s:.1f} s"
+
+
+def _print_summary(summary: Summary, *, as_json: bool) -> None:
+    from pshal.tools.output import stdout_console
+
+    means = _means(summary.rows)
+    if as_json:
+        document = {**summary.header, "complete": summary.complete,
+                    "simulated_s": summary.simulated_s, "wall_s": summary.wall_s,
+                    "setup_s": summary.setup_s, "robots": summary.rows, "mean": means,
+                    "legend": summary.legend}
+        print(json.dumps(document, default=_jsonable))
+        return
+    from rich.table import Table
+
+    own = list(means["controller"])
+    # Header and legend are lines of their own: a table's title or caption would be wrapped
+    # to the table's width.
+    out = stdout_console()
+    out.print(_title(summary), markup=False, highlight=False)
+    table = Table()
+    for col in ("robot", "distance m", "stalled s", "final pose (x, y, yaw°)", *own):
+        table.add_column(col, justify="right")
+    for row in summary.rows:
+        pose = row["final_pose"]
+        table.add_row(row["robot"], f"{row['distance_m']:.1f}", f"{row['stalled_s']:.1f}",
+                      f"{pose['x']:+.2f}, {pose['y']:+.2f}, {pose['yaw_deg']:+.0f}",
+                      *(_fmt(row["controller"].get(k, "")) for k in own))
+    table.add_section()
+    table.add_row("mean", _fmt(means["distance_m"]), _fmt(means["stalled_s"]), "",
+                  *(_fmt(means["controller"][k]) for k in own))
+    out.print(table)
+    out.print(_legend_line(summary.legend, own), markup=False, highlight=False)
+
+
+def _legend_line(legend: Mapping[str, str], own: Sequence[str]) -> str:
+    keys = [*LEGEND, *(k for k in own if k in legend)]
+    return "columns: " + "; ".join(f"{k}: {legend[k]}" for k in keys)
 
 
 def _fmt(value: Any) -> str:
+    if value is None:
+        return ""
     return f"{value:.1f}" if isinstance(value, float) else str(value)
 
 
 def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
                   console: Console) -> int:
+    from pshal.hal.backend import running
     from pshal.hal.hardware import load_robot_file
+    from pshal.hal.runner import FixedRateRunner
+    from pshal.tools import session
 
     backend = load_robot_file(args.robot)
+    if hasattr(backend, "context"):     # until hal.hardware gives every backend one
+        options = {**backend.context(), **options}
     controllers = session.build_controllers(backend.robots, name, args.seed, options)
+    rate = 10.0 if args.rate is None else args.rate
     with running(backend):
-        runner = FixedRateRunner(backend, controllers, rate_hz=args.rate)
+        runner = FixedRateRunner(backend, controllers, rate_hz=rate)
         console.print(f"running {name!r} on {len(backend.robots)} robot(s) "
-                      f"for {args.duration:.0f} s; Ctrl-C stops the robots")
+                      f"for {args.duration:g} s; Ctrl-C stops the robots")
         ticks = runner.run(duration_s=args.duration)
+    if args.json:
+        print(json.dumps({"robot_file": args.robot, "controller": name, "seed": args.seed,
+                          "robot_count": len(backend.robots), "duration_s": args.duration,
+                          "rate_hz": rate, "steps": ticks, "overruns": runner.overruns},
+                         default=_jsonable))
     console.print(f"done: {ticks} controller steps, {runner.overruns} overruns; robots stopped")
     return 0

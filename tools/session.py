@@ -6,6 +6,9 @@ do not know each other.
 
 from __future__ import annotations
 
+import importlib
+import os
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,26 +16,102 @@ from typing import Any
 
 import numpy as np
 
-from pshal.controllers.registry import CONTROLLERS
-from pshal.hal import registry
+from pshal.controllers import registry as controllers
 from pshal.hal.backend import Backend
 from pshal.hal.config import load_yaml
-from pshal.hal.controller import Controller, robot_rngs
+from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
 from pshal.hal.errors import ConfigError, PshalError
 from pshal.hal.robot import Robot
 
 
 def default_controller() -> str:
     """The paper's controller once it is registered, the wander otherwise."""
-    return "transport" if "transport" in CONTROLLERS else "wander"
+    return controllers.DEFAULT if controllers.DEFAULT in controllers.CONTROLLERS else "wander"
 
 
-def controller_factory(name: str) -> Any:
-    if name not in CONTROLLERS:
+def controller_factory(name: str) -> ControllerFactory:
+    """The factory ``--controller NAME`` means, imported now.
+
+    ``NAME`` is a built-in name (:data:`controllers.registry.CONTROLLERS`), a name another
+    installed package registers in the ``pshal.controllers`` entry-point group, or
+    ``package.module:factory`` importable from the current folder (put first on the import
+    path, as ``python -m`` does) or from the installed packages. Anything else, and a module
+    or factory that cannot be imported, is a one-line :class:`PshalError` naming it."""
+    if ":" in name:
+        return _import_factory(name, name, from_cwd=True)
+    table = controllers.known()
+    if name not in table:
         raise PshalError(
-            f"unknown controller {name!r}; known: {', '.join(sorted(CONTROLLERS))}"
+            f"unknown controller {name!r}; known: {', '.join(sorted(table))} "
+            "(or package.module:factory for your own)"
         )
-    return registry.resolve(CONTROLLERS[name])
+    return _import_factory(name, table[name], from_cwd=False)
+
+
+def _import_factory(name: str, target: str, *, from_cwd: bool) -> ControllerFactory:
+    # An entry point's value may carry extras ("mod:attr [extra]"): they do not matter here.
+    module_name, _, attr = (part.strip() for part in target.split("[")[0].partition(":"))
+    parts = [*module_name.split("."), *attr.split(".")]
+    if not module_name or not attr or not all(p.isidentifier() for p in parts):
+        raise PshalError(f"controller {name!r}: expected a controller's name or "
+                         f"package.module:factory, got {target!r}")
+    where = "the installed packages"
+    if from_cwd:
+        cwd = os.getcwd()
+        where = f"the current folder ({cwd}) and the installed packages"
+        if cwd not in sys.path and "" not in sys.path:
+            sys.path.insert(0, cwd)
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or ""
+        if missing and (module_name == missing or module_name.startswith(missing + ".")):
+            raise PshalError(f"controller {name!r}: no module named {missing!r} in "
+                             f"{where}") from None
+        raise PshalError(f"controller {name!r}: importing {module_name!r} failed: {exc}"
+                         ) from None
+    except ImportError as exc:
+        raise PshalError(f"controller {name!r}: importing {module_name!r} failed: {exc}"
+                         ) from None
+    factory: Any = module
+    for part in attr.split("."):
+        try:
+            factory = getattr(factory, part)
+        except AttributeError:
+            raise PshalError(f"controller {name!r}: module {module_name!r} has no "
+                             f"{attr!r}") from None
+    if not callable(factory):
+        raise PshalError(f"controller {name!r}: {module_name}:{attr} is a "
+                         f"{type(factory).__name__}, not a factory(robot, rng, options)")
+    return factory
+
+
+def sensor_kernels_cached() -> bool | None:
+    """Whether the simulator's compiled sensor kernels are in numba's on-disk cache, valid for
+    this source and this machine, so that the first tick loads them in milliseconds (True), or
+    whether the first tick compiles them (False: about 25 s on two cores). None when there is
+    no telling (a numba whose cache is laid out otherwise). Looks where numba itself looks,
+    ``__pycache__`` next to the module or ``NUMBA_CACHE_DIR``; takes a few milliseconds."""
+    from pshal.sim_backend.sensors import _compiled
+
+    if not _compiled.AVAILABLE:
+        return True   # the numpy kernels: nothing to compile
+    from numba.core.registry import CPUDispatcher
+
+    try:
+        for kernel in vars(_compiled).values():
+            if not isinstance(kernel, CPUDispatcher):
+                continue
+            # numba's own cache, its private parts: an AttributeError if they change.
+            dispatcher: Any = kernel
+            cache, codegen = dispatcher._cache, dispatcher.targetctx.codegen()
+            index = cache._cache_file._load_index()
+            # An entry counts only if it was compiled from this code for this CPU.
+            if not any(cache._index_key(key[0], codegen) == key for key in index):
+                return False
+    except AttributeError:
+        return None
+    return True
 
 
 def load_options(path: str | None, overrides: Sequence[str] = ()) -> dict[str, Any]:
