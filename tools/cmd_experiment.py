@@ -4,6 +4,7 @@
     pshal experiment --quick --out /tmp/quick          # 2 runs × 25 traversals × 3 conditions
     pshal experiment --resume --out results/           # finish what a crash or Ctrl-C left
     pshal experiment --calibrate                        # one robot, direct approach: ≈ 250 ticks?
+    pshal experiment arena.yaml --out results/         # another world (as pshal run WORLD)
 
 Each run is a spawned worker (:func:`tools.experiment_run.run_one`); arrivals are written as
 they happen, so nothing is lost on a crash or Ctrl-C. ``--resume`` skips complete runs (those
@@ -11,102 +12,144 @@ with ``summary.json``) and **restarts** incomplete ones from their start: a run 
 deterministic for its seed, so the restarted run reproduces the lost part exactly, and the
 simulator's state could not be checkpointed faithfully anyway (pymunk contact caches).
 Run ``k`` has the same seed in every condition (common random numbers).
+
+This module imports only what its parser needs at the top; the simulator, numpy and rich load
+when a command runs (``pshal --help`` answers at once).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
+import os
 import queue
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
-from typing import Any
-
-from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
+from typing import TYPE_CHECKING, Any
 
 from pshal.hal.errors import ConfigError, PshalError
-from pshal.tools import session
-from pshal.tools.experiment_run import STALL_TICKS, RunSpec, run_one, run_seed
-from pshal.tools.experiment_store import CONDITIONS, atomic_write_json, find_runs, run_dir
+from pshal.tools import argtypes
+from pshal.tools.experiment_store import CONDITIONS
+from pshal.tools.files import check_output
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
+
+    from rich.console import Console
+
+    from pshal.tools.experiment_run import RunSpec
 
 QUICK_RUNS, QUICK_TRAVERSALS = 2, 25
+# A robot that has not arrived for 20 000 ticks (33 simulated minutes, 80 calibrated traversals,
+# twice the longest traversal of any run that completed) has frozen, and its run cannot reach
+# its traversal count: the run ends there and says so (``ended: "stalled"``) instead of
+# simulating until the tick limit.
+STALL_TICKS = 20_000
+
+
+def speed_list(text: str) -> list[float]:
+    """``--speeds``: comma-separated speeds in m/s, each a number > 0."""
+    try:
+        return [argtypes.positive_float(v.strip()) for v in text.split(",")]
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"must be comma-separated speeds in m/s, each a number > 0, got {text!r}") from None
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "experiment", help="reproduce the paper: learning robots on the transport task",
-        description="Run the transport experiment (Dahl, Matarić & Sukhatme 2002) in parallel "
-                    "worker processes and write every arrival, the Q-tables and a heat map.")
+        description="Run the transport experiment of Dahl, Matarić and Sukhatme (2002): "
+                    "robots learn to carry between two beacons, with or without talking to "
+                    "each other. Independent runs go to parallel worker processes; every "
+                    "arrival, the learned tables and where the robots drove are written to "
+                    "the output folder as they happen (pshal report reads them).")
+    p.add_argument("world", nargs="?", default=None, metavar="WORLD",
+                   help="world file (YAML), as for pshal run; default: the paper's arena "
+                        "with five Pioneers")
+    # The option this positional replaced, kept for old scripts (not listed in --help).
+    p.add_argument("--world", dest="world_option", default=None, help=argparse.SUPPRESS)
     p.add_argument("--condition", default="none", choices=(*CONDITIONS, "all"),
-                   help="communication strategy (default none; all = the three)")
-    p.add_argument("--runs", type=int, default=5, help="independent runs per condition (5)")
-    p.add_argument("--traversals", type=int, default=200,
-                   help="traversals per robot in a run (200)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (2)")
-    p.add_argument("--seed", type=int, default=0, help="base seed (0)")
-    p.add_argument("--out", default="experiment-out", help="output directory")
-    p.add_argument("--world", default=None, help="world file (default: the paper's arena)")
-    p.add_argument("--max-ticks", type=int, default=0, metavar="N",
+                   help="communication between the robots: none, ebe (each robot tells the "
+                        "others how well its behaviours did), imitation, or all three "
+                        "(default none)")
+    p.add_argument("--runs", type=argtypes.positive_int, default=5, metavar="N",
+                   help="independent runs per condition (default 5)")
+    p.add_argument("--traversals", type=argtypes.positive_int, default=200, metavar="N",
+                   help="traversals every robot makes in a run (default 200)")
+    p.add_argument("--jobs", type=argtypes.positive_int, default=2, metavar="N",
+                   help="runs at a time, each in its own process (default 2)")
+    p.add_argument("--seed", type=argtypes.seed, default=0,
+                   help="base seed; run K has the same seed in every condition (default 0)")
+    p.add_argument("--out", default="experiment-out", metavar="DIR",
+                   help="folder for the results (default experiment-out)")
+    p.add_argument("--max-ticks", type=argtypes.nonnegative_int, default=0, metavar="N",
                    help="end a run after N ticks even if robots still lack traversals "
-                        "(default traversals × 5000); such runs are reported incomplete")
-    p.add_argument("--stall-ticks", type=int, default=STALL_TICKS, metavar="N",
+                        "(default 0: traversals × 5000); such runs are reported incomplete")
+    p.add_argument("--stall-ticks", type=argtypes.nonnegative_int, default=STALL_TICKS,
+                   metavar="N",
                    help="end a run when one of its robots has not arrived for N ticks (it "
                         f"froze; default {STALL_TICKS}, 0 = never); reported as stalled")
     p.add_argument("--record", metavar="FILE.mcap", default=None,
                    help="record one run (--record-run) to an MCAP log: every sample, "
-                        "command and decision (pshal replay / pshal log info read it)")
+                        "command and decision (pshal replay and pshal log info read it)")
     p.add_argument("--record-run", metavar="CONDITION/K", default=None,
                    help="the run --record records (default: the first condition's run 0)")
+    p.add_argument("--force", action="store_true",
+                   help="let --record overwrite an existing file")
     p.add_argument("--options", metavar="FILE", default=None,
                    help="controller options (YAML)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="KEY=VALUE", help="override one controller option (repeatable)")
     p.add_argument("--resume", action="store_true",
-                   help="keep complete runs in --out, restart incomplete ones")
+                   help="keep the complete runs in --out, restart the incomplete ones")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_RUNS} runs × {QUICK_TRAVERSALS} traversals of every "
                         "condition given (about a minute)")
     p.add_argument("--calibrate", action="store_true",
-                   help="measure one robot's traversal time with direct approach")
-    p.add_argument("--speeds", default=None,
-                   help="--calibrate: comma-separated speeds (m/s) to try")
+                   help="measure how long one robot alone takes to go from beacon to beacon")
+    p.add_argument("--speeds", type=speed_list, default=None, metavar="V1,V2,…",
+                   help="with --calibrate: the speeds (m/s) to try")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
+def world_of(args: argparse.Namespace) -> str | None:
+    """The world file given as WORLD or, in old scripts, as --world (not both)."""
+    if args.world is not None and args.world_option is not None:
+        raise PshalError(f"the world is given twice (WORLD {args.world!r} and --world "
+                         f"{args.world_option!r}); give it once, as WORLD")
+    world: str | None = args.world if args.world is not None else args.world_option
+    if world is not None and not Path(world).is_file():
+        raise PshalError(f"WORLD: {world!r} is not a file")
+    return world
+
+
 def run(args: argparse.Namespace) -> int:
+    from pshal.tools import session
+    from pshal.tools.experiment_run import RunSpec, run_seed
+    from pshal.tools.experiment_store import atomic_write_json, run_dir
+    from pshal.tools.output import stderr_console, stdout_console
+
+    world = world_of(args)
     options = session.load_options(args.options, args.overrides)
     if args.calibrate:
         from pshal.tools.experiment_calibrate import calibrate
 
-        return calibrate(args, options)
-    if args.jobs < 1 or args.runs < 1 or args.traversals < 1:
-        raise ConfigError("pshal experiment", "--jobs/--runs/--traversals",
-                          (args.jobs, args.runs, args.traversals), "positive integers")
+        return calibrate(args, world, options)
     conditions = list(CONDITIONS) if args.condition == "all" else [args.condition]
     runs, traversals = (QUICK_RUNS, QUICK_TRAVERSALS) if args.quick else (args.runs,
                                                                           args.traversals)
     out = Path(args.out)
+    _check_out_folder(out)
     _check_options(options)
-    if args.stall_ticks < 0:
-        raise ConfigError("pshal experiment", "--stall-ticks", args.stall_ticks,
-                          "0 (never) or a positive number of ticks")
     recorded = _recorded_run(args, conditions, runs)
+    record = str(Path(args.record).resolve()) if args.record else None
     plan = [RunSpec(out_dir=str(run_dir(out, c, k)), condition=c, run=k,
-                    seed=run_seed(args.seed, k), traversals=traversals, world=args.world,
+                    seed=run_seed(args.seed, k), traversals=traversals, world=world,
                     options=options, max_ticks=args.max_ticks, stall_ticks=args.stall_ticks,
-                    record=str(Path(args.record).resolve()) if (c, k) == recorded else None)
+                    record=record if (c, k) == recorded else None)
             for k in range(runs) for c in conditions]   # interleaved: partial results cover all
     done = _complete_runs(out) if args.resume else set()
     if not args.resume:
@@ -115,19 +158,25 @@ def run(args: argparse.Namespace) -> int:
             raise PshalError(f"{out} already holds runs ({', '.join(clash[:3])}…); use "
                              "--resume to finish them or choose another --out")
     todo = [s for s in plan if s.key not in done]
+    if args.record and any(s.record for s in todo):
+        # The run to record is still to run (a complete one kept by --resume is not redone).
+        check_output(args.record, force=args.force, option="--record",
+                     inputs=[p for p in (world, args.options) if p])
     request = {"conditions": conditions, "runs": runs, "traversals": traversals,
-               "seed": args.seed, "world": args.world, "options": options,
+               "seed": args.seed, "world": world, "options": options,
                "max_ticks": args.max_ticks, "stall_ticks": args.stall_ticks,
                "record": args.record, "record_run": "/".join(map(str, recorded or ())) or None,
                "argv": sys.argv[1:]}
-    record = out / "experiment.json"
-    if args.resume and record.exists():
+    _robots(plan[0])         # a bad world file fails here, before the folder is made
+    _make_out_folder(out)
+    request_file = out / "experiment.json"
+    if args.resume and request_file.exists():
         # keep the original request; note each resume beside it
-        history = json.loads(record.read_text())
+        history = json.loads(request_file.read_text())
         history.setdefault("resumed", []).append(request)
         request = history
-    atomic_write_json(record, request)
-    console = Console(stderr=True)
+    atomic_write_json(request_file, request)
+    console = stderr_console()
     if done:
         console.print(f"resume: {len(plan) - len(todo)} complete run(s) kept, "
                       f"{len(todo)} to run")
@@ -139,39 +188,63 @@ def run(args: argparse.Namespace) -> int:
     ctrl = sum(s["controllers_s"] for s in summaries)
     ticks = sum(s["ticks"] for s in summaries)
     robot_ticks = sum(s["ticks"] * len(s["traversals"]) for s in summaries)
-    Console().print(
+    results = stdout_console()
+    results.print(
         f"{len(summaries)} run(s) in {wall:.1f} s wall; {sim_s:,.0f} s simulated "
         f"({ticks:,} ticks); controllers {1e6 * ctrl / max(robot_ticks, 1):.0f} µs per robot "
-        f"per tick; results in {out}")
+        f"per tick; results in {out}", highlight=False)
     if recorded is not None and any(s["key"] == f"{recorded[0]}/run_{recorded[1]:02d}"
                                     for s in summaries):
-        Console().print(f"recorded {recorded[0]}/{recorded[1]} to {args.record}")
+        results.print(f"recorded {recorded[0]}/{recorded[1]} to {args.record}",
+                      highlight=False)
     stalled = [f"{s['key']} (robot {s['stalled']['robot']}: no arrival after tick "
                f"{s['stalled']['since_tick']:,})" for s in summaries if s.get("stalled")]
     capped = [s["key"] for s in summaries if not s["complete"] and not s.get("stalled")]
     if stalled:
-        Console().print(f"[yellow]stalled before {traversals} traversals: {'; '.join(stalled)}")
+        results.print(f"[yellow]stalled before {traversals} traversals: {'; '.join(stalled)}")
     if capped:
-        Console().print(f"[yellow]hit the tick limit before {traversals} traversals: "
-                        f"{', '.join(capped)}")
+        results.print(f"[yellow]hit the tick limit before {traversals} traversals: "
+                      f"{', '.join(capped)}")
     return 1 if stalled or capped else 0
+
+
+def _check_out_folder(out: Path) -> None:
+    """``--out`` must be a folder, or a path where one can be made (checked before any run,
+    made only once every other check has passed)."""
+    if out.exists() and not out.is_dir():
+        raise PshalError(f"--out: {str(out)!r} is a file, not a folder; choose a folder")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        raise PshalError(f"--out: cannot write in the folder {str(out)!r} (permission denied)")
+    existing = out
+    while not existing.exists():
+        existing = existing.parent if str(existing.parent) else Path(".")
+    if not existing.is_dir():
+        raise PshalError(f"--out: cannot make the folder {str(out)!r}: {str(existing)!r} is "
+                         "a file")
+
+
+def _make_out_folder(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PshalError(f"--out: cannot make the folder {str(out)!r} "
+                         f"({exc.strerror or exc})") from None
 
 
 def _recorded_run(args: argparse.Namespace, conditions: list[str],
                   runs: int) -> tuple[str, int] | None:
     """The (condition, run) that ``--record`` records, checked against the plan."""
     if args.record_run is not None and not args.record:
-        raise ConfigError("pshal experiment", "--record-run", args.record_run,
-                          "--record FILE.mcap as well")
+        raise ConfigError("--record-run", "", args.record_run, "--record FILE.mcap as well")
     if not args.record:
         return None
     if not args.record.endswith(".mcap"):
-        raise ConfigError("pshal experiment", "--record", args.record, "a FILE.mcap path")
+        raise ConfigError("--record", "", args.record, "a FILE.mcap path")
     if args.record_run is None:
         return conditions[0], 0
     condition, _, k = args.record_run.partition("/")
     if condition not in conditions or not k.isdigit() or int(k) >= runs:
-        raise ConfigError("pshal experiment", "--record-run", args.record_run,
+        raise ConfigError("--record-run", "", args.record_run,
                           f"CONDITION/K with CONDITION in {{{', '.join(conditions)}}} and "
                           f"K in 0…{runs - 1}")
     return condition, int(k)
@@ -185,6 +258,8 @@ def _check_options(options: dict[str, Any]) -> None:
 
 
 def _complete_runs(out: Path) -> set[str]:
+    from pshal.tools.experiment_store import find_runs
+
     if not out.exists():
         return set()
     return {f"{r.condition}/{r.path.name}" for r in find_runs(out) if r.complete}
@@ -200,7 +275,6 @@ def _init_worker(log_format: str | None, log_level: str, progress: Any) -> None:
     run in progress notices within :data:`~tools.experiment_run.PARENT_CHECK_TICKS` ticks and
     stops cleanly (robots stopped, logs closed); the worker then exits instead of waiting
     forever for work that will not come."""
-    import os
     import threading
 
     from pshal.tools import logsetup
@@ -220,11 +294,25 @@ def _init_worker(log_format: str | None, log_level: str, progress: Any) -> None:
 
 
 def _run_in_worker(spec: RunSpec) -> dict[str, Any]:
+    from pshal.tools.experiment_run import run_one
+
     return run_one(spec, _WORKER_QUEUE)
 
 
 def _execute(todo: list[RunSpec], jobs: int, console: Console, quiet: bool,
              logging: tuple[str | None, str] = (None, "warning")) -> list[dict[str, Any]]:
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
     if not todo:
         return []
     total = sum(s.traversals * _robots(s) for s in todo)

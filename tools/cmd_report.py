@@ -5,345 +5,94 @@
     pshal report results/ --plots figs/       # Figure 3 and heat maps as PNG
 
 ``DIR`` may be an experiment directory (``pshal experiment --out``), a condition directory or
-a single run; runs are grouped by their condition. Definitions of rows, blocks, samples and
-stop-rates: :mod:`tools.experiment_stats`.
+a single run; runs are grouped by their condition. The tables and claims are made in
+:mod:`tools.experiment_report`, the figures in :mod:`tools.experiment_figures` (definitions of
+rows, blocks, samples and stop-rates: :mod:`tools.experiment_stats`); they load numpy, scipy
+and matplotlib, so this module imports them only when a report is made.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from rich.console import Console
-from rich.table import Table
-
 from pshal.hal.errors import PshalError
-from pshal.tools import experiment_stats as st
-from pshal.tools.experiment_store import CONDITIONS, find_runs
-
-TITLES = {"none": "Table 1 — no communication",
-          "ebe": "Table 2 — expressed behaviour evaluation",
-          "imitation": "Table 3 — imitation"}
+from pshal.tools import argtypes
+from pshal.tools.files import check_output
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("report", help="tables, statistics and plots of experiment results",
                        description="Print the paper's Tables 1–3 beside the measured ones, "
-                                   "with Welch's t-tests behind every claim.")
-    p.add_argument("dirs", nargs="+", metavar="DIR", help="experiment or run directories")
-    p.add_argument("--block", type=int, default=10,
-                   help="traversals per block (target-time blocks are 5×; default 10)")
+                                   "with the statistical test behind every claim of the paper, "
+                                   "and draw Figure 3 and where the robots drove.")
+    p.add_argument("dirs", nargs="+", metavar="DIR",
+                   help="results of pshal experiment (its --out folder, one condition's "
+                        "folder or one run's)")
+    p.add_argument("--block", type=argtypes.positive_int, default=10, metavar="N",
+                   help="traversals averaged per row (target times: 5 × N; default 10)")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
-    p.add_argument("--plots", metavar="DIR", default=None, help="write PNG figures here")
+    p.add_argument("--plots", metavar="DIR", default=None,
+                   help="write the figures as PNG files to this folder (made if missing)")
+    p.add_argument("--force", action="store_true",
+                   help="let --plots overwrite figures already in its folder")
     p.set_defaults(func=run)
 
 
-def load(dirs: list[str]) -> dict[str, list[st.RunData]]:
-    by_condition: dict[str, list[st.RunData]] = {}
-    for d in dirs:
-        path = Path(d)
-        if not path.exists():
-            raise PshalError(f"report: {d} does not exist")
-        for r in find_runs(path):
-            by_condition.setdefault(r.condition, []).append(st.load_run(r))
-    if not by_condition:
-        raise PshalError(f"report: no runs (config.json) under {', '.join(dirs)}")
-    return {c: by_condition[c] for c in CONDITIONS if c in by_condition}
-
-
-def analyse(data: dict[str, list[st.RunData]], block: int) -> dict[str, Any]:
-    out: dict[str, Any] = {"block": block, "target_block": 5 * block, "conditions": {}}
-    for cond, runs in data.items():
-        rows = []
-        for k in st.TRAVERSAL_ROWS:
-            trav = st.traversal_block(runs, k, block)[0]
-            targ = st.target_block(runs, 5 * k, block)[0]
-            if trav.size == 0 and targ.size == 0:
-                continue
-            ti, si, ni = st.mean_sd(trav)
-            tg, sg, ng = st.mean_sd(targ)
-            paper = st.PAPER.get(cond, {})
-            rows.append({"t_i": k, "T_i": ti, "s_i": si, "n_i": ni, "t_g": 5 * k, "T_g": tg,
-                         "s_g": sg, "n_g": ng,
-                         "paper_T_i": paper.get("traversal", {}).get(k, (math.nan,))[0],
-                         "paper_s_i": paper.get("traversal", {}).get(k, (0, math.nan))[1],
-                         "paper_T_g": paper.get("target", {}).get(5 * k, (math.nan,))[0],
-                         "paper_s_g": paper.get("target", {}).get(5 * k, (0, math.nan))[1],
-                         "T_i_over_5": ti / 5.0})
-        rates = st.stop_rates(runs)
-        out["conditions"][cond] = {
-            "runs": len(runs),
-            "complete": sum(bool(r.summary.get("complete")) for r in runs),
-            "stalled": sum(r.summary.get("ended") == "stalled" for r in runs),
-            "robots": max((len(r.traversals) for r in runs), default=0),
-            "rows": rows,
-            "stop_rates": {k: _summ(st.finite(v)) for k, v in rates.items()},
-            "composition": st.composition(runs),
-            "wall_s": sum(r.summary.get("wall_s", 0.0) for r in runs),
-            "sim_s": sum(r.summary.get("sim_s", 0.0) for r in runs),
-        }
-    out["claims"] = claims(data, block)
-    return out
-
-
-def _summ(v: np.ndarray) -> dict[str, float]:
-    m, s, n = st.mean_sd(v)
-    return {"mean": m, "sd": s, "n": n}
-
-
-def _claim(text: str, samples: str, a: np.ndarray, b: np.ndarray, alternative: str,
-           level: float = 0.05, runs_a: np.ndarray | None = None,
-           runs_b: np.ndarray | None = None, expect: bool = True,
-           reaching: Sequence[tuple[int, int]] = ()) -> dict[str, Any]:
-    """A claim's test. ``reaching``: for each sample, (robots or runs that got that far, of
-    how many). If any fell short — a stalled robot never finished its traversal — the sample
-    holds only the survivors, biased toward the fast, so the claim is tested but not judged."""
-    test = st.welch(a, b, alternative)
-    by_run = st.welch(runs_a, runs_b, alternative) if runs_a is not None and \
-        runs_b is not None else None
-    significant = bool(test.p < level) if math.isfinite(test.p) else None
-    holds = None if significant is None else (significant == expect)
-    short = [(n, of) for n, of in reaching if n < of]
-    if short:
-        holds = None
-        samples += "; survivors only (" + ", ".join(f"{n} of {of}" for n, of in short) + \
-            " got there): not judged"
-    return {"claim": text, "samples": samples, "mean_a": float(np.mean(a)) if a.size else None,
-            "mean_b": float(np.mean(b)) if b.size else None, "test": test.as_dict(),
-            "test_by_run": None if by_run is None else by_run.as_dict(), "level": level,
-            "significant": significant, "reproduced": holds,
-            "survivors_only": bool(short)}
-
-
-def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = []
-    for cond, runs in data.items():
-        # The last row some robots reached (frozen or capped runs contribute what they have;
-        # n in the test says how many traversals were pooled).
-        reached = max((r.size for run in runs for r in run.traversals), default=0)
-        final = 200 if reached >= 200 else (reached // block) * block
-        if final >= 2 * block:
-            a, ar = st.traversal_block(runs, final, block)
-            b, br = st.traversal_block(runs, 0, block)
-            c = _claim(f"{cond}: traversal time at {final} < initial random policy",
-                       f"pooled traversal times, block {final - block + 1}–{final} vs 1–{block}"
-                       f" (robots × runs reaching it)", a, b, "less", runs_a=ar, runs_b=br,
-                       reaching=[st.traversals_reaching(runs, final, block)])
-            c["ratio_final_initial"] = _ratio(c)
-            c["paper_ratio"] = 524.8 / 1112.5
-            out.append(c)
-            intervals = max(run.target_times.size for run in runs)
-            final_g = min(5 * final, (intervals // (5 * block)) * 5 * block)
-            ga, gar = st.target_block(runs, final_g, block)
-            gb, gbr = st.target_block(runs, 0, block)
-            c = _claim(f"{cond}: target time at {final_g} < initial",
-                       f"pooled target times, block of {5 * block} ending at interval "
-                       f"{final_g} vs the first {5 * block} (runs reaching it)", ga, gb, "less",
-                       runs_a=gar, runs_b=gbr,
-                       reaching=[st.targets_reaching(runs, final_g, block)])
-            c["ratio_final_initial"] = _ratio(c)
-            c["paper_ratio"] = 100.0 / 245.2
-            out.append(c)
-    base = data.get("none")
-    if base:
-        for cond in ("ebe", "imitation"):
-            if not data.get(cond):
-                continue
-            runs = data[cond]
-            for k in (25, 50, 75, 100):
-                a, ar = st.traversal_block(runs, k, block)
-                b, br = st.traversal_block(base, k, block)
-                if a.size == 0 or b.size == 0:
-                    continue
-                expect = k < 100
-                text = (f"{cond}: faster than none at traversal {k}" if expect else
-                        f"{cond}: none has caught up by traversal {k} (no significant "
-                        "difference)")
-                out.append(_claim(text, f"pooled traversal times, block {k - block + 1}–{k}"
-                                  if k >= block else "first block", a, b,
-                                  "less" if expect else "two-sided", runs_a=ar, runs_b=br,
-                                  expect=expect,
-                                  reaching=[st.traversals_reaching(runs, k, block),
-                                            st.traversals_reaching(base, k, block)]))
-            for k in (25, 50, 75):
-                out.append(_sooner_claim(cond, runs, base, k))
-            for k in (125, 250, 375):
-                a, ar = st.target_block(runs, k, block)
-                b, br = st.target_block(base, k, block)
-                if a.size == 0 or b.size == 0:
-                    continue
-                for level in (0.10, 0.05):
-                    out.append(_claim(f"{cond}: target time below none at arrival {k} "
-                                      f"({100 * (1 - level):.0f} %)",
-                                      f"pooled target times, block of {5 * block} ending at "
-                                      f"{k}", a, b, "less", level=level, runs_a=ar,
-                                      runs_b=br,
-                                      reaching=[st.targets_reaching(runs, k, block),
-                                                st.targets_reaching(base, k, block)]))
-    for cond, runs in data.items():
-        rates = st.stop_rates(runs)
-        yellow = st.finite(rates["yellow"])
-        for other in ("robot, no yellow", "red, no yellow", "green, no yellow"):
-            out.append(_claim(f"{cond}: stop-rate yellow < {other}",
-                              "one stop-rate per Q-table (robot × run), visited states only",
-                              yellow, st.finite(rates[other]), "less"))
-    return out
-
-
-def _sooner_claim(cond: str, runs: list[st.RunData], base: list[st.RunData],
-                  k: int) -> dict[str, Any]:
-    """The convergence claim without survivorship: every robot's time to make ``k``
-    traversals, robots that never got there censored at their run's end (log-rank)."""
-    a, b = st.time_to_traversals(runs, k), st.time_to_traversals(base, k)
-    p = st.logrank_sooner(a, b)
-    significant = bool(p < 0.05) if math.isfinite(p) else None
-    return {"claim": f"{cond}: reaches traversal {k} sooner than none (log-rank)",
-            "samples": f"each robot's tick of its {k}th arrival, robots that never got there "
-                       f"censored at their run's end ({a.censored.size} vs {b.censored.size} "
-                       "censored); means column: Kaplan–Meier median ticks",
-            "mean_a": a.median(), "mean_b": b.median(),
-            "test": {"p": p, "n_a": int(a.reached.size + a.censored.size),
-                     "n_b": int(b.reached.size + b.censored.size), "alternative": "greater",
-                     "test": "logrank"},
-            "test_by_run": None, "level": 0.05, "significant": significant,
-            "reproduced": significant, "survivors_only": False}
-
-
-def _ratio(c: dict[str, Any]) -> float | None:
-    a, b = c["mean_a"], c["mean_b"]
-    return a / b if a is not None and b else None
-
-
-# -- rendering ------------------------------------------------------------------------------
-
-def _f(v: Any, digits: int = 1) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "–"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
-def render(result: dict[str, Any], console: Console) -> None:
-    block = result["block"]
-    for cond, c in result["conditions"].items():
-        t = Table(title=f"{TITLES.get(cond, cond)} — ours beside the paper's (ticks); block "
-                        f"{block} traversals / {5 * block} target times; {c['runs']} run(s) "
-                        f"× {c['robots']} robots; n_i: traversal times pooled")
-        for col in ("t_i", "T_i", "s_i", "n_i", "paper T_i", "paper s_i", "t_g", "T_g", "s_g",
-                    "paper T_g", "paper s_g", "T_i/5"):
-            t.add_column(col, justify="right")
-        for r in c["rows"]:
-            t.add_row(str(r["t_i"]), _f(r["T_i"]), _f(r["s_i"]), str(r["n_i"]), _f(r["paper_T_i"]),
-                      _f(r["paper_s_i"]), str(r["t_g"]), _f(r["T_g"]), _f(r["s_g"]),
-                      _f(r["paper_T_g"]), _f(r["paper_s_g"]), _f(r["T_i_over_5"]))
-        console.print(t)
-        comp = ", ".join(f"{k} {100 * v:.0f} %" for k, v in c["composition"].items()
-                         if math.isfinite(v))
-        rates = "; ".join(f"{k} {_f(v['mean'], 2)} (n={v['n']})"
-                          for k, v in c["stop_rates"].items())
-        console.print(f"  policy (best action, visited states): {comp}")
-        console.print(f"  stop-rates: {rates}")
-        stalled = f" ({c['stalled']} stalled: a robot froze)" if c["stalled"] else ""
-        console.print(f"  {c['complete']}/{c['runs']} runs complete{stalled}; "
-                      f"{c['sim_s']:,.0f} s "
-                      f"simulated in {c['wall_s']:,.0f} s of worker wall time")
-    t = Table(title="Claims (Welch's t-test; p for the stated direction; 'by run' uses "
-                    "per-run block means)")
-    for col in ("claim", "samples", "means (a vs b)", "p", "p by run", "verdict"):
-        t.add_column(col)
-    for c in result["claims"]:
-        p = c["test"]["p"]
-        pr = c["test_by_run"]["p"] if c["test_by_run"] else None
-        verdict = {True: "[green]reproduced", False: "[red]not reproduced",
-                   None: "–"}[c["reproduced"]]
-        means = f"{_f(c['mean_a'], 2)} vs {_f(c['mean_b'], 2)}"
-        if c.get("ratio_final_initial") is not None:
-            means += (f" (ratio {c['ratio_final_initial']:.2f}; paper "
-                      f"{c['paper_ratio']:.2f})")
-        t.add_row(c["claim"], c["samples"], means, _p(p), _p(pr), verdict)
-    console.print(t)
-
-
-def _p(p: float | None) -> str:
-    if p is None or not math.isfinite(p):
-        return "–"
-    return f"{p:.2g}"
-
-
-def plots(data: dict[str, list[st.RunData]], block: int, out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for kind, label, step, horizon in (("target", "target time (ticks)", 25, 1000),
-                                       ("traversal", "traversal time (ticks)", 5, 200)):
-        fig, ax = plt.subplots(figsize=(7, 4.2))
-        for cond, runs in data.items():
-            x, m, h = st.curve(runs, kind, block, step, horizon)
-            if x.size == 0:
-                continue
-            ax.plot(x, m, label=cond)
-            ax.fill_between(x, np.maximum(m - h, 50.0), m + h, alpha=0.2)
-        ax.set_xlabel("arrivals" if kind == "target" else "traversals per robot")
-        ax.set_ylabel(label + ", log scale")
-        ax.set_yscale("log")
-        ax.set_ylim(bottom=50.0)
-        ax.set_title(f"Figure 3: convergence ({kind} time, block means, 95 % CI over runs)")
-        ax.legend()
-        ax.grid(alpha=0.3)
-        path = out / f"fig3_{kind}_time.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
-    conds = [c for c, runs in data.items() if any(r.occupancy is not None for r in runs)]
-    if conds:
-        fig, axes = plt.subplots(1, len(conds), figsize=(5 * len(conds), 4), squeeze=False)
-        for ax, cond in zip(axes[0], conds, strict=True):
-            runs = [r for r in data[cond] if r.occupancy is not None]
-            occ = sum(r.occupancy for r in runs if r.occupancy is not None)
-            size = runs[0].summary.get("arena_size", [8.0, 6.0])
-            hx, hy = size[0] / 2, size[1] / 2
-            im = ax.imshow(np.log1p(np.asarray(occ)), origin="lower", cmap="magma",
-                           extent=(-hx, hx, -hy, hy))
-            ax.set_title(f"where robots drove: {cond}")
-            ax.set_xlabel("x (m)")
-            ax.set_ylabel("y (m)")
-            fig.colorbar(im, ax=ax, label="log(1 + samples)")
-        path = out / "heatmap.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
-    return written
-
-
 def run(args: argparse.Namespace) -> int:
-    if args.block < 1:
-        raise PshalError(f"report: --block must be >= 1; got {args.block}")
-    data = load(args.dirs)
-    result = analyse(data, args.block)
-    if args.plots:
-        result["plots"] = [str(p) for p in plots(data, args.block, Path(args.plots))]
+    from pshal.tools import experiment_report as report
+    from pshal.tools.output import stdout_console
+
+    plots_dir = _check_plots_folder(Path(args.plots)) if args.plots else None
+    data = report.load(args.dirs)
+    if plots_dir is not None:
+        _make_plots_folder(plots_dir)
+        from pshal.tools.experiment_figures import FILES
+
+        for name in FILES:
+            check_output(plots_dir / name, force=args.force, option="--plots")
+    result = report.analyse(data, args.block)
+    if plots_dir is not None:
+        from pshal.tools.experiment_figures import plots
+
+        result["plots"] = [str(p) for p in plots(data, args.block, plots_dir)]
     if args.json:
         print(json.dumps(result, indent=2, default=_json_default, allow_nan=True))
     else:
-        render(result, Console())
-        if args.plots:
-            Console().print("plots: " + ", ".join(result["plots"]))
+        console = stdout_console()
+        report.render(result, console)
+        if plots_dir is not None:
+            console.print("plots: " + ", ".join(result["plots"]), highlight=False)
     return 0
 
 
+def _check_plots_folder(path: Path) -> Path:
+    """``--plots`` must be a folder or a path where one can be made (made after the results
+    are read, so a mistyped DIR leaves nothing behind)."""
+    if path.exists() and not path.is_dir():
+        raise PshalError(f"--plots: {str(path)!r} is a file, not a folder; choose a folder")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent if str(existing.parent) else Path(".")
+    if not existing.is_dir():
+        raise PshalError(f"--plots: cannot make the folder {str(path)!r}: {str(existing)!r} "
+                         "is a file")
+    return path
+
+
+def _make_plots_folder(path: Path) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PshalError(f"--plots: cannot make the folder {str(path)!r} "
+                         f"({exc.strerror or exc})") from None
+
+
 def _json_default(value: Any) -> Any:
+    import numpy as np
+
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):

@@ -5,6 +5,7 @@ The world is the chosen one (default: the paper's arena) with only its first rob
 traversal starts wherever that robot stands, so it is left out; the mean over the next
 ``CALIBRATION_TRAVERSALS`` is reported for every speed tried (``--speeds``, else the
 configured ``speed``), with the arrival radius and any other ``--set`` options applied.
+``--speeds`` is checked where it is parsed (:func:`tools.cmd_experiment.speed_list`).
 """
 
 from __future__ import annotations
@@ -14,14 +15,13 @@ import statistics
 from typing import Any
 
 import yaml
-from rich.console import Console
 from rich.table import Table
 
 from pshal.hal.backend import running
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import ConfigError
 from pshal.hal.runner import LockstepRunner
 from pshal.tools import session
+from pshal.tools.output import stdout_console
 
 CALIBRATION_TRAVERSALS = 12
 TARGET_TICKS = 250.0
@@ -56,24 +56,19 @@ def measure(world: str | None, options: dict[str, Any], seed: int = 0,
     return [a.ticks for a in c.arrivals[1:]]
 
 
-def calibrate(args: argparse.Namespace, options: dict[str, Any]) -> int:
+def calibrate(args: argparse.Namespace, world: str | None, options: dict[str, Any]) -> int:
+    """Print the table for ``--speeds`` (a list of m/s, or None: the configured speed)."""
     from pshal.controllers.params import TransportParams
 
     base = TransportParams.from_options(options)
-    if args.speeds:
-        try:
-            speeds = [float(v) for v in args.speeds.split(",")]
-        except ValueError:
-            raise ConfigError("--speeds", "", args.speeds, "comma-separated numbers") from None
-    else:
-        speeds = [base.speed]
+    speeds: list[float] = args.speeds or [base.speed]
     table = Table(title=f"one robot, direct approach, arrival radius {base.arrival_radius_m} m "
                         f"(target ≈ {TARGET_TICKS:.0f} ticks)")
     for col in ("speed m/s", "traversals", "mean ticks", "s.d.", "min", "max"):
         table.add_column(col, justify="right")
     best: tuple[float, float] | None = None
     for v in speeds:
-        ticks = measure(args.world, {**options, "speed": v}, seed=args.seed)
+        ticks = measure(world, {**options, "speed": v}, seed=args.seed)
         if not ticks:
             table.add_row(f"{v:.3f}", "0", "–", "–", "–", "–")
             continue
@@ -83,7 +78,7 @@ def calibrate(args: argparse.Namespace, options: dict[str, Any]) -> int:
                       str(max(ticks)))
         if best is None or abs(mean - TARGET_TICKS) < abs(best[1] - TARGET_TICKS):
             best = (v, mean)
-    console = Console()
+    console = stdout_console()
     console.print(table)
     if best is not None:
         console.print(f"closest to {TARGET_TICKS:.0f} ticks: speed {best[0]:.3f} m/s "

@@ -24,6 +24,7 @@ from pshal.hal.backend import running
 from pshal.hal.errors import PshalError
 from pshal.hal.runner import LockstepRunner
 from pshal.tools import session
+from pshal.tools.cmd_experiment import STALL_TICKS  # the command's default (why: see there)
 from pshal.tools.experiment_store import (
     ArrivalLog,
     atomic_write_json,
@@ -32,11 +33,6 @@ from pshal.tools.experiment_store import (
 )
 
 CONTROLLER = "transport"
-# A robot that has not arrived for 20 000 ticks (33 simulated minutes, 80 calibrated traversals,
-# twice the longest traversal of any run that completed) has frozen, and its run cannot reach
-# its traversal count: the run ends there and says so (``ended: "stalled"``) instead of
-# simulating until the tick limit.
-STALL_TICKS = 20_000
 # How often a run checks that the process that started it is still there: a worker whose
 # ``pshal experiment`` was killed stops (its robots stopped, its arrivals kept) instead of
 # simulating on unseen (see :func:`tools.cmd_experiment._init_worker`).

@@ -81,6 +81,7 @@ class RunData:
     occupancy: F64 | None = None
     summary: dict[str, Any] = field(default_factory=dict)
     arrival_ticks: list[F64] = field(default_factory=list)   # per robot, in index order
+    config: dict[str, Any] = field(default_factory=dict)     # the run's config.json
 
 
 def load_run(run: RunFiles) -> RunData:
@@ -102,7 +103,8 @@ def load_run(run: RunFiles) -> RunData:
                    target_times=target, qtables=None if q is None else q[0],
                    tried=None if q is None else q[1],
                    occupancy=None if occ is None else occ.astype(np.float64),
-                   summary=run.summary or {}, arrival_ticks=arrival_ticks)
+                   summary=run.summary or {}, arrival_ticks=arrival_ticks,
+                   config=run.config)
 
 
 def block_bounds(index: int, block: int) -> tuple[int, int]:
@@ -275,31 +277,86 @@ def finite(values: F64) -> F64:
     return values[np.isfinite(values)]
 
 
-def curve(runs: Sequence[RunData], kind: str, block: int, step: int, horizon: int = 0
-          ) -> tuple[F64, F64, F64]:
-    """Block means along the run for Figure 3: x (index), mean over the runs that reach it,
-    95 % half-width (Student t over those runs); up to ``horizon`` (0: as far as any run)."""
+@dataclass(frozen=True)
+class Curve:
+    """Figure 3's line for one condition: at each block end ``x``, the mean over runs of each
+    run's block mean, its 95 % half-width (Student t over those runs; NaN for one run), and
+    how many of the ``total_runs`` runs it averages. A run counts at ``x`` only when every
+    one of its robots made ``x`` traversals (target times: when the run has ``x`` of them), so
+    the fastest robots of a run never carry it past where the slowest stopped."""
+
+    x: F64
+    mean: F64
+    half: F64
+    runs: npt.NDArray[np.int64]
+    total_runs: int
+
+    @property
+    def every_run(self) -> npt.NDArray[np.bool_]:
+        """Where every run counts (a prefix: a run that stops counting never starts again)."""
+        return np.asarray(self.runs == self.total_runs)
+
+
+#: A curve is cut where fewer runs than this (or than all, if there are fewer) still count.
+MIN_RUNS = 2
+
+
+def run_block_mean(run: RunData, kind: str, end: int, block: int) -> float | None:
+    """One run's block mean for the block ending at ``end`` (``kind`` "traversal": the block
+    of ``block`` traversals pooled over robots; "target": of ``5·block`` target times), or
+    None if the run does not count there (a robot, or the run, stopped short of ``end``)."""
+    lo, hi = block_bounds(end, block if kind == "traversal" else 5 * block)
+    if kind == "traversal":
+        robots = max(len(run.summary.get("traversals") or ()), len(run.traversals))
+        if robots == 0 or len(run.traversals) < robots or \
+                any(r.size < hi for r in run.traversals):
+            return None
+        return float(np.concatenate([r[lo - 1:hi] for r in run.traversals]).mean())
+    if run.target_times.size < hi:
+        return None
+    return float(run.target_times[lo - 1:hi].mean())
+
+
+def curve(runs: Sequence[RunData], kind: str, block: int, step: int, horizon: int = 0,
+          min_runs: int = MIN_RUNS) -> Curve:
+    """Figure 3's line (:class:`Curve`) every ``step`` block ends, up to ``horizon`` (0: as
+    far as the runs go), cut where fewer than ``min_runs`` runs count."""
     xs: list[int] = []
     means: list[float] = []
     halves: list[float] = []
+    counts: list[int] = []
+    need = min(min_runs, len(runs))
     limit = _available(runs, kind)
     if horizon:
         limit = min(limit, horizon)
     size = block if kind == "traversal" else 5 * block
     for end in range(size, limit + 1, step):
-        per_run = (traversal_block(runs, end, block)[1] if kind == "traversal"
-                   else target_block(runs, end, block)[1])
-        if per_run.size == 0:
-            continue
+        per_run = np.array([m for run in runs
+                            if (m := run_block_mean(run, kind, end, block)) is not None])
+        if per_run.size == 0 or per_run.size < need:
+            break
         xs.append(end)
         means.append(float(per_run.mean()))
         if per_run.size > 1:
-            half = float(stats.t.ppf(0.975, per_run.size - 1) * per_run.std(ddof=1)
-                         / math.sqrt(per_run.size))
+            halves.append(float(stats.t.ppf(0.975, per_run.size - 1) * per_run.std(ddof=1)
+                                / math.sqrt(per_run.size)))
         else:
-            half = 0.0
-        halves.append(half)
-    return np.array(xs, dtype=np.float64), np.array(means), np.array(halves)
+            halves.append(math.nan)
+        counts.append(int(per_run.size))
+    return Curve(np.array(xs, dtype=np.float64), np.array(means, dtype=np.float64),
+                 np.array(halves, dtype=np.float64), np.array(counts, dtype=np.int64),
+                 len(runs))
+
+
+def requested_horizon(runs: Sequence[RunData], kind: str) -> int:
+    """How far the runs were asked to go: the traversals per robot (target times: that times
+    the robots, as the paper's Table 1 has 5 target times per traversal row); 0 if unknown."""
+    asked = max((int(run.config.get("traversals") or 0) for run in runs), default=0)
+    if kind == "traversal" or asked == 0:
+        return asked
+    robots = max((max(len(run.summary.get("traversals") or ()), len(run.traversals))
+                  for run in runs), default=0)
+    return asked * robots
 
 
 def _available(runs: Sequence[RunData], kind: str) -> int:

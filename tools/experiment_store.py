@@ -25,11 +25,16 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-import numpy as np
-import numpy.typing as npt
+from pshal.hal.errors import PshalError
 
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
+
+#: The communication strategies, in the order the commands list them. (numpy is imported
+#: where arrays are saved or loaded: the commands import this module to build their options.)
 CONDITIONS = ("none", "ebe", "imitation")
 
 
@@ -55,17 +60,23 @@ def atomic_write_json(path: Path, value: Any) -> None:
 
 def save_qtables(path: Path, q: npt.NDArray[np.float64], tried: npt.NDArray[np.int64]) -> None:
     """Q-tables (robots, 32, 3) and tried-counts, atomically (never a half-written file)."""
+    import numpy as np
+
     buf = io.BytesIO()
     np.savez(buf, q=q, tried=tried)
     atomic_write_bytes(path, buf.getvalue())
 
 
 def load_qtables(path: Path) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    import numpy as np
+
     with np.load(path) as data:
         return np.array(data["q"]), np.array(data["tried"])
 
 
 def save_array(path: Path, array: npt.NDArray[Any]) -> None:
+    import numpy as np
+
     buf = io.BytesIO()
     np.save(buf, array)
     atomic_write_bytes(path, buf.getvalue())
@@ -126,6 +137,8 @@ class RunFiles:
         return load_qtables(f) if f.exists() else None
 
     def occupancy(self) -> npt.NDArray[np.float64] | None:
+        import numpy as np
+
         f = self.path / "occupancy.npy"
         return np.load(f) if f.exists() else None
 
@@ -135,7 +148,20 @@ def find_runs(root: Path) -> Iterator[RunFiles]:
     candidates = [root] if (root / "config.json").exists() else sorted(
         p.parent for p in root.rglob("config.json"))
     for path in candidates:
-        config = json.loads((path / "config.json").read_text())
+        config = _read_json(path / "config.json")
         summary_file = path / "summary.json"
-        summary = json.loads(summary_file.read_text()) if summary_file.exists() else None
+        summary = _read_json(summary_file) if summary_file.exists() else None
         yield RunFiles(path, str(config.get("condition", "none")), config, summary)
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    """A run's JSON file (written whole by :func:`atomic_write_json`), or a
+    :class:`PshalError` naming it: a file of that name that is not ours is not a run."""
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise PshalError(f"{path}: not a run's file of pshal experiment ({exc})") from None
+    if not isinstance(value, dict):
+        raise PshalError(f"{path}: not a run's file of pshal experiment (expected a JSON "
+                         f"object, got {type(value).__name__})")
+    return value

@@ -162,7 +162,6 @@ def test_record_one_run_of_the_experiment_then_replay_it_bit_for_bit(
     (("--record", "x.mcap", "--record-run", "ebe/0"), "--record-run"),
     (("--record", "x.mcap", "--record-run", "none/7"), "--record-run"),
     (("--record", "x.txt"), "--record"),
-    (("--stall-ticks", "-1"), "--stall-ticks"),
 ])
 def test_bad_record_or_stall_options_are_named(tmp_path: Path, argv: tuple[str, ...],
                                                named: str) -> None:

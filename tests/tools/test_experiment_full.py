@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from pshal.tools import cmd_experiment, cmd_report
+from pshal.tools import cmd_experiment, experiment_report
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(3 * 3600)]
 
@@ -33,7 +33,7 @@ def experiment(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     wall0 = time.perf_counter()
     status = cmd_experiment.run(args)
     wall = time.perf_counter() - wall0
-    result = cmd_report.analyse(cmd_report.load([str(out)]), block=10)
+    result = experiment_report.analyse(experiment_report.load([str(out)]), block=10)
     return {"status": status, "wall_s": wall, "result": result,
             "claims": {c["claim"]: c for c in result["claims"]}}
 
