@@ -160,9 +160,10 @@ def _compile_kernels(console: Console) -> None:
 
 def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
              console: Console, started: float) -> int:
+    from pathlib import Path
+
     from pshal.tools import session
 
-    _compile_kernels(console)
     backend: Any = session.load_sim(args.world, args.seed)
     options = {**session.sim_context(backend), **options}
     header = {
@@ -179,13 +180,27 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
         backend, recorder, restore_signals = session.start_recording(backend, args.record, {
             "command": "run", "world": args.world or "default", "seed": args.seed,
             "controller": name, "controller_options": options,
-        })
+        }, overwrite=args.force)
     try:
-        summary = _run_sim_loop(args, backend, name, options, console, recorder, started)
+        try:
+            # The controllers check their options: a mistake is told before the kernels
+            # compile, and leaves no empty log behind.
+            controllers = session.build_controllers(backend.robots, name, args.seed, options)
+        except BaseException:
+            if recorder is not None:
+                backend.close()
+                Path(args.record).unlink(missing_ok=True)
+                recorder = None
+            raise
+        if recorder is not None:
+            session.record_decisions(controllers, recorder)
+        _compile_kernels(console)
+        summary = _run_sim_loop(args, backend, controllers, console, started)
     finally:
         if restore_signals is not None:
             restore_signals()
-            console.print(f"recorded to {args.record}")
+            if recorder is not None:
+                console.print(f"recorded to {args.record}")
     summary.header = header
     _print_summary(summary, as_json=args.json)
     if not summary.complete:
@@ -206,8 +221,8 @@ class Summary:
     complete: bool = True
 
 
-def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: dict[str, Any],
-                  console: Console, recorder: Any, started: float) -> Summary:
+def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[Any],
+                  console: Console, started: float) -> Summary:
     import numpy as np
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -215,9 +230,6 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, name: str, options: di
     from pshal.hal.runner import LockstepRunner
     from pshal.tools import session
 
-    controllers = session.build_controllers(backend.robots, name, args.seed, options)
-    if recorder is not None:
-        session.record_decisions(controllers, recorder)
     n = len(backend.robots)
     distance = np.zeros(n)
     stall_ticks = np.zeros(n, dtype=np.int64)

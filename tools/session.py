@@ -175,14 +175,15 @@ def path_length(poses_before: np.ndarray, poses_after: np.ndarray) -> np.ndarray
     return np.hypot(*(poses_after[:, :2] - poses_before[:, :2]).T)
 
 
-def start_recording(backend: Any, path: str | Path,
-                    metadata: Mapping[str, Any]) -> tuple[Any, Any, Any]:
+def start_recording(backend: Any, path: str | Path, metadata: Mapping[str, Any], *,
+                    overwrite: bool = False) -> tuple[Any, Any, Any]:
     """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`) with SIGINT and
     SIGTERM flushing the log: returns the recording backend to use in its place, the recorder
-    and the function that puts the previous signal handlers back."""
+    and the function that puts the previous signal handlers back. ``overwrite``: replace an
+    existing file (the user said ``--force``)."""
     from pshal.hal.recorder import install_signal_handlers, record_backend
 
-    recording, recorder = record_backend(backend, path, metadata)
+    recording, recorder = record_backend(backend, path, metadata, overwrite=overwrite)
     return recording, recorder, install_signal_handlers(recorder)
 
 
