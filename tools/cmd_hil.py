@@ -1,25 +1,45 @@
-"""``pshal hil``: hardware in the loop — the real drivers drive simulated Pioneers through fake
-P2OS robots, SICK LMS200s and ACTS servers, then the same run directly on the simulator for
+"""Hardware in the loop: the real drivers drive simulated Pioneers through fake P2OS robots,
+SICK LMS200 lasers and ACTS servers, then the same run directly on the simulator for
 comparison.
 
     pshal hil                                   # wander, one robot of the paper's arena, 30 s
     pshal hil --robots 2 --duration 60
     pshal hil world.yaml --robots r0,r3 --write-robot-file hil.yaml
+    pshal hil --serve --duration 0 --write-robot-file hil.yaml   # then: pshal run --robot hil.yaml
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
+from pshal.hal.errors import PshalError
+from pshal.tools.argtypes import nonnegative_float, positive_float, seed
+from pshal.tools.files import check_output
 
-from pshal.hal.errors import ConfigError
-from pshal.tools import session
-from pshal.tools.hil import HilResult, HilRig, RunPaths, run_direct
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+
+    from pshal.tools.hil import HilResult, HilRig, RunPaths
+
+
+def robots_arg(text: str) -> int | list[str]:
+    """``--robots``: how many (the world's first N, N ≥ 1) or their names, comma-separated.
+    Whether the world has them is checked once it is loaded."""
+    text = text.strip()
+    if text.isdigit():
+        if int(text) < 1:
+            raise argparse.ArgumentTypeError(
+                f"must be a number of robots ≥ 1 or robot names separated by commas, "
+                f"got {text!r}")
+        return int(text)
+    names = [n.strip() for n in text.split(",")]
+    if not text or not all(names):
+        raise argparse.ArgumentTypeError(
+            f"must be a number of robots ≥ 1 or robot names separated by commas, got {text!r}")
+    return names
 
 
 def register(sub: Any) -> None:
@@ -28,21 +48,26 @@ def register(sub: Any) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("world", nargs="?", default=None,
                    help="world file (YAML); default: the built-in paper arena")
-    p.add_argument("--controller", default="wander", help="controller name (default: wander)")
-    p.add_argument("--duration", type=float, default=30.0, metavar="S",
-                   help="seconds of wall time to run (default 30)")
-    p.add_argument("--robots", default="1", metavar="N|NAMES",
+    p.add_argument("--controller", default="wander",
+                   help="controller name, or package.module:factory (default: wander)")
+    p.add_argument("--duration", type=nonnegative_float, default=30.0, metavar="S",
+                   help="seconds of wall time to run (default 30; 0 only with --serve)")
+    p.add_argument("--robots", type=robots_arg, default=1, metavar="N|NAMES",
                    help="how many robots (the world's first N) or their names, comma-separated "
                         "(default 1); the others stay parked")
-    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="run seed (default 0)")
     p.add_argument("--options", metavar="FILE", default=None, help="controller options (YAML)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one controller option (repeatable)")
-    p.add_argument("--rate", type=float, default=10.0, help="controller rate, Hz (default 10)")
-    p.add_argument("--sick-rate", type=float, default=5.0, metavar="HZ",
+    p.add_argument("--rate", type=positive_float, default=10.0, metavar="HZ",
+                   help="controller steps per second (default 10)")
+    p.add_argument("--sick-rate", type=positive_float, default=5.0, metavar="HZ",
                    help="scans per second from each fake LMS200 (default 5, as at 38400 baud)")
     p.add_argument("--write-robot-file", metavar="FILE", default=None,
-                   help="also save the generated fleet file (its ports exist only during the run)")
+                   help="also save the generated fleet file (its ports exist only during the "
+                        "run); an existing file only with --force")
+    p.add_argument("--force", action="store_true",
+                   help="let --write-robot-file replace an existing file")
     p.add_argument("--no-direct", action="store_true",
                    help="skip the comparison run directly on the simulator")
     p.add_argument("--serve", action="store_true",
@@ -52,34 +77,45 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def parse_robots(text: str) -> int | list[str]:
-    text = text.strip()
-    if text.isdigit():
-        return int(text)
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    if not names:
-        raise ConfigError("--robots", "", text, "a number or robot names separated by commas")
-    return names
-
-
 def run(args: argparse.Namespace) -> int:
-    if not args.duration > 0 and not (args.serve and args.duration == 0):
-        raise ConfigError("--duration", "", args.duration, "a positive number of seconds")
-    robots = parse_robots(args.robots)
+    if args.duration == 0 and not args.serve:
+        raise PshalError(f"--duration {args.duration:g}: must be > 0 seconds (0, until "
+                         "Ctrl-C, only with --serve)")
+    if args.write_robot_file:
+        check_output(args.write_robot_file, force=args.force,
+                     inputs=[f for f in (args.world, args.options) if f],
+                     option="--write-robot-file")
+    from rich.markup import escape
+
+    from pshal.tools import session
+    from pshal.tools.hil import HilRig, run_direct
+    from pshal.tools.output import stdout_console
+
+    robots = args.robots
     options = session.load_options(args.options, args.overrides)
-    console = Console(width=max(Console().width, 120))
+    if not args.serve:
+        session.controller_factory(args.controller)  # an unknown name fails before the rig
+    console = stdout_console()
     with HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
         for e in rig.endpoints:
-            console.print(f"[bold]{e.robot}[/]: fake P2OS robot on {e.p2os}, fake SICK LMS200 "
-                          f"on {e.sicklms200}, fake ACTS server on {e.acts}")
+            console.print(f"[bold]{escape(e.robot)}[/]: fake P2OS robot on {e.p2os}, fake SICK "
+                          f"LMS200 on {e.sicklms200}, fake ACTS server on {e.acts}",
+                          highlight=False)
         if args.write_robot_file:
-            Path(args.write_robot_file).write_text(rig.robot_file, encoding="utf-8")
-            console.print(f"fleet file written to {args.write_robot_file}")
+            try:
+                with open(args.write_robot_file, "w", encoding="utf-8") as file:
+                    file.write(rig.robot_file)
+            except OSError as exc:
+                raise PshalError(f"--write-robot-file {args.write_robot_file}: cannot write "
+                                 f"it: {exc.strerror or exc}") from None
+            console.print(f"fleet file written to {args.write_robot_file}", markup=False,
+                          highlight=False)
         if args.serve:
             return _serve(rig, args, console)
         controllers = rig.build_controllers(args.controller, options)
         console.print(f"running {args.controller!r} on {len(controllers)} robot(s) through the "
-                      f"drivers for {args.duration:g} s; Ctrl-C stops the robots")
+                      f"drivers for {args.duration:g} s; Ctrl-C stops the robots",
+                      markup=False, highlight=False)
         result = rig.run(controllers, args.duration, args.rate)
     direct = None
     if not args.no_direct:
@@ -91,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     console.print(comparison_table(result, direct))
     console.print(f"{result.controller_ticks} controller steps in {result.wall_s:.1f} s, "
                   f"{result.overruns} overrun(s); world: {len(result.times_s) - 1} ticks, "
-                  f"{result.late_ticks} dropped; robots stopped")
+                  f"{result.late_ticks} dropped; robots stopped", highlight=False)
     return 0
 
 
@@ -99,7 +135,7 @@ def _serve(rig: HilRig, args: argparse.Namespace, console: Console) -> int:
     how_long = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
     file = args.write_robot_file or "FILE (see --write-robot-file)"
     console.print(f"serving the world behind the fakes {how_long}; drive it with: "
-                  f"pshal run --robot {file}")
+                  f"pshal run --robot {file}", markup=False, highlight=False)
     try:
         paths = rig.serve(duration_s=args.duration or None)
     except KeyboardInterrupt:
@@ -108,13 +144,15 @@ def _serve(rig: HilRig, args: argparse.Namespace, console: Console) -> int:
     distance = paths.distance_m()
     for i, robot in enumerate(paths.robots):
         console.print(f"{robot}: {distance[i]:.2f} m driven, ended at "
-                      f"{_pose(paths.final_poses[i])}")
+                      f"{_pose(paths.final_poses[i])}", markup=False, highlight=False)
     return 0
 
 
 def comparison_table(result: HilResult, direct: RunPaths | None) -> Table:
     """Per robot: how far it went and where it ended, through the devices (HIL) and directly on
     the simulator (sim), and what crossed its links."""
+    from rich.table import Table
+
     table = Table(title="through the fake devices (HIL) vs directly on the simulator (sim)")
     columns = ["robot", "HIL m", "HIL end x, y, yaw°"]
     if direct is not None:

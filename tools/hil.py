@@ -379,6 +379,10 @@ class HilRig:
         spec, robot = self.sim.spec, self.sim.robots[index]
         entry: dict[str, Any] = copy.deepcopy(dict(template))
         entry["name"], entry["id"] = robot.name, index
+        # The lab's arena is not the simulated world's; and in a fleet file the arena belongs
+        # to the fleet, not to a robot. The controllers here learn the world from the
+        # simulator (build_controllers).
+        entry.pop("arena", None)
         devices = entry["devices"]
         base = devices["position2d:0"]
         base.update(port=p2os_port, max_speed=spec.model.max_speed,
