@@ -191,11 +191,12 @@ def compare_commands(expected: Sequence[Command], got: Sequence[Command]
 class ReplayBackend:
     """A recorded run served as a :class:`hal.backend.SteppedBackend`.
 
-    ``robot`` selects one recorded robot by name (default: all, in their recorded order);
-    ``speed`` is ``None`` for lockstep or a positive factor of real time.
+    ``robot`` selects recorded robots by name: one name or several (default: all); they
+    are replayed in their recorded order. ``speed`` is ``None`` for lockstep or a positive
+    factor of real time.
     """
 
-    def __init__(self, path: str | Path, robot: str | None = None,
+    def __init__(self, path: str | Path, robot: str | Sequence[str] | None = None,
                  speed: float | None = None) -> None:
         if speed is not None and not (math.isfinite(speed) and speed > 0):
             raise ValueError(f"replay speed must be a positive factor; got {speed!r}")
@@ -206,11 +207,15 @@ class ReplayBackend:
             self.log.close()
             raise LogError(f"log {str(self.path)!r} records no robots")
         if robot is not None:
-            infos = [r for r in infos if r.name == robot]
-            if not infos:
+            wanted = [robot] if isinstance(robot, str) else list(robot)
+            missing = [name for name in wanted if name not in {r.name for r in infos}]
+            if missing:
                 known = ", ".join(r.name for r in self.log.robots)
                 self.log.close()
-                raise LogError(f"log {str(self.path)!r} has no robot {robot!r}; it has: {known}")
+                what = ", ".join(repr(name) for name in missing)
+                noun = "robot" if len(missing) == 1 else "robots"
+                raise LogError(f"log {str(self.path)!r} has no {noun} {what}; it has: {known}")
+            infos = [r for r in infos if r.name in wanted]
         self.infos = infos
         self.speed = speed
         self._clock = ReplayClock()

@@ -1,42 +1,61 @@
-"""``pshal replay FILE.mcap [--robot NAME] [--controller NAME] [--speed X]``.
+"""``pshal replay FILE.mcap [--robots NAME[,NAME…]] [--controller NAME] [--speed X]``.
 
-With ``--controller`` the named controller (``controllers.registry.CONTROLLERS``) is run again
-on the logged sensor data, with the random stream of the recorded run (seed from the log's
-metadata, ``hal.robot_rngs(seed, n)[robot index]``) and the recorded controller options
-(metadata ``controller_options``, if any), and its commands are compared with the logged ones:
-the first divergence is reported (time, robot, expected vs got) and the exit status is 1.
-Without a controller the log is played back through the HAL and summarised.
-
-``--speed`` paces the replay: 1 is real time, 10 ten times faster; by default it runs as fast
-as the controller goes (lockstep).
+With ``--controller`` the controller is run again on the logged sensor data, with the random
+stream of the recorded run (the log's seed, each robot's stream by its recorded index) and the
+recorded controller options, and its commands are compared with the logged ones: the first
+divergence is reported and the exit status is 1. Without a controller the log is played back
+and summarised. ``--robot NAME`` is the old spelling of ``--robots NAME``.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
+from pshal.hal.errors import LogError
+from pshal.tools.argtypes import positive_float
 
-from pshal.drivers.replay import ReplayBackend, compare_commands
-from pshal.hal import logschema as ls
-from pshal.hal.backend import running
-from pshal.hal.controller import Controller, robot_rngs
-from pshal.hal.errors import ConfigError, LogError
-from pshal.hal.registry import resolve
-from pshal.hal.runner import LockstepRunner
+if TYPE_CHECKING:
+    from pshal.drivers.replay import ReplayBackend
+    from pshal.hal.controller import Controller
+
+DESCRIPTION = """\
+Play a recorded log back, or run a controller again on it and compare its commands with the
+recorded ones.
+
+With --controller, the controller sees the logged sensor data, with the random numbers and
+the controller options of the recorded run, and every command it gives is compared with the
+log: a replay that matches says so (exit status 0); otherwise the first difference is shown
+(time, robot, expected and given command) and the exit status is 1. Without --controller the
+log is played back and summarised.
+
+--speed paces the replay: 1 is real time, 10 ten times faster; by default it runs as fast as
+the controller goes."""
+
+
+def robot_names(text: str) -> list[str]:
+    """``"r0,r3"`` → ``["r0", "r3"]``; an empty name is refused."""
+    names = [name.strip() for name in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"must be robot names separated by commas, got {text!r}")
+    return names
 
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "replay", help="replay a log; re-run a controller on it and compare its commands",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("file", help="a pshal MCAP log")
-    parser.add_argument("--robot", default=None, help="replay only this robot (default: all)")
-    parser.add_argument("--controller", default=None,
-                        help="controller to re-run (a name in controllers.registry)")
-    parser.add_argument("--speed", type=float, default=None,
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("file", metavar="FILE", help="a log recorded by pshal (MCAP)")
+    parser.add_argument("--robots", type=robot_names, default=None, metavar="NAME[,NAME…]",
+                        help="replay only these robots, by their names in the log "
+                             "(default: all)")
+    # The old spelling, from when only one robot could be chosen: kept for scripts.
+    parser.add_argument("--robot", dest="robots", type=robot_names, help=argparse.SUPPRESS)
+    parser.add_argument("--controller", default=None, metavar="NAME",
+                        help="the controller to run again on the log (a name that "
+                             "'pshal run --controller' takes)")
+    parser.add_argument("--speed", type=positive_float, default=None, metavar="X",
                         help="times real time (1 = real time); default: as fast as possible")
     parser.set_defaults(func=run)
 
@@ -53,6 +72,8 @@ class _Idle:
 
 
 def _options(backend: ReplayBackend) -> Mapping[str, Any]:
+    from pshal.hal import logschema as ls
+
     raw = backend.log.run.get("controller_options")
     if raw is None:
         return {}
@@ -63,11 +84,10 @@ def _options(backend: ReplayBackend) -> Mapping[str, Any]:
 
 
 def _controllers(backend: ReplayBackend, name: str) -> list[Controller]:
-    from pshal.controllers.registry import CONTROLLERS
+    from pshal.hal.controller import robot_rngs
+    from pshal.tools.session import controller_factory
 
-    if name not in CONTROLLERS:
-        raise ConfigError("--controller", "", name, "one of " + ", ".join(sorted(CONTROLLERS)))
-    factory = resolve(CONTROLLERS[name])
+    factory = controller_factory(name)
     seed = backend.seed
     if seed is None:
         raise LogError(f"{backend.path}: the log's metadata has no seed, so the controllers' "
@@ -79,38 +99,47 @@ def _controllers(backend: ReplayBackend, name: str) -> list[Controller]:
             for robot, info in zip(backend.robots, backend.infos, strict=True)]
 
 
-def run(args: argparse.Namespace, console: Console | None = None) -> int:
-    console = console or Console()
-    backend = ReplayBackend(args.file, robot=args.robot, speed=args.speed)
+def run(args: argparse.Namespace) -> int:
+    from rich.markup import escape
+
+    from pshal.drivers.replay import ReplayBackend, compare_commands
+    from pshal.hal.backend import running
+    from pshal.hal.runner import LockstepRunner
+    from pshal.tools.output import stdout_console
+
+    backend = ReplayBackend(args.file, robot=args.robots, speed=args.speed)
     try:
         names = ", ".join(r.name for r in backend.robots)
         if args.controller is None:
             idle = [_Idle(r) for r in backend.robots]
-            controllers: list[Controller] = list(idle)
+            controllers: list[Any] = list(idle)
         else:
             controllers = _controllers(backend, args.controller)
         with running(backend):
             LockstepRunner(backend, controllers, on_tick=lambda now: backend.finished).run()
             backend.drain()
         span = backend.clock.now()
+        path = escape(str(backend.path))
+        console = stdout_console()
         if args.controller is None:
             samples = sum(c.samples for c in idle)
-            console.print(f"{backend.path}: played back {backend.ticks} ticks up to t={span:.3f} s "
-                          f"for {names}: {samples} samples served, "
+            console.print(f"{path}: played back {backend.ticks} ticks up to t={span:.3f} s "
+                          f"for {escape(names)}: {samples} samples served, "
                           f"{len(backend.logged_commands)} logged commands, "
                           f"{len(backend.logged_decisions)} decisions")
             return 0
+        controller = escape(args.controller)
         divergence = compare_commands(backend.logged_commands, backend.commands)
         if divergence is None:
-            console.print(f"{backend.path}: {args.controller} replayed {backend.ticks} ticks "
-                          f"(to t={span:.3f} s) for {names}: all {len(backend.commands)} "
-                          "commands match the log bit for bit")
+            console.print(f"{path}: {controller} replayed {backend.ticks} ticks "
+                          f"(to t={span:.3f} s) for {escape(names)}: all "
+                          f"{len(backend.commands)} commands match the log bit for bit")
             return 0
-        console.print(f"[red]{backend.path}: {args.controller} diverges from the log: first "
-                      f"divergence at t={divergence.t!r} s, robot {divergence.robot!r} "
+        console.print(f"[red]{path}: {controller} diverges from the log: first "
+                      f"divergence at t={divergence.t!r} s, robot {escape(repr(divergence.robot))} "
                       f"(command #{divergence.index}): expected "
-                      f"{divergence.expected or 'no command'}, got "
-                      f"{divergence.got or 'no command'}[/red]")
+                      f"{escape(str(divergence.expected or 'no command'))}, got "
+                      f"{escape(str(divergence.got or 'no command'))}[/red]")
         return 1
     finally:
         backend.close()
