@@ -149,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
     plan = [RunSpec(out_dir=str(run_dir(out, c, k)), condition=c, run=k,
                     seed=run_seed(args.seed, k), traversals=traversals, world=world,
                     options=options, max_ticks=args.max_ticks, stall_ticks=args.stall_ticks,
-                    record=record if (c, k) == recorded else None)
+                    record=record if (c, k) == recorded else None,
+                    record_overwrite=args.force)
             for k in range(runs) for c in conditions]   # interleaved: partial results cover all
     done = _complete_runs(out) if args.resume else set()
     if not args.resume:

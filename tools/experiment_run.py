@@ -53,6 +53,7 @@ class RunSpec:
     max_ticks: int = 0               # 0: traversals × 5000 ticks (a stuck run ends anyway)
     stall_ticks: int = STALL_TICKS   # end when a robot goes this long without arriving; 0: never
     record: str | None = None        # MCAP file to record this run to (hal.recorder)
+    record_overwrite: bool = False   # replace an existing file there (--force)
     occupancy_cell_m: float = 0.1
     occupancy_every_ticks: int = 5
 
@@ -88,7 +89,7 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
         backend, recorder, restore_signals = session.start_recording(backend, spec.record, {
             "command": "experiment", "world": spec.world or "default", "seed": spec.seed,
             "controller": CONTROLLER, "controller_options": _jsonable(options),
-            "condition": spec.condition, "run": spec.run})
+            "condition": spec.condition, "run": spec.run}, overwrite=spec.record_overwrite)
     controllers: list[Any] = session.build_controllers(backend.robots, CONTROLLER, spec.seed,
                                                        options)
     if recorder is not None:

@@ -207,3 +207,124 @@ def test_workers_stop_when_the_experiment_process_is_killed(tmp_path: Path,
             os.killpg(proc.pid, signal.SIGKILL)
     kept = read_arrivals(arrivals)
     assert len(kept) >= 2 and not (arrivals.parent / "summary.json").exists()
+
+
+# -- the command line: bad values, outputs, the world ---------------------------------------
+
+def one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and lines[0].count("error:") == 1
+    return lines[0]
+
+
+def numeric_options() -> list[tuple[str, str]]:
+    """(option, bad value) for every numeric option of pshal experiment, from its parser."""
+    from pshal.tools import argtypes
+    from pshal.tools.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions
+               if isinstance(a, argparse._SubParsersAction)).choices["experiment"]
+    return [(a.option_strings[0], bad) for a in sub._actions if a.option_strings
+            for bad in argtypes.bad_examples(a.type)]  # type: ignore[arg-type]
+
+
+def test_every_numeric_option_has_a_checked_type() -> None:
+    assert {o for o, _ in numeric_options()} == {"--runs", "--traversals", "--jobs", "--seed",
+                                                 "--max-ticks", "--stall-ticks"}
+
+
+@pytest.mark.parametrize(("option", "bad"), numeric_options())
+def test_a_bad_number_is_one_line_naming_option_and_value(
+        tmp_path: Path, option: str, bad: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.tools.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["experiment", "--out", str(tmp_path / "x"), option, bad])
+    assert exit_.value.code == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert option in line and repr(bad) in line
+    assert not (tmp_path / "x").exists()
+
+
+def test_bad_speeds_are_refused_where_they_are_parsed(capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    from pshal.tools.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["experiment", "--calibrate", "--speeds", "0.3,-1"])
+    assert "--speeds" in one_error_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize(("out", "says"), [
+    ("afile", "'afile' is a file, not a folder"),
+    ("afile/sub", "'afile' is a file"),
+    ("/proc/nope", "cannot make the folder '/proc/nope'"),
+])
+def test_an_out_folder_that_cannot_be_used_is_refused(
+        tmp_path: Path, tiny_world: str, monkeypatch: pytest.MonkeyPatch, out: str, says: str,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.tools.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("results? no")
+    assert main(["experiment", tiny_world, "--out", out, "--runs", "1"]) == 2
+    assert says in one_error_line(capsys.readouterr().err)
+    assert (tmp_path / "afile").read_text() == "results? no"
+
+
+def test_record_onto_an_existing_file_needs_force(tmp_path: Path, tiny_world: str,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.tools.cli import main
+
+    log = tmp_path / "old.mcap"
+    log.write_bytes(b"an earlier recording")
+    argv = ["experiment", tiny_world, "--runs", "1", "--traversals", "1", "--jobs", "1",
+            "--out", str(tmp_path / "exp"), "--no-progress", "--record", str(log),
+            "--set", "policy=direct"]
+    assert main(argv) == 2
+    assert "pass --force" in one_error_line(capsys.readouterr().err)
+    assert log.read_bytes() == b"an earlier recording"
+    assert not (tmp_path / "exp").exists()
+    assert main([*argv, "--force"]) == 0
+    assert log.read_bytes().startswith(b"\x89MCAP")
+
+
+def test_the_world_is_positional_and_the_old_option_still_works(tiny_world: str) -> None:
+    assert cmd_experiment.world_of(parse(tiny_world)) == tiny_world
+    assert cmd_experiment.world_of(parse("--world", tiny_world)) == tiny_world
+    assert cmd_experiment.world_of(parse()) is None
+    assert "--world" not in " ".join(cmd_experiment_help().split())
+
+
+def test_the_world_given_twice_is_an_error(tiny_world: str) -> None:
+    with pytest.raises(PshalError, match="given twice"):
+        cmd_experiment.world_of(parse(tiny_world, "--world", tiny_world))
+
+
+def cmd_experiment_help() -> str:
+    parser = argparse.ArgumentParser(prog="pshal")
+    cmd_experiment.register(parser.add_subparsers())
+    return str(parser._subparsers._group_actions[0].choices["experiment"]  # type: ignore
+               .format_help())
+
+
+def test_help_is_plain_words() -> None:
+    text = cmd_experiment_help()
+    assert "``" not in text and "tools." not in text and ":func:" not in text
+    assert "Dahl" in text          # the description
+
+
+def test_the_command_modules_start_without_numpy_rich_or_the_simulator() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "import pshal.tools.cmd_experiment, pshal.tools.cmd_report, "
+            "pshal.tools.cmd_bench\n"
+            "heavy = ('numpy', 'rich', 'scipy', 'matplotlib', 'pymunk', 'structlog', "
+            "'pshal.sim_backend.world')\n"
+            "print(sorted(m for m in heavy if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
