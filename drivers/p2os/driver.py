@@ -24,17 +24,22 @@ reconnect_s     retry period after the link was lost                            
 Lifecycle: :meth:`P2osDriver.configure` opens the port, finds the baud rate, does the SYNC
 handshake, OPEN, and sets sonars off, motors **off** and odometry to zero; a reader thread then
 parses SIPs into :class:`~hal.interfaces.position2d.Position2dData` samples and sends the
-commands. :meth:`~P2osDriver.activate` turns the motors **on** (the position2d interface's
-default, the simulator's too), so a controller that never calls ``set_motor_power`` drives
-here as it does in simulation; ``set_motor_power(False)`` turns them off, and a non-zero
-velocity commanded while they are off (the robot ignores it) logs one warning per powered-off
-period. :meth:`~P2osDriver.deactivate` stops the robot and turns the motors off,
-and :meth:`~P2osDriver.close` sends motors off, STOP and CLOSE; a reader thread that fails
-sends motors off and STOP before it closes the port. If the link drops (the port raises or
-hits EOF, or SIPs stop) :meth:`check` raises :class:`~hal.errors.DisconnectedError` once,
-samples stop updating, nothing is written until the driver has reopened the port and redone
-the handshake (it restores the motor power the controller asked for, with zero velocity;
-odometry continues where it stopped). Commands given while disconnected are dropped.
+commands.
+
+**Motor power.** :meth:`~P2osDriver.activate` turns the motors **on** (the position2d
+interface's default, the simulator's too), so a controller that never calls
+``set_motor_power`` drives here as it does in simulation. ``set_motor_power(False)`` turns
+them off (also when called before ``activate``: the controller's choice stands until it calls
+``set_motor_power(True)``); a non-zero velocity commanded meanwhile is ignored by the robot
+and logs one warning per powered-off period. :meth:`~P2osDriver.deactivate` stops the robot
+and turns the motors off, :meth:`~P2osDriver.close` sends motors off, STOP and CLOSE, and a
+reader thread that fails sends motors off and STOP before it closes the port.
+
+If the link drops (the port raises or hits EOF, or SIPs stop) :meth:`check` raises
+:class:`~hal.errors.DisconnectedError` once, samples stop updating, nothing is written until
+the driver has reopened the port and redone the handshake (it restores the motor power the
+controller asked for, with zero velocity; odometry continues where it stopped). Commands
+given while disconnected are dropped.
 """
 
 from __future__ import annotations
@@ -122,9 +127,10 @@ class _Commands:
     sent_seq: int = 0
     last_cmd_t: float = 0.0
     moving: bool = False
-    motor_wanted: bool = False
+    motor_wanted: bool = False          # what the robot should have now
     motor_sent: bool | None = None
-    #: a non-zero velocity went to motors that were off, and that was logged (until back on)
+    power_on: bool = True               # the controller's choice (set_motor_power); default on
+    #: a non-zero velocity went to motors turned off, and that was logged (until back on)
     warned_unpowered: bool = False
     reset_odometry: bool = False
     stop_now: bool = False
@@ -235,13 +241,12 @@ class P2osDriver:
         self._thread.start()
 
     def activate(self) -> None:
-        """Motors on (SIPs already stream); waits (≤ 1 s) until sent, so the controller's
-        first command finds them on."""
+        """Motors on, unless the controller turned them off (SIPs already stream); waits
+        (≤ 1 s) until sent, so the controller's first command finds them on."""
         cmd = self._cmd
         with cmd.done:
-            cmd.motor_wanted = True
-            cmd.warned_unpowered = False
-        self._wait_sent(lambda: cmd.motor_sent is not True)
+            cmd.motor_wanted = cmd.power_on
+        self._wait_sent(lambda: cmd.motor_sent is not cmd.motor_wanted)
 
     def deactivate(self) -> None:
         """Zero velocity and motors off; waits (≤ 1 s) until sent. Safe to repeat."""
@@ -270,8 +275,9 @@ class P2osDriver:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
-        with self._cmd.done:
-            self._cmd.motor_wanted = False
+        with self._cmd.done:  # a driver configured again starts from the default
+            self._cmd.motor_wanted = self._cmd.warned_unpowered = False
+            self._cmd.power_on = True
         if self._ser is not None and self._connected:
             with contextlib.suppress(_LinkDown):
                 self._write(p.enable(False) + p.stop() + p.close())
@@ -320,9 +326,9 @@ class P2osDriver:
         command = speed_turn(vx, va, max_speed_m_s=self.max_speed_m_s,
                              max_turn_rad_s=self.max_turn_rad_s)
         cmd = self._cmd
-        if command != (0, 0) and not cmd.motor_wanted and not cmd.warned_unpowered:
+        if command != (0, 0) and not cmd.power_on and not cmd.warned_unpowered:
             with cmd.done:
-                warn = not cmd.motor_wanted and not cmd.warned_unpowered
+                warn = not cmd.power_on and not cmd.warned_unpowered
                 cmd.warned_unpowered = True
             if warn:
                 self._log.warning("velocity commanded while the motors are off; the robot "
@@ -337,13 +343,15 @@ class P2osDriver:
             cmd.last_cmd_t = time.monotonic()
 
     def set_motor_power(self, on: bool) -> None:
-        with self._cmd.done:
-            self._cmd.motor_wanted = bool(on)
+        """Motors on or off now; :meth:`activate` keeps this choice (the default is on)."""
+        cmd = self._cmd
+        with cmd.done:
+            cmd.power_on = cmd.motor_wanted = bool(on)
             if on:
-                self._cmd.warned_unpowered = False
+                cmd.warned_unpowered = False
             else:
-                self._cmd.speed_turn = (0, 0)
-                self._cmd.seq += 1
+                cmd.speed_turn = (0, 0)
+                cmd.seq += 1
 
     def set_odometry(self, pose: Pose2d) -> None:
         with self._odom_lock:

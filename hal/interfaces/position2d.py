@@ -4,12 +4,12 @@ Data: odometric pose (x, y in m, yaw in rad, in the odometry frame), velocity (v
 the robot frame, va in rad/s) and ``stall`` (the motors are pushing against something).
 Commands: velocity (vx, va; vy is ignored by a differential drive), motor power, set odometry.
 
-**Motor power.** Every backend has the motors on once the backend is activated (the
-lifecycle's ``activate``: the simulator from the start, as Stage; a P2OS robot when the run
-starts), and stopped and off after ``deactivate``. A controller need not call
-``set_motor_power`` at all; ``set_motor_power(False)`` makes the base ignore velocity commands
-until ``set_motor_power(True)``, and a non-zero velocity commanded meanwhile logs one warning
-per robot and powered-off period.
+**Motor power.** The motors are on while a backend is active (the lifecycle's ``activate``:
+the simulator from the start, as Stage; a P2OS robot when the run starts) unless the
+controller turned them off, and stopped after ``deactivate``. A controller need not call
+``set_motor_power`` at all. ``set_motor_power(False)`` makes the base ignore velocity commands
+until ``set_motor_power(True)`` (a choice made before ``activate`` stands), and the first
+non-zero velocity commanded in each such powered-off period logs a warning.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from p2os_support import connected, fake_robot, wait_for_sips, wait_until
+from p2os_support import connected, fake_robot, make_driver, wait_for_sips, wait_until
 from structlog.testing import capture_logs
 
 from pshal.drivers.p2os import protocol as p
@@ -43,6 +43,25 @@ def test_activate_returns_once_the_motors_on_is_written() -> None:
     path = fake.pty()
     with connected(fake, path) as driver:
         assert driver._cmd.motor_sent is True
+
+
+def test_motors_turned_off_before_activate_stay_off() -> None:
+    fake = fake_robot()
+    path = fake.pty()
+    fake.start()
+    driver = make_driver(path)
+    try:
+        driver.configure()
+        driver.device.set_motor_power(False)   # e.g. in the controller's constructor
+        driver.activate()
+        wait_for_sips(driver, 2)
+        assert (p.Command.ENABLE, 1) not in [(c.number, c.arg) for c in fake.commands]
+        driver.device.set_motor_power(True)
+        assert wait_until(lambda: fake.motors_enabled)
+    finally:
+        driver.deactivate()
+        driver.close()
+        fake.stop()
 
 
 def test_a_controller_that_never_asks_for_motor_power_drives() -> None:
