@@ -42,7 +42,7 @@ def record(path: Path, seed: int = 1, ticks: int = 30, n: int = 2, **options: An
     return seen
 
 
-def replay(path: Path, seed: int | None = None, robot: str | None = None,
+def replay(path: Path, seed: int | None = None, robot: str | list[str] | None = None,
            speed: float | None = None) -> ReplayBackend:
     backend = ReplayBackend(path, robot=robot, speed=speed)
     used = backend.seed if seed is None else seed
@@ -98,6 +98,21 @@ def test_one_robot_can_be_replayed_alone_with_its_own_random_stream(tmp_path: Pa
     assert [r.name for r in backend.robots] == ["r2"]
     assert compare_commands(backend.logged_commands, backend.commands) is None
     assert {c.robot for c in backend.logged_commands} == {"r2"}
+
+
+def test_several_robots_are_replayed_in_their_recorded_order_with_their_streams(
+        tmp_path: Path) -> None:
+    record(tmp_path / "run.mcap", n=3)
+    backend = replay(tmp_path / "run.mcap", robot=["r2", "r0"])
+    assert [r.name for r in backend.robots] == ["r0", "r2"]
+    assert compare_commands(backend.logged_commands, backend.commands) is None
+    assert {c.robot for c in backend.logged_commands} == {"r0", "r2"}
+
+
+def test_unknown_robots_among_several_are_all_named(tmp_path: Path) -> None:
+    record(tmp_path / "run.mcap", ticks=2)
+    with pytest.raises(LogError, match="no robots 'r7', 'r9'; it has: r0, r1"):
+        ReplayBackend(tmp_path / "run.mcap", robot=["r7", "r0", "r9"])
 
 
 def test_an_unknown_robot_names_the_robots_the_log_has(tmp_path: Path) -> None:
