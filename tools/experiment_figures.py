@@ -30,6 +30,7 @@ NAMES = {"none": "no communication",
          "ebe": "expressed behaviour evaluation (EBE)",
          "imitation": "imitation"}
 COLORS = {"none": "tab:blue", "ebe": "tab:orange", "imitation": "tab:green"}
+WALL_COLOR = "tab:gray"   # seen on the heat map's black and on the white around it
 #: The files :func:`plots` writes (the heat map only if a run recorded where robots drove).
 FILES = ("fig3_target_time.png", "fig3_traversal_time.png", "heatmap.png")
 #: Figure 3's axes: (kind, y label, points every … indices).
@@ -188,11 +189,11 @@ def _draw_heatmap(fig: Any, ax: Any, runs: list[st.RunData], cond: str) -> None:
     hx, hy = arena.size[0] / 2, arena.size[1] / 2
     im = ax.imshow(np.log1p(np.asarray(occ)), origin="lower", cmap="magma",
                    extent=(-hx, hx, -hy, hy))
-    ax.add_patch(Rectangle((-hx, -hy), 2 * hx, 2 * hy, fill=False, edgecolor="white",
-                           linewidth=2))
+    ax.add_patch(Rectangle((-hx, -hy), 2 * hx, 2 * hy, fill=False, edgecolor=WALL_COLOR,
+                           linewidth=2.5))
     for wall in arena.walls:
         xs, ys = zip(*wall, strict=True)
-        ax.plot(xs, ys, color="white", linewidth=2)
+        ax.plot(xs, ys, color=WALL_COLOR, linewidth=2.5)
     for b in arena.beacons:
         ax.plot(b.x, b.y, marker="*", markersize=14, color="cyan", markeredgecolor="black")
         ax.annotate(b.name, (b.x, b.y), xytext=(0, 9), textcoords="offset points",
