@@ -15,7 +15,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from pshal.hal.errors import PshalError
-from pshal.tools.argtypes import nonnegative_float, positive_float, seed
+from pshal.tools.argtypes import Number, nonnegative_float, positive_float, seed
 from pshal.tools.files import check_output
 
 if TYPE_CHECKING:
@@ -23,6 +23,10 @@ if TYPE_CHECKING:
     from rich.table import Table
 
     from pshal.tools.hil import HilResult, HilRig, RunPaths
+
+#: Scans per second of a fake LMS200 under HIL: at least one per second (the driver takes a
+#: link without a scan for 2 s as down), at most 75 (the LMS200's mirror turns at 75 Hz).
+sick_rate = Number(float, low=1.0, high=75.0, what="scans per second")
 
 
 def robots_arg(text: str) -> int | list[str]:
@@ -61,8 +65,9 @@ def register(sub: Any) -> None:
                    help="override one controller option (repeatable)")
     p.add_argument("--rate", type=positive_float, default=10.0, metavar="HZ",
                    help="controller steps per second (default 10)")
-    p.add_argument("--sick-rate", type=positive_float, default=5.0, metavar="HZ",
-                   help="scans per second from each fake LMS200 (default 5, as at 38400 baud)")
+    p.add_argument("--sick-rate", type=sick_rate, default=5.0, metavar="HZ",
+                   help="scans per second from each fake LMS200, 1 to 75 (default 5, as at "
+                        "38400 baud)")
     p.add_argument("--write-robot-file", metavar="FILE", default=None,
                    help="also save the generated fleet file (its ports exist only during the "
                         "run); an existing file only with --force")
@@ -81,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
     if args.duration == 0 and not args.serve:
         raise PshalError(f"--duration {args.duration:g}: must be > 0 seconds (0, until "
                          "Ctrl-C, only with --serve)")
+    if not args.serve and 1.0 / args.rate > args.duration:
+        raise PshalError(f"--rate {args.rate:g}: one controller step every "
+                         f"{1.0 / args.rate:g} s does not fit in --duration {args.duration:g}")
     if args.write_robot_file:
         check_output(args.write_robot_file, force=args.force,
                      inputs=[f for f in (args.world, args.options) if f],
