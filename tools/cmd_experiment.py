@@ -71,9 +71,10 @@ def register(sub: Any) -> None:
     # The option this positional replaced, kept for old scripts (not listed in --help).
     p.add_argument("--world", dest="world_option", default=None, help=argparse.SUPPRESS)
     p.add_argument("--condition", default="none", choices=(*CONDITIONS, "all"),
-                   help="communication between the robots: none, ebe (each robot tells the "
-                        "others how well its behaviours did), imitation, or all three "
-                        "(default none)")
+                   help="communication between the robots: none; ebe (expressed behaviour "
+                        "evaluation: a robot tells another when the choice it just made is "
+                        "the one it would have made); imitation (robots pass on their fastest "
+                        "traversal for the others to learn from); or all three (default none)")
     p.add_argument("--runs", type=argtypes.positive_int, default=5, metavar="N",
                    help="independent runs per condition (default 5)")
     p.add_argument("--traversals", type=argtypes.positive_int, default=200, metavar="N",

@@ -28,9 +28,10 @@ TARGET_TICKS = 250.0
 
 
 def single_robot_world(world: str | None) -> ConfigNode:
-    from pshal.sim_backend.worldfile import default_world_path
+    from pshal.sim_backend.worldfile import default_world_path, load_world
 
     path = default_world_path() if world is None else world
+    load_world(path)       # a mistake in the file is named here, as for pshal run
     with open(path, encoding="utf-8") as f:
         data = yaml.safe_load(f)
     data["robots"] = data["robots"][:1]

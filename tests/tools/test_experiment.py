@@ -328,3 +328,23 @@ def test_the_command_modules_start_without_numpy_rich_or_the_simulator() -> None
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_calibrate_measures_each_speed_given(tiny_world: str,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.tools.cli import main
+
+    assert main(["experiment", tiny_world, "--calibrate", "--speeds", "0.3,0.4"]) == 0
+    out = capsys.readouterr().out
+    rows = [line.split()[1] for line in out.splitlines() if line.startswith("│")]
+    assert rows == ["0.300", "0.400"] and "closest to 250 ticks" in out
+
+
+def test_calibrate_on_a_broken_world_names_the_key(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.tools.cli import main
+
+    world = tmp_path / "w.yaml"
+    world.write_text("robots: 3\n")
+    assert main(["experiment", str(world), "--calibrate"]) == 2
+    assert "w.yaml: arena" in one_error_line(capsys.readouterr().err)
