@@ -27,12 +27,14 @@ from pshal.drivers.p2os.params import ROBOT_PARAMS
 from pshal.drivers.p2os.protocol import Command as P2osCommand
 from pshal.hal.errors import ConfigError
 from pshal.hal.geometry import Pose2d
+from pshal.hal.hardware import load_robot_file
 from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
 from pshal.hal.interfaces.fiducial import FiducialData
 from pshal.hal.interfaces.laser import LaserData
 from pshal.hal.robot import Robot
 from pshal.sim_backend.world import SimBackend
 from pshal.tools import cmd_hil
+from pshal.tools.cli import main
 from pshal.tools.hil import HilResult, HilRig, RunPaths, choose_robots, run_direct, run_hil
 
 TICK_S = 0.1
@@ -421,3 +423,96 @@ def test_serving_steps_the_world_at_real_time_behind_the_fakes(world: Path) -> N
     assert 0.5 <= took < 1.5
     assert 3 <= ticks <= 6  # 100 ms ticks: never faster than real time, late under load
     assert paths.distance_m()[0] == 0.0
+
+
+# -- pshal hil: bad values are one line naming the option and the value ------------------------
+
+HIL_BAD_VALUES = [
+    ("--rate", "0"), ("--rate", "-1"), ("--sick-rate", "0"), ("--sick-rate", "76"),
+    ("--duration", "-1"), ("--duration", "inf"), ("--seed", "-1"), ("--robots", "0"),
+    ("--robots", "r0,,r1"),
+]
+
+
+def one_error_line(err: str) -> str:
+    assert err.count("\n") == 1 and err.endswith("\n"), err
+    assert err.startswith("pshal hil: error: "), err
+    assert "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize(("option", "value"), HIL_BAD_VALUES,
+                         ids=[f"{o}={v}" for o, v in HIL_BAD_VALUES])
+def test_pshal_hil_refuses_a_bad_value_in_one_line_naming_it(
+        option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["hil", option, value])
+    assert exit_.value.code == 2
+    err = one_error_line(capsys.readouterr().err)
+    assert f"argument {option}: " in err and repr(value) in err
+
+
+def test_pshal_hil_runs_for_no_time_only_when_serving(capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    assert main(["hil", "--duration", "0"]) == 2
+    assert "--duration 0: " in one_error_line(capsys.readouterr().err)
+
+
+def test_pshal_hil_refuses_a_rate_whose_one_step_outlasts_the_run(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["hil", "--rate", "0.5", "--duration", "1"]) == 2
+    assert "--rate 0.5: " in one_error_line(capsys.readouterr().err)
+
+
+def test_pshal_hil_names_a_robot_the_world_does_not_have(
+        world: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["hil", str(world), "--robots", "driven,nobody", "--duration", "0.5"]) == 2
+    err = one_error_line(capsys.readouterr().err)
+    assert "--robots: got 'nobody'" in err and "driven, parked" in err
+
+
+def test_pshal_hil_names_an_unknown_controller_before_starting_the_fakes(
+        world: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["hil", str(world), "--controller", "nope", "--duration", "0.5"]) == 2
+    captured = capsys.readouterr()
+    assert "unknown controller 'nope'" in one_error_line(captured.err)
+    assert captured.out == ""   # no fake was announced
+
+
+def test_pshal_hil_does_not_overwrite_a_file_without_force(
+        world: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    saved = tmp_path / "fleet.yaml"
+    saved.write_text("mine\n", encoding="utf-8")
+    assert main(["hil", str(world), "--write-robot-file", str(saved), "--duration", "0.5"]) == 2
+    err = one_error_line(capsys.readouterr().err)
+    assert f"--write-robot-file: {str(saved)!r} exists; pass --force" in err
+    assert saved.read_text(encoding="utf-8") == "mine\n"
+
+
+def test_pshal_hil_overwrites_a_file_with_force(
+        world: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    saved = tmp_path / "fleet.yaml"
+    saved.write_text("mine\n", encoding="utf-8")
+    assert main(["hil", str(world), "--serve", "--duration", "0.2", "--robots", "driven",
+                 "--write-robot-file", str(saved), "--force"]) == 0
+    (robot,) = yaml.safe_load(saved.read_text(encoding="utf-8"))["robots"]
+    assert robot["name"] == "driven"
+    assert f"fleet file written to {saved}" in capsys.readouterr().out
+
+
+def test_pshal_hil_never_writes_the_fleet_file_over_its_world(
+        world: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    before = world.read_text(encoding="utf-8")
+    assert main(["hil", str(world), "--serve", "--duration", "0.2",
+                 "--write-robot-file", str(world), "--force"]) == 2
+    assert "is an input of this command" in one_error_line(capsys.readouterr().err)
+    assert world.read_text(encoding="utf-8") == before
+
+
+def test_the_fleet_file_a_hil_rig_writes_loads_as_a_robot_file(world: Path,
+                                                                tmp_path: Path) -> None:
+    with HilRig(world, robots=2) as rig:
+        saved = tmp_path / "fleet.yaml"
+        saved.write_text(rig.robot_file, encoding="utf-8")
+        backend = load_robot_file(saved)
+    assert [r.name for r in backend.robots] == ["driven", "parked"]
