@@ -8,6 +8,7 @@
       laser:0:      {driver: sicklms200, port: /dev/ttyS1, baud: 38400}
       blobfinder:0: {driver: acts, host: localhost, port: 5001}
       fiducial:0:   {driver: laserbeacon, laser: "laser:0"}
+    pose: [-2.0, -1.5, 0]       # where it starts in the arena: x, y (m), yaw (deg); optional
     arena:                      # what the controllers know in advance (optional)
       size: [8, 6]              # m, x length × y width, centred on the origin
       beacons:
@@ -18,18 +19,24 @@ A fleet file lists robots and shares one arena::
 
     arena: {size: [8, 6], beacons: [...]}
     robots:
-      - {name: p1, devices: {...}}
-      - {name: p2, devices: {...}}
+      - {name: p1, pose: [-2.0, -1.5, 0], devices: {...}}
+      - {name: p2, pose: [-1.0, 1.5, 0], devices: {...}}
 
 **The arena** is what a lab knows about the place its robots run in, as the simulator tells
 its controllers about a simulated world: ``size`` is ``[x_length, y_width]`` in metres with the
 arena centred on the origin (as in a world file), ``beacons`` the fixed posts a controller
 navigates by, each ``{name, id, x, y}`` — a unique name (the transport task looks for
 ``source`` and ``sink``), the id the fiducial sensor reports for it, and its position in
-metres. Positions are in the frame the robots' odometry reports. Every key is optional and
-checked (a beacon outside ``size`` is an error). :meth:`HardwareBackend.context` hands it to
-the controllers as their ``beacons`` and ``arena_size`` options; a file without ``arena`` gives
-them nothing.
+metres. Every key is optional and checked (a beacon outside ``size`` is an error).
+:meth:`HardwareBackend.context` hands it to the controllers as their ``beacons`` and
+``arena_size`` options; a file without ``arena`` gives them nothing.
+
+**A robot's** ``pose`` is where it stands in the arena when the run starts, ``[x, y, yaw_deg]``
+(m, m, degrees, as a world file places robots). :meth:`HardwareBackend.configure` sets the
+robot's ``position2d:0`` odometry to it, so odometry reports arena coordinates, as it does in
+the simulator, and the beacons' positions mean the same to every robot of a fleet. Without
+``pose`` odometry starts at (0, 0, 0) wherever the robot stands (the P2OS driver zeroes it):
+then the beacons' positions are in that robot's own start frame.
 
 A *driver* is a class registered in :mod:`hal.registry`, built as
 ``DriverClass(address, options, devices, clock)`` where ``options`` is the device's
@@ -43,6 +50,7 @@ the position2d interface documents); ``deactivate`` stops them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +62,7 @@ from pshal.hal import registry
 from pshal.hal.clock import Clock, WallClock
 from pshal.hal.config import ConfigNode, load_yaml
 from pshal.hal.errors import PshalError
+from pshal.hal.geometry import Pose2d
 from pshal.hal.robot import Robot, format_address, parse_address
 
 log = structlog.get_logger(__name__)
@@ -122,11 +131,15 @@ class HardwareBackend:
     """Robots assembled from drivers; runs on wall time (FixedRateRunner)."""
 
     def __init__(self, robots: Sequence[Robot], drivers: Sequence[Driver],
-                 clock: Clock | None = None, arena: Arena | None = None) -> None:
+                 clock: Clock | None = None, arena: Arena | None = None,
+                 start_poses: Sequence[Pose2d | None] = ()) -> None:
         self._robots = list(robots)
         self._drivers = list(drivers)
         self._clock = clock or WallClock()
         self._arena = arena or Arena()
+        self._start_poses = list(start_poses) or [None] * len(self._robots)
+        if len(self._start_poses) != len(self._robots):
+            raise ValueError("start_poses: one per robot (None: where its odometry starts)")
         self._configured: list[Driver] = []
 
     @property
@@ -151,10 +164,20 @@ class HardwareBackend:
         options: ``{**backend.context(), **options}``."""
         return self._arena.context()
 
+    @property
+    def start_poses(self) -> Sequence[Pose2d | None]:
+        """Each robot's ``pose`` from the file (None: none given), in robot order."""
+        return self._start_poses
+
     def configure(self) -> None:
+        """Configure every driver in file order, then set each robot's odometry to its
+        start pose (if the file gives one)."""
         for driver in self._drivers:
             driver.configure()
             self._configured.append(driver)
+        for robot, pose in zip(self._robots, self._start_poses, strict=True):
+            if pose is not None:
+                robot.position2d().set_odometry(pose)
 
     def activate(self) -> None:
         for driver in self._configured:
@@ -218,6 +241,23 @@ def parse_arena(node: ConfigNode) -> Arena:
     return Arena(size, tuple(beacons))
 
 
+def start_pose(node: ConfigNode, robot: Robot, arena: Arena) -> Pose2d | None:
+    """A robot node's ``pose`` (``[x, y, yaw_deg]``, in the arena), or None without one."""
+    if not node.has("pose"):
+        return None
+    x, y, yaw_deg = node.vector("pose", 3, what="[x, y, yaw_deg]: where the robot starts "
+                                "in the arena (m, m, degrees)")
+    where = node.child("pose")
+    if not robot.has("position2d:0"):
+        raise where.error(where.value, "a pose only for a robot with position2d:0 (the pose "
+                          "sets its odometry)")
+    if arena.size is not None and (abs(x) > arena.size[0] / 2.0
+                                   or abs(y) > arena.size[1] / 2.0):
+        raise where.error(where.value, f"a place inside the {arena.size[0]:g} × "
+                          f"{arena.size[1]:g} m arena (centred on the origin)")
+    return Pose2d(x, y, math.radians(yaw_deg))
+
+
 def build_robot(node: ConfigNode, clock: Clock, robot_id: int = 0,
                 allowed: set[str] = ROBOT_KEYS) -> tuple[Robot, list[Driver]]:
     """Build one robot and its drivers from a robot-file node (keys: ``allowed``)."""
@@ -251,17 +291,19 @@ def load_robot_file(path: str | Path, clock: Clock | None = None) -> HardwareBac
     root = load_yaml(path)
     if root.has("robots"):  # a fleet: its robots share the one arena
         root.check_keys({"robots", "arena"})
-        nodes, allowed = root.sequence("robots"), ROBOT_KEYS
+        nodes, allowed = root.sequence("robots"), ROBOT_KEYS | {"pose"}
     else:
-        nodes, allowed = [root], ROBOT_KEYS | {"arena"}
+        nodes, allowed = [root], ROBOT_KEYS | {"pose", "arena"}
     arena = parse_arena(root.child("arena", {}))
     robots: list[Robot] = []
     drivers: list[Driver] = []
+    poses: list[Pose2d | None] = []
     for i, node in enumerate(nodes):
         robot, robot_drivers = build_robot(node, clock, i, allowed)
+        poses.append(start_pose(node, robot, arena))
         robots.append(robot)
         drivers.extend(robot_drivers)
-    return HardwareBackend(robots, drivers, clock, arena)
+    return HardwareBackend(robots, drivers, clock, arena, poses)
 
 
 def driver_options(options: ConfigNode, allowed: Mapping[str, Any]) -> None:

@@ -91,6 +91,9 @@ OPTIONS: Mapping[str, str] = {
 _POLL_S = 0.02
 #: Bytes held this long without the rest of their packet are a truncated packet.
 _IDLE_FLUSH_S = 0.05
+#: SIPs after a SETO before the robot's odometry surely reads zero: the first may have left
+#: the robot before the SETO arrived. A set_odometry waits for them.
+_SETO_SIPS = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,6 +216,8 @@ class P2osDriver:
         self._rx: deque[bytes] = deque()
         self._odometry: Odometry | None = None
         self._odom_lock = threading.Lock()
+        self._sips_since_seto = 0
+        self._pending_pose: Pose2d | None = None   # a set_odometry waiting for a SETO
         self._latest: Position2dData | None = None
         self._cmd = _Commands()
         self._counts: dict[str, int] = dict.fromkeys(
@@ -242,11 +247,13 @@ class P2osDriver:
 
     def activate(self) -> None:
         """Motors on, unless the controller turned them off (SIPs already stream); waits
-        (≤ 1 s) until sent, so the controller's first command finds them on."""
+        (≤ 1 s) until sent and until a pending ``set_odometry`` shows in the samples, so the
+        controller's first step finds the motors on and the pose it was given."""
         cmd = self._cmd
         with cmd.done:
             cmd.motor_wanted = cmd.power_on
-        self._wait_sent(lambda: cmd.motor_sent is not cmd.motor_wanted)
+        self._wait_sent(lambda: cmd.motor_sent is not cmd.motor_wanted
+                        or self._pending_pose is not None)
 
     def deactivate(self) -> None:
         """Zero velocity and motors off; waits (≤ 1 s) until sent. Safe to repeat."""
@@ -354,8 +361,13 @@ class P2osDriver:
                 cmd.seq += 1
 
     def set_odometry(self, pose: Pose2d) -> None:
+        """The current pose reads as ``pose`` from now on (a local offset; Player's SET_ODOM).
+        Before ``configure``, or just after a SETO, it is applied once the robot's own
+        odometry reads zero (a few SIPs)."""
         with self._odom_lock:
-            if self._odometry is not None:
+            if self._odometry is None or self._sips_since_seto < _SETO_SIPS:
+                self._pending_pose = pose
+            else:
                 self._odometry.set_pose(pose)
 
     def reset_odometry(self) -> None:
@@ -364,6 +376,8 @@ class P2osDriver:
         with self._cmd.done:
             self._cmd.reset_odometry = True
         with self._odom_lock:
+            self._sips_since_seto = 0
+            self._pending_pose = None
             if self._odometry is not None:
                 self._odometry.clear_offset()
 
@@ -482,6 +496,8 @@ class P2osDriver:
             setup += p.seto()
         self._write(setup)
         with self._odom_lock:
+            if first:
+                self._sips_since_seto = 0
             if self._odometry is None or self._odometry.params != params:
                 self._odometry = Odometry(params)
             else:
@@ -566,8 +582,14 @@ class P2osDriver:
         self._counts["sips"] += 1
         self._last_sip = time.monotonic()
         with self._odom_lock:
-            assert self._odometry is not None
-            pose, velocity, stall = self._odometry.update(sip)
+            odometry = self._odometry
+            assert odometry is not None
+            pose, velocity, stall = odometry.update(sip)
+            self._sips_since_seto += 1
+            if self._pending_pose is not None and self._sips_since_seto >= _SETO_SIPS:
+                odometry.set_pose(self._pending_pose)
+                self._pending_pose = None
+                pose = odometry.pose()
         self._latest = Position2dData(self.clock.now(), pose, velocity, stall)
 
     def _velocity_packets(self, speed_mm_s: int, turn_deg_s: int) -> bytes:
@@ -585,6 +607,8 @@ class P2osDriver:
             if cmd.reset_odometry:
                 cmd.reset_odometry = False
                 out += p.seto()
+                with self._odom_lock:  # count the SIPs from this SETO on
+                    self._sips_since_seto = 0
             if cmd.motor_sent is not cmd.motor_wanted:
                 cmd.motor_sent = cmd.motor_wanted
                 out += p.enable(cmd.motor_wanted)

@@ -58,11 +58,12 @@ devices:
 # The arena the controllers know in advance, as the simulator tells them about its world: the
 # paper's 8 × 6 m arena (centred on the origin) with the source and sink beacons where the
 # built-in world has them (sim_backend/worlds/default.yaml). The ids are the fiducial ids above.
-# Positions are in the frame the robot's odometry reports, and the P2OS driver zeroes odometry
-# when the run starts: put the robot at the arena's centre facing the sink (+x), or tell the
-# transport controller where it starts, in that frame (yaw in radians):
-#   pshal run --robot drivers/robots/pioneer2dx.yaml --set 'initial_pose=[-2.0, -1.5, 0.0]'
 # Measure the lab's arena and posts and correct these numbers.
+#
+# Positions are in the arena's frame, so say where the robot stands when the run starts:
+#   pose: [-2.0, -1.5, 0]   # x, y (m), yaw (deg): r0's place in the built-in world
+# Its odometry then reads arena coordinates, as in the simulator. Without a pose the P2OS
+# driver starts odometry at (0, 0, 0): stand the robot at the arena's centre facing the sink.
 arena:
   size: [8, 6]              # m, x length × y width
   beacons:

@@ -9,6 +9,7 @@ from pshal.hal import registry
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
 from pshal.hal.errors import ConfigError, PshalError
+from pshal.hal.geometry import Pose2d
 from pshal.hal.hardware import load_robot_file
 
 EVENTS: list[str] = []
@@ -41,6 +42,9 @@ class FakeDriver:
 
     def check(self) -> None:
         pass
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        EVENTS.append(f"set_odometry {self.address} {pose.x:g} {pose.y:g} {pose.yaw:.4f}")
 
 
 @pytest.fixture(autouse=True)
@@ -200,3 +204,56 @@ def test_a_mistake_in_the_arena_names_the_file_and_the_key(
         load_robot_file(path)
     assert (caught.value.source, caught.value.key_path) == (str(path), key)
     assert expected in str(caught.value)
+
+
+def test_a_robots_pose_sets_its_odometry_after_every_driver_is_configured(
+        tmp_path: Path) -> None:
+    path = write(tmp_path, """
+pose: [1.5, -2.0, 90]
+devices:
+  position2d:0: {driver: fake}
+  laser:0: {driver: fake}
+""")
+    backend = load_robot_file(path)
+    backend.configure()
+    assert EVENTS == ["configure position2d:0", "configure laser:0",
+                      "set_odometry position2d:0 1.5 -2 1.5708"]
+
+
+def test_a_robot_without_a_pose_keeps_the_odometry_it_starts_with(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: fake}\n")
+    backend = load_robot_file(path)
+    backend.configure()
+    assert (backend.start_poses, EVENTS) == ([None], ["configure position2d:0"])
+
+
+def test_each_robot_of_a_fleet_has_its_own_pose(tmp_path: Path) -> None:
+    path = write(tmp_path, ARENA + """
+robots:
+  - {name: a, pose: [-2.0, -1.5, 0], devices: {position2d:0: {driver: fake}}}
+  - {name: b, devices: {position2d:0: {driver: fake}}}
+  - {name: c, pose: [1.0, 1.5, 180], devices: {position2d:0: {driver: fake}}}
+""")
+    backend = load_robot_file(path)
+    assert backend.start_poses == [Pose2d(-2.0, -1.5, 0.0), None,
+                                   Pose2d(1.0, 1.5, 3.141592653589793)]
+
+
+@pytest.mark.parametrize(("pose", "expected"), [
+    ("[5.0, 0.0, 0]", "a place inside the 8 × 6 m arena"),
+    ("[1.0, 2.0]", "[x, y, yaw_deg]"),
+    ("[1.0, .inf, 0]", "[x, y, yaw_deg]"),
+])
+def test_a_bad_pose_names_the_file_and_the_key(tmp_path: Path, pose: str, expected: str
+                                               ) -> None:
+    path = write(tmp_path, f"pose: {pose}\ndevices: {{position2d:0: {{driver: fake}}}}\n"
+                 + ARENA)
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    assert (caught.value.key_path, expected in str(caught.value)) == ("pose", True)
+
+
+def test_a_pose_for_a_robot_without_a_base_is_an_error(tmp_path: Path) -> None:
+    path = write(tmp_path, "pose: [0, 0, 0]\ndevices: {laser:0: {driver: fake}}\n")
+    with pytest.raises(ConfigError, match="robot.yaml: pose: .*position2d:0"):
+        load_robot_file(path)

@@ -425,6 +425,41 @@ def test_a_robot_file_builds_a_working_p2os_robot(tmp_path: Path) -> None:
             backend.close()
 
 
+def test_a_robot_files_pose_is_the_odometry_from_the_first_sample_after_activate(
+        tmp_path: Path) -> None:
+    fake = fake_robot()
+    path = fake.pty()
+    robot_file = tmp_path / "pioneer.yaml"
+    robot_file.write_text(
+        "name: p1\n"
+        "pose: [1.0, 2.0, 90]\n"
+        "devices:\n"
+        f"  position2d:0: {{driver: p2os, port: {path}, timeout_s: 0.05}}\n")
+    with fake:
+        earlier = make_driver(path)              # an earlier run left the robot's odometry
+        earlier.configure()                      # far from zero
+        earlier.activate()
+        earlier.device.set_cmd_vel(0.5, 0.0)
+        assert wait_until(lambda: fake.sip_pose.x > 0.1)
+        earlier.deactivate()
+        earlier.close()
+        backend = load_robot_file(robot_file)
+        backend.configure()
+        try:
+            backend.activate()
+            pos = backend.robots[0].position2d()
+            first = pos.latest()
+            wait_for_sips(backend.drivers[0], 2)  # type: ignore[arg-type]
+            later = pos.latest()
+            assert first is not None and later is not None
+            for sample in (first, later):
+                assert (sample.pose.x, sample.pose.y, sample.pose.yaw) == pytest.approx(
+                    (1.0, 2.0, math.pi / 2), abs=2e-3)
+        finally:
+            backend.deactivate()
+            backend.close()
+
+
 def test_simulator_to_fake_robot_to_driver_to_controller() -> None:
     world = pytest.importorskip("pshal.sim_backend.world")
     backend = world.SimBackend.from_file(None, seed=1)
