@@ -58,6 +58,7 @@ import structlog
 import yaml
 
 from pshal.drivers.acts.fake import FakeActsServer
+from pshal.drivers.acts.protocol import CHANNELS as ACTS_CHANNELS
 from pshal.drivers.p2os.fake import FakeP2osRobot
 from pshal.drivers.p2os.kinematics import inverse
 from pshal.drivers.sicklms200.fake import FakeSickLms200
@@ -287,6 +288,25 @@ def choose_robots(sim: SimBackend, robots: int | Sequence[str]) -> list[int]:
     return chosen
 
 
+#: The largest image side the acts driver takes, pixels (ACTS 1.2's coordinates: 12 bits).
+ACTS_MAX_IMAGE = 4096
+
+
+def check_world_fits_the_devices(sim: SimBackend) -> None:
+    """A :class:`ConfigError` naming the world file when its camera is more than the ACTS
+    link carries (checked here: the drivers would name only the generated fleet file)."""
+    spec = sim.spec
+    image = [spec.blobfinder.image_width, spec.blobfinder.image_height]
+    if max(image) > ACTS_MAX_IMAGE:
+        raise ConfigError(spec.source, "blobfinder.image", image,
+                          f"at most {ACTS_MAX_IMAGE} pixels a side for pshal hil (what ACTS "
+                          "reports)")
+    colors = sim.sensing.blob_spec.channels
+    if len(colors) > ACTS_CHANNELS:
+        raise ConfigError(spec.source, "blobfinder.colors", f"{len(colors)} colours",
+                          f"at most {ACTS_CHANNELS} for pshal hil (ACTS's channels)")
+
+
 class HilRig:
     """The world, the fakes and the hardware backend of a HIL run, as a context manager.
 
@@ -336,6 +356,7 @@ class HilRig:
         sim.activate()
         self.sim = sim
         self.indices = choose_robots(sim, self.robots_wanted)
+        check_world_fits_the_devices(sim)
         template = load_yaml(self.template)
         fleet: list[dict[str, Any]] = []
         endpoints: list[HilEndpoints] = []

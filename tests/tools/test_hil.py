@@ -516,3 +516,12 @@ def test_the_fleet_file_a_hil_rig_writes_loads_as_a_robot_file(world: Path,
         saved.write_text(rig.robot_file, encoding="utf-8")
         backend = load_robot_file(saved)
     assert [r.name for r in backend.robots] == ["driven", "parked"]
+
+
+def test_a_camera_larger_than_acts_reports_is_named_in_the_world_file(tmp_path: Path) -> None:
+    path = tmp_path / "big-camera.yaml"
+    path.write_text(WORLD + "blobfinder: {image: [5000, 60]}\n", encoding="utf-8")
+    with (pytest.raises(ConfigError,
+                        match=r"big-camera\.yaml: blobfinder\.image: got \[5000, 60\]"),
+          HilRig(path)):
+        pass
