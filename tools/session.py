@@ -81,8 +81,8 @@ def _import_factory(name: str, target: str, *, from_cwd: bool) -> ControllerFact
             raise PshalError(f"controller {name!r}: module {module_name!r} has no "
                              f"{attr!r}") from None
     if not callable(factory):
-        raise PshalError(f"controller {name!r}: {module_name}:{attr} is a "
-                         f"{type(factory).__name__}, not a factory(robot, rng, options)")
+        raise PshalError(f"controller {name!r}: {module_name}:{attr} is not callable; "
+                         "expected a factory(robot, rng, options)")
     return factory
 
 

@@ -1,0 +1,283 @@
+"""pshal run: values and combinations refused before anything starts, the summary (header, a
+row per robot, a mean row, a legend, --json), --record's file rule, the partial summary on
+Ctrl-C and the notice before the sensor kernels compile."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pshal.tools import cmd_run, session
+from pshal.tools.cli import main
+
+QUICK = ["--duration", "1", "--no-progress"]
+
+
+@pytest.fixture(autouse=True)
+def _reset_logging():  # type: ignore[no-untyped-def]
+    import structlog
+
+    yield
+    structlog.reset_defaults()
+
+
+def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("pshal run: error: ")
+    return lines[0]
+
+
+# -- values and combinations ----------------------------------------------------------------
+
+@pytest.mark.parametrize(("option", "value"), [
+    ("--seed", "-1"), ("--duration", "-5"), ("--duration", "0"), ("--duration", "nan"),
+    ("--rate", "0"), ("--rate", "-2"),
+])
+def test_a_bad_number_is_one_line_naming_the_option_and_value(
+        option: str, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", option, value, "--no-progress"])
+    assert exit_.value.code == 2
+    line = one_error_line(capsys)
+    assert option in line and repr(value) in line
+
+
+def test_rate_in_a_simulation_says_it_is_for_real_robots(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--rate", "5", *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert "--rate" in line and "--robot" in line
+
+
+def test_a_world_file_with_robot_is_refused(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(tmp_path / "w.yaml"), "--robot", str(tmp_path / "r.yaml"),
+                 *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert "w.yaml" in line and "--robot" in line
+
+
+def test_record_on_real_robots_is_refused_as_not_available_yet(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--robot", str(tmp_path / "r.yaml"), "--record",
+                 str(tmp_path / "run.mcap"), *QUICK]) == 2
+    assert "not available yet" in one_error_line(capsys)
+    assert not (tmp_path / "run.mcap").exists()
+
+
+@pytest.mark.parametrize(("setting", "words"), [
+    ("speed=fast", ["speed", "'fast'", "a finite number"]),
+    ("sped=0.2", ["sped", "did you mean 'speed'"]),
+    ("safe_m=-1", ["safe_m", "-1", "> 0"]),
+])
+def test_wander_options_are_checked(setting: str, words: list[str],
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--controller", "wander", "--set", setting, *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert all(w in line for w in words), line
+
+
+@pytest.mark.parametrize(("setting", "words"), [
+    ("alpha=fast", ["alpha", "'fast'", "a finite number"]),
+    ("alhpa=0.2", ["alhpa", "did you mean 'alpha'"]),
+])
+def test_transport_options_are_checked(setting: str, words: list[str],
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--controller", "transport", "--set", setting, *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert all(w in line for w in words), line
+
+
+# -- --record -------------------------------------------------------------------------------
+
+def test_record_refuses_an_existing_file_without_force(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"precious")
+    assert main(["run", "--record", str(log), *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert "--record" in line and "--force" in line
+    assert log.read_bytes() == b"precious"
+
+
+def test_record_with_force_overwrites(tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"old")
+    assert main(["run", "--controller", "wander", "--record", str(log), "--force",
+                 *QUICK]) == 0
+    assert log.read_bytes()[:8] != b"old" and log.stat().st_size > 1000
+
+
+def test_record_refuses_to_write_over_its_options_file(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    options = tmp_path / "opts.yaml"
+    options.write_text("speed: 0.2\n")
+    assert main(["run", "--controller", "wander", "--options", str(options), "--record",
+                 str(options), "--force", *QUICK]) == 2
+    assert "input" in one_error_line(capsys)
+    assert options.read_text() == "speed: 0.2\n"
+
+
+def test_refused_options_leave_no_log_behind(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.mcap"
+    assert main(["run", "--controller", "wander", "--set", "sped=1", "--record", str(log),
+                 *QUICK]) == 2
+    assert "sped" in one_error_line(capsys)
+    assert not log.exists()
+
+
+# -- the summary ----------------------------------------------------------------------------
+
+def test_summary_starts_with_a_header_naming_world_controller_seed_and_robots(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--controller", "wander", "--seed", "7", "--duration", "2",
+                 "--no-progress"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "world" in first and "wander" in first and "seed 7" in first
+    assert "5 robots" in first and "2 s" in first
+
+
+def test_summary_has_a_mean_row_and_explains_its_columns(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--duration", "2", "--no-progress"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(line.strip("│ ").startswith("mean") for line in lines)
+    legend = lines[-1]
+    assert legend.startswith("columns:")
+    for column in ("stalled s", "traversals", "decisions"):
+        assert f"{column}: " in legend
+
+
+def test_json_summary_is_one_object_alone_on_stdout(capsys: pytest.CaptureFixture[str]
+                                                    ) -> None:
+    assert main(["run", "--controller", "wander", "--seed", "3", "--duration", "2",
+                 "--no-progress", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1
+    summary = json.loads(out)
+    assert summary["controller"] == "wander" and summary["seed"] == 3
+    assert summary["complete"] is True and summary["simulated_s"] == pytest.approx(2.0)
+    assert [r["robot"] for r in summary["robots"]] == ["r0", "r1", "r2", "r3", "r4"]
+    distances = [r["distance_m"] for r in summary["robots"]]
+    assert summary["mean"]["distance_m"] == pytest.approx(sum(distances) / 5)
+
+
+def test_json_summary_carries_the_controllers_own_columns_and_their_means(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--duration", "2", "--no-progress", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    decisions = [r["controller"]["decisions"] for r in summary["robots"]]
+    assert summary["mean"]["controller"]["decisions"] == pytest.approx(sum(decisions) / 5)
+    assert "traversals" in summary["legend"]
+
+
+def test_summary_times_count_the_set_up(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--controller", "wander", "--duration", "2", "--no-progress",
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["setup_s"] > 0 and summary["wall_s"] > 0
+
+
+def _interrupted_run(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+    """A long run in a child process, sent SIGINT once it has simulated a while."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pshal", "run", "--controller", "wander", "--duration",
+         "100000", *extra], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True,
+        # Python turns SIGINT into KeyboardInterrupt only if it is not ignored at its start.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(3.0)   # set-up (about 1 s) and some simulated time
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def test_ctrl_c_prints_the_partial_summary_then_exits_130(tmp_path: Path) -> None:
+    done = _interrupted_run(tmp_path, "--no-progress")
+    assert done.returncode == 130, done.stderr
+    assert "interrupted" in done.stdout.splitlines()[0]
+    assert "r4" in done.stdout and "mean" in done.stdout
+    assert "interrupted; robots stopped" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_ctrl_c_with_json_says_the_run_is_incomplete(tmp_path: Path) -> None:
+    done = _interrupted_run(tmp_path, "--no-progress", "--json")
+    assert done.returncode == 130, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["complete"] is False
+    assert 0 < summary["simulated_s"] < 100000
+
+
+# -- the first run's compile ----------------------------------------------------------------
+
+def test_compiling_the_kernels_is_announced_when_they_are_not_cached(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import pshal.sim_backend.sensors as sensors
+
+    compiled: list[bool] = []
+    monkeypatch.setattr(session, "sensor_kernels_cached", lambda: False)
+    monkeypatch.setattr(sensors, "warm_up", lambda: compiled.append(True))
+    assert main(["run", "--controller", "wander", *QUICK]) == 0
+    assert "compiling the sensor kernels (first run only" in capsys.readouterr().err
+    assert compiled == [True]
+
+
+def test_cached_kernels_are_not_compiled_again(monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    import pshal.sim_backend.sensors as sensors
+
+    monkeypatch.setattr(session, "sensor_kernels_cached", lambda: True)
+    monkeypatch.setattr(sensors, "warm_up", lambda: pytest.fail("compiled again"))
+    assert main(["run", "--controller", "wander", *QUICK]) == 0
+    assert "compiling" not in capsys.readouterr().err
+
+
+def test_an_empty_numba_cache_is_seen_as_not_cached(tmp_path: Path) -> None:
+    pytest.importorskip("numba")
+    code = "from pshal.tools import session; print(session.sensor_kernels_cached())"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=60)
+    assert done.stdout.strip() == "False", done.stderr
+
+
+def test_kernels_are_seen_as_cached_once_a_run_compiled_them(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("numba")
+    assert main(["run", "--controller", "wander", *QUICK]) == 0
+    assert session.sensor_kernels_cached() is True
+
+
+@pytest.mark.slow
+def test_the_first_run_announces_the_compile_and_counts_it(tmp_path: Path) -> None:
+    pytest.importorskip("numba")
+    done = subprocess.run(
+        [sys.executable, "-m", "pshal", "run", "--controller", "wander", "--duration", "1",
+         "--no-progress", "--json"], capture_output=True, text=True, cwd=tmp_path,
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "compiling the sensor kernels" in done.stderr
+    assert json.loads(done.stdout)["setup_s"] > 5.0
+
+
+def test_help_lists_the_controllers_and_their_devices(capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    assert cmd_run.controller_list().startswith("controllers")
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = capsys.readouterr().out
+    assert "wander" in out and "needs: position2d, laser" in out
+    assert "transport" in out and "blobfinder" in out
+    assert "package.module:factory" in out
