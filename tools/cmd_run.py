@@ -202,6 +202,7 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
             if recorder is not None:
                 console.print(f"recorded to {args.record}")
     summary.header = header
+    summary.title = _sim_title(summary)
     _print_summary(summary, as_json=args.json)
     if not summary.complete:
         raise KeyboardInterrupt
@@ -210,15 +211,19 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
 
 @dataclass
 class Summary:
-    """What a simulated run did: the header fields, a row per robot, the times."""
+    """What a run did: the header fields, a row per robot (the command's own columns, the
+    robot's pose, the controller's ``summary()``), the legend of every column, the times."""
 
     header: dict[str, Any]
     rows: list[dict[str, Any]]
     legend: dict[str, str]
-    simulated_s: float
-    wall_s: float             # the simulation loop
-    setup_s: float            # from the command's start to the first tick (compiling included)
+    times: dict[str, Any]
+    #: The command's own number columns before the pose: (title, key in a row).
+    columns: tuple[tuple[str, str], ...] = (("distance m", "distance_m"),
+                                            ("stalled s", "stalled_s"))
+    pose: tuple[str, str] = ("final pose", "final_pose")
     complete: bool = True
+    title: str = ""
 
 
 def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[Any],
@@ -270,36 +275,38 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[
             wall = time.perf_counter() - wall0
             progress.update(task, completed=backend.clock.now(),
                             rtf=f"{backend.clock.now() / max(wall, 1e-9):,.0f}")
-        rows, legend = _rows(backend, controllers, distance, stall_ticks)
+        poses = backend.truth_poses()
+        rows = [{"robot": robot.name, "distance_m": float(distance[i]),
+                 "stalled_s": float(stall_ticks[i] * backend.dt_s),
+                 "final_pose": _pose(*poses[i])} for i, robot in enumerate(backend.robots)]
+        legend = _add_controller_columns(rows, controllers, LEGEND)
         simulated = backend.clock.now()
-    return Summary(header={}, rows=rows, legend=legend, simulated_s=simulated, wall_s=wall,
-                   setup_s=wall0 - started, complete=complete)
+    return Summary(header={}, rows=rows, legend=legend, complete=complete,
+                   times={"simulated_s": simulated, "wall_s": wall,
+                          "setup_s": wall0 - started})
 
 
-def _rows(backend: Any, controllers: Sequence[Any], distance: Any, stall_ticks: Any
-          ) -> tuple[list[dict[str, Any]], dict[str, str]]:
-    """A row per robot (the summary's columns, then the controller's own) and the legend of
-    every column that appears."""
-    legend = dict(LEGEND)
-    poses = backend.truth_poses()
-    rows = []
-    for i, robot in enumerate(backend.robots):
-        x, y, yaw = (float(v) for v in poses[i])
-        own = dict(controllers[i].summary()) if hasattr(controllers[i], "summary") else {}
-        for key in own:
-            if key not in legend:
-                words = getattr(controllers[i], "summary_legend", {}).get(key)
-                if words:
-                    legend[key] = words
-        rows.append({"robot": robot.name, "distance_m": float(distance[i]),
-                     "stalled_s": float(stall_ticks[i] * backend.dt_s),
-                     "final_pose": {"x": x, "y": y, "yaw_deg": math.degrees(yaw)},
-                     "controller": own})
-    return rows, legend
+def _pose(x: float, y: float, yaw_rad: float) -> dict[str, float]:
+    return {"x": float(x), "y": float(y), "yaw_deg": math.degrees(float(yaw_rad))}
 
 
-def _means(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def _add_controller_columns(rows: list[dict[str, Any]], controllers: Sequence[Any],
+                            legend: Mapping[str, str]) -> dict[str, str]:
+    """Each row's ``controller``: its controller's ``summary()`` ({} without one); returns
+    ``legend`` with the words of every column a controller explains (``summary_legend``)."""
+    out = dict(legend)
+    for row, controller in zip(rows, controllers, strict=True):
+        own = dict(controller.summary()) if hasattr(controller, "summary") else {}
+        words = getattr(controller, "summary_legend", {})
+        out.update((k, words[k]) for k in own if k not in out and k in words)
+        row["controller"] = own
+    return out
+
+
+def _means(summary: Summary) -> dict[str, Any]:
     """The mean over robots of every number column (of the robots that have it)."""
+    rows = summary.rows
+
     def mean(values: list[Any]) -> float | None:
         nums = [float(v) for v in values if _is_number(v)]
         return sum(nums) / len(nums) if nums else None
@@ -307,12 +314,10 @@ def _means(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     keys: list[str] = []
     for row in rows:
         keys.extend(k for k in row["controller"] if k not in keys)
-    return {
-        "distance_m": mean([r["distance_m"] for r in rows]),
-        "stalled_s": mean([r["stalled_s"] for r in rows]),
-        "controller": {k: mean([r["controller"][k] for r in rows if k in r["controller"]])
-                       for k in keys},
-    }
+    means: dict[str, Any] = {key: mean([r[key] for r in rows]) for _, key in summary.columns}
+    means["controller"] = {k: mean([r["controller"][k] for r in rows if k in r["controller"]])
+                           for k in keys}
+    return means
 
 
 def _is_number(value: Any) -> bool:
@@ -328,16 +333,21 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
-def _title(summary: Summary) -> str:
-    h, sim_s, wall_s = summary.header, summary.simulated_s, summary.wall_s
+def _sim_title(summary: Summary) -> str:
+    h, t = summary.header, summary.times
+    sim_s, wall_s, setup_s = t["simulated_s"], t["wall_s"], t["setup_s"]
     world = (f"{h['world_name']} (the built-in arena)" if h["world"] == "default"
              else f"{h['world']} ({h['world_name']})")
     done = "" if summary.complete else f" — interrupted after {sim_s:.1f} s"
     return (f"world {world}, controller {h['controller']}, seed {h['seed']}, "
-            f"{h['robot_count']} robots, {h['duration_s']:g} s{done}\n"
+            f"{_count(h['robot_count'], 'robot')}, {h['duration_s']:g} s{done}\n"
             f"{sim_s:.0f} s simulated in {_secs(wall_s)} wall "
-            f"({sim_s / max(wall_s, 1e-9):,.0f}× real time) after {_secs(summary.setup_s)} of "
-            f"set-up; {_secs(summary.setup_s + wall_s)} in all")
+            f"({sim_s / max(wall_s, 1e-9):,.0f}× real time) after {_secs(setup_s)} of "
+            f"set-up; {_secs(setup_s + wall_s)} in all")
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _secs(s: float) -> str:
@@ -347,39 +357,39 @@ def _secs(s: float) -> str:
 def _print_summary(summary: Summary, *, as_json: bool) -> None:
     from pshal.tools.output import stdout_console
 
-    means = _means(summary.rows)
+    means = _means(summary)
     if as_json:
-        document = {**summary.header, "complete": summary.complete,
-                    "simulated_s": summary.simulated_s, "wall_s": summary.wall_s,
-                    "setup_s": summary.setup_s, "robots": summary.rows, "mean": means,
-                    "legend": summary.legend}
+        document = {**summary.header, "complete": summary.complete, **summary.times,
+                    "robots": summary.rows, "mean": means, "legend": summary.legend}
         print(json.dumps(document, default=_jsonable))
         return
     from rich.table import Table
 
     own = list(means["controller"])
+    pose_title, pose_key = summary.pose
     # Header and legend are lines of their own: a table's title or caption would be wrapped
     # to the table's width.
     out = stdout_console()
-    out.print(_title(summary), markup=False, highlight=False)
+    out.print(summary.title, markup=False, highlight=False)
     table = Table()
-    for col in ("robot", "distance m", "stalled s", "final pose (x, y, yaw°)", *own):
+    for col in ("robot", *(title for title, _ in summary.columns),
+                f"{pose_title} (x, y, yaw°)", *own):
         table.add_column(col, justify="right")
     for row in summary.rows:
-        pose = row["final_pose"]
-        table.add_row(row["robot"], f"{row['distance_m']:.1f}", f"{row['stalled_s']:.1f}",
+        pose = row[pose_key]
+        table.add_row(row["robot"], *(_fmt(row[key]) for _, key in summary.columns),
+                      "" if pose is None else
                       f"{pose['x']:+.2f}, {pose['y']:+.2f}, {pose['yaw_deg']:+.0f}",
-                      *(_fmt(row["controller"].get(k, "")) for k in own))
-    table.add_section()
-    table.add_row("mean", _fmt(means["distance_m"]), _fmt(means["stalled_s"]), "",
-                  *(_fmt(means["controller"][k]) for k in own))
+                      *(_fmt(row["controller"].get(k)) for k in own))
+    if summary.columns or own:
+        table.add_section()
+        table.add_row("mean", *(_fmt(means[key]) for _, key in summary.columns), "",
+                      *(_fmt(means["controller"][k]) for k in own))
     out.print(table)
-    out.print(_legend_line(summary.legend, own), markup=False, highlight=False)
-
-
-def _legend_line(legend: Mapping[str, str], own: Sequence[str]) -> str:
-    keys = [*LEGEND, *(k for k in own if k in legend)]
-    return "columns: " + "; ".join(f"{k}: {legend[k]}" for k in keys)
+    keys = [*(title for title, _ in summary.columns), pose_title, *own]
+    out.print("columns: " + "; ".join(f"{k}: {summary.legend[k]}" for k in keys
+                                      if k in summary.legend),
+              markup=False, highlight=False)
 
 
 def _fmt(value: Any) -> str:
@@ -396,19 +406,46 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
     from pshal.tools import session
 
     backend = load_robot_file(args.robot)
-    if hasattr(backend, "context"):     # until hal.hardware gives every backend one
-        options = {**backend.context(), **options}
+    options = {**backend.context(), **options}
     controllers = session.build_controllers(backend.robots, name, args.seed, options)
     rate = 10.0 if args.rate is None else args.rate
+    complete = True
     with running(backend):
         runner = FixedRateRunner(backend, controllers, rate_hz=rate)
         console.print(f"running {name!r} on {len(backend.robots)} robot(s) "
                       f"for {args.duration:g} s; Ctrl-C stops the robots")
-        ticks = runner.run(duration_s=args.duration)
-    if args.json:
-        print(json.dumps({"robot_file": args.robot, "controller": name, "seed": args.seed,
-                          "robot_count": len(backend.robots), "duration_s": args.duration,
-                          "rate_hz": rate, "steps": ticks, "overruns": runner.overruns},
-                         default=_jsonable))
-    console.print(f"done: {ticks} controller steps, {runner.overruns} overruns; robots stopped")
+        wall0 = time.perf_counter()
+        try:
+            ticks = runner.run(duration_s=args.duration)
+        except KeyboardInterrupt:
+            complete, ticks = False, -1   # the runner has stopped the robots
+        wall = time.perf_counter() - wall0
+        rows = [{"robot": robot.name, "odometry_pose": _odometry(robot)}
+                for robot in backend.robots]
+        legend = _add_controller_columns(rows, controllers, {
+            "odometry pose": "where each robot's odometry puts it at the end: x, y in m, "
+                             "yaw in degrees"})
+    summary = Summary(
+        header={"robot_file": args.robot, "controller": name, "seed": args.seed,
+                "robot_count": len(backend.robots), "duration_s": args.duration,
+                "rate_hz": rate},
+        rows=rows, legend=legend, columns=(), pose=("odometry pose", "odometry_pose"),
+        times={"wall_s": wall, "steps": ticks if complete else None,
+               "overruns": runner.overruns}, complete=complete)
+    done = "" if complete else f" — interrupted after {wall:.1f} s"
+    steps = f"{ticks} controller steps" if complete else "controller steps"
+    summary.title = (f"robots of {args.robot}, controller {name}, seed {args.seed}, "
+                     f"{_count(len(backend.robots), 'robot')}, {args.duration:g} s at "
+                     f"{rate:g} Hz{done}\n"
+                     f"{steps} in {_secs(wall)}, {runner.overruns} overruns; robots stopped")
+    _print_summary(summary, as_json=args.json)
+    if not complete:
+        raise KeyboardInterrupt
     return 0
+
+
+def _odometry(robot: Any) -> dict[str, float] | None:
+    if not robot.has("position2d:0"):
+        return None
+    sample = robot.position2d().latest()
+    return None if sample is None else _pose(sample.pose.x, sample.pose.y, sample.pose.yaw)

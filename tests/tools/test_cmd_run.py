@@ -281,3 +281,68 @@ def test_help_lists_the_controllers_and_their_devices(capsys: pytest.CaptureFixt
     assert "wander" in out and "needs: position2d, laser" in out
     assert "transport" in out and "blobfinder" in out
     assert "package.module:factory" in out
+
+
+# -- real robots (fake devices on pseudo-terminals) -----------------------------------------
+
+SEEN_OPTIONS: list[dict[str, object]] = []
+
+
+class Creep:
+    """Creeps forward; remembers the options it was given."""
+
+    def __init__(self, robot, rng, options):  # type: ignore[no-untyped-def]
+        SEEN_OPTIONS.append(dict(options))
+        self.position = robot.position2d()
+        self.steps = 0
+
+    def step(self, now: float) -> None:
+        self.steps += 1
+        self.position.set_cmd_vel(0.1, 0.0)
+
+    def summary(self) -> dict[str, int]:
+        return {"steps": self.steps}
+
+
+def make_creep(robot, rng, options):  # type: ignore[no-untyped-def]
+    return Creep(robot, rng, options)
+
+
+@pytest.fixture
+def robot_file(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """A robot file for a fake P2OS base and a fake SICK laser, with an arena."""
+    from pshal.drivers.p2os.fake import FakeP2osRobot
+    from pshal.drivers.sicklms200.fake import FakeSickLms200
+
+    base = FakeP2osRobot(sip_period_s=0.05)
+    port = base.pty()
+    with base, FakeSickLms200(rate_hz=20) as laser:
+        path = tmp_path / "bot.yaml"
+        path.write_text(
+            "name: bot\n"
+            "devices:\n"
+            f"  position2d:0: {{driver: p2os, port: {port}, timeout_s: 0.05, "
+            "reconnect_s: 0.05, pulse_s: 0.1, sip_timeout_s: 0.5}\n"
+            f"  laser:0: {{driver: sicklms200, port: {laser.url}}}\n"
+            "arena:\n"
+            "  size: [8, 6]\n"
+            "  beacons:\n"
+            "    - {name: source, id: 1, x: -3.4, y: 0.0}\n")
+        yield path
+
+
+def test_real_robots_run_at_the_rate_given_and_are_told_the_arena(
+        robot_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    SEEN_OPTIONS.clear()
+    assert main(["run", "--robot", str(robot_file), "--controller",
+                 f"{__name__}:make_creep", "--duration", "1", "--rate", "20", "--set",
+                 "mine=1", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rate_hz"] == 20 and summary["complete"] is True
+    assert 15 <= summary["steps"] <= 21
+    (row,) = summary["robots"]
+    assert row["robot"] == "bot" and row["controller"]["steps"] == summary["steps"]
+    assert row["odometry_pose"]["x"] > 0.0
+    (options,) = SEEN_OPTIONS
+    assert options["beacons"] == [{"name": "source", "id": 1, "x": -3.4, "y": 0.0}]
+    assert options["mine"] == 1
