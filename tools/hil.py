@@ -6,7 +6,9 @@ that robot's simulated ``position2d`` and reports its odometry, a
 :class:`~drivers.acts.fake.FakeActsServer` (TCP, 127.0.0.1, an ephemeral port) serves its
 simulated blobfinder. A fleet file made from the lab's robot file
 (``drivers/robots/pioneer2dx.yaml``) points the real ``p2os``, ``sicklms200``, ``acts`` and
-``laserbeacon`` drivers at those fakes; :func:`hal.hardware.load_robot_file` builds a
+``laserbeacon`` drivers at those fakes and gives the world's arena (size, beacons) and each
+robot's start ``pose``, so that the drivers' odometry, the beacons and what the controllers
+know are in the world's frame, as on the simulator; :func:`hal.hardware.load_robot_file` builds a
 :class:`~hal.hardware.HardwareBackend` from it, and the controllers run on that backend with the
 :class:`~hal.runner.FixedRateRunner` while a thread steps the world at real time. So
 
@@ -60,7 +62,6 @@ import yaml
 from pshal.drivers.acts.fake import FakeActsServer
 from pshal.drivers.acts.protocol import CHANNELS as ACTS_CHANNELS
 from pshal.drivers.p2os.fake import FakeP2osRobot
-from pshal.drivers.p2os.kinematics import inverse
 from pshal.drivers.sicklms200.fake import FakeSickLms200
 from pshal.hal.config import load_yaml
 from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
@@ -387,7 +388,8 @@ class HilRig:
         path = directory / "hil-fleet.yaml"
         self.robot_file = (f"# pshal hil: {len(fleet)} simulated robot(s) behind fake devices, "
                            f"from {self.template.name}\n"
-                           + yaml.safe_dump({"robots": fleet}, sort_keys=False))
+                           + yaml.safe_dump({"arena": self._arena(), "robots": fleet},
+                                            sort_keys=False))
         path.write_text(self.robot_file, encoding="utf-8")
         self.backend = load_robot_file(path)
         log.info("hil rig ready", robots=[e.robot for e in self.endpoints])
@@ -400,11 +402,16 @@ class HilRig:
         spec, robot = self.sim.spec, self.sim.robots[index]
         entry: dict[str, Any] = copy.deepcopy(dict(template))
         entry["name"], entry["id"] = robot.name, index
-        # The lab's arena is not the simulated world's; and in a fleet file the arena belongs
-        # to the fleet, not to a robot. The controllers here learn the world from the
-        # simulator (build_controllers).
+        # The arena is the fleet's (the world's, in fleet_file), not the lab template's.
         entry.pop("arena", None)
-        devices = entry["devices"]
+        # Where the robot stands, as its simulated odometry reads: the p2os driver sets its
+        # odometry to it at configure, so the drivers' poses, the beacons below and the
+        # fleet's arena are all in the world's frame, as on the simulator.
+        sample = robot.position2d().latest()
+        if sample is not None:
+            entry["pose"] = [float(sample.pose.x), float(sample.pose.y),
+                             math.degrees(sample.pose.yaw)]
+        entry["devices"] = devices = entry.pop("devices")  # after the pose, as people write it
         base = devices["position2d:0"]
         base.update(port=p2os_port, max_speed=spec.model.max_speed,
                     max_turn=spec.model.max_turn)
@@ -417,16 +424,18 @@ class HilRig:
             height=spec.blobfinder.image_height, channels=[int(c) for c in channels])
         if "fiducial:0" in devices:
             # The world's beacons may share a width: identify them by where they are, in the
-            # odometry frame the p2os driver starts (zeroed where the robot stands now).
-            sample = robot.position2d().latest()
-            start = sample.pose if sample is not None else Pose2d()
-            to_odom = inverse(start)
-            beacons = []
-            for b in spec.beacons:
-                at = to_odom.compose(Pose2d(b.x, b.y, 0.0))
-                beacons.append({"id": b.id, "x": round(at.x, 4), "y": round(at.y, 4)})
+            # odometry's frame (the world's, from the pose above).
+            beacons = [{"id": b.id, "x": float(b.x), "y": float(b.y)} for b in spec.beacons]
             devices["fiducial:0"].update(pose="position2d:0", beacons=beacons)
         return entry
+
+    def _arena(self) -> dict[str, Any]:
+        """The fleet file's arena: the world's size and beacons, which the controllers of
+        ``pshal run --robot`` on it then know as they would on the simulator."""
+        assert self.sim is not None
+        context = session.sim_context(self.sim)
+        return {"size": [float(v) for v in context["arena_size"]],
+                "beacons": [dict(b) for b in context["beacons"]]}
 
     # -- running ----------------------------------------------------------------------------
     def build_controllers(self, controller: ControllerSpec,

@@ -33,7 +33,7 @@ from pshal.hal.interfaces.fiducial import FiducialData
 from pshal.hal.interfaces.laser import LaserData
 from pshal.hal.robot import Robot
 from pshal.sim_backend.world import SimBackend
-from pshal.tools import cmd_hil
+from pshal.tools import cmd_hil, session
 from pshal.tools.cli import main
 from pshal.tools.hil import HilResult, HilRig, RunPaths, choose_robots, run_direct, run_hil
 
@@ -274,16 +274,21 @@ def test_every_scan_the_controller_got_is_a_simulated_scan_to_the_millimetre(hil
 
 def test_the_odometry_the_controller_got_is_the_simulators_to_the_encoder_resolution(
         hil: Hil) -> None:
-    # The p2os driver zeroes the odometry at start-up (SETO) while the robot stands where it
-    # started, so its poses are the simulated odometry's relative to its first pose, in P2OS
-    # units: 0.84 mm per count for x and y, 2π/4096 rad for the heading.
+    # The p2os driver zeroes the robot's odometry at start-up (SETO) while the robot stands
+    # where it started and reads it from the pose the fleet file gives (where the simulated
+    # odometry stood), so its poses are the simulated odometry's in the world's frame, moved
+    # in P2OS units: 0.84 mm per count for x and y, 2π/4096 rad for the heading.
     prm = ROBOT_PARAMS["p2dx"]
+    (robot,) = yaml.safe_load(hil.result.robot_file)["robots"]
+    x, y, yaw_deg = robot["pose"]
+    start = Pose2d(x, y, math.radians(yaw_deg))
     with hil.seen.lock:
-        start = inverse(hil.seen.odometry[0])
+        first = hil.seen.odometry[0]
+        assert (first.x, first.y, first.yaw) == pytest.approx((start.x, start.y, start.yaw))
         simulated = np.array([[p.x, p.y, p.yaw] for p in
-                              (start.compose(q) for q in hil.seen.odometry)])
+                              (inverse(start).compose(q) for q in hil.seen.odometry)])
     assert np.ptp(simulated[:, 0]) > 0.5  # it drove
-    for pose in hil.got.poses:
+    for pose in (inverse(start).compose(p) for p in hil.got.poses):
         dx = np.abs(simulated[:, 0] - pose.x)
         dy = np.abs(simulated[:, 1] - pose.y)
         dyaw = np.abs(np.remainder(simulated[:, 2] - pose.yaw + np.pi, 2 * np.pi) - np.pi)
@@ -509,13 +514,22 @@ def test_pshal_hil_never_writes_the_fleet_file_over_its_world(
     assert world.read_text(encoding="utf-8") == before
 
 
-def test_the_fleet_file_a_hil_rig_writes_loads_as_a_robot_file(world: Path,
-                                                                tmp_path: Path) -> None:
+def test_the_fleet_file_a_hil_rig_writes_knows_the_world_as_the_simulator_tells_it(
+        world: Path, tmp_path: Path) -> None:
     with HilRig(world, robots=2) as rig:
+        assert rig.sim is not None
+        context = session.sim_context(rig.sim)
+        standing = [r.position2d().latest() for r in rig.sim.robots]
         saved = tmp_path / "fleet.yaml"
         saved.write_text(rig.robot_file, encoding="utf-8")
         backend = load_robot_file(saved)
     assert [r.name for r in backend.robots] == ["driven", "parked"]
+    assert backend.context()["beacons"] == context["beacons"]
+    assert backend.context()["arena_size"] == pytest.approx(context["arena_size"])
+    for pose, sample in zip(backend.start_poses, standing, strict=True):
+        assert pose is not None and sample is not None
+        assert (pose.x, pose.y, pose.yaw) == pytest.approx(
+            (sample.pose.x, sample.pose.y, sample.pose.yaw))
 
 
 def test_a_camera_larger_than_acts_reports_is_named_in_the_world_file(tmp_path: Path) -> None:
