@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from pshal.drivers.p2os import protocol as p
 from pshal.drivers.p2os.params import ROBOT_PARAMS
 from pshal.tools.argtypes import positive_float, tcp_port
 from pshal.tools.cmd_fake import announce_and_wait, listen, one_of, open_pty, print_result
@@ -27,6 +26,8 @@ ROBOT_CLASS = "Pioneer"
 def robot_name(text: str) -> str:
     """A name the SYNC2 reply can carry: Latin-1 text without NUL, short enough for one
     packet whatever the subclass."""
+    from pshal.drivers.p2os import protocol as p
+
     longest = max(ROBOT_PARAMS, key=len)
     try:
         p.encode_packet(p.encode_sync2_reply(p.RobotId(text, ROBOT_CLASS, longest)))
