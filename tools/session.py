@@ -127,9 +127,14 @@ def load_options(path: str | None, overrides: Sequence[str] = ()) -> dict[str, A
         options.update(node.value)
     for item in overrides:
         key, sep, raw = item.partition("=")
+        key = key.strip()
         if not sep or not key:
             raise ConfigError("--set", "", item, "key=value")
-        options[key] = yaml.safe_load(raw)
+        try:
+            options[key] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError("--set", key, raw, "a value as YAML writes one (0.2, fast, "
+                              "true, [1, 2])") from None
     return options
 
 

@@ -346,3 +346,9 @@ def test_real_robots_run_at_the_rate_given_and_are_told_the_arena(
     (options,) = SEEN_OPTIONS
     assert options["beacons"] == [{"name": "source", "id": 1, "x": -3.4, "y": 0.0}]
     assert options["mine"] == 1
+
+
+def test_a_set_value_that_is_no_yaml_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--controller", "wander", "--set", "speed=[1", *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert "--set" in line and "speed" in line and "'[1'" in line
