@@ -140,6 +140,8 @@ class FixedRateRunner:
                 deadline = start + done * self.period_s
                 if self.clock.now() > deadline:
                     self.overruns += 1
+                if duration_s is not None:   # a slow rate must not outlast the run
+                    deadline = min(deadline, start + duration_s)
                 self.clock.sleep_until(deadline)
         except BaseException:
             backend.deactivate()

@@ -134,6 +134,18 @@ def test_fixed_rate_runner_keeps_the_rate() -> None:
     assert len(log) == 20
 
 
+def test_fixed_rate_runner_ends_at_its_duration_even_at_a_slow_rate() -> None:
+    """One step every 1000 s, a run of 0.2 s: it ends after 0.2 s, not after the next step's
+    deadline."""
+    backend = FakeBackend()
+    log: list[str] = []
+    clock = WallClock()
+    runner = FixedRateRunner(backend, [Recorder("a", log)], rate_hz=0.001, clock=clock)
+    t0 = clock.now()
+    assert runner.run(duration_s=0.2) == 1
+    assert 0.19 <= clock.now() - t0 < 2.0
+
+
 def test_running_closes_what_was_opened_when_configure_fails() -> None:
     backend = FakeBackend()
 
