@@ -140,7 +140,8 @@ def test_fixed_rate_runner_ends_at_its_duration_even_at_a_slow_rate() -> None:
     backend = FakeBackend()
     log: list[str] = []
     clock = WallClock()
-    runner = FixedRateRunner(backend, [Recorder("a", log)], rate_hz=0.001, clock=clock)
+    runner = FixedRateRunner(backend, [Recorder("a", log), Recorder("b", log)], rate_hz=0.001,
+                             clock=clock)
     t0 = clock.now()
     assert runner.run(duration_s=0.2) == 1
     assert 0.19 <= clock.now() - t0 < 2.0
