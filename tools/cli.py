@@ -95,10 +95,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        args, unknown = build_parser().parse_known_args(argv)
     except SystemExit:
         sys.stdout.flush()   # --help into a closed pipe fails here, not at the exit
         raise
+    if unknown:   # named by the command they were given to, not by the top level
+        print(f"{args._prog}: error: unrecognized arguments: {' '.join(unknown)} "
+              f"(see '{args._prog} --help')", file=sys.stderr)
+        return 2
     from pshal.hal.errors import PshalError
     from pshal.tools import logsetup
 

@@ -100,6 +100,14 @@ def test_global_options_work_after_the_command_too() -> None:
     assert build_parser().parse_args(["log", "info", "x.mcap"]).log_level == "warning"
 
 
+def test_an_unknown_option_is_named_by_the_command_it_was_given_to(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["log", "info", "x.mcap", "--colour", "red"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pshal log info: error: unrecognized arguments: --colour red")
+    assert err.count("\n") == 1
+
+
 def test_version_is_the_installed_distributions(capsys: pytest.CaptureFixture[str]) -> None:
     from importlib.metadata import version
 
