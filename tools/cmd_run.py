@@ -140,22 +140,14 @@ def run(args: argparse.Namespace) -> int:
     return _run_sim(args, name, options, console, started)
 
 
-def _compile_kernels(console: Console) -> None:
-    """Compile the simulator's sensor kernels now if numba has not cached them, saying so: the
-    first run after an install otherwise sits silent for half a minute in its first tick."""
-    from pshal.sim_backend.sensors import warm_up
+def _announce_compile(console: Console) -> None:
+    """Say so when numba has not cached the simulator's sensor kernels: the first run after an
+    install otherwise sits silent for half a minute while the world's first sensing compiles
+    them (in its set-up, which the summary's times show apart from the simulation)."""
     from pshal.tools import session
 
-    cached = session.sensor_kernels_cached()
-    if cached:
-        return
-    if cached is False:
+    if session.sensor_kernels_cached() is False:
         console.print("compiling the sensor kernels (first run only, about 30 s)…")
-    t0 = time.perf_counter()
-    warm_up()
-    took = time.perf_counter() - t0
-    if cached is None and took > 2.0:
-        console.print(f"compiled the sensor kernels in {took:.0f} s (first run only)")
 
 
 def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
@@ -194,7 +186,7 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
             raise
         if recorder is not None:
             session.record_decisions(controllers, recorder)
-        _compile_kernels(console)
+        _announce_compile(console)
         summary = _run_sim_loop(args, backend, controllers, console, started)
     finally:
         if restore_signals is not None:

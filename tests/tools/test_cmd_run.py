@@ -225,22 +225,14 @@ def test_ctrl_c_with_json_says_the_run_is_incomplete(tmp_path: Path) -> None:
 
 def test_compiling_the_kernels_is_announced_when_they_are_not_cached(
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    import pshal.sim_backend.sensors as sensors
-
-    compiled: list[bool] = []
     monkeypatch.setattr(session, "sensor_kernels_cached", lambda: False)
-    monkeypatch.setattr(sensors, "warm_up", lambda: compiled.append(True))
     assert main(["run", "--controller", "wander", *QUICK]) == 0
     assert "compiling the sensor kernels (first run only" in capsys.readouterr().err
-    assert compiled == [True]
 
 
-def test_cached_kernels_are_not_compiled_again(monkeypatch: pytest.MonkeyPatch,
-                                               capsys: pytest.CaptureFixture[str]) -> None:
-    import pshal.sim_backend.sensors as sensors
-
+def test_cached_kernels_are_not_announced(monkeypatch: pytest.MonkeyPatch,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(session, "sensor_kernels_cached", lambda: True)
-    monkeypatch.setattr(sensors, "warm_up", lambda: pytest.fail("compiled again"))
     assert main(["run", "--controller", "wander", *QUICK]) == 0
     assert "compiling" not in capsys.readouterr().err
 
