@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pshal.controllers import registry as controllers
+from pshal.controllers import registry as controller_registry
 from pshal.hal.backend import Backend
 from pshal.hal.config import load_yaml
 from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
@@ -26,7 +26,8 @@ from pshal.hal.robot import Robot
 
 def default_controller() -> str:
     """The paper's controller once it is registered, the wander otherwise."""
-    return controllers.DEFAULT if controllers.DEFAULT in controllers.CONTROLLERS else "wander"
+    default = controller_registry.DEFAULT
+    return default if default in controller_registry.CONTROLLERS else "wander"
 
 
 def controller_factory(name: str) -> ControllerFactory:
@@ -39,7 +40,7 @@ def controller_factory(name: str) -> ControllerFactory:
     or factory that cannot be imported, is a one-line :class:`PshalError` naming it."""
     if ":" in name:
         return _import_factory(name, name, from_cwd=True)
-    table = controllers.known()
+    table = controller_registry.known()
     if name not in table:
         raise PshalError(
             f"unknown controller {name!r}; known: {', '.join(sorted(table))} "
