@@ -191,17 +191,23 @@ def test_summary_times_count_the_set_up(capsys: pytest.CaptureFixture[str]) -> N
 
 
 def _interrupted_run(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess[str]:
-    """A long run in a child process, sent SIGINT once it has simulated a while."""
+    """A long run in a child process, sent SIGINT once it has simulated a little while."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "pshal", "run", "--controller", "wander", "--duration",
-         "100000", *extra], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True,
+         "100000", "--log-level", "debug", *extra], cwd=tmp_path, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True,
         # Python turns SIGINT into KeyboardInterrupt only if it is not ignored at its start.
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(3.0)   # set-up (about 1 s) and some simulated time
+    assert proc.stderr is not None
+    before = ""
+    while "sim configured" not in before:   # the world is set up: the run starts now
+        line = proc.stderr.readline()
+        assert line, f"the run ended before it started: {before}"
+        before += line
+    time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, before + err)
 
 
 def test_ctrl_c_prints_the_partial_summary_then_exits_130(tmp_path: Path) -> None:
