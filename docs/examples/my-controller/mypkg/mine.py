@@ -9,7 +9,7 @@ Options: ``speed`` m/s (0.3), ``turn`` rad/s (0.8), ``stop_m`` m (0.5).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -20,7 +20,8 @@ from pshal.hal.robot import Robot
 
 class Cautious:
     #: What each entry of summary() means; pshal run prints it under its table.
-    summary_legend = {"stops": "times something came closer than stop_m ahead"}
+    summary_legend: ClassVar[dict[str, str]] = {
+        "stops": "times something came closer than stop_m ahead"}
 
     def __init__(self, robot: Robot, rng: np.random.Generator,
                  options: Mapping[str, Any]) -> None:
