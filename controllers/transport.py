@@ -105,8 +105,12 @@ class Transport:
                  ) -> None:
         p = TransportParams.from_options(options)
         if not p.beacons:
-            raise ConfigError("transport controller options", "beacons", [],
-                              "the known beacons (name, id, x, y); the simulator provides them")
+            raise ConfigError(
+                "transport controller options", "beacons", [],
+                "the known beacons (name, id, x, y): the simulator gives them; on real robots "
+                "list them in the robot file's arena section (arena: {beacons: [{name: source, "
+                "id: 1, x: -3.4, y: 0.0}, …]}, see drivers/robots/pioneer2dx.yaml) or pass "
+                "--options FILE")
         self.p = p
         self.robot = robot
         self.rng = rng

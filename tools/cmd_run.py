@@ -77,7 +77,7 @@ def register(sub: Any) -> None:
                        description=DESCRIPTION, epilog=_CONTROLLER_LIST,
                        formatter_class=_RunHelp)
     p.add_argument("world", nargs="?", default=None,
-                   help="world file (YAML or Stage .world) to simulate; default: the paper's "
+                   help="world file (pshal YAML) to simulate; default: the paper's "
                         "arena with five Pioneers")
     p.add_argument("--robot", metavar="FILE", default=None,
                    help="robot or fleet file: run on real robots instead of a simulation")
@@ -398,9 +398,10 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
     from pshal.tools import session
 
     backend = load_robot_file(args.robot)
-    options = {**backend.context(), **options}
-    controllers = session.build_controllers(backend.robots, name, args.seed, options)
     rate = 10.0 if args.rate is None else args.rate
+    # A controller's step on real robots lasts one period of --rate, as a tick in a simulation.
+    options = {**backend.context(), "dt_s": 1.0 / rate, **options}
+    controllers = session.build_controllers(backend.robots, name, args.seed, options)
     complete = True
     with running(backend):
         runner = FixedRateRunner(backend, controllers, rate_hz=rate)

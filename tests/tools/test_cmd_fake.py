@@ -85,10 +85,9 @@ def test_the_acts_protocol_version_is_acts_version_and_never_pshal_version(
         capsys: pytest.CaptureFixture[str]) -> None:
     assert build_parser().parse_args(["fake", "acts", "--acts-version", "1.0"]
                                      ).acts_version == "1.0"
-    with pytest.raises(SystemExit) as exit_:
-        main(["fake", "acts", "--version", "1.0"])
-    assert exit_.value.code == 2
-    assert "unrecognized arguments: --version" in capsys.readouterr().err
+    assert main(["fake", "acts", "--version", "1.0"]) == 2
+    assert capsys.readouterr().err.startswith(
+        "pshal fake acts: error: unrecognized arguments: --version")
 
 
 def test_the_p2os_fakes_baud_rates_are_the_drivers() -> None:
