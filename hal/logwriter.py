@@ -60,6 +60,7 @@ import pickle
 import secrets
 import signal
 import struct
+import tempfile
 import threading
 import time
 from collections import deque
@@ -271,10 +272,26 @@ def place_writer(pid: int) -> int | None:
     return cpus[-1]
 
 
+#: The longest path of a Unix socket (``sun_path``, 108 bytes with its NUL on Linux).
+UNIX_SOCKET_PATH_MAX = 107
+#: What multiprocessing adds to the temporary folder for the forkserver's socket
+#: (``/pymp-XXXXXXXX/listener-XXXXXXXX``).
+_FORKSERVER_SOCKET_SUFFIX = 32
+
+
 def start_method() -> str:
-    """``forkserver`` where available (POSIX), else ``spawn``."""
+    """``forkserver`` where available (POSIX) and its socket fits in the temporary folder,
+    else ``spawn``.
+
+    The forkserver listens on a Unix socket under ``tempfile.gettempdir()``; with a long
+    ``TMPDIR`` its path exceeds what a socket address holds and the writer could not start
+    (``AF_UNIX path too long``). ``spawn`` needs no socket; it starts slower, in the
+    background like the forkserver."""
     methods = multiprocessing.get_all_start_methods()
-    return "forkserver" if "forkserver" in methods else "spawn"
+    if "forkserver" not in methods:
+        return "spawn"
+    folder = len(os.fsencode(tempfile.gettempdir()))
+    return "forkserver" if folder + _FORKSERVER_SOCKET_SUFFIX <= UNIX_SOCKET_PATH_MAX else "spawn"
 
 
 class WriterProcess:

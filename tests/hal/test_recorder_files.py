@@ -4,10 +4,13 @@ told to; recover and add_views never write their input, and their output appears
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+from mcap.reader import make_reader
 from recorder_fakes import FakeWorld, make_fake_wanderer
 
 from pshal.hal import LockstepRunner, robot_rngs, running
@@ -157,3 +160,36 @@ def test_a_file_with_no_complete_record_is_a_log_error_saying_so(
         read(bare)
     assert "\n" not in str(error.value)
     assert not (tmp_path / "out.mcap").exists()
+
+
+LONG_TMPDIR_RECORDING = """
+import sys
+from pshal.hal.recorder import Recorder
+if __name__ == "__main__":
+    rec = Recorder(sys.argv[1], {"seed": 0})
+    for k in range(20):
+        rec.tick(0.1 * (k + 1))
+    rec.close()
+"""
+
+
+def test_a_recording_works_under_a_temporary_folder_too_long_for_a_unix_socket(
+        tmp_path: Path) -> None:
+    """The writer process's forkserver listens on a Unix socket in the temporary folder; a
+    long TMPDIR (a CI runner's, a deep home) must not keep the writer from starting."""
+    from pshal.hal.logwriter import UNIX_SOCKET_PATH_MAX
+
+    tmpdir = tmp_path / ("t" * 40) / ("u" * 40)
+    tmpdir.mkdir(parents=True)
+    assert len(str(tmpdir)) + 32 > UNIX_SOCKET_PATH_MAX
+    script = tmp_path / "record.py"
+    script.write_text(LONG_TMPDIR_RECORDING)
+    log = tmp_path / "long.mcap"
+    proc = subprocess.run([sys.executable, str(script), str(log)],
+                          env={**os.environ, "TMPDIR": str(tmpdir)},
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    with log.open("rb") as f:
+        ticks = sum(1 for _, channel, _ in make_reader(f).iter_messages()
+                    if channel.topic.endswith("tick"))
+    assert ticks == 20
