@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 from pshal.hal.errors import ConfigError, PshalError
 from pshal.tools import argtypes
 from pshal.tools.experiment_store import CONDITIONS
-from pshal.tools.files import check_output
+from pshal.tools.files import check_output, check_output_folder, make_output_folder
 
 if TYPE_CHECKING:
     from concurrent.futures import Future
@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     runs, traversals = (QUICK_RUNS, QUICK_TRAVERSALS) if args.quick else (args.runs,
                                                                           args.traversals)
     out = Path(args.out)
-    _check_out_folder(out)
+    check_output_folder(out, option="--out")
     _check_options(options)
     recorded = _recorded_run(args, conditions, runs)
     record = str(Path(args.record).resolve()) if args.record else None
@@ -170,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
                "record": args.record, "record_run": "/".join(map(str, recorded or ())) or None,
                "argv": sys.argv[1:]}
     _robots(plan[0])         # a bad world file fails here, before the folder is made
-    _make_out_folder(out)
+    make_output_folder(out, option="--out")
     request_file = out / "experiment.json"
     if args.resume and request_file.exists():
         # keep the original request; note each resume beside it
@@ -208,29 +208,6 @@ def run(args: argparse.Namespace) -> int:
         results.print(f"[yellow]hit the tick limit before {traversals} traversals: "
                       f"{', '.join(capped)}")
     return 1 if stalled or capped else 0
-
-
-def _check_out_folder(out: Path) -> None:
-    """``--out`` must be a folder, or a path where one can be made (checked before any run,
-    made only once every other check has passed)."""
-    if out.exists() and not out.is_dir():
-        raise PshalError(f"--out: {str(out)!r} is a file, not a folder; choose a folder")
-    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
-        raise PshalError(f"--out: cannot write in the folder {str(out)!r} (permission denied)")
-    existing = out
-    while not existing.exists():
-        existing = existing.parent if str(existing.parent) else Path(".")
-    if not existing.is_dir():
-        raise PshalError(f"--out: cannot make the folder {str(out)!r}: {str(existing)!r} is "
-                         "a file")
-
-
-def _make_out_folder(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PshalError(f"--out: cannot make the folder {str(out)!r} "
-                         f"({exc.strerror or exc})") from None
 
 
 def _recorded_run(args: argparse.Namespace, conditions: list[str],

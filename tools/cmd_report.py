@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
-from pshal.hal.errors import PshalError
 from pshal.tools import argtypes
-from pshal.tools.files import check_output
+from pshal.tools.files import check_output, check_output_folder, make_output_folder
 
 
 def register(sub: Any) -> None:
@@ -45,10 +43,10 @@ def run(args: argparse.Namespace) -> int:
     from pshal.tools import experiment_report as report
     from pshal.tools.output import stdout_console
 
-    plots_dir = _check_plots_folder(Path(args.plots)) if args.plots else None
+    plots_dir = check_output_folder(args.plots, option="--plots") if args.plots else None
     data = report.load(args.dirs)
     if plots_dir is not None:
-        _make_plots_folder(plots_dir)
+        make_output_folder(plots_dir, option="--plots")
         from pshal.tools.experiment_figures import FILES
 
         for name in FILES:
@@ -66,28 +64,6 @@ def run(args: argparse.Namespace) -> int:
         if plots_dir is not None:
             console.print("plots: " + ", ".join(result["plots"]), highlight=False)
     return 0
-
-
-def _check_plots_folder(path: Path) -> Path:
-    """``--plots`` must be a folder or a path where one can be made (made after the results
-    are read, so a mistyped DIR leaves nothing behind)."""
-    if path.exists() and not path.is_dir():
-        raise PshalError(f"--plots: {str(path)!r} is a file, not a folder; choose a folder")
-    existing = path
-    while not existing.exists():
-        existing = existing.parent if str(existing.parent) else Path(".")
-    if not existing.is_dir():
-        raise PshalError(f"--plots: cannot make the folder {str(path)!r}: {str(existing)!r} "
-                         "is a file")
-    return path
-
-
-def _make_plots_folder(path: Path) -> None:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PshalError(f"--plots: cannot make the folder {str(path)!r} "
-                         f"({exc.strerror or exc})") from None
 
 
 def _json_default(value: Any) -> Any:

@@ -41,3 +41,31 @@ def check_output(path: str | Path, *, force: bool = False, inputs: Iterable[str 
     if not parent.is_dir():
         raise PshalError(f"{option}: the folder {str(parent)!r} does not exist")
     return out
+
+
+def check_output_folder(path: str | Path, *, option: str) -> Path:
+    """``path`` as a folder this command may write into, or may make: a :class:`PshalError`
+    naming ``option`` for a file in its place, a folder it cannot write in, or a path under a
+    file. Nothing is made here (:func:`make_output_folder` does it, once every other check
+    has passed, so a mistyped path leaves nothing behind)."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise PshalError(f"{option}: {str(out)!r} is a file, not a folder; choose a folder")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        raise PshalError(f"{option}: cannot write in the folder {str(out)!r} (permission denied)")
+    existing = out
+    while not existing.exists():
+        existing = existing.parent if str(existing.parent) else Path(".")
+    if not existing.is_dir():
+        raise PshalError(f"{option}: cannot make the folder {str(out)!r}: {str(existing)!r} "
+                         "is a file")
+    return out
+
+
+def make_output_folder(path: str | Path, *, option: str) -> None:
+    """Make the folder :func:`check_output_folder` allowed (and its parents)."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PshalError(f"{option}: cannot make the folder {str(path)!r} "
+                         f"({exc.strerror or exc})") from None
