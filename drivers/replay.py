@@ -35,9 +35,10 @@ import structlog
 from mcap.records import Channel, Message
 
 from pshal.hal import logschema as ls
-from pshal.hal.errors import CommandError, DeviceError, LogError
+from pshal.hal.errors import DeviceError, LogError
 from pshal.hal.geometry import Pose2d
 from pshal.hal.interfaces import CommsMessage, Position2dGeometry
+from pshal.hal.interfaces.position2d import check_cmd_vel, check_motor_power, check_pose
 from pshal.hal.logfile import PshalLog, RobotInfo, open_log
 from pshal.hal.robot import Robot, parse_address
 
@@ -61,6 +62,7 @@ class _Device:
         self._backend = backend
         self._robot = robot
         self.address = address
+        self._where = f"robot {robot.name!r} {address}"
         self.sample: Any = None
 
     def latest(self) -> Any:
@@ -71,22 +73,20 @@ class _Device:
             Command(self._backend.clock.now(), self._robot.name, self.address, command, args))
 
 
-def _finite(robot: str, what: str, *values: float) -> None:
-    if not all(math.isfinite(v) for v in values):
-        raise CommandError(f"robot {robot!r}: {what} must be finite; got {values!r}")
-
-
 class ReplayPosition2d(_Device):
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
-        _finite(self._robot.name, "cmd_vel", vx, va, vy)
-        self._capture("cmd_vel", (float(vx), float(va), float(vy)))
+        self._capture("cmd_vel", check_cmd_vel(vx, va, vy, where=self._where))
 
     def set_motor_power(self, on: bool) -> None:
-        self._capture("motor_power", (bool(on),))
+        self._capture("motor_power", (check_motor_power(on, where=self._where),))
 
     def set_odometry(self, pose: Pose2d) -> None:
-        _finite(self._robot.name, "odometry", pose.x, pose.y, pose.yaw)
-        self._capture("set_odometry", (float(pose.x), float(pose.y), float(pose.yaw)))
+        pose = check_pose(pose, where=self._where)
+        self._capture("set_odometry", (pose.x, pose.y, pose.yaw))
+
+    def reset_odometry(self) -> None:
+        # the recorder logs REQ_RESET_ODOM as SET_ODOM (0, 0, 0)
+        self._capture("set_odometry", (0.0, 0.0, 0.0))
 
     def geometry(self) -> Position2dGeometry:
         recorded = self._robot.extra.get(f"{self.address}.geometry")

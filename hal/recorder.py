@@ -865,6 +865,12 @@ class _RecordedPosition2d(_Recorded):
         self._owner._record_command(self.address, "set_odometry",
                                     (float(pose.x), float(pose.y), float(pose.yaw)))
 
+    def reset_odometry(self) -> None:
+        # REQ_RESET_ODOM is SET_ODOM to (0, 0, 0): logged as that, so a log needs no new
+        # command and its replay compares the same way.
+        self._inner.reset_odometry()
+        self._owner._record_command(self.address, "set_odometry", (0.0, 0.0, 0.0))
+
     def geometry(self) -> Position2dGeometry:
         return self._inner.geometry()
 

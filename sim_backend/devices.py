@@ -13,7 +13,6 @@ standing still), which saves building them again.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,13 +20,18 @@ import numpy as np
 import numpy.typing as npt
 import structlog
 
-from pshal.hal.errors import CommandError
 from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
 from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
 from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
 from pshal.hal.interfaces.groundtruth import GroundTruthData
 from pshal.hal.interfaces.laser import LaserData
-from pshal.hal.interfaces.position2d import Position2dData, Position2dGeometry
+from pshal.hal.interfaces.position2d import (
+    Position2dData,
+    Position2dGeometry,
+    check_cmd_vel,
+    check_motor_power,
+    check_pose,
+)
 from pshal.sim_backend.sensors._records import slot_builder
 from pshal.sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
 
@@ -61,21 +65,6 @@ class Commands:
     vx: list[float]
     va: list[float]
     power: list[bool]
-
-
-_isfinite = math.isfinite
-
-
-def _finite(value: Any, what: str) -> float:
-    if isinstance(value, bool):
-        raise CommandError(f"{what}: got {value!r}; expected a finite number")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise CommandError(f"{what}: got {value!r}; expected a finite number") from None
-    if not math.isfinite(v):
-        raise CommandError(f"{what}: got {v!r}; expected a finite number")
-    return v
 
 
 _pose = slot_builder(Pose2d)
@@ -115,6 +104,7 @@ class SimPosition2d:
         self._world = world
         self._i = index
         self._name = name
+        self._where = f"robot {name!r} {self.address}"
         self._model = model
         self._seq = -2
         self._sample: Position2dData | None = None
@@ -143,18 +133,7 @@ class SimPosition2d:
         return self._sample
 
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
-        # The common case (three finite numbers) costs three isfinite calls; the error
-        # message is only built when something is wrong.
-        try:
-            ok = (_isfinite(vx) and _isfinite(va) and _isfinite(vy)
-                  and bool not in (vx.__class__, va.__class__, vy.__class__))
-        except TypeError:
-            ok = False
-        if not ok:
-            where = f"robot {self._name!r} position2d:0 set_cmd_vel"
-            _finite(vx, where + " vx")
-            _finite(va, where + " va")
-            _finite(vy, where + " vy")  # a differential drive ignores vy, but never NaN
+        vx, va, vy = check_cmd_vel(vx, va, vy, where=self._where)
         m = self._model
         world = self._world
         cmd: Commands = world.commands
@@ -171,6 +150,7 @@ class SimPosition2d:
                         address=self.address, vx=float(vx), va=float(va))
 
     def set_motor_power(self, on: bool) -> None:
+        on = check_motor_power(on, where=self._where)
         power = self._world.commands.power
         if not on and power[self._i]:      # a powered-off period begins
             self._warn_unpowered = True
@@ -179,12 +159,13 @@ class SimPosition2d:
         power[self._i] = bool(on)
 
     def set_odometry(self, pose: Pose2d) -> None:
-        where = f"robot {self._name!r} position2d:0 set_odometry"
-        x = _finite(pose.x, where + " x")
-        y = _finite(pose.y, where + " y")
-        yaw = _finite(pose.yaw, where + " yaw")
-        self._world.odometry.set(self._i, x, y, yaw)
+        pose = check_pose(pose, where=self._where)
+        self._world.odometry.set(self._i, pose.x, pose.y, pose.yaw)
         self._seq = -2  # the next latest() shows the new pose
+
+    def reset_odometry(self) -> None:
+        """``PLAYER_POSITION2D_REQ_RESET_ODOM``: the odometric pose becomes (0, 0, 0)."""
+        self.set_odometry(Pose2d(0.0, 0.0, 0.0))
 
     def geometry(self) -> Position2dGeometry:
         return self._geometry

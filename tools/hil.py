@@ -120,6 +120,10 @@ class _LockedPosition2d:
         with self._lock:
             self._device.set_odometry(pose)
 
+    def reset_odometry(self) -> None:
+        with self._lock:
+            self._device.reset_odometry()
+
     def geometry(self) -> Position2dGeometry:
         return self._device.geometry()
 
