@@ -13,6 +13,7 @@ standing still), which saves building them again.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,6 +23,7 @@ import structlog
 
 from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
 from pshal.hal.interfaces.blobfinder import Blob, BlobfinderData
+from pshal.hal.interfaces.bumper import BumperData, BumperDefinition, BumperGeometry
 from pshal.hal.interfaces.fiducial import FiducialData, FiducialItem
 from pshal.hal.interfaces.groundtruth import GroundTruthData
 from pshal.hal.interfaces.laser import LaserData
@@ -32,8 +34,17 @@ from pshal.hal.interfaces.position2d import (
     check_motor_power,
     check_pose,
 )
+from pshal.hal.interfaces.power import PowerData
+from pshal.hal.interfaces.sonar import SonarData, SonarGeometry
 from pshal.sim_backend.sensors._records import slot_builder
-from pshal.sim_backend.worldfile import BlobfinderConfig, LaserConfig, RobotModel
+from pshal.sim_backend.worldfile import (
+    BlobfinderConfig,
+    BumperSegment,
+    LaserConfig,
+    PowerConfig,
+    RobotModel,
+    SonarConfig,
+)
 
 F64 = npt.NDArray[np.float64]
 
@@ -55,6 +66,8 @@ class Frame:
     scan_id: int = 0
     blobs: list[tuple[Blob, ...]] | None = None                       # per robot
     fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
+    sonar_ranges: npt.NDArray[np.float32] | None = None               # (N, T), read-only
+    bumpers: list[tuple[bool, ...]] | None = None                     # per robot
 
 
 @dataclass(eq=False)
@@ -282,13 +295,124 @@ class SimFiducial:
         return self._sample
 
 
+class _SimSampled:
+    """What the simulated sonar, bumper and power devices share: always connected (a
+    simulated device never drops out), and the age of the latest sample on the simulated
+    clock."""
+
+    _world: Any
+
+    def latest(self) -> Any:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    @property
+    def connected(self) -> bool:
+        return True
+
+    def age_s(self) -> float:
+        """Simulated seconds since the latest sample was taken (inf before the first)."""
+        sample = self.latest()
+        if sample is None:
+            return math.inf
+        return float(self._world.clock.now() - sample.timestamp)
+
+
+_sonar_data = slot_builder(SonarData, skip_post_init=True)
+_bumper_data = slot_builder(BumperData)
+_power_data = slot_builder(PowerData)
+
+
+class SimSonar(_SimSampled):
+    """``sonar:0``: the ring's ranges every tick (:mod:`.sensors.sonar`)."""
+
+    address = "sonar:0"
+
+    def __init__(self, world: Any, index: int, config: SonarConfig) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: SonarData | None = None
+        self._geometry = SonarGeometry(tuple(Pose2d(*p) for p in config.poses))
+
+    def latest(self) -> SonarData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            ranges = frame.sonar_ranges
+            if frame.seq < 0 or ranges is None:
+                return None
+            # A row of the world's read-only float32 (N, T) array, never written (Frame).
+            self._sample = _sonar_data(frame.time_s, ranges[self._i])
+            self._seq = frame.seq
+        return self._sample
+
+    def geometry(self) -> SonarGeometry:
+        return self._geometry
+
+
+class SimBumper(_SimSampled):
+    """``bumper:0``: which bumpers a contact presses, every tick (:mod:`.physics`)."""
+
+    address = "bumper:0"
+
+    def __init__(self, world: Any, index: int, bumpers: tuple[BumperSegment, ...]) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: BumperData | None = None
+        self._geometry = BumperGeometry(tuple(
+            BumperDefinition(Pose2d(b.x, b.y, b.yaw), b.length) for b in bumpers))
+
+    def latest(self) -> BumperData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0 or frame.bumpers is None:
+                return None
+            self._sample = _bumper_data(frame.time_s, frame.bumpers[self._i])
+            self._seq = frame.seq
+        return self._sample
+
+    def geometry(self) -> BumperGeometry:
+        return self._geometry
+
+
+class SimPower(_SimSampled):
+    """``power:0``: the battery's volts, ``volts − discharge · t / 3600`` at simulated time
+    ``t`` (s), never below 0; never charging; no charge percentage (P2OS reports none)."""
+
+    address = "power:0"
+
+    def __init__(self, world: Any, index: int, config: PowerConfig) -> None:
+        self._world = world
+        self._i = index
+        self._seq = -2
+        self._sample: PowerData | None = None
+        self._volts = config.volts
+        self._per_s = config.discharge / 3600.0
+
+    def volts_at(self, t: float) -> float:
+        """The battery's voltage (V) at simulated time ``t`` (s)."""
+        return max(0.0, self._volts - self._per_s * t)
+
+    def latest(self) -> PowerData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            if frame.seq < 0:
+                return None
+            self._sample = _power_data(frame.time_s, self.volts_at(frame.time_s), None, False)
+            self._seq = frame.seq
+        return self._sample
+
+
 __all__ = [
     "Commands",
     "Frame",
     "SimBlobfinder",
+    "SimBumper",
     "SimFiducial",
     "SimGroundTruth",
     "SimLaser",
     "SimPosition2d",
+    "SimPower",
+    "SimSonar",
     "trusted_laser_data",
 ]

@@ -34,18 +34,28 @@ more: with 2000 N / 400 N·m the random-driving run above had corners 4.6 cm dee
 
 pymunk is deterministic for identical insertion order and identical steps; this module adds
 bodies in file order and never uses threads.
+
+**Bumpers** (:meth:`Physics.bumpers_pressed`) read pymunk's contacts after a step: a bumper is
+pressed while one of its robot's contact points (on the robot's own outline, from every
+arbiter on its body: walls, beacons and other robots alike) lies within
+:data:`BUMPER_TOLERANCE_M` of the bumper's segment. Reading contacts changes nothing in the
+simulation, and a world without bumpers never reads them.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 import pymunk
 
 from pshal.sim_backend.worldfile import WorldSpec
+
+if TYPE_CHECKING:
+    from pshal.sim_backend.worldfile import BumperSegment
 
 F64 = npt.NDArray[np.float64]
 
@@ -58,6 +68,10 @@ SOLVER_ITERATIONS = 10
 
 #: Overlap pymunk tolerates before pushing shapes apart, metres.
 COLLISION_SLOP_M = 0.002
+
+#: How far (m) a contact point may lie from a bumper's segment and still press it: a contact
+#: point lies on the outline up to the solver's overlap, a few millimetres.
+BUMPER_TOLERANCE_M = 0.01
 
 # pymunk's property setters and ``Space.step`` wrap Chipmunk calls in Python (type-checking
 # ``__setattr__``, removal queues, callbacks we never use), which costs more per tick than the
@@ -199,3 +213,68 @@ class Physics:
             control.angular_velocity = 0.0
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
+
+    def contact_patches(self, index: int
+                        ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """Robot ``index``'s contacts after the last step, on its own outline, in its body
+        frame (m; the axle at the origin, x forward): one patch per touching shape, the
+        segment between its contact points (Chipmunk reports a flat face pressed on a flat
+        wall by the two ends of the touching stretch), a point as a zero-length patch."""
+        body = self.bodies[index]
+        patches: list[tuple[tuple[float, float], tuple[float, float]]] = []
+
+        def collect(arbiter: pymunk.Arbiter) -> None:
+            own_a = arbiter.shapes[0].body is body
+            local = [body.world_to_local(cp.point_a if own_a else cp.point_b)
+                     for cp in arbiter.contact_point_set.points]
+            if local:
+                first, last = local[0], local[-1]
+                patches.append(((first.x, first.y), (last.x, last.y)))
+
+        body.each_arbiter(collect)
+        return patches
+
+    def bumpers_pressed(self, bumpers: Sequence[BumperSegment],
+                        tolerance_m: float = BUMPER_TOLERANCE_M) -> list[tuple[bool, ...]]:
+        """Per robot, which of ``bumpers`` (segments on the robot) a contact presses now:
+        some contact patch comes within ``tolerance_m`` of the bumper's segment."""
+        ends = [seg.ends() for seg in bumpers]
+        none = (False,) * len(ends)
+        out: list[tuple[bool, ...]] = []
+        for i in range(self.n):
+            patches = self.contact_patches(i)
+            if not patches:
+                out.append(none)
+                continue
+            out.append(tuple(any(_segments_near(p, q, a, b, tolerance_m) for p, q in patches)
+                             for a, b in ends))
+        return out
+
+
+Point = tuple[float, float]
+
+
+def _point_segment_d2(p: Point, a: Point, b: Point) -> float:
+    """Squared distance from ``p`` to the segment ``a``–``b``."""
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    wx, wy = p[0] - a[0], p[1] - a[1]
+    length2 = ex * ex + ey * ey
+    u = 0.0 if length2 == 0.0 else min(1.0, max(0.0, (wx * ex + wy * ey) / length2))
+    dx, dy = wx - u * ex, wy - u * ey
+    return dx * dx + dy * dy
+
+
+def _cross(o: Point, a: Point, b: Point) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _segments_near(p: Point, q: Point, a: Point, b: Point, tolerance: float) -> bool:
+    """Whether segments ``p``–``q`` and ``a``–``b`` come within ``tolerance`` of each other
+    (they cross, or an end point of one is that close to the other)."""
+    d1, d2 = _cross(a, b, p), _cross(a, b, q)
+    d3, d4 = _cross(p, q, a), _cross(p, q, b)
+    if ((d1 > 0 > d2) or (d1 < 0 < d2)) and ((d3 > 0 > d4) or (d3 < 0 < d4)):
+        return True
+    t2 = tolerance * tolerance
+    return (_point_segment_d2(p, a, b) <= t2 or _point_segment_d2(q, a, b) <= t2
+            or _point_segment_d2(a, p, q) <= t2 or _point_segment_d2(b, p, q) <= t2)

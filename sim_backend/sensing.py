@@ -27,6 +27,11 @@ objects, which are equal and immutable, instead of new ones.
 Without numba (or with the numpy kernel chosen), a tick calls those public functions, as it
 always has.
 
+**Sonar** (only for a robot type that has one): after the other sensors, every transducer's
+cone of rays is cast into the same scene through :func:`~sim_backend.sensors.sonar.sonar_scans`
+(on the compiled path, the scene the compiled call just wrote into its buffers), its time
+added to the ``sonar`` section. A world without sonar never casts them.
+
 **Packed records for recording.** Once ``recording`` is set (the world sets it when a recorder
 asks for its recording layout), every tick also copies all robots' truth, laser readings, blobs
 and fiducial items into one preallocated :class:`FrameRecord` (layout version 3 of
@@ -61,11 +66,13 @@ from pshal.sim_backend.sensors.fiducial import (
 )
 from pshal.sim_backend.sensors.laser import LaserSpec, laser_scans, sensor_poses
 from pshal.sim_backend.sensors.scene import (
+    Scene,
     StaticGeometry,
     _tags,
     box_segments,
     build_scene,
 )
+from pshal.sim_backend.sensors.sonar import SonarSpec, sonar_scans
 from pshal.sim_backend.worldfile import WorldSpec
 
 F64 = npt.NDArray[np.float64]
@@ -201,6 +208,9 @@ class Sensing:
         fc = spec.fiducial
         self.fiducial_spec = FiducialSpec(range_min=fc.range_min, range_max=fc.range_max,
                                           range_max_id=fc.range_max_id, fov=fc.fov)
+        sc = m.sonar
+        self.sonar_spec: SonarSpec | None = None if sc is None else SonarSpec(
+            poses=sc.poses, max_range=sc.range_max, rays=sc.rays, beam=sc.beam)
         self.beacon_xy = np.array([(b.x, b.y) for b in spec.beacons],
                                   dtype=np.float64).reshape(-1, 2)
         self.beacon_ids = np.array([b.id for b in spec.beacons], dtype=np.int64)
@@ -254,8 +264,28 @@ class Sensing:
         the world's odometry, velocity and stall) into :attr:`record`."""
         if raycast.DEFAULT_KERNEL == "numba" and _compiled.AVAILABLE:
             self._sense_compiled(truth, frame, timing, motion)
+            if self.sonar_spec is not None:
+                self._sense_sonar(self._compiled_scene(), truth, frame, timing)
         else:
-            self._sense_public(truth, frame, timing, motion)
+            scene = self._sense_public(truth, frame, timing, motion)
+            if self.sonar_spec is not None:
+                self._sense_sonar(scene, truth, frame, timing)
+
+    def _compiled_scene(self) -> Scene:
+        """The scene the last compiled call wrote into its buffers (the static part and every
+        robot's box), as a :class:`Scene` over those arrays (no copy)."""
+        buf = self._buffers
+        assert buf is not None
+        return Scene._trusted(buf.a, buf.b, buf.owner, buf.color, buf.reflect, buf.beacon)
+
+    def _sense_sonar(self, scene: Scene, truth: F64, frame: Frame,
+                     timing: dict[str, float]) -> None:
+        assert self.sonar_spec is not None
+        t0 = time.perf_counter()
+        ranges = sonar_scans(scene, truth, self.sonar_spec, self.exclude)
+        ranges.setflags(write=False)
+        frame.sonar_ranges = ranges
+        timing["sonar"] = timing.get("sonar", 0.0) + time.perf_counter() - t0
 
     def _finish_laser(self, ranges: npt.NDArray[np.float32], intensity: npt.NDArray[np.uint8],
                       frame: Frame, noisy: bool = False) -> None:
@@ -273,8 +303,9 @@ class Sensing:
         frame.scan_id = self.scan_id
 
     def _sense_public(self, truth: F64, frame: Frame, timing: dict[str, float],
-                      motion: F64 | None = None) -> None:
-        """Through the public functions (any kernel; the only path without numba)."""
+                      motion: F64 | None = None) -> Scene:
+        """Through the public functions (any kernel; the only path without numba); returns
+        the tick's scene."""
         perf = time.perf_counter
         m = self.spec.model
         t0 = perf()
@@ -295,6 +326,7 @@ class Sensing:
         timing["fiducial"] += t4 - t3
         if self.recording and motion is not None:
             self.pack_record(frame, motion)
+        return scene
 
     def _sense_compiled(self, truth: F64, frame: Frame, timing: dict[str, float],
                         motion: F64 | None = None) -> None:

@@ -25,21 +25,38 @@ A complete file (every section but ``arena`` and ``robots`` is optional)::
     fiducial: {range_max: 8.0, range_max_id: 5.0, fov: 180}
     odometry: {trans_noise: 0.01, rot_noise: 0.02, drift_noise: 0.0}
     comms: {radius: 2.0, inbox_size: 64, max_payload: 1024}
+
+Sonar, bumpers and a battery are opt-in on the robot type (off unless asked for, so a world
+without them senses and runs exactly as before)::
+
+    pioneer2dx:
+      sonar: true              # the Pioneer 2DX ring: 16 transducers at ARIA's p2dx poses
+      bumper: true             # 5 front and 5 rear segments on the footprint's outline
+      power: {volts: 12.6, discharge: 0.5}   # start V, V lost per simulated hour
+
+or in full: ``sonar: {poses: [[x, y, yaw_deg], ...], range_max: 5.0, rays: 3, beam: 15}``
+(poses ``p2dx`` or a list, m and degrees on the robot; each transducer casts ``rays`` rays
+evenly over a ``beam``° cone and reads the nearest hit), ``bumper: {bumpers: [[x, y, yaw_deg,
+length], ...]}`` (each bumper a straight segment centred on (x, y), facing ``yaw``, m and
+degrees on the robot, pressed while a contact point lies on it).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 from pshal.hal.config import ConfigNode, load_yaml
+
+T = TypeVar("T")
 
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
@@ -68,6 +85,66 @@ class Beacon:
     reflect: int = 1
 
 
+#: ARIA's p2dx sonar poses (x mm, y mm, yaw °), transducers 0–15 (ARIA ``params/p2dx.p``).
+P2DX_SONAR_POSES_MM_DEG: tuple[tuple[int, int, int], ...] = (
+    (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10), (166, -27, -10),
+    (148, -78, -30), (114, -119, -50), (69, -136, -90), (-157, -136, -90), (-203, -119, -130),
+    (-237, -78, -150), (-255, -27, -170), (-255, 27, 170), (-237, 78, 150), (-203, 119, 130),
+    (-157, 136, 90),
+)
+
+
+def p2dx_sonar_poses() -> tuple[tuple[float, float, float], ...]:
+    """The Pioneer 2DX ring as (x, y, yaw) on the robot (m, m, rad)."""
+    return tuple((x / 1000.0, y / 1000.0, math.radians(t)) for x, y, t in P2DX_SONAR_POSES_MM_DEG)
+
+
+@dataclass(frozen=True, slots=True)
+class SonarConfig:
+    """A ring of sonars: each transducer at ``poses[i]`` (x, y, yaw on the robot, m and rad)
+    casts ``rays`` rays evenly spread over a cone of ``beam`` rad and reads the nearest hit, up
+    to ``range_max`` m (a miss reads ``range_max``). Walls, beacons and other robots echo."""
+
+    poses: tuple[tuple[float, float, float], ...] = field(default_factory=p2dx_sonar_poses)
+    range_max: float = 5.0
+    rays: int = 3
+    beam: float = math.radians(15.0)
+
+
+@dataclass(frozen=True, slots=True)
+class BumperSegment:
+    """One bumper: a straight segment of ``length`` m centred on (x, y) on the robot (m),
+    facing ``yaw`` (rad; the segment runs across that direction)."""
+
+    x: float
+    y: float
+    yaw: float
+    length: float
+
+    def ends(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The segment's two end points on the robot (m), left end first seen facing out."""
+        h = self.length / 2.0
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return ((self.x - s * h, self.y + c * h), (self.x + s * h, self.y - c * h))
+
+
+@dataclass(frozen=True, slots=True)
+class BumperConfig:
+    """Bumpers in bumper order (front then rear, as P2OS reports them); empty: the default
+    ring made from the footprint (:func:`default_bumpers`)."""
+
+    bumpers: tuple[BumperSegment, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class PowerConfig:
+    """A battery that starts at ``volts`` V (12.6 V: fully charged lead-acid, a Pioneer's)
+    and loses ``discharge`` V per simulated hour, linearly, never below 0; it never charges."""
+
+    volts: float = 12.6
+    discharge: float = 0.0
+
+
 @dataclass(frozen=True, slots=True)
 class RobotModel:
     """The robot type shared by every robot (Stage's ``pioneer2dx`` defaults).
@@ -89,6 +166,28 @@ class RobotModel:
     color_left: int | None = 0xFF0000
     color_right: int | None = 0x00FF00
     color_rear: int | None = 0xFFFF00
+    sonar: SonarConfig | None = None
+    bumper: BumperConfig | None = None
+    power: PowerConfig | None = None
+
+    def bumper_segments(self) -> tuple[BumperSegment, ...]:
+        """The bumpers of this type (its own list, else :func:`default_bumpers`); () without
+        bumpers."""
+        if self.bumper is None:
+            return ()
+        return self.bumper.bumpers or default_bumpers(self)
+
+
+def default_bumpers(model: RobotModel, per_side: int = 5) -> tuple[BumperSegment, ...]:
+    """``per_side`` equal segments across the footprint's front edge, from the robot's left
+    to its right, then as many across its rear edge, from its right to its left (each ring
+    left to right seen looking out of it, as a Pioneer's 5 + 5)."""
+    hl, hw, ox = model.length / 2.0, model.width / 2.0, model.origin_x
+    w = model.width / per_side
+    front = tuple(BumperSegment(ox + hl, hw - (k + 0.5) * w, 0.0, w) for k in range(per_side))
+    rear = tuple(BumperSegment(ox - hl, -hw + (k + 0.5) * w, math.pi, w)
+                 for k in range(per_side))
+    return front + rear
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,6 +308,12 @@ def default_world_path() -> Path:
     return Path(str(resources.files("pshal.sim_backend") / "worlds" / "default.yaml"))
 
 
+def shipped_world_path(name: str) -> Path:
+    """Path of a world shipped with pshal by its name (``"default"``, ``"sonar_demo"``: the
+    default arena with sonar, bumpers and power on)."""
+    return Path(str(resources.files("pshal.sim_backend") / "worlds" / f"{name}.yaml"))
+
+
 def load_world(path: str | Path | None = None) -> WorldSpec:
     """Read and validate a world file (``None``: the built-in default world)."""
     return parse_world(load_yaml(default_world_path() if path is None else path))
@@ -299,7 +404,7 @@ def _robot_model(node: ConfigNode) -> RobotModel:
     d = RobotModel()
     node.check_keys({"size", "origin_x", "mass", "max_speed", "max_turn", "max_force",
                      "max_torque", "stall_ratio", "color_front", "color_left", "color_right",
-                     "color_rear"})
+                     "color_rear", "sonar", "bumper", "power"})
     length, width = node.vector("size", 2, [d.length, d.width], positive=True,
                                 what="[length, width] in metres")
     return RobotModel(
@@ -315,7 +420,77 @@ def _robot_model(node: ConfigNode) -> RobotModel:
         color_left=_color(node, "color_left", d.color_left),
         color_right=_color(node, "color_right", d.color_right),
         color_rear=_color(node, "color_rear", d.color_rear),
+        sonar=_opt_in(node, "sonar", _sonar),
+        bumper=_opt_in(node, "bumper", _bumper),
+        power=_opt_in(node, "power", _power),
     )
+
+
+def _opt_in(node: ConfigNode, key: str, parse: Callable[[ConfigNode], T]) -> T | None:
+    """An opt-in device: absent, ``false`` or ``null`` → None; ``true`` → its defaults
+    (``parse`` of an empty mapping); a mapping → ``parse`` of it."""
+    child = node.child(key, None)
+    v = child.value
+    if v is None or v is False:
+        return None
+    if v is True:
+        return parse(ConfigNode({}, child.source, child.path))
+    if not isinstance(v, dict):
+        raise child.error(v, f"true, false or a mapping of {key} settings")
+    return parse(child)
+
+
+def _sonar(node: ConfigNode) -> SonarConfig:
+    d = SonarConfig()
+    node.check_keys({"poses", "range_max", "rays", "beam"})
+    poses = d.poses
+    pn = node.child("poses", "p2dx")
+    if pn.value != "p2dx":
+        if not isinstance(pn.value, list) or not pn.value:
+            raise pn.error(pn.value, "'p2dx' or a non-empty list of [x, y, yaw_deg] on the "
+                           "robot")
+        poses = tuple(_robot_pose(item) for item in node.sequence("poses"))
+    return SonarConfig(
+        poses=poses,
+        range_max=node.number("range_max", d.range_max, positive=True),
+        rays=node.integer("rays", d.rays, min=1, max=64),
+        beam=math.radians(node.number("beam", math.degrees(d.beam), min=0.0, max=180.0)),
+    )
+
+
+def _robot_pose(item: ConfigNode) -> tuple[float, float, float]:
+    v = item.value
+    if not (isinstance(v, list) and len(v) == 3 and all(
+            isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c)
+            for c in v)):
+        raise item.error(v, "[x, y, yaw_deg] on the robot, three finite numbers")
+    return (float(v[0]), float(v[1]), math.radians(float(v[2])))
+
+
+def _bumper(node: ConfigNode) -> BumperConfig:
+    node.check_keys({"bumpers"})
+    if node.get("bumpers") is None:
+        return BumperConfig()
+    items = node.sequence("bumpers")
+    if not items:
+        raise node.error([], "a non-empty list of [x, y, yaw_deg, length]", "bumpers")
+    out = []
+    for item in items:
+        v = item.value
+        if not (isinstance(v, list) and len(v) == 4 and all(
+                isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c)
+                for c in v) and v[3] > 0):
+            raise item.error(v, "[x, y, yaw_deg, length] on the robot (m, m, °, m > 0)")
+        out.append(BumperSegment(float(v[0]), float(v[1]), math.radians(float(v[2])),
+                                 float(v[3])))
+    return BumperConfig(tuple(out))
+
+
+def _power(node: ConfigNode) -> PowerConfig:
+    d = PowerConfig()
+    node.check_keys({"volts", "discharge"})
+    return PowerConfig(volts=node.number("volts", d.volts, positive=True),
+                       discharge=node.number("discharge", d.discharge, min=0.0))
 
 
 def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...]:

@@ -224,3 +224,54 @@ def test_compiled_path_matches_tick_after_tick_when_some_robots_stand_still() ->
         kept += sum(x is y and x != () for x, y in zip(a.fiducials, before[1], strict=True))
         assert tick or kept == 0
     assert kept > 0
+
+
+def sensed_through_sense(sensing: Sensing, poses: np.ndarray) -> tuple[Frame, dict[str, float]]:
+    frame = Frame(truth=poses)
+    timing = dict.fromkeys(("scene", "laser", "blobfinder", "fiducial"), 0.0)
+    sensing.sense(np.array(poses), frame, timing)
+    return frame, timing
+
+
+def test_a_world_without_sonar_casts_no_sonar_rays() -> None:
+    spec = default_spec()
+    frame, timing = sensed_through_sense(sensing_of(spec),
+                                         random_poses(spec, np.random.default_rng(8)))
+    assert frame.sonar_ranges is None and "sonar" not in timing
+
+
+@compiled_only
+@pytest.mark.parametrize("crowd", [False, True])
+def test_sonar_reads_the_same_on_the_compiled_and_the_numpy_path(
+        monkeypatch: pytest.MonkeyPatch, crowd: bool) -> None:
+    spec = default_spec(pioneer2dx={"sonar": True})
+    rng = np.random.default_rng(9)
+    compiled, public = sensing_of(spec), sensing_of(spec)
+    echoes = 0
+    for _ in range(20):
+        poses = random_poses(spec, rng, crowd)
+        a, timing = sensed_through_sense(compiled, poses)
+        with monkeypatch.context() as m:
+            m.setattr(raycast, "DEFAULT_KERNEL", "numpy")
+            b, _ = sensed_through_sense(public, poses)
+        assert a.sonar_ranges is not None and b.sonar_ranges is not None
+        assert a.sonar_ranges.shape == (len(spec.robots), 16)
+        assert a.sonar_ranges.tobytes() == b.sonar_ranges.tobytes()
+        assert not a.sonar_ranges.flags.writeable
+        echoes += int((a.sonar_ranges < 5.0).sum())
+        assert timing["sonar"] > 0.0
+    assert echoes > 0
+
+
+@compiled_only
+def test_sonar_in_a_large_world_reads_what_it_reads_without_the_grid(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    value = generated_world(70, seed=1).value
+    value.setdefault("pioneer2dx", {})["sonar"] = True
+    spec = parse_world(ConfigNode(value, "large.yaml"))
+    poses = random_poses(spec, np.random.default_rng(10))
+    a, _ = sensed_through_sense(sensing_of(spec), poses)
+    monkeypatch.setattr(raycast, "DEFAULT_KERNEL", "numpy")
+    b, _ = sensed_through_sense(sensing_of(spec), poses)
+    assert a.sonar_ranges is not None and b.sonar_ranges is not None
+    assert a.sonar_ranges.tobytes() == b.sonar_ranges.tobytes()

@@ -8,7 +8,12 @@ from pathlib import Path
 import pytest
 
 from pshal.hal.errors import ConfigError
-from pshal.sim_backend.worldfile import default_world_path, load_world, parse_world
+from pshal.sim_backend.worldfile import (
+    default_world_path,
+    load_world,
+    parse_world,
+    shipped_world_path,
+)
 
 
 def test_default_world_is_the_papers_arena() -> None:
@@ -163,3 +168,104 @@ def test_a_world_file_on_disk_names_itself_in_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_world(path)
     assert info.value.source == str(path) and info.value.key_path == "comms.radius"
+
+
+# -- opt-in sonar, bumper and power -----------------------------------------------------------
+
+def test_the_default_world_has_no_sonar_bumper_or_power() -> None:
+    model = load_world(None).model
+    assert (model.sonar, model.bumper, model.power) == (None, None, None)
+    assert model.bumper_segments() == ()
+
+
+def test_sonar_true_is_the_pioneer_2dx_ring(world_node) -> None:
+    sonar = parse_world(world_node(pioneer2dx={"sonar": True})).model.sonar
+    assert sonar is not None
+    assert len(sonar.poses) == 16
+    # ARIA's p2dx table: transducer 0 at (69, 136) mm looking 90°, 11 at (-255, -27) at -170°.
+    assert sonar.poses[0] == pytest.approx((0.069, 0.136, math.pi / 2))
+    assert sonar.poses[11] == pytest.approx((-0.255, -0.027, math.radians(-170)))
+    assert sonar.range_max == 5.0
+    assert sonar.rays == 3 and sonar.beam == pytest.approx(math.radians(15))
+
+
+def test_sonar_poses_given_as_a_list_are_in_metres_and_degrees(world_node) -> None:
+    sonar = parse_world(world_node(pioneer2dx={"sonar": {
+        "poses": [[0.1, 0.0, 0], [0.0, 0.1, 90]], "range_max": 3, "rays": 5, "beam": 20}}
+    )).model.sonar
+    assert sonar is not None
+    assert sonar.poses[0] == (0.1, 0.0, 0.0)
+    assert sonar.poses[1] == pytest.approx((0.0, 0.1, math.pi / 2))
+    assert (sonar.range_max, sonar.rays) == (3.0, 5)
+    assert sonar.beam == pytest.approx(math.radians(20))
+
+
+def test_bumper_true_is_five_front_and_five_rear_segments_on_the_outline(world_node) -> None:
+    model = parse_world(world_node(pioneer2dx={"bumper": True})).model
+    bumpers = model.bumper_segments()
+    assert len(bumpers) == 10
+    front_x = model.origin_x + model.length / 2
+    rear_x = model.origin_x - model.length / 2
+    assert all(b.x == pytest.approx(front_x) and b.yaw == 0.0 for b in bumpers[:5])
+    assert all(b.x == pytest.approx(rear_x) and b.yaw == pytest.approx(math.pi)
+               for b in bumpers[5:])
+    # Each ring covers its face edge to edge, left to right seen looking out of it.
+    assert [b.y for b in bumpers[:5]] == sorted((b.y for b in bumpers[:5]), reverse=True)
+    assert [b.y for b in bumpers[5:]] == sorted(b.y for b in bumpers[5:])
+    assert sum(b.length for b in bumpers[:5]) == pytest.approx(model.width)
+    assert bumpers[0].ends()[0] == pytest.approx((front_x, model.width / 2))
+
+
+def test_bumpers_given_as_a_list(world_node) -> None:
+    model = parse_world(world_node(pioneer2dx={"bumper": {"bumpers": [[0.2, 0, 0, 0.3]]}})).model
+    (b,) = model.bumper_segments()
+    assert (b.x, b.y, b.yaw, b.length) == (0.2, 0.0, 0.0, 0.3)
+
+
+def test_power_defaults_to_a_full_battery_that_never_discharges(world_node) -> None:
+    power = parse_world(world_node(pioneer2dx={"power": True})).model.power
+    assert power is not None and (power.volts, power.discharge) == (12.6, 0.0)
+    power = parse_world(world_node(pioneer2dx={"power": {"volts": 12.0, "discharge": 0.5}})
+                        ).model.power
+    assert power is not None and (power.volts, power.discharge) == (12.0, 0.5)
+
+
+def test_false_or_null_leaves_a_device_off(world_node) -> None:
+    model = parse_world(world_node(pioneer2dx={"sonar": False, "bumper": None,
+                                               "power": False})).model
+    assert (model.sonar, model.bumper, model.power) == (None, None, None)
+
+
+@pytest.mark.parametrize(("section", "where", "expected"), [
+    ({"sonar": 3}, "pioneer2dx.sonar", "true, false or a mapping"),
+    ({"sonar": {"rays": 0}}, "pioneer2dx.sonar.rays", "between 1 and 64"),
+    ({"sonar": {"range_max": -1}}, "pioneer2dx.sonar.range_max", ""),
+    ({"sonar": {"poses": "p3dx"}}, "pioneer2dx.sonar.poses", "'p2dx' or a non-empty list"),
+    ({"sonar": {"poses": [[0, 0]]}}, "pioneer2dx.sonar.poses[0]", "[x, y, yaw_deg]"),
+    ({"sonar": {"beams": 3}}, "pioneer2dx.sonar.beams", "did you mean 'beam'"),
+    ({"bumper": {"bumpers": []}}, "pioneer2dx.bumper.bumpers", "non-empty list"),
+    ({"bumper": {"bumpers": [[0, 0, 0, 0]]}}, "pioneer2dx.bumper.bumpers[0]", "m > 0"),
+    ({"power": {"volts": 0}}, "pioneer2dx.power.volts", ""),
+    ({"power": {"discharge": -1}}, "pioneer2dx.power.discharge", ""),
+    ({"power": {"volt": 12}}, "pioneer2dx.power.volt", "did you mean 'volts'"),
+])
+def test_bad_sonar_bumper_and_power_settings_name_file_and_key(
+        world_node, section: dict[str, object], where: str, expected: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_world(world_node(pioneer2dx=section))
+    message = str(err.value)
+    assert message.startswith(f"test.yaml: {where}:")
+    assert expected in message
+
+
+def test_the_shipped_sonar_demo_world_has_every_opt_in_device() -> None:
+    spec = load_world(shipped_world_path("sonar_demo"))
+    assert len(spec.robots) == 5
+    model = spec.model
+    assert model.sonar is not None and len(model.sonar.poses) == 16
+    assert len(model.bumper_segments()) == 10
+    assert model.power is not None and model.power.discharge > 0
+    # The same arena as the default world, so it runs the same experiments.
+    default = load_world(None)
+    assert (spec.arena_size, spec.beacons, spec.robots) == (default.arena_size,
+                                                            default.beacons, default.robots)
