@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from pshal.drivers.link import canonical_addresses
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
 from pshal.hal.errors import PshalError
@@ -152,14 +153,28 @@ class LaserBeaconDevice:
     def latest(self) -> FiducialData | None:
         return self._finder.latest()
 
+    @property
+    def connected(self) -> bool:
+        """The laser's link is up (a laser without ``connected``, e.g. a simulated one, is)."""
+        return bool(getattr(self._finder._laser, "connected", True))
+
+    def age_s(self) -> float | None:
+        """Seconds since the scan the latest fiducials come from, by the driver's clock."""
+        data = self.latest()
+        return None if data is None else max(0.0, self._finder.clock.now() - data.timestamp)
+
 
 class LaserBeaconFiducial:
     """Player's ``laserbar``/``laserbeacon`` role: a fiducial finder over a laser."""
 
-    def __init__(self, address: str, options: ConfigNode, devices: Mapping[str, Any],
-                 clock: Clock) -> None:
+    PROVIDES = ("fiducial",)
+
+    def __init__(self, addresses: Sequence[str] | str, options: ConfigNode,
+                 devices: Mapping[str, Any], clock: Clock) -> None:
         driver_options(options, OPTIONS)
-        self.address = address
+        self.addresses = canonical_addresses(addresses, self.PROVIDES, "laserbeacon")
+        self.address = self.addresses[0]
+        self.clock = clock
         laser_address = options.string("laser", OPTIONS["laser"])
         self._laser = _lookup(options, devices, "laser", laser_address)
         self.threshold = options.integer("threshold", OPTIONS["threshold"], min=1, max=7)
@@ -178,7 +193,7 @@ class LaserBeaconFiducial:
         elif any(k.has_position for k in self.known):
             raise options.error(None, 'a pose source such as "position2d:0" (beacons with x, y '
                                 "are identified from the robot's pose)", "pose")
-        self._device = LaserBeaconDevice(address, self)
+        self.devices = {a: LaserBeaconDevice(a, self) for a in self.addresses}
         self._lock = threading.Lock()
         self._key: tuple[int, float] | None = None
         self._latest: FiducialData | None = None
@@ -186,7 +201,9 @@ class LaserBeaconFiducial:
     # -- the driver contract (nothing to open: the laser's driver owns the port) -----------
     @property
     def device(self) -> LaserBeaconDevice:
-        return self._device
+        """The primary address's device (the one-device contract, during the switch to
+        :attr:`devices`)."""
+        return self.devices[self.address]
 
     def configure(self) -> None:
         pass

@@ -24,21 +24,18 @@ from __future__ import annotations
 
 import contextlib
 import socket
-import threading
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import structlog
-
 from pshal.drivers.acts import protocol as a
+from pshal.drivers.link import LinkDevice, LinkDriver
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
 from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
 from pshal.hal.hardware import driver_options
 from pshal.hal.interfaces.blobfinder import BlobfinderData
-
-log = structlog.get_logger(__name__)
 
 
 class _BadPacket(DisconnectedError):
@@ -132,100 +129,66 @@ class ActsSettings:
         return f"{self.host}:{self.port}"
 
 
-class ActsBlobfinder:
+class ActsBlobfinder(LinkDevice):
     """The ``blobfinder`` device: the newest packet's blobs, never blocking."""
 
-    def __init__(self, address: str) -> None:
-        self.address = address
-        self._lock = threading.Lock()
-        self._latest: BlobfinderData | None = None
-
     def latest(self) -> BlobfinderData | None:
-        with self._lock:
-            return self._latest
-
-    def _publish(self, data: BlobfinderData) -> None:
-        with self._lock:
-            self._latest = data
+        data: BlobfinderData | None = self._driver.sample(self.address)
+        return data
 
 
-class ActsDriver:
+class ActsDriver(LinkDriver):
     """Player's ``acts`` driver: an ACTS server → ``blobfinder``."""
 
-    def __init__(self, address: str, options: ConfigNode, devices: dict[str, Any],
-                 clock: Clock) -> None:
+    PROVIDES = ("blobfinder",)
+    NAME = "acts"
+
+    def __init__(self, addresses: Sequence[str] | str, options: ConfigNode,
+                 devices: Mapping[str, Any], clock: Clock) -> None:
         self.settings = ActsSettings.from_options(options)
-        self.address = address
-        self._clock = clock
-        self._device = ActsBlobfinder(address)
-        self._log = log.bind(acts=self.settings.where, address=address)
+        super().__init__(addresses, clock, reconnect_s=self.settings.reconnect_s)
+        self.devices = {a: ActsBlobfinder(self, a) for a in self.addresses}
+        self._log = self._log.bind(acts=self.settings.where)
         self._sock: socket.socket | None = None
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
-        self._error: BaseException | None = None
-        self._frames = 0
-        self._protocol_errors = 0
-        self._timeouts = 0
-        self._disconnects = 0
-        self._reconnects = 0
-        self._reader_cpu_s = 0.0
-
-    @property
-    def device(self) -> ActsBlobfinder:
-        return self._device
-
-    @property
-    def connected(self) -> bool:
-        return self._sock is not None
+        self._next_at = 0.0
+        for name in ("frames", "protocol_errors", "timeouts"):
+            self._counts[name] = 0
 
     @property
     def counters(self) -> ActsCounters:
-        return ActsCounters(self._frames, self._protocol_errors, self._timeouts,
-                            self._disconnects, self._reconnects, self._reader_cpu_s)
+        c = self._counts
+        return ActsCounters(c["frames"], c["protocol_errors"], c["timeouts"],
+                            c["disconnects"], c["reconnects"], self._reader_cpu_s)
 
     # -- lifecycle --------------------------------------------------------------------------
     def configure(self) -> None:
         """Connect and fetch one packet."""
-        if self._sock is not None:
+        if self.connected:
             return
         try:
-            self._connect()
-            self._fetch()
+            self._connect(first=True)
         except DeviceError as exc:
             with self._lock:
-                self._count_fault(exc)
-            self._close_socket()
+                self._count_loss(exc)
             raise
 
     def activate(self) -> None:
         if self._thread is not None:
             return
-        if self._sock is None:
+        if not self.connected:
             self.configure()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"acts {self.address}",
-                                        daemon=True)
-        self._thread.start()
+        self._next_at = time.monotonic()
+        self._start_reader()
 
     def deactivate(self) -> None:
-        self._stop.set()
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.join(timeout=max(2.0, 2 * self.settings.timeout_s))
+        self._stop_reader(max(2.0, 2 * self.settings.timeout_s))
 
     def close(self) -> None:
         self.deactivate()
-        self._close_socket()
+        self._disconnect()
 
-    def check(self) -> None:
-        with self._lock:
-            error, self._error = self._error, None
-        if error is not None:
-            raise error
-
-    # -- I/O ------------------------------------------------------------------------------
-    def _connect(self) -> None:
+    # -- the link ---------------------------------------------------------------------------
+    def _open(self) -> None:
         s = self.settings
         try:
             sock = socket.create_connection((s.host, s.port), timeout=s.timeout_s)
@@ -239,12 +202,33 @@ class ActsDriver:
         sock.settimeout(s.timeout_s)
         self._sock = sock
 
-    def _close_socket(self) -> None:
+    def _handshake(self, first: bool) -> None:
+        if first:
+            self._fetch()  # configure proves the server answers
+        self._next_at = time.monotonic()
+
+    def _poll(self) -> None:
+        """One request, one packet, then wait for the next period of ``rate_hz``."""
+        self._fetch()  # timeouts too lose the link: the framing is lost either way
+        self._next_at += 1.0 / self.settings.rate_hz
+        now = time.monotonic()
+        if self._next_at < now:  # fell behind: do not try to catch up in a burst
+            self._next_at = now
+        self._stop.wait(self._next_at - now)
+
+    def _close(self) -> None:
         sock, self._sock = self._sock, None
         if sock is not None:
             with contextlib.suppress(OSError):
                 sock.close()
 
+    def _count_loss(self, exc: DeviceError) -> None:
+        if isinstance(exc, DeviceTimeout):
+            self._counts["timeouts"] += 1
+        elif isinstance(exc, _BadPacket):
+            self._counts["protocol_errors"] += 1
+
+    # -- I/O ------------------------------------------------------------------------------
     def _recv_exact(self, n: int) -> bytes:
         assert self._sock is not None
         buf = bytearray(n)
@@ -276,61 +260,7 @@ class ActsDriver:
             raise _BadPacket(f"ACTS at {s.where} sent a bad packet: {exc}") from None
         except OSError as exc:
             raise DisconnectedError(f"ACTS at {s.where}: {exc.strerror or exc}") from None
-        self._frames += 1
-        self._device._publish(a.to_blobfinder(blobs, s.colors, s.width, s.height,
-                                              self._clock.now()))
-
-    # -- the reader thread ----------------------------------------------------------------
-    def _run(self) -> None:
-        t0 = time.thread_time()
-        base = self._reader_cpu_s
-        period = 1.0 / self.settings.rate_hz
-        next_at = time.monotonic()
-        try:
-            while not self._stop.is_set():
-                if self._sock is None:
-                    if self._stop.wait(self.settings.reconnect_s):
-                        break
-                    try:
-                        self._connect()
-                    except DisconnectedError:
-                        continue
-                    self._reconnects += 1
-                    self._log.info("acts link back")
-                    next_at = time.monotonic()
-                try:
-                    self._fetch()
-                except DeviceError as exc:  # timeouts too: the framing is lost either way
-                    self._disconnected(exc)
-                    continue
-                finally:
-                    self._reader_cpu_s = base + time.thread_time() - t0
-                next_at += period
-                now = time.monotonic()
-                if next_at < now:  # fell behind: do not try to catch up in a burst
-                    next_at = now
-                self._stop.wait(next_at - now)
-        except BaseException as exc:  # a bug: hand it to check() rather than dying silently
-            self._log.error("acts reader failed", error=repr(exc))
-            with self._lock:
-                self._error = self._error or exc
-        finally:
-            self._reader_cpu_s = base + time.thread_time() - t0
-
-    def _count_fault(self, exc: DeviceError) -> None:
-        """Count a timeout or a malformed packet (the caller holds the lock)."""
-        if isinstance(exc, DeviceTimeout):
-            self._timeouts += 1
-        elif isinstance(exc, _BadPacket):
-            self._protocol_errors += 1
-
-    def _disconnected(self, exc: DeviceError) -> None:
-        err = exc if type(exc) is DisconnectedError else DisconnectedError(str(exc))
-        # Count and queue the error together, so a counter that shows the fault always comes
-        # with the error check() raises.
-        with self._lock:
-            self._error = self._error or err
-            self._disconnects += 1
-            self._count_fault(exc)
-        self._log.warning("acts link down", error=str(exc))
-        self._close_socket()
+        self._counts["frames"] += 1
+        data = a.to_blobfinder(blobs, s.colors, s.width, s.height, self._clock.now())
+        for address in self.addresses:
+            self._publish(address, data)

@@ -1,7 +1,21 @@
-"""``p2os``: a Pioneer 2 (P2OS firmware) on a serial port, providing ``position2d``.
+"""``p2os``: a Pioneer 2 (P2OS firmware) on a serial port, providing ``position2d``,
+``sonar``, ``bumper`` and ``power`` from one link (Player's ``p2os``).
 
     position2d:0: {driver: p2os, port: /dev/ttyS0}
     position2d:0: {driver: p2os, port: "socket://bridge:8101", use_vel2: false}
+
+Every SIP carries the odometry, the battery voltage, the bumper bits and the sonar readings
+that are new since the last SIP; the driver publishes each address it provides from it:
+
+* ``position2d`` — odometry pose, velocity, stall (:class:`P2osPosition2d`);
+* ``sonar`` — one range (m) per transducer of the model's ring, each transducer's last
+  reading kept (a SIP carries only the new ones), :data:`SONAR_MAX_RANGE_M` before the
+  first; geometry: the model's sonar poses (ARIA's table in :mod:`~drivers.p2os.params`).
+  The sonars are switched on (SONAR 1) only when the driver provides ``sonar``;
+* ``bumper`` — the front bumpers then the rear (Player's order: within each ring the
+  highest bit first); geometry: 5 straight front and 5 rear segments dividing the robot's
+  width, on its front and rear faces (derived from the model's size, not from a table);
+* ``power`` — the battery voltage (V).
 
 Options (all but ``port`` optional):
 
@@ -19,7 +33,19 @@ sync_attempts   SYNC0 tries per baud rate                                       
 pulse_s         send PULSE when nothing was sent for this long (robot watchdog: 2 s)    0.5
 sip_timeout_s   no SIP for this long while open → link lost (counted as a timeout)      1.0
 reconnect_s     retry period after the link was lost                                   0.5
+max_xaccel      m/s², ≥ 0: the robot's translational acceleration (SETA); 0: its own     0
+max_xdecel      m/s², ≤ 0: its translational deceleration (SETA −); 0: its own           0
+max_yawaccel    rad/s², ≥ 0: its rotational acceleration (SETRA); 0: its own             0
+max_yawdecel    rad/s², ≤ 0: its rotational deceleration (SETRA −); 0: its own           0
+top_xspeed      m/s: the robot's own top translational speed (SETV); default its FLASH
+top_yawspeed    rad/s: its own top rotational speed (SETRV); default its FLASH
 =============== ===================================================================== ========
+
+The acceleration options have Player's names, units (SI) and meaning (0 leaves the robot's
+FLASH value, as in Player); ``top_xspeed``/``top_yawspeed`` set the firmware's own limits,
+which ``max_speed``/``max_turn`` (Player's ``max_xspeed``/``max_yawspeed``, clamping each
+command here) do not. All are sent after the handshake, at start-up and after every reconnect
+(the robot forgets them when it is closed).
 
 Lifecycle: :meth:`P2osDriver.configure` opens the port, finds the baud rate, does the SYNC
 handshake, OPEN, and sets sonars off, motors **off** and odometry to zero; a reader thread then
@@ -54,9 +80,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import serial
-import structlog
 
+from pshal.drivers.link import LinkDevice, LinkDriver
 from pshal.drivers.p2os import protocol as p
 from pshal.drivers.p2os.kinematics import Odometry, speed_turn, vel2_wheels
 from pshal.drivers.p2os.params import RobotParams, by_type, lookup
@@ -65,9 +92,10 @@ from pshal.hal.config import ConfigNode
 from pshal.hal.errors import CommandError, DeviceError, DeviceTimeout, DisconnectedError
 from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.hardware import driver_options
+from pshal.hal.interfaces.bumper import BumperData, BumperDefinition, BumperGeometry
 from pshal.hal.interfaces.position2d import Position2dData, Position2dGeometry
-
-log = structlog.get_logger(__name__)
+from pshal.hal.interfaces.power import PowerData
+from pshal.hal.interfaces.sonar import SonarData, SonarGeometry
 
 #: The order in which Player's p2os tries baud rates (p2os.md §3.1).
 BAUD_RATES: tuple[int, ...] = (9600, 38400, 19200, 115200, 57600)
@@ -85,7 +113,16 @@ OPTIONS: Mapping[str, str] = {
     "pulse_s": "s",
     "sip_timeout_s": "s",
     "reconnect_s": "s",
+    "max_xaccel": "m/s²",
+    "max_xdecel": "m/s²",
+    "max_yawaccel": "rad/s²",
+    "max_yawdecel": "rad/s²",
+    "top_xspeed": "m/s",
+    "top_yawspeed": "rad/s",
 }
+
+#: What a sonar reads before its first echo (m): the Pioneer sonar's 5 m range.
+SONAR_MAX_RANGE_M = 5.0
 
 #: How long one port read may block (s): the latency of commands and of close().
 _POLL_S = 0.02
@@ -117,7 +154,7 @@ class P2osCounters:
     bytes_received: int = 0
 
 
-class _LinkDown(Exception):
+class _LinkDown(DisconnectedError):
     """The port failed; the reader thread turns this into a disconnect."""
 
 
@@ -140,12 +177,10 @@ class _Commands:
     done: threading.Condition = field(default_factory=threading.Condition)
 
 
-class P2osPosition2d:
+class P2osPosition2d(LinkDevice):
     """The ``position2d`` device a :class:`P2osDriver` provides."""
 
-    def __init__(self, driver: P2osDriver) -> None:
-        self._driver = driver
-        self.address = driver.address
+    _driver: P2osDriver
 
     def latest(self) -> Position2dData | None:
         return self._driver.latest()
@@ -167,21 +202,86 @@ class P2osPosition2d:
         return self._driver.geometry()
 
     @property
-    def connected(self) -> bool:
-        return self._driver.connected
-
-    @property
     def counters(self) -> P2osCounters:
         return self._driver.counters
 
 
-class P2osDriver:
+class P2osSonar(LinkDevice):
+    """The ``sonar`` device: the ring's ranges (m), each transducer's last reading."""
+
+    _driver: P2osDriver
+
+    def latest(self) -> SonarData | None:
+        data: SonarData | None = self._driver.sample(self.address)
+        return data
+
+    def geometry(self) -> SonarGeometry:
+        return sonar_geometry(self._driver.model())
+
+
+class P2osBumper(LinkDevice):
+    """The ``bumper`` device: front bumpers then rear, ``True`` while pressed."""
+
+    _driver: P2osDriver
+
+    def latest(self) -> BumperData | None:
+        data: BumperData | None = self._driver.sample(self.address)
+        return data
+
+    def geometry(self) -> BumperGeometry:
+        return bumper_geometry(self._driver.model())
+
+
+class P2osPower(LinkDevice):
+    """The ``power`` device: the battery voltage of every SIP."""
+
+    def latest(self) -> PowerData | None:
+        data: PowerData | None = self._driver.sample(self.address)
+        return data
+
+
+def sonar_geometry(params: RobotParams) -> SonarGeometry:
+    """Each transducer's pose (m, rad) from the model's table (mm, deg)."""
+    return SonarGeometry(tuple(Pose2d(s.x_mm / 1000.0, s.y_mm / 1000.0,
+                                      math.radians(s.theta_deg)) for s in params.sonar_poses))
+
+
+def bumper_geometry(params: RobotParams) -> BumperGeometry:
+    """The front ring's segments on the front face (x = RobotLengthFront), left (+y) to
+    right, facing forward; the rear ring's on the rear face, right to left as seen from
+    behind, facing back: each ring divides the robot's width into equal straight segments."""
+    width = params.robot_width_mm / 1000.0
+    out: list[BumperDefinition] = []
+    for count, x, yaw, side in (
+            (params.num_front_bumpers, params.robot_length_front_mm / 1000.0, 0.0, 1.0),
+            (params.num_rear_bumpers, -params.robot_length_rear_mm / 1000.0, math.pi, -1.0)):
+        length = width / count if count else 0.0
+        for i in range(count):
+            y = side * (width / 2 - length * (i + 0.5))
+            out.append(BumperDefinition(Pose2d(x, y, yaw), length))
+    return BumperGeometry(tuple(out))
+
+
+def bumper_bits(sip: p.Sip, params: RobotParams) -> tuple[bool, ...]:
+    """Front bumpers then rear from the stall/bump bytes (bit 0 is the wheel stall), each
+    ring highest bit first (p2os.md §3.7, Player's order)."""
+    front, rear = sip.stall_hi >> 1, sip.stall_lo >> 1
+    nf, nr = params.num_front_bumpers, params.num_rear_bumpers
+    return (tuple(bool(front >> (nf - 1 - i) & 1) for i in range(nf))
+            + tuple(bool(rear >> (nr - 1 - i) & 1) for i in range(nr)))
+
+
+class P2osDriver(LinkDriver):
     """Pioneer 2 over P2OS; see the module docstring for options and behaviour."""
 
-    def __init__(self, address: str, options: ConfigNode, devices: Mapping[str, Any],
-                 clock: Clock) -> None:
+    PROVIDES = ("position2d", "sonar", "bumper", "power")
+    NAME = "p2os"
+
+    def __init__(self, addresses: Sequence[str] | str, options: ConfigNode,
+                 devices: Mapping[str, Any], clock: Clock) -> None:
         driver_options(options, OPTIONS)
-        self.address = address
+        super().__init__(addresses, clock,
+                         reconnect_s=options.number("reconnect_s", 0.5, positive=True))
         self.clock = clock
         self.port = options.string("port")
         if options.has("baud"):
@@ -205,33 +305,36 @@ class P2osDriver:
         self.sync_attempts = options.integer("sync_attempts", 3, min=1)
         self.pulse_s = options.number("pulse_s", 0.5, positive=True)
         self.sip_timeout_s = options.number("sip_timeout_s", 1.0, positive=True)
-        self.reconnect_s = options.number("reconnect_s", 0.5, positive=True)
+        self._settings = _settings_packets(options)
 
-        self.device = P2osPosition2d(self)
+        kinds = {"position2d": P2osPosition2d, "sonar": P2osSonar, "bumper": P2osBumper,
+                 "power": P2osPower}
+        self.devices = {a: kinds[a.partition(":")[0]](self, a) for a in self.addresses}
+        by_interface = {a.partition(":")[0]: a for a in reversed(self.addresses)}
+        self._position_address = by_interface.get("position2d", "position2d:0")
+        self._sonar_address = by_interface.get("sonar")
+        self._bumper_address = by_interface.get("bumper")
+        self._power_address = by_interface.get("power")
+        self._sonar_ranges: np.ndarray[Any, np.dtype[np.float32]] | None = None
         self.params: RobotParams | None = None
         self.robot_id: p.RobotId | None = None
         self.baud: int | None = None
         self._ser: Any = None
+        self._try_bauds: list[int] = list(self._bauds)
         self._parser = p.PacketParser()
         self._rx: deque[bytes] = deque()
         self._odometry: Odometry | None = None
         self._odom_lock = threading.Lock()
         self._sips_since_seto = 0
         self._pending_pose: Pose2d | None = None   # a set_odometry waiting for a SETO
-        self._latest: Position2dData | None = None
         self._cmd = _Commands()
-        self._counts: dict[str, int] = dict.fromkeys(
-            ("sips", "other_packets", "bad_sips", "timeouts", "disconnects", "reconnects",
-             "watchdog_stops", "dropped_commands", "bytes_sent", "bytes_received"), 0)
-        self._error: BaseException | None = None
-        self._error_lock = threading.Lock()
-        self._connected = False
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._counts.update(dict.fromkeys(
+            ("sips", "other_packets", "bad_sips", "timeouts", "watchdog_stops",
+             "dropped_commands", "bytes_sent", "bytes_received"), 0))
         self._last_tx = 0.0
         self._last_rx = 0.0
         self._last_sip = 0.0
-        self._log = log.bind(port=self.port, address=address)
+        self._log = self._log.bind(port=self.port)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def configure(self) -> None:
@@ -241,9 +344,7 @@ class P2osDriver:
             return
         self._stop.clear()
         self._connect(first=True)
-        self._thread = threading.Thread(target=self._run, name=f"p2os-io:{self.port}",
-                                        daemon=True)
-        self._thread.start()
+        self._start_reader()
 
     def activate(self) -> None:
         """Motors on, unless the controller turned them off (SIPs already stream); waits
@@ -273,35 +374,21 @@ class P2osDriver:
         deadline = time.monotonic() + timeout_s
         cmd = self._cmd
         with cmd.done:
-            while self._connected and pending() and time.monotonic() < deadline:
+            while self._up and pending() and time.monotonic() < deadline:
                 cmd.done.wait(0.05)
 
     def close(self) -> None:
         """Stop the reader thread, send STOP and CLOSE, close the port."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
+        self._stop_reader(5.0)
         with self._cmd.done:  # a driver configured again starts from the default
             self._cmd.motor_wanted = self._cmd.warned_unpowered = False
             self._cmd.power_on = True
-        if self._ser is not None and self._connected:
+        if self._ser is not None and self._up:
             with contextlib.suppress(_LinkDown):
                 self._write(p.enable(False) + p.stop() + p.close())
-        self._close_port()
-
-    def check(self) -> None:
-        """Raise (once) the first error the reader thread met since the last call."""
-        with self._error_lock:
-            error, self._error = self._error, None
-        if error is not None:
-            raise error
+        self._disconnect()
 
     # -- state -------------------------------------------------------------------------------
-    @property
-    def connected(self) -> bool:
-        return self._connected
-
     @property
     def counters(self) -> P2osCounters:
         s = self._parser.stats
@@ -309,16 +396,17 @@ class P2osDriver:
                             garbage_bytes=s.garbage_bytes, truncated=s.truncated,
                             bad_length=s.bad_length, **self._counts)
 
-    @property
-    def thread(self) -> threading.Thread | None:
-        """The reader thread (benchmarks read its CPU clock)."""
-        return self._thread
-
     def latest(self) -> Position2dData | None:
-        return self._latest
+        data: Position2dData | None = self._samples.get(self._position_address)
+        return data
+
+    def model(self) -> RobotParams:
+        """The robot's parameters: from its SYNC2 reply once connected, else ``robot_type``
+        (p2dx by default)."""
+        return self.params or by_type(self._robot_type or "p2dx")
 
     def geometry(self) -> Position2dGeometry:
-        prm = self.params or by_type(self._robot_type or "p2dx")
+        prm = self.model()
         return Position2dGeometry(Pose2d(-0.1, 0.0, 0.0),
                                   Size2d(prm.robot_length_mm / 1000.0,
                                          prm.robot_width_mm / 1000.0))
@@ -341,7 +429,7 @@ class P2osDriver:
                 self._log.warning("velocity commanded while the motors are off; the robot "
                                   "will not move until set_motor_power(True)",
                                   vx=float(vx), va=float(va))
-        if not self._connected:
+        if not self._up:
             self._counts["dropped_commands"] += 1
             return
         with cmd.done:
@@ -382,27 +470,27 @@ class P2osDriver:
                 self._odometry.clear_offset()
 
     # -- connection --------------------------------------------------------------------------
-    def _open_port(self, baud: int) -> Any:
-        try:
-            return serial.serial_for_url(self.port, baudrate=baud, timeout=_POLL_S,
-                                         write_timeout=1.0)
-        except (serial.SerialException, OSError, ValueError) as exc:
-            raise DeviceError(f"{self.port}: cannot open port: {exc}") from None
-
-    def _close_port(self) -> None:
-        ser, self._ser = self._ser, None
-        self._connected = False
-        if ser is not None:
-            with contextlib.suppress(serial.SerialException, OSError):
-                ser.close()
-
-    def _connect(self, first: bool) -> None:
-        """Open the port and handshake, trying each baud rate; leave it open and streaming."""
+    def _open(self) -> None:
         bauds = list(self._bauds)
         if self.baud in bauds:  # the rate that worked last time goes first
             bauds.remove(self.baud)
             bauds.insert(0, self.baud)
-        self._ser = self._open_port(bauds[0])
+        self._try_bauds = bauds
+        try:
+            self._ser = serial.serial_for_url(self.port, baudrate=bauds[0], timeout=_POLL_S,
+                                              write_timeout=1.0)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceError(f"{self.port}: cannot open port: {exc}") from None
+
+    def _close(self) -> None:
+        ser, self._ser = self._ser, None
+        if ser is not None:
+            with contextlib.suppress(serial.SerialException, OSError):
+                ser.close()
+
+    def _handshake(self, first: bool) -> None:
+        """Find the baud rate and handshake; leave the robot open and streaming."""
+        bauds = self._try_bauds
         try:
             robot = None
             for baud in bauds:
@@ -424,11 +512,7 @@ class P2osDriver:
                     f"{self.timeout_s:g} s each)")
             self._start_session(robot, first)
         except _LinkDown as exc:
-            self._close_port()
             raise DeviceError(f"{self.port}: {exc} during the handshake") from None
-        except BaseException:
-            self._close_port()
-            raise
 
     def _sync(self) -> p.RobotId | None:
         """SYNC0/1/2 at the current baud; the robot's id strings, or None on no answer."""
@@ -491,10 +575,10 @@ class P2osDriver:
             self._cmd.motor_sent = motors
             self._cmd.sent_seq = self._cmd.seq
             self._cmd.moving = False
-        setup = p.sonar(False) + p.enable(motors)
+        setup = p.sonar(self._sonar_address is not None) + p.enable(motors)
         if first:
             setup += p.seto()
-        self._write(setup)
+        self._write(setup + self._settings)
         with self._odom_lock:
             if first:
                 self._sips_since_seto = 0
@@ -502,9 +586,10 @@ class P2osDriver:
                 self._odometry = Odometry(params)
             else:
                 self._odometry.rebase()
+        if self._sonar_ranges is None or self._sonar_ranges.size != len(params.sonar_poses):
+            self._sonar_ranges = np.full(len(params.sonar_poses), SONAR_MAX_RANGE_M, np.float32)
         now = time.monotonic()
         self._last_sip = self._last_rx = now
-        self._connected = True
         self._log.info("p2os connected", baud=self.baud, name=robot.name,
                        robot_class=robot.robot_class, subclass=robot.subclass)
 
@@ -537,26 +622,25 @@ class P2osDriver:
             self._rx.extend(self._parser.feed(chunk) if chunk else self._parser.flush())
         return self._rx.popleft()
 
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                if self._ser is None:
-                    self._reconnect()
-                    continue
-                try:
-                    self._step()
-                except _LinkDown as exc:
-                    self._link_lost(DisconnectedError(
-                        f"{self.port}: link to the robot lost ({exc}); reconnecting"))
-        except Exception as exc:  # a bug must not die silently in this thread
-            self._log.error("p2os reader thread failed", error=repr(exc))
-            self._set_error(DeviceError(f"{self.port}: p2os reader thread failed: {exc!r}"))
-            if self._ser is not None and self._connected:
-                with contextlib.suppress(_LinkDown):  # nobody will stop the robot after this
-                    self._write(p.enable(False) + p.stop())
-            self._close_port()
+    # -- the reader thread's template methods -----------------------------------------------
+    def _lost_error(self, exc: DeviceError) -> DisconnectedError:
+        return DisconnectedError(f"{self.port}: link to the robot lost ({exc}); reconnecting")
 
-    def _step(self) -> None:
+    def _on_link_lost(self) -> None:
+        with self._cmd.done:
+            self._cmd.sent_seq = self._cmd.seq  # commands from before the loss are stale
+            self._cmd.stop_now = False
+            self._cmd.done.notify_all()
+
+    def _reader_failed(self, exc: BaseException) -> BaseException:
+        return DeviceError(f"{self.port}: p2os reader thread failed: {exc!r}")
+
+    def _on_reader_failed(self) -> None:
+        if self._ser is not None:
+            with contextlib.suppress(_LinkDown):  # nobody will stop the robot after this
+                self._write(p.enable(False) + p.stop())
+
+    def _poll(self) -> None:
         chunk = self._read_chunk()
         now = time.monotonic()
         if chunk:
@@ -590,7 +674,23 @@ class P2osDriver:
                 odometry.set_pose(self._pending_pose)
                 self._pending_pose = None
                 pose = odometry.pose()
-        self._latest = Position2dData(self.clock.now(), pose, velocity, stall)
+        now = self.clock.now()
+        self._publish(self._position_address, Position2dData(now, pose, velocity, stall))
+        if self._sonar_address is not None:
+            self._publish_sonar(sip, odometry.params, now)
+        if self._bumper_address is not None:
+            self._publish(self._bumper_address,
+                          BumperData(now, bumper_bits(sip, odometry.params)))
+        if self._power_address is not None:
+            self._publish(self._power_address, PowerData(now, sip.battery / 10.0))
+
+    def _publish_sonar(self, sip: p.Sip, params: RobotParams, now: float) -> None:
+        ranges = self._sonar_ranges
+        assert ranges is not None and self._sonar_address is not None
+        for number, raw in sip.sonars:
+            if number < ranges.size:
+                ranges[number] = raw * params.range_conv / 1000.0
+        self._publish(self._sonar_address, SonarData(now, ranges.copy()))
 
     def _velocity_packets(self, speed_mm_s: int, turn_deg_s: int) -> bytes:
         if self.use_vel2:
@@ -631,28 +731,32 @@ class P2osDriver:
                 self._write(out)
             cmd.done.notify_all()
 
-    def _link_lost(self, error: DisconnectedError) -> None:
-        self._counts["disconnects"] += 1
-        self._log.warning("p2os link lost", error=str(error))
-        self._set_error(error)
-        self._close_port()
-        with self._cmd.done:
-            self._cmd.sent_seq = self._cmd.seq  # commands from before the loss are stale
-            self._cmd.stop_now = False
-            self._cmd.done.notify_all()
 
-    def _reconnect(self) -> None:
-        if self._stop.wait(self.reconnect_s):
-            return
-        try:
-            self._connect(first=False)
-        except DeviceError as exc:
-            self._log.debug("p2os reconnect failed", error=str(exc))
-            return
-        self._counts["reconnects"] += 1
-        self._log.info("p2os reconnected", baud=self.baud)
+def _settings_packets(options: ConfigNode) -> bytes:
+    """SETA, SETRA, SETV and SETRV as the options ask (Player's names, SI units)."""
+    out = b""
+    accel: tuple[tuple[str, bool, Callable[[int], bytes], float], ...] = (
+        ("max_xaccel", True, p.seta, 1000.0), ("max_xdecel", False, p.seta, 1000.0),
+        ("max_yawaccel", True, p.setra, math.degrees(1.0)),
+        ("max_yawdecel", False, p.setra, math.degrees(1.0)))
+    for key, accelerating, make, scale in accel:
+        if accelerating:
+            value = round(options.number(key, 0.0, min=0.0) * scale)
+        else:
+            value = round(options.number(key, 0.0, max=0.0) * scale)
+        if value:
+            out += _setting(options, key, make, value)
+    top: tuple[tuple[str, Callable[[int], bytes], float], ...] = (
+        ("top_xspeed", p.setv, 1000.0), ("top_yawspeed", p.setrv, math.degrees(1.0)))
+    for key, make, scale in top:
+        if options.has(key):
+            out += _setting(options, key, make, round(options.number(key, positive=True) * scale))
+    return out
 
-    def _set_error(self, error: BaseException) -> None:
-        with self._error_lock:
-            if self._error is None:
-                self._error = error
+
+def _setting(options: ConfigNode, key: str, make: Callable[[int], bytes], value: int) -> bytes:
+    try:
+        return make(value)
+    except p.ProtocolError:
+        raise options.error(options.get(key), "a value that fits a P2OS argument "
+                            "(|x| < 65.536 in the robot's units)", key) from None

@@ -48,6 +48,10 @@ class RobotParams:
     robot_diagonal_mm: float
     robot_width_mm: float
     robot_length_mm: float
+    #: length from the robot's centre of rotation to its front / rear (ARIA's
+    #: RobotLengthFront / RobotLengthRear)
+    robot_length_front_mm: float
+    robot_length_rear_mm: float
     num_front_bumpers: int
     num_rear_bumpers: int
     sonar_poses: tuple[SonarPose, ...]
@@ -71,6 +75,7 @@ def _pioneer2(subclass: str, dist_conv: float) -> RobotParams:
         vel_conv=1.0, range_conv=0.268, diff_conv=0.0056, vel2_divisor=20,
         max_velocity_mm_s=2200.0, max_rvelocity_deg_s=500.0, robot_radius_mm=250.0,
         robot_diagonal_mm=120.0, robot_width_mm=425.0, robot_length_mm=511.0,
+        robot_length_front_mm=210.0, robot_length_rear_mm=301.0,
         num_front_bumpers=5, num_rear_bumpers=5, sonar_poses=_PIONEER2_SONARS,
     )
 

@@ -254,7 +254,23 @@ def sonar(on: bool) -> bytes:
 
 
 def setv(max_mm_s: int) -> bytes:
+    """SETV: the robot's top translational speed, mm/s."""
     return command(Command.SETV, max_mm_s)
+
+
+def setrv(max_deg_s: int) -> bytes:
+    """SETRV: the robot's top rotational speed, deg/s."""
+    return command(Command.SETRV, max_deg_s)
+
+
+def seta(mm_s2: int) -> bytes:
+    """SETA: translational acceleration (> 0) or deceleration (< 0), mm/s²."""
+    return command(Command.SETA, mm_s2)
+
+
+def setra(deg_s2: int) -> bytes:
+    """SETRA: rotational acceleration (> 0) or deceleration (< 0), deg/s²."""
+    return command(Command.SETRA, deg_s2)
 
 
 def head(heading_deg: int) -> bytes:

@@ -44,13 +44,14 @@ import math
 import select
 import threading
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import serial
-import structlog
 
+from pshal.drivers.link import LinkDevice, LinkDriver
 from pshal.drivers.sicklms200 import protocol as p
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
@@ -58,8 +59,6 @@ from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
 from pshal.hal.geometry import Pose2d
 from pshal.hal.hardware import driver_options
 from pshal.hal.interfaces.laser import LaserData
-
-log = structlog.get_logger(__name__)
 
 OPTIONS: dict[str, Any] = {
     "port": None,
@@ -164,52 +163,39 @@ class SickSettings:
         return p.VARIANTS[(self.fov_deg, self.resolution_centideg)]
 
 
-class SickLaser:
+class SickLaser(LinkDevice):
     """The ``laser`` device: the newest scan, never blocking."""
 
-    def __init__(self, address: str, pose: Pose2d) -> None:
-        self.address = address
+    def __init__(self, driver: SickLms200Driver, address: str, pose: Pose2d) -> None:
+        super().__init__(driver, address)
         self._pose = pose
-        self._lock = threading.Lock()
-        self._latest: LaserData | None = None
 
     def latest(self) -> LaserData | None:
-        with self._lock:
-            return self._latest
+        data: LaserData | None = self._driver.sample(self.address)
+        return data
 
     def pose(self) -> Pose2d:
         return self._pose
 
-    def _publish(self, scan: LaserData) -> None:
-        with self._lock:
-            self._latest = scan
 
-
-class SickLms200Driver:
+class SickLms200Driver(LinkDriver):
     """Player's ``sicklms200`` driver: an LMS200 on a serial port → ``laser``."""
 
-    def __init__(self, address: str, options: ConfigNode, devices: dict[str, Any],
-                 clock: Clock) -> None:
+    PROVIDES = ("laser",)
+    NAME = "sicklms200"
+
+    def __init__(self, addresses: Sequence[str] | str, options: ConfigNode,
+                 devices: Mapping[str, Any], clock: Clock) -> None:
         self.settings = SickSettings.from_options(options)
-        self.address = address
-        self._clock = clock
-        self._device = SickLaser(address, self.settings.pose)
-        self._log = log.bind(port=self.settings.port, address=address)
+        super().__init__(addresses, clock, reconnect_s=self.settings.reconnect_s)
+        self.devices = {a: SickLaser(self, a, self.settings.pose) for a in self.addresses}
+        self._log = self._log.bind(port=self.settings.port)
         self._parser = p.TelegramParser(replies=True)
         self._serial: Any = None
         self._fd: int | None = None
         self._active = False
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
-        self._error: BaseException | None = None
-        self._scan_id = 0
-        self._bad_scans = 0
-        self._disconnects = 0
-        self._reconnects = 0
-        self._reader_cpu_s = 0.0
+        self._counts.update(scans=0, bad_scans=0)
         self._last_scan = 0.0
-        self._reader_ident: int | None = None
         #: Telegrams that arrived in the same read as a reply, for the reader to publish.
         self._pending: list[p.Telegram] = []
         #: The type string the LMS reported, e.g. ``"LMS200;30106"``.
@@ -220,46 +206,33 @@ class SickLms200Driver:
 
     # -- the contract -----------------------------------------------------------------------
     @property
-    def device(self) -> SickLaser:
-        return self._device
-
-    @property
-    def connected(self) -> bool:
-        return self._serial is not None
-
-    @property
     def counters(self) -> SickCounters:
-        c = self._parser.counters
+        c, n = self._parser.counters, self._counts
         return SickCounters(
-            scans=self._scan_id, telegrams=c.telegrams, crc_errors=c.crc_errors,
-            garbage_bytes=c.garbage_bytes, naks=c.naks, bad_scans=self._bad_scans,
-            disconnects=self._disconnects, reconnects=self._reconnects,
+            scans=n["scans"], telegrams=c.telegrams, crc_errors=c.crc_errors,
+            garbage_bytes=c.garbage_bytes, naks=c.naks, bad_scans=n["bad_scans"],
+            disconnects=n["disconnects"], reconnects=n["reconnects"],
             reader_cpu_s=self._reader_cpu_s,
         )
 
     def configure(self) -> None:
         """Open the port and run the start-up up to (not including) streaming."""
-        if self._serial is None:
-            if self._thread is None:
-                self._stop.clear()
-            self._connect(stream=False)
+        if not self.connected:
+            self._connect(first=True)
 
     def activate(self) -> None:
         if self._active:
             return
-        if self._serial is None:
+        if not self.connected:
             self.configure()
         self._request(p.start_streaming(), p.Reply.MODE, "start continuous output")
         self._last_scan = time.monotonic()
         self._active = True
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"sicklms200 {self.address}",
-                                        daemon=True)
-        self._thread.start()
+        self._start_reader()
 
     def deactivate(self) -> None:
-        self._stop_reader()
-        if self._active and self._serial is not None:
+        self._stop_reader(max(2.0, 3 * self.settings.timeout_s))
+        if self._active and self.connected:
             try:
                 self._request(p.stop_streaming(), p.Reply.MODE, "stop continuous output",
                               retries=1)
@@ -269,13 +242,7 @@ class SickLms200Driver:
 
     def close(self) -> None:
         self.deactivate()
-        self._close_port()
-
-    def check(self) -> None:
-        with self._lock:
-            error, self._error = self._error, None
-        if error is not None:
-            raise error
+        self._disconnect()
 
     # -- start-up (Player's MainSetup) ----------------------------------------------------
     def _open(self) -> None:
@@ -292,23 +259,20 @@ class SickLms200Driver:
             self._fd = None  # e.g. loop:// or rfc2217://: poll instead of select
         self._parser.reset()
 
-    def _close_port(self) -> None:
+    def _close(self) -> None:
         port, self._serial, self._fd = self._serial, None, None
         if port is not None:
             with contextlib.suppress(Exception):
                 port.close()
 
-    def _connect(self, stream: bool) -> None:
-        self._open()
-        try:
-            if self.settings.delay_s:
-                self._pause(self.settings.delay_s)
-            self._startup()
-            if stream:
-                self._request(p.start_streaming(), p.Reply.MODE, "start continuous output")
-        except BaseException:
-            self._close_port()
-            raise
+    def _handshake(self, first: bool) -> None:
+        """Player's start-up; after a reconnect the stream is started again too."""
+        if self.settings.delay_s:
+            self._pause(self.settings.delay_s)
+        self._startup()
+        if not first:
+            self._request(p.start_streaming(), p.Reply.MODE, "start continuous output")
+            self._last_scan = time.monotonic()
 
     def _startup(self) -> None:
         s = self.settings
@@ -359,12 +323,6 @@ class SickLms200Driver:
             self._require(p.decode_set_config_reply(
                 self._request(p.write_config(patched), p.Reply.SET_CONFIG,
                               "write configuration")), "write configuration")
-
-    def _pause(self, seconds: float) -> None:
-        if threading.get_ident() == self._reader_ident:
-            self._stop.wait(seconds)  # deactivate must not wait for a 35 s power-up delay
-        else:
-            time.sleep(seconds)
 
     def _require(self, ok: bool, what: str) -> None:
         if not ok:
@@ -441,34 +399,13 @@ class SickLms200Driver:
             raise DisconnectedError(f"reading {self.settings.port!r} failed: {exc}") from None
 
     # -- the reader thread ----------------------------------------------------------------
-    def _run(self) -> None:
-        self._reader_ident = threading.get_ident()
-        t0 = time.thread_time()
-        base = self._reader_cpu_s
-        try:
-            while not self._stop.is_set():
-                if self._serial is None:
-                    self._reconnect()
-                else:
-                    try:
-                        self._read_scans()
-                    except DisconnectedError as exc:
-                        self._disconnected(exc)
-                self._reader_cpu_s = base + time.thread_time() - t0
-        except BaseException as exc:  # a bug: hand it to check() rather than dying silently
-            self._log.error("sicklms200 reader failed", error=repr(exc))
-            with self._lock:
-                self._error = self._error or exc
-        finally:
-            self._reader_cpu_s = base + time.thread_time() - t0
-
-    def _read_scans(self) -> None:
+    def _poll(self) -> None:
         data = self._read_some(_POLL_S)
         now = time.monotonic()
         telegrams, self._pending = self._pending + self._parser.feed(data), []
         for telegram in telegrams:
             if telegram.command == p.Reply.SCAN:
-                self._publish(telegram)
+                self._publish_scan(telegram)
                 self._last_scan = now
         if now - self._last_scan > self.settings.data_timeout_s:
             raise DisconnectedError(
@@ -476,22 +413,22 @@ class SickLms200Driver:
                 f"{self.settings.data_timeout_s:g} s"
             )
 
-    def _publish(self, telegram: p.Telegram) -> None:
+    def _publish_scan(self, telegram: p.Telegram) -> None:
         s = self.settings
         try:
             scan = p.decode_scan(telegram)
         except p.ProtocolError as exc:
-            self._bad_scans += 1
+            self._counts["bad_scans"] += 1
             self._log.warning("bad scan", error=str(exc))
             return
         if scan.ranges_mm.size != s.beams:
-            self._bad_scans += 1
+            self._counts["bad_scans"] += 1
             self._log.warning("scan has the wrong number of values",
                               values=int(scan.ranges_mm.size), expected=s.beams)
             return
         half = math.radians(s.fov_deg / 2)
-        self._scan_id += 1
-        self._device._publish(LaserData(
+        self._counts["scans"] += 1
+        scan_data = LaserData(
             timestamp=self._clock.now(),
             min_angle=-half,
             max_angle=half,
@@ -499,32 +436,7 @@ class SickLms200Driver:
             max_range=s.units.max_range_m,
             ranges=scan.ranges_mm.astype(np.float32) / np.float32(1000.0),
             intensity=scan.intensity if s.intensity else np.zeros(0, np.uint8),
-            id=self._scan_id,
-        ))
-
-    def _disconnected(self, exc: DisconnectedError) -> None:
-        # Queue the error and count it together: a counter that shows the drop always comes
-        # with the error check() raises.
-        with self._lock:
-            self._error = self._error or exc
-            self._disconnects += 1
-        self._log.warning("sicklms200 link down", error=str(exc))
-        self._close_port()
-
-    def _reconnect(self) -> None:
-        if self._stop.wait(self.settings.reconnect_s):
-            return
-        try:
-            self._connect(stream=True)
-        except DeviceError as exc:
-            self._log.debug("sicklms200 reconnect failed", error=str(exc))
-            return
-        self._reconnects += 1
-        self._last_scan = time.monotonic()
-        self._log.info("sicklms200 link back", baud=self.found_baud)
-
-    def _stop_reader(self) -> None:
-        self._stop.set()
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.join(timeout=max(2.0, 3 * self.settings.timeout_s))
+            id=self._counts["scans"],
+        )
+        for address in self.addresses:
+            self._publish(address, scan_data)
