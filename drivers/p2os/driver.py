@@ -72,7 +72,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import numbers
 import threading
 import time
 from collections import deque
@@ -89,11 +88,17 @@ from pshal.drivers.p2os.kinematics import Odometry, speed_turn, vel2_wheels
 from pshal.drivers.p2os.params import RobotParams, by_type, lookup
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import CommandError, DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
 from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.hardware import driver_options
 from pshal.hal.interfaces.bumper import BumperData, BumperDefinition, BumperGeometry
-from pshal.hal.interfaces.position2d import Position2dData, Position2dGeometry
+from pshal.hal.interfaces.position2d import (
+    Position2dData,
+    Position2dGeometry,
+    check_cmd_vel,
+    check_motor_power,
+    check_pose,
+)
 from pshal.hal.interfaces.power import PowerData
 from pshal.hal.interfaces.sonar import SonarData, SonarGeometry
 
@@ -335,6 +340,7 @@ class P2osDriver(LinkDriver):
         self._last_rx = 0.0
         self._last_sip = 0.0
         self._log = self._log.bind(port=self.port)
+        self._where = f"{self.address} ({self.port}):"
 
     # -- lifecycle ---------------------------------------------------------------------------
     def configure(self) -> None:
@@ -413,11 +419,7 @@ class P2osDriver(LinkDriver):
 
     # -- commands (controller's thread) ------------------------------------------------------
     def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
-        for name, value in (("vx", vx), ("va", va), ("vy", vy)):
-            if not isinstance(value, numbers.Real) or not math.isfinite(value):
-                raise CommandError(
-                    f"{self.address} ({self.port}): set_cmd_vel {name} must be a finite "
-                    f"number; got {value!r}")
+        vx, va, vy = check_cmd_vel(vx, va, vy, where=self._where)
         command = speed_turn(vx, va, max_speed_m_s=self.max_speed_m_s,
                              max_turn_rad_s=self.max_turn_rad_s)
         cmd = self._cmd
@@ -439,6 +441,7 @@ class P2osDriver(LinkDriver):
 
     def set_motor_power(self, on: bool) -> None:
         """Motors on or off now; :meth:`activate` keeps this choice (the default is on)."""
+        on = check_motor_power(on, where=self._where)
         cmd = self._cmd
         with cmd.done:
             cmd.power_on = cmd.motor_wanted = bool(on)
@@ -452,6 +455,7 @@ class P2osDriver(LinkDriver):
         """The current pose reads as ``pose`` from now on (a local offset; Player's SET_ODOM).
         Before ``configure``, or just after a SETO, it is applied once the robot's own
         odometry reads zero (a few SIPs)."""
+        pose = check_pose(pose, where=self._where)
         with self._odom_lock:
             if self._odometry is None or self._sips_since_seto < _SETO_SIPS:
                 self._pending_pose = pose

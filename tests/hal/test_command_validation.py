@@ -110,11 +110,6 @@ BACKENDS: dict[str, Callable[[Path], Any]] = {
 }
 
 
-P2OS_PENDING = pytest.mark.xfail(
-    strict=True, reason="DRV's change making the P2OS driver use hal's check functions is not "
-    "in yet (P2OS accepts set_cmd_vel(True, 0) and set_motor_power(1))")
-
-
 @pytest.fixture(params=list(BACKENDS))
 def position2d(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[tuple[Any, str]]:
     with BACKENDS[request.param](tmp_path) as device:
@@ -122,9 +117,7 @@ def position2d(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[tuple
 
 
 def test_every_backend_refuses_the_same_bad_commands_naming_its_device(
-        position2d: tuple[Any, str], request: pytest.FixtureRequest) -> None:
-    if request.node.callspec.params["position2d"] == "p2os":
-        request.applymarker(P2OS_PENDING)
+        position2d: tuple[Any, str]) -> None:
     device, where = position2d
     for method, args in BAD:
         with pytest.raises(CommandError) as refused:
