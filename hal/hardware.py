@@ -1,58 +1,43 @@
-"""Real robots: a robot file names, for each interface address, the driver that provides it.
+"""Real robots: HAL devices provided by drivers, as a robot or fleet file says.
 
-    # pioneer.yaml
-    name: p1
-    id: 0
-    devices:
-      position2d:0: {driver: p2os, port: /dev/ttyS0}
-      laser:0:      {driver: sicklms200, port: /dev/ttyS1, baud: 38400}
-      blobfinder:0: {driver: acts, host: localhost, port: 5001}
-      fiducial:0:   {driver: laserbeacon, laser: "laser:0"}
-    pose: [-2.0, -1.5, 0]       # where it starts in the arena: x, y (m), yaw (deg); optional
-    arena:                      # what the controllers know in advance (optional)
-      size: [8, 6]              # m, x length × y width, centred on the origin
-      beacons:
-        - {name: source, id: 1, x: -3.4, y: 0.0}
-        - {name: sink,   id: 2, x: 3.4,  y: 0.0}
+The file format — robots, fleets, ``devices``, ``provides``, ``pose``, ``seed``, ``options``,
+``rate_hz``, ``arena`` and the sections later commands use — is :mod:`hal.robotfile`'s (the
+user's guide: ``docs/robot-files.md``). This module builds what a loaded file describes::
 
-A fleet file lists robots and shares one arena::
+    backend = load_robot_file("drivers/robots/pioneer2dx.yaml")   # no port opened yet
+    with running(backend):                                         # configure, activate, …
+        ...
 
-    arena: {size: [8, 6], beacons: [...]}
-    robots:
-      - {name: p1, pose: [-2.0, -1.5, 0], devices: {...}}
-      - {name: p2, pose: [-1.0, 1.5, 0], devices: {...}}
+**The arena** (``size`` ``[x_length, y_width]`` in metres, centred on the origin; ``beacons``
+``{name, id, x, y}``) is what the controllers know in advance: :meth:`HardwareBackend.context`
+hands it to them as their ``beacons`` and ``arena_size`` options. **A robot's** ``pose`` is
+where it stands when the run starts: :meth:`HardwareBackend.configure` sets its
+``position2d:0`` odometry to it after every driver is configured, so odometry reads arena
+coordinates as in the simulator; without one the odometry starts where the driver starts it.
 
-**The arena** is what a lab knows about the place its robots run in, as the simulator tells
-its controllers about a simulated world: ``size`` is ``[x_length, y_width]`` in metres with the
-arena centred on the origin (as in a world file), ``beacons`` the fixed posts a controller
-navigates by, each ``{name, id, x, y}`` — a unique name (the transport task looks for
-``source`` and ``sink``), the id the fiducial sensor reports for it, and its position in
-metres. Every key is optional and checked (a beacon outside ``size`` is an error).
-:meth:`HardwareBackend.context` hands it to the controllers as their ``beacons`` and
-``arena_size`` options; a file without ``arena`` gives them nothing.
+**A driver** is a class in :mod:`hal.registry`'s driver table, named by an entry's
+``driver:``. It has the lifecycle of :class:`Driver` and is built in one of two ways:
 
-**A robot's** ``pose`` is where it stands in the arena when the run starts, ``[x, y, yaw_deg]``
-(m, m, degrees, as a world file places robots). :meth:`HardwareBackend.configure` sets the
-robot's ``position2d:0`` odometry to it, so odometry reports arena coordinates, as it does in
-the simulator, and the beacons' positions mean the same to every robot of a fleet. Without
-``pose`` odometry starts at (0, 0, 0) wherever the robot stands (the P2OS driver zeroes it):
-then the beacons' positions are in that robot's own start frame.
+- ``DriverClass(addresses, options, devices, clock)`` when it declares ``PROVIDES``, the
+  interfaces it can provide (first its primary one, e.g. ``("position2d", "sonar", "bumper",
+  "power")``): ``addresses`` the entry's key then its ``provides``, in that order; it exposes
+  ``devices``, a mapping from each of those addresses to its HAL device. An address of an
+  interface not in ``PROVIDES`` is a :class:`~hal.errors.ConfigError` before it is built.
+- ``DriverClass(address, options, devices, clock)`` otherwise (the contract before
+  ``provides``): one address, one device as ``driver.device``; ``provides`` is refused.
 
-A *driver* is a class registered in :mod:`hal.registry`, built as
-``DriverClass(address, options, devices, clock)`` where ``options`` is the device's
-:class:`~hal.config.ConfigNode` (errors name the file and key), ``devices`` the devices built
-so far on this robot (so a fiducial finder can sit on ``laser:0``), and ``clock`` the wall
-clock that stamps samples. It has the lifecycle methods of :class:`Driver` and provides one HAL
-device as ``driver.device``. Drivers are configured and activated in file order and
-deactivated and closed in reverse order. ``activate`` turns a base's motors on (the default
-the position2d interface documents); ``deactivate`` stops them.
+``options`` is the entry's :class:`~hal.config.ConfigNode` (errors name the file and key;
+:func:`driver_options` checks its keys, ``driver`` and ``provides`` always allowed),
+``devices`` the devices built so far on this robot (so a fiducial finder can sit on
+``laser:0``), ``clock`` the wall clock that stamps samples. Drivers are configured and
+activated in file order and deactivated and closed in reverse order; ``activate`` turns a
+base's motors on (the default the position2d interface documents), ``deactivate`` stops them.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+import difflib
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -60,22 +45,30 @@ import structlog
 
 from pshal.hal import registry
 from pshal.hal.clock import Clock, WallClock
-from pshal.hal.config import ConfigNode, load_yaml
-from pshal.hal.errors import PshalError
+from pshal.hal.config import ConfigNode
+from pshal.hal.errors import ConfigError, PshalError
 from pshal.hal.geometry import Pose2d
 from pshal.hal.robot import Robot, format_address, parse_address
+from pshal.hal.robotfile import (
+    ROBOT_KEYS,
+    Arena,
+    ArenaBeacon,
+    DeviceEntry,
+    Fleet,
+    load_fleet,
+    parse_arena,
+    parse_robot,
+)
+
+__all__ = ["Arena", "ArenaBeacon", "Driver", "HardwareBackend", "build_devices", "build_fleet",
+           "build_robot", "driver_options", "load_robot_file", "parse_arena"]
 
 log = structlog.get_logger(__name__)
 
 
 @runtime_checkable
 class Driver(Protocol):
-    address: str
-
-    @property
-    def device(self) -> Any:
-        """The HAL device this driver provides (a Position2d, Laser, …)."""
-        ...
+    """A driver's lifecycle (either constructor contract: see the module docstring)."""
 
     def configure(self) -> None:
         """Open the transport and check the device answers (raise DeviceTimeout naming the
@@ -98,41 +91,15 @@ class Driver(Protocol):
         ...
 
 
-@dataclass(frozen=True, slots=True)
-class ArenaBeacon:
-    """A fixed post the controllers know: name, fiducial id, position (m)."""
-
-    name: str
-    id: int
-    x: float
-    y: float
-
-
-@dataclass(frozen=True, slots=True)
-class Arena:
-    """A robot file's ``arena``: its size (m, centred on the origin) and known beacons."""
-
-    size: tuple[float, float] | None = None
-    beacons: tuple[ArenaBeacon, ...] = ()
-
-    def context(self) -> dict[str, Any]:
-        """The controller options this arena gives: ``beacons`` (a list of ``{name, id, x,
-        y}``, as the simulator gives them) and ``arena_size``, each only when the file has it."""
-        out: dict[str, Any] = {}
-        if self.beacons:
-            out["beacons"] = [{"name": b.name, "id": b.id, "x": b.x, "y": b.y}
-                              for b in self.beacons]
-        if self.size is not None:
-            out["arena_size"] = self.size
-        return out
-
-
 class HardwareBackend:
     """Robots assembled from drivers; runs on wall time (FixedRateRunner)."""
 
     def __init__(self, robots: Sequence[Robot], drivers: Sequence[Driver],
                  clock: Clock | None = None, arena: Arena | None = None,
-                 start_poses: Sequence[Pose2d | None] = ()) -> None:
+                 start_poses: Sequence[Pose2d | None] = (), *, fleet: Fleet | None = None,
+                 owners: Sequence[Mapping[str, Driver]] = ()) -> None:
+        self._fleet = fleet
+        self._owners = [dict(o) for o in owners]
         self._robots = list(robots)
         self._drivers = list(drivers)
         self._clock = clock or WallClock()
@@ -157,6 +124,24 @@ class HardwareBackend:
     @property
     def arena(self) -> Arena:
         return self._arena
+
+    @property
+    def fleet(self) -> Fleet | None:
+        """The loaded file the robots came from (None: built without one)."""
+        return self._fleet
+
+    def driver_of(self, robot: Robot, address: str) -> Driver:
+        """The driver providing ``robot``'s device at ``address``."""
+        device = robot.device(address)
+        for i, r in enumerate(self._robots):
+            if r is robot and i < len(self._owners):
+                interface, index = parse_address(address)
+                return self._owners[i][format_address(interface, index)]
+        for driver in self._drivers:
+            provided = getattr(driver, "devices", None) or {"": getattr(driver, "device", None)}
+            if any(d is device for d in provided.values()):
+                return driver
+        raise PshalError(f"no driver of this backend provides {robot.name}'s {address}")
 
     def context(self) -> dict[str, Any]:
         """What the controllers may know in advance, from the file's ``arena``: ``beacons``
@@ -207,105 +192,93 @@ class HardwareBackend:
             driver.check()
 
 
-ROBOT_KEYS = {"name", "id", "devices", "rate_hz"}
-ARENA_KEYS = {"size", "beacons"}
-BEACON_KEYS = {"name", "id", "x", "y"}
+def _driver_error(entry: DeviceEntry, exc: registry.UnknownDriverError) -> ConfigError:
+    drivers = ", ".join(exc.known)
+    if exc.backend:
+        expected = (f"a driver ({drivers}); {entry.driver!r} is a backend, a whole simulated "
+                    "or replayed world: run it with pshal run WORLD or pshal replay, not as "
+                    "a device of a robot file")
+    else:
+        close = difflib.get_close_matches(entry.driver, exc.known, n=1)
+        expected = f"a known driver: {drivers}" + (f" (did you mean {close[0]!r}?)"
+                                                   if close else "")
+    return entry.options.error(entry.driver, expected, "driver")
 
 
-def parse_arena(node: ConfigNode) -> Arena:
-    """An ``arena`` section (see the module docstring); errors name the file and key."""
-    node.check_keys(ARENA_KEYS)
-    size: tuple[float, float] | None = None
-    if node.has("size"):
-        length, width = node.vector("size", 2, positive=True,
-                                    what="[x_length, y_width] in metres")
-        size = (length, width)
-    beacons: list[ArenaBeacon] = []
-    for entry in node.sequence("beacons", []):
-        entry.check_keys(BEACON_KEYS)
-        beacon = ArenaBeacon(entry.string("name"), entry.integer("id", min=0),
-                             entry.number("x"), entry.number("y"))
-        for other in beacons:
-            if other.name == beacon.name:
-                raise entry.error(beacon.name, "a name no other beacon has", "name")
-            if other.id == beacon.id:
-                raise entry.error(beacon.id, f"an id no other beacon has ({other.name!r} "
-                                  f"has {other.id})", "id")
-        if size is not None:
-            for key, value, extent in (("x", beacon.x, size[0]), ("y", beacon.y, size[1])):
-                if abs(value) > extent / 2.0:
-                    raise entry.error(value, f"a position inside the {size[0]:g} × "
-                                      f"{size[1]:g} m arena (|{key}| <= {extent / 2.0:g}, "
-                                      "centred on the origin)", key)
-        beacons.append(beacon)
-    return Arena(size, tuple(beacons))
-
-
-def start_pose(node: ConfigNode, robot: Robot, arena: Arena) -> Pose2d | None:
-    """A robot node's ``pose`` (``[x, y, yaw_deg]``, in the arena), or None without one."""
-    if not node.has("pose"):
-        return None
-    x, y, yaw_deg = node.vector("pose", 3, what="[x, y, yaw_deg]: where the robot starts "
-                                "in the arena (m, m, degrees)")
-    where = node.child("pose")
-    if not robot.has("position2d:0"):
-        raise where.error(where.value, "a pose only for a robot with position2d:0 (the pose "
-                          "sets its odometry)")
-    if arena.size is not None and (abs(x) > arena.size[0] / 2.0
-                                   or abs(y) > arena.size[1] / 2.0):
-        raise where.error(where.value, f"a place inside the {arena.size[0]:g} × "
-                          f"{arena.size[1]:g} m arena (centred on the origin)")
-    return Pose2d(x, y, math.radians(yaw_deg))
+def build_devices(entries: Sequence[DeviceEntry], clock: Clock
+                  ) -> tuple[dict[str, Any], list[Driver], dict[str, Driver]]:
+    """Build each entry's driver in file order: the devices by address, the drivers, and
+    which driver provides each address."""
+    devices: dict[str, Any] = {}
+    drivers: list[Driver] = []
+    owner: dict[str, Driver] = {}
+    for entry in entries:
+        try:
+            cls = registry.load_driver(entry.driver)
+        except registry.UnknownDriverError as exc:
+            raise _driver_error(entry, exc) from None
+        provides: Sequence[str] | None = getattr(cls, "PROVIDES", None)
+        if provides is None:
+            if len(entry.addresses) > 1:
+                raise entry.options.error(list(entry.addresses[1:]), f"no provides: driver "
+                                          f"{entry.driver!r} provides only the address it "
+                                          "is listed under", "provides")
+            driver = cls(entry.address, entry.options, dict(devices), clock)
+            given: dict[str, Any] = {entry.address: driver.device}
+        else:
+            for i, address in enumerate(entry.addresses):
+                if address.partition(":")[0] not in provides:
+                    where = entry.options if i == 0 else entry.options.sequence(
+                        "provides")[i - 1]
+                    raise where.error(address, f"an address of an interface driver "
+                                      f"{entry.driver!r} provides: {', '.join(provides)}")
+            driver = cls(tuple(entry.addresses), entry.options, dict(devices), clock)
+            given = {}
+            for address, device in driver.devices.items():
+                interface, index = parse_address(address)
+                given[format_address(interface, index)] = device
+            if set(given) != set(entry.addresses):
+                raise PshalError(f"driver {entry.driver!r} ({cls.__module__}."
+                                 f"{cls.__qualname__}) was asked for "
+                                 f"{', '.join(entry.addresses)} and provides "
+                                 f"{', '.join(given) or 'nothing'}: a bug in the driver")
+        devices.update(given)
+        drivers.append(driver)
+        owner.update(dict.fromkeys(given, driver))
+    return devices, drivers, owner
 
 
 def build_robot(node: ConfigNode, clock: Clock, robot_id: int = 0,
-                allowed: set[str] = ROBOT_KEYS) -> tuple[Robot, list[Driver]]:
+                allowed: set[str] | frozenset[str] = ROBOT_KEYS) -> tuple[Robot, list[Driver]]:
     """Build one robot and its drivers from a robot-file node (keys: ``allowed``)."""
     node.check_keys(allowed)
-    name = node.string("name", "robot")
-    rid = node.integer("id", robot_id, min=0)
-    devices_node = node.child("devices")
-    devices: dict[str, Any] = {}
+    spec = parse_robot(node, Arena(), robot_id, "robot")
+    devices, drivers, _ = build_devices(spec.devices, clock)
+    return Robot(spec.name, spec.id, devices), drivers
+
+
+def build_fleet(fleet: Fleet, clock: Clock | None = None) -> HardwareBackend:
+    """A :class:`HardwareBackend` with every robot of ``fleet`` and its drivers (built, not
+    configured: no port is opened)."""
+    clock = clock or WallClock()
+    robots: list[Robot] = []
     drivers: list[Driver] = []
-    for address in devices_node.key_list():
-        entry = devices_node.child(address)
-        try:
-            interface, index = parse_address(address)
-        except PshalError:
-            raise entry.error(address, "a device address like 'laser:0'") from None
-        driver_name = entry.string("driver")
-        try:
-            cls = registry.load(driver_name)
-        except registry.UnknownBackendError as exc:
-            raise entry.error(driver_name, f"a known driver ({exc})", "driver") from None
-        canonical = format_address(interface, index)
-        driver = cls(canonical, entry, dict(devices), clock)
-        devices[canonical] = driver.device
-        drivers.append(driver)
-    return Robot(name, rid, devices), drivers
+    owners: list[dict[str, Driver]] = []
+    for spec in fleet.robots:
+        devices, robot_drivers, owner = build_devices(spec.devices, clock)
+        robots.append(Robot(spec.name, spec.id, devices))
+        drivers.extend(robot_drivers)
+        owners.append(owner)
+    return HardwareBackend(robots, drivers, clock, fleet.arena,
+                           [spec.pose for spec in fleet.robots], fleet=fleet, owners=owners)
 
 
 def load_robot_file(path: str | Path, clock: Clock | None = None) -> HardwareBackend:
     """A :class:`HardwareBackend` for a robot file, or a fleet file (``robots: [...]``)."""
-    clock = clock or WallClock()
-    root = load_yaml(path)
-    if root.has("robots"):  # a fleet: its robots share the one arena
-        root.check_keys({"robots", "arena"})
-        nodes, allowed = root.sequence("robots"), ROBOT_KEYS | {"pose"}
-    else:
-        nodes, allowed = [root], ROBOT_KEYS | {"pose", "arena"}
-    arena = parse_arena(root.child("arena", {}))
-    robots: list[Robot] = []
-    drivers: list[Driver] = []
-    poses: list[Pose2d | None] = []
-    for i, node in enumerate(nodes):
-        robot, robot_drivers = build_robot(node, clock, i, allowed)
-        poses.append(start_pose(node, robot, arena))
-        robots.append(robot)
-        drivers.extend(robot_drivers)
-    return HardwareBackend(robots, drivers, clock, arena, poses)
+    return build_fleet(load_fleet(path), clock)
 
 
-def driver_options(options: ConfigNode, allowed: Mapping[str, Any]) -> None:
-    """Reject unknown keys in a driver's options (``driver`` itself is always allowed)."""
-    options.check_keys({"driver", *allowed})
+def driver_options(options: ConfigNode, allowed: Mapping[str, Any] | Iterable[str]) -> None:
+    """Reject unknown keys in a driver's options (``driver`` and ``provides`` are always
+    allowed: the robot file's, read by :mod:`hal.hardware`)."""
+    options.check_keys({"driver", "provides", *allowed})

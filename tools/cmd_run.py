@@ -34,6 +34,9 @@ same as one JSON object). Ctrl-C stops the robots and prints what ran so far."""
 #: the installed packages' entry points are read for --help only, not at every start.
 _CONTROLLER_LIST = "\0controllers\0"
 
+#: The controller rate on real robots when neither --rate nor the file gives one (Hz).
+DEFAULT_RATE_HZ = 10.0
+
 #: The summary's own columns, in a few words.
 LEGEND: dict[str, str] = {
     "distance m": "path driven (true poses)",
@@ -89,13 +92,15 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=seed, default=0,
                    help="run seed: the same seed gives the same simulated run (default 0)")
     p.add_argument("--options", metavar="FILE", default=None,
-                   help="the controller's options, a YAML file")
+                   help="the controller's options, a YAML file (with --robot: over each "
+                        "robot's options from the file)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="set one of the controller's options (repeatable); the controller "
-                        "checks each")
+                   help="set one of the controller's options (repeatable; over --options); "
+                        "the controller checks each")
     p.add_argument("--rate", type=positive_float, default=None, metavar="HZ",
-                   help="how often each controller steps on real robots (default 10 Hz); "
-                        "only with --robot (a simulation steps them once per tick)")
+                   help="how often each controller steps on real robots: wins over the "
+                        "file's rate_hz (default: the file's rate_hz, else 10 Hz); only "
+                        "with --robot (a simulation steps them once per tick)")
     p.add_argument("--record", metavar="FILE.mcap", default=None,
                    help="record every sample, command and decision of a simulation to an "
                         "MCAP log")
@@ -398,10 +403,20 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
     from pshal.tools import session
 
     backend = load_robot_file(args.robot)
-    rate = 10.0 if args.rate is None else args.rate
-    # A controller's step on real robots lasts one period of --rate, as a tick in a simulation.
-    options = {**backend.context(), "dt_s": 1.0 / rate, **options}
-    controllers = session.build_controllers(backend.robots, name, args.seed, options)
+    fleet = backend.fleet
+    assert fleet is not None
+    # --rate wins over the file's rate_hz (the command line is the closest to the run).
+    rate = args.rate if args.rate is not None else fleet.rate_hz() or DEFAULT_RATE_HZ
+    unused = fleet.sections()
+    if unused:
+        console.print(f"{args.robot}: {', '.join(unused)} read and checked, not used by "
+                      "pshal run (the commands that use them are still to come)")
+    # Per robot, lowest first: what the arena tells, the step's length (one period of the
+    # rate, as a tick in a simulation), the file's options, the command line's.
+    per_robot = [{**backend.context(), "dt_s": 1.0 / rate, **spec.options, **options}
+                 for spec in fleet.robots]
+    controllers = session.build_controllers(backend.robots, name, args.seed, per_robot,
+                                            seeds=[spec.seed for spec in fleet.robots])
     complete = True
     with running(backend):
         runner = FixedRateRunner(backend, controllers, rate_hz=rate)

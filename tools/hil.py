@@ -531,8 +531,7 @@ class HilRig:
 
     def _driver_of(self, robot: Robot, address: str) -> Any:
         assert self.backend is not None
-        device = robot.device(address)
-        return next(d for d in self.backend.drivers if d.device is device)
+        return self.backend.driver_of(robot, address)
 
 
 def _controllers(robots: Sequence[Robot], controller: ControllerSpec, seed: int,

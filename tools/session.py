@@ -155,11 +155,40 @@ def build_controllers(
     robots: Sequence[Robot],
     name: str,
     seed: int,
-    options: Mapping[str, Any],
+    options: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+    seeds: Sequence[int | None] = (),
 ) -> list[Controller]:
+    """One controller ``name`` per robot. ``options``: every robot's, or one mapping per
+    robot (a fleet file's per-robot options, already merged with the command line's).
+    Each robot's random stream is derived from the run ``seed`` (:func:`robot_rngs`) unless
+    ``seeds`` gives it its own (None: derived), as a robot file's ``seed`` does."""
     factory = controller_factory(name)
-    rngs = robot_rngs(seed, len(robots))
-    return [factory(robot, rng, dict(options)) for robot, rng in zip(robots, rngs, strict=True)]
+    return [factory(robot, rng, robot_options)
+            for robot, rng, robot_options in zip(robots, controller_rngs(seed, len(robots), seeds),
+                                                 per_robot(options, len(robots)), strict=True)]
+
+
+def controller_rngs(seed: int, count: int, seeds: Sequence[int | None] = ()
+                    ) -> list[np.random.Generator]:
+    """Each robot's generator: its own ``seeds[i]`` where given, else the one derived from the
+    run seed for its place (so robots without a seed draw the streams they always drew)."""
+    rngs = robot_rngs(seed, count)
+    if seeds:
+        if len(seeds) != count:
+            raise ValueError(f"seeds: one per robot ({count}), got {len(seeds)}")
+        rngs = [rng if own is None else np.random.default_rng(own)
+                for rng, own in zip(rngs, seeds, strict=True)]
+    return rngs
+
+
+def per_robot(options: Mapping[str, Any] | Sequence[Mapping[str, Any]], count: int
+              ) -> list[dict[str, Any]]:
+    """``options`` as one fresh dict per robot (a mapping is every robot's)."""
+    if isinstance(options, Mapping):
+        return [dict(options) for _ in range(count)]
+    if len(options) != count:
+        raise ValueError(f"options: one mapping per robot ({count}), got {len(options)}")
+    return [dict(o) for o in options]
 
 
 @dataclass

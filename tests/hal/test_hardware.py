@@ -50,7 +50,7 @@ class FakeDriver:
 @pytest.fixture(autouse=True)
 def fake_registry(monkeypatch: pytest.MonkeyPatch) -> None:
     EVENTS.clear()
-    monkeypatch.setitem(registry.BUILTIN, "fake", f"{__name__}:FakeDriver")
+    monkeypatch.setitem(registry.DRIVERS, "fake", f"{__name__}:FakeDriver")
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -257,3 +257,215 @@ def test_a_pose_for_a_robot_without_a_base_is_an_error(tmp_path: Path) -> None:
     path = write(tmp_path, "pose: [0, 0, 0]\ndevices: {laser:0: {driver: fake}}\n")
     with pytest.raises(ConfigError, match="robot.yaml: pose: .*position2d:0"):
         load_robot_file(path)
+
+
+# -- the driver registry: drivers only ---------------------------------------------------------
+
+def test_a_backend_named_as_a_driver_is_a_config_error_saying_so(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: sim}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    err = caught.value
+    assert (err.source, err.key_path) == (str(path), "devices.position2d:0.driver")
+    assert "'sim' is a backend" in str(err)
+    assert "acts, fake, laserbeacon, p2os, sicklms200" in str(err)
+
+
+def test_a_misspelt_driver_is_told_the_nearest(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: p2so}\n")
+    with pytest.raises(ConfigError, match=r"did you mean 'p2os'\?"):
+        load_robot_file(path)
+
+
+def test_the_registries_keep_backends_and_drivers_apart() -> None:
+    assert set(registry.backends()) >= {"sim", "replay"}
+    assert set(registry.drivers()) >= {"p2os", "sicklms200", "acts", "laserbeacon"}
+    assert not set(registry.backends()) & set(registry.drivers())
+    with pytest.raises(registry.UnknownDriverError, match="'replay' is a backend"):
+        registry.load_driver("replay")
+    with pytest.raises(registry.UnknownBackendError, match="'p2os'.*a driver"):
+        registry.load_backend("p2os")
+
+
+@pytest.fixture
+def installed_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A folder as pip leaves site-packages after installing a package that adds a driver and
+    a backend through entry points, on the import path."""
+    site = tmp_path / "site"
+    (site / "mybot").mkdir(parents=True)
+    (site / "mybot" / "__init__.py").write_text(
+        "class Base:\n"
+        "    PROVIDES = ('position2d',)\n"
+        "    def __init__(self, addresses, options, devices, clock):\n"
+        "        options.check_keys({'driver', 'provides', 'port'})\n"
+        "        self.port = options.string('port')\n"
+        "        self.devices = {a: self for a in addresses}\n"
+        "class World:\n"
+        "    pass\n")
+    info = site / "mybot-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mybot\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[pshal.drivers]\nmybase = mybot:Base\n\n"
+                                           "[pshal.backends]\nmyworld = mybot:World\n")
+    monkeypatch.syspath_prepend(str(site))
+    return site
+
+
+def test_an_installed_packages_driver_is_found_by_its_entry_point(
+        tmp_path: Path, installed_plugin: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: mybase, port: /dev/ttyACM0}\n")
+    backend = load_robot_file(path)
+    base = backend.robots[0].position2d()
+    assert (type(base).__module__, base.port) == ("mybot", "/dev/ttyACM0")  # type: ignore[attr-defined]
+    assert registry.drivers()["mybase"] == "mybot:Base"
+
+
+def test_an_installed_packages_backend_is_no_driver(tmp_path: Path,
+                                                    installed_plugin: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: myworld}\n")
+    with pytest.raises(ConfigError, match="'myworld' is a backend"):
+        load_robot_file(path)
+    assert registry.load_backend("myworld").__name__ == "World"
+
+
+# -- drivers that provide several addresses ----------------------------------------------------
+
+BUILT: list[tuple[str, ...]] = []
+
+
+class MultiDriver:
+    """The new contract: PROVIDES, built with every address it provides, ``devices``."""
+
+    PROVIDES = ("position2d", "fiducial", "laser")
+
+    def __init__(self, addresses: tuple[str, ...], options: ConfigNode,
+                 devices: dict[str, Any], clock: Clock) -> None:
+        options.check_keys({"driver", "provides", "port", "forget"})
+        BUILT.append(addresses)
+        self.port = options.string("port", "none")
+        forget = options.get("forget")
+        self.devices = {a: FakeDevice(a, self) for a in addresses if a != forget}
+
+    def configure(self) -> None:
+        EVENTS.append("configure multi")
+
+    def activate(self) -> None:
+        EVENTS.append("activate multi")
+
+    def deactivate(self) -> None:
+        EVENTS.append("deactivate multi")
+
+    def close(self) -> None:
+        EVENTS.append("close multi")
+
+    def check(self) -> None:
+        pass
+
+
+class FakeDevice:
+    def __init__(self, address: str, driver: MultiDriver) -> None:
+        self.address, self.driver = address, driver
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        EVENTS.append(f"set_odometry {self.address}")
+
+
+@pytest.fixture
+def multi(monkeypatch: pytest.MonkeyPatch) -> None:
+    BUILT.clear()
+    monkeypatch.setitem(registry.DRIVERS, "multi", f"{__name__}:MultiDriver")
+
+
+def test_one_entry_provides_several_addresses_from_one_driver(tmp_path: Path, multi: None
+                                                              ) -> None:
+    path = write(tmp_path, """
+pose: [0, 0, 0]
+devices:
+  position2d:0: {driver: multi, port: /dev/ttyS0, provides: [laser:0, fiducial:0]}
+  laser:1: {driver: fake}
+""")
+    backend = load_robot_file(path)
+    robot = backend.robots[0]
+    assert BUILT == [("position2d:0", "laser:0", "fiducial:0")]
+    assert robot.addresses == ("position2d:0", "laser:0", "fiducial:0", "laser:1")
+    (driver, _) = backend.drivers
+    assert {a: robot.device(a).driver for a in robot.addresses[:3]} == dict.fromkeys(  # type: ignore[attr-defined]
+        robot.addresses[:3], driver)
+    assert [backend.driver_of(robot, a) for a in robot.addresses] == [
+        driver, driver, driver, backend.drivers[1]]
+    with running_backend(backend):
+        pass
+    # One driver, one lifecycle, whatever it provides.
+    assert EVENTS == ["configure multi", "configure laser:1", "set_odometry position2d:0",
+                      "activate multi", "activate laser:1", "deactivate laser:1",
+                      "deactivate multi", "close laser:1", "close multi"]
+
+
+def running_backend(backend: Any) -> Any:
+    from pshal.hal.backend import running
+
+    return running(backend)
+
+
+def test_an_address_the_driver_cannot_provide_is_refused(tmp_path: Path, multi: None) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: multi, provides: "
+                 "[laser:0, blobfinder:0]}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    assert caught.value.key_path == "devices.position2d:0.provides[1]"
+    assert "driver 'multi' provides: position2d, fiducial, laser" in str(caught.value)
+    assert BUILT == []
+
+
+def test_an_entry_key_the_driver_cannot_provide_is_refused(tmp_path: Path, multi: None) -> None:
+    path = write(tmp_path, "devices:\n  blobfinder:0: {driver: multi}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    assert caught.value.key_path == "devices.blobfinder:0"
+
+
+def test_a_driver_of_the_old_contract_refuses_provides(tmp_path: Path) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: fake, provides: [laser:0]}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(path)
+    assert caught.value.key_path == "devices.position2d:0.provides"
+    assert "provides only the address it is listed under" in str(caught.value)
+
+
+def test_a_driver_that_leaves_out_an_address_asked_for_is_a_bug_said(tmp_path: Path,
+                                                                    multi: None) -> None:
+    path = write(tmp_path, "devices:\n  position2d:0: {driver: multi, provides: [laser:0], "
+                 "forget: 'laser:0'}\n")
+    with pytest.raises(PshalError, match="asked for position2d:0, laser:0 and provides "
+                                         "position2d:0: a bug in the driver"):
+        load_robot_file(path)
+
+
+def test_a_driver_option_changed_by_a_fleet_is_checked_in_the_fleet_file(tmp_path: Path) -> None:
+    robot = tmp_path / "bot.yaml"
+    robot.write_text("devices:\n  position2d:0: {driver: fake, port: /dev/ttyS0}\n")
+    fleet = tmp_path / "fleet.yaml"
+    fleet.write_text("robots:\n  - {file: bot.yaml, devices: {position2d:0: {prot: x}}}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(fleet)
+    assert (caught.value.source, caught.value.key_path) == (
+        str(fleet), "robots[0].devices.position2d:0.prot")
+    fleet.write_text("robots:\n  - {file: bot.yaml, devices: {position2d:0: {over: x}}}\n")
+    robot.write_text("devices:\n  position2d:0: {driver: fake, fail_stop: maybe}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_robot_file(fleet)
+    assert (caught.value.source, caught.value.key_path) == (
+        str(robot), "devices.position2d:0.fail_stop")
+
+
+def test_a_fleet_entry_changes_one_option_of_a_referenced_robots_device(tmp_path: Path) -> None:
+    (tmp_path / "bot.yaml").write_text(
+        "devices:\n  position2d:0: {driver: fake, port: /dev/ttyS0, fail_stop: true}\n")
+    fleet = tmp_path / "fleet.yaml"
+    fleet.write_text("robots:\n  - {file: bot.yaml, name: a}\n"
+                     "  - {file: bot.yaml, name: b, devices: {position2d:0: {port: /dev/ttyS9}}}\n")
+    backend = load_robot_file(fleet)
+    bases = [r.position2d() for r in backend.robots]
+    assert [(b.port, b.fail_stop) for b in bases] == [  # type: ignore[attr-defined]
+        ("/dev/ttyS0", True), ("/dev/ttyS9", True)]
+    assert backend.fleet is not None and [r.name for r in backend.fleet.robots] == ["a", "b"]
