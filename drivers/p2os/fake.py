@@ -3,7 +3,14 @@
 It answers the SYNC0/1/2 handshake with a configurable name/class/subclass, opens on OPEN,
 then streams a standard SIP every ``sip_period_s`` (100 ms like P2OS) and obeys ENABLE, VEL,
 RVEL, VEL2, STOP, SETO, PULSE and CLOSE with differential-drive kinematics and the robot's own
-watchdog (it stops if no packet arrives for ``watchdog_s``, 2 s by default).
+watchdog (it stops if no packet arrives for ``watchdog_s``, 2 s by default). Every command it
+receives is kept in :attr:`~FakeP2osRobot.commands` (SETA, SETRA, SETV, SETRV too).
+
+**Sensors it can be told.** The battery voltage (:meth:`~FakeP2osRobot.set_battery`, 12.1 V
+at start), the bumper bits (:meth:`~FakeP2osRobot.set_bumpers`) and the sonar ranges
+(:meth:`~FakeP2osRobot.set_sonar_ranges`, m, 5 m at start). After SONAR 1 each SIP carries
+the next ``sonars_per_sip`` transducers' readings in firing order (as P2OS sends only the
+sonars that fired since the last SIP); after SONAR 0, or before SONAR 1, none.
 
 Transports — one at a time, chosen by a method before :meth:`FakeP2osRobot.start`:
 
@@ -45,6 +52,7 @@ import threading
 import time
 import tty
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -171,7 +179,7 @@ class FakeP2osRobot(FakeDeviceThread):
     def __init__(self, *, name: str = "FakeBot", robot_class: str = "Pioneer",
                  subclass: str = "p2dx", baud: int | None = None, sip_period_s: float = 0.1,
                  watchdog_s: float = 2.0, body: Position2d | None = None,
-                 params: RobotParams | None = None) -> None:
+                 params: RobotParams | None = None, sonars_per_sip: int = 4) -> None:
         self.robot_id = p.RobotId(name, robot_class, subclass)
         self.params = params or ROBOT_PARAMS.get(subclass.lower(), ROBOT_PARAMS["p2dx"])
         self.baud = baud
@@ -196,6 +204,13 @@ class FakeP2osRobot(FakeDeviceThread):
         self._y_mm = 0.0
         self._yaw = 0.0
         self._stall = False
+        self._battery_v = 12.1
+        self._front_bumpers = 0   # bit i: front bumper i (bumper order) pressed
+        self._rear_bumpers = 0
+        self._sonar_on = False
+        self._sonar_m = [5.0] * len(self.params.sonar_poses)
+        self._next_sonar = 0
+        self.sonars_per_sip = sonars_per_sip
         self._sip_pose = Pose2d()
         self._body_origin: Pose2d | None = None
         self._last_t = time.monotonic()
@@ -327,6 +342,36 @@ class FakeP2osRobot(FakeDeviceThread):
         with self._lock:
             self._stall = stalled
 
+    def set_battery(self, volts: float) -> None:
+        """Report ``volts`` in the SIPs (tenths of a volt on the wire, 0–25.5 V)."""
+        if not 0.0 <= volts <= 25.5:
+            raise ValueError(f"battery voltage must be 0..25.5 V; got {volts!r}")
+        with self._lock:
+            self._battery_v = volts
+
+    def set_bumpers(self, front: tuple[bool, ...] = (), rear: tuple[bool, ...] = ()) -> None:
+        """Press bumpers: ``front[i]``/``rear[i]`` for bumper i of each ring in the order
+        the driver reports them (the ring's highest bit first on the wire)."""
+        nf, nr = self.params.num_front_bumpers, self.params.num_rear_bumpers
+        if len(front) > nf or len(rear) > nr:
+            raise ValueError(f"this robot has {nf} front and {nr} rear bumpers")
+        with self._lock:
+            self._front_bumpers = sum(1 << (nf - 1 - i) for i, on in enumerate(front) if on)
+            self._rear_bumpers = sum(1 << (nr - 1 - i) for i, on in enumerate(rear) if on)
+
+    def set_sonar_ranges(self, ranges_m: Sequence[float]) -> None:
+        """What each transducer will read (m), from the next firing on."""
+        if len(ranges_m) != len(self._sonar_m):
+            raise ValueError(f"this robot has {len(self._sonar_m)} sonars; got "
+                             f"{len(ranges_m)} ranges")
+        with self._lock:
+            self._sonar_m = [float(r) for r in ranges_m]
+
+    @property
+    def sonar_on(self) -> bool:
+        with self._lock:
+            return self._sonar_on
+
     # -- the robot ---------------------------------------------------------------------------
     def _run(self) -> None:
         next_sip = time.monotonic() + self.sip_period_s
@@ -436,11 +481,14 @@ class FakeP2osRobot(FakeDeviceThread):
                 self.pulses += 1
             elif n == p.Command.CLOSE:
                 self._open, self._stage = False, 0
+                self._sonar_on = False
                 self._set_motors(False)
             elif n == p.Command.ENABLE:
                 self._set_motors(cmd.arg == 1)
             elif n == p.Command.SETO:
                 self._reset_odometry()
+            elif n == p.Command.SONAR:
+                self._sonar_on = cmd.arg == 1
             elif n == p.Command.STOP:
                 self._set_wheels(0.0, 0.0)
             elif n == p.Command.VEL and isinstance(cmd.arg, int):
@@ -507,6 +555,18 @@ class FakeP2osRobot(FakeDeviceThread):
                 self._yaw = yaw1
             self._yaw = normalize_angle(self._yaw)
 
+    def _fire_sonars(self) -> tuple[tuple[int, int], ...]:
+        """The next transducers' readings in raw units (the caller holds the lock)."""
+        if not self._sonar_on or not self._sonar_m:
+            return ()
+        out = []
+        for _ in range(min(self.sonars_per_sip, len(self._sonar_m))):
+            i = self._next_sonar
+            self._next_sonar = (i + 1) % len(self._sonar_m)
+            raw = round(self._sonar_m[i] * 1000.0 / self.params.range_conv)
+            out.append((i, min(max(raw, 0), 0xFFFF)))
+        return tuple(out)
+
     def _odom_pose(self) -> Pose2d:
         if self.body is None:
             return Pose2d(self._x_mm / 1000.0, self._y_mm / 1000.0, self._yaw)
@@ -536,9 +596,10 @@ class FakeP2osRobot(FakeDeviceThread):
                 thpos=(th + 2048) % 4096 - 2048,
                 lvel=round(left / prm.vel_conv),
                 rvel=round(right / prm.vel_conv),
-                battery=121,
-                stall_lo=1 if stall else 0,
-                stall_hi=1 if stall else 0,
+                battery=round(self._battery_v * 10),
+                stall_lo=(1 if stall else 0) | self._rear_bumpers << 1,
+                stall_hi=(1 if stall else 0) | self._front_bumpers << 1,
+                sonars=self._fire_sonars(),
                 flags=1 if self._motors else 0,
             )
             self.sips_sent += 1
