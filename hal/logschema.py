@@ -36,9 +36,7 @@ replay uses to show the sample at the same tick. Commands carry the tick time in
 
 from __future__ import annotations
 
-import base64
 import functools
-import json
 import math
 import struct
 from collections.abc import Callable, Mapping
@@ -49,23 +47,59 @@ from typing import Any
 import numpy as np
 
 from pshal.hal.errors import LogError
-from pshal.hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
+from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.interfaces import (
-    Blob,
-    BlobfinderData,
-    CommsMessage,
-    FiducialData,
-    FiducialItem,
-    GroundTruthData,
+    SPECS,
     LaserData,
-    Position2dData,
-    Position2dGeometry,
 )
+from pshal.hal.interfaces import codec as _codec
+from pshal.hal.interfaces.blobfinder import decode_blobfinder as decode_blobfinder
+from pshal.hal.interfaces.blobfinder import encode_blobfinder as encode_blobfinder
+from pshal.hal.interfaces.codec import (
+    B64,
+    BINARY_ENCODING,
+    CDR_ENCODING,
+    CDR_LE,
+    INT,
+    NUM,
+    dumps,
+    json_schema_bytes,
+)
+from pshal.hal.interfaces.codec import JSON_LIBRARY as JSON_LIBRARY
+from pshal.hal.interfaces.codec import b64 as b64
+from pshal.hal.interfaces.codec import loads as loads
+from pshal.hal.interfaces.codec import unb64 as unb64
+from pshal.hal.interfaces.comms import decode_comms as decode_comms
+from pshal.hal.interfaces.comms import encode_comms as encode_comms
+from pshal.hal.interfaces.fiducial import decode_fiducial as decode_fiducial
+from pshal.hal.interfaces.fiducial import encode_fiducial as encode_fiducial
+from pshal.hal.interfaces.groundtruth import GROUNDTRUTH_CDR as GROUNDTRUTH_CDR
+from pshal.hal.interfaces.groundtruth import decode_groundtruth as decode_groundtruth
+from pshal.hal.interfaces.groundtruth import (
+    decode_groundtruth_message as decode_groundtruth_message,
+)
+from pshal.hal.interfaces.groundtruth import encode_groundtruth as encode_groundtruth
+from pshal.hal.interfaces.groundtruth import encode_groundtruth_cdr as encode_groundtruth_cdr
+from pshal.hal.interfaces.groundtruth import pack_groundtruth as pack_groundtruth
+from pshal.hal.interfaces.laser import LASER_HEAD
+from pshal.hal.interfaces.laser import LASER_LAYOUT as LASER_LAYOUT
+from pshal.hal.interfaces.laser import decode_laser as decode_laser
+from pshal.hal.interfaces.laser import encode_laser as encode_laser
+from pshal.hal.interfaces.position2d import GEOMETRY_SCHEMA as GEOMETRY_SCHEMA
+from pshal.hal.interfaces.position2d import POSITION2D_CDR as POSITION2D_CDR
+from pshal.hal.interfaces.position2d import decode_geometry as decode_geometry
+from pshal.hal.interfaces.position2d import decode_position2d as decode_position2d
+from pshal.hal.interfaces.position2d import decode_position2d_message as decode_position2d_message
+from pshal.hal.interfaces.position2d import encode_geometry as encode_geometry
+from pshal.hal.interfaces.position2d import encode_position2d as encode_position2d
+from pshal.hal.interfaces.position2d import encode_position2d_cdr as encode_position2d_cdr
+from pshal.hal.interfaces.position2d import pack_position2d as pack_position2d
+from pshal.hal.interfaces.spec import Codec, CommandSpec, Schema
 
-try:  # orjson is 10-20x faster than json for scans; json gives the same floats.
-    import orjson as _orjson
-except ImportError:  # pragma: no cover - exercised only where orjson is missing
-    _orjson = None  # type: ignore[assignment]
+# orjson itself and its options, for the log writer's own calls (and numpy arrays written
+# without .tolist())
+_orjson = _codec._orjson
+_OPTS: int = getattr(_codec, "_OPTS", 0)
 
 #: MCAP header profile of a pshal log.
 PROFILE = "pshal"
@@ -79,8 +113,11 @@ SCENE_TOPIC = "/scene"
 LOG_TOPIC = "/log"
 WORLD_FRAME = "world"
 
-#: The suffix of each command topic after the device address, by command.
-COMMANDS = ("cmd_vel", "motor_power", "set_odometry", "send")
+#: Every command, by its log name, from the interfaces' specs (the suffix of its topic after
+#: the device address: ``/r0/position2d:0/cmd_vel``).
+COMMAND_SPECS: dict[str, CommandSpec] = {
+    command.name: command for spec in SPECS.values() for command in spec.commands}
+COMMANDS = tuple(COMMAND_SPECS)
 
 
 def sample_topic(robot: str, address: str) -> str:
@@ -106,116 +143,22 @@ def split_topic(topic: str) -> tuple[str, str, str]:
     return parts[1], parts[2], parts[3] if len(parts) == 4 else ""
 
 
-# -- JSON -------------------------------------------------------------------------------------
+# -- schemas ----------------------------------------------------------------------------------
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, (bytes, bytearray)):
-        return base64.b64encode(value).decode("ascii")
-    if isinstance(value, (tuple, set, frozenset)):
-        return list(value)
-    raise TypeError(f"cannot write {type(value).__name__} to a log: {value!r}")
+_schema = json_schema_bytes
+_NUM, _INT, _B64 = NUM, INT, B64
 
+#: Every schema an interface's spec declares (samples, commands), by name.
+SPEC_SCHEMAS: dict[str, Schema] = {
+    schema.name: schema for spec in SPECS.values()
+    for schema in ((spec.schema,) if spec.schema else ()) + tuple(c.schema for c in spec.commands)
+} | {GEOMETRY_SCHEMA.name: GEOMETRY_SCHEMA}
 
-if _orjson is not None:
-    _OPTS = _orjson.OPT_SERIALIZE_NUMPY | _orjson.OPT_NON_STR_KEYS
-    _orjson_dumps = _orjson.dumps
-
-    def dumps(obj: Any) -> bytes:
-        """Compact JSON bytes (orjson when installed; numpy arrays and scalars allowed)."""
-        return _orjson_dumps(obj, default=_json_default, option=_OPTS)
-
-    loads: Callable[[str | bytes], Any] = _orjson.loads
-    JSON_LIBRARY = "orjson"
-else:  # pragma: no cover
-    def dumps(obj: Any) -> bytes:
-        """Compact JSON bytes (orjson when installed; numpy arrays and scalars allowed)."""
-        return json.dumps(obj, separators=(",", ":"), default=_json_default).encode()
-
-    loads = json.loads
-    JSON_LIBRARY = "json"
-
-
-def b64(array: np.ndarray, dtype: str) -> str:
-    """Little-endian bytes of ``array`` as ``dtype``, base64 (exact, compact)."""
-    return base64.b64encode(np.ascontiguousarray(array, dtype=dtype).tobytes()).decode("ascii")
-
-
-def unb64(text: str, dtype: str) -> np.ndarray:
-    return np.frombuffer(base64.b64decode(text), dtype=dtype)
-
-
-def _num(value: Any) -> float:
-    """A float read back from JSON; ``None`` is what orjson writes for a non-finite scalar."""
-    return math.nan if value is None else float(value)
-
-
-# -- pshal schemas ----------------------------------------------------------------------------
-
-def _schema(title: str, description: str, properties: Mapping[str, Any],
-            required: tuple[str, ...] = ()) -> bytes:
-    body: dict[str, Any] = {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "description": description,
-        "type": "object",
-        "properties": dict(properties),
-    }
-    if required:
-        body["required"] = list(required)
-    return json.dumps(body, indent=1).encode()
-
-
-_NUM = {"type": ["number", "null"]}
-_INT = {"type": "integer"}
-_B64 = {"type": "string", "contentEncoding": "base64"}
-_POSE = {"type": "array", "items": _NUM, "minItems": 6, "maxItems": 6,
-         "description": "px, py, pz (m), roll, pitch, yaw (rad)"}
-
+#: The JSON schemas of pshal's own channels: the interfaces' (samples, commands) and the
+#: log's (tick, decision).
 PSHAL_SCHEMAS: dict[str, bytes] = {
-    "pshal.Position2dData": _schema(
-        "pshal.Position2dData", "position2d sample: odometric pose (m, rad), velocity "
-        "(m/s, rad/s, robot frame), stall; t = timestamp (s)",
-        {k: _NUM for k in ("t", "x", "y", "yaw", "vx", "vy", "va")}
-        | {"stall": {"type": "boolean"}},
-        ("t", "x", "y", "yaw", "vx", "vy", "va", "stall")),
-    "pshal.BlobfinderData": _schema(
-        "pshal.BlobfinderData", "blobfinder: image size (px) and blobs "
-        "[id, color 0xRRGGBB, area, x, y, left, right, top, bottom, range m]",
-        {"t": _NUM, "width": _INT, "height": _INT,
-         "blobs": {"type": "array", "items": {"type": "array", "minItems": 10, "maxItems": 10}}},
-        ("t", "width", "height", "blobs")),
-    "pshal.FiducialData": _schema(
-        "pshal.FiducialData", "fiducial: items with id and pose in the sensor frame",
-        {"t": _NUM, "items": {"type": "array", "items": {
-            "type": "object", "properties": {"id": _INT, "pose": _POSE, "upose": _POSE},
-            "required": ["id", "pose", "upose"]}}},
-        ("t", "items")),
-    "pshal.GroundTruthData": _schema(
-        "pshal.GroundTruthData", "true pose in the world frame (m, rad); simulators only",
-        {k: _NUM for k in ("t", "x", "y", "yaw")}, ("t", "x", "y", "yaw")),
-    "pshal.CommsMessage": _schema(
-        "pshal.CommsMessage", "a message received by comms: sender id and pose, payload "
-        "(base64), inbox drops so far",
-        {"t": _NUM, "sender": _INT, "x": _NUM, "y": _NUM, "yaw": _NUM, "payload": _B64,
-         "dropped": _INT},
-        ("t", "sender", "x", "y", "yaw", "payload")),
-    "pshal.CmdVel": _schema(
-        "pshal.CmdVel", "set_cmd_vel as the controller called it (m/s, rad/s)",
-        {"vx": _NUM, "va": _NUM, "vy": _NUM}, ("vx", "va", "vy")),
-    "pshal.MotorPower": _schema(
-        "pshal.MotorPower", "set_motor_power", {"on": {"type": "boolean"}}, ("on",)),
-    "pshal.SetOdometry": _schema(
-        "pshal.SetOdometry", "set_odometry (m, rad)", {k: _NUM for k in ("x", "y", "yaw")},
-        ("x", "y", "yaw")),
-    "pshal.CommsSend": _schema(
-        "pshal.CommsSend", "comms send: payload (base64)", {"payload": _B64}, ("payload",)),
-    "pshal.Position2dGeometry": _schema(
-        "pshal.Position2dGeometry", "body pose in the robot frame and footprint (m)",
-        {k: _NUM for k in ("x", "y", "yaw", "length", "width")}),
+    name: schema.data for name, schema in SPEC_SCHEMAS.items() if schema.encoding == "jsonschema"
+} | {
     "pshal.Tick": _schema(
         "pshal.Tick", "one step of the controllers at time t (s)", {"t": _NUM}, ("t",)),
     "pshal.Decision": _schema(
@@ -224,54 +167,18 @@ PSHAL_SCHEMAS: dict[str, bytes] = {
         {"robot": {"type": "string"}, "t": _NUM}, ("robot", "t")),
 }
 
-#: The exact laser channel is binary: JSON cost ~10 µs per 361-beam scan against ~1 µs for a
-#: struct (``benchmarks/bench_mcap.py``), which mattered more than readability in a viewer.
-BINARY_ENCODING = "pshal-struct"
-LASER_HEAD = struct.Struct("<dddddqII")
-LASER_LAYOUT = (
-    b"pshal.LaserData, little-endian, no padding:\n"
-    b"  float64 timestamp (s), float64 min_angle, float64 max_angle, float64 resolution (rad),\n"
-    b"  float64 max_range (m), int64 id, uint32 n_ranges, uint32 n_intensity,\n"
-    b"  float32 ranges[n_ranges] (m), uint8 intensity[n_intensity]\n"
-)
-BINARY_SCHEMAS: dict[str, bytes] = {"pshal.LaserData": LASER_LAYOUT}
-
-#: The exact position2d and ground-truth channels are ROS 2 CDR (XCDR1, little endian, the
-#: encapsulation header then the fields; float64s need no padding after it), with their
-#: ``ros2msg`` definitions stored as the schemas: Foxglove and Lichtblick decode them natively.
-CDR_ENCODING = "cdr"
-CDR_LE = b"\x00\x01\x00\x00"
-POSITION2D_CDR = struct.Struct("<4s7d?")
-GROUNDTRUTH_CDR = struct.Struct("<4s4d")
-pack_position2d = POSITION2D_CDR.pack
-pack_groundtruth = GROUNDTRUTH_CDR.pack
+BINARY_SCHEMAS: dict[str, bytes] = {
+    name: schema.data for name, schema in SPEC_SCHEMAS.items()
+    if schema.encoding == BINARY_ENCODING}
 ROS2MSG_SCHEMAS: dict[str, bytes] = {
-    "pshal_msgs/msg/Position2dData": (
-        b"# position2d sample (pshal): odometric pose (m, rad), velocity (m/s, rad/s, robot\n"
-        b"# frame), stall; t = timestamp (s)\n"
-        b"float64 t\nfloat64 x\nfloat64 y\nfloat64 yaw\nfloat64 vx\nfloat64 vy\n"
-        b"float64 va\nbool stall\n"),
-    "pshal_msgs/msg/GroundTruthData": (
-        b"# true pose in the world frame (m, rad); simulators only (pshal); t = timestamp (s)\n"
-        b"float64 t\nfloat64 x\nfloat64 y\nfloat64 yaw\n"),
-}
+    name: schema.data for name, schema in SPEC_SCHEMAS.items() if schema.encoding == "ros2msg"}
 
 #: Schema name of each interface's sample channel.
 SAMPLE_SCHEMAS: dict[str, str] = {
-    "position2d": "pshal_msgs/msg/Position2dData",
-    "laser": "pshal.LaserData",
-    "blobfinder": "pshal.BlobfinderData",
-    "fiducial": "pshal.FiducialData",
-    "groundtruth": "pshal_msgs/msg/GroundTruthData",
-    "comms": "pshal.CommsMessage",
-}
+    name: spec.schema.name for name, spec in SPECS.items() if spec.schema is not None}
 
-COMMAND_SCHEMAS: dict[str, str] = {
-    "cmd_vel": "pshal.CmdVel",
-    "motor_power": "pshal.MotorPower",
-    "set_odometry": "pshal.SetOdometry",
-    "send": "pshal.CommsSend",
-}
+#: Schema name of each command's channel.
+COMMAND_SCHEMAS: dict[str, str] = {name: c.schema.name for name, c in COMMAND_SPECS.items()}
 
 FOXGLOVE_SCHEMAS = ("foxglove.LaserScan", "foxglove.PoseInFrame", "foxglove.FrameTransform",
                     "foxglove.SceneUpdate", "foxglove.Log")
@@ -285,150 +192,17 @@ def foxglove_schema(name: str) -> bytes:
     return (resources.files("pshal.hal.foxglove_schemas") / f"{short}.json").read_bytes()
 
 
-# -- samples ↔ dicts --------------------------------------------------------------------------
+# -- samples ↔ bytes --------------------------------------------------------------------------
+# Each interface's codec lives in its module (its spec); the names are kept here for the
+# modules that import them from the log's schema.
 
-def encode_position2d(s: Position2dData) -> dict[str, Any]:
-    """The JSON form (logs written before position2d was CDR; :func:`decode_position2d`)."""
-    p, v = s.pose, s.velocity
-    return {"t": s.timestamp, "x": p.x, "y": p.y, "yaw": p.yaw,
-            "vx": v.vx, "vy": v.vy, "va": v.va, "stall": bool(s.stall)}
-
-
-def decode_position2d(d: Mapping[str, Any]) -> Position2dData:
-    return Position2dData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
-                          Velocity2d(_num(d["vx"]), _num(d["vy"]), _num(d["va"])),
-                          bool(d["stall"]))
-
-
-def encode_position2d_cdr(s: Position2dData) -> bytes:
-    """The exact position2d message (:data:`POSITION2D_CDR`)."""
-    p, v = s.pose, s.velocity
-    return pack_position2d(CDR_LE, s.timestamp, p.x, p.y, p.yaw, v.vx, v.vy, v.va,
-                           bool(s.stall))
-
-
-def decode_position2d_message(data: bytes) -> Position2dData:
-    """An exact position2d message: CDR, or the JSON of older logs."""
-    if data[:1] == b"{":
-        return decode_position2d(loads(data))
-    _check_cdr(data, POSITION2D_CDR, "position2d")
-    _, t, x, y, yaw, vx, vy, va, stall = POSITION2D_CDR.unpack(data)
-    return Position2dData(t, Pose2d(x, y, yaw), Velocity2d(vx, vy, va), stall)
-
-
-def _check_cdr(data: bytes, layout: struct.Struct, what: str) -> None:
-    if len(data) != layout.size or data[:4] != CDR_LE:
-        raise ValueError(f"{what} message of {len(data)} bytes starting {bytes(data[:4])!r}: "
-                         f"not the {layout.size}-byte little-endian CDR record")
-
-
-def encode_laser(s: LaserData) -> bytes:
-    """The exact binary form of a scan (layout: :data:`LASER_LAYOUT`)."""
-    ranges, intensity = s.ranges, s.intensity
-    return (LASER_HEAD.pack(s.timestamp, s.min_angle, s.max_angle, s.resolution, s.max_range,
-                            s.id, ranges.size, intensity.size)
-            + ranges.astype("<f4", copy=False).tobytes() + intensity.tobytes())
-
-
-def decode_laser(data: bytes) -> LaserData:
-    t, lo, hi, res, max_range, scan_id, n, m = LASER_HEAD.unpack_from(data)
-    start = LASER_HEAD.size
-    if len(data) != start + 4 * n + m:
-        raise ValueError(f"laser record of {len(data)} bytes for {n} ranges, {m} intensities")
-    ranges = np.frombuffer(data, "<f4", n, start)
-    intensity = np.frombuffer(data, "u1", m, start + 4 * n)
-    return LaserData(t, lo, hi, res, max_range, ranges, intensity, scan_id)
-
-
-def _blob_row(b: Blob) -> list[Any]:
-    return [b.id, b.color, b.area, b.x, b.y, b.left, b.right, b.top, b.bottom, b.range]
-
-
-def encode_blobfinder(s: BlobfinderData) -> dict[str, Any]:
-    return {"t": s.timestamp, "width": s.width, "height": s.height,
-            "blobs": [_blob_row(b) for b in s.blobs]}
-
-
-def decode_blobfinder(d: Mapping[str, Any]) -> BlobfinderData:
-    blobs = tuple(Blob(int(r[0]), int(r[1]), int(r[2]), int(r[3]), int(r[4]), int(r[5]),
-                       int(r[6]), int(r[7]), int(r[8]), _num(r[9])) for r in d["blobs"])
-    return BlobfinderData(_num(d["t"]), int(d["width"]), int(d["height"]), blobs)
-
-
-def _pose3(p: Pose3d) -> list[float]:
-    return [p.px, p.py, p.pz, p.proll, p.ppitch, p.pyaw]
-
-
-def _unpose3(v: list[Any]) -> Pose3d:
-    return Pose3d(*(_num(x) for x in v))
-
-
-def encode_fiducial(s: FiducialData) -> dict[str, Any]:
-    return {"t": s.timestamp, "items": [
-        {"id": it.id, "pose": _pose3(it.pose), "upose": _pose3(it.upose)} for it in s.items]}
-
-
-def decode_fiducial(d: Mapping[str, Any]) -> FiducialData:
-    items = tuple(FiducialItem(int(it["id"]), _unpose3(it["pose"]), _unpose3(it["upose"]))
-                  for it in d["items"])
-    return FiducialData(_num(d["t"]), items)
-
-
-def encode_groundtruth(s: GroundTruthData) -> dict[str, Any]:
-    """The JSON form (logs written before ground truth was CDR)."""
-    return {"t": s.timestamp, "x": s.pose.x, "y": s.pose.y, "yaw": s.pose.yaw}
-
-
-def decode_groundtruth(d: Mapping[str, Any]) -> GroundTruthData:
-    return GroundTruthData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])))
-
-
-def encode_groundtruth_cdr(s: GroundTruthData) -> bytes:
-    """The exact ground-truth message (:data:`GROUNDTRUTH_CDR`)."""
-    return pack_groundtruth(CDR_LE, s.timestamp, s.pose.x, s.pose.y, s.pose.yaw)
-
-
-def decode_groundtruth_message(data: bytes) -> GroundTruthData:
-    """An exact ground-truth message: CDR, or the JSON of older logs."""
-    if data[:1] == b"{":
-        return decode_groundtruth(loads(data))
-    _check_cdr(data, GROUNDTRUTH_CDR, "groundtruth")
-    _, t, x, y, yaw = GROUNDTRUTH_CDR.unpack(data)
-    return GroundTruthData(t, Pose2d(x, y, yaw))
-
-
-def encode_comms(m: CommsMessage, dropped: int = 0) -> dict[str, Any]:
-    p = m.sender_pose
-    return {"t": m.timestamp, "sender": m.sender, "x": p.x, "y": p.y, "yaw": p.yaw,
-            "payload": base64.b64encode(bytes(m.payload)).decode("ascii"), "dropped": dropped}
-
-
-def decode_comms(d: Mapping[str, Any]) -> tuple[CommsMessage, int]:
-    """A received message and the inbox's drop count when it was received."""
-    msg = CommsMessage(_num(d["t"]), int(d["sender"]),
-                       Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
-                       base64.b64decode(d["payload"]))
-    return msg, int(d.get("dropped", 0))
-
-
-def _json_codec(encode: Callable[[Any], dict[str, Any]],
-                decode: Callable[[Mapping[str, Any]], Any]
-                ) -> tuple[Callable[[Any], bytes], Callable[[bytes], Any]]:
-    return (lambda sample: dumps(encode(sample))), (lambda data: decode(loads(data)))
-
-
-_CODECS: dict[str, tuple[Callable[[Any], bytes], Callable[[bytes], Any]]] = {
-    "position2d": (encode_position2d_cdr, decode_position2d_message),
-    "laser": (encode_laser, decode_laser),
-    "blobfinder": _json_codec(encode_blobfinder, decode_blobfinder),
-    "fiducial": _json_codec(encode_fiducial, decode_fiducial),
-    "groundtruth": (encode_groundtruth_cdr, decode_groundtruth_message),
-}
+_CODECS: dict[str, Codec] = {
+    name: spec.codec for name, spec in SPECS.items() if spec.codec is not None}
 
 #: Interface → sample → message bytes (exact).
-ENCODERS: dict[str, Callable[[Any], bytes]] = {k: v[0] for k, v in _CODECS.items()}
+ENCODERS: dict[str, Callable[[Any], bytes]] = {k: v.encode for k, v in _CODECS.items()}
 #: Interface → message bytes → sample.
-DECODERS: dict[str, Callable[[bytes], Any]] = {k: v[1] for k, v in _CODECS.items()}
+DECODERS: dict[str, Callable[[bytes], Any]] = {k: v.decode for k, v in _CODECS.items()}
 
 
 def schema_record(name: str) -> tuple[str, str, bytes]:
@@ -442,16 +216,6 @@ def schema_record(name: str) -> tuple[str, str, bytes]:
     if name in FOXGLOVE_SCHEMAS:
         return "jsonschema", "json", foxglove_schema(name)
     raise ValueError(f"unknown schema {name!r}")
-
-
-def encode_geometry(g: Position2dGeometry) -> dict[str, Any]:
-    return {"x": g.pose.x, "y": g.pose.y, "yaw": g.pose.yaw,
-            "length": g.size.length, "width": g.size.width}
-
-
-def decode_geometry(d: Mapping[str, Any]) -> Position2dGeometry:
-    return Position2dGeometry(Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
-                              Size2d(_num(d["length"]), _num(d["width"])))
 
 
 # -- commands ---------------------------------------------------------------------------------
@@ -473,29 +237,17 @@ class Command:
 
 
 def encode_command(command: str, args: tuple[Any, ...]) -> dict[str, Any]:
-    if command == "cmd_vel":
-        vx, va, vy = args
-        return {"vx": vx, "va": va, "vy": vy}
-    if command == "motor_power":
-        return {"on": bool(args[0])}
-    if command == "set_odometry":
-        x, y, yaw = args
-        return {"x": x, "y": y, "yaw": yaw}
-    if command == "send":
-        return {"payload": base64.b64encode(bytes(args[0])).decode("ascii")}
-    raise ValueError(f"unknown command {command!r}; known: {', '.join(COMMANDS)}")
+    spec = COMMAND_SPECS.get(command)
+    if spec is None:
+        raise ValueError(f"unknown command {command!r}; known: {', '.join(COMMANDS)}")
+    return spec.encode(args)
 
 
 def decode_command(command: str, d: Mapping[str, Any]) -> tuple[Any, ...]:
-    if command == "cmd_vel":
-        return (_num(d["vx"]), _num(d["va"]), _num(d["vy"]))
-    if command == "motor_power":
-        return (bool(d["on"]),)
-    if command == "set_odometry":
-        return (_num(d["x"]), _num(d["y"]), _num(d["yaw"]))
-    if command == "send":
-        return (base64.b64decode(d["payload"]),)
-    raise LogError(f"unknown command channel {command!r}")
+    spec = COMMAND_SPECS.get(command)
+    if spec is None:
+        raise LogError(f"unknown command channel {command!r}")
+    return spec.decode(d)
 
 
 # -- Foxglove messages ------------------------------------------------------------------------

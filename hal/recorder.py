@@ -69,7 +69,8 @@ from pshal.hal.backend import Backend, SteppedBackend
 from pshal.hal.clock import Clock
 from pshal.hal.errors import LogError, PshalError
 from pshal.hal.geometry import Pose2d, Size2d
-from pshal.hal.interfaces import CommsMessage, Position2dGeometry
+from pshal.hal.interfaces import SPECS, CommsMessage
+from pshal.hal.interfaces.spec import CommandSpec, InterfaceSpec, RequestSpec
 from pshal.hal.logfile import open_log, refuse_input, replacing
 from pshal.hal.logwriter import (
     OP_CMD_VEL,
@@ -811,6 +812,15 @@ class _Recorded:
         self.meta = {"robot": owner.name, "address": address}
         self.next_view = -math.inf          # sample time (s) of the next Foxglove view
         self.key = 0                        # channel key in the writer process (0: none)
+        self._where = f"robot {owner.name!r} {address}"
+
+    @property
+    def connected(self) -> bool:
+        return bool(self._inner.connected)
+
+    def age_s(self) -> float | None:
+        age: float | None = self._inner.age_s()
+        return age
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "_inner":
@@ -832,7 +842,54 @@ class _Recorded:
         return f"Recorded({self._inner!r})"
 
 
-class _RecordedPosition2d(_Recorded):
+def _recorded_command(command: CommandSpec) -> Callable[..., None]:
+    """A wrapper's method for ``command``: validated by the spec's check (the one every
+    backend uses, so a refused command reaches neither the device nor the log), passed on,
+    then logged as the spec's argument tuple."""
+    method, name, check = command.method, command.name, command.check
+
+    def call(self: _Recorded, *args: Any) -> None:
+        recorded = check(*args, where=self._where)
+        getattr(self._inner, method)(*args)
+        self._owner._record_command(self.address, name, recorded)
+
+    call.__name__ = method
+    call.__doc__ = f"``{method}``, logged on ``<address>/{name}``."
+    return call
+
+
+def _passed_request(request: RequestSpec) -> Callable[[_Recorded], Any]:
+    name = request.name
+
+    def call(self: _Recorded) -> Any:
+        return getattr(self._inner, name)()
+
+    call.__name__ = name
+    return call
+
+
+def recorded_class(spec: InterfaceSpec) -> type[_Recorded]:
+    """The recorder's wrapper of a device of ``spec``'s interface: samples logged as they are
+    read (``latest``), every command of the spec logged on its channel, requests passed on
+    (their answers are noted once, in the robot's metadata)."""
+    namespace: dict[str, Any] = {"interface": spec.name, "__doc__": f"A recorded {spec.name}."}
+    for command in spec.commands:
+        namespace[command.method] = _recorded_command(command)
+    for request in spec.requests:
+        namespace[request.name] = _passed_request(request)
+    return type(f"Recorded_{spec.name}", (_Recorded,), namespace)
+
+
+_GENERIC: dict[str, type[_Recorded]] = {name: recorded_class(spec) for name, spec in SPECS.items()}
+
+
+_GenericPosition2d: Any = _GENERIC["position2d"]
+_GenericComms: Any = _GENERIC["comms"]
+
+
+class _RecordedPosition2d(_GenericPosition2d):
+    """The generic position2d wrapper with the measured hot path of ``set_cmd_vel``."""
+
     interface = "position2d"
     cmd_vel_key = 0                 # the writer process's cmd_vel channel, once announced
 
@@ -856,45 +913,16 @@ class _RecordedPosition2d(_Recorded):
         if owner.recorder._batch is not None and owner._clock is None:
             self.cmd_vel_key = owner._commands[(self.address, "cmd_vel")][3]
 
-    def set_motor_power(self, on: bool) -> None:
-        self._inner.set_motor_power(on)
-        self._owner._record_command(self.address, "motor_power", (bool(on),))
-
-    def set_odometry(self, pose: Pose2d) -> None:
-        self._inner.set_odometry(pose)
-        self._owner._record_command(self.address, "set_odometry",
-                                    (float(pose.x), float(pose.y), float(pose.yaw)))
-
     def reset_odometry(self) -> None:
         # REQ_RESET_ODOM is SET_ODOM to (0, 0, 0): logged as that, so a log needs no new
         # command and its replay compares the same way.
         self._inner.reset_odometry()
         self._owner._record_command(self.address, "set_odometry", (0.0, 0.0, 0.0))
 
-    def geometry(self) -> Position2dGeometry:
-        return self._inner.geometry()
 
+class _RecordedComms(_GenericComms):
+    """The generic comms wrapper, whose messages are received, not polled."""
 
-class _RecordedLaser(_Recorded):
-    interface = "laser"
-
-    def pose(self) -> Pose2d:
-        return self._inner.pose()
-
-
-class _RecordedBlobfinder(_Recorded):
-    interface = "blobfinder"
-
-
-class _RecordedFiducial(_Recorded):
-    interface = "fiducial"
-
-
-class _RecordedGroundTruth(_Recorded):
-    interface = "groundtruth"
-
-
-class _RecordedComms(_Recorded):
     interface = "comms"
 
     @property
@@ -904,10 +932,6 @@ class _RecordedComms(_Recorded):
     @property
     def dropped(self) -> int:
         return int(self._inner.dropped)
-
-    def send(self, payload: bytes) -> None:
-        self._inner.send(payload)
-        self._owner._record_command(self.address, "send", (bytes(payload),))
 
     def receive(self) -> tuple[CommsMessage, ...]:
         messages: tuple[CommsMessage, ...] = self._inner.receive()
@@ -921,12 +945,10 @@ class _RecordedComms(_Recorded):
         raise AttributeError("comms has no latest(); use receive()")
 
 
-_WRAPPERS: dict[str, type[_Recorded]] = {
+#: Interface → the recorder's wrapper class: the generic one of its spec, but for the two
+#: that add to it.
+_WRAPPERS: dict[str, type[_Recorded]] = _GENERIC | {
     "position2d": _RecordedPosition2d,
-    "laser": _RecordedLaser,
-    "blobfinder": _RecordedBlobfinder,
-    "fiducial": _RecordedFiducial,
-    "groundtruth": _RecordedGroundTruth,
     "comms": _RecordedComms,
 }
 
@@ -1043,16 +1065,14 @@ class RecordedRobot(Robot):
             interface, _ = parse_address(address)
             device = self.inner.device(address)
             try:
-                if interface == "laser":
-                    mount = device.pose()
-                    self._mounts[address] = mount
-                    info[f"{address}.pose"] = [mount.x, mount.y, mount.yaw]
-                elif interface == "position2d":
-                    geometry = device.geometry()
-                    info[f"{address}.geometry"] = ls.encode_geometry(geometry)
-                    if address == "position2d:0":
-                        self._footprint = geometry.size
-                elif interface == "comms":
+                for request in SPECS[interface].requests:
+                    answer = getattr(device, request.name)()
+                    info[f"{address}.{request.name}"] = request.encode(answer)
+                    if interface == "laser":
+                        self._mounts[address] = answer
+                    elif address == "position2d:0":
+                        self._footprint = answer.size
+                if interface == "comms":
                     info[f"{address}.robot_id"] = int(device.robot_id)
             except (PshalError, AttributeError, NotImplementedError) as exc:
                 log.debug("device description unavailable", robot=self.name, address=address,

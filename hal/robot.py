@@ -14,15 +14,21 @@ from typing import Any, cast
 
 from pshal.hal.errors import ConfigError, UnknownInterfaceError
 from pshal.hal.interfaces import (
+    SPECS,
     Blobfinder,
+    Bumper,
     Comms,
     Fiducial,
     GroundTruth,
     Laser,
     Position2d,
+    Power,
+    Sonar,
 )
 
-INTERFACES = ("position2d", "laser", "blobfinder", "fiducial", "comms", "groundtruth")
+#: Every interface a robot may provide (``pshal.hal.interfaces.MODULES``' order); each has an
+#: accessor of its name on :class:`Robot`.
+INTERFACES: tuple[str, ...] = tuple(SPECS)
 
 def parse_address(address: str, source: str = "address") -> tuple[str, int]:
     """``"laser:0"`` → ``("laser", 0)``; an address without index means index 0."""
@@ -85,6 +91,15 @@ class Robot:
 
     def groundtruth(self, index: int = 0) -> GroundTruth:
         return cast(GroundTruth, self.device(format_address("groundtruth", index)))
+
+    def power(self, index: int = 0) -> Power:
+        return cast(Power, self.device(format_address("power", index)))
+
+    def sonar(self, index: int = 0) -> Sonar:
+        return cast(Sonar, self.device(format_address("sonar", index)))
+
+    def bumper(self, index: int = 0) -> Bumper:
+        return cast(Bumper, self.device(format_address("bumper", index)))
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, id={self.id}, devices={list(self._devices)})"

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import math
 import tempfile
 import threading
@@ -52,7 +53,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -66,11 +67,7 @@ from pshal.drivers.sicklms200.fake import FakeSickLms200
 from pshal.hal.config import load_yaml
 from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
 from pshal.hal.errors import ConfigError, PshalError
-from pshal.hal.geometry import Pose2d
 from pshal.hal.hardware import HardwareBackend, load_robot_file
-from pshal.hal.interfaces.blobfinder import BlobfinderData
-from pshal.hal.interfaces.laser import LaserData
-from pshal.hal.interfaces.position2d import Position2d, Position2dData, Position2dGeometry
 from pshal.hal.robot import Robot
 from pshal.hal.runner import FixedRateRunner, LockstepRunner
 from pshal.sim_backend.world import SimBackend
@@ -93,67 +90,56 @@ ControllerSpec = str | ControllerFactory
 #: Called in the stepping thread after every tick, with the world lock held.
 SimStepHook = Callable[[SimBackend], None]
 
+T = TypeVar("T")
+
 
 # -- the world, shared between threads ----------------------------------------------------------
 
-class _LockedPosition2d:
-    """A simulated position2d whose every call holds the world lock (for a fake's thread)."""
+class _Locked:
+    """A simulated device whose every call holds the world lock (for a fake's thread), whatever
+    its interface: ``latest``, its commands and requests and anything else it has pass
+    through under the lock; attributes that are not methods are read as they are."""
 
-    def __init__(self, device: Position2d, lock: threading.Lock) -> None:
+    def __init__(self, device: Any, lock: threading.Lock) -> None:
         self._device = device
         self._lock = lock
-        self.address = device.address
+        self.address: str = device.address
 
-    def latest(self) -> Position2dData | None:
+    @property
+    def connected(self) -> bool:
+        return bool(self._device.connected)
+
+    def age_s(self) -> float | None:
+        with self._lock:
+            age: float | None = self._device.age_s()
+            return age
+
+    def latest(self) -> Any:
         with self._lock:
             return self._device.latest()
 
-    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
-        with self._lock:
-            self._device.set_cmd_vel(vx, va, vy)
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("_device", "_lock"):
+            raise AttributeError(name)
+        attr = getattr(self._device, name)
+        if not callable(attr):
+            return attr
+        lock = self._lock
 
-    def set_motor_power(self, on: bool) -> None:
-        with self._lock:
-            self._device.set_motor_power(on)
+        @functools.wraps(attr)
+        def locked(*args: Any, **kwargs: Any) -> Any:
+            with lock:
+                return attr(*args, **kwargs)
 
-    def set_odometry(self, pose: Pose2d) -> None:
-        with self._lock:
-            self._device.set_odometry(pose)
+        return locked
 
-    def reset_odometry(self) -> None:
-        with self._lock:
-            self._device.reset_odometry()
-
-    def geometry(self) -> Position2dGeometry:
-        return self._device.geometry()
-
-
-class _LockedLaser:
-    def __init__(self, device: Any, lock: threading.Lock) -> None:
-        self._device = device
-        self._lock = lock
-        self.address: str = device.address
-
-    def latest(self) -> LaserData | None:
-        with self._lock:
-            scan: LaserData | None = self._device.latest()
-            return scan
-
-    def pose(self) -> Pose2d:
-        pose: Pose2d = self._device.pose()
-        return pose
+    def __repr__(self) -> str:
+        return f"Locked({self._device!r})"
 
 
-class _LockedBlobfinder:
-    def __init__(self, device: Any, lock: threading.Lock) -> None:
-        self._device = device
-        self._lock = lock
-        self.address: str = device.address
-
-    def latest(self) -> BlobfinderData | None:
-        with self._lock:
-            data: BlobfinderData | None = self._device.latest()
-            return data
+def locked(device: T, lock: threading.Lock) -> T:
+    """``device`` behind the world lock (see :class:`_Locked`), typed as the device."""
+    return cast(T, _Locked(device, lock))
 
 
 class _Stepper:
@@ -368,15 +354,15 @@ class HilRig:
         for index in self.indices:
             robot = sim.robots[index]
             p2os = FakeP2osRobot(name=robot.name, subclass="p2dx", baud=9600,
-                                 body=_LockedPosition2d(robot.position2d(), self.lock))
+                                 body=locked(robot.position2d(), self.lock))
             p2os_path = p2os.pty()
             sick = FakeSickLms200(rate_hz=self.sick_rate_hz, baud=9600,
-                                  source=_LockedLaser(robot.laser(), self.lock))
+                                  source=locked(robot.laser(), self.lock))
             channels = list(sim.sensing.blob_spec.channels)
             version = str(template.child("devices").child("blobfinder:0").get("version", "1.2"))
             acts = FakeActsServer(version=version, width=sim.spec.blobfinder.image_width,
                                   height=sim.spec.blobfinder.image_height, colors=channels,
-                                  source=_LockedBlobfinder(robot.blobfinder(), self.lock))
+                                  source=locked(robot.blobfinder(), self.lock))
             for fake in (p2os, sick, acts):
                 fake.start()
                 stack.callback(fake.stop)

@@ -7,10 +7,14 @@ landmark's orientation in radians. ``id`` is -1 when the landmark was seen but n
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 from pshal.hal.geometry import Pose3d
+from pshal.hal.interfaces.codec import INT, NUM, json_codec, json_schema
+from pshal.hal.interfaces.codec import num as _num
+from pshal.hal.interfaces.spec import Device, InterfaceSpec
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,8 +49,44 @@ class FiducialData:
 
 
 @runtime_checkable
-class Fiducial(Protocol):
+class Fiducial(Device, Protocol):
     address: str
 
     def latest(self) -> FiducialData | None:
         ...
+
+
+# -- in a log -------------------------------------------------------------------------------
+
+def _pose3(p: Pose3d) -> list[float]:
+    return [p.px, p.py, p.pz, p.proll, p.ppitch, p.pyaw]
+
+
+def _unpose3(v: list[Any]) -> Pose3d:
+    return Pose3d(*(_num(x) for x in v))
+
+
+def encode_fiducial(s: FiducialData) -> dict[str, Any]:
+    return {"t": s.timestamp, "items": [
+        {"id": it.id, "pose": _pose3(it.pose), "upose": _pose3(it.upose)} for it in s.items]}
+
+
+def decode_fiducial(d: Mapping[str, Any]) -> FiducialData:
+    items = tuple(FiducialItem(int(it["id"]), _unpose3(it["pose"]), _unpose3(it["upose"]))
+                  for it in d["items"])
+    return FiducialData(_num(d["t"]), items)
+
+
+_POSE = {"type": "array", "items": NUM, "minItems": 6, "maxItems": 6,
+         "description": "px, py, pz (m), roll, pitch, yaw (rad)"}
+
+SPEC = InterfaceSpec(
+    name="fiducial", code=10, data=FiducialData, protocol=Fiducial,
+    codec=json_codec(encode_fiducial, decode_fiducial),
+    schema=json_schema(
+        "pshal.FiducialData", "fiducial: items with id and pose in the sensor frame",
+        {"t": NUM, "items": {"type": "array", "items": {
+            "type": "object", "properties": {"id": INT, "pose": _POSE, "upose": _POSE},
+            "required": ["id", "pose", "upose"]}}},
+        ("t", "items")),
+)

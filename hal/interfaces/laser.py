@@ -7,13 +7,16 @@ Beam ``i`` points at ``min_angle + i * resolution``.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from pshal.hal.geometry import Pose2d
+from pshal.hal.interfaces.codec import struct_schema
+from pshal.hal.interfaces.spec import Codec, Device, InterfaceSpec, RequestSpec
 
 
 def readonly(array: npt.ArrayLike, dtype: npt.DTypeLike) -> npt.NDArray[np.generic]:
@@ -85,7 +88,7 @@ class LaserConfig:
 
 
 @runtime_checkable
-class Laser(Protocol):
+class Laser(Device, Protocol):
     address: str
 
     def latest(self) -> LaserData | None:
@@ -95,3 +98,50 @@ class Laser(Protocol):
     def pose(self) -> Pose2d:
         """Where the laser sits on the robot (robot frame)."""
         ...
+
+
+# -- in a log -------------------------------------------------------------------------------
+
+#: The exact laser channel is binary: JSON cost ~10 µs per 361-beam scan against ~1 µs for a
+#: struct (``benchmarks/bench_mcap.py``), which mattered more than readability in a viewer.
+LASER_HEAD = struct.Struct("<dddddqII")
+LASER_LAYOUT = (
+    b"pshal.LaserData, little-endian, no padding:\n"
+    b"  float64 timestamp (s), float64 min_angle, float64 max_angle, float64 resolution (rad),\n"
+    b"  float64 max_range (m), int64 id, uint32 n_ranges, uint32 n_intensity,\n"
+    b"  float32 ranges[n_ranges] (m), uint8 intensity[n_intensity]\n"
+)
+
+
+def encode_laser(s: LaserData) -> bytes:
+    """The exact binary form of a scan (layout: :data:`LASER_LAYOUT`)."""
+    ranges, intensity = s.ranges, s.intensity
+    return (LASER_HEAD.pack(s.timestamp, s.min_angle, s.max_angle, s.resolution, s.max_range,
+                            s.id, ranges.size, intensity.size)
+            + ranges.astype("<f4", copy=False).tobytes() + intensity.tobytes())
+
+
+def decode_laser(data: bytes) -> LaserData:
+    t, lo, hi, res, max_range, scan_id, n, m = LASER_HEAD.unpack_from(data)
+    start = LASER_HEAD.size
+    if len(data) != start + 4 * n + m:
+        raise ValueError(f"laser record of {len(data)} bytes for {n} ranges, {m} intensities")
+    ranges = np.frombuffer(data, "<f4", n, start)
+    intensity = np.frombuffer(data, "u1", m, start + 4 * n)
+    return LaserData(t, lo, hi, res, max_range, ranges, intensity, scan_id)
+
+
+def _encode_mount(pose: Pose2d) -> list[float]:
+    return [pose.x, pose.y, pose.yaw]
+
+
+def _decode_mount(value: Any) -> Pose2d:
+    return Pose2d(*(float(v) for v in value))
+
+
+SPEC = InterfaceSpec(
+    name="laser", code=6, data=LaserData, protocol=Laser,
+    codec=Codec(encode_laser, decode_laser),
+    schema=struct_schema("pshal.LaserData", LASER_LAYOUT),
+    requests=(RequestSpec("pose", _encode_mount, _decode_mount, default=Pose2d),),
+)

@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 import numbers
+import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -38,6 +40,16 @@ import numpy as np
 
 from pshal.hal.errors import CommandError
 from pshal.hal.geometry import Pose2d, Size2d, Velocity2d
+from pshal.hal.interfaces.codec import (
+    CDR_LE,
+    NUM,
+    check_cdr,
+    json_schema,
+    loads,
+    ros2msg_schema,
+)
+from pshal.hal.interfaces.codec import num as _num
+from pshal.hal.interfaces.spec import Codec, CommandSpec, Device, InterfaceSpec, RequestSpec
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +71,7 @@ class Position2dGeometry:
 
 
 @runtime_checkable
-class Position2d(Protocol):
+class Position2d(Device, Protocol):
     """What a controller may call on a position2d device."""
 
     address: str
@@ -137,3 +149,97 @@ def check_pose(pose: Any, *, where: str) -> Pose2d:
     except AttributeError:
         raise CommandError(f"{w} pose: got {pose!r}; expected a Pose2d") from None
     return Pose2d(_real(x, w, "x"), _real(y, w, "y"), _real(yaw, w, "yaw"))
+
+
+# -- in a log -------------------------------------------------------------------------------
+
+#: The exact position2d channel is ROS 2 CDR (XCDR1, little endian, the encapsulation header
+#: then the fields; float64s need no padding after it), its ``ros2msg`` definition stored as
+#: the schema: Foxglove and Lichtblick decode it natively.
+POSITION2D_CDR = struct.Struct("<4s7d?")
+pack_position2d = POSITION2D_CDR.pack
+POSITION2D_ROS2MSG = (
+    b"# position2d sample (pshal): odometric pose (m, rad), velocity (m/s, rad/s, robot\n"
+    b"# frame), stall; t = timestamp (s)\n"
+    b"float64 t\nfloat64 x\nfloat64 y\nfloat64 yaw\nfloat64 vx\nfloat64 vy\n"
+    b"float64 va\nbool stall\n")
+
+
+def encode_position2d(s: Position2dData) -> dict[str, Any]:
+    """The JSON form (logs written before position2d was CDR; :func:`decode_position2d`)."""
+    p, v = s.pose, s.velocity
+    return {"t": s.timestamp, "x": p.x, "y": p.y, "yaw": p.yaw,
+            "vx": v.vx, "vy": v.vy, "va": v.va, "stall": bool(s.stall)}
+
+
+def decode_position2d(d: Mapping[str, Any]) -> Position2dData:
+    return Position2dData(_num(d["t"]), Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
+                          Velocity2d(_num(d["vx"]), _num(d["vy"]), _num(d["va"])),
+                          bool(d["stall"]))
+
+
+def encode_position2d_cdr(s: Position2dData) -> bytes:
+    """The exact position2d message (:data:`POSITION2D_CDR`)."""
+    p, v = s.pose, s.velocity
+    return pack_position2d(CDR_LE, s.timestamp, p.x, p.y, p.yaw, v.vx, v.vy, v.va,
+                           bool(s.stall))
+
+
+def decode_position2d_message(data: bytes) -> Position2dData:
+    """An exact position2d message: CDR, or the JSON of older logs."""
+    if data[:1] == b"{":
+        return decode_position2d(loads(data))
+    check_cdr(data, POSITION2D_CDR, "position2d")
+    _, t, x, y, yaw, vx, vy, va, stall = POSITION2D_CDR.unpack(data)
+    return Position2dData(t, Pose2d(x, y, yaw), Velocity2d(vx, vy, va), stall)
+
+
+def encode_geometry(g: Position2dGeometry) -> dict[str, Any]:
+    return {"x": g.pose.x, "y": g.pose.y, "yaw": g.pose.yaw,
+            "length": g.size.length, "width": g.size.width}
+
+
+def decode_geometry(d: Mapping[str, Any]) -> Position2dGeometry:
+    return Position2dGeometry(Pose2d(_num(d["x"]), _num(d["y"]), _num(d["yaw"])),
+                              Size2d(_num(d["length"]), _num(d["width"])))
+
+
+GEOMETRY_SCHEMA = json_schema(
+    "pshal.Position2dGeometry", "body pose in the robot frame and footprint (m)",
+    {k: NUM for k in ("x", "y", "yaw", "length", "width")})
+
+
+def _record_pose(pose: Any, *, where: str) -> tuple[float, float, float]:
+    p = check_pose(pose, where=where)
+    return (p.x, p.y, p.yaw)
+
+
+SPEC = InterfaceSpec(
+    name="position2d", code=4, data=Position2dData, protocol=Position2d,
+    codec=Codec(encode_position2d_cdr, decode_position2d_message),
+    schema=ros2msg_schema("pshal_msgs/msg/Position2dData", POSITION2D_ROS2MSG),
+    commands=(
+        CommandSpec(
+            "cmd_vel", "set_cmd_vel", (("vx", "float"), ("va", "float"), ("vy", "float")),
+            check_cmd_vel,
+            json_schema("pshal.CmdVel", "set_cmd_vel as the controller called it (m/s, rad/s)",
+                        {"vx": NUM, "va": NUM, "vy": NUM}, ("vx", "va", "vy")),
+            lambda a: {"vx": a[0], "va": a[1], "vy": a[2]},
+            lambda d: (_num(d["vx"]), _num(d["va"]), _num(d["vy"]))),
+        CommandSpec(
+            "motor_power", "set_motor_power", (("on", "bool"),),
+            lambda on, *, where: (check_motor_power(on, where=where),),
+            json_schema("pshal.MotorPower", "set_motor_power", {"on": {"type": "boolean"}},
+                        ("on",)),
+            lambda a: {"on": bool(a[0])},
+            lambda d: (bool(d["on"]),)),
+        CommandSpec(
+            "set_odometry", "set_odometry", (("pose", "Pose2d"),),
+            _record_pose,
+            json_schema("pshal.SetOdometry", "set_odometry (m, rad)",
+                        {k: NUM for k in ("x", "y", "yaw")}, ("x", "y", "yaw")),
+            lambda a: {"x": a[0], "y": a[1], "yaw": a[2]},
+            lambda d: (_num(d["x"]), _num(d["y"]), _num(d["yaw"]))),
+    ),
+    requests=(RequestSpec("geometry", encode_geometry, decode_geometry),),
+)
