@@ -350,3 +350,95 @@ def test_a_set_value_that_is_no_yaml_is_one_line(capsys: pytest.CaptureFixture[s
     assert main(["run", "--controller", "wander", "--set", "speed=[1", *QUICK]) == 2
     line = one_error_line(capsys)
     assert "--set" in line and "speed" in line and "'[1'" in line
+
+
+# -- robot and fleet files: rate, per-robot options and seeds, sections not used yet -----------
+
+SEEN_DRAWS: list[int] = []
+
+
+def make_drawing_creep(robot, rng, options):  # type: ignore[no-untyped-def]
+    """A creep that draws once from its random stream, so the test sees whose stream it got."""
+    SEEN_DRAWS.append(int(rng.integers(1 << 62)))
+    return Creep(robot, rng, options)
+
+
+@pytest.fixture
+def two_base_fleet(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """A fleet of two fake P2OS bases on pseudo-terminals: one by reference to a robot file
+    (its own seed, options and rate), one inline."""
+    from pshal.drivers.p2os.fake import FakeP2osRobot
+
+    quick = "timeout_s: 0.05, reconnect_s: 0.05, pulse_s: 0.1, sip_timeout_s: 0.5"
+    one, two = FakeP2osRobot(sip_period_s=0.05), FakeP2osRobot(sip_period_s=0.05)
+    ports = one.pty(), two.pty()
+    with one, two:
+        (tmp_path / "robots").mkdir()
+        (tmp_path / "robots" / "base.yaml").write_text(
+            "name: base\nrate_hz: 20\nseed: 5\noptions: {mine: file, theirs: file}\n"
+            f"devices:\n  position2d:0: {{driver: p2os, port: /dev/null, {quick}}}\n")
+        path = tmp_path / "fleet.yaml"
+        path.write_text(
+            "options: {fleet: yes}\n"
+            "robots:\n"
+            f"  - {{file: robots/base.yaml, name: a, devices: {{position2d:0: {{port: "
+            f"{ports[0]}}}}}}}\n"
+            f"  - {{name: b, id: 1, rate_hz: 20, options: {{mine: b}}, devices: "
+            f"{{position2d:0: {{driver: p2os, port: {ports[1]}, {quick}}}}}}}\n"
+            "serve: {port: 7000}\n"
+            "bus: {key_env: PSHAL_TEST_FLEET_KEY}\n")
+        yield path
+
+
+def test_a_fleet_runs_at_its_rate_with_each_robots_options_and_seed(
+        two_base_fleet: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import numpy as np
+
+    from pshal.hal.controller import robot_rngs
+
+    SEEN_OPTIONS.clear()
+    SEEN_DRAWS.clear()
+    assert main(["run", "--robot", str(two_base_fleet), "--controller",
+                 f"{__name__}:make_drawing_creep", "--duration", "1", "--seed", "9",
+                 "--set", "theirs=cli", "--json"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert summary["rate_hz"] == 20 and 15 <= summary["steps"] <= 21
+    a, b = SEEN_OPTIONS
+    # Lowest first: the robot file, the fleet's defaults, the entry, the command line.
+    assert (a["mine"], a["theirs"], a["fleet"]) == ("file", "cli", True)
+    assert (b["mine"], b["theirs"], b["fleet"]) == ("b", "cli", True)
+    assert a["dt_s"] == b["dt_s"] == pytest.approx(0.05)
+    # a's own seed; b's derived from the run seed for its place, as before fleets had seeds.
+    expected = [int(np.random.default_rng(5).integers(1 << 62)),
+                int(robot_rngs(9, 2)[1].integers(1 << 62))]
+    draws = list(SEEN_DRAWS)
+    assert draws == expected
+    assert (f"{two_base_fleet}: bus, serve read and checked, not used by pshal run"
+            in captured.err)
+
+
+def test_the_rate_option_wins_over_the_files_rate(
+        two_base_fleet: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--robot", str(two_base_fleet), "--controller",
+                 f"{__name__}:make_creep", "--duration", "1", "--rate", "5", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rate_hz"] == 5 and 3 <= summary["steps"] <= 6
+
+
+def test_run_help_says_rate_wins_over_the_files_rate_hz(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "wins over the file's rate_hz" in help_text
+
+
+def test_a_backend_as_a_driver_is_one_line_naming_the_file_and_key(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "bot.yaml"
+    path.write_text("devices:\n  position2d:0: {driver: sim}\n")
+    assert main(["run", "--robot", str(path), *QUICK]) == 2
+    line = one_error_line(capsys)
+    assert f"{path}: devices.position2d:0.driver: got 'sim'" in line
+    assert "'sim' is a backend" in line and "p2os" in line
