@@ -7,11 +7,18 @@
 # Ports are only opened when the run starts (configure); loading this file does no I/O.
 # Every option is documented in the driver's module docstring (drivers/p2os/driver.py,
 # drivers/sicklms200/driver.py, drivers/acts/driver.py, drivers/laserbeacon.py).
+# docs/robot-files.md explains every key. A fleet lists this file once per robot
+# (drivers/robots/lab-fleet.yaml), giving each its own name, ports and pose.
 name: pioneer2dx
-id: 0
+# id: 0                   # run alone: 0; in a fleet: the robot's place in the list
+rate_hz: 10               # the controllers step 10 times a second (pshal run --rate wins)
+# seed: 7                 # this robot's own random stream; default: derived from --seed
 devices:
   # The base on the first serial port. No baud: the driver tries Player's order
-  # (9600, 38400, 19200, 115200, 57600); P2OS ships at 9600.
+  # (9600, 38400, 19200, 115200, 57600); P2OS ships at 9600. One link, several devices, as
+  # Player's p2os: once the P2OS driver provides them, the ring's sonars, the bumpers and the
+  # battery voltage it decodes from every SIP are listed here too:
+  #   provides: [sonar:0, bumper:0, power:0]
   position2d:0:
     driver: p2os
     port: /dev/ttyS0

@@ -170,3 +170,61 @@ def test_a_mistake_in_a_robot_file_names_the_file_and_the_key(
     assert (caught.value.source, caught.value.key_path) == (str(path), key)
     assert str(caught.value).startswith(f"{path}: {key}: ")
     assert no_io.opened == []
+
+
+def test_the_pioneer_file_gives_its_controller_rate(pioneer: HardwareBackend) -> None:
+    assert pioneer.fleet is not None and pioneer.fleet.rate_hz() == 10.0
+
+
+# -- the lab's fleet: three Pioneers by reference to pioneer2dx.yaml ---------------------------
+
+LAB_FLEET = PIONEER.with_name("lab-fleet.yaml")
+
+
+@pytest.fixture
+def lab(no_io: NoIo) -> HardwareBackend:
+    return load_robot_file(LAB_FLEET)
+
+
+def test_the_lab_fleet_is_three_pioneers_numbered_by_their_place(lab: HardwareBackend) -> None:
+    assert [(r.name, r.id, r.addresses) for r in lab.robots] == [
+        (name, i, ("position2d:0", "laser:0", "blobfinder:0", "fiducial:0"))
+        for i, name in enumerate(("pioneer1", "pioneer2", "pioneer3"))]
+
+
+def test_each_lab_robot_reaches_its_own_devices_through_its_bridge(lab: HardwareBackend) -> None:
+    seen = []
+    for robot in lab.robots:
+        base = lab.driver_of(robot, "position2d:0")
+        laser = lab.driver_of(robot, "laser:0").settings  # type: ignore[attr-defined]
+        camera = lab.driver_of(robot, "blobfinder:0").settings  # type: ignore[attr-defined]
+        seen.append((base.port, base.max_speed_m_s, laser.port, laser.baud,  # type: ignore[attr-defined]
+                     laser.resolution_centideg, camera.host, camera.port))
+    assert seen == [(f"socket://{n}.lab:4001", 0.5, f"socket://{n}.lab:4002", 9600, 50,
+                     f"{n}.lab", 5001) for n in ("pioneer1", "pioneer2", "pioneer3")]
+
+
+def test_the_lab_robots_stand_where_the_built_in_worlds_first_three_start(
+        lab: HardwareBackend) -> None:
+    from pshal.sim_backend.worldfile import load_world
+
+    world = load_world(None)
+    assert [(p.x, p.y, round(p.yaw, 9)) for p in lab.start_poses if p is not None] == [
+        (r.x, r.y, round(r.yaw, 9)) for r in world.robots[:3]]
+    assert lab.context() == load_robot_file(PIONEER).context()
+
+
+def test_the_lab_fleet_gives_rate_seeds_and_the_sections_still_to_come(
+        lab: HardwareBackend) -> None:
+    fleet = lab.fleet
+    assert fleet is not None
+    assert (fleet.rate_hz(), [r.seed for r in fleet.robots]) == (10.0, [None, None, 3])
+    assert fleet.sections() == ("bus", "serve")
+    assert fleet.bus is not None and (fleet.bus.key_env, fleet.bus.radius_m) == (
+        "PSHAL_FLEET_KEY", 2.0)
+    assert fleet.serve is not None and fleet.serve.port == 6665
+
+
+def test_loading_the_lab_fleet_opens_nothing(no_io: NoIo) -> None:
+    load_robot_file(LAB_FLEET)
+    assert no_io.opened == []
