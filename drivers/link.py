@@ -184,6 +184,11 @@ class LinkDriver:
         """The reader thread (benchmarks read its CPU clock)."""
         return self._thread
 
+    def counts(self) -> dict[str, int]:
+        """A snapshot of the counters by name (``disconnects``, ``reconnects`` and the
+        driver's own); drivers also give a typed ``counters``."""
+        return dict(self._counts)
+
     def check(self) -> None:
         """Raise (once) the first error the reader thread met since the last call."""
         with self._lock:

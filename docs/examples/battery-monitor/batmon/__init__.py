@@ -1,0 +1,1 @@
+"""A serial battery monitor for pshal: the protocol, the driver and a fake that speaks it."""
