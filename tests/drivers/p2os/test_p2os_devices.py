@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,9 +17,11 @@ from pshal.drivers.p2os import protocol as p
 from pshal.drivers.p2os.driver import SONAR_MAX_RANGE_M, P2osDriver, bumper_bits
 from pshal.drivers.p2os.fake import FakeP2osRobot
 from pshal.drivers.p2os.params import ROBOT_PARAMS
+from pshal.hal.backend import running
 from pshal.hal.clock import WallClock
 from pshal.hal.config import ConfigNode
 from pshal.hal.errors import ConfigError
+from pshal.hal.hardware import load_robot_file
 from pshal.hal.interfaces.bumper import Bumper
 from pshal.hal.interfaces.power import Power
 from pshal.hal.interfaces.sonar import Sonar
@@ -159,3 +162,27 @@ def test_every_device_reports_the_link_and_its_samples_age() -> None:
         assert wait_until(lambda: not robot.sonar().connected)
         assert not robot.position2d().connected
     assert make("/dev/null").devices["power:0"].age_s() is None
+
+
+def test_a_robot_file_entry_providing_four_addresses_builds_one_p2os_link(
+        tmp_path: Path) -> None:
+    fake = fake_robot()
+    fake.set_battery(12.3)
+    path = fake.pty()
+    robot_file = tmp_path / "robot.yaml"
+    robot_file.write_text(
+        "name: pioneer\n"
+        "devices:\n"
+        f"  position2d:0: {{driver: p2os, port: {path}, timeout_s: 0.05, pulse_s: 0.1,\n"
+        "                 provides: [sonar:0, bumper:0, power:0]}\n")
+    with fake:
+        backend = load_robot_file(robot_file)
+        assert len(backend.drivers) == 1
+        with running(backend):
+            robot = backend.robots[0]
+            assert wait_until(lambda: robot.power().latest() is not None)
+            power = robot.power().latest()
+            assert power is not None and power.volts == pytest.approx(12.3)
+            assert wait_until(lambda: robot.sonar().latest() is not None)
+            assert robot.bumper().latest() is not None
+            assert fake.sonar_on
