@@ -20,7 +20,16 @@ One ``step()`` advances the simulated clock by ``interval_sim`` (100 ms by defau
 5. the results are published as a new :class:`~.devices.Frame`; devices wrap their row lazily.
 
 ``timing`` accumulates the wall seconds spent in each section ("physics", "scene", "laser",
-"blobfinder", "fiducial", "comms").
+"blobfinder", "fiducial", "comms", and "sonar" and "bumper" in a world whose robots have
+them).
+
+**Opt-in devices.** A robot type with ``sonar``, ``bumper`` or ``power`` in its world file
+section gives every robot ``sonar:0`` (the ring cast into the tick's scene, step 4),
+``bumper:0`` (pymunk's contacts after the physics, :meth:`.physics.Physics.bumpers_pressed`)
+or ``power:0`` (volts from the simulated time); a world without them computes nothing more.
+They are not in the packed recording frame (:meth:`recording_frame` keeps its layout, so
+logs recorded before them still replay): a recording logs them through the recorder's
+per-device wrappers, a sample each time a controller reads one.
 
 **Frames.** ``position2d:0`` reports odometry in the world frame, starting at the robot's true
 start pose (zero odometry error ⇒ odometry = ground truth); ``groundtruth:0`` and
@@ -82,10 +91,13 @@ from pshal.sim_backend.devices import (
     Commands,
     Frame,
     SimBlobfinder,
+    SimBumper,
     SimFiducial,
     SimGroundTruth,
     SimLaser,
     SimPosition2d,
+    SimPower,
+    SimSonar,
 )
 from pshal.sim_backend.odometry import Odometry
 from pshal.sim_backend.physics import Physics
@@ -121,6 +133,13 @@ class SimBackend:
         self._n = n
         self._clock = SimClock(spec.dt_s)
         self.timing: dict[str, float] = dict.fromkeys(TIMING_SECTIONS, 0.0)
+        m = spec.model
+        if m.sonar is not None:
+            self.timing["sonar"] = 0.0
+        self._bumpers = m.bumper_segments()
+        """The robot type's bumpers (() without: contacts are then never read)."""
+        if self._bumpers:
+            self.timing["bumper"] = 0.0
 
         root = np.random.SeedSequence([SEED_SALT, self.seed])
         streams = [child.spawn(2) for child in root.spawn(n)]
@@ -137,7 +156,6 @@ class SimBackend:
         self.sensing = Sensing(spec, laser_rngs)
         self.comms = CommsHub(spec.comms, n, self._current_truth, self._clock.now)
 
-        m = spec.model
         self._robots: list[Robot] = []
         for i, placement in enumerate(spec.robots):
             devices: dict[str, Any] = {
@@ -148,6 +166,13 @@ class SimBackend:
                 "comms:0": SimComms(self.comms, i),
                 "groundtruth:0": SimGroundTruth(self, i),
             }
+            # Opt-in on the robot type (worldfile.RobotModel): absent from a world without.
+            if m.sonar is not None:
+                devices["sonar:0"] = SimSonar(self, i, m.sonar)
+            if m.bumper is not None:
+                devices["bumper:0"] = SimBumper(self, i, m.bumper_segments())
+            if m.power is not None:
+                devices["power:0"] = SimPower(self, i, m.power)
             self._robots.append(Robot(placement.name, i, devices))
         self._velocity: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * n
         self._stall: list[bool] = [False] * n
@@ -407,5 +432,9 @@ class SimBackend:
         # Writable while the sensors read it (the compiled kernels take writable arrays
         # without a copy), read-only before anyone else sees it.
         self.sensing.sense(truth, frame, self.timing, motion)
+        if self._bumpers and self.physics is not None:
+            t0 = time.perf_counter()
+            frame.bumpers = self.physics.bumpers_pressed(self._bumpers)
+            self.timing["bumper"] += time.perf_counter() - t0
         truth.setflags(write=False)
         self.frame = frame
