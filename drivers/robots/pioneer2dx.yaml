@@ -16,12 +16,12 @@ rate_hz: 10               # the controllers step 10 times a second (pshal run --
 devices:
   # The base on the first serial port. No baud: the driver tries Player's order
   # (9600, 38400, 19200, 115200, 57600); P2OS ships at 9600. One link, several devices, as
-  # Player's p2os: once the P2OS driver provides them, the ring's sonars, the bumpers and the
-  # battery voltage it decodes from every SIP are listed here too:
-  #   provides: [sonar:0, bumper:0, power:0]
+  # Player's p2os: the ring's sonars, the bumpers and the battery voltage it decodes from
+  # every SIP (the key is the primary address, provides the others).
   position2d:0:
     driver: p2os
     port: /dev/ttyS0
+    provides: [sonar:0, bumper:0, power:0]
     max_speed: 0.5          # m/s, the world file's pioneer2dx max_speed
     max_turn: 1.5708        # rad/s (90°/s), the world file's max_turn
     watchdog_s: 0.5         # the controller stops calling → zero velocity after 0.5 s

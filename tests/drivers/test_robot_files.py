@@ -70,11 +70,24 @@ def test_the_pioneer_file_is_shipped_with_the_drivers_package() -> None:
     assert PIONEER.is_file()
 
 
-def test_the_pioneer_file_builds_one_robot_with_the_four_interfaces(
+ADDRESSES = ("position2d:0", "sonar:0", "bumper:0", "power:0", "laser:0", "blobfinder:0",
+             "fiducial:0")
+
+
+def test_the_pioneer_file_builds_one_robot_with_seven_devices_from_four_drivers(
         pioneer: HardwareBackend) -> None:
     (robot,) = pioneer.robots
-    assert (robot.name, robot.id, robot.addresses) == (
-        "pioneer2dx", 0, ("position2d:0", "laser:0", "blobfinder:0", "fiducial:0"))
+    assert (robot.name, robot.id, robot.addresses, len(pioneer.drivers)) == (
+        "pioneer2dx", 0, ADDRESSES, 4)
+
+
+def test_the_p2os_link_provides_the_base_sonar_bumpers_and_battery(
+        pioneer: HardwareBackend) -> None:
+    (robot,) = pioneer.robots
+    base = drivers_by_address(pioneer)["position2d:0"]
+    assert [pioneer.driver_of(robot, a) for a in ADDRESSES[:4]] == [base] * 4
+    assert (robot.sonar(), robot.bumper(), robot.power()) == (
+        base.devices["sonar:0"], base.devices["bumper:0"], base.devices["power:0"])
 
 
 def test_each_interface_is_provided_by_the_lab_driver(pioneer: HardwareBackend) -> None:
@@ -188,7 +201,7 @@ def lab(no_io: NoIo) -> HardwareBackend:
 
 def test_the_lab_fleet_is_three_pioneers_numbered_by_their_place(lab: HardwareBackend) -> None:
     assert [(r.name, r.id, r.addresses) for r in lab.robots] == [
-        (name, i, ("position2d:0", "laser:0", "blobfinder:0", "fiducial:0"))
+        (name, i, ADDRESSES)
         for i, name in enumerate(("pioneer1", "pioneer2", "pioneer3"))]
 
 
