@@ -36,9 +36,8 @@ from mcap.records import Channel, Message
 
 from pshal.hal import logschema as ls
 from pshal.hal.errors import DeviceError, LogError
-from pshal.hal.geometry import Pose2d
-from pshal.hal.interfaces import CommsMessage, Position2dGeometry
-from pshal.hal.interfaces.position2d import check_cmd_vel, check_motor_power, check_pose
+from pshal.hal.interfaces import SPECS, CommsMessage
+from pshal.hal.interfaces.spec import CommandSpec, InterfaceSpec, RequestSpec
 from pshal.hal.logfile import PshalLog, RobotInfo, open_log
 from pshal.hal.robot import Robot, parse_address
 
@@ -58,12 +57,24 @@ class ReplayClock:
 
 
 class _Device:
+    """A replayed device: the sample the recorder had observed by the current tick."""
+
     def __init__(self, backend: ReplayBackend, robot: RobotInfo, address: str) -> None:
         self._backend = backend
         self._robot = robot
         self.address = address
         self._where = f"robot {robot.name!r} {address}"
         self.sample: Any = None
+
+    @property
+    def connected(self) -> bool:
+        """A replayed device never drops out."""
+        return True
+
+    def age_s(self) -> float | None:
+        """The log's time now minus the latest sample's timestamp (s); ``None`` before it."""
+        sample = self.sample
+        return None if sample is None else self._backend.clock.now() - sample.timestamp
 
     def latest(self) -> Any:
         return self.sample
@@ -73,40 +84,67 @@ class _Device:
             Command(self._backend.clock.now(), self._robot.name, self.address, command, args))
 
 
-class ReplayPosition2d(_Device):
-    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
-        self._capture("cmd_vel", check_cmd_vel(vx, va, vy, where=self._where))
+def _replayed_command(command: CommandSpec) -> Callable[..., None]:
+    """A replay device's method for ``command``: validated by the spec's check (as every
+    backend does), then captured as the tuple the recorder logs."""
+    name, check = command.name, command.check
 
-    def set_motor_power(self, on: bool) -> None:
-        self._capture("motor_power", (check_motor_power(on, where=self._where),))
+    def call(self: _Device, *args: Any) -> None:
+        self._capture(name, check(*args, where=self._where))
 
-    def set_odometry(self, pose: Pose2d) -> None:
-        pose = check_pose(pose, where=self._where)
-        self._capture("set_odometry", (pose.x, pose.y, pose.yaw))
+    call.__name__ = command.method
+    return call
+
+
+def _replayed_request(request: RequestSpec) -> Callable[[_Device], Any]:
+    """A replay device's method for ``request``: the answer the recorder noted in the robot's
+    metadata, the spec's default if it has one, else a DeviceError."""
+    name, decode, default = request.name, request.decode, request.default
+
+    def call(self: _Device) -> Any:
+        recorded = self._robot.extra.get(f"{self.address}.{name}")
+        if recorded is not None:
+            return decode(recorded)
+        if default is not None:
+            return default()
+        raise DeviceError(f"robot {self._robot.name!r}: the log has no {name} of "
+                          f"{self.address}")
+
+    call.__name__ = name
+    return call
+
+
+def replay_class(spec: InterfaceSpec) -> type[_Device]:
+    """The replay device of ``spec``'s interface: recorded samples, captured commands,
+    recorded request answers."""
+    namespace: dict[str, Any] = {"__doc__": f"A replayed {spec.name}."}
+    for command in spec.commands:
+        namespace[command.method] = _replayed_command(command)
+    for request in spec.requests:
+        namespace[request.name] = _replayed_request(request)
+    return type(f"Replay_{spec.name}", (_Device,), namespace)
+
+
+_GENERIC: dict[str, type[_Device]] = {name: replay_class(spec) for name, spec in SPECS.items()}
+_GenericPosition2d: Any = _GENERIC["position2d"]
+_GenericComms: Any = _GENERIC["comms"]
+
+
+class ReplayPosition2d(_GenericPosition2d):
+    """The generic position2d and REQ_RESET_ODOM, which the recorder logs as SET_ODOM."""
 
     def reset_odometry(self) -> None:
-        # the recorder logs REQ_RESET_ODOM as SET_ODOM (0, 0, 0)
         self._capture("set_odometry", (0.0, 0.0, 0.0))
 
-    def geometry(self) -> Position2dGeometry:
-        recorded = self._robot.extra.get(f"{self.address}.geometry")
-        if recorded is None:
-            raise DeviceError(f"robot {self._robot.name!r}: the log has no geometry of "
-                              f"{self.address}")
-        return ls.decode_geometry(recorded)
 
+class ReplayComms(_GenericComms):
+    """The generic comms, whose recorded messages arrive in an inbox."""
 
-class ReplayLaser(_Device):
-    def pose(self) -> Pose2d:
-        mount = self._robot.extra.get(f"{self.address}.pose")
-        return Pose2d() if mount is None else Pose2d(*(float(v) for v in mount))
-
-
-class ReplayComms(_Device):
     def __init__(self, backend: ReplayBackend, robot: RobotInfo, address: str) -> None:
         super().__init__(backend, robot, address)
         self.inbox: list[CommsMessage] = []
         self._dropped = 0
+        self._last_message: float | None = None
 
     @property
     def robot_id(self) -> int:
@@ -116,17 +154,19 @@ class ReplayComms(_Device):
     def dropped(self) -> int:
         return self._dropped
 
-    def send(self, payload: bytes) -> None:
-        self._capture("send", (bytes(payload),))
+    def age_s(self) -> float | None:
+        """Since the latest message received (log time), ``None`` before one."""
+        last = self._last_message
+        return None if last is None else self._backend.clock.now() - last
 
     def receive(self) -> tuple[CommsMessage, ...]:
         out, self.inbox = tuple(self.inbox), []
         return out
 
 
-_DEVICES: dict[str, type[_Device]] = {
+#: Interface → replay device: the generic one of its spec, but for the two that add to it.
+_DEVICES: dict[str, type[_Device]] = _GENERIC | {
     "position2d": ReplayPosition2d,
-    "laser": ReplayLaser,
     "comms": ReplayComms,
 }
 
@@ -392,6 +432,7 @@ class ReplayBackend:
             msg, dropped = ls.decode_comms(ls.loads(message.data))
             device.inbox.append(msg)
             device._dropped = dropped
+            device._last_message = msg.timestamp
 
         return receive
 

@@ -124,6 +124,17 @@ class SimComms:
         self._hub = hub
         self._id = robot_id
         self._inbox = hub.inboxes[robot_id]
+        self._last_received: float | None = None   # timestamp of the latest message (s)
+
+    @property
+    def connected(self) -> bool:
+        """A simulated link never drops."""
+        return True
+
+    def age_s(self) -> float | None:
+        """Simulated seconds since the latest message received was sent; ``None`` before."""
+        last = self._last_received
+        return None if last is None else self._hub._now() - last
 
     @property
     def robot_id(self) -> int:
@@ -142,4 +153,5 @@ class SimComms:
             return ()
         out = tuple(box)
         box.clear()
+        self._last_received = out[-1].timestamp
         return out

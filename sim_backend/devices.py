@@ -13,7 +13,6 @@ standing still), which saves building them again.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,6 +35,7 @@ from pshal.hal.interfaces.position2d import (
 )
 from pshal.hal.interfaces.power import PowerData
 from pshal.hal.interfaces.sonar import SonarData, SonarGeometry
+from pshal.hal.interfaces.spec import AlwaysConnected
 from pshal.sim_backend.sensors._records import slot_builder
 from pshal.sim_backend.worldfile import (
     BlobfinderConfig,
@@ -104,7 +104,18 @@ def trusted_laser_data(timestamp: float, min_angle: float, max_angle: float,
                                  ranges, intensity, scan_id)
 
 
-class SimPosition2d:
+class _SimSampled(AlwaysConnected):
+    """What every simulated device shares (hal's :class:`AlwaysConnected`): always connected
+    (a simulated device never drops out), and the age of the latest sample on the simulated
+    clock (``None`` before the first)."""
+
+    _world: Any
+
+    def _producer_now(self) -> float:
+        return float(self._world.clock.now())
+
+
+class SimPosition2d(_SimSampled):
     """``position2d:0``: odometric pose, achieved velocity and stall; velocity commands.
 
     Motors are on from the start (the position2d interface's default); after
@@ -184,7 +195,7 @@ class SimPosition2d:
         return self._geometry
 
 
-class SimGroundTruth:
+class SimGroundTruth(_SimSampled):
     """``groundtruth:0``: the true pose (simulation only; for tagging comms, never to
     navigate)."""
 
@@ -207,7 +218,7 @@ class SimGroundTruth:
         return self._sample
 
 
-class SimLaser:
+class SimLaser(_SimSampled):
     """``laser:0``: a SICK LMS200-like scan every tick."""
 
     address = "laser:0"
@@ -246,7 +257,7 @@ class SimLaser:
         return (self._min, self._max, self._res, self._range)
 
 
-class SimBlobfinder:
+class SimBlobfinder(_SimSampled):
     """``blobfinder:0``: colour blobs of other robots' markings."""
 
     address = "blobfinder:0"
@@ -274,7 +285,7 @@ class SimBlobfinder:
         return self._sample
 
 
-class SimFiducial:
+class SimFiducial(_SimSampled):
     """``fiducial:0``: beacons in view, in the sensor frame."""
 
     address = "fiducial:0"
@@ -293,28 +304,6 @@ class SimFiducial:
             self._sample = _fiducial_data(frame.time_s, frame.fiducials[self._i])
             self._seq = frame.seq
         return self._sample
-
-
-class _SimSampled:
-    """What the simulated sonar, bumper and power devices share: always connected (a
-    simulated device never drops out), and the age of the latest sample on the simulated
-    clock."""
-
-    _world: Any
-
-    def latest(self) -> Any:  # pragma: no cover - overridden
-        raise NotImplementedError
-
-    @property
-    def connected(self) -> bool:
-        return True
-
-    def age_s(self) -> float:
-        """Simulated seconds since the latest sample was taken (inf before the first)."""
-        sample = self.latest()
-        if sample is None:
-            return math.inf
-        return float(self._world.clock.now() - sample.timestamp)
 
 
 _sonar_data = slot_builder(SonarData, skip_post_init=True)

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
+from pshal.hal.errors import CommandError
 from pshal.hal.geometry import Pose2d
 from pshal.hal.interfaces.codec import B64, INT, NUM, json_schema
 from pshal.hal.interfaces.codec import num as _num
@@ -76,8 +77,13 @@ MESSAGE_SCHEMA = json_schema(
     ("t", "sender", "x", "y", "yaw", "payload"))
 
 
-def _check_send(payload: Any, *, where: str) -> tuple[bytes]:
-    return (bytes(payload),)
+def check_send(payload: Any, *, where: str) -> tuple[bytes]:
+    """``(payload as bytes,)`` if it is bytes, a bytearray or a memoryview, else
+    :class:`CommandError` (``bytes(5)`` would be five zero bytes, not a message). A backend
+    adds its own limits (the simulator's ``comms.max_payload``)."""
+    if isinstance(payload, (bytes, bytearray, memoryview)):
+        return (bytes(payload),)
+    raise CommandError(f"{where} send payload: got {type(payload).__name__}; expected bytes")
 
 
 #: comms has no Player interface; it travels as ``opaque`` (51) on a Player wire. Its
@@ -88,7 +94,7 @@ SPEC = InterfaceSpec(
     schema=MESSAGE_SCHEMA,
     commands=(
         CommandSpec(
-            "send", "send", (("payload", "bytes"),), _check_send,
+            "send", "send", (("payload", "bytes"),), check_send,
             json_schema("pshal.CommsSend", "comms send: payload (base64)", {"payload": B64},
                         ("payload",)),
             lambda a: {"payload": base64.b64encode(bytes(a[0])).decode("ascii")},

@@ -43,6 +43,29 @@ class Device(Protocol):
         ...
 
 
+class AlwaysConnected:
+    """The generic half of :class:`Device` for a backend whose devices never drop out (the
+    simulator, a replay): ``connected`` is always ``True``; ``age_s()`` is the producing
+    clock's time (``_producer_now()``, which the class provides) minus the latest sample's
+    timestamp, ``None`` before the first sample. The class provides ``latest()``."""
+
+    __slots__ = ()
+
+    def latest(self) -> Any:  # pragma: no cover - provided by the device
+        raise NotImplementedError
+
+    def _producer_now(self) -> float:  # pragma: no cover - provided by the device
+        raise NotImplementedError
+
+    @property
+    def connected(self) -> bool:
+        return True
+
+    def age_s(self) -> float | None:
+        sample = self.latest()
+        return None if sample is None else float(self._producer_now() - sample.timestamp)
+
+
 @dataclass(frozen=True, slots=True)
 class Schema:
     """A log channel's schema: its name, the schema's encoding (``jsonschema``, ``ros2msg``,
@@ -118,4 +141,7 @@ class InterfaceSpec:
         raise KeyError(f"{self.name} has no command {name!r}")
 
 
-__all__ = ["Codec", "CommandSpec", "Device", "InterfaceSpec", "RequestSpec", "Schema"]
+__all__ = [
+    "AlwaysConnected", "Codec", "CommandSpec", "Device", "InterfaceSpec", "RequestSpec",
+    "Schema",
+]
