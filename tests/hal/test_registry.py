@@ -1,4 +1,5 @@
-"""Backends are found by name and imported only when used."""
+"""Backends and drivers are found by name, each in a table of its own, and imported only when
+used."""
 
 import subprocess
 import sys
@@ -37,7 +38,8 @@ def test_missing_attribute_is_reported() -> None:
 def test_importing_hal_imports_no_backend() -> None:
     code = (
         "import sys, pshal.hal, pshal.hal.registry, pshal.hal.hardware; "
-        "pshal.hal.registry.available(); "
+        "pshal.hal.registry.available(); pshal.hal.registry.drivers(); "
+        "pshal.hal.registry.backends(); "
         "print(sorted({'.'.join(m.split('.')[:2]) for m in sys.modules} & "
         "{'pshal.drivers', 'pshal.sim_backend', 'pshal.controllers', 'pshal.tools', "
         "'serial', 'pymunk'}))"
@@ -45,3 +47,30 @@ def test_importing_hal_imports_no_backend() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_driver_and_a_backend_are_loaded_each_from_its_own_table() -> None:
+    assert registry.load_driver("laserbeacon").__name__ == "LaserBeaconFiducial"
+    assert registry.load_backend("replay").__name__ == "ReplayBackend"
+    assert registry.drivers()["p2os"] == "pshal.drivers.p2os.driver:P2osDriver"
+    assert "sim" not in registry.drivers() and "p2os" not in registry.backends()
+
+
+def test_an_unknown_driver_lists_the_drivers_and_the_nearest() -> None:
+    with pytest.raises(registry.UnknownDriverError) as caught:
+        registry.load_driver("sicklms2000")
+    err = caught.value
+    assert (err.backend, "sim" in err.known, "sicklms200" in err.known) == (False, False, True)
+    assert "did you mean 'sicklms200'?" in str(err)
+
+
+def test_a_backend_asked_for_as_a_driver_says_it_is_a_backend() -> None:
+    with pytest.raises(registry.UnknownDriverError, match="'sim' is a backend, not a driver"
+                       ) as caught:
+        registry.load_driver("sim")
+    assert caught.value.backend is True
+
+
+def test_either_name_still_loads_through_load() -> None:
+    assert registry.load("sim").__name__ == "SimBackend"
+    assert registry.load("acts").__name__ == "ActsDriver"
