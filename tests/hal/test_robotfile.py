@@ -367,3 +367,41 @@ def test_several_robots_recording_need_the_robots_name_in_the_path(tmp_path: Pat
     path = write(tmp_path, "f.yaml", "robots:\n  - {devices: {position2d:0: {driver: p2os}}}\n"
                  "  - {devices: {position2d:0: {driver: p2os}}}\nrecord: {path: run.mcap}\n")
     assert "{robot}" in str(caught(path))
+
+
+# -- the documented examples -------------------------------------------------------------------
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "robot-files.md"
+ROBOTS = Path(__file__).resolve().parents[2] / "drivers" / "robots"
+
+
+def documented_yaml() -> list[str]:
+    text = DOCS.read_text(encoding="utf-8")
+    return [block.split("```", 1)[0] for block in text.split("```yaml\n")[1:]]
+
+
+def test_the_documented_robot_file_builds_every_driver_it_names(tmp_path: Path) -> None:
+    from pshal.hal.hardware import build_fleet
+
+    robot_file = documented_yaml()[0]
+    fleet = load_fleet(write(tmp_path, "robot.yaml", robot_file))
+    (robot,) = fleet.robots
+    assert (robot.name, robot.rate_hz, robot.seed, robot.faults) == (
+        "pioneer2dx", 10.0, 7, FaultPolicy("auto", 10, True))
+    backend = build_fleet(fleet)    # every driver checks its options; nothing is opened
+    assert backend.robots[0].addresses == ("position2d:0", "sonar:0", "bumper:0", "power:0",
+                                           "laser:0", "blobfinder:0", "fiducial:0")
+
+
+def test_the_documented_fleet_file_builds_next_to_the_shipped_robot_file(tmp_path: Path) -> None:
+    from pshal.hal.hardware import build_fleet
+
+    fleet_file = documented_yaml()[-1]
+    write(tmp_path, "pioneer2dx.yaml", (ROBOTS / "pioneer2dx.yaml").read_text(encoding="utf-8"))
+    fleet = load_fleet(write(tmp_path, "lab-fleet.yaml", fleet_file))
+    assert [(r.name, r.id, r.seed, r.options) for r in fleet.robots] == [
+        ("pioneer1", 0, None, {"speed": 0.3}), ("pioneer2", 1, 3, {"speed": 0.2}),
+        ("simple", 2, None, {"speed": 0.3})]
+    assert fleet.sections() == ("bus", "serve", "record", "faults")
+    assert [r.faults for r in fleet.robots] == [FaultPolicy("operator")] * 3
+    build_fleet(fleet)
