@@ -5,6 +5,7 @@ would, with the robot's own watchdog.
     pshal fake p2os                       # prints the pty path to use as the driver's port
     pshal fake p2os --baud 38400          # only answers a driver that sets the pty to 38400
     pshal fake p2os --tcp 8101            # port: socket://127.0.0.1:8101 (baud ignored)
+    pshal fake p2os --battery 11.6 --sonar 1.5   # what its power and sonar devices read
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import argparse
 from typing import Any
 
 from pshal.drivers.p2os.params import ROBOT_PARAMS
-from pshal.tools.argtypes import positive_float, tcp_port
+from pshal.tools.argtypes import Number, positive_float, tcp_port
 from pshal.tools.cmd_fake import announce_and_wait, listen, one_of, open_pty, print_result
 
 #: The rates the p2os driver tries (its ``BAUD_RATES``, kept here so that the parser does not
@@ -21,6 +22,11 @@ from pshal.tools.cmd_fake import announce_and_wait, listen, one_of, open_pty, pr
 BAUD_RATES: tuple[int, ...] = (9600, 19200, 38400, 57600, 115200)
 
 ROBOT_CLASS = "Pioneer"
+
+#: A SIP carries the battery in tenths of a volt in one byte.
+battery_volts = Number(float, low=0.0, high=25.5, what="a voltage (V)")
+#: A SIP carries a sonar range in 16 bits of 0.268 mm.
+sonar_range = Number(float, low=0.0, high=17.5, what="a range (m)")
 
 
 def robot_name(text: str) -> str:
@@ -57,6 +63,11 @@ def add_parser(fakes: Any) -> None:
                         help="seconds between SIPs (default 0.1, P2OS's cycle)")
     parser.add_argument("--watchdog", type=positive_float, default=2.0, metavar="S",
                         help="the robot stops after this long without a packet (default 2)")
+    parser.add_argument("--battery", type=battery_volts, default=12.1, metavar="V",
+                        help="battery voltage in every SIP (default 12.1)")
+    parser.add_argument("--sonar", type=sonar_range, default=5.0, metavar="M",
+                        help="what every sonar reads once the driver turns them on, m "
+                             "(default 5)")
     parser.set_defaults(func=run)
 
 
@@ -66,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
     fake = FakeP2osRobot(name=args.name, robot_class=ROBOT_CLASS, subclass=args.subclass,
                          baud=args.baud, sip_period_s=args.sip_period,
                          watchdog_s=args.watchdog)
+    fake.set_battery(args.battery)
+    fake.set_sonar_ranges([args.sonar] * len(fake.params.sonar_poses))
     if args.tcp is None:
         where = open_pty(fake.pty)
         rate = f"{args.baud} baud" if args.baud else "any baud"
