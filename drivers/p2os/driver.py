@@ -48,9 +48,12 @@ command here) do not. All are sent after the handshake, at start-up and after ev
 (the robot forgets them when it is closed).
 
 Lifecycle: :meth:`P2osDriver.configure` opens the port, finds the baud rate, does the SYNC
-handshake, OPEN, and sets sonars off, motors **off** and odometry to zero; a reader thread then
-parses SIPs into :class:`~hal.interfaces.position2d.Position2dData` samples and sends the
-commands.
+handshake, OPEN, and sets the sonars (on only when ``sonar`` is provided), motors **off**,
+odometry to zero and the speed settings; the link base's reader thread
+(:mod:`drivers.link`) then parses SIPs into the devices' samples and sends the commands.
+Built as ``P2osDriver(addresses, options, devices, clock)`` with the addresses of the robot
+file's entry (its key, then ``provides``); ``devices`` maps each to its device (``device`` is
+the primary address's, for the one-device contract).
 
 **Motor power.** :meth:`~P2osDriver.activate` turns the motors **on** (the position2d
 interface's default, the simulator's too), so a controller that never calls
