@@ -72,7 +72,7 @@ from pshal.sim_backend.sensors.scene import (
     box_segments,
     build_scene,
 )
-from pshal.sim_backend.sensors.sonar import SonarSpec, sonar_scans
+from pshal.sim_backend.sensors.sonar import SonarSpec, nearest_echo, sonar_rays, sonar_scans
 from pshal.sim_backend.worldfile import WorldSpec
 
 F64 = npt.NDArray[np.float64]
@@ -265,7 +265,7 @@ class Sensing:
         if raycast.DEFAULT_KERNEL == "numba" and _compiled.AVAILABLE:
             self._sense_compiled(truth, frame, timing, motion)
             if self.sonar_spec is not None:
-                self._sense_sonar(self._compiled_scene(), truth, frame, timing)
+                self._sense_sonar(self._compiled_scene(), truth, frame, timing, compiled=True)
         else:
             scene = self._sense_public(truth, frame, timing, motion)
             if self.sonar_spec is not None:
@@ -279,10 +279,23 @@ class Sensing:
         return Scene._trusted(buf.a, buf.b, buf.owner, buf.color, buf.reflect, buf.beacon)
 
     def _sense_sonar(self, scene: Scene, truth: F64, frame: Frame,
-                     timing: dict[str, float]) -> None:
-        assert self.sonar_spec is not None
+                     timing: dict[str, float], compiled: bool = False) -> None:
+        spec = self.sonar_spec
+        assert spec is not None
         t0 = time.perf_counter()
-        ranges = sonar_scans(scene, truth, self.sonar_spec, self.exclude)
+        if compiled:
+            # sonar_scans with the numba kernel, less cast_rays' checks and conversions
+            # (the world's rays are known finite and typed): the same kernel on the same
+            # rays, so the same readings (tests/sim_backend/test_sensing.py).
+            origins, angles, exclude = sonar_rays(truth, spec, self.exclude)
+            dist = np.empty(angles.shape)
+            seg = np.empty(angles.shape, dtype=np.int64)
+            _compiled.rays(scene.a, scene.b, scene.owner, *raycast.scene_grid(scene), origins,
+                           np.cos(angles), np.sin(angles), float(spec.max_range), exclude,
+                           dist, seg)
+            ranges = nearest_echo(dist, spec)
+        else:
+            ranges = sonar_scans(scene, truth, spec, self.exclude)
         ranges.setflags(write=False)
         frame.sonar_ranges = ranges
         timing["sonar"] = timing.get("sonar", 0.0) + time.perf_counter() - t0

@@ -12,6 +12,7 @@ other robots block sonar exactly as they block the laser.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -53,9 +54,16 @@ class SonarSpec:
     @property
     def ray_offsets(self) -> F64:
         """Each ray's angle from its transducer's axis (rad), ``(rays,)``."""
-        if self.rays == 1:
-            return np.zeros(1)
-        return np.linspace(-self.beam / 2.0, self.beam / 2.0, self.rays)
+        return self._mounts[3].copy()
+
+    @functools.cached_property
+    def _mounts(self) -> tuple[F64, F64, F64, F64]:
+        """The transducers' x, y, yaw on the robot ``(T,)`` each and the rays' offsets
+        ``(rays,)``, built once per spec (they are the same every tick)."""
+        mount = np.asarray(self.poses, dtype=np.float64).reshape(-1, 3)
+        offsets = (np.zeros(1) if self.rays == 1
+                   else np.linspace(-self.beam / 2.0, self.beam / 2.0, self.rays))
+        return (mount[:, 0].copy(), mount[:, 1].copy(), mount[:, 2].copy(), offsets)
 
 
 def sonar_rays(robot_poses: npt.ArrayLike, spec: SonarSpec, exclude_owner: npt.ArrayLike
@@ -64,15 +72,22 @@ def sonar_rays(robot_poses: npt.ArrayLike, spec: SonarSpec, exclude_owner: npt.A
     ``(N·T, rays)`` and the owner each row ignores ``(N·T,)`` (robot-major: row ``i·T + t`` is
     robot ``i``'s transducer ``t``)."""
     p = np.asarray(robot_poses, dtype=np.float64).reshape(-1, 3)
-    mount = np.asarray(spec.poses, dtype=np.float64).reshape(-1, 3)
-    c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])                        # (N, 1)
-    ox = p[:, 0:1] + c * mount[:, 0] - s * mount[:, 1]                 # (N, T)
-    oy = p[:, 1:2] + s * mount[:, 0] + c * mount[:, 1]
-    origins = np.stack([ox.ravel(), oy.ravel()], axis=1)
-    axis = (p[:, 2:3] + mount[:, 2]).ravel()                            # (N·T,)
-    angles = axis[:, None] + spec.ray_offsets[None, :]
-    exclude = np.repeat(np.asarray(exclude_owner, dtype=np.int64), spec.count)
+    mx, my, myaw, offsets = spec._mounts
+    yaw = p[:, 2:3]                                                     # (N, 1)
+    c, s = np.cos(yaw), np.sin(yaw)
+    origins = np.empty((p.shape[0] * mx.size, 2))
+    origins[:, 0] = (p[:, 0:1] + c * mx - s * my).ravel()              # (N, T) robot-major
+    origins[:, 1] = (p[:, 1:2] + s * mx + c * my).ravel()
+    angles = (yaw + myaw).reshape(-1, 1) + offsets
+    exclude = np.repeat(np.asarray(exclude_owner, dtype=np.int64), mx.size)
     return origins, angles, exclude
+
+
+def nearest_echo(dist: F64, spec: SonarSpec) -> npt.NDArray[np.float32]:
+    """Each transducer's reading from its rays' distances ``dist (N·T, rays)`` (inf: no hit):
+    the nearest, ``max_range`` without any (Player's "no echo"), as ``(N, T) float32``."""
+    nearest = np.minimum(dist.min(axis=1), spec.max_range)
+    return nearest.astype(np.float32).reshape(-1, spec.count)
 
 
 def sonar_scans(scene: Scene, robot_poses: npt.ArrayLike, spec: SonarSpec,
@@ -83,6 +98,4 @@ def sonar_scans(scene: Scene, robot_poses: npt.ArrayLike, spec: SonarSpec,
     ``exclude_owner[i]`` is the owner robot ``i``'s sonar ignores (its own body)."""
     origins, angles, exclude = sonar_rays(robot_poses, spec, exclude_owner)
     dist, _ = cast_rays(scene, origins, angles, spec.max_range, exclude, kernel=kernel)
-    # A miss is inf: the minimum over the cone clipped to max_range is Player's "no echo".
-    nearest = np.minimum(dist.min(axis=1), spec.max_range)
-    return nearest.astype(np.float32).reshape(-1, spec.count)
+    return nearest_echo(dist, spec)
