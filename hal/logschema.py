@@ -1,7 +1,11 @@
 """What a pshal log holds: topics, schemas, and the encoding of every sample and command.
 
-Pure functions, no I/O: ``encode_*`` turn a HAL sample into a JSON-ready ``dict`` and
-``decode_*`` turn it back. The pair is *exact*: ``decode(encode(s)) == s`` bit for bit, because
+Pure functions, no I/O. Each interface's sample codec, schema and commands are declared in its
+own module (``pshal.hal.interfaces.<name>.SPEC``); the tables here — :data:`SAMPLE_SCHEMAS`,
+:data:`PSHAL_SCHEMAS`, :data:`ENCODERS`/:data:`DECODERS`, :data:`COMMANDS`,
+:data:`COMMAND_SCHEMAS` — are derived from ``SPECS``, and the codec functions keep their names
+here (``encode_*`` turn a HAL sample into a JSON-ready ``dict`` or bytes, ``decode_*`` turn it
+back). The pair is *exact*: ``decode(encode(s)) == s`` bit for bit, because
 
 * Python floats (IEEE float64) are written with the shortest repr that reads back to the same
   double (both ``json`` and ``orjson`` do this), and

@@ -326,3 +326,17 @@ def test_simulated_devices_are_connected_and_age_on_the_simulated_clock() -> Non
             else:
                 assert device.age_s() == 0.0, device.address
         assert isinstance(robot.position2d(), Device)
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_new_samples_validate_against_their_own_schema(name: str) -> None:
+    import jsonschema
+
+    spec = SPECS[name]
+    assert spec.schema is not None and spec.codec is not None
+    schema = json.loads(spec.schema.data)
+    validator = jsonschema.validators.validator_for(schema)(schema)
+    for sample in SAMPLES[name]:
+        validator.validate(json.loads(spec.codec.encode(sample)))
+    with pytest.raises(jsonschema.ValidationError):
+        validator.validate({"t": 1.0})              # a required field missing
