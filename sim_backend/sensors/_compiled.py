@@ -868,6 +868,8 @@ def warm_up() -> None:
     robot_boxes(poses, 0.2, 0.2, 0.0, aw, bw, 0)
     for grid in (build_grid(aw, bw, 1.0, 4.0), (i8, i8, 0.0, 0.0, 1.0, 0, 0)):
         xy = np.zeros((1, 2))
+        # The sonar's rays into the world's scene buffers (sensing._sense_sonar).
+        rays(aw, bw, i4w, *grid, xy, d + 1, d.copy(), 1.0, i8, d.copy(), s.copy())
         laser_tick(aw, bw, i4w, u1w, *grid, poses, xy, False, 0.0, -1.0, f8 + 1, f8.copy(),
                    0.1, 1.0, i8, f8.copy(), d.copy(), s.copy(), np.zeros((1, 1), np.float32),
                    np.zeros((1, 1), np.uint8))

@@ -188,8 +188,13 @@ for grid_from in (10**9, 1):
     cast_rays(scene, poses[:, :2], np.zeros((3, 2)), 5.0, exclude)
 from pshal.sim_backend.bench import generated_world
 from pshal.sim_backend.world import SimBackend
-for world in (SimBackend.from_file(None, seed=1), SimBackend.from_config(generated_world(70))):
-    world.step()  # the world's own per-tick path, also with a grid (70 robots)
+from pshal.sim_backend.worldfile import shipped_world_path
+with_sonar = generated_world(70)
+with_sonar.value["pioneer2dx"] = {"sonar": True}
+for world in (SimBackend.from_file(None, seed=1), SimBackend.from_config(generated_world(70)),
+              SimBackend.from_file(shipped_world_path("sonar_demo")),
+              SimBackend.from_config(with_sonar)):
+    world.step()  # the world's own per-tick path, also with a grid (70 robots), and sonar
     world.step()
 after = {k: len(getattr(_compiled, k).signatures) for k in kernels}
 assert after == before, (before, after)
