@@ -67,6 +67,18 @@ def test_samples_exist_from_configure_and_are_stamped_with_the_tick(sim) -> None
         assert device.age_s() == 0.0
 
 
+def test_before_configure_there_is_no_sample_and_no_age(world_node) -> None:
+    backend = SimBackend.from_config(world_node(pioneer2dx=ALL_ON))
+    try:
+        for address in ("sonar:0", "bumper:0", "power:0"):
+            device = backend.robots[0].device(address)
+            assert device.latest() is None
+            assert device.age_s() is None
+            assert device.connected
+    finally:
+        backend.close()
+
+
 def test_sonar_geometry_is_the_p2dx_ring(sim) -> None:
     geometry = sim(pioneer2dx=ALL_ON).robots[0].device("sonar:0").geometry()
     assert len(geometry.poses) == 16
