@@ -36,10 +36,11 @@ pymunk is deterministic for identical insertion order and identical steps; this 
 bodies in file order and never uses threads.
 
 **Bumpers** (:meth:`Physics.bumpers_pressed`) read pymunk's contacts after a step: a bumper is
-pressed while one of its robot's contact points (on the robot's own outline, from every
-arbiter on its body: walls, beacons and other robots alike) lies within
-:data:`BUMPER_TOLERANCE_M` of the bumper's segment. Reading contacts changes nothing in the
-simulation, and a world without bumpers never reads them.
+pressed while one of its robot's contacts (on the robot's own outline, from every arbiter on
+its body: walls, beacons and other robots alike) lies within :data:`BUMPER_TOLERANCE_M` of the
+bumper's segment and pushes on its face (normal within :data:`BUMPER_MAX_ANGLE` of it).
+Reading contacts changes nothing in the simulation, and a world without bumpers never reads
+them.
 """
 
 from __future__ import annotations
@@ -72,6 +73,10 @@ COLLISION_SLOP_M = 0.002
 #: How far (m) a contact point may lie from a bumper's segment and still press it: a contact
 #: point lies on the outline up to the solver's overlap, a few millimetres.
 BUMPER_TOLERANCE_M = 0.01
+
+#: The largest angle (rad) between a contact's normal and a bumper's facing that presses it:
+#: glancing blows press, a wall along the side (90°) does not.
+BUMPER_MAX_ANGLE = math.radians(80.0)
 
 # pymunk's property setters and ``Space.step`` wrap Chipmunk calls in Python (type-checking
 # ``__setattr__``, removal queues, callbacks we never use), which costs more per tick than the
@@ -214,22 +219,27 @@ class Physics:
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
 
-    def contact_patches(self, index: int
-                        ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        """Robot ``index``'s contacts after the last step, on its own outline, in its body
-        frame (m; the axle at the origin, x forward): one patch per touching shape, the
-        segment between its contact points (Chipmunk reports a flat face pressed on a flat
-        wall by the two ends of the touching stretch), a point as a zero-length patch."""
+    def contact_patches(self, index: int) -> list[Patch]:
+        """Robot ``index``'s contacts after the last step, in its body frame (m; the axle at
+        the origin, x forward): one patch per touching shape, the segment between its contact
+        points on the robot's outline (Chipmunk reports a flat face pressed on a flat wall by
+        the two ends of the touching stretch; one point is a zero-length patch), and the
+        contact's normal, pointing out of the robot."""
         body = self.bodies[index]
-        patches: list[tuple[tuple[float, float], tuple[float, float]]] = []
+        angle = body.angle
+        patches: list[Patch] = []
 
         def collect(arbiter: pymunk.Arbiter) -> None:
+            # pymunk's normal points from the arbiter's first shape to its second.
             own_a = arbiter.shapes[0].body is body
             local = [body.world_to_local(cp.point_a if own_a else cp.point_b)
                      for cp in arbiter.contact_point_set.points]
             if local:
+                n = arbiter.normal.rotated(-angle)
+                sign = 1.0 if own_a else -1.0
                 first, last = local[0], local[-1]
-                patches.append(((first.x, first.y), (last.x, last.y)))
+                patches.append(((first.x, first.y), (last.x, last.y),
+                                (sign * n.x, sign * n.y)))
 
         body.each_arbiter(collect)
         return patches
@@ -237,21 +247,30 @@ class Physics:
     def bumpers_pressed(self, bumpers: Sequence[BumperSegment],
                         tolerance_m: float = BUMPER_TOLERANCE_M) -> list[tuple[bool, ...]]:
         """Per robot, which of ``bumpers`` (segments on the robot) a contact presses now:
-        some contact patch comes within ``tolerance_m`` of the bumper's segment."""
-        ends = [seg.ends() for seg in bumpers]
-        none = (False,) * len(ends)
+        some contact patch comes within ``tolerance_m`` of the bumper's segment and pushes on
+        its face (the contact's normal within :data:`BUMPER_MAX_ANGLE` of the bumper's
+        facing: a wall along the robot's side touches the corner of a front bumper, but does
+        not press it)."""
+        faces = [(seg.ends(), math.cos(seg.yaw), math.sin(seg.yaw)) for seg in bumpers]
+        none = (False,) * len(faces)
+        min_cos = math.cos(BUMPER_MAX_ANGLE)
         out: list[tuple[bool, ...]] = []
         for i in range(self.n):
             patches = self.contact_patches(i)
             if not patches:
                 out.append(none)
                 continue
-            out.append(tuple(any(_segments_near(p, q, a, b, tolerance_m) for p, q in patches)
-                             for a, b in ends))
+            out.append(tuple(
+                any(n[0] * fx + n[1] * fy > min_cos and _segments_near(p, q, a, b, tolerance_m)
+                    for p, q, n in patches)
+                for (a, b), fx, fy in faces))
         return out
 
 
 Point = tuple[float, float]
+#: A contact on a robot: the ends of its stretch on the outline and its outward normal, all in
+#: the robot's body frame.
+Patch = tuple[Point, Point, Point]
 
 
 def _point_segment_d2(p: Point, a: Point, b: Point) -> float:

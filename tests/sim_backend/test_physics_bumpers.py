@@ -88,6 +88,26 @@ def test_a_robot_pushed_from_behind_by_another_presses_its_rear_bumpers() -> Non
     assert any(r1[FRONT]) and not any(r1[REAR])
 
 
+def test_a_robot_touched_on_its_side_presses_no_bumper() -> None:
+    # r1 drives into r0's left side: the contact runs the whole side, corner to corner, and
+    # touches the ends of r0's outer front and rear bumpers, but pushes on neither face.
+    spec = world([0.0, 0.0, 0.0], [0.0, 1.0, -90.0], size=4.0)
+    physics = Physics(spec, spec.start_poses())
+    drive(physics, [0.0, 0.4], 40)
+    assert physics.contact_patches(0)                # they do touch
+    r0, r1 = pressed(physics, spec)
+    assert not any(r0)
+    assert all(r1[FRONT]) and not any(r1[REAR])
+
+
+def test_a_contact_normal_points_out_of_the_robot() -> None:
+    spec = world([0.0, 0.0, 0.0])
+    physics = Physics(spec, spec.start_poses())
+    drive(physics, [0.4], 60)                         # into the wall at +x
+    ((_, _, normal),) = physics.contact_patches(0)
+    assert normal == pytest.approx((1.0, 0.0), abs=1e-6)
+
+
 def test_bumpers_given_in_the_world_file_are_the_ones_read() -> None:
     # One bumper only, on the front right half of the face.
     spec = world([0.0, 0.0, 0.0], bumper={"bumpers": [[0.18, -0.095, 0, 0.19]]})
