@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
@@ -112,7 +113,14 @@ def _main(argv: Sequence[str] | None) -> int:
     except PshalError as exc:
         print(f"{args._prog}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        # Ctrl-C, or SIGTERM/SIGHUP turned into the same stop: an interrupt that carries its
+        # signal (``signum``) is named and ends with the shell's 128 + that signal.
+        signum = getattr(exc, "signum", None)
+        if isinstance(signum, int) and signum != signal.SIGINT:
+            name = signal.Signals(signum).name
+            print(f"{args._prog}: interrupted by {name}; robots stopped", file=sys.stderr)
+            return 128 + signum
         print(f"{args._prog}: interrupted; robots stopped", file=sys.stderr)
         return 130
     sys.stdout.flush()   # a closed pipe is found here, while main() can still answer it

@@ -108,6 +108,24 @@ def test_an_unknown_option_is_named_by_the_command_it_was_given_to(
     assert err.count("\n") == 1
 
 
+def test_an_interrupt_carrying_sigterm_is_named_and_ends_with_143(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import signal
+
+    from pshal.tools import cmd_log
+
+    class Terminated(KeyboardInterrupt):
+        signum = signal.SIGTERM
+
+    def interrupted(args: argparse.Namespace) -> int:
+        raise Terminated
+
+    monkeypatch.setattr(cmd_log, "run_info", interrupted)
+    assert main(["log", "info", "x.mcap"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err == ("pshal log info: interrupted by SIGTERM; robots "
+                                       "stopped\n")
+
+
 def test_version_is_the_installed_distributions(capsys: pytest.CaptureFixture[str]) -> None:
     from importlib.metadata import version
 
