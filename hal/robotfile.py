@@ -103,11 +103,12 @@ class FaultPolicy:
     """What happens when one of a robot's devices fails (the fault policy's, issue 16):
     ``resume`` ``auto`` (the robot goes on once the device is back) or ``operator`` (it comes
     back with motors off until resumed); ``max_reconnects`` failed reconnects before the robot
-    is given up (None: never); ``required``: the run does not start without this robot."""
+    is given up (None: never); ``required``: the run does not start without this robot (by
+    default a robot that fails to start is reported and left out while the others run)."""
 
     resume: str = "auto"
     max_reconnects: int | None = None
-    required: bool = True
+    required: bool = False
 
 
 @dataclass(frozen=True)
@@ -349,7 +350,7 @@ def parse_faults(node: ConfigNode) -> FaultPolicy:
     return FaultPolicy(
         resume=node.string("resume", "auto", choices=("auto", "operator")),
         max_reconnects=None if limit.value is None else node.integer("max_reconnects", min=0),
-        required=node.boolean("required", True))
+        required=node.boolean("required", False))
 
 
 def parse_bus(node: ConfigNode, base: Path) -> BusSettings:

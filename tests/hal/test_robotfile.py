@@ -122,7 +122,7 @@ def test_faults_are_read_when_given_and_none_when_not(tmp_path: Path) -> None:
     given = write(tmp_path, "a.yaml", "devices: {position2d:0: {driver: p2os}}\n"
                   "faults: {resume: operator, max_reconnects: 3}\n")
     silent = write(tmp_path, "b.yaml", "devices: {position2d:0: {driver: p2os}}\n")
-    assert load_fleet(given).robots[0].faults == FaultPolicy("operator", 3, True)
+    assert load_fleet(given).robots[0].faults == FaultPolicy("operator", 3, False)
     assert load_fleet(given).sections() == ("faults",)
     assert load_fleet(silent).robots[0].faults is None
 
