@@ -9,14 +9,25 @@ such driver does the same way lives here, once:
 * the **reconnect** — a link lost (``_poll`` raises a :class:`~hal.errors.DeviceError`) is
   closed, reported, and reopened every ``reconnect_s`` (open + handshake again) until it
   comes back or the driver is stopped; a failed attempt is logged at debug level and retried.
-  No driver gives up: a robot whose cable is plugged back in carries on;
+  With ``max_reconnects=None`` (the default) a driver never gives up: a robot whose cable is
+  plugged back in carries on. With ``max_reconnects=N`` the reader thread stops after N
+  failed attempts in a row (0: at the loss itself, without trying) and from then on every
+  :meth:`~LinkDriver.check` raises :class:`~hal.errors.GaveUpError` naming the device, its
+  port (:attr:`~LinkDriver.where`) and the tries; :attr:`~LinkDriver.gave_up` reads True. A
+  successful attempt starts the count again. ``max_reconnects`` is a keyword of the
+  constructor and a plain attribute (``hal.hardware`` sets it from the robot file's
+  ``faults.max_reconnects``); it is read at every failed attempt, so it can be set at any
+  time. Closing and configuring the driver again clears a give-up;
 * the **error hand-off** — :meth:`~LinkDriver.check` raises, once, the first error the
   thread met since the last call: the :class:`~hal.errors.DisconnectedError` of a lost link,
   or whatever a bug in the thread raised (the thread then stops, closes the link and the
   error says so; it never dies silently);
-* the **counters** — ``disconnects`` and ``reconnects`` here, a driver adds its own names to
-  :attr:`~LinkDriver._counts`; a disconnect is counted together with its error, so a counter
-  that shows a drop always comes with the error :meth:`check` raises;
+* the **counters** — ``disconnects``, ``reconnects`` (successful ones) and
+  ``failed_reconnects`` (attempts that did not bring the link back) here, a driver adds its
+  own names to :attr:`~LinkDriver._counts`; a disconnect is counted together with its error,
+  so a counter that shows a drop always comes with the error :meth:`check` raises. Every
+  driver reads them through :meth:`~LinkDriver.counts` and the properties
+  :attr:`~LinkDriver.disconnects` and :attr:`~LinkDriver.reconnects`;
 * the **latest sample per address** — :meth:`~LinkDriver._publish` from the reader thread,
   :meth:`~LinkDriver.sample` and :class:`LinkDevice` for the controller's thread; every
   device reports ``connected`` and ``age_s()``.
@@ -46,7 +57,7 @@ from typing import Any, ClassVar
 import structlog
 
 from pshal.hal.clock import Clock
-from pshal.hal.errors import ConfigError, DeviceError, DisconnectedError, PshalError
+from pshal.hal.errors import ConfigError, DeviceError, DisconnectedError, GaveUpError, PshalError
 from pshal.hal.robot import format_address, parse_address
 
 log = structlog.get_logger(__name__)
@@ -111,12 +122,17 @@ class LinkDriver:
     NAME: ClassVar[str] = "link"
 
     def __init__(self, addresses: Sequence[str] | str, clock: Clock, *,
-                 reconnect_s: float) -> None:
+                 reconnect_s: float, max_reconnects: int | None = None) -> None:
         self.addresses = canonical_addresses(addresses, self.PROVIDES, self.NAME)
         #: The primary address (the first): what ``device`` and the log lines name.
         self.address = self.addresses[0]
         self._clock = clock
         self.reconnect_s = reconnect_s
+        #: Failed reconnects in a row after which the reader thread gives up (None: never).
+        self.max_reconnects = max_reconnects
+        self._failed_tries = 0  # failed reconnects since the link was last up
+        self._last_failure = ""
+        self._gave_up: GaveUpError | None = None
         self._up = False
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -124,7 +140,8 @@ class LinkDriver:
         self._reader_cpu_s = 0.0
         self._lock = threading.Lock()
         self._error: BaseException | None = None
-        self._counts: dict[str, int] = {"disconnects": 0, "reconnects": 0}
+        self._counts: dict[str, int] = {"disconnects": 0, "reconnects": 0,
+                                        "failed_reconnects": 0}
         # One slot per address; a dict item is set and read atomically, so the reader thread
         # publishes and the controller's thread reads without a lock.
         self._samples: dict[str, Any] = dict.fromkeys(self.addresses)
@@ -180,6 +197,27 @@ class LinkDriver:
         return self._up
 
     @property
+    def where(self) -> str:
+        """Where the link goes, as messages name it (a port, ``host:port``); a driver
+        overrides it."""
+        return "?"
+
+    @property
+    def disconnects(self) -> int:
+        """Links lost since the driver was made."""
+        return self._counts["disconnects"]
+
+    @property
+    def reconnects(self) -> int:
+        """Links brought back by the reader thread since the driver was made."""
+        return self._counts["reconnects"]
+
+    @property
+    def gave_up(self) -> bool:
+        """The reader thread stopped reconnecting after ``max_reconnects`` failed tries."""
+        return self._gave_up is not None
+
+    @property
     def thread(self) -> threading.Thread | None:
         """The reader thread (benchmarks read its CPU clock)."""
         return self._thread
@@ -190,9 +228,12 @@ class LinkDriver:
         return dict(self._counts)
 
     def check(self) -> None:
-        """Raise (once) the first error the reader thread met since the last call."""
+        """Raise (once) the first error the reader thread met since the last call; after the
+        thread gave up, raise :class:`~hal.errors.GaveUpError` at every call."""
         with self._lock:
             error, self._error = self._error, None
+            if error is None:
+                error = self._gave_up
         if error is not None:
             raise error
 
@@ -228,6 +269,9 @@ class LinkDriver:
             self._disconnect()
             raise
         self._up = True
+        self._failed_tries = 0
+        if first:
+            self._gave_up = None
 
     def _disconnect(self) -> None:
         self._up = False
@@ -261,6 +305,10 @@ class LinkDriver:
         try:
             while not self._stop.is_set():
                 if not self._up:
+                    limit = self.max_reconnects
+                    if limit is not None and self._failed_tries >= limit:
+                        self._give_up()
+                        break
                     self._reconnect()
                 else:
                     try:
@@ -280,6 +328,8 @@ class LinkDriver:
             self._reader_cpu_s = base + time.thread_time() - t0
 
     def _link_lost(self, exc: DeviceError) -> None:
+        self._failed_tries = 0
+        self._last_failure = ""
         error = self._lost_error(exc)
         with self._lock:
             if self._error is None:
@@ -296,7 +346,18 @@ class LinkDriver:
         try:
             self._connect(first=False)
         except DeviceError as exc:
-            self._log.debug(f"{self.NAME} reconnect failed", error=str(exc))
+            self._failed_tries += 1
+            self._last_failure = str(exc)
+            self._counts["failed_reconnects"] += 1
+            self._log.debug(f"{self.NAME} reconnect failed", error=str(exc),
+                            tries=self._failed_tries)
             return
         self._counts["reconnects"] += 1
         self._log.info(f"{self.NAME} reconnected")
+
+    def _give_up(self) -> None:
+        error = GaveUpError(f"{self.NAME} {self.address}", self.where, self._failed_tries,
+                            self._last_failure)
+        with self._lock:
+            self._gave_up = error
+        self._log.error(f"{self.NAME} gave up reconnecting", error=str(error))

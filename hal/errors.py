@@ -75,6 +75,23 @@ class DisconnectedError(DeviceError):
     """The link to a device is down; commands are not sent until it returns."""
 
 
+class GaveUpError(DisconnectedError):
+    """A driver stopped trying to reconnect: its link stayed down for ``tries`` reconnects in a
+    row (the driver's ``max_reconnects``). The device stays down until the driver is closed and
+    configured again; ``device`` names it (``"sicklms200 laser:0"``), ``where`` its port."""
+
+    def __init__(self, device: str, where: str, tries: int, cause: str = "") -> None:
+        self.device = device
+        self.where = where
+        self.tries = tries
+        self.cause = cause
+        last = f"; last error: {cause}" if cause else ""
+        super().__init__(
+            f"{device} on {where}: gave up after {tries} failed reconnect"
+            f"{'' if tries == 1 else 's'}{last}"
+        )
+
+
 class ControllerError(PshalError):
     """A controller raised; the robots were stopped. ``robot`` names whose controller it was."""
 

@@ -155,6 +155,11 @@ class ActsDriver(LinkDriver):
             self._counts[name] = 0
 
     @property
+    def where(self) -> str:
+        """The port (``/dev/ttyS1``, ``socket://host:port``) or ``host:port``."""
+        return self.settings.where
+
+    @property
     def counters(self) -> ActsCounters:
         c = self._counts
         return ActsCounters(c["frames"], c["protocol_errors"], c["timeouts"],

@@ -156,6 +156,7 @@ class P2osCounters:
     timeouts: int = 0
     disconnects: int = 0
     reconnects: int = 0
+    failed_reconnects: int = 0
     watchdog_stops: int = 0
     dropped_commands: int = 0
     bytes_sent: int = 0
@@ -398,6 +399,11 @@ class P2osDriver(LinkDriver):
         self._disconnect()
 
     # -- state -------------------------------------------------------------------------------
+    @property
+    def where(self) -> str:
+        """The port (``/dev/ttyS0``, ``socket://host:port``)."""
+        return self.port
+
     @property
     def counters(self) -> P2osCounters:
         s = self._parser.stats

@@ -206,6 +206,11 @@ class SickLms200Driver(LinkDriver):
 
     # -- the contract -----------------------------------------------------------------------
     @property
+    def where(self) -> str:
+        """The port (``/dev/ttyS1``, ``socket://host:port``) or ``host:port``."""
+        return self.settings.port
+
+    @property
     def counters(self) -> SickCounters:
         c, n = self._parser.counters, self._counts
         return SickCounters(

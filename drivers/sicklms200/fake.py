@@ -22,6 +22,23 @@ ranges rounded to the configured units, intensity (0–7) in the reflector bits.
 is a synthetic scan: a circle of radius 3 m around the sensor with a 0.15 m reflector (intensity
 1) that starts straight ahead and moves one beam per scan.
 
+**Start-up.** A real LMS200 answers nothing for tens of seconds after power-on (a Pioneer
+powers it when the port opens: 32–35 s). ``startup_delay_s`` models that: from :meth:`start`
+(power on) until the delay has passed the fake reads and drops every byte the host sends and
+sends nothing; ``starting`` reads True meanwhile. :meth:`power_cycle` powers it off and on
+again: 9600 baud, not streaming, out of installation mode, and the start-up delay again.
+
+**The cable.** :meth:`pull_cable` / :meth:`plug_cable` stand for the serial cable between the
+host and the laser, on both transports. A pty cannot be unplugged and plugged back on the same
+path (closing the master ends the pty; a new one gets a new path the driver does not know), so
+a pulled cable is a dead line: the pty (or the TCP connection, as a ser2net bridge whose laser
+side was unplugged) stays open, every byte either way is lost (counted in ``lost_bytes``), and
+the laser carries on as it was (still streaming, at the same baud). The driver sees no scan for
+its ``data_timeout_s`` (2 s by default; give a shorter one to notice sooner), reports the link
+lost and keeps reconnecting — opening the port, finding the laser's speed — which fails until
+the cable is plugged back, when its start-up finds the laser streaming at the speed it left it
+and scans resume. ``cable`` reads False while pulled.
+
 **Faults.** ``silent = True`` makes it ignore everything; ``scan_filter`` maps the bytes of
 each outgoing scan telegram to the bytes actually sent (insert garbage, break the CRC,
 truncate); ``send_raw`` injects bytes; ``drop_connection`` closes the TCP client.
@@ -83,6 +100,7 @@ class FakeSickLms200(FakeDeviceThread):
         scan_filter: Callable[[bytes], bytes] | None = None,
         seed: int = 0,
         history: int = 50,
+        startup_delay_s: float = 0.0,
     ) -> None:
         if transport not in ("pty", "tcp"):
             raise ValueError(f"transport must be 'pty' or 'tcp'; got {transport!r}")
@@ -93,6 +111,14 @@ class FakeSickLms200(FakeDeviceThread):
         variant = (int(fov_deg), round(resolution_deg * 100))
         if variant not in p.VARIANTS:
             raise ValueError(f"no LMS200 variant {fov_deg}°/{resolution_deg}°")
+        if not startup_delay_s >= 0:
+            raise ValueError(f"startup_delay_s must be ≥ 0; got {startup_delay_s!r}")
+        self.startup_delay_s = float(startup_delay_s)
+        self._ready_at = 0.0  # monotonic time the start-up ends (set at start)
+        #: The serial cable is plugged in (see pull_cable).
+        self.cable = True
+        #: Bytes lost either way while the cable was pulled or the laser was starting.
+        self.lost_bytes = 0
         self.transport = transport
         self.rate_hz = float(rate_hz)
         self.baud = baud
@@ -125,6 +151,7 @@ class FakeSickLms200(FakeDeviceThread):
 
     # -- lifecycle --------------------------------------------------------------------------
     def start(self) -> FakeSickLms200:
+        self._ready_at = time.monotonic() + self.startup_delay_s
         if self.transport == "pty":
             self._master, self._slave = os.openpty()
             tty.setraw(self._slave)  # no echo, no line editing before the driver opens it
@@ -161,6 +188,30 @@ class FakeSickLms200(FakeDeviceThread):
         """Write ``data`` to the host as it is (subject to the baud check)."""
         with self._lock:
             self._write(data)
+
+    @property
+    def starting(self) -> bool:
+        """Within ``startup_delay_s`` of power-on: nothing is answered yet."""
+        return time.monotonic() < self._ready_at
+
+    def pull_cable(self) -> None:
+        """Unplug the serial cable: every byte either way is lost until :meth:`plug_cable`;
+        the laser keeps its state (streaming, baud)."""
+        self.cable = False
+
+    def plug_cable(self) -> None:
+        """Plug the serial cable back in."""
+        self.cable = True
+
+    def power_cycle(self) -> None:
+        """Power off and on: 9600 baud, not streaming, not in installation mode, and the
+        start-up delay before it answers again."""
+        with self._lock:
+            self.baud = 9600
+            self.streaming = False
+            self.installation = False
+            self._parser.reset()
+            self._ready_at = time.monotonic() + self.startup_delay_s
 
     def drop_connection(self) -> None:
         """Close the TCP client's connection (the fake keeps listening)."""
@@ -240,6 +291,9 @@ class FakeSickLms200(FakeDeviceThread):
         return b""
 
     def _write(self, data: bytes) -> None:
+        if not self.cable or self.starting:
+            self.lost_bytes += len(data)
+            return
         if not self._in_step():
             data = self._rng.integers(0, 256, len(data), dtype=np.uint8).tobytes()
         try:
@@ -259,6 +313,9 @@ class FakeSickLms200(FakeDeviceThread):
         self._write(bytes([p.ACK]) + p.encode_telegram(telegram))
 
     def _handle(self, data: bytes) -> None:
+        if not self.cable or self.starting:
+            self.lost_bytes += len(data)
+            return
         if self.silent:
             return
         if not self._in_step():

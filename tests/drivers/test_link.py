@@ -12,7 +12,13 @@ from typing import Any
 import pytest
 
 from pshal.drivers.link import LinkDevice, LinkDriver, canonical_addresses
-from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.errors import (
+    ConfigError,
+    DeviceError,
+    DeviceTimeout,
+    DisconnectedError,
+    GaveUpError,
+)
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,10 @@ class Scripted(LinkDriver):
 
     def _close(self) -> None:
         self.closes += 1
+
+    @property
+    def where(self) -> str:
+        return "script://bench"
 
     def publish(self, value: int) -> None:
         self.steps.put(lambda: self._publish("power:0", Sample(self._clock.now(), value)))
@@ -172,3 +182,102 @@ def test_a_failed_handshake_closes_what_was_opened() -> None:
     with pytest.raises(DeviceError, match="no answer"):
         d._connect(first=True)
     assert (d.opens, d.closes, d.connected) == (1, 1, False)
+
+
+def test_without_max_reconnects_the_reader_never_gives_up(driver: Scripted) -> None:
+    assert driver.max_reconnects is None
+    driver.refuse_open = True
+    driver.lose("cable pulled")
+    assert wait_until(lambda: driver.counts()["failed_reconnects"] >= 20)
+    thread = driver.thread
+    assert thread is not None and thread.is_alive() and not driver.gave_up
+    with pytest.raises(DisconnectedError, match="cable pulled") as info:
+        driver.check()
+    assert not isinstance(info.value, GaveUpError)
+    driver.check()
+    driver.refuse_open = False
+    assert wait_until(lambda: driver.connected and driver.reconnects == 1)
+
+
+def test_after_max_reconnects_failed_tries_the_reader_gives_up_and_check_says_so(
+        driver: Scripted) -> None:
+    driver.max_reconnects = 3
+    driver.refuse_open = True
+    driver.lose("cable pulled")
+    thread = driver.thread
+    assert thread is not None
+    assert wait_until(lambda: not thread.is_alive())
+    assert driver.gave_up and not driver.connected
+    assert driver.counts()["failed_reconnects"] == 3 and driver.reconnects == 0
+    with pytest.raises(DisconnectedError, match="cable pulled"):  # the loss first, once
+        driver.check()
+    for _ in range(2):  # then the give-up, at every call
+        with pytest.raises(GaveUpError) as info:
+            driver.check()
+        assert str(info.value) == ("scripted power:0 on script://bench: gave up after 3 "
+                                   "failed reconnects; last error: scripted: nobody answers")
+        assert (info.value.device, info.value.where, info.value.tries) == (
+            "scripted power:0", "script://bench", 3)
+    driver.refuse_open = False
+    time.sleep(0.05)
+    assert driver.counts()["failed_reconnects"] == 3 and not driver.connected
+
+
+def test_a_successful_reconnect_starts_the_count_of_failed_tries_again(
+        driver: Scripted) -> None:
+    driver.max_reconnects = 2
+
+    class Flaky:
+        """Refuses one open in two: never two failures in a row."""
+        n = 0
+
+        def __call__(self) -> None:
+            self.n += 1
+            if self.n % 2:
+                raise DeviceTimeout("scripted: nobody answers")
+    flaky = Flaky()
+    original = driver._open
+    def open_() -> None:
+        flaky()
+        original()
+    driver._open = open_  # type: ignore[method-assign]
+    for _ in range(4):
+        driver.lose("glitch")
+        before = driver.reconnects
+        assert wait_until(lambda b=before: driver.reconnects == b + 1)
+    assert not driver.gave_up and driver.counts()["failed_reconnects"] == 4
+
+
+def test_max_reconnects_zero_gives_up_at_the_loss_without_trying(driver: Scripted) -> None:
+    driver.max_reconnects = 0
+    opens = driver.opens
+    driver.lose("cable pulled")
+    thread = driver.thread
+    assert thread is not None
+    assert wait_until(lambda: not thread.is_alive())
+    assert driver.opens == opens and driver.gave_up
+    with pytest.raises(DisconnectedError, match="cable pulled"):
+        driver.check()
+    with pytest.raises(GaveUpError, match="gave up after 0 failed reconnects$"):
+        driver.check()
+
+
+def test_configuring_again_clears_a_give_up() -> None:
+    d = Scripted()
+    d.max_reconnects = 0
+    d._connect(first=True)
+    d._start_reader()
+    d.lose("cable pulled")
+    assert wait_until(lambda: d.gave_up)
+    d._stop_reader(2.0)
+    d._connect(first=True)
+    assert not d.gave_up and d.connected
+    d._disconnect()
+
+
+def test_max_reconnects_is_a_keyword_of_the_link_base() -> None:
+    class Limited(Scripted):
+        def __init__(self) -> None:
+            LinkDriver.__init__(self, ("power:0",), ManualClock(), reconnect_s=0.01,
+                                max_reconnects=5)
+    assert Limited().max_reconnects == 5

@@ -18,7 +18,13 @@ from pshal.drivers.sicklms200.fake import FakeSickLms200
 from pshal.hal import registry
 from pshal.hal.clock import WallClock
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.errors import (
+    ConfigError,
+    DeviceError,
+    DeviceTimeout,
+    DisconnectedError,
+    GaveUpError,
+)
 from pshal.hal.interfaces.laser import LaserData
 
 FAST = {"settle_s": 0.0, "timeout_s": 0.3, "retries": 2, "reconnect_s": 0.1,
@@ -384,3 +390,89 @@ def test_a_restart_tries_the_speed_it_left_the_lms_at_first(lms: FakeSickLms200)
     driver.configure()  # the LMS is still at 38400: no request at 9600 this time
     driver.close()
     assert (driver.found_baud, lms.garbled_bytes) == (38400, garbled)
+
+
+# -- the fake's start-up delay and cable; giving up --------------------------------------------
+
+def test_a_laser_still_starting_answers_nothing_until_its_start_up_delay_has_passed() -> None:
+    with FakeSickLms200(startup_delay_s=3.0) as lms:
+        early = make(lms.url, connect_rates=[9600], retries=2)
+        with pytest.raises(DeviceTimeout, match="did not answer"):
+            early.configure()
+        assert lms.starting and lms.lost_bytes > 0 and lms.requests == []
+        wait_until(lambda: not lms.starting, timeout_s=4.0)
+        driver = make(lms.url, connect_rates=[9600])
+        driver.configure()
+        driver.close()
+        assert driver.found_baud == 9600 and lms.requests
+
+
+def test_the_drivers_delay_s_waits_out_the_lasers_start_up() -> None:
+    with FakeSickLms200(startup_delay_s=0.8) as lms:
+        driver = make(lms.url, connect_rates=[9600], retries=1, delay_s=1.0)
+        driver.configure()
+        driver.close()
+        assert driver.found_baud == 9600 and lms.lost_bytes == 0
+
+
+def test_a_pulled_cable_loses_the_link_and_the_plugged_cable_brings_the_scans_back(
+        lms: FakeSickLms200) -> None:
+    driver = make(lms.url)
+    driver.configure()
+    driver.activate()
+    try:
+        before = next_scan(driver)
+        lms.pull_cable()
+        wait_until(lambda: driver.counters.disconnects == 1)
+        with pytest.raises(DisconnectedError, match="no scan"):
+            driver.check()
+        wait_until(lambda: driver.counts()["failed_reconnects"] >= 1, timeout_s=5.0)
+        assert not driver.connected and lms.streaming  # the laser itself carries on
+        lms.plug_cable()
+        after = next_scan(driver, after=before.id)
+        wait_until(lambda: driver.reconnects == 1, timeout_s=5.0)
+        driver.check()
+        assert after.id > before.id and driver.connected and lms.lost_bytes > 0
+    finally:
+        driver.close()
+
+
+def test_a_power_cycled_laser_is_found_again_at_9600_and_switched_back(
+        lms: FakeSickLms200) -> None:
+    driver = make(lms.url)
+    driver.configure()
+    driver.activate()
+    try:
+        before = next_scan(driver)
+        assert lms.baud == 38400
+        lms.power_cycle()
+        assert (lms.baud, lms.streaming) == (9600, False)
+        after = wait_until(lambda: driver.reconnects == 1 and next_scan(driver, before.id),
+                           timeout_s=8.0)
+        assert after.id > before.id and lms.baud == 38400 and driver.found_baud == 9600
+    finally:
+        driver.close()
+
+
+def test_after_max_reconnects_failed_tries_the_driver_gives_up_naming_the_laser_and_port(
+        lms: FakeSickLms200) -> None:
+    driver = make(lms.url, connect_rates=[9600], retries=1)
+    driver.max_reconnects = 2
+    driver.configure()
+    driver.activate()
+    try:
+        next_scan(driver)
+        lms.pull_cable()
+        wait_until(lambda: driver.gave_up, timeout_s=6.0)
+        with pytest.raises(DisconnectedError, match="no scan"):
+            driver.check()
+        with pytest.raises(GaveUpError) as info:
+            driver.check()
+        assert str(info.value).startswith(
+            f"sicklms200 laser:0 on {lms.url}: gave up after 2 failed reconnects; last error: ")
+        assert driver.counts()["failed_reconnects"] == 2 and driver.reconnects == 0
+        lms.plug_cable()
+        time.sleep(0.3)
+        assert not driver.connected  # nobody tries any more
+    finally:
+        driver.close()
