@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 from typing import TYPE_CHECKING, Any
 
 from pshal.hal.errors import PshalError
@@ -104,7 +105,10 @@ def run(args: argparse.Namespace) -> int:
     if not args.serve:
         session.controller_factory(args.controller)  # an unknown name fails before the rig
     console = stdout_console()
-    with HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
+    # SIGTERM and SIGHUP take Ctrl-C's path: every driver deactivated (zero velocity, motors
+    # off) and closed (STOP, CLOSE) before the fakes and the world stop.
+    with session.stop_on_signals(), \
+            HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
         for e in rig.endpoints:
             console.print(f"[bold]{escape(e.robot)}[/]: fake P2OS robot on {e.p2os}, fake SICK "
                           f"LMS200 on {e.sicklms200}, fake ACTS server on {e.acts}",
@@ -146,9 +150,11 @@ def _serve(rig: HilRig, args: argparse.Namespace, console: Console) -> int:
                   f"pshal run --robot {file}", markup=False, highlight=False)
     try:
         paths = rig.serve(duration_s=args.duration or None)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        # Ctrl-C is how --duration 0 ends; SIGTERM or SIGHUP end it as the shell expects.
         console.print("stopped")
-        return 0
+        signum = getattr(exc, "signum", None)
+        return 0 if signum is None or signum == signal.SIGINT else 128 + signum
     distance = paths.distance_m()
     for i, robot in enumerate(paths.robots):
         console.print(f"{robot}: {distance[i]:.2f} m driven, ended at "

@@ -140,9 +140,12 @@ def run(args: argparse.Namespace) -> int:
     session.controller_factory(name)     # an unknown or broken controller: say so now
     options = session.load_options(args.options, args.overrides)
     console = stderr_console()
-    if args.robot:
-        return _run_hardware(args, name, options, console)
-    return _run_sim(args, name, options, console, started)
+    # SIGTERM and SIGHUP take Ctrl-C's path (robots stopped, the summary of what ran so far),
+    # ending with the shell's 128 + the signal.
+    with session.stop_on_signals():
+        if args.robot:
+            return _run_hardware(args, name, options, console)
+        return _run_sim(args, name, options, console, started)
 
 
 def _announce_compile(console: Console) -> None:
@@ -201,8 +204,8 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
     summary.header = header
     summary.title = _sim_title(summary)
     _print_summary(summary, as_json=args.json)
-    if not summary.complete:
-        raise KeyboardInterrupt
+    if summary.interrupt is not None:
+        raise summary.interrupt
     return 0
 
 
@@ -221,6 +224,9 @@ class Summary:
     pose: tuple[str, str] = ("final pose", "final_pose")
     complete: bool = True
     title: str = ""
+    #: What ended the run early (Ctrl-C, or SIGTERM/SIGHUP as :class:`session.Interrupted`),
+    #: raised again once the summary is printed.
+    interrupt: KeyboardInterrupt | None = None
 
 
 def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[Any],
@@ -237,6 +243,7 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[
     stall_ticks = np.zeros(n, dtype=np.int64)
     positions = [r.position2d() for r in backend.robots]
     complete = True
+    interrupt: KeyboardInterrupt | None = None
     with running(backend):
         last = backend.truth_poses().copy()
         progress = Progress(
@@ -267,8 +274,16 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[
             runner = LockstepRunner(backend, controllers, on_tick=on_tick)
             try:
                 runner.run(duration_s=args.duration)
-            except KeyboardInterrupt:
-                complete = False     # the runner has stopped the robots; summarise so far
+            except KeyboardInterrupt as exc:
+                # The runner has stopped the robots; summarise so far.
+                complete, interrupt = False, exc
+            except SystemExit as exc:
+                # A recording's own handlers (hal.recorder) flush the log on SIGTERM and
+                # SIGHUP, then end with SystemExit(128 + signum): the same stop as Ctrl-C.
+                signum = exc.code - 128 if isinstance(exc.code, int) else 0
+                if args.record is None or signum not in session.STOP_SIGNALS:
+                    raise
+                complete, interrupt = False, session.Interrupted(signum)
             wall = time.perf_counter() - wall0
             progress.update(task, completed=backend.clock.now(),
                             rtf=f"{backend.clock.now() / max(wall, 1e-9):,.0f}")
@@ -278,7 +293,7 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[
                  "final_pose": _pose(*poses[i])} for i, robot in enumerate(backend.robots)]
         legend = _add_controller_columns(rows, controllers, LEGEND)
         simulated = backend.clock.now()
-    return Summary(header={}, rows=rows, legend=legend, complete=complete,
+    return Summary(header={}, rows=rows, legend=legend, complete=complete, interrupt=interrupt,
                    times={"simulated_s": simulated, "wall_s": wall,
                           "setup_s": wall0 - started})
 
@@ -415,9 +430,13 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
     # rate, as a tick in a simulation), the file's options, the command line's.
     per_robot = [{**backend.context(), "dt_s": 1.0 / rate, **spec.options, **options}
                  for spec in fleet.robots]
+    # Each robot's stream from the run seed and its id (a fleet's ids default to their
+    # places: the streams by place), unless the file gives it a seed.
     controllers = session.build_controllers(backend.robots, name, args.seed, per_robot,
-                                            seeds=[spec.seed for spec in fleet.robots])
+                                            seeds=[spec.seed for spec in fleet.robots],
+                                            ids=[spec.id for spec in fleet.robots])
     complete = True
+    interrupt: KeyboardInterrupt | None = None
     with running(backend):
         runner = FixedRateRunner(backend, controllers, rate_hz=rate)
         console.print(f"running {name!r} on {len(backend.robots)} robot(s) "
@@ -425,31 +444,86 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
         wall0 = time.perf_counter()
         try:
             ticks = runner.run(duration_s=args.duration)
-        except KeyboardInterrupt:
-            complete, ticks = False, -1   # the runner has stopped the robots
+        except KeyboardInterrupt as exc:
+            complete, ticks, interrupt = False, -1, exc   # the runner has stopped the robots
         wall = time.perf_counter() - wall0
         rows = [{"robot": robot.name, "odometry_pose": _odometry(robot)}
                 for robot in backend.robots]
         legend = _add_controller_columns(rows, controllers, {
             "odometry pose": "where each robot's odometry puts it at the end: x, y in m, "
                              "yaw in degrees"})
+    columns: tuple[tuple[str, str], ...] = ()
+    errors: list[str] = []
+    health = getattr(backend, "health", None)
+    if health is not None:   # the fault policy's per-robot state (hal.hardware)
+        columns, errors, given_up = _add_health_columns(rows, health(), legend)
+    else:
+        given_up = False
     summary = Summary(
         header={"robot_file": args.robot, "controller": name, "seed": args.seed,
                 "robot_count": len(backend.robots), "duration_s": args.duration,
                 "rate_hz": rate},
-        rows=rows, legend=legend, columns=(), pose=("odometry pose", "odometry_pose"),
+        rows=rows, legend=legend, columns=columns, pose=("odometry pose", "odometry_pose"),
         times={"wall_s": wall, "steps": ticks if complete else None,
-               "overruns": runner.overruns}, complete=complete)
-    done = "" if complete else f" — interrupted after {wall:.1f} s"
+               "overruns": runner.overruns}, complete=complete, interrupt=interrupt)
+    how = ("" if interrupt is None or signal_name(interrupt) == "SIGINT"
+           else f" by {signal_name(interrupt)}")
+    done = "" if complete else f" — interrupted{how} after {wall:.1f} s"
     steps = f"{ticks} controller steps" if complete else "controller steps"
     summary.title = (f"robots of {args.robot}, controller {name}, seed {args.seed}, "
                      f"{_count(len(backend.robots), 'robot')}, {args.duration:g} s at "
                      f"{rate:g} Hz{done}\n"
                      f"{steps} in {_secs(wall)}, {runner.overruns} overruns; robots stopped")
     _print_summary(summary, as_json=args.json)
-    if not complete:
-        raise KeyboardInterrupt
-    return 0
+    if errors and not args.json:
+        from pshal.tools.output import stdout_console
+
+        out = stdout_console()
+        for line in errors:
+            out.print(line, markup=False, highlight=False)
+    if interrupt is not None:
+        raise interrupt
+    return 1 if given_up else 0
+
+
+def signal_name(interrupt: BaseException) -> str:
+    """The signal that ended a run: SIGINT for a plain Ctrl-C, else the one
+    :class:`session.Interrupted` carries."""
+    import signal
+
+    signum = getattr(interrupt, "signum", signal.SIGINT)
+    return signal.Signals(signum).name
+
+
+#: The health columns of a hardware run's summary: (title, key in a row, what it means).
+HEALTH_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("state", "state", "how the robot ended: running, held (a device down, no command "
+                       "sent), given_up (too many failed reconnects) or not_started"),
+    ("faults", "faults", "times one of the robot's devices dropped or stalled"),
+    ("reconnects", "reconnects", "times a device came back"),
+    ("held s", "held_s", "time the robot spent held"),
+)
+
+
+def _add_health_columns(rows: list[dict[str, Any]], health: Sequence[Any],
+                        legend: dict[str, str]
+                        ) -> tuple[tuple[tuple[str, str], ...], list[str], bool]:
+    """Each row's health (``backend.health()``, one per robot, in order): its ``state``,
+    ``faults``, ``reconnects``, ``held_s`` and ``last_error``. Returns the summary's columns,
+    the lines naming each robot's last error, and whether every robot was given up."""
+    by_name = {h.name: h for h in health}
+    errors = []
+    for row in rows:
+        h = by_name.get(row["robot"])
+        for _, key, _words in HEALTH_COLUMNS:
+            value = None if h is None else getattr(h, key)
+            row[key] = float(value) if key == "held_s" and value is not None else value
+        row["last_error"] = None if h is None else h.last_error
+        if row["last_error"]:
+            errors.append(f"{row['robot']}: last error: {row['last_error']}")
+    legend.update((title, words) for title, _key, words in HEALTH_COLUMNS)
+    given_up = bool(rows) and all(row["state"] == "given_up" for row in rows)
+    return tuple((title, key) for title, key, _ in HEALTH_COLUMNS), errors, given_up
 
 
 def _odometry(robot: Any) -> dict[str, float] | None:

@@ -8,13 +8,18 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Mapping, Sequence
+import threading
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
+import structlog
 
 from pshal.controllers import registry as controller_registry
 from pshal.hal.backend import Backend
@@ -22,6 +27,8 @@ from pshal.hal.config import load_yaml
 from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
 from pshal.hal.errors import ConfigError, PshalError
 from pshal.hal.robot import Robot
+
+log = structlog.get_logger(__name__)
 
 
 def default_controller() -> str:
@@ -157,22 +164,35 @@ def build_controllers(
     seed: int,
     options: Mapping[str, Any] | Sequence[Mapping[str, Any]],
     seeds: Sequence[int | None] = (),
+    ids: Sequence[int] | None = None,
 ) -> list[Controller]:
     """One controller ``name`` per robot. ``options``: every robot's, or one mapping per
     robot (a fleet file's per-robot options, already merged with the command line's).
-    Each robot's random stream is derived from the run ``seed`` (:func:`robot_rngs`) unless
-    ``seeds`` gives it its own (None: derived), as a robot file's ``seed`` does."""
+    Each robot's random stream is derived from the run ``seed`` (:func:`controller_rngs`:
+    from its place, or from its id where ``ids`` are given) unless ``seeds`` gives it its own
+    (None: derived), as a robot file's ``seed`` does."""
     factory = controller_factory(name)
+    rngs = controller_rngs(seed, len(robots), seeds, ids)
     return [factory(robot, rng, robot_options)
-            for robot, rng, robot_options in zip(robots, controller_rngs(seed, len(robots), seeds),
-                                                 per_robot(options, len(robots)), strict=True)]
+            for robot, rng, robot_options in zip(robots, rngs, per_robot(options, len(robots)),
+                                                 strict=True)]
 
 
-def controller_rngs(seed: int, count: int, seeds: Sequence[int | None] = ()
-                    ) -> list[np.random.Generator]:
+def controller_rngs(seed: int, count: int, seeds: Sequence[int | None] = (),
+                    ids: Sequence[int] | None = None) -> list[np.random.Generator]:
     """Each robot's generator: its own ``seeds[i]`` where given, else the one derived from the
-    run seed for its place (so robots without a seed draw the streams they always drew)."""
-    rngs = robot_rngs(seed, count)
+    run seed for its place (so robots without a seed draw the streams they always drew) or,
+    with ``ids``, for its id: ``SeedSequence(seed, spawn_key=(id,))``, which is
+    ``SeedSequence(seed).spawn(n)[id]``, so a fleet whose ids are its places 0..n-1 draws
+    exactly what it drew by place, and two single-robot processes with ids 1 and 2 (each
+    robot 0 of its own file) draw different streams from the same run seed."""
+    if ids is None:
+        rngs = robot_rngs(seed, count)
+    else:
+        if len(ids) != count:
+            raise ValueError(f"ids: one per robot ({count}), got {len(ids)}")
+        rngs = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),)))
+                for i in ids]
     if seeds:
         if len(seeds) != count:
             raise ValueError(f"seeds: one per robot ({count}), got {len(seeds)}")
@@ -212,14 +232,16 @@ def path_length(poses_before: np.ndarray, poses_after: np.ndarray) -> np.ndarray
 
 def start_recording(backend: Any, path: str | Path, metadata: Mapping[str, Any], *,
                     overwrite: bool = False) -> tuple[Any, Any, Any]:
-    """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`) with SIGINT and
-    SIGTERM flushing the log: returns the recording backend to use in its place, the recorder
-    and the function that puts the previous signal handlers back. ``overwrite``: replace an
-    existing file (the user said ``--force``)."""
+    """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`) with SIGINT,
+    SIGTERM and SIGHUP flushing the log (:data:`STOP_SIGNALS`; the recorder's handlers then
+    end with ``KeyboardInterrupt`` for SIGINT, ``SystemExit(128 + signum)`` otherwise):
+    returns the recording backend to use in its place, the recorder and the function that puts
+    the previous signal handlers back. ``overwrite``: replace an existing file (the user said
+    ``--force``)."""
     from pshal.hal.recorder import install_signal_handlers, record_backend
 
     recording, recorder = record_backend(backend, path, metadata, overwrite=overwrite)
-    return recording, recorder, install_signal_handlers(recorder)
+    return recording, recorder, install_signal_handlers(recorder, STOP_SIGNALS)
 
 
 def record_decisions(controllers: Sequence[Any], recorder: Any) -> None:
@@ -228,3 +250,61 @@ def record_decisions(controllers: Sequence[Any], recorder: Any) -> None:
 
     for controller in controllers:
         attach_decision_sink(controller, recorder)
+
+
+# -- signals ----------------------------------------------------------------------------------
+
+#: The signals :func:`stop_on_signals` turns into an :class:`Interrupted`: Ctrl-C, and what
+#: systemd, ``timeout`` and ``docker stop`` (SIGTERM) or a closed terminal or ssh hang-up
+#: (SIGHUP) send.
+STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, or SIGTERM or SIGHUP turned into the same stop: a ``KeyboardInterrupt``, so
+    every ``except KeyboardInterrupt`` and :func:`hal.backend.running` stop the robots as for
+    Ctrl-C, carrying the signal (``signum``) that the command line names and exits with
+    (128 + signum)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+@contextmanager
+def stop_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[None]:
+    """While inside, SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in the main thread,
+    the path Ctrl-C takes: the runner stops the controllers, :func:`hal.backend.running`
+    deactivates (zero velocity, motors off) and closes (STOP, CLOSE) every robot. Only the
+    first signal raises: one arriving while the robots are being stopped is logged and
+    ignored, so a second Ctrl-C or a repeated SIGTERM cannot cut the stopping short. A signal
+    ignored when this starts (SIG_IGN, as ``nohup`` leaves SIGHUP) stays ignored. The previous
+    handlers are back on leaving. Off the main thread (where Python cannot take signals) it
+    does nothing.
+
+        with session.stop_on_signals(), running(backend):
+            runner.run(duration_s=60)     # SIGTERM: robots stopped, Interrupted(SIGTERM)
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised: list[int] = []
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if raised:
+            log.warning("signal ignored: the robots are being stopped",
+                        signal=signal.Signals(signum).name, first=signal.Signals(raised[0]).name)
+            return
+        raised.append(signum)
+        raise Interrupted(signum)
+
+    previous: dict[int, Any] = {}
+    try:
+        for signum in signals:
+            if signal.getsignal(signum) is signal.SIG_IGN:
+                continue
+            previous[signum] = signal.signal(signum, handler)
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -442,3 +443,80 @@ def test_a_backend_as_a_driver_is_one_line_naming_the_file_and_key(
     line = one_error_line(capsys)
     assert f"{path}: devices.position2d:0.driver: got 'sim'" in line
     assert "'sim' is a backend" in line and "p2os" in line
+
+
+# -- random streams by robot id --------------------------------------------------------------
+
+@pytest.fixture
+def fake_bases(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """Three fake P2OS bases on pseudo-terminals; their ports."""
+    from pshal.drivers.p2os.fake import FakeP2osRobot
+
+    fakes = [FakeP2osRobot(sip_period_s=0.05) for _ in range(3)]
+    ports = [f.pty() for f in fakes]
+    for fake in fakes:
+        fake.start()
+    yield ports
+    for fake in fakes:
+        fake.stop()
+
+
+def _base(port: str) -> str:
+    return (f"{{position2d:0: {{driver: p2os, port: {port}, timeout_s: 0.05, reconnect_s: 0.05, "
+            "pulse_s: 0.1, sip_timeout_s: 0.5}}")
+
+
+def _draws(path: Path, capsys: pytest.CaptureFixture[str]) -> list[int]:
+    SEEN_DRAWS.clear()
+    assert main(["run", "--robot", str(path), "--controller", f"{__name__}:make_drawing_creep",
+                 "--duration", "0.2", "--seed", "9", "--json"]) == 0
+    capsys.readouterr()
+    return list(SEEN_DRAWS)
+
+
+def _first_draw(seed_sequence: Any) -> int:
+    import numpy as np
+
+    return int(np.random.default_rng(seed_sequence).integers(1 << 62))
+
+
+def test_single_robot_processes_with_different_ids_draw_different_streams(
+        fake_bases: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import numpy as np
+
+    draws = []
+    for robot_id, port in ((1, fake_bases[0]), (2, fake_bases[1])):
+        path = tmp_path / f"bot{robot_id}.yaml"
+        path.write_text(f"name: bot{robot_id}\nid: {robot_id}\ndevices: {_base(port)}\n")
+        draws += _draws(path, capsys)
+    assert draws[0] != draws[1]
+    # Each from the run seed and its id.
+    assert draws == [_first_draw(np.random.SeedSequence(9, spawn_key=(i,))) for i in (1, 2)]
+
+
+def test_a_fleet_whose_ids_are_its_places_draws_the_streams_it_drew_by_place(
+        fake_bases: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.hal.controller import robot_rngs
+
+    path = tmp_path / "fleet.yaml"
+    path.write_text("robots:\n" + "".join(
+        f"  - {{name: r{i}, id: {i}, devices: {_base(port)}}}\n"
+        for i, port in enumerate(fake_bases)))
+    assert _draws(path, capsys) == [int(rng.integers(1 << 62)) for rng in robot_rngs(9, 3)]
+
+
+def test_a_robots_own_seed_wins_over_its_id(
+        fake_bases: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "bot.yaml"
+    path.write_text(f"name: bot\nid: 4\nseed: 11\ndevices: {_base(fake_bases[0])}\n")
+    assert _draws(path, capsys) == [_first_draw(11)]
+
+
+def test_controller_rngs_by_id_equal_the_spawned_streams_by_place() -> None:
+    from pshal.hal.controller import robot_rngs
+
+    by_id = session.controller_rngs(5, 4, ids=[0, 1, 2, 3])
+    assert ([int(g.integers(1 << 62)) for g in by_id]
+            == [int(g.integers(1 << 62)) for g in robot_rngs(5, 4)])
+    (seventh,) = session.controller_rngs(5, 1, ids=[7])
+    assert int(seventh.integers(1 << 62)) == int(robot_rngs(5, 8)[7].integers(1 << 62))
