@@ -5,6 +5,12 @@ combinations (a world file or ``--robot``; ``--rate`` and ``--record`` only wher
 something) and the ``--record`` file (:func:`tools.files.check_output`) right after. A
 simulation ends with a summary: a header, a row per robot, a mean row and a legend, or with
 ``--json`` one JSON object on stdout; Ctrl-C prints the summary of what ran so far.
+
+A run on real robots ends the same way, its rows with each robot's health (state, faults,
+reconnects, time held; the last error under the table) when the backend reports it; a run in
+which no robot ran to the end (every one given up) exits 1 after its summary. Ctrl-C, SIGTERM
+and SIGHUP (:func:`tools.session.stop_on_signals`) all stop every robot — zero velocity, STOP,
+CLOSE — print the summary so far and exit 130, 143 or 129.
 """
 
 from __future__ import annotations
@@ -28,7 +34,8 @@ DESCRIPTION = """\
 Run a controller on a simulated world, headless and faster than real time, or on
 real robots described by a robot or fleet file (--robot). A simulation ends with
 a table: one row per robot, a mean row and what each column means (--json: the
-same as one JSON object). Ctrl-C stops the robots and prints what ran so far."""
+same as one JSON object); on real robots also each robot's state, faults and
+reconnects. Ctrl-C, SIGTERM and SIGHUP stop the robots and print what ran so far."""
 
 #: Shown where the list of controllers goes; replaced by the list when the help is printed, so
 #: the installed packages' entry points are read for --help only, not at every start.
@@ -499,9 +506,9 @@ def signal_name(interrupt: BaseException) -> str:
 HEALTH_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("state", "state", "how the robot ended: running, held (a device down, no command "
                        "sent), given_up (too many failed reconnects) or not_started"),
-    ("faults", "faults", "times one of the robot's devices dropped or stalled"),
-    ("reconnects", "reconnects", "times a device came back"),
-    ("held s", "held_s", "time the robot spent held"),
+    ("faults", "faults", "times the robot was held: one of its devices dropped or stalled"),
+    ("reconnects", "reconnects", "times its drivers reconnected to their devices"),
+    ("held s", "held_s", "time the robot spent held, in s"),
 )
 
 
@@ -510,7 +517,8 @@ def _add_health_columns(rows: list[dict[str, Any]], health: Sequence[Any],
                         ) -> tuple[tuple[tuple[str, str], ...], list[str], bool]:
     """Each row's health (``backend.health()``, one per robot, in order): its ``state``,
     ``faults``, ``reconnects``, ``held_s`` and ``last_error``. Returns the summary's columns,
-    the lines naming each robot's last error, and whether every robot was given up."""
+    the lines naming each robot's last error, and whether no robot ran to the end (every one
+    given up, or never started)."""
     by_name = {h.name: h for h in health}
     errors = []
     for row in rows:
@@ -522,7 +530,7 @@ def _add_health_columns(rows: list[dict[str, Any]], health: Sequence[Any],
         if row["last_error"]:
             errors.append(f"{row['robot']}: last error: {row['last_error']}")
     legend.update((title, words) for title, _key, words in HEALTH_COLUMNS)
-    given_up = bool(rows) and all(row["state"] == "given_up" for row in rows)
+    given_up = bool(rows) and all(row["state"] in ("given_up", "not_started") for row in rows)
     return tuple((title, key) for title, key, _ in HEALTH_COLUMNS), errors, given_up
 
 

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -520,3 +521,77 @@ def test_controller_rngs_by_id_equal_the_spawned_streams_by_place() -> None:
             == [int(g.integers(1 << 62)) for g in robot_rngs(5, 4)])
     (seventh,) = session.controller_rngs(5, 1, ids=[7])
     assert int(seventh.integers(1 << 62)) == int(robot_rngs(5, 8)[7].integers(1 << 62))
+
+
+# -- a hardware run's results: each robot's health -------------------------------------------
+
+@dataclass(frozen=True)
+class Health:
+    """What ``backend.health()`` gives per robot (hal.hardware's RobotHealth fields)."""
+
+    name: str
+    state: str
+    faults: int
+    reconnects: int
+    held_s: float
+    last_error: str | None
+
+
+def _with_health(monkeypatch: pytest.MonkeyPatch, *health: Health) -> None:
+    from pshal.hal.hardware import HardwareBackend
+
+    monkeypatch.setattr(HardwareBackend, "health", lambda self: tuple(health), raising=False)
+
+
+def _run_creep(robot_file: Path, *extra: str) -> int:
+    return main(["run", "--robot", str(robot_file), "--controller", f"{__name__}:make_creep",
+                 "--duration", "0.3", *extra])
+
+
+def test_the_json_summary_gives_each_robots_state_faults_reconnects_and_time_held(
+        robot_file: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    _with_health(monkeypatch, Health("bot", "running", 2, 3, 1.25, "laser:0: no scan for 2 s"))
+    assert _run_creep(robot_file, "--json") == 0
+    summary = json.loads(capsys.readouterr().out)
+    (row,) = summary["robots"]
+    assert (row["state"], row["faults"], row["reconnects"], row["held_s"], row["last_error"]) \
+        == ("running", 2, 3, 1.25, "laser:0: no scan for 2 s")
+    assert summary["mean"]["faults"] == 2 and summary["mean"]["held_s"] == 1.25
+    assert {"state", "faults", "reconnects", "held s"} <= set(summary["legend"])
+
+
+def test_the_table_has_the_health_columns_and_the_last_error_under_it(
+        robot_file: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    _with_health(monkeypatch, Health("bot", "held", 1, 0, 0.5, "position2d:0: link down"))
+    assert _run_creep(robot_file) == 0
+    out = capsys.readouterr().out
+    header = next(line for line in out.splitlines() if "robot" in line and "state" in line)
+    assert [w in header for w in ("faults", "reconnects", "held s")] == [True] * 3
+    row = next(line for line in out.splitlines() if " bot " in line)
+    assert "held" in row
+    table_end = max(i for i, line in enumerate(out.splitlines()) if line.startswith("└"))
+    assert "bot: last error: position2d:0: link down" in out.splitlines()[table_end + 1:]
+    assert "state: how the robot ended" in out
+
+
+def test_a_run_whose_every_robot_was_given_up_exits_1_with_its_summary(
+        robot_file: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    _with_health(monkeypatch, Health("bot", "given_up", 4, 3, 0.3, "position2d:0: gave up"))
+    assert _run_creep(robot_file, "--json") == 1
+    (row,) = json.loads(capsys.readouterr().out)["robots"]
+    assert row["state"] == "given_up"
+
+
+def test_a_run_with_one_robot_still_running_exits_0(
+        two_base_fleet: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    _with_health(monkeypatch, Health("a", "given_up", 4, 3, 0.3, "position2d:0: gave up"),
+                 Health("b", "running", 0, 0, 0.0, None))
+    assert main(["run", "--robot", str(two_base_fleet), "--controller",
+                 f"{__name__}:make_creep", "--duration", "0.3", "--json"]) == 0
+    a, b = json.loads(capsys.readouterr().out)["robots"]
+    assert (a["state"], b["state"]) == ("given_up", "running")
+    assert b["last_error"] is None
