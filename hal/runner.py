@@ -40,9 +40,12 @@ class Timing:
 
 
 def _step_controllers(
-    robots: Sequence[Robot], controllers: Sequence[Controller], now: float, backend: Backend
+    robots: Sequence[Robot], controllers: Sequence[Controller], now: float, backend: Backend,
+    which: Sequence[bool] | None = None,
 ) -> None:
-    for robot, controller in zip(robots, controllers, strict=True):
+    for i, (robot, controller) in enumerate(zip(robots, controllers, strict=True)):
+        if which is not None and not which[i]:
+            continue
         try:
             controller.step(now)
         except PshalError:
@@ -104,7 +107,12 @@ class LockstepRunner:
 
 
 class FixedRateRunner:
-    """Run controllers at ``rate_hz`` against wall time (hardware)."""
+    """Run controllers at ``rate_hz`` against wall time (hardware).
+
+    Each tick calls the backend's ``check()`` and then, if the backend has one,
+    ``robots_to_step()`` — a flag per robot — and steps only those robots' controllers (a
+    hardware backend holds a robot whose device is down: :mod:`hal.hardware`). A backend
+    without the method has every robot stepped."""
 
     def __init__(
         self,
@@ -125,6 +133,7 @@ class FixedRateRunner:
 
     def run(self, duration_s: float | None = None, max_ticks: int | None = None) -> int:
         backend, robots = self.backend, self.backend.robots
+        which: Callable[[], Sequence[bool]] | None = getattr(backend, "robots_to_step", None)
         start = self.clock.now()
         done = 0
         try:
@@ -133,7 +142,8 @@ class FixedRateRunner:
                 if duration_s is not None and now - start >= duration_s:
                     break
                 backend.check()
-                _step_controllers(robots, self.controllers, backend.clock.now(), backend)
+                _step_controllers(robots, self.controllers, backend.clock.now(), backend,
+                                  which() if which is not None else None)
                 done += 1
                 if self.on_tick is not None and self.on_tick(now):
                     break

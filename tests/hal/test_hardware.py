@@ -1,16 +1,31 @@
 """Robot files assemble drivers by interface address; a bad file names what is wrong."""
 
+import _thread
+import threading
+import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import pytest
+from structlog.testing import capture_logs
 
 from pshal.hal import registry
-from pshal.hal.clock import Clock
+from pshal.hal.backend import running
+from pshal.hal.clock import Clock, WallClock
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import ConfigError, PshalError
+from pshal.hal.errors import (
+    ConfigError,
+    DeviceTimeout,
+    DisconnectedError,
+    GaveUpError,
+    PshalError,
+)
 from pshal.hal.geometry import Pose2d
-from pshal.hal.hardware import load_robot_file
+from pshal.hal.hardware import HardwareBackend, RobotHealth, load_robot_file
+from pshal.hal.robot import Robot
+from pshal.hal.robotfile import FaultPolicy
+from pshal.hal.runner import FixedRateRunner
 
 EVENTS: list[str] = []
 
@@ -469,3 +484,307 @@ def test_a_fleet_entry_changes_one_option_of_a_referenced_robots_device(tmp_path
     assert [(b.port, b.fail_stop) for b in bases] == [  # type: ignore[attr-defined]
         ("/dev/ttyS0", True), ("/dev/ttyS9", True)]
     assert backend.fleet is not None and [r.name for r in backend.fleet.robots] == ["a", "b"]
+
+
+# -- the fault policy and parallel start-up (issue 16), with link-like fakes and no I/O -------
+
+
+
+class LinkFake:
+    """A driver like the link base: ``connected``, ``check()`` raising a pending error once,
+    ``counts()``, one device whose commands are logged; ``start_s`` a configure's delay."""
+
+    def __init__(self, name: str, address: str, start_s: float = 0.0,
+                 fail: BaseException | None = None) -> None:
+        self.NAME, self.address = name, address
+        self.up = True
+        self.pending: BaseException | None = None
+        self.start_s, self.fail = start_s, fail
+        self.reconnects = 0
+        self.commands: list[tuple[str, Any]] = []
+        self.events: list[str] = []
+        self.device = LinkFakeDevice(self)
+
+    def configure(self) -> None:
+        self.events.append("configure")
+        time.sleep(self.start_s)
+        if self.fail is not None:
+            raise self.fail
+
+    def activate(self) -> None:
+        self.events.append("activate")
+
+    def deactivate(self) -> None:
+        self.events.append("deactivate")
+
+    def close(self) -> None:
+        self.events.append("close")
+
+    def check(self) -> None:
+        error, self.pending = self.pending, None
+        if error is not None:
+            raise error
+
+    def counts(self) -> dict[str, int]:
+        return {"disconnects": 0, "reconnects": self.reconnects}
+
+    def drop(self) -> None:
+        self.up = False
+        self.pending = DisconnectedError(f"{self.NAME} {self.address}: link lost")
+
+    def back(self) -> None:
+        self.up = True
+        self.reconnects += 1
+
+
+class LinkFakeDevice:
+    def __init__(self, driver: LinkFake) -> None:
+        self.driver = driver
+
+    @property
+    def connected(self) -> bool:
+        return self.driver.up
+
+    def age_s(self) -> float | None:
+        return 0.0
+
+    def set_cmd_vel(self, vx: float, va: float, vy: float = 0.0) -> None:
+        if not self.driver.up:
+            raise DisconnectedError("base link down")
+        self.driver.commands.append(("vel", (vx, va)))
+
+    def set_motor_power(self, on: bool) -> None:
+        self.driver.commands.append(("motors", on))
+
+    def set_odometry(self, pose: Pose2d) -> None:
+        self.driver.commands.append(("odometry", pose))
+
+
+def fleet_of(n: int, policies: Sequence[FaultPolicy | None] = (), start_s: float = 0.0,
+             fails: dict[int, BaseException] | None = None
+             ) -> tuple[HardwareBackend, list[LinkFake], list[LinkFake]]:
+    """``n`` robots, each a base then a laser (file order), and their drivers."""
+    bases, lasers, robots, owners = [], [], [], []
+    for i in range(n):
+        base = LinkFake("p2os", "position2d:0")
+        laser = LinkFake("sicklms200", "laser:0", start_s, (fails or {}).get(i))
+        bases.append(base)
+        lasers.append(laser)
+        robots.append(Robot(f"r{i}", i, {"position2d:0": base.device, "laser:0": laser.device}))
+        owners.append({"position2d:0": base, "laser:0": laser})
+    drivers = [d for pair in zip(bases, lasers, strict=True) for d in pair]
+    backend = HardwareBackend(robots, drivers, WallClock(), owners=owners,
+                              policies=policies or [None] * n)
+    return backend, bases, lasers
+
+
+def started(backend: HardwareBackend) -> HardwareBackend:
+    backend.configure()
+    backend.activate()
+    return backend
+
+
+def states(backend: HardwareBackend) -> list[str]:
+    return [h.state for h in backend.health()]
+
+
+def test_a_laser_gone_holds_its_robot_stops_its_base_at_once_and_it_resumes() -> None:
+    backend, bases, lasers = fleet_of(3)
+    started(backend)
+    backend.check()
+    assert backend.robots_to_step() == (True, True, True)
+    lasers[1].drop()
+    with capture_logs() as logs:
+        backend.check()
+    assert states(backend) == ["running", "held", "running"]
+    assert backend.robots_to_step() == (True, False, True)
+    assert bases[1].commands == [("vel", (0.0, 0.0))]      # at once, in this very check
+    assert bases[0].commands == bases[2].commands == []    # the others are not touched
+    assert [(e["event"], e["robot"]) for e in logs] == [("robot held", "r1")]
+    backend.check()                                        # still down: still held
+    assert backend.robots_to_step() == (True, False, True)
+    lasers[1].back()
+    with capture_logs() as logs:
+        backend.check()
+    assert backend.robots_to_step() == (True, True, True)
+    assert [(e["event"], e["robot"]) for e in logs] == [("robot resumed", "r1")]
+    health = backend.health()[1]
+    assert (health.state, health.faults, health.reconnects) == ("running", 1, 1)
+    assert health.held_s > 0.0 and "link lost" in (health.last_error or "")
+
+
+def test_a_base_link_down_sends_it_nothing_and_it_resumes_when_back() -> None:
+    backend, bases, _ = fleet_of(2)
+    started(backend)
+    bases[0].drop()
+    backend.check()
+    backend.check()
+    assert backend.robots_to_step() == (False, True)
+    assert bases[0].commands == []     # nothing can reach it: its firmware watchdog stops it
+    bases[0].back()
+    backend.check()
+    assert backend.robots_to_step() == (True, True)
+
+
+def test_a_device_timeout_or_a_stall_is_a_fault_too() -> None:
+    backend, _, lasers = fleet_of(2)
+    started(backend)
+    lasers[0].pending = DeviceTimeout("laser:0 on /dev/x: no scan")
+    backend.check()
+    assert states(backend) == ["held", "running"]
+    backend.check()                   # the timeout was raised once and the link is up
+    assert states(backend) == ["running", "running"]
+    backend.stall_s = 0.5
+    lasers[1].device.age_s = lambda: 0.8  # type: ignore[method-assign]
+    backend.check()
+    assert states(backend) == ["running", "held"]
+    assert "stalled" in (backend.health()[1].last_error or "")
+
+
+def test_operator_resume_comes_back_with_motors_off_until_resumed() -> None:
+    backend, bases, lasers = fleet_of(2, [FaultPolicy(resume="operator"), None])
+    started(backend)
+    lasers[0].drop()
+    backend.check()
+    lasers[0].back()
+    backend.check()
+    backend.check()
+    assert states(backend) == ["held", "running"]
+    assert ("motors", False) in bases[0].commands
+    assert bases[0].commands.count(("motors", False)) == 1
+    with pytest.raises(PshalError, match="'r1' is running, not held"):
+        backend.resume("r1")
+    with pytest.raises(PshalError, match="no robot 'nope'"):
+        backend.resume("nope")
+    backend.resume("r0")
+    backend.check()
+    assert states(backend) == ["running", "running"]
+    assert bases[0].commands[-1] == ("motors", True)
+
+
+def test_a_driver_that_gives_up_gives_its_robot_up_and_the_others_go_on() -> None:
+    backend, bases, lasers = fleet_of(2)
+    started(backend)
+    lasers[0].up = False
+    lasers[0].pending = GaveUpError("sicklms200 laser:0", "/dev/x", 3)
+    with capture_logs() as logs:
+        backend.check()
+    assert states(backend) == ["given_up", "running"]
+    assert bases[0].commands == [("vel", (0.0, 0.0))]
+    assert [(e["event"], e["robot"], e["log_level"]) for e in logs] == [
+        ("robot given up", "r0", "error")]
+    lasers[0].back()
+    backend.check()                   # never stepped again, even with the device back
+    assert backend.robots_to_step() == (False, True)
+    lasers[1].pending = GaveUpError("sicklms200 laser:0", "/dev/y", 3)
+    with pytest.raises(PshalError, match=r"every robot given up \(r0, r1\)"):
+        backend.check()
+
+
+def test_a_bug_in_a_drivers_thread_still_ends_the_run() -> None:
+    backend, _, lasers = fleet_of(2)
+    started(backend)
+    lasers[0].pending = RuntimeError("reader thread failed")
+    with pytest.raises(RuntimeError, match="reader thread failed"):
+        backend.check()
+
+
+def test_the_fixed_rate_runner_steps_only_the_robots_the_backend_says() -> None:
+    backend, _, lasers = fleet_of(2)
+    steps: list[str] = []
+
+    class Counting:
+        def __init__(self, name: str) -> None:
+            self.name = name
+
+        def step(self, now: float) -> None:
+            steps.append(self.name)
+
+    lasers[1].drop()
+    with running(backend):
+        FixedRateRunner(backend, [Counting("r0"), Counting("r1")], rate_hz=100).run(
+            max_ticks=3)
+    assert steps == ["r0", "r0", "r0"]
+
+
+def test_nine_robots_start_in_parallel_in_file_order_within_each() -> None:
+    backend, bases, lasers = fleet_of(9, start_s=0.5)
+    t0 = time.perf_counter()
+    started(backend)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 9 * 0.5 / 3, f"start-up took {elapsed:.2f} s: not in parallel"
+    assert all(b.events == ["configure", "activate"] for b in bases)
+    assert states(backend) == ["running"] * 9
+    backend.deactivate()
+    backend.close()
+    assert all(laser.events[-2:] == ["deactivate", "close"] for laser in lasers)
+
+
+def test_a_robot_that_fails_to_start_is_reported_and_left_out() -> None:
+    backend, bases, lasers = fleet_of(3, fails={1: DeviceTimeout("laser on /dev/ttyUSB1: no "
+                                                                 "answer")})
+    with capture_logs() as logs:
+        started(backend)
+    assert states(backend) == ["running", "not_started", "running"]
+    assert backend.robots_to_step() == (True, False, True)
+    errors = [e for e in logs if e["log_level"] == "error"]
+    assert len(errors) == 1
+    assert errors[0]["robot"] == "r1" and "sicklms200 laser:0" in errors[0]["device"]
+    assert "/dev/ttyUSB1" in errors[0]["error"]
+    assert bases[1].events == ["configure", "deactivate", "close"]   # what it opened, closed
+    assert "activate" not in lasers[1].events
+    backend.check()
+    backend.deactivate()
+    backend.close()
+    assert lasers[1].events.count("close") == 1     # the left-out robot is not closed twice
+
+
+def test_a_required_robot_that_fails_fails_the_start() -> None:
+    backend, bases, _ = fleet_of(2, [None, FaultPolicy(required=True)],
+                                 fails={1: DeviceTimeout("laser on /dev/ttyUSB1: no answer")})
+    with pytest.raises(PshalError, match=r"sicklms200 laser:0.*required.*/dev/ttyUSB1"), \
+            running(backend):
+        pass
+    assert bases[0].events == ["configure", "deactivate", "close"]   # the other, stopped
+
+
+def test_when_no_robot_starts_the_first_error_is_raised() -> None:
+    backend, _, _ = fleet_of(2, fails={0: DeviceTimeout("first"), 1: DeviceTimeout("second")})
+    with pytest.raises(DeviceTimeout, match="first"):
+        backend.configure()
+
+
+def test_a_stop_that_fails_on_one_robot_still_stops_the_others() -> None:
+    backend, bases, _ = fleet_of(3)
+    started(backend)
+
+    def broken() -> None:
+        raise OSError("port gone")
+
+    bases[0].deactivate = broken  # type: ignore[method-assign]
+    with pytest.raises(PshalError, match="1 driver\\(s\\) failed to stop: port gone"):
+        backend.deactivate()
+    assert bases[1].events[-1] == bases[2].events[-1] == "deactivate"
+
+
+def test_ctrl_c_during_start_up_stops_what_started_and_what_was_starting() -> None:
+    backend, bases, lasers = fleet_of(2, start_s=0.3)
+
+    def interrupt() -> None:
+        time.sleep(0.1)
+        _thread.interrupt_main()
+
+    threading.Thread(target=interrupt).start()
+    with pytest.raises(KeyboardInterrupt), running(backend):
+        pass
+    time.sleep(0.5)   # the lasers were still configuring: each stops itself once done
+    for base, laser in zip(bases, lasers, strict=True):
+        assert base.events == ["configure", "deactivate", "close"]
+        assert laser.events == ["configure", "deactivate", "close"]
+
+
+def test_health_is_a_frozen_record() -> None:
+    backend, _, _ = fleet_of(1)
+    assert backend.health() == (RobotHealth("r0", "not_started", 0, 0, 0.0, None),)
+    with pytest.raises(AttributeError):
+        backend.health()[0].state = "held"  # type: ignore[misc]
