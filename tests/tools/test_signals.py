@@ -294,3 +294,48 @@ def test_a_signal_ignored_at_the_start_stays_ignored() -> None:
 def test_the_fake_commands_used_above_are_the_protocols() -> None:
     # The zero velocity, STOP and CLOSE matched above, from p2os.md's command numbers.
     assert (p.Command.VEL, p.Command.VEL2, p.Command.STOP, p.Command.CLOSE) == (11, 32, 29, 2)
+
+
+# -- a signal during the start-up ------------------------------------------------------------
+
+def test_sigterm_while_a_laser_is_still_starting_closes_every_robot_already_open(
+        tmp_path: Path) -> None:
+    from pshal.drivers.sicklms200.fake import FakeSickLms200
+
+    fakes = [FakeP2osRobot(name=f"bot{i}", sip_period_s=0.05) for i in range(3)]
+    ports = [f.pty() for f in fakes]
+    # A real LMS200 answers nothing for some 30 s after power-on: the start is still going on.
+    laser = FakeSickLms200(rate_hz=5, startup_delay_s=60.0)
+    with fakes[0], fakes[1], fakes[2], laser:
+        (tmp_path / "creeping.py").write_text(CREEPING)
+        fleet = tmp_path / "fleet.yaml"
+        fleet.write_text("robots:\n" + "".join(
+            f"  - {{name: r{i}, devices: {{position2d:0: {{driver: p2os, port: {port}, "
+            f"{QUICK}}}" + (f", laser:0: {{driver: sicklms200, port: {laser.url}}}" if i == 2
+                            else "") + "}}\n" for i, port in enumerate(ports)))
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "pshal", "run", "--robot", str(fleet), "--controller",
+             "creeping:make", "--duration", "60"], cwd=tmp_path, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 60
+            while not all(f.is_open for f in fakes):
+                assert proc.poll() is None and time.monotonic() < deadline, "no start"
+                time.sleep(0.02)
+            time.sleep(0.3)
+            assert laser.starting and proc.poll() is None
+            sent = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            _, err = proc.communicate(timeout=30)
+            ended = time.monotonic() - sent
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        assert proc.returncode == 128 + 15, err
+        assert err.strip().splitlines()[-1] == "pshal run: interrupted by SIGTERM; robots stopped"
+        for i, fake in enumerate(fakes):
+            assert "CLOSE" in stop_times(fake, sent), i
+            assert not fake.is_open and not any(_moving(c) for c in fake.commands), i
+        print(f"\nstart-up interrupted: every robot closed, the process ended {ended:.2f} s "
+              "after the signal")
