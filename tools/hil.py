@@ -65,7 +65,7 @@ from pshal.drivers.acts.protocol import CHANNELS as ACTS_CHANNELS
 from pshal.drivers.p2os.fake import FakeP2osRobot
 from pshal.drivers.sicklms200.fake import FakeSickLms200
 from pshal.hal.config import load_yaml
-from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
+from pshal.hal.controller import Controller, ControllerFactory
 from pshal.hal.errors import ConfigError, PshalError
 from pshal.hal.hardware import HardwareBackend, load_robot_file
 from pshal.hal.robot import Robot
@@ -434,7 +434,8 @@ class HilRig:
         them about the world (beacons, arena size) under their own options."""
         assert self.sim is not None and self.backend is not None
         return _controllers(self.backend.robots, controller, self.seed,
-                            {**session.sim_context(self.sim), **(options or {})})
+                            {**session.sim_context(self.sim), **(options or {})},
+                            self.indices)
 
     def run(self, controllers: Sequence[Controller], duration_s: float,
             rate_hz: float = 10.0) -> HilResult:
@@ -521,10 +522,14 @@ class HilRig:
 
 
 def _controllers(robots: Sequence[Robot], controller: ControllerSpec, seed: int,
-                 options: Mapping[str, Any]) -> list[Controller]:
+                 options: Mapping[str, Any], ids: Sequence[int]) -> list[Controller]:
+    """One controller per robot, each robot's random stream from the run seed and its id, its
+    index in the world (:func:`session.controller_rngs`): the stream it draws in a simulation
+    of the whole world, under HIL, directly, and in ``pshal run --robot`` on the rig's fleet
+    file alike."""
     if isinstance(controller, str):
-        return session.build_controllers(robots, controller, seed, options)
-    rngs = robot_rngs(seed, len(robots))
+        return session.build_controllers(robots, controller, seed, options, ids=ids)
+    rngs = session.controller_rngs(seed, len(robots), ids=ids)
     return [controller(robot, rng, dict(options)) for robot, rng in zip(robots, rngs,
                                                                           strict=True)]
 
@@ -560,8 +565,8 @@ def run_direct(world: str | Path | None = None, seed: int = 0,
         indices = choose_robots(sim, robots)
         chosen = [sim.robots[i] for i in indices]
         built = dict(zip(indices, _controllers(chosen, controller, seed,
-                                               {**session.sim_context(sim), **(options or {})}),
-                         strict=True))
+                                               {**session.sim_context(sim), **(options or {})},
+                                               indices), strict=True))
         controllers = [built.get(i, _Parked()) for i in range(len(sim.robots))]
         sim.activate()
         times = [sim.clock.now()]

@@ -539,3 +539,32 @@ def test_a_camera_larger_than_acts_reports_is_named_in_the_world_file(tmp_path: 
                         match=r"big-camera\.yaml: blobfinder\.image: got \[5000, 60\]"),
           HilRig(path)):
         pass
+
+
+class Still:
+    """A controller that never commands."""
+
+    def step(self, now: float) -> None:
+        pass
+
+
+def _drawing(draws: list[int]) -> Any:
+    """A controller factory that notes each robot's first draw from its random stream."""
+    def factory(robot: Any, rng: Any, options: Any) -> Any:
+        draws.append(int(rng.integers(1 << 62)))
+        return Still()
+    return factory
+
+
+def test_a_robot_draws_the_stream_of_its_place_in_the_world_under_hil_and_directly(
+        world: Path) -> None:
+    from pshal.hal.controller import robot_rngs
+
+    # Only the second robot chosen: it draws what it draws in a simulation of the whole world.
+    expected = [int(robot_rngs(4, 2)[1].integers(1 << 62))]
+    hil_draws: list[int] = []
+    with HilRig(world, 4, ["parked"]) as rig:
+        rig.build_controllers(_drawing(hil_draws))
+    direct_draws: list[int] = []
+    run_direct(world, 4, _drawing(direct_draws), duration_s=0.1, robots=["parked"])
+    assert hil_draws == direct_draws == expected
