@@ -184,3 +184,85 @@ def test_a_pulled_base_cable_reaches_nothing_then_it_resyncs_and_resumes(fleet: 
     for i in (0, 2):
         assert (health[f"r{i}"].state, health[f"r{i}"].faults) == ("running", 0)
         assert_never_stopped(fleet, wheels, i, t0, t_end)
+
+
+def two_robot_fleet(tmp_path: Path, bases: list[FakeP2osRobot], laser_ports: list[str],
+                    faults: str = "") -> Path:
+    lines = ["robots:"]
+    for i, (base, laser) in enumerate(zip(bases, laser_ports, strict=True)):
+        lines.append(f"  - {{name: r{i}, id: {i}, {faults if i == 1 else ''} devices: {{"
+                     f"position2d:0: {{driver: p2os, port: '{base.pty()}', {BASE}}}, "
+                     f"laser:0: {{driver: sicklms200, port: '{laser}', {LASER}}}}}}}")
+    path = tmp_path / "fleet.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_robot_whose_laser_is_missing_is_reported_and_left_out(tmp_path: Path) -> None:
+    from structlog.testing import capture_logs
+
+    bases = [FakeP2osRobot(sip_period_s=0.05) for _ in range(2)]
+    missing = str(tmp_path / "no-such-laser")
+    with FakeSickLms200(rate_hz=20) as laser:
+        path = two_robot_fleet(tmp_path, bases, [laser.url, missing])
+        with bases[0], bases[1]:
+            backend = load_robot_file(path)
+            with capture_logs() as logs, running(backend):
+                assert [h.state for h in backend.health()] == ["running", "not_started"]
+                FixedRateRunner(backend, [Drive(r) for r in backend.robots], rate_hz=10).run(
+                    max_ticks=5)
+            errors = [e for e in logs if e["event"] == "robot failed to start"]
+            assert len(errors) == 1 and errors[0]["robot"] == "r1"
+            assert "sicklms200 laser:0" in errors[0]["device"]
+            assert "no-such-laser" in errors[0]["error"]
+            assert [c for c in velocities(bases[0], 0, time.monotonic()) if not is_zero(c)]
+            # Left out: never driven (only its stop, when what it had opened was closed).
+            assert all(is_zero(c) for c in velocities(bases[1], 0, time.monotonic()))
+            assert not bases[1].is_open     # what it had opened (its base) was closed
+
+
+def test_a_required_robot_whose_laser_is_missing_fails_the_start(tmp_path: Path) -> None:
+    from pshal.hal.errors import PshalError
+
+    bases = [FakeP2osRobot(sip_period_s=0.05) for _ in range(2)]
+    with FakeSickLms200(rate_hz=20) as laser:
+        path = two_robot_fleet(tmp_path, bases, [laser.url, str(tmp_path / "no-such-laser")],
+                               faults="faults: {required: true},")
+        with bases[0], bases[1]:
+            backend = load_robot_file(path)
+            with pytest.raises(PshalError, match=r"robot 'r1': configure of sicklms200 "
+                                                 r"laser:0.*required.*no-such-laser"), \
+                    running(backend):
+                pass
+            assert not bases[0].is_open and not bases[1].is_open   # the other one stopped
+
+
+def test_a_laser_that_never_comes_back_gives_its_robot_up_and_the_other_goes_on(
+        tmp_path: Path) -> None:
+    bases = [FakeP2osRobot(sip_period_s=0.05) for _ in range(2)]
+    with FakeSickLms200(rate_hz=20) as one, FakeSickLms200(rate_hz=20) as two:
+        path = two_robot_fleet(tmp_path, bases, [one.url, two.url],
+                               faults="faults: {max_reconnects: 1},")
+        with bases[0], bases[1]:
+            backend = load_robot_file(path)
+            given_up_at: list[float] = []
+
+            def tick(_now: float) -> bool:
+                if len(given_up_at) == 0 and backend.health()[1].state == "given_up":
+                    given_up_at.append(time.monotonic())
+                return bool(given_up_at) and time.monotonic() > given_up_at[0] + 0.5
+
+            with running(backend):
+                two.pull_cable()
+                t_pull = time.monotonic()
+                FixedRateRunner(backend, [Drive(r) for r in backend.robots], rate_hz=10,
+                                on_tick=tick).run(duration_s=8.0)
+                health = backend.health()
+            assert given_up_at, "the robot was never given up"
+            assert [h.state for h in health] == ["running", "given_up"]
+            assert "gave up after 1 failed reconnect" in (health[1].last_error or "")
+            # Stopped when held and never driven again; the other kept going to the end.
+            late = velocities(bases[1], t_pull + 0.5, time.monotonic())
+            assert late and all(is_zero(c) for c in late)
+            assert [c for c in velocities(bases[0], given_up_at[0], time.monotonic())
+                    if not is_zero(c)]
