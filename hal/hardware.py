@@ -44,7 +44,8 @@ it came is stopped by its own thread once it is done.
 **The fault policy** (each robot's ``faults``, :class:`~hal.robotfile.FaultPolicy`): on every
 :meth:`HardwareBackend.check` a robot any of whose devices is faulty — its driver's ``check()``
 raised a :class:`~hal.errors.DisconnectedError` or :class:`~hal.errors.DeviceTimeout`, a
-device reads ``connected`` False, or (with ``stall_s``) its latest sample is older than that —
+device reads ``connected`` False, or (with the policy's ``stall_s``, or the backend's for every
+robot) its latest sample is older than that —
 is **held**: :meth:`HardwareBackend.robots_to_step` leaves its controller out, and its base is
 sent a zero velocity at once and on every check while held, if the base's own link is up (with
 the base's link down nothing reaches the robot: its firmware watchdog stops it). The controller
@@ -166,7 +167,8 @@ def _reconnects(driver: Driver) -> int:
 class HardwareBackend:
     """Robots assembled from drivers; runs on wall time (FixedRateRunner). Start-up and
     shutdown run per robot in parallel; faults follow each robot's policy (module docstring).
-    ``stall_s``: a device whose latest sample is older than this is a fault (None: no limit)."""
+    ``stall_s``: for every robot, a device whose latest sample is older than this is a fault
+    (None: each robot's ``faults.stall_s``, if any)."""
 
     def __init__(self, robots: Sequence[Robot], drivers: Sequence[Driver],
                  clock: Clock | None = None, arena: Arena | None = None,
@@ -413,13 +415,14 @@ class HardwareBackend:
             except (DisconnectedError, DeviceTimeout) as exc:
                 raised.append(str(exc))
         robot = self._robots[i]
+        stall_s = self.stall_s if self.stall_s is not None else self._policies[i].stall_s
         for address in robot.addresses:
             device = robot.device(address)
             if not getattr(device, "connected", True):
                 seen.append(f"{address} disconnected")
-            elif self.stall_s is not None and callable(getattr(device, "age_s", None)):
+            elif stall_s is not None and callable(getattr(device, "age_s", None)):
                 age = device.age_s()
-                if age is not None and age > self.stall_s:
+                if age is not None and age > stall_s:
                     seen.append(f"{address} stalled: no sample for {age:.2f} s")
         return raised, seen, gave_up
 

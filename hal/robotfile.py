@@ -104,11 +104,14 @@ class FaultPolicy:
     ``resume`` ``auto`` (the robot goes on once the device is back) or ``operator`` (it comes
     back with motors off until resumed); ``max_reconnects`` failed reconnects before the robot
     is given up (None: never); ``required``: the run does not start without this robot (by
-    default a robot that fails to start is reported and left out while the others run)."""
+    default a robot that fails to start is reported and left out while the others run);
+    ``stall_s``: a device whose latest sample is older than this holds the robot as a lost
+    link does (None: only the drivers' own timeouts)."""
 
     resume: str = "auto"
     max_reconnects: int | None = None
     required: bool = False
+    stall_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -208,7 +211,7 @@ FLEET_DEFAULT_KEYS = frozenset({"rate_hz", "options", "faults"})
 SECTION_KEYS = frozenset({"arena", "bus", "serve", "record"})
 ARENA_KEYS = frozenset({"size", "beacons"})
 BEACON_KEYS = frozenset({"name", "id", "x", "y"})
-FAULT_KEYS = frozenset({"resume", "max_reconnects", "required"})
+FAULT_KEYS = frozenset({"resume", "max_reconnects", "required", "stall_s"})
 BUS_KEYS = frozenset({"mode", "connect", "listen", "multicast", "radius_m", "key_file",
                       "key_env"})
 SERVE_KEYS = frozenset({"host", "port", "ports"})
@@ -347,10 +350,12 @@ class _KeyNode(ConfigNode):
 def parse_faults(node: ConfigNode) -> FaultPolicy:
     node.check_keys(FAULT_KEYS)
     limit = node.child("max_reconnects", None)
+    stall = node.child("stall_s", None)
     return FaultPolicy(
         resume=node.string("resume", "auto", choices=("auto", "operator")),
         max_reconnects=None if limit.value is None else node.integer("max_reconnects", min=0),
-        required=node.boolean("required", False))
+        required=node.boolean("required", False),
+        stall_s=None if stall.value is None else node.number("stall_s", positive=True))
 
 
 def parse_bus(node: ConfigNode, base: Path) -> BusSettings:

@@ -641,6 +641,15 @@ def test_a_device_timeout_or_a_stall_is_a_fault_too() -> None:
     assert "stalled" in (backend.health()[1].last_error or "")
 
 
+def test_a_robots_own_stall_limit_holds_it_alone() -> None:
+    backend, _, lasers = fleet_of(2, [FaultPolicy(stall_s=0.5), None])
+    started(backend)
+    for laser in lasers:
+        laser.device.age_s = lambda: 0.8  # type: ignore[method-assign]
+    backend.check()
+    assert states(backend) == ["held", "running"]
+
+
 def test_operator_resume_comes_back_with_motors_off_until_resumed() -> None:
     backend, bases, lasers = fleet_of(2, [FaultPolicy(resume="operator"), None])
     started(backend)

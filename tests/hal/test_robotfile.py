@@ -120,9 +120,9 @@ def test_a_mistake_in_a_robots_keys_names_the_file_and_key(
 
 def test_faults_are_read_when_given_and_none_when_not(tmp_path: Path) -> None:
     given = write(tmp_path, "a.yaml", "devices: {position2d:0: {driver: p2os}}\n"
-                  "faults: {resume: operator, max_reconnects: 3}\n")
+                  "faults: {resume: operator, max_reconnects: 3, stall_s: 0.5}\n")
     silent = write(tmp_path, "b.yaml", "devices: {position2d:0: {driver: p2os}}\n")
-    assert load_fleet(given).robots[0].faults == FaultPolicy("operator", 3, False)
+    assert load_fleet(given).robots[0].faults == FaultPolicy("operator", 3, False, 0.5)
     assert load_fleet(given).sections() == ("faults",)
     assert load_fleet(silent).robots[0].faults is None
 
@@ -387,7 +387,7 @@ def test_the_documented_robot_file_builds_every_driver_it_names(tmp_path: Path) 
     fleet = load_fleet(write(tmp_path, "robot.yaml", robot_file))
     (robot,) = fleet.robots
     assert (robot.name, robot.rate_hz, robot.seed, robot.faults) == (
-        "pioneer2dx", 10.0, 7, FaultPolicy("auto", 10, True))
+        "pioneer2dx", 10.0, 7, FaultPolicy("auto", 10, True, 1.0))
     backend = build_fleet(fleet)    # every driver checks its options; nothing is opened
     assert backend.robots[0].addresses == ("position2d:0", "sonar:0", "bumper:0", "power:0",
                                            "laser:0", "blobfinder:0", "fiducial:0")
