@@ -174,6 +174,10 @@ class LinkDriver:
     def _count_loss(self, exc: DeviceError) -> None:
         """Count what lost the link beyond ``disconnects`` (called holding the lock)."""
 
+    def _on_losing_link(self, exc: DeviceError) -> None:
+        """On a loss, before the link is closed (reader thread): last words that may still
+        get through (P2OS sends zero velocity and STOP). Must not raise."""
+
     def _on_link_lost(self) -> None:
         """After the link was closed on a loss (reader thread): drop stale state."""
 
@@ -337,6 +341,7 @@ class LinkDriver:
             self._counts["disconnects"] += 1
             self._count_loss(exc)
         self._log.warning(f"{self.NAME} link lost", error=str(error))
+        self._on_losing_link(exc)
         self._disconnect()
         self._on_link_lost()
 

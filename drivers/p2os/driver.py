@@ -69,6 +69,21 @@ If the link drops (the port raises or hits EOF, or SIPs stop) :meth:`check` rais
 the driver has reopened the port and redone the handshake (it restores the motor power the
 controller asked for, with zero velocity; odometry continues where it stopped). Commands
 given while disconnected are dropped.
+
+**Two watchdogs.** With the link up, the driver's own ``watchdog_s`` (0.5 s) covers a
+controller that stops calling: no ``set_cmd_vel`` for that long and the driver sends zero
+velocity itself (counted in ``watchdog_stops``). With the link itself gone nothing the host
+does reaches the robot: it keeps the last velocity it was given until **its firmware
+watchdog** stops it — by default 2 s after the last packet it received (p2os.md §3.1). That
+time is one of the robot's own FLASH parameters, set with its configuration tool; no P2OS
+command sets it (p2os.md §3.4), so this driver cannot shorten it: if 2 s of coasting at
+``max_speed`` (1 m at 0.5 m/s) is too far, lower it in the robot's FLASH. What the driver
+does: it notices the loss within ``sip_timeout_s`` (1 s) of the last SIP; it sends zero
+velocity and STOP before it closes the port (that reaches the robot when only the robot's
+replies were lost, e.g. a broken receive line); and it logs a warning that the robot coasts
+until its watchdog stops it, with the last velocity it was sent. Keep ``pulse_s`` (0.5 s)
+well below the robot's watchdog: PULSE keeps the connection open while nothing else is sent;
+it cannot keep a robot moving longer than ``watchdog_s``, after which the driver sends zero.
 """
 
 from __future__ import annotations
@@ -638,6 +653,27 @@ class P2osDriver(LinkDriver):
     # -- the reader thread's template methods -----------------------------------------------
     def _lost_error(self, exc: DeviceError) -> DisconnectedError:
         return DisconnectedError(f"{self.port}: link to the robot lost ({exc}); reconnecting")
+
+    def _on_losing_link(self, exc: DeviceError) -> None:
+        with self._cmd.done:
+            speed, turn = self._cmd.speed_turn
+            moving = self._cmd.moving
+            motors = bool(self._cmd.motor_sent)
+        since = time.monotonic() - self._last_tx
+        if moving and motors:
+            self._log.warning(
+                "p2os link lost while the robot moves: nothing may reach it, it coasts at its "
+                "last velocity until its firmware watchdog stops it (2 s after the last "
+                "packet it received, by default; set in its FLASH, not by the host)",
+                speed_mm_s=speed, turn_deg_s=turn, since_last_sent_s=round(since, 2))
+        else:
+            self._log.warning(
+                "p2os link lost: nothing may reach the robot until it is back; a robot that "
+                "moves coasts until its firmware watchdog stops it (2 s by default)",
+                motors=motors)
+        if self._ser is not None:
+            with contextlib.suppress(_LinkDown):  # the line may be dead both ways: try
+                self._write(self._velocity_packets(0, 0) + p.stop())
 
     def _on_link_lost(self) -> None:
         with self._cmd.done:

@@ -21,6 +21,16 @@ Transports — one at a time, chosen by a method before :meth:`FakeP2osRobot.sta
 * :meth:`~FakeP2osRobot.attach` takes any pyserial-like object (``read``, ``write``; give it a
   short ``timeout``).
 
+**The cable.** :meth:`~FakeP2osRobot.pull_cable` / :meth:`~FakeP2osRobot.plug_cable` stand
+for the serial cable between host and robot on every transport: the link (pty, socket) stays
+open, but every byte either way is lost (counted in ``lost_bytes``) — no command reaches the
+robot, no SIP reaches the host. The robot carries on at its last velocity until its firmware
+watchdog stops it (``watchdog_s`` after the last packet it received; ``watchdog_trips``), and
+stays open (streaming SIPs into the void), so a driver that reconnects finds it open and
+closes it first (p2os.md §3.5). A pty cannot be reopened on its path, so this, not closing
+the pty, is the cable pull a driver on a pty can recover from; over TCP
+:meth:`~FakeP2osRobot.drop_connection` closes the connection instead.
+
 **Baud rate.** A pty moves bytes at any speed, so the fake *models* a UART that only
 understands its configured ``baud``: before reading, it looks at the slave side's termios
 speed (``termios.tcgetattr`` on the slave fd it keeps open). When that speed is not ``baud``
@@ -193,6 +203,9 @@ class FakeP2osRobot(FakeDeviceThread):
         self._requests: deque[str] = deque()
         self._inject: deque[bytes] = deque()
         self._silent = False
+        self._to_robot = True   # the host → robot wire carries bytes
+        self._to_host = True    # the robot → host wire carries bytes
+        self.lost_bytes = 0
         self._parser = p.PacketParser()
         # robot state
         self._stage = 0  # 0 closed, 1 after SYNC0, 2 after SYNC1, 3 after SYNC2
@@ -337,6 +350,26 @@ class FakeP2osRobot(FakeDeviceThread):
         with self._lock:
             self._silent = silent
 
+    def pull_cable(self, *, to_robot: bool = True, to_host: bool = True) -> None:
+        """Unplug the serial cable: every byte either way is lost until :meth:`plug_cable`;
+        the robot keeps its state (its watchdog stops the wheels). ``to_robot=False`` or
+        ``to_host=False`` leaves that wire whole: a cable with one broken wire."""
+        with self._lock:
+            self._to_robot = not to_robot
+            self._to_host = not to_host
+
+    def plug_cable(self) -> None:
+        """Plug the serial cable back in (both wires)."""
+        with self._lock:
+            self._to_robot = self._to_host = True
+            self._parser.reset()
+
+    @property
+    def cable(self) -> bool:
+        """The cable is plugged in, both wires whole (see :meth:`pull_cable`)."""
+        with self._lock:
+            return self._to_robot and self._to_host
+
     def set_stall(self, stalled: bool) -> None:
         """Report both wheels stalled (or not) in the SIPs."""
         with self._lock:
@@ -396,8 +429,13 @@ class FakeP2osRobot(FakeDeviceThread):
                 continue
             with self._lock:
                 silent = self._silent
-                injected = list(self._inject)
-                self._inject.clear()
+                to_robot, to_host = self._to_robot, self._to_host
+                injected = list(self._inject) if to_host else []
+                if to_host:
+                    self._inject.clear()
+            if data and not to_robot:
+                self.lost_bytes += len(data)
+                data = b""
             for raw in injected:
                 try:
                     link.write(raw)
@@ -451,6 +489,11 @@ class FakeP2osRobot(FakeDeviceThread):
             self._parser.reset()
 
     def _send(self, link: _Link, data: bytes) -> None:
+        with self._lock:
+            to_host = self._to_host
+        if not to_host:  # the cable is pulled: into the void
+            self.lost_bytes += len(data) + 5  # FA FB, count, checksum
+            return
         try:
             link.write(p.encode_packet(data))
         except OSError as exc:

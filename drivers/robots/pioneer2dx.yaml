@@ -25,6 +25,13 @@ devices:
     max_speed: 0.5          # m/s, the world file's pioneer2dx max_speed
     max_turn: 1.5708        # rad/s (90°/s), the world file's max_turn
     watchdog_s: 0.5         # the controller stops calling → zero velocity after 0.5 s
+    # That is the driver's watchdog, for a quiet controller while the link is up. With the
+    # link itself gone (cable, bridge, port) nothing reaches the robot: it coasts at its last
+    # velocity until its firmware watchdog stops it, 2 s after the last packet it received
+    # by default (up to 1 m at max_speed). The host cannot set that one (no P2OS command
+    # does); it is in the robot's FLASH: lower it with the robot's configuration tool. The
+    # driver logs a warning when the link drops, and sends zero velocity and STOP in case
+    # only the robot's replies were lost; it notices within sip_timeout_s (1 s).
 
   # The laser on the second port, switched to 38400 baud at start-up (it powers on at 9600).
   # 180° at 0.5°, millimetres (8 m range), reflector bits on for the beacons.

@@ -1,7 +1,8 @@
 """The worked example of docs/writing-a-driver.md works as the page says: the battery monitor
 in docs/examples/battery-monitor, registered as a ``pshal.drivers`` entry point would register
 it, named in a robot file, runs against its fake on a real pty; its voltage reaches the
-robot's ``power`` device, a hung monitor is reported once and the link comes back."""
+robot's ``power`` device, a hung monitor holds the robot and it resumes when the link comes
+back."""
 
 from __future__ import annotations
 
@@ -15,7 +16,6 @@ import pytest
 
 from pshal.hal import registry
 from pshal.hal.backend import running
-from pshal.hal.errors import DisconnectedError
 from pshal.hal.hardware import HardwareBackend, load_robot_file
 
 REPO = Path(__file__).resolve().parents[2]
@@ -81,20 +81,22 @@ def test_its_voltage_reaches_the_robots_power_device(fake: FakeBatteryMonitor,
         assert power.connected and age is not None and age < 1.0
 
 
-def test_a_hung_monitor_is_reported_once_and_the_link_comes_back(
+def test_a_hung_monitor_holds_its_robot_and_it_resumes_when_the_link_comes_back(
         fake: FakeBatteryMonitor, backend: HardwareBackend) -> None:
     with running(backend):
         (driver,) = backend.drivers
         power = backend.robots[0].power()
         fake.silent = True
         assert wait_until(lambda: not power.connected)
-        with pytest.raises(DisconnectedError, match="no reply within 0.2 s"):
-            backend.check()
-        backend.check()  # told once
+        backend.check()  # the fault policy holds the robot rather than ending the run
+        (health,) = backend.health()
+        assert health.state == "held" and "no reply within 0.2 s" in (health.last_error or "")
         fake.silent = False
         assert wait_until(lambda: power.connected)
+        assert wait_until(lambda: (backend.check(), backend.health()[0].state)[1] == "running")
         assert isinstance(driver, BatteryMonitorDriver)
-        assert driver.counts()["disconnects"] == 1 and driver.counts()["reconnects"] >= 1
+        assert driver.counts()["disconnects"] == 1 and driver.reconnects >= 1
+        assert backend.health()[0].faults == 1
 
 
 @pytest.mark.parametrize(("marker", "module"), [
