@@ -158,3 +158,34 @@ def test_running_closes_what_was_opened_when_configure_fails() -> None:
     with pytest.raises(OSError), running(backend):
         pass
     assert backend.events == ["configure", "deactivate", "close"]
+
+
+class HoldingBackend(FakeBackend):
+    """A backend that says which robots to step: after each check, the flags given."""
+
+    def __init__(self, flags: list[tuple[bool, ...]]) -> None:
+        super().__init__(2)
+        self.flags = flags
+        self.checks = 0
+
+    def check(self) -> None:
+        self.checks += 1
+
+    def robots_to_step(self) -> tuple[bool, ...]:
+        return self.flags[self.checks - 1]
+
+
+def test_fixed_rate_runner_steps_only_the_robots_the_backend_flags() -> None:
+    backend = HoldingBackend([(True, True), (True, False), (False, False), (True, True)])
+    log: list[str] = []
+    runner = FixedRateRunner(backend, [Recorder("a", log), Recorder("b", log)], rate_hz=200)
+    assert runner.run(max_ticks=4) == 4       # a tick with nobody stepped is still a tick
+    assert [entry.split("@")[0] for entry in log] == ["a", "b", "a", "a", "b"]
+
+
+def test_lockstep_runner_steps_every_robot_whatever_the_backend_flags() -> None:
+    backend = HoldingBackend([(False, False)] * 3)
+    log: list[str] = []
+    assert LockstepRunner(backend, [Recorder("a", log), Recorder("b", log)]).run(
+        max_ticks=2) == 2
+    assert log == ["a@0.1", "b@0.1", "a@0.2", "b@0.2"]
