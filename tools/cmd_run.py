@@ -429,7 +429,9 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
     assert fleet is not None
     # --rate wins over the file's rate_hz (the command line is the closest to the run).
     rate = args.rate if args.rate is not None else fleet.rate_hz() or DEFAULT_RATE_HZ
-    unused = fleet.sections()
+    # The fault policy (hal.hardware) applies the faults sections; the others wait for the
+    # commands that use them.
+    unused = [name for name in fleet.sections() if name != "faults"]
     if unused:
         console.print(f"{args.robot}: {', '.join(unused)} read and checked, not used by "
                       "pshal run (the commands that use them are still to come)")
@@ -444,6 +446,7 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
                                             ids=[spec.id for spec in fleet.robots])
     complete = True
     interrupt: KeyboardInterrupt | None = None
+    gave_up: str | None = None   # why the run ended with every robot given up
     with running(backend):
         runner = FixedRateRunner(backend, controllers, rate_hz=rate)
         console.print(f"running {name!r} on {len(backend.robots)} robot(s) "
@@ -453,19 +456,20 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
             ticks = runner.run(duration_s=args.duration)
         except KeyboardInterrupt as exc:
             complete, ticks, interrupt = False, -1, exc   # the runner has stopped the robots
+        except PshalError as exc:
+            # The fault policy ends the run once every robot that started is given up: a
+            # result, told by the summary (exit 1). Any other error is the usual one line.
+            if not _no_robot_left(backend.health()):
+                raise
+            complete, ticks, gave_up = False, -1, str(exc)
         wall = time.perf_counter() - wall0
         rows = [{"robot": robot.name, "odometry_pose": _odometry(robot)}
                 for robot in backend.robots]
         legend = _add_controller_columns(rows, controllers, {
             "odometry pose": "where each robot's odometry puts it at the end: x, y in m, "
                              "yaw in degrees"})
-    columns: tuple[tuple[str, str], ...] = ()
-    errors: list[str] = []
-    health = getattr(backend, "health", None)
-    if health is not None:   # the fault policy's per-robot state (hal.hardware)
-        columns, errors, given_up = _add_health_columns(rows, health(), legend)
-    else:
-        given_up = False
+    # The fault policy's per-robot state (hal.hardware), read once every robot is closed.
+    columns, errors = _add_health_columns(rows, backend.health(), legend)
     summary = Summary(
         header={"robot_file": args.robot, "controller": name, "seed": args.seed,
                 "robot_count": len(backend.robots), "duration_s": args.duration,
@@ -475,7 +479,8 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
                "overruns": runner.overruns}, complete=complete, interrupt=interrupt)
     how = ("" if interrupt is None or signal_name(interrupt) == "SIGINT"
            else f" by {signal_name(interrupt)}")
-    done = "" if complete else f" — interrupted{how} after {wall:.1f} s"
+    done = ("" if complete else f" — every robot given up after {wall:.1f} s" if gave_up
+            else f" — interrupted{how} after {wall:.1f} s")
     steps = f"{ticks} controller steps" if complete else "controller steps"
     summary.title = (f"robots of {args.robot}, controller {name}, seed {args.seed}, "
                      f"{_count(len(backend.robots), 'robot')}, {args.duration:g} s at "
@@ -490,7 +495,10 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
             out.print(line, markup=False, highlight=False)
     if interrupt is not None:
         raise interrupt
-    return 1 if given_up else 0
+    if gave_up is not None:
+        console.print(f"pshal run: {gave_up}", markup=False, highlight=False)
+        return 1
+    return 0
 
 
 def signal_name(interrupt: BaseException) -> str:
@@ -512,13 +520,18 @@ HEALTH_COLUMNS: tuple[tuple[str, str, str], ...] = (
 )
 
 
+def _no_robot_left(health: Sequence[Any]) -> bool:
+    """Every robot that started was given up (``backend.health()``)."""
+    started = [h for h in health if h.state != "not_started"]
+    return bool(started) and all(h.state == "given_up" for h in started)
+
+
 def _add_health_columns(rows: list[dict[str, Any]], health: Sequence[Any],
                         legend: dict[str, str]
-                        ) -> tuple[tuple[tuple[str, str], ...], list[str], bool]:
-    """Each row's health (``backend.health()``, one per robot, in order): its ``state``,
-    ``faults``, ``reconnects``, ``held_s`` and ``last_error``. Returns the summary's columns,
-    the lines naming each robot's last error, and whether no robot ran to the end (every one
-    given up, or never started)."""
+                        ) -> tuple[tuple[tuple[str, str], ...], list[str]]:
+    """Each row's health (``backend.health()``, one per robot): its ``state``, ``faults``,
+    ``reconnects``, ``held_s`` and ``last_error``. Returns the summary's columns and the lines
+    naming each robot's last error."""
     by_name = {h.name: h for h in health}
     errors = []
     for row in rows:
@@ -530,8 +543,7 @@ def _add_health_columns(rows: list[dict[str, Any]], health: Sequence[Any],
         if row["last_error"]:
             errors.append(f"{row['robot']}: last error: {row['last_error']}")
     legend.update((title, words) for title, _key, words in HEALTH_COLUMNS)
-    given_up = bool(rows) and all(row["state"] in ("given_up", "not_started") for row in rows)
-    return tuple((title, key) for title, key, _ in HEALTH_COLUMNS), errors, given_up
+    return tuple((title, key) for title, key, _ in HEALTH_COLUMNS), errors
 
 
 def _odometry(robot: Any) -> dict[str, float] | None:

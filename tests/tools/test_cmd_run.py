@@ -540,12 +540,12 @@ class Health:
 def _with_health(monkeypatch: pytest.MonkeyPatch, *health: Health) -> None:
     from pshal.hal.hardware import HardwareBackend
 
-    monkeypatch.setattr(HardwareBackend, "health", lambda self: tuple(health), raising=False)
+    monkeypatch.setattr(HardwareBackend, "health", lambda self: tuple(health))
 
 
 def _run_creep(robot_file: Path, *extra: str) -> int:
     return main(["run", "--robot", str(robot_file), "--controller", f"{__name__}:make_creep",
-                 "--duration", "0.3", *extra])
+                 "--duration", "0.3", *extra])   # a later --duration wins
 
 
 def test_the_json_summary_gives_each_robots_state_faults_reconnects_and_time_held(
@@ -577,12 +577,29 @@ def test_the_table_has_the_health_columns_and_the_last_error_under_it(
 
 
 def test_a_run_whose_every_robot_was_given_up_exits_1_with_its_summary(
-        robot_file: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture[str]) -> None:
-    _with_health(monkeypatch, Health("bot", "given_up", 4, 3, 0.3, "position2d:0: gave up"))
-    assert _run_creep(robot_file, "--json") == 1
-    (row,) = json.loads(capsys.readouterr().out)["robots"]
-    assert row["state"] == "given_up"
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import threading
+
+    from pshal.drivers.p2os.fake import FakeP2osRobot
+
+    base = FakeP2osRobot(sip_period_s=0.05)
+    port = base.pty()
+    path = tmp_path / "bot.yaml"
+    path.write_text(f"name: bot\nfaults: {{max_reconnects: 2}}\ndevices: {_base(port)}\n")
+    with base:
+        # The robot's computer gone for good once it has run a little: the port disappears.
+        threading.Timer(0.5, base.stop).start()
+        started = time.monotonic()
+        status = _run_creep(path, "--duration", "30", "--json")
+    assert status == 1
+    assert time.monotonic() - started < 20
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    (row,) = summary["robots"]
+    assert row["state"] == "given_up" and row["faults"] >= 1 and row["last_error"]
+    assert summary["complete"] is False
+    assert captured.err.strip().splitlines()[-1].startswith("pshal run: every robot given up")
+    assert "not used by pshal run" not in captured.err   # the faults section is used
 
 
 def test_a_run_with_one_robot_still_running_exits_0(
