@@ -172,10 +172,11 @@ def test_a_signalled_run_prints_the_summary_of_what_ran(
 
 # -- a simulated run: no robots to stop, the partial summary all the same ------------------------
 
-def test_sigterm_ends_a_simulated_run_with_its_partial_summary(tmp_path: Path) -> None:
+def _signalled_sim(tmp_path: Path, signum: int, *extra: str
+                   ) -> subprocess.CompletedProcess[str]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "pshal", "run", "--controller", "wander", "--duration",
-         "100000", "--no-progress", "--log-level", "debug"], cwd=tmp_path,
+         "100000", "--no-progress", "--log-level", "debug", *extra], cwd=tmp_path,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stderr is not None
     before = ""
@@ -184,11 +185,34 @@ def test_sigterm_ends_a_simulated_run_with_its_partial_summary(tmp_path: Path) -
         assert got, f"the run ended before it started: {before}"
         before += got
     time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + 15, err
-    assert "interrupted" in out.splitlines()[0] and "mean" in out
-    assert err.strip().splitlines()[-1] == "pshal run: interrupted by SIGTERM; robots stopped"
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def test_sigterm_ends_a_simulated_run_with_its_partial_summary(tmp_path: Path) -> None:
+    done = _signalled_sim(tmp_path, signal.SIGTERM)
+    assert done.returncode == 128 + 15, done.stderr
+    assert "interrupted" in done.stdout.splitlines()[0] and "mean" in done.stdout
+    assert done.stderr.strip().splitlines()[-1] == (
+        "pshal run: interrupted by SIGTERM; robots stopped")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_a_signal_to_a_recording_run_closes_the_log_and_prints_the_partial_summary(
+        tmp_path: Path, signum: int) -> None:
+    from mcap.reader import make_reader
+
+    done = _signalled_sim(tmp_path, signum, "--record", "run.mcap")
+    assert done.returncode == 128 + signum, done.stderr
+    assert "interrupted" in done.stdout.splitlines()[0] and "mean" in done.stdout
+    name = signal.Signals(signum).name
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"pshal run: interrupted by {name}; robots stopped")
+    with open(tmp_path / "run.mcap", "rb") as log:
+        summary = make_reader(log).get_summary()   # the log was closed: it has its summary
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count > 0
 
 
 # -- pshal hil --robots 3: the fakes are in the same process --------------------------------------
