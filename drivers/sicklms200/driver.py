@@ -14,6 +14,19 @@ If the link drops (the port fails, or no scan arrives for ``data_timeout_s``) th
 reopen the port and run the start-up again every ``reconnect_s``; scans resume when the laser
 is back. A laser has no motors: ``deactivate`` stops the stream.
 
+**A transport that cannot change baud.** Over a raw TCP serial bridge (``socket://``, e.g.
+ser2net) setting the port's baud does nothing: the bridge's serial side stays at the speed
+the bridge was configured with. Switching the LMS to ``baud`` would then leave the laser at a
+speed the bridge does not speak, and the laser unreachable. So over ``socket://`` the driver
+never switches: it talks at ``baud`` only, which must be the bridge's (and the laser's), and
+``configure`` refuses with a :class:`~hal.errors.ConfigError` naming the port and the baud a
+robot file that leaves ``baud`` out (the default 38400 means "switch from 9600") or lists
+other ``connect_rates``. Set the bridge's baud (ser2net's configuration) to the laser's and
+give it as ``baud:`` (an LMS powers on at 9600), or use ``rfc2217://``, which changes the
+bridge's baud as a local port does. A real serial port and ``rfc2217://`` switch as Player
+does; other pyserial URLs (``loop://``, ``spy://``, ``hwgrep://``) are treated as serial
+ports.
+
 Options (all but ``port`` optional):
 
 =================  ==========================  ====================================================
@@ -40,6 +53,7 @@ pose               [0, 0, 0]                   laser pose on the robot [x m, y m
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import select
 import threading
@@ -55,7 +69,7 @@ from pshal.drivers.link import LinkDevice, LinkDriver
 from pshal.drivers.sicklms200 import protocol as p
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError
 from pshal.hal.geometry import Pose2d
 from pshal.hal.hardware import driver_options
 from pshal.hal.interfaces.laser import LaserData
@@ -163,6 +177,29 @@ class SickSettings:
         return p.VARIANTS[(self.fov_deg, self.resolution_centideg)]
 
 
+def _fixed_baud(port: str) -> bool:
+    """The transport cannot change its baud: a raw TCP bridge (``socket://``)."""
+    scheme, sep, _ = port.partition("://")
+    return bool(sep) and scheme.lower() == "socket"
+
+
+def _fixed_baud_problem(options: ConfigNode, s: SickSettings) -> ConfigError | None:
+    """What is wrong with a robot file that would switch the LMS over a fixed-baud bridge."""
+    host = s.port.partition("://")[2]
+    why = (f"a raw socket:// bridge cannot change its baud, so switching the LMS to {s.baud} "
+           f"would leave the bridge at its own and the laser unreachable; set the bridge's "
+           f"baud (ser2net) to the laser's and give it as baud:, or use rfc2217://{host}, "
+           "which can change it")
+    if not options.has("baud"):
+        return options.error("<missing>", f"baud: the baud of the bridge at {s.port!r}: {why}",
+                             "baud")
+    rates = options.get("connect_rates", None)
+    if rates is not None and list(s.connect_rates) != [s.baud]:
+        return options.error(list(s.connect_rates), f"[{s.baud}] (only baud:) over the bridge "
+                             f"at {s.port!r}: {why}", "connect_rates")
+    return None
+
+
 class SickLaser(LinkDevice):
     """The ``laser`` device: the newest scan, never blocking."""
 
@@ -187,6 +224,13 @@ class SickLms200Driver(LinkDriver):
     def __init__(self, addresses: Sequence[str] | str, options: ConfigNode,
                  devices: Mapping[str, Any], clock: Clock) -> None:
         self.settings = SickSettings.from_options(options)
+        #: The transport keeps one baud (``socket://``): the LMS is never switched.
+        self.fixed_baud = _fixed_baud(self.settings.port)
+        self._fixed_baud_error = (_fixed_baud_problem(options, self.settings)
+                                  if self.fixed_baud else None)
+        if self.fixed_baud:
+            self.settings = dataclasses.replace(self.settings,
+                                                connect_rates=(self.settings.baud,))
         super().__init__(addresses, clock, reconnect_s=self.settings.reconnect_s)
         self.devices = {a: SickLaser(self, a, self.settings.pose) for a in self.addresses}
         self._log = self._log.bind(port=self.settings.port)
@@ -221,7 +265,10 @@ class SickLms200Driver(LinkDriver):
         )
 
     def configure(self) -> None:
-        """Open the port and run the start-up up to (not including) streaming."""
+        """Open the port and run the start-up up to (not including) streaming. A baud switch
+        on a transport that cannot change baud is refused first (a ConfigError)."""
+        if self._fixed_baud_error is not None:
+            raise self._fixed_baud_error
         if not self.connected:
             self._connect(first=True)
 
@@ -294,9 +341,11 @@ class SickLms200Driver(LinkDriver):
                 break
         if self.found_baud is None:
             tried = ", ".join(str(r) for r in s.connect_rates)
+            hint = (f"; over a socket:// bridge the bridge and the laser must both be at "
+                    f"{s.baud} baud (an LMS powers on at 9600)" if self.fixed_baud else "")
             raise DeviceTimeout(
                 f"SICK LMS200 on {s.port!r} did not answer at {tried} baud "
-                f"({s.retries} × {s.timeout_s:g} s each); is it powered and connected?"
+                f"({s.retries} × {s.timeout_s:g} s each); is it powered and connected?{hint}"
             )
         self._log.debug("lms found", baud=self.found_baud)
         self._left_at = self.found_baud

@@ -296,7 +296,7 @@ def test_truncated_scans_do_not_swallow_the_next_one(lms: FakeSickLms200) -> Non
 
 def test_a_dropped_link_raises_disconnected_once_then_reconnects(tcp_lms: FakeSickLms200
                                                                   ) -> None:
-    driver = make(tcp_lms.url)
+    driver = make(tcp_lms.url, baud=9600)  # a raw bridge: its own baud, no switch
     driver.configure()
     driver.activate()
     try:
@@ -476,3 +476,71 @@ def test_after_max_reconnects_failed_tries_the_driver_gives_up_naming_the_laser_
         assert not driver.connected  # nobody tries any more
     finally:
         driver.close()
+
+
+# -- a transport that cannot change baud ---------------------------------------------------------
+
+BAUD_CHANGES = {bytes([0x20, mode]) for mode in p.MODE_BAUDS}
+
+
+def baud_changes(fake: FakeSickLms200) -> list[bytes]:
+    return [r.payload[:2] for r in fake.requests if r.payload[:2] in BAUD_CHANGES]
+
+
+def test_a_baud_switch_over_a_raw_socket_bridge_is_refused_at_configure_naming_port_and_baud(
+        tcp_lms: FakeSickLms200) -> None:
+    driver = make(tcp_lms.url)  # no baud: the default 38400, a switch from 9600
+    with pytest.raises(ConfigError) as info:
+        driver.configure()
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith("robot.yaml: devices.laser:0.baud: got '<missing>'; expected "
+                              f"baud: the baud of the bridge at {tcp_lms.url!r}: ")
+    assert "switching the LMS to 38400" in message
+    assert f"rfc2217://127.0.0.1:{tcp_lms.port}, which can change it" in message
+    assert tcp_lms.requests == [] and not driver.connected
+
+
+def test_connect_rates_other_than_the_bridges_baud_are_refused_over_a_raw_bridge(
+        tcp_lms: FakeSickLms200) -> None:
+    driver = make(tcp_lms.url, baud=9600, connect_rates=[9600, 38400])
+    with pytest.raises(ConfigError, match=r"devices.laser:0.connect_rates: got \[9600, 38400\]; "
+                                          r"expected \[9600\] \(only baud:\)"):
+        driver.configure()
+
+
+def test_over_a_raw_bridge_the_driver_talks_at_the_given_baud_and_never_switches(
+        tcp_lms: FakeSickLms200) -> None:
+    driver = make(tcp_lms.url, baud=9600)
+    driver.configure()
+    driver.activate()
+    try:
+        next_scan(driver)
+        assert baud_changes(tcp_lms) == [] and tcp_lms.baud == 9600
+        assert driver.found_baud == 9600 and driver.fixed_baud
+    finally:
+        driver.close()
+
+
+def test_a_laser_already_at_the_bridges_38400_is_used_as_it_is() -> None:
+    with FakeSickLms200(transport="tcp", baud=38400, rate_hz=25) as lms:
+        driver = make(lms.url, baud=38400, connect_rates=[38400])
+        driver.configure()
+        driver.activate()
+        try:
+            next_scan(driver)
+            assert baud_changes(lms) == [] and lms.baud == 38400
+        finally:
+            driver.close()
+
+
+def test_rfc2217_and_a_serial_port_may_switch(lms: FakeSickLms200) -> None:
+    remote = make("rfc2217://127.0.0.1:9")  # nobody listens: a device error, not a refusal
+    assert not remote.fixed_baud
+    with pytest.raises(DeviceError) as info:
+        remote.configure()
+    assert not isinstance(info.value, ConfigError)
+    local = make(lms.url)
+    local.configure()
+    local.close()
+    assert baud_changes(lms) == [bytes([0x20, 0x40])] and lms.baud == 38400
