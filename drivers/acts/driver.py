@@ -16,6 +16,18 @@ host:port if nothing answers). A dropped connection, a reply that does not come 
 :class:`~hal.errors.DisconnectedError` once; the reader reconnects every ``reconnect_s``.
 ``deactivate`` stops asking; the driver never sends ``'1'``, which would make ACTS quit.
 
+**The version.** ACTS says nothing about its version; the two wire formats differ in size
+(1.0: a 64-byte header and 10-byte blobs; 1.2 and 2.0: 128 and 16 — acts.md §5), so a server
+of the other format sends a reply that is too short (a timeout) or too long (bytes left
+over) for the configured one. When a reply does not frame in the configured version, the
+driver checks whether the bytes that came are exactly one packet of the other
+(:func:`~drivers.acts.protocol.identify_version`) and, if so, says so:
+``robot.yaml: devices.blobfinder:0.version: the ACTS server at localhost:5001 speaks version
+1.0; the robot file says 1.2`` — a :class:`ActsVersionError` (a
+:class:`~hal.errors.ConfigError`) at ``configure``, the reason of the lost link afterwards.
+``configure`` also waits briefly (:data:`SETTLE_S`) after the first packet for bytes beyond
+it. 1.2 and 2.0 send the same bytes: either setting works with either server.
+
 Options: host (localhost), port (5001), version ("1.0" | "1.2" | "2.0", default "1.2"),
 width (160), height (120), channels ([]), rate_hz (10), timeout_s (1.0), reconnect_s (1.0).
 """
@@ -33,13 +45,30 @@ from pshal.drivers.acts import protocol as a
 from pshal.drivers.link import LinkDevice, LinkDriver
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import DeviceError, DeviceTimeout, DisconnectedError
+from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError, PshalError
 from pshal.hal.hardware import driver_options
 from pshal.hal.interfaces.blobfinder import BlobfinderData
 
 
 class _BadPacket(DisconnectedError):
     """A malformed ACTS packet: the link is restarted (and counted as a protocol error)."""
+
+
+class ActsVersionError(ConfigError):
+    """The ACTS server speaks another wire format than the robot file's ``version``."""
+
+    def __init__(self, where: str, server: str, spoken: a.Version, configured: a.Version,
+                 source: str, key_path: str) -> None:
+        self.source, self.key_path = source, key_path
+        self.value, self.spoken = configured.value, spoken
+        self.expected = f"the version the ACTS server at {server} speaks"
+        said = "1.0" if spoken is a.Version.V1_0 else "1.2 or 2.0 (the same bytes)"
+        PshalError.__init__(self, f"{where}: the ACTS server at {server} speaks version "
+                                  f"{said}; the robot file says {configured.value}")
+
+
+#: After the first packet at configure: how long to wait for bytes beyond it (s).
+SETTLE_S = 0.05
 
 OPTIONS: dict[str, Any] = {
     "host": "localhost",
@@ -88,6 +117,9 @@ class ActsSettings:
     rate_hz: float
     timeout_s: float
     reconnect_s: float
+    #: The robot file and key path of ``version``, for the mismatch message.
+    version_source: str = ""
+    version_key: str = "version"
 
     @classmethod
     def from_options(cls, options: ConfigNode) -> ActsSettings:
@@ -100,6 +132,7 @@ class ActsSettings:
             version = a.Version.parse(str(version_text))
         except ValueError:
             raise version_node.error(version_node.value, '"1.0", "1.2" or "2.0"') from None
+        located = version_node.error(version_node.value, "")
         colors: list[int] = []
         channels = options.sequence("channels", OPTIONS["channels"])
         if len(channels) > a.CHANNELS:
@@ -122,6 +155,8 @@ class ActsSettings:
             rate_hz=options.number("rate_hz", OPTIONS["rate_hz"], positive=True),
             timeout_s=options.number("timeout_s", OPTIONS["timeout_s"], positive=True),
             reconnect_s=options.number("reconnect_s", OPTIONS["reconnect_s"], positive=True),
+            version_source=located.source,
+            version_key=located.key_path,
         )
 
     @property
@@ -209,7 +244,7 @@ class ActsDriver(LinkDriver):
 
     def _handshake(self, first: bool) -> None:
         if first:
-            self._fetch()  # configure proves the server answers
+            self._fetch(first=True)  # configure proves the server answers, in our version
         self._next_at = time.monotonic()
 
     def _poll(self) -> None:
@@ -234,33 +269,71 @@ class ActsDriver(LinkDriver):
             self._counts["protocol_errors"] += 1
 
     # -- I/O ------------------------------------------------------------------------------
-    def _recv_exact(self, n: int) -> bytes:
+    def _recv_into(self, buf: bytearray, n: int) -> None:
+        """Receive until ``buf`` holds ``n`` bytes (a TimeoutError keeps what came)."""
         assert self._sock is not None
-        buf = bytearray(n)
-        view = memoryview(buf)
-        got = 0
-        while got < n:
-            k = self._sock.recv_into(view[got:], n - got)
-            if k == 0:
+        while len(buf) < n:
+            chunk = self._sock.recv(n - len(buf))
+            if not chunk:
                 raise DisconnectedError(f"ACTS at {self.settings.where} closed the connection")
-            got += k
-        return bytes(buf)
+            buf += chunk
 
-    def _fetch(self) -> None:
-        """One request, one packet, published."""
+    def _drain(self, quiet_s: float) -> bytes:
+        """Whatever else arrives until the connection is quiet for ``quiet_s``."""
+        assert self._sock is not None
+        out = bytearray()
+        self._sock.settimeout(quiet_s)
+        try:
+            while len(out) <= 2 * a.MAX_PACKET:
+                chunk = self._sock.recv(a.MAX_PACKET)
+                if not chunk:
+                    break
+                out += chunk
+        except (TimeoutError, OSError):
+            pass
+        finally:
+            with contextlib.suppress(OSError):
+                self._sock.settimeout(self.settings.timeout_s)
+        return bytes(out)
+
+    def _check_version(self, got: bytes, first: bool) -> None:
+        """Raise the version mismatch if ``got`` is exactly a packet of the other format."""
+        s = self.settings
+        spoken = a.identify_version(got)
+        if spoken is None or a.same_wire_format(spoken, s.version):
+            return
+        where = f"{s.version_source}: {s.version_key}" if s.version_source else s.version_key
+        error = ActsVersionError(where, s.where, spoken, s.version, s.version_source,
+                                 s.version_key)
+        if first:
+            raise error
+        raise _BadPacket(str(error))
+
+    def _fetch(self, first: bool = False) -> None:
+        """One request, one packet, published (``first``: at configure, also checked for
+        bytes beyond the packet)."""
         s = self.settings
         if self._sock is None:
             raise DisconnectedError(f"not connected to ACTS at {s.where}")
+        got = bytearray()
         try:
             self._sock.sendall(a.REQUEST_PACKET)
-            header_bytes = self._recv_exact(s.version.header_size)
-            header = a.decode_header(header_bytes, s.version)
-            body = self._recv_exact(header.total * s.version.blob_size) if header.total else b""
-            blobs = a.decode_blobs(header, body, s.version)
+            self._recv_into(got, s.version.header_size)
+            header = a.decode_header(got, s.version)
+            self._recv_into(got, a.packet_size(header, s.version))
+            blobs = a.decode_blobs(header, bytes(got[s.version.header_size:]), s.version)
+            if first:
+                extra = self._drain(SETTLE_S)
+                if extra:
+                    got += extra
+                    raise a.ProtocolError(f"{len(extra)} bytes after the packet")
         except TimeoutError:
+            self._check_version(bytes(got), first)
             raise DeviceTimeout(f"ACTS at {s.where} did not answer a request within "
                                 f"{s.timeout_s:g} s") from None
         except a.ProtocolError as exc:
+            got += self._drain(SETTLE_S)
+            self._check_version(bytes(got), first)
             # The byte stream has no framing to resynchronise on: start a new connection.
             raise _BadPacket(f"ACTS at {s.where} sent a bad packet: {exc}") from None
         except OSError as exc:

@@ -221,6 +221,38 @@ def decode_packet(data: bytes | bytearray | memoryview, version: Version
     return decode_blobs(header, data[version.header_size:], version)
 
 
+def identify_version(data: bytes | bytearray | memoryview) -> Version | None:
+    """The wire format ``data`` is exactly one reply packet of — ``V1_0``, or ``V1_2`` for
+    1.2 and 2.0 (the same bytes: they cannot be told apart) — or None. Stricter than
+    :func:`decode_packet`: each channel's index must be the count of the blobs before it and
+    no channel may hold more than 10, as ACTS sends them."""
+    data = bytes(data)
+    for version in (Version.V1_2, Version.V1_0):
+        size = version.header_size
+        if len(data) < size:
+            continue
+        try:
+            header = decode_header(data[:size], version)
+            if len(data) != packet_size(header, version):
+                continue
+            first = 0
+            for index, num in header.entries:
+                if index != first or num > MAX_BLOBS_PER_CHANNEL:
+                    break
+                first += num
+            else:
+                decode_blobs(header, data[size:], version)
+                return version
+        except ProtocolError:
+            continue
+    return None
+
+
+def same_wire_format(one: Version, other: Version) -> bool:
+    """1.2 and 2.0 send the same bytes; 1.0 its own."""
+    return (one is Version.V1_0) == (other is Version.V1_0)
+
+
 def decode_blobs(header: Header, body: bytes, version: Version) -> tuple[ActsBlob, ...]:
     size = version.blob_size
     out: list[ActsBlob] = []

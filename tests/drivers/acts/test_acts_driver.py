@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from pshal.drivers.acts import protocol as a
-from pshal.drivers.acts.driver import ActsDriver
+from pshal.drivers.acts.driver import ActsDriver, ActsVersionError
 from pshal.drivers.acts.fake import FakeActsServer
 from pshal.hal import registry
 from pshal.hal.clock import WallClock
@@ -253,3 +253,81 @@ def test_deactivate_and_close_are_safe_to_repeat() -> None:
         driver.close()
         driver.close()
         assert not driver.connected
+
+
+# -- a version mismatch said as such ------------------------------------------------------------
+
+@pytest.mark.parametrize(("server", "configured", "spoken"), [
+    ("1.0", "1.2", "1.0"), ("1.0", "2.0", "1.0"),
+    ("1.2", "1.0", "1.2 or 2.0 (the same bytes)"), ("2.0", "1.0", "1.2 or 2.0 (the same bytes)")])
+def test_configure_says_which_version_the_server_speaks_and_which_the_robot_file_says(
+        server: str, configured: str, spoken: str) -> None:
+    with FakeActsServer(version=server) as fake:
+        driver = make(fake.port, version=configured)
+        with pytest.raises(ActsVersionError) as info:
+            driver.configure()
+        driver.close()
+    assert str(info.value) == (
+        f"robot.yaml: devices.blobfinder:0.version: the ACTS server at 127.0.0.1:{fake.port} "
+        f"speaks version {spoken}; the robot file says {configured}")
+    assert isinstance(info.value, ConfigError) and not isinstance(info.value, DeviceTimeout)
+
+
+@pytest.mark.parametrize("server", ["1.0", "1.2"])
+def test_a_mismatch_is_found_with_no_blobs_and_with_many(server: str) -> None:
+    many = [a.ActsBlob(ch, 50, 20, 20, 15, 25, 15, 25) for ch in range(4) for _ in range(5)]
+    configured = "1.2" if server == "1.0" else "1.0"
+    for blobs in ([], many):
+        with FakeActsServer(version=server) as fake:
+            fake._blobs = lambda blobs=blobs: tuple(blobs)  # type: ignore[method-assign]
+            driver = make(fake.port, version=configured)
+            with pytest.raises(ActsVersionError, match=f"the robot file says {configured}$"):
+                driver.configure()
+            driver.close()
+
+
+def test_1_2_and_2_0_send_the_same_bytes_and_work_with_either_setting() -> None:
+    with FakeActsServer(version="2.0") as fake:
+        driver = make(fake.port, version="1.2")
+        driver.configure()
+        driver.activate()
+        try:
+            assert frames_after(driver, 1).blobs
+        finally:
+            driver.close()
+
+
+def test_a_server_of_the_other_version_after_a_reconnect_is_the_reason_of_the_lost_link(
+        ) -> None:
+    port = free_port()
+    with FakeActsServer(version="1.2", port=port):
+        driver = make(port, version="1.2")
+        driver.configure()
+        driver.activate()
+        frames_after(driver, 1)
+    try:
+        with FakeActsServer(version="1.0", port=port):
+            wait_until(lambda: driver.counters.protocol_errors >= 1 or
+                       driver.counters.timeouts >= 2, timeout_s=5.0)
+            messages = []
+            for _ in range(3):
+                try:
+                    driver.check()
+                except DisconnectedError as exc:
+                    messages.append(str(exc))
+                time.sleep(0.3)
+            assert any("speaks version 1.0; the robot file says 1.2" in m for m in messages), \
+                messages
+    finally:
+        driver.close()
+
+
+def test_identify_version_tells_the_two_wire_formats_apart() -> None:
+    blob = a.ActsBlob(0, 100, 80, 60, 75, 85, 55, 65)
+    for version in a.Version:
+        for blobs in ((), (blob,), (blob,) * 10):
+            packet = a.encode_packet(blobs, version)
+            spoken = a.identify_version(packet)
+            assert spoken is not None and a.same_wire_format(spoken, version)
+            assert a.identify_version(packet[:-1]) is None
+            assert a.identify_version(packet + b"\x01") is None
