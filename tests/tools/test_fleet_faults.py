@@ -76,6 +76,14 @@ def fleet(tmp_path: Path) -> Iterator[Fleet]:
             fake.stop()
 
 
+def closed_soon(*bases: FakeP2osRobot, within_s: float = 1.0) -> bool:
+    """Every fake has seen its CLOSE within ``within_s`` (each fake reads in its own thread)."""
+    deadline = time.monotonic() + within_s
+    while any(base.is_open for base in bases) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return not any(base.is_open for base in bases)
+
+
 def is_velocity(cmd: ReceivedCommand) -> bool:
     return cmd.number in (p2.Command.VEL2, p2.Command.VEL)
 
@@ -218,7 +226,7 @@ def test_a_robot_whose_laser_is_missing_is_reported_and_left_out(tmp_path: Path)
             assert [c for c in velocities(bases[0], 0, time.monotonic()) if not is_zero(c)]
             # Left out: never driven (only its stop, when what it had opened was closed).
             assert all(is_zero(c) for c in velocities(bases[1], 0, time.monotonic()))
-            assert not bases[1].is_open     # what it had opened (its base) was closed
+            assert closed_soon(bases[1])     # what it had opened (its base) was closed
 
 
 def test_a_required_robot_whose_laser_is_missing_fails_the_start(tmp_path: Path) -> None:
@@ -234,7 +242,7 @@ def test_a_required_robot_whose_laser_is_missing_fails_the_start(tmp_path: Path)
                                                  r"laser:0.*required.*no-such-laser"), \
                     running(backend):
                 pass
-            assert not bases[0].is_open and not bases[1].is_open   # the other one stopped
+            assert closed_soon(bases[0], bases[1])   # the other one stopped, its own base too
 
 
 def test_a_laser_that_never_comes_back_gives_its_robot_up_and_the_other_goes_on(
