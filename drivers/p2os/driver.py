@@ -505,8 +505,10 @@ class P2osDriver(LinkDriver):
             bauds.insert(0, self.baud)
         self._try_bauds = bauds
         try:
+            # pyserial's rfc2217:// has no write timeout (it refuses to open with one)
+            rfc2217 = self.port.partition("://")[0].lower() == "rfc2217"
             self._ser = serial.serial_for_url(self.port, baudrate=bauds[0], timeout=_POLL_S,
-                                              write_timeout=1.0)
+                                              write_timeout=None if rfc2217 else 1.0)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(f"{self.port}: cannot open port: {exc}") from None
 

@@ -177,6 +177,10 @@ class SickSettings:
         return p.VARIANTS[(self.fov_deg, self.resolution_centideg)]
 
 
+def _is_rfc2217(port: str) -> bool:
+    return port.partition("://")[0].lower() == "rfc2217"
+
+
 def _fixed_baud(port: str) -> bool:
     """The transport cannot change its baud: a raw TCP bridge (``socket://``)."""
     scheme, sep, _ = port.partition("://")
@@ -300,8 +304,10 @@ class SickLms200Driver(LinkDriver):
     def _open(self) -> None:
         s = self.settings
         try:
+            # pyserial's rfc2217:// has no write timeout (it refuses to open with one)
             port = serial.serial_for_url(s.port, baudrate=s.connect_rates[0], timeout=0,
-                                         write_timeout=max(1.0, s.timeout_s))
+                                         write_timeout=None if _is_rfc2217(s.port)
+                                         else max(1.0, s.timeout_s))
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DisconnectedError(f"cannot open SICK LMS200 port {s.port!r}: {exc}") from None
         self._serial = port
