@@ -182,8 +182,15 @@ def test_a_pulled_base_cable_reaches_nothing_then_it_resyncs_and_resumes(fleet: 
     t_dropped, t_plug = fleet.events["dropped"], fleet.events["plug"]
     assert not [c for c in base.commands if t_dropped < c.t < t_plug], (
         "a command reached the robot while its cable was out")
-    after = [c for c in base.commands if c.t >= t_plug]
-    assert after and after[0].number == p2.Command.SYNC0, "no re-sync after the cable was back"
+    after = [c.number for c in base.commands if c.t >= t_plug]
+    first_velocity = next((i for i, n in enumerate(after)
+                           if n in (p2.Command.VEL2, p2.Command.VEL)), len(after))
+    # SYNC0, SYNC1, SYNC2 then OPEN (0, 1, 2, 1) before it is driven again; what comes before
+    # them (a SYNC0 the robot, still open, answered otherwise; a CLOSE) is the driver's own.
+    sync = [p2.Command.SYNC0, p2.Command.SYNC1, p2.Command.SYNC2, p2.Command.OPEN]
+    before = after[:first_velocity]
+    assert any(before[i:i + 4] == sync for i in range(len(before))), (
+        f"no re-sync before the robot was driven again: {before}")
     resumed = [c for c in velocities(base, t_plug, t_end) if not is_zero(c)]
     assert resumed, "the robot did not resume after its base came back"
     health = {h.name: h for h in backend.health()}
