@@ -220,6 +220,16 @@ class LaserBeaconFiducial:
     def check(self) -> None:
         pass
 
+    def counts(self) -> dict[str, int]:
+        """The link counters every driver has; this one has no link of its own (the laser's
+        driver counts its drops and reconnects), so they stay zero."""
+        return {"disconnects": 0, "reconnects": 0, "failed_reconnects": 0}
+
+    @property
+    def reconnects(self) -> int:
+        """Always 0: no link of its own (see :meth:`counts`)."""
+        return 0
+
     # -- computing --------------------------------------------------------------------------
     def latest(self) -> FiducialData | None:
         scan = self._laser.latest()

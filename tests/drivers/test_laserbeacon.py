@@ -239,3 +239,20 @@ def test_finds_the_fake_lms_reflector_through_a_robot_file() -> None:
     item = data.items[0]
     assert item.range == pytest.approx(3.0, abs=0.01)
     assert item.id == 4
+
+
+def test_every_driver_of_a_robot_file_reads_its_reconnects_the_beacon_finder_zero() -> None:
+    with FakeSickLms200(rate_hz=25) as lms:
+        robot_node = ConfigNode({
+            "name": "p1",
+            "devices": {
+                "laser:0": {"driver": "sicklms200", "port": lms.url, "settle_s": 0.0,
+                            "timeout_s": 0.3},
+                "fiducial:0": {"driver": "laserbeacon", "laser": "laser:0",
+                               "beacons": [{"id": 4, "width": 0.15}]},
+            },
+        }, "pioneer.yaml")
+        _, drivers = build_robot(robot_node, WallClock())
+    for d in drivers:
+        assert d.reconnects == 0
+        assert d.counts()["reconnects"] == 0 and d.counts()["failed_reconnects"] == 0
