@@ -546,100 +546,10 @@ def test_rfc2217_and_a_serial_port_may_switch(lms: FakeSickLms200) -> None:
     assert baud_changes(lms) == [bytes([0x20, 0x40])] and lms.baud == 38400
 
 
-class PtyPort:
-    """A serial port on a pty for the RFC 2217 server: a pty has a line speed (termios) but
-    no modem lines, so those read False and setting them does nothing."""
-
-    _NO_LINES = frozenset({"rts", "dtr", "break_condition"})
-
-    def __init__(self, port: Any) -> None:
-        object.__setattr__(self, "_port", port)
-
-    cts = dsr = ri = cd = False
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._port, name)
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name not in self._NO_LINES:
-            setattr(self._port, name, value)
-
-
-class Rfc2217Bridge:
-    """An RFC 2217 server (pyserial's PortManager, as its rfc2217_server example) on
-    127.0.0.1 in front of the fake's pty: a baud change by the client sets the pty's speed."""
-
-    def __init__(self, device: str) -> None:
-        import socket
-        import threading
-
-        import serial
-        import serial.rfc2217
-
-        self._serial_mod = serial
-        self.listener = socket.create_server(("127.0.0.1", 0))
-        self.port = self.listener.getsockname()[1]
-        self.device = device
-        self.stop = threading.Event()
-        self.threads: list[threading.Thread] = []
-        self.conn: socket.socket | None = None
-        self.rfc2217 = serial.rfc2217
-        self.threads.append(threading.Thread(target=self._serve, daemon=True))
-        self.threads[0].start()
-
-    def write(self, data: bytes) -> None:  # the PortManager's connection
-        if self.conn is not None:
-            self.conn.sendall(data)
-
-    def _serve(self) -> None:
-        import threading
-        self.listener.settimeout(0.1)
-        while not self.stop.is_set():
-            try:
-                conn, _ = self.listener.accept()
-            except TimeoutError:
-                continue
-            self.conn = conn
-            ser = self._serial_mod.serial_for_url(self.device, baudrate=9600, timeout=0.05)
-            manager = self.rfc2217.PortManager(PtyPort(ser), self)
-            out = threading.Thread(target=self._to_client, args=(ser, manager), daemon=True)
-            out.start()
-            conn.settimeout(0.1)
-            try:
-                while not self.stop.is_set():
-                    try:
-                        data = conn.recv(1024)
-                    except TimeoutError:
-                        continue
-                    if not data:
-                        break
-                    ser.write(b"".join(manager.filter(data)))
-            finally:
-                self.conn = None
-                conn.close()
-                out.join(1.0)
-                ser.close()
-
-    def _to_client(self, ser: Any, manager: Any) -> None:
-        while not self.stop.is_set() and self.conn is not None:
-            try:
-                data = ser.read(ser.in_waiting or 1)
-            except (self._serial_mod.SerialException, OSError, TypeError):
-                return  # the port closed under us: the bridge ends
-            if data:
-                self.write(b"".join(manager.escape(data)))
-
-    def close(self) -> None:
-        self.stop.set()
-        for t in self.threads:
-            t.join(2.0)
-        self.listener.close()
-
-
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # pyserial's own setDaemon
-def test_over_rfc2217_the_bridge_follows_the_switch_to_38400(lms: FakeSickLms200) -> None:
-    bridge = Rfc2217Bridge(lms.path)
-    driver = make(f"rfc2217://127.0.0.1:{bridge.port}", timeout_s=1.0)
+def test_over_rfc2217_the_bridge_follows_the_switch_to_38400(
+        lms: FakeSickLms200, rfc2217_bridge: Callable[[str], str]) -> None:
+    driver = make(rfc2217_bridge(lms.path), timeout_s=1.0)
     try:
         driver.configure()
         driver.activate()
@@ -648,4 +558,3 @@ def test_over_rfc2217_the_bridge_follows_the_switch_to_38400(lms: FakeSickLms200
         assert baud_changes(lms) == [bytes([0x20, 0x40])]
     finally:
         driver.close()
-        bridge.close()
