@@ -22,7 +22,7 @@ def moving(fake_left_right: tuple[float, float]) -> bool:
 
 
 def test_a_pulled_cable_leaves_the_robot_coasting_until_its_firmware_watchdog() -> None:
-    fake = fake_robot(watchdog_s=1.0)
+    fake = fake_robot(watchdog_s=2.0)  # P2OS's default
     path = fake.pty()
     with connected(fake, path) as driver, capture_logs() as logs:
         driver.device.set_cmd_vel(0.2, 0.0)
@@ -35,9 +35,9 @@ def test_a_pulled_cable_leaves_the_robot_coasting_until_its_firmware_watchdog() 
             driver.device.set_cmd_vel(0.3, 0.0)
             time.sleep(0.02)
         assert moving(fake.wheel_speeds_mm_s)  # the host noticed; the robot still drives
-        assert wait_until(lambda: fake.watchdog_trips == 1, timeout_s=3.0)
+        assert wait_until(lambda: fake.watchdog_trips == 1, timeout_s=4.0)
         stopped_after = time.monotonic() - pulled
-        assert not moving(fake.wheel_speeds_mm_s) and stopped_after >= 0.9
+        assert not moving(fake.wheel_speeds_mm_s) and stopped_after >= 1.9
         assert len(fake.commands) == n_commands and driver.counters.dropped_commands == 5
         with pytest.raises(DisconnectedError, match=f"{path}: link to the robot lost"):
             driver.check()
@@ -89,7 +89,10 @@ def test_after_the_cable_is_back_the_driver_resyncs_and_commands_reach_the_robot
         with pytest.raises(DisconnectedError):
             driver.check()
         after = [c.number for c in fake.commands if c.t >= plugged]
-        assert after[:1] == [p.Command.SYNC0] and p.Command.CLOSE in after  # left open: closed
+        # The robot stayed open: the driver closes it, then SYNC0, SYNC1, SYNC2 and OPEN.
+        close = after.index(p.Command.CLOSE)
+        sync = [p.Command.SYNC0, p.Command.SYNC1, p.Command.SYNC2, p.Command.OPEN]
+        assert any(after[i:i + 4] == sync for i in range(close + 1, len(after))), after
         driver.device.set_cmd_vel(0.1, 0.0)
         assert wait_until(lambda: moving(fake.wheel_speeds_mm_s))
         assert driver.counters.reconnects == 1 and fake.motors_enabled
