@@ -2,7 +2,8 @@
 the LMS200's telegrams (baud change, variant, streaming) and streams synthetic scans.
 
     pshal fake sicklms200                 # prints the pty path to use as the driver's port
-    pshal fake sicklms200 --tcp 4001      # port: socket://127.0.0.1:4001
+    pshal fake sicklms200 --tcp 4001      # port: socket://127.0.0.1:4001, with baud: 9600
+                                          # (a raw bridge keeps one baud)
 """
 
 from __future__ import annotations
