@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -447,10 +448,14 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
     complete = True
     interrupt: KeyboardInterrupt | None = None
     gave_up: str | None = None   # why the run ended with every robot given up
-    with running(backend):
+    operator = any(spec.faults is not None and spec.faults.resume == "operator"
+                   for spec in fleet.robots)
+    with running(backend), session.resume_on_signal(backend):
         runner = FixedRateRunner(backend, controllers, rate_hz=rate)
         console.print(f"running {name!r} on {len(backend.robots)} robot(s) "
-                      f"for {args.duration:g} s; Ctrl-C stops the robots")
+                      f"for {args.duration:g} s; Ctrl-C stops the robots"
+                      + (f"; kill -USR1 {os.getpid()} resumes the robots held for an operator"
+                         if operator else ""))
         wall0 = time.perf_counter()
         try:
             ticks = runner.run(duration_s=args.duration)

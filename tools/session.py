@@ -308,3 +308,31 @@ def stop_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[None]:
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)
+
+
+#: The signal an operator sends to resume the robots held for them (``resume: operator``).
+RESUME_SIGNAL = signal.SIGUSR1
+
+
+@contextmanager
+def resume_on_signal(backend: Any, signum: int = RESUME_SIGNAL) -> Iterator[None]:
+    """While inside, ``kill -USR1 PID`` is the operator's word: every held robot of
+    ``backend`` (a hardware backend with ``health()`` and ``resume(name)``) is resumed — a
+    robot held for an operator (``faults: {resume: operator}``) goes on at the backend's next
+    check once its devices are back; the rest resume by themselves anyway. Off the main
+    thread it does nothing; the previous handler is back on leaving."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signo: int, frame: FrameType | None) -> None:
+        held = [h.name for h in backend.health() if h.state == "held"]
+        for name in held:
+            backend.resume(name)
+        log.warning("operator resume", robots=held or "none held")
+
+    previous = signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signum, previous)

@@ -20,6 +20,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import pytest
@@ -363,3 +364,29 @@ def test_sigterm_while_a_laser_is_still_starting_closes_every_robot_already_open
             assert not fake.is_open and not any(_moving(c) for c in fake.commands), i
         print(f"\nstart-up interrupted: every robot closed, the process ended {ended:.2f} s "
               "after the signal")
+
+
+class _HeldFleet:
+    """A backend's health and resume, as the hardware backend has them."""
+
+    def __init__(self) -> None:
+        self.states = {"r0": "running", "r1": "held", "r2": "held", "r3": "given_up"}
+        self.resumed: list[str] = []
+
+    def health(self) -> list[Any]:
+        return [SimpleNamespace(name=n, state=s) for n, s in self.states.items()]
+
+    def resume(self, name: str) -> None:
+        self.resumed.append(name)
+
+
+def test_sigusr1_is_the_operators_word_to_resume_every_held_robot() -> None:
+    fleet = _HeldFleet()
+    before = signal.getsignal(signal.SIGUSR1)
+    with session.resume_on_signal(fleet):
+        os.kill(os.getpid(), signal.SIGUSR1)
+        deadline = time.monotonic() + 2.0
+        while not fleet.resumed and time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert fleet.resumed == ["r1", "r2"]
+    assert signal.getsignal(signal.SIGUSR1) is before
