@@ -207,17 +207,22 @@ def test_a_beacon_entry_needs_a_width_or_a_place() -> None:
 
 # -- over a real driver --------------------------------------------------------------------------
 
+def _laser_and_finder(port: str) -> ConfigNode:
+    """A robot file's node: an LMS200 on ``port`` and the beacon finder over it."""
+    return ConfigNode({
+        "name": "p1",
+        "devices": {
+            "laser:0": {"driver": "sicklms200", "port": port, "settle_s": 0.0,
+                        "timeout_s": 0.3},
+            "fiducial:0": {"driver": "laserbeacon", "laser": "laser:0",
+                           "beacons": [{"id": 4, "width": 0.15}]},
+        },
+    }, "pioneer.yaml")
+
+
 def test_finds_the_fake_lms_reflector_through_a_robot_file() -> None:
     with FakeSickLms200(rate_hz=25) as lms:
-        robot_node = ConfigNode({
-            "name": "p1",
-            "devices": {
-                "laser:0": {"driver": "sicklms200", "port": lms.url, "settle_s": 0.0,
-                            "timeout_s": 0.3},
-                "fiducial:0": {"driver": "laserbeacon", "laser": "laser:0",
-                               "beacons": [{"id": 4, "width": 0.15}]},
-            },
-        }, "pioneer.yaml")
+        robot_node = _laser_and_finder(lms.url)
         robot, drivers = build_robot(robot_node, WallClock())
         for d in drivers:
             d.configure()
@@ -243,15 +248,7 @@ def test_finds_the_fake_lms_reflector_through_a_robot_file() -> None:
 
 def test_every_driver_of_a_robot_file_reads_its_reconnects_the_beacon_finder_zero() -> None:
     with FakeSickLms200(rate_hz=25) as lms:
-        robot_node = ConfigNode({
-            "name": "p1",
-            "devices": {
-                "laser:0": {"driver": "sicklms200", "port": lms.url, "settle_s": 0.0,
-                            "timeout_s": 0.3},
-                "fiducial:0": {"driver": "laserbeacon", "laser": "laser:0",
-                               "beacons": [{"id": 4, "width": 0.15}]},
-            },
-        }, "pioneer.yaml")
+        robot_node = _laser_and_finder(lms.url)
         _, drivers = build_robot(robot_node, WallClock())
     for d in drivers:
         assert d.reconnects == 0

@@ -10,12 +10,12 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from pshal.hal.hardware import RobotHealth as Health
 from pshal.tools import cmd_run, session
 from pshal.tools.cli import main
 
@@ -524,18 +524,6 @@ def test_controller_rngs_by_id_equal_the_spawned_streams_by_place() -> None:
 
 
 # -- a hardware run's results: each robot's health -------------------------------------------
-
-@dataclass(frozen=True)
-class Health:
-    """What ``backend.health()`` gives per robot (hal.hardware's RobotHealth fields)."""
-
-    name: str
-    state: str
-    faults: int
-    reconnects: int
-    held_s: float
-    last_error: str | None
-
 
 def _with_health(monkeypatch: pytest.MonkeyPatch, *health: Health) -> None:
     from pshal.hal.hardware import HardwareBackend
