@@ -9,14 +9,6 @@ from pshal.controllers import registry as controller_registry
 from pshal.tools.cli import main
 
 
-@pytest.fixture(autouse=True)
-def _reset_logging():  # type: ignore[no-untyped-def]
-    import structlog
-
-    yield
-    structlog.reset_defaults()
-
-
 def test_run_wander_prints_a_summary_per_robot(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--controller", "wander", "--duration", "3", "--no-progress"]) == 0
     out = capsys.readouterr().out

@@ -22,14 +22,6 @@ from pshal.tools.cli import main
 QUICK = ["--duration", "1", "--no-progress"]
 
 
-@pytest.fixture(autouse=True)
-def _reset_logging():  # type: ignore[no-untyped-def]
-    import structlog
-
-    yield
-    structlog.reset_defaults()
-
-
 def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
     err = capsys.readouterr().err
     assert "Traceback" not in err
