@@ -40,6 +40,14 @@ ControllerFactory = Callable[[Robot, np.random.Generator, Mapping[str, Any]], Co
 CONTEXT_KEYS = frozenset({"beacons", "arena_size", "dt_s"})
 
 
+def robot_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of robot ``index`` (its place, or its id on real robots), derived from
+    the run seed: ``SeedSequence(seed, spawn_key=(index,))``, which is exactly
+    ``SeedSequence(seed).spawn(n)[index]``, so robots 0..n-1 draw what :func:`robot_rngs`
+    gives them."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(index),)))
+
+
 def robot_rngs(seed: int, count: int) -> list[np.random.Generator]:
     """One independent generator per robot, derived from the run seed (numpy SeedSequence)."""
-    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(count)]
+    return [robot_rng(seed, i) for i in range(count)]

@@ -24,7 +24,7 @@ import structlog
 from pshal.controllers import registry as controller_registry
 from pshal.hal.backend import Backend
 from pshal.hal.config import load_yaml
-from pshal.hal.controller import Controller, ControllerFactory, robot_rngs
+from pshal.hal.controller import Controller, ControllerFactory, robot_rng, robot_rngs
 from pshal.hal.errors import ConfigError, PshalError
 from pshal.hal.robot import Robot
 
@@ -191,8 +191,7 @@ def controller_rngs(seed: int, count: int, seeds: Sequence[int | None] = (),
     else:
         if len(ids) != count:
             raise ValueError(f"ids: one per robot ({count}), got {len(ids)}")
-        rngs = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),)))
-                for i in ids]
+        rngs = [robot_rng(seed, i) for i in ids]
     if seeds:
         if len(seeds) != count:
             raise ValueError(f"seeds: one per robot ({count}), got {len(seeds)}")
