@@ -17,6 +17,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+import pshal
+
 #: Modules that each add one subcommand, in the order ``pshal --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "pshal.tools.cmd_run",
@@ -54,15 +56,6 @@ class PshalParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("pshal")
-    except PackageNotFoundError:
-        return "unknown (not installed)"
-
-
 def build_parser() -> PshalParser:
     parser = PshalParser(
         prog="pshal",
@@ -71,7 +64,7 @@ def build_parser() -> PshalParser:
         epilog="Run 'pshal COMMAND --help' for a command's options.",
     )
     parser.set_defaults(log_format=None, log_level="warning")
-    parser.add_argument("--version", action="version", version=f"pshal {_version()}")
+    parser.add_argument("--version", action="version", version=f"pshal {pshal.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                 title="commands")
     for name in COMMAND_MODULES:
