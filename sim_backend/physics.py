@@ -110,7 +110,10 @@ class Physics:
         static_filter = pymunk.ShapeFilter(categories=CAT_STATIC)
         static = space.static_body
         shapes: list[pymunk.Shape] = []
-        for x0, y0, x1, y1 in spec.wall_segments().tolist():
+        segments = spec.wall_segments()
+        if not spec.walls_block:     # Stage's obstacle_return 0: seen, not felt
+            segments = segments[:4]
+        for x0, y0, x1, y1 in segments.tolist():
             seg = pymunk.Segment(static, (x0, y0), (x1, y1), 0.0)
             shapes.append(seg)
         for b in spec.beacons:

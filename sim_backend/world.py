@@ -81,7 +81,7 @@ import numpy.typing as npt
 import structlog
 
 from pshal.hal.clock import SimClock
-from pshal.hal.config import ConfigNode, load_yaml
+from pshal.hal.config import ConfigNode
 from pshal.hal.errors import DeviceError
 from pshal.hal.geometry import normalize_angle
 from pshal.hal.logschema import FRAME_VERSION, PACKED_HEAD, journal_commands
@@ -103,7 +103,7 @@ from pshal.sim_backend.odometry import Odometry
 from pshal.sim_backend.physics import Physics
 from pshal.sim_backend.sensing import Sensing
 from pshal.sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
-from pshal.sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
+from pshal.sim_backend.worldfile import Beacon, WorldSpec, parse_world, world_node
 
 log = structlog.get_logger(__name__)
 
@@ -193,9 +193,9 @@ class SimBackend:
     @classmethod
     def from_file(cls, path: str | Path | None = None, *, seed: int | None = None
                   ) -> SimBackend:
-        """Load a world file (``None``: the built-in default world, the paper's arena)."""
-        return cls.from_config(load_yaml(default_world_path() if path is None else path),
-                               seed=seed)
+        """Load a world file (``None``: the built-in default world, the paper's arena): pshal's
+        YAML or a Stage ``.world`` (:mod:`sim_backend.stage`)."""
+        return cls.from_config(world_node(path, seed=seed or 0), seed=seed)
 
     @classmethod
     def from_config(cls, node: ConfigNode, *, seed: int | None = None) -> SimBackend:

@@ -61,6 +61,7 @@ T = TypeVar("T")
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
     "pioneer2dx", "robots", "laser", "blobfinder", "fiducial", "odometry", "comms",
+    "walls_block", "controller", "quit_time",
 )
 
 #: Colour names accepted wherever a colour is expected (else an int 0xRRGGBB or "#RRGGBB").
@@ -285,6 +286,15 @@ class WorldSpec:
     fiducial: FiducialConfig
     odometry: OdometryConfig
     comms: CommsConfig
+    walls_block: bool = True
+    """Whether ``walls`` stop robots (the arena's boundary always does); False: sensors see
+    them, robots pass through (Stage's ``obstacle_return 0`` on a floorplan)."""
+    controller: str | None = None
+    """The controller the world's robots ask for (a Stage world's ``ctrl "wander"``), used
+    by ``pshal run`` when no ``--controller`` is given; None: the default."""
+    quit_time: float = 0.0
+    """Seconds after which the world's author meant the run to end (Stage's ``quit_time``;
+    0: never), the duration of ``pshal run`` without ``--duration``."""
 
     @property
     def arena_size(self) -> tuple[float, float]:
@@ -314,9 +324,42 @@ def shipped_world_path(name: str) -> Path:
     return Path(str(resources.files("pshal.sim_backend") / "worlds" / f"{name}.yaml"))
 
 
-def load_world(path: str | Path | None = None) -> WorldSpec:
-    """Read and validate a world file (``None``: the built-in default world)."""
-    return parse_world(load_yaml(default_world_path() if path is None else path))
+def load_world(path: str | Path | None = None, *, seed: int = 0) -> WorldSpec:
+    """Read and validate a world file (``None``: the built-in default world): pshal's YAML,
+    or a Stage world file (``.world``, see :mod:`sim_backend.stage`; ``seed`` draws its
+    random colours)."""
+    return parse_world(world_node(path, seed=seed))
+
+
+def is_stage_world(path: str | Path) -> bool:
+    """Whether ``path`` names a Stage world file (``.world``) rather than pshal's YAML."""
+    return Path(path).suffix == ".world"
+
+
+def world_controller(path: str | Path | None) -> str | None:
+    """The controller a world file asks its robots to run (``controller:``, or a Stage
+    world's ``ctrl "wander"``); None: none named (the built-in world names none)."""
+    if path is None:
+        return None
+    if is_stage_world(path):
+        from pshal.sim_backend.stage import load_stage_world
+
+        asked = load_stage_world(path, quiet=True).world.get("controller")
+    else:
+        asked = load_yaml(path).get("controller")
+    return asked if isinstance(asked, str) else None
+
+
+def world_node(path: str | Path | None = None, *, seed: int = 0) -> ConfigNode:
+    """A world file as a parsed node (``None``: the built-in default world); a Stage
+    ``.world`` is read and translated (its warnings logged, :mod:`sim_backend.stage`)."""
+    if path is None:
+        return load_yaml(default_world_path())
+    if is_stage_world(path):
+        from pshal.sim_backend.stage import load_stage_world
+
+        return load_stage_world(path, seed=seed).node
+    return load_yaml(path)
 
 
 # -- parsing --------------------------------------------------------------------------------
@@ -358,9 +401,18 @@ def parse_world(node: ConfigNode) -> WorldSpec:
         fiducial=_fiducial(node.child("fiducial", {})),
         odometry=_odometry(node.child("odometry", {})),
         comms=_comms(node.child("comms", {})),
+        walls_block=node.boolean("walls_block", True),
+        controller=_controller(node),
+        quit_time=node.number("quit_time", 0.0, min=0.0),
     )
     _check_placements(spec, robot_nodes)
     return spec
+
+
+def _controller(node: ConfigNode) -> str | None:
+    if node.get("controller") is None:
+        return None
+    return node.string("controller")
 
 
 def _polyline(node: ConfigNode) -> tuple[tuple[float, float], ...]:

@@ -88,8 +88,8 @@ def register(sub: Any) -> None:
                        description=DESCRIPTION, epilog=_CONTROLLER_LIST,
                        formatter_class=_RunHelp)
     p.add_argument("world", nargs="?", default=None,
-                   help="world file (pshal YAML) to simulate; default: the paper's "
-                        "arena with five Pioneers")
+                   help="world file to simulate, pshal YAML or a Stage .world; default: "
+                        "the paper's arena with five Pioneers")
     p.add_argument("--robot", metavar="FILE", default=None,
                    help="robot or fleet file: run on real robots instead of a simulation")
     p.add_argument("--controller", default=None, metavar="NAME",
@@ -144,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.duration is None:
         args.duration = 120.0 if args.robot else 3600.0
-    name = args.controller or session.default_controller()
+    name = (args.controller or (None if args.robot else session.world_controller(args.world))
+            or session.default_controller())
     session.controller_factory(name)     # an unknown or broken controller: say so now
     options = session.load_options(args.options, args.overrides)
     console = stderr_console()

@@ -37,6 +37,13 @@ def default_controller() -> str:
     return default if default in controller_registry.CONTROLLERS else "wander"
 
 
+def world_controller(world: str | Path | None) -> str | None:
+    """The controller a world file names for its robots (a Stage world's ``ctrl``), if any."""
+    from pshal.sim_backend.worldfile import world_controller as named
+
+    return named(world)
+
+
 def controller_factory(name: str) -> ControllerFactory:
     """The factory ``--controller NAME`` means, imported now.
 
