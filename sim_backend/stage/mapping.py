@@ -66,6 +66,9 @@ CONTROLLERS = {"wander": "wander"}
 
 UNITS_LENGTH = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
+#: The longest physics sub-step (ms) of a translated world.
+PHYSICS_SUBSTEP_MS = 50.0
+
 
 class StageUnsupported(PshalError):
     """A Stage world that uses what pshal's simulator lacks: the message lists every such
@@ -220,6 +223,9 @@ class _Mapper:
         world: dict[str, Any] = {
             "name": name,
             "interval_sim": interval,
+            # pymunk sub-steps of at most 50 ms, as the built-in world's 2 per 100 ms tick
+            # (a 20 ms tick needs no second one).
+            "physics_substeps": max(1, math.ceil(interval / PHYSICS_SUBSTEP_MS - 1e-9)),
             "arena": {"size": arena},
             "walls": walls,
             "beacons": beacons,
