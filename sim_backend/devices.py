@@ -61,12 +61,15 @@ class Frame:
     truth: F64 = field(default_factory=lambda: np.zeros((0, 3)))      # yaw wrapped
     velocity: list[tuple[float, float, float]] = field(default_factory=list)  # robot frame
     stall: list[bool] = field(default_factory=list)
-    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B), read-only
-    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B), read-only
+    # Per-robot readings are read-only (N, B) arrays, or, in a world of several kinds of
+    # robot (sim_backend.sensing_kinds), lists of one read-only row per robot (None: the
+    # robot has no such sensor); either way row i is robot i's.
+    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B)
+    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B)
     scan_id: int = 0
     blobs: list[tuple[Blob, ...]] | None = None                       # per robot
     fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
-    sonar_ranges: npt.NDArray[np.float32] | None = None               # (N, T), read-only
+    sonar_ranges: npt.NDArray[np.float32] | None = None               # (N, T)
     bumpers: list[tuple[bool, ...]] | None = None                     # per robot
 
 

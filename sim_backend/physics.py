@@ -127,15 +127,15 @@ class Physics:
             s.filter = static_filter
         space.add(*shapes)
 
-        m = spec.model
-        hl, hw, ox = m.length / 2.0, m.width / 2.0, m.origin_x
-        verts = [(ox - hl, -hw), (ox + hl, -hw), (ox + hl, hw), (ox - hl, hw)]
-        # Moment of the offset box about the axle (parallel-axis theorem).
-        moment = pymunk.moment_for_box(m.mass, (m.length, m.width)) + m.mass * ox * ox
         robot_filter = pymunk.ShapeFilter(categories=CAT_ROBOT)
         self.bodies: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
-        for x, y, yaw in np.asarray(start_poses, dtype=np.float64).tolist():
+        for i, (x, y, yaw) in enumerate(np.asarray(start_poses, dtype=np.float64).tolist()):
+            m = spec.kind_of(i).model          # each robot its own kind's body
+            hl, hw, ox = m.length / 2.0, m.width / 2.0, m.origin_x
+            verts = [(ox - hl, -hw), (ox + hl, -hw), (ox + hl, hw), (ox - hl, hw)]
+            # Moment of the offset box about the axle (parallel-axis theorem).
+            moment = pymunk.moment_for_box(m.mass, (m.length, m.width)) + m.mass * ox * ox
             body = pymunk.Body(m.mass, moment)
             body.position = (x, y)
             body.angle = yaw
@@ -254,14 +254,25 @@ class Physics:
         its face (the contact's normal within :data:`BUMPER_MAX_ANGLE` of the bumper's
         facing: a wall along the robot's side touches the corner of a front bumper, but does
         not press it)."""
-        faces = [(seg.ends(), math.cos(seg.yaw), math.sin(seg.yaw)) for seg in bumpers]
-        none = (False,) * len(faces)
+        return self.bumpers_pressed_each([bumpers] * self.n, tolerance_m)
+
+    def bumpers_pressed_each(self, bumpers: Sequence[Sequence[BumperSegment]],
+                             tolerance_m: float = BUMPER_TOLERANCE_M
+                             ) -> list[tuple[bool, ...]]:
+        """As :meth:`bumpers_pressed`, each robot ``i`` with its own ``bumpers[i]`` (robots
+        of several kinds)."""
         min_cos = math.cos(BUMPER_MAX_ANGLE)
         out: list[tuple[bool, ...]] = []
+        cache: dict[int, list[tuple[tuple[Point, Point], float, float]]] = {}
         for i in range(self.n):
-            patches = self.contact_patches(i)
+            segs = bumpers[i]
+            faces = cache.get(id(segs))
+            if faces is None:
+                faces = cache[id(segs)] = [(seg.ends(), math.cos(seg.yaw), math.sin(seg.yaw))
+                                           for seg in segs]
+            patches = self.contact_patches(i) if faces else []
             if not patches:
-                out.append(none)
+                out.append((False,) * len(faces))
                 continue
             out.append(tuple(
                 any(n[0] * fx + n[1] * fy > min_cos and _segments_near(p, q, a, b, tolerance_m)

@@ -102,8 +102,15 @@ from pshal.sim_backend.devices import (
 from pshal.sim_backend.odometry import Odometry
 from pshal.sim_backend.physics import Physics
 from pshal.sim_backend.sensing import Sensing
+from pshal.sim_backend.sensing_kinds import KindsSensing
 from pshal.sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
-from pshal.sim_backend.worldfile import Beacon, WorldSpec, parse_world, world_node
+from pshal.sim_backend.worldfile import (
+    Beacon,
+    BumperSegment,
+    WorldSpec,
+    parse_world,
+    world_node,
+)
 
 log = structlog.get_logger(__name__)
 
@@ -134,12 +141,22 @@ class SimBackend:
         self._clock = SimClock(spec.dt_s)
         self.timing: dict[str, float] = dict.fromkeys(TIMING_SECTIONS, 0.0)
         m = spec.model
-        if m.sonar is not None:
+        kinds = [spec.kind_of(i) for i in range(n)]
+        if any(k.model.sonar is not None for k in kinds):
             self.timing["sonar"] = 0.0
         self._bumpers = m.bumper_segments()
         """The robot type's bumpers (() without: contacts are then never read)."""
-        if self._bumpers:
+        self._kind_bumpers: list[tuple[BumperSegment, ...]] | None = None
+        """With robots of several kinds: each robot's own bumpers (None: one kind)."""
+        if spec.mixed:
+            self._kind_bumpers = [k.model.bumper_segments() for k in kinds]
+            if not any(self._kind_bumpers):
+                self._kind_bumpers = None
+            self._bumpers = ()
+        if self._bumpers or self._kind_bumpers:
             self.timing["bumper"] = 0.0
+        self._slack = [(1.0 - k.model.stall_ratio) for k in kinds]
+        """Each robot's share of the commanded motion it may lose before it stalls."""
 
         root = np.random.SeedSequence([SEED_SALT, self.seed])
         streams = [child.spawn(2) for child in root.spawn(n)]
@@ -153,15 +170,18 @@ class SimBackend:
         self.commands = Commands([0.0] * n, [0.0] * n, [True] * n)
         self._wrapped = [v for x, y, t in self._truth_raw for v in (x, y, normalize_angle(t))]
         self.frame = Frame(truth=np.array(self._wrapped).reshape(-1, 3))
-        self.sensing = Sensing(spec, laser_rngs)
+        self.sensing: Any = (KindsSensing(spec, laser_rngs) if spec.mixed
+                             else Sensing(spec, laser_rngs))
         self.comms = CommsHub(spec.comms, n, self._current_truth, self._clock.now)
 
         self._robots: list[Robot] = []
         for i, placement in enumerate(spec.robots):
+            kind = kinds[i]
+            m = kind.model
             devices: dict[str, Any] = {
                 "position2d:0": SimPosition2d(self, i, placement.name, m),
-                "laser:0": SimLaser(self, i, spec.laser),
-                "blobfinder:0": SimBlobfinder(self, i, spec.blobfinder),
+                "laser:0": SimLaser(self, i, kind.laser),
+                "blobfinder:0": SimBlobfinder(self, i, kind.blobfinder),
                 "fiducial:0": SimFiducial(self, i),
                 "comms:0": SimComms(self.comms, i),
                 "groundtruth:0": SimGroundTruth(self, i),
@@ -188,6 +208,12 @@ class SimBackend:
         self._motion = np.zeros(7 * n)
         self._head_motion = struct.Struct(PACKED_HEAD.format + f"{7 * n}d")
         self._state = "unconfigured"
+        if spec.mixed:
+            # No packed recording frame for robots of several kinds (their rows differ): a
+            # recorder finds none of these and logs each device through its wrappers.
+            self.recording_layout = None  # type: ignore[method-assign,assignment]
+            self.recording_frame = None  # type: ignore[method-assign,assignment]
+            self.record_ticks = None  # type: ignore[method-assign,assignment]
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
@@ -390,7 +416,7 @@ class SimBackend:
         # cost would dominate; at hundreds this loop is still a small share of the tick.
         dt = self.spec.dt_s
         inv = 1.0 / dt
-        slack = (1.0 - self.spec.model.stall_ratio) * dt
+        slacks = self._slack
         lag = physics.lag_fraction
         keep = 1.0 - lag
         sin, cos, pi, tau = math.sin, math.cos, math.pi, 2.0 * math.pi
@@ -398,8 +424,9 @@ class SimBackend:
         velocity: list[tuple[float, float, float]] = []
         stall: list[bool] = []
         wrapped: list[float] = []  # flat x, y, yaw: numpy converts a flat list fastest
-        for (x0, y0, t0), (x1, y1, t1), v, w, pv, pw in zip(
-                before, after, vx, va, previous_vx, previous_va, strict=True):
+        for (x0, y0, t0), (x1, y1, t1), v, w, pv, pw, share in zip(
+                before, after, vx, va, previous_vx, previous_va, slacks, strict=True):
+            slack = share * dt
             r = t1 - t0
             mid = t0 + 0.5 * r
             c, s = cos(mid), sin(mid)
@@ -435,6 +462,10 @@ class SimBackend:
         if self._bumpers and self.physics is not None:
             t0 = time.perf_counter()
             frame.bumpers = self.physics.bumpers_pressed(self._bumpers)
+            self.timing["bumper"] += time.perf_counter() - t0
+        elif self._kind_bumpers is not None and self.physics is not None:
+            t0 = time.perf_counter()
+            frame.bumpers = self.physics.bumpers_pressed_each(self._kind_bumpers)
             self.timing["bumper"] += time.perf_counter() - t0
         truth.setflags(write=False)
         self.frame = frame

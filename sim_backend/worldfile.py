@@ -34,6 +34,16 @@ without them senses and runs exactly as before)::
       bumper: true             # 5 front and 5 rear segments on the footprint's outline
       power: {volts: 12.6, discharge: 0.5}   # start V, V lost per simulated hour
 
+**Robots of different kinds.** ``robot_types`` names kinds of robot, each the world's robot
+type (``pioneer2dx``) and sensors (``laser``, ``blobfinder``, ``fiducial``) with its own
+values over them; a robot with ``type: NAME`` is of that kind, one without of the world's::
+
+    robot_types:
+      scout: {size: [0.3, 0.25], max_speed: 1.0, color_left: blue, laser: {samples: 90}}
+    robots:
+      - {name: r0, pose: [-2, 1, 0]}                 # a pioneer2dx with the world's laser
+      - {name: s0, pose: [2, 1, 0], type: scout}
+
 or in full: ``sonar: {poses: [[x, y, yaw_deg], ...], range_max: 5.0, rays: 3, beam: 15}``
 (poses ``p2dx`` or a list, m and degrees on the robot; each transducer casts ``rays`` rays
 evenly over a ``beam``° cone and reads the nearest hit), ``bumper: {bumpers: [[x, y, yaw_deg,
@@ -61,8 +71,11 @@ T = TypeVar("T")
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
     "pioneer2dx", "robots", "laser", "blobfinder", "fiducial", "odometry", "comms",
-    "walls_block", "controller", "quit_time",
+    "walls_block", "controller", "quit_time", "robot_types",
 )
+
+#: What a robot type may set: the keys of ``pioneer2dx`` and the per-robot sensors.
+KIND_SENSOR_KEYS = ("laser", "blobfinder", "fiducial")
 
 #: Colour names accepted wherever a colour is expected (else an int 0xRRGGBB or "#RRGGBB").
 COLOR_NAMES: dict[str, int] = {
@@ -197,6 +210,8 @@ class RobotPlacement:
     x: float
     y: float
     yaw: float
+    kind: int = 0
+    """Index of the robot's kind in :attr:`WorldSpec.kinds` (0: the world's own)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,6 +282,17 @@ class CommsConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RobotKind:
+    """One kind of robot: its body and drive (``model``) and its sensors."""
+
+    name: str
+    model: RobotModel
+    laser: LaserConfig
+    blobfinder: BlobfinderConfig
+    fiducial: FiducialConfig
+
+
+@dataclass(frozen=True, slots=True)
 class WorldSpec:
     """Everything a world file says, validated, in SI units."""
 
@@ -295,6 +321,25 @@ class WorldSpec:
     quit_time: float = 0.0
     """Seconds after which the world's author meant the run to end (Stage's ``quit_time``;
     0: never), the duration of ``pshal run`` without ``--duration``."""
+    types: tuple[RobotKind, ...] = ()
+    """The ``robot_types`` of the file, in order; a robot's ``kind`` k ≥ 1 is ``types[k-1]``
+    (kind 0 is the world's own: ``model``, ``laser``, ``blobfinder``, ``fiducial``)."""
+
+    @property
+    def kinds(self) -> tuple[RobotKind, ...]:
+        """Every kind a robot may be: the world's own (index 0), then :attr:`types`."""
+        own = RobotKind("default", self.model, self.laser, self.blobfinder, self.fiducial)
+        return (own, *self.types)
+
+    @property
+    def mixed(self) -> bool:
+        """Whether the robots are of more than one kind (or any of a named type's)."""
+        return any(r.kind for r in self.robots)
+
+    def kind_of(self, index: int) -> RobotKind:
+        """The kind of robot ``index``."""
+        k = self.robots[index].kind
+        return self.kinds[k]
 
     @property
     def arena_size(self) -> tuple[float, float]:
@@ -381,11 +426,16 @@ def parse_world(node: ConfigNode) -> WorldSpec:
 
     walls = tuple(_polyline(w) for w in node.sequence("walls", []))
     model = _robot_model(node.child("pioneer2dx", {}))
+    laser = _laser(node.child("laser", {}))
+    blobfinder = _blobfinder(node.child("blobfinder", {}))
+    fiducial = _fiducial(node.child("fiducial", {}))
+    types = _robot_types(node)
     beacons = _beacons(node, length, width)
     robot_nodes = node.sequence("robots")
     if not robot_nodes:
         raise node.error([], "at least one robot", "robots")
-    robots = tuple(_placement(r, i) for i, r in enumerate(robot_nodes))
+    type_index = {t.name: k + 1 for k, t in enumerate(types)}
+    robots = tuple(_placement(r, i, type_index) for i, r in enumerate(robot_nodes))
     seen: set[str] = set()
     for i, r in enumerate(robots):
         if r.name in seen:
@@ -395,15 +445,13 @@ def parse_world(node: ConfigNode) -> WorldSpec:
     spec = WorldSpec(
         source=node.source, name=name, dt_s=interval_ms / 1000.0, physics_substeps=substeps,
         seed=seed, arena_length=length, arena_width=width, walls=walls, beacons=beacons,
-        model=model, robots=robots,
-        laser=_laser(node.child("laser", {})),
-        blobfinder=_blobfinder(node.child("blobfinder", {})),
-        fiducial=_fiducial(node.child("fiducial", {})),
+        model=model, robots=robots, laser=laser, blobfinder=blobfinder, fiducial=fiducial,
         odometry=_odometry(node.child("odometry", {})),
         comms=_comms(node.child("comms", {})),
         walls_block=node.boolean("walls_block", True),
         controller=_controller(node),
         quit_time=node.number("quit_time", 0.0, min=0.0),
+        types=types,
     )
     _check_placements(spec, robot_nodes)
     return spec
@@ -565,11 +613,49 @@ def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...
     return tuple(out)
 
 
-def _placement(node: ConfigNode, index: int) -> RobotPlacement:
-    node.check_keys({"name", "pose"})
+def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
+    """The file's named robot types: each the world's ``pioneer2dx`` and sensor sections with
+    the type's own values over them (a type's ``laser: {samples: 90}`` keeps the world's
+    laser's other values)."""
+    types = node.child("robot_types", {})
+    v = types.value
+    if not isinstance(v, dict):
+        raise types.error(v, "a mapping of type name → its robot type and sensors")
+    out = []
+    for name in v:
+        t = types.child(name)
+        if not isinstance(t.value, dict):
+            raise t.error(t.value, "a mapping: the pioneer2dx keys, laser, blobfinder, fiducial")
+        if name == "default":
+            raise t.error(name, "a type name other than 'default' (the world's own kind)")
+        own = {k: x for k, x in t.value.items() if k not in KIND_SENSOR_KEYS}
+        base = node.get("pioneer2dx", {}) or {}
+        model = _robot_model(ConfigNode({**base, **own}, t.source, t.path))
+        sensors = []
+        for key, parse in (("laser", _laser), ("blobfinder", _blobfinder),
+                           ("fiducial", _fiducial)):
+            world_part = node.get(key, {}) or {}
+            mine = t.get(key, {}) or {}
+            if not isinstance(mine, dict):
+                raise t.child(key).error(mine, f"a mapping of {key} settings")
+            sensors.append(parse(ConfigNode({**world_part, **mine}, t.source,
+                                            (*t.path, key))))
+        laser, blob, fid = sensors
+        assert isinstance(laser, LaserConfig) and isinstance(blob, BlobfinderConfig)
+        assert isinstance(fid, FiducialConfig)
+        out.append(RobotKind(str(name), model, laser, blob, fid))
+    return tuple(out)
+
+
+def _placement(node: ConfigNode, index: int, types: dict[str, int]) -> RobotPlacement:
+    node.check_keys({"name", "pose", "type"})
     name = node.string("name", f"r{index}")
     x, y, yaw_deg = node.vector("pose", 3, what="[x, y, yaw_deg]")
-    return RobotPlacement(name, x, y, math.radians(yaw_deg))
+    kind = 0
+    if node.get("type") is not None:
+        kind_name = node.string("type", choices=list(types))
+        kind = types[kind_name]
+    return RobotPlacement(name, x, y, math.radians(yaw_deg), kind)
 
 
 def _mount(node: ConfigNode) -> tuple[float, float, float]:
@@ -674,12 +760,16 @@ def _overlap(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
 
 def _check_placements(spec: WorldSpec, nodes: list[ConfigNode]) -> None:
     hx, hy = spec.arena_length / 2.0, spec.arena_width / 2.0
-    m = spec.model
-    prints = [footprint(m, r.x, r.y, r.yaw) for r in spec.robots]
-    # Broad phase: footprint centres and circumradius; exact tests only for near pairs.
+    models = [spec.kind_of(i).model for i in range(len(spec.robots))]
+    prints = [footprint(m, r.x, r.y, r.yaw) for m, r in zip(models, spec.robots, strict=True)]
+    # Broad phase: footprint centres and circumradii; exact tests only for near pairs.
     centres = np.array([fp.mean(axis=0) for fp in prints]).reshape(-1, 2)
-    radius = math.hypot(m.length, m.width) / 2.0
-    extra = [np.array(s).reshape(2, 2) for s in spec.wall_segments()[4:]]
+    radii = np.array([math.hypot(m.length, m.width) / 2.0 for m in models])
+    walls = spec.wall_segments()[4:]
+    extra = [np.array(s).reshape(2, 2) for s in walls]
+    # Each wall segment's midpoint and half length, for the broad phase against a robot.
+    mids = (walls[:, :2] + walls[:, 2:]) / 2.0
+    halves = np.hypot(*(walls[:, 2:] - walls[:, :2]).T) / 2.0
     boxes = []
     for b in spec.beacons:
         h = b.size / 2.0
@@ -691,15 +781,18 @@ def _check_placements(spec: WorldSpec, nodes: list[ConfigNode]) -> None:
             raise nodes[i].error(where, f"robot {r.name!r} wholly inside the "
                                  f"{spec.arena_length:g} × {spec.arena_width:g} m arena "
                                  "(centred on the origin)", "pose")
-        for seg in extra:
-            if _overlap(fp, seg):
+        near_walls = np.flatnonzero(np.hypot(*(mids - centres[i]).T)
+                                    <= halves + radii[i] + 1e-9)
+        for w in near_walls.tolist():
+            if _overlap(fp, extra[w]):
                 raise nodes[i].error(where, f"robot {r.name!r} clear of the walls", "pose")
         for b, box in boxes:
             if _overlap(fp, box):
                 raise nodes[i].error(where, f"robot {r.name!r} clear of beacon {b.name!r}",
                                      "pose")
         if i:
-            near = np.flatnonzero(np.hypot(*(centres[:i] - centres[i]).T) < 2.0 * radius)
+            near = np.flatnonzero(np.hypot(*(centres[:i] - centres[i]).T)
+                                  < radii[:i] + radii[i])
             for j in near.tolist():
                 if _overlap(fp, prints[j]):
                     raise nodes[i].error(where, f"robot {r.name!r} not overlapping robot "

@@ -20,8 +20,10 @@ What becomes what:
 * ``window``, GUI and Stage-scheduling properties are accepted and ignored; ``resolution``
   (the size of Stage's ray-tracing grid; pshal traces exact rays) too.
 
-pshal's simulator has one robot kind per world: a world whose robots differ (size, drive
-limits, sensors) is refused with the list of differences (:class:`StageUnsupported`).
+Robots of different kinds (size, drive limits, colour, sensors) become pshal's
+``robot_types``, one per kind, named for the type the file wrote. Robots whose
+``localization`` differs are refused (:class:`StageUnsupported`): pshal's odometry error is
+one for the world.
 """
 
 from __future__ import annotations
@@ -65,6 +67,15 @@ UNSUPPORTED_TYPES = frozenset({"camera", "gripper", "actuator", "lightindicator"
 CONTROLLERS = {"wander": "wander"}
 
 UNITS_LENGTH = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+#: pshal's sensors of a robot whose Stage model has none (a laser:0 and blobfinder:0 every
+#: pshal robot has), in the YAML's units: the world file's defaults.
+DEFAULT_SENSORS: dict[str, dict[str, Any]] = {
+    "laser": {"samples": 361, "fov": 180.0, "range_max": 8.0, "range_noise": 0.0,
+              "pose": [0.0, 0.0, 0.0]},
+    "blobfinder": {"image": [80, 60], "fov": 60.0, "pan": 0.0, "range_max": 12.0},
+    "fiducial": {"range_min": 0.0, "range_max": 8.0, "range_max_id": 5.0, "fov": 180.0},
+}
 
 #: The longest physics sub-step (ms) of a translated world.
 PHYSICS_SUBSTEP_MS = 50.0
@@ -218,6 +229,7 @@ class _Mapper:
                              "simulates worlds with at least one robot")
         robot_nodes, kinds, controller = self._robots(robots, extents)
         self._check_kinds(robots, kinds)
+        types = self._types(robots, kinds, robot_nodes)
         kind = kinds[0]
         arena = self._arena(extents, bounds)
         world: dict[str, Any] = {
@@ -236,6 +248,8 @@ class _Mapper:
         for key in ("laser", "blobfinder", "fiducial"):
             if kind.get(key) is not None:
                 world[key] = kind[key]
+        if types:
+            world["robot_types"] = types
         if stage_obstacle_return() and walls:
             world["walls_block"] = False
         if self.missing:
@@ -527,18 +541,48 @@ class _Mapper:
 
     def _check_kinds(self, robots: list[tuple[Entity, str]], kinds: list[dict[str, Any]]
                      ) -> None:
-        """pshal's robots are all of one kind: every difference from the first robot is
+        """pshal's odometry error is the world's: robots whose localization differs are
         something missing."""
         first_name = robots[0][1]
-        first = kinds[0]
         for (e, name), kind in zip(robots[1:], kinds[1:], strict=True):
-            diffs = _differences(first, kind)
-            if diffs:
+            if kind["odometry"] != kinds[0]["odometry"]:
                 self.missing.append(
-                    f"robots of different kinds in one world (robot {name!r} at "
-                    f"{e.where.file}:{e.where.line} differs from {first_name!r} in "
-                    + ", ".join(diffs) + ")")
+                    f"robots with different localization in one world (robot {name!r} at "
+                    f"{e.where.file}:{e.where.line} differs from {first_name!r}: pshal's "
+                    "odometry error is one for the world)")
 
+    def _types(self, robots: list[tuple[Entity, str]], kinds: list[dict[str, Any]],
+               nodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        """Every kind of robot but the first robot's as a named robot type (named for the
+        type the file wrote, ``autorob``, ``pioneer2dx``…), each robot's node given its
+        ``type``. A type states all of its sections, so nothing of the world's first kind
+        leaks into it (no sonar: ``sonar: false``; no laser: pshal's default laser)."""
+        first = kinds[0]
+        types: dict[str, dict[str, Any]] = {}
+        seen: list[tuple[dict[str, Any], str]] = []
+        for (e, _), kind, node in zip(robots, kinds, nodes, strict=True):
+            if kind == first:
+                continue
+            name = next((n for k, n in seen if k == kind), None)
+            if name is None:
+                base = e.chain[0] if e.chain else e.kind
+                name = base
+                k = 2
+                while name in types or name == "default":
+                    name = f"{base}_{k}"
+                    k += 1
+                section = dict(kind["pioneer2dx"])
+                section.setdefault("sonar", False)
+                for key in ("laser", "blobfinder", "fiducial"):
+                    section[key] = kind.get(key) or dict(DEFAULT_SENSORS[key])
+                types[name] = section
+                seen.append((kind, name))
+            node["type"] = name
+        if types:
+            # The first kind states its sections too, for the same reason.
+            for key in ("laser", "blobfinder", "fiducial"):
+                first.setdefault(key, dict(DEFAULT_SENSORS[key]))
+        return types
 
 def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
     out = []

@@ -95,7 +95,7 @@ def test_run_refuses_a_stage_world_pshal_cannot_simulate_in_one_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     mixed = tmp_path / "mixed.world"
     mixed.write_text('include "pioneer.inc"\npioneer2dx( name "a" )\n'
-                     'amigobot( name "b" pose [ 2 0 0 0 ] )\n')
+                     'pioneer2dx( name "b" pose [ 2 0 0 0 ] localization "odom" )\n')
     assert main(["run", str(mixed), "--duration", "1", "--no-progress"]) == 2
     line = one_error_line(capsys, "pshal run: error: ")
-    assert "pshal cannot simulate this world: robots of different kinds" in line
+    assert "pshal cannot simulate this world: robots with different localization" in line

@@ -89,15 +89,27 @@ pioneer2dx(
                for x in w.warnings)
 
 
-def test_robots_of_different_kinds_are_refused_with_the_differences(
+def test_robots_of_different_kinds_become_robot_types(write_world: WorldWriter) -> None:
+    spec = load_world(write_world(HEAD + 'pioneer2dx( name "a" sicklaser( ) )\n'
+                                  'amigobot( name "b" pose [ 2 0 0 0 ] color "blue" )\n'
+                                  'pioneer2dx( name "c" pose [ -2 0 0 0 ] sicklaser( ) )\n'))
+    assert spec.mixed
+    a, b, c = (spec.kind_of(i) for i in range(3))
+    assert a == c and a.name == "default" and b.name == "amigobot"
+    assert (a.model.length, b.model.length) == (0.44, 0.33)
+    assert a.model.sonar is not None and b.model.sonar is None
+    assert (a.laser.samples, b.laser.samples) == (180, 361)   # b has no laser: pshal's own
+    assert (a.model.color_left, b.model.color_left) == (0xFF0000, 0x0000FF)
+
+
+def test_robots_whose_localization_differs_are_refused_saying_so(
         write_world: WorldWriter) -> None:
-    path = write_world(HEAD + 'pioneer2dx( name "a" sicklaser( ) )\n'
-                       'pioneer3dx( name "b" pose [ 2 0 0 0 ] )\n')
-    with pytest.raises(StageUnsupported, match="robots of different kinds") as info:
+    path = write_world(HEAD + 'pioneer2dx( name "a" )\n'
+                       'pioneer2dx( name "b" pose [ 2 0 0 0 ] localization "odom" '
+                       'odom_error [ 0.1 0.1 0 0.1 ] )\n')
+    with pytest.raises(StageUnsupported, match="robots with different localization") as info:
         load_stage_world(path, quiet=True)
-    text = str(info.value)
-    assert "robot 'b'" in text and "differs from 'a'" in text
-    assert "pioneer2dx.size" in text and "laser" in text and "pioneer2dx.sonar" in text
+    assert "robot 'b'" in str(info.value) and "differs from 'a'" in str(info.value)
 
 
 def test_ctrl_wander_runs_pshals_wander_and_other_plugins_warn(

@@ -86,3 +86,84 @@ wanderer( name "b" pose [ 1.5 1.5 0 -135 ] )
     assert (moved > 0.5).all()
     assert (np.abs(sim.truth_poses()[:, :2]) < 3.0).all()     # still inside the cave
     sim.close()
+
+
+MIXED = """
+model( name "wall" pose [ 4 0 0 0 ] size [ 0.2 10 1 ] )
+position( name "big" pose [ -2 0 0 0 ] size [ 0.6 0.5 0.3 ] color "red"
+  ranger( sensor( range [ 0 8 ] fov 180 samples 5 ) )
+  blobfinder( colors_count 1 colors [ "blue" ] ) )
+position( name "small" pose [ 0 0 0 0 ] size [ 0.2 0.2 0.2 ] color "blue"
+  ranger( sensor( range [ 0 3 ] fov 90 samples 3 ) )
+  ranger( sensor( pose [ 0.1 0 0 0 ] range [ 0 5 ] fov 15 samples 1 )
+          sensor( pose [ -0.1 0 0 180 ] range [ 0 5 ] fov 15 samples 1 ) ) )
+"""
+
+
+def test_two_robots_of_different_sizes_and_sensor_sets_each_read_their_own(
+        write_world: WorldWriter) -> None:
+    sim = SimBackend.from_file(write_world(MIXED), seed=0)
+    sim.configure()
+    big, small = sim.robots
+    # big: 5 beams over 180°; its middle one meets small's rear face (small is 0.2 m long).
+    big_scan = big.laser().latest()
+    assert len(big_scan.ranges) == 5
+    assert big_scan.ranges[2] == pytest.approx(1.9, abs=0.01)
+    # small: 3 beams over 90° reaching 3 m: the wall at 3.9 m is out of its reach.
+    small_scan = small.laser().latest()
+    assert len(small_scan.ranges) == 3
+    assert small_scan.max_range == 3.0
+    assert small_scan.ranges[1] == pytest.approx(3.0)
+    # small's two sonars: the wall ahead (from x = 0.1) and big's front face behind it
+    # (big is 0.6 m long: its front at -1.7).
+    ahead, behind = small.sonar().latest().ranges
+    assert ahead == pytest.approx(3.8, abs=0.01)
+    assert behind == pytest.approx(1.6, abs=0.01)
+    assert not big.has("sonar:0")
+    # big's blobfinder tracks blue: small, dead ahead, its whole rear face.
+    (blob,) = big.blobfinder().latest().blobs
+    assert blob.color == 0x0000FF and blob.range == pytest.approx(1.9, abs=0.02)
+    assert abs(blob.x - 40) <= 1
+    sim.close()
+
+
+def test_robots_of_several_kinds_stop_at_their_own_size(write_world: WorldWriter) -> None:
+    sim = SimBackend.from_file(write_world(MIXED.replace('pose [ 0 0 0 0 ]',
+                                                         'pose [ 0 2 0 0 ]')), seed=0)
+    big, small = sim.robots
+    for _ in range(150):                 # 15 s at 0.5 m/s: both reach the wall at x = 3.9
+        big.position2d().set_cmd_vel(0.5, 0.0)
+        small.position2d().set_cmd_vel(0.5, 0.0)
+        sim.step()
+    x_big, x_small = sim.truth_poses()[:, 0]
+    assert x_big == pytest.approx(3.9 - 0.3, abs=0.02)
+    assert x_small == pytest.approx(3.9 - 0.1, abs=0.02)
+    assert big.position2d().latest().stall and small.position2d().latest().stall
+    sim.close()
+
+
+def test_a_world_of_several_kinds_records_each_robots_own_sensors(
+        write_world: WorldWriter, tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    from pshal.hal.recorder import record_backend
+
+    sim = SimBackend.from_file(write_world(MIXED), seed=0)
+    backend, _ = record_backend(sim, tmp_path / "mixed.mcap", {"seed": 0}, foxglove_hz=None)
+    backend.configure()
+    backend.activate()
+    for _ in range(5):
+        for robot in backend.robots:
+            robot.position2d().set_cmd_vel(0.1, 0.0)
+            robot.laser().latest()
+            if robot.has("sonar:0"):
+                robot.sonar().latest()
+        backend.step()
+    backend.deactivate()
+    backend.close()
+    with open(tmp_path / "mixed.mcap", "rb") as f:
+        topics: dict[str, int] = {}
+        for _, channel, _ in make_reader(f).iter_messages():
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+    assert topics.get("/big/laser:0", 0) >= 5 and topics.get("/small/laser:0", 0) >= 5
+    assert topics.get("/small/sonar:0", 0) >= 5 and "/big/sonar:0" not in topics

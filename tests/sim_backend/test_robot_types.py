@@ -1,0 +1,56 @@
+"""Robots of different kinds in one YAML world: ``robot_types`` and a robot's ``type``."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from pshal.hal.errors import ConfigError
+from pshal.sim_backend.worldfile import parse_world
+
+
+def test_a_type_overrides_the_worlds_robot_and_sensors_only_where_it_says(world_node) -> None:
+    spec = parse_world(world_node(
+        pioneer2dx={"max_speed": 0.4, "color_left": "blue"},
+        laser={"samples": 181, "range_max": 6.0},
+        robot_types={"scout": {"size": [0.3, 0.2], "laser": {"samples": 31}}},
+        robots=[{"name": "p", "pose": [-1, 0, 0]}, {"name": "s", "pose": [1, 0, 0],
+                                                     "type": "scout"}]))
+    p, s = spec.kind_of(0), spec.kind_of(1)
+    assert spec.mixed and s.name == "scout"
+    assert (s.model.length, s.model.width) == (0.3, 0.2)
+    assert s.model.max_speed == 0.4 and s.model.color_left == 0x0000FF     # the world's
+    assert (s.laser.samples, s.laser.range_max) == (31, 6.0)
+    assert (p.laser.samples, p.model.length) == (181, 0.44)
+
+
+def test_a_world_without_types_is_of_one_kind(world_node) -> None:
+    spec = parse_world(world_node())
+    assert not spec.mixed and len(spec.kinds) == 1
+    assert spec.kind_of(0).model == spec.model
+
+
+def test_an_unknown_type_names_the_robot_and_the_types(world_node) -> None:
+    with pytest.raises(ConfigError, match=r"robots\[0\]\.type: got 'scuot'.*scout"):
+        parse_world(world_node(robot_types={"scout": {}},
+                               robots=[{"name": "a", "pose": [0, 0, 0], "type": "scuot"}]))
+
+
+def test_a_bad_value_in_a_type_names_its_path(world_node) -> None:
+    with pytest.raises(ConfigError, match=r"robot_types\.scout\.laser\.fov"):
+        parse_world(world_node(robot_types={"scout": {"laser": {"fov": -5}}},
+                               robots=[{"name": "a", "pose": [0, 0, 0], "type": "scout"}]))
+
+
+def test_placements_use_each_robots_own_size(world_node) -> None:
+    # A long robot at x = 0 and a small one 0.4 m ahead: the long one's nose reaches it.
+    nodes = dict(robot_types={"long": {"size": [1.2, 0.3], "origin_x": 0.0},
+                              "small": {"size": [0.2, 0.2], "origin_x": 0.0}},
+                 robots=[{"name": "l", "pose": [0, 0, 0], "type": "long"},
+                         {"name": "s", "pose": [0.6, 0, 0], "type": "small"}])
+    with pytest.raises(ConfigError, match="robot 's' not overlapping robot 'l'"):
+        parse_world(world_node(**nodes))
+    nodes["robots"][1]["pose"] = [0.75, 0, 0]
+    assert parse_world(world_node(**nodes)).kind_of(1).model.length == 0.2
+    assert math.isclose(parse_world(world_node(**nodes)).robots[1].x, 0.75)
