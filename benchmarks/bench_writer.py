@@ -65,6 +65,8 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
     from pshal.hal import logschema as ls
     from pshal.hal import logwriter as lw
     from pshal.hal import recorder as rc
+    from pshal.hal.frames import FRAME_INTERFACES
+    from pshal.sim_backend.frame import PACKED_HEAD
 
     rec = rc.Recorder(path, {"seed": 1}, writer="inline", foxglove=views_hz > 0,
                       foxglove_hz=views_hz if views_hz > 0 else None, zstd_level=zstd_level,
@@ -77,7 +79,7 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
     for name in names:
         views = rc.Views(rec, name, {"laser:0": ls.Pose2d(0.16, 0.0, 0.0)})
         robot_keys = {}
-        for interface in ls.FRAME_INTERFACES:
+        for interface in FRAME_INTERFACES:
             key += 1
             address = f"{interface}:0"
             devices[key] = (ls.sample_topic(name, address), ls.SAMPLE_SCHEMAS[interface],
@@ -99,7 +101,7 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
     writer._finish_chunk = timed_finish  # type: ignore[method-assign]
     start = time.process_time()
     for data in packed:
-        t = ls.PACKED_HEAD.unpack_from(data)[1]
+        t = PACKED_HEAD.unpack_from(data)[1]
         sink.write(data, ls.to_ns(t))
     writer.flush()
     total = time.process_time() - start

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import functools
 import math
-import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -63,14 +62,14 @@ from pshal.hal.interfaces.codec import (
     B64,
     BINARY_ENCODING,
     CDR_ENCODING,
-    CDR_LE,
     INT,
     NUM,
-    dumps,
     json_schema_bytes,
 )
+from pshal.hal.interfaces.codec import CDR_LE as CDR_LE
 from pshal.hal.interfaces.codec import JSON_LIBRARY as JSON_LIBRARY
 from pshal.hal.interfaces.codec import b64 as b64
+from pshal.hal.interfaces.codec import dumps as dumps
 from pshal.hal.interfaces.codec import loads as loads
 from pshal.hal.interfaces.codec import unb64 as unb64
 from pshal.hal.interfaces.comms import decode_comms as decode_comms
@@ -85,7 +84,7 @@ from pshal.hal.interfaces.groundtruth import (
 from pshal.hal.interfaces.groundtruth import encode_groundtruth as encode_groundtruth
 from pshal.hal.interfaces.groundtruth import encode_groundtruth_cdr as encode_groundtruth_cdr
 from pshal.hal.interfaces.groundtruth import pack_groundtruth as pack_groundtruth
-from pshal.hal.interfaces.laser import LASER_HEAD
+from pshal.hal.interfaces.laser import LASER_HEAD as LASER_HEAD
 from pshal.hal.interfaces.laser import LASER_LAYOUT as LASER_LAYOUT
 from pshal.hal.interfaces.laser import decode_laser as decode_laser
 from pshal.hal.interfaces.laser import encode_laser as encode_laser
@@ -420,185 +419,3 @@ def fox_scene_update(scene: SceneDescription | None,
         entities.append(_entity(ns, f"{name}/base_link", f"robot/{name}", frame_locked=True,
                                 cubes=[cube], arrows=[arrow], texts=[_text(name, 0.0, 0.0, 0.5)]))
     return {"deletions": [], "entities": entities}
-
-
-# -- recording frames (a backend's per-tick snapshot of every robot) -------------------------
-
-FRAME_INTERFACES = ("groundtruth", "position2d", "laser", "blobfinder", "fiducial")
-"""The interfaces a recording frame carries (position2d, groundtruth: ``:0`` of each robot)."""
-
-
-FRAME_VERSION = 3
-"""The newest recording-frame layout (``layout["version"]``; absent: 1)."""
-
-PACKED_HEAD = struct.Struct("=qdqiiii")
-"""A packed frame's head (layout version 3): seq, time s, scan id, robots n, laser beams b
-(-1: no laser readings), blobs k and fiducial items j (-1: no blob or fiducial readings)."""
-
-
-def journal_commands(data: bytes | memoryview) -> list[tuple[int, float, float, float]]:
-    """A backend's velocity-command journal (float64 quadruples robot index, vx, va, vy in
-    native byte order, as the simulator keeps it: one C call per command) as tuples."""
-    view = memoryview(data)
-    if view.nbytes % 32:
-        raise LogError(f"velocity-command journal of {view.nbytes} bytes: not a whole number "
-                       "of (robot, vx, va, vy) float64 quadruples")
-    flat = view.cast("B").cast("d").tolist()
-    return list(zip(map(int, flat[0::4]), flat[1::4], flat[2::4], flat[3::4], strict=True))
-
-
-@dataclass(frozen=True)
-class PackedOffsets:
-    """Where each block of a packed frame (layout version 3) starts, in bytes."""
-
-    motion: int
-    truth: int
-    ranges: int
-    intensity: int
-    blob_rows: int
-    blob_ranges: int
-    fiducial_rows: int
-    fiducial_xy: int
-    end: int
-
-
-@functools.lru_cache(maxsize=256)
-def packed_offsets(n: int, beams: int, k: int, j: int) -> PackedOffsets:
-    """The block offsets of a packed frame of ``n`` robots, ``beams`` laser beams, ``k``
-    blobs and ``j`` fiducial items (negative counts: no such block). Every block starts on
-    8 bytes: the head, motion (float64 (7n,): every robot's odometry x, y, yaw, then every
-    velocity vx, vy, va, then every stall 0/1), truth (float64 (n, 3)), laser ranges
-    (float32 (n, b)), intensity (uint8 (n, b), padded to 8), blob rows (int64 (k, 10):
-    robot, id, color, area, x, y, left, right, top, bottom, robot ascending), blob ranges
-    (float64 (k,)), fiducial rows (int64 (j, 2): robot, id), fiducial x, y (float64 (j, 2))."""
-    motion = PACKED_HEAD.size
-    truth = motion + 56 * n
-    ranges = truth + 24 * n
-    m = n * max(beams, 0)
-    intensity = ranges + 4 * m
-    blob_rows = intensity + ((m + 7) & ~7)
-    blob_ranges = blob_rows + 80 * max(k, 0)
-    fiducial_rows = blob_ranges + 8 * max(k, 0)
-    fiducial_xy = fiducial_rows + 16 * max(j, 0)
-    return PackedOffsets(motion, truth, ranges, intensity, blob_rows, blob_ranges,
-                         fiducial_rows, fiducial_xy, fiducial_xy + 16 * max(j, 0))
-
-
-def expand_frame(layout: Mapping[str, Any], frame: Any) -> tuple[Any, ...]:
-    """A recording frame in the form of version 1 (the same frame of a layout without
-    ``version`` is returned as it is). Version 3 frames are one bytes-like block each, the
-    *packed frame* (:data:`PACKED_HEAD`, then the blocks of :func:`packed_offsets`), all in
-    native byte order (the writer runs on the recording machine): the simulator copies its
-    readings into it as its kernels wrote them and the writer process decodes it here. Its
-    fiducial items have the pose (x, y, 0, 0, 0, 0) and the uncertainty
-    ``layout["fiducial_upose"]``."""
-    if layout.get("version", 1) == 1:
-        return frame
-    if layout["version"] != FRAME_VERSION:
-        raise LogError(f"recording frame layout version {layout['version']!r}; expected 1 "
-                       f"or {FRAME_VERSION}")
-    data = memoryview(frame)
-    if data.nbytes < PACKED_HEAD.size:
-        raise LogError(f"packed recording frame of {data.nbytes} bytes: shorter than its head")
-    seq, t, scan_id, n, beams, k, j = PACKED_HEAD.unpack_from(data, 0)
-    at = packed_offsets(n, beams, k, j)
-    if n != int(layout["count"]) or data.nbytes != at.end:
-        raise LogError(f"packed recording frame {seq}: {data.nbytes} bytes for {n} robots, "
-                       f"{beams} beams, {k} blobs, {j} fiducial items (expected {at.end} bytes "
-                       f"and {layout['count']} robots)")
-    # memoryview casts, not numpy: a few C calls per block (the writer decodes every frame);
-    # the motion block and the truth after it in one.
-    v = data[at.motion:at.ranges].cast("d").tolist()
-    m = 7 * n
-    odometry = list(zip(v[0:3 * n:3], v[1:3 * n:3], v[2:3 * n:3], strict=True))
-    velocity = list(zip(v[3 * n:6 * n:3], v[3 * n + 1:6 * n:3], v[3 * n + 2:6 * n:3],
-                        strict=True))
-    stall = [s != 0.0 for s in v[6 * n:m]]
-    truth = list(zip(v[m::3], v[m + 1::3], v[m + 2::3], strict=True))
-    ranges = intensity = None
-    if beams >= 0:            # views of the frame's bytes, not copies
-        ranges = data[at.ranges:at.intensity]
-        intensity = data[at.intensity:at.intensity + n * beams]
-    blobs: list[list[tuple[Any, ...]]] | None = None
-    fiducials: list[list[tuple[Any, ...]]] | None = None
-    if k >= 0:
-        blobs = [[] for _ in range(n)]
-        flat = data[at.blob_rows:at.blob_ranges].cast("q").tolist()
-        for i, rng in enumerate(data[at.blob_ranges:at.fiducial_rows].cast("d").tolist()):
-            row = flat[10 * i:10 * i + 10]
-            blobs[row[0]].append((*row[1:], rng))
-        upose = tuple(layout["fiducial_upose"])
-        fiducials = [[] for _ in range(n)]
-        ids = data[at.fiducial_rows:at.fiducial_xy].cast("q").tolist()
-        xy = data[at.fiducial_xy:at.end].cast("d").tolist()
-        for r, fid, x, y in zip(ids[0::2], ids[1::2], xy[0::2], xy[1::2], strict=True):
-            fiducials[r].append((fid, (x, y, 0.0, 0.0, 0.0, 0.0), upose))
-    return (seq, t, truth, odometry, velocity, stall, ranges, intensity, max(beams, 0),
-            scan_id, blobs, fiducials)
-
-
-def frame_payloads(layout: Mapping[str, Any], frame: tuple[Any, ...]
-                   ) -> list[tuple[int, str, float, bytes]]:
-    """The exact sample channels' messages of one *recording frame*: (robot index, interface,
-    sample time s, payload), each payload byte for byte what :data:`ENCODERS` gives for the
-    sample the backend's device hands out in that tick.
-
-    A backend that can describe all its robots' newest samples at once (the simulator) offers
-    ``recording_layout()`` (once) and ``recording_frame()`` (per tick), and the recorder
-    logs these instead of wrapping every ``latest()``: a few array copies per tick instead
-    of microseconds per sample. ``layout``: ``count`` robots; ``laser``: per robot
-    (min_angle, max_angle, resolution, max_range) or None; ``blobfinder``: per robot
-    (image width, height) or None. ``frame``: (seq, time s, truth [(x, y, yaw)] or None,
-    odometry [(x, y, yaw)] or None, velocity [(vx, vy, va)], stall [bool], laser ranges
-    (count × beams float32 little-endian bytes) or None, laser intensity (count × beams
-    uint8 bytes), beams, scan id, blobs per robot [(id, color, area, x, y, left, right,
-    top, bottom, range)] or None, fiducials per robot [(id, (6 pose values), (6 upose
-    values))] or None). Every sample of a frame is stamped with its time. Compact forms
-    (what the simulator sends): truth as (count × 3) float64 little-endian bytes, a fiducial
-    item as one flat (id, 6 pose values, 6 upose values) tuple.
-
-    Layout ``version`` 3 (the simulator's packed frames, see :func:`expand_frame`): the
-    whole frame as one block of bytes, decoded here into the same messages."""
-    frame = expand_frame(layout, frame)
-    (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
-     fiducials) = frame
-    n = int(layout["count"])
-    out: list[tuple[int, str, float, bytes]] = []
-    if truth is not None:
-        if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
-            flat = np.frombuffer(truth, "<f8").tolist()
-            truth = list(zip(flat[0::3], flat[1::3], flat[2::3], strict=True))
-        for i, (x, y, yaw) in enumerate(truth):
-            out.append((i, "groundtruth", t, pack_groundtruth(CDR_LE, t, x, y, yaw)))
-    if odometry is not None:
-        for i, ((x, y, yaw), (vx, vy, va), st) in enumerate(
-                zip(odometry, velocity, stall, strict=True)):
-            out.append((i, "position2d", t, pack_position2d(CDR_LE, t, x, y, yaw, vx, vy, va,
-                                                            bool(st))))
-    lasers = layout.get("laser")
-    if ranges is not None and lasers is not None:
-        m = len(intensity) // n if n else 0
-        for i, config in enumerate(lasers):
-            if config is None:
-                continue
-            lo, hi, res, max_range = config
-            out.append((i, "laser", t,
-                        LASER_HEAD.pack(t, lo, hi, res, max_range, scan_id, beams, m)
-                        + ranges[4 * beams * i: 4 * beams * (i + 1)]
-                        + intensity[m * i: m * (i + 1)]))
-    cameras = layout.get("blobfinder")
-    if blobs is not None and cameras is not None:
-        for i, config in enumerate(cameras):
-            if config is not None:
-                width, height = config
-                out.append((i, "blobfinder", t, dumps(
-                    {"t": t, "width": width, "height": height,
-                     "blobs": [list(row) for row in blobs[i]]})))
-    if fiducials is not None:
-        for i, items in enumerate(fiducials):
-            out.append((i, "fiducial", t, dumps({"t": t, "items": [
-                {"id": item[0], "pose": list(item[1:7]), "upose": list(item[7:13])}
-                if len(item) == 13 else
-                {"id": item[0], "pose": list(item[1]), "upose": list(item[2])}
-                for item in items]})))
-    return out

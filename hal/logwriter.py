@@ -4,13 +4,13 @@ log, done on another core than the simulation's.
 A :class:`~hal.recorder.Recorder` with ``writer="process"`` (the default) keeps, in the
 recording process, only what must happen there, as small tuples of plain values in a *batch*:
 the exact bytes of each sample a wrapped device hands out, the arguments of each command, and —
-for a backend that offers them (the simulator) — one *recording frame* per tick holding every
-robot's newest samples as plain values and array bytes (:func:`hal.logschema.frame_payloads`).
+for a :class:`~hal.frames.FrameSource` (the simulator) — one *recording frame* per tick holding
+every robot's newest samples as one block of bytes, which the writer decodes with the codec
+the frame layout names (:func:`hal.frames.frame_codec`).
 
 A frame (~10 KB for five robots with 361-beam lasers) is copied with one slice assignment
-into a shared-memory ring (:class:`FrameRing`) — the simulator's as the packed block its
-sensing kernel filled (layout version 3, :func:`hal.logschema.expand_frame`), a frame of
-plain values marshalled first —; the batch only says where it is. A backend that journals its
+into a shared-memory ring (:class:`FrameRing`) as the backend filled it (the simulator's: the
+packed block of its sensing kernel); the batch only says where it is. A backend that journals its
 velocity commands (the simulator) hands them over with each tick's frame instead of one
 operation per command. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
 batch is serialised (:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a
@@ -76,6 +76,7 @@ import structlog
 
 from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
+from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -99,20 +100,14 @@ OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
 OP_LAYOUT = 9       # (op, layout, [{interface: device key}] per robot)
-OP_FRAME = 10       # (op, publish_ns or None, frame, or its marshalled length: see send)
-#                     or (op, publish_ns or None, ring position, marshalled length): in the
-#                     FrameRing. The frame: see hal.logschema.frame_payloads
+OP_FRAME = 10       # (op, publish_ns or None, ring position, length): a FrameSource's frame
+#                     (hal.frames) in the FrameRing, or (op, publish_ns or None, length):
+#                     in the message that follows the batch (see WriterProcess.send)
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
-OP_TICK_FRAME = 12  # (op, t, ring position, marshalled length, commands): OP_CMDS of the
-#                     commands, OP_TICK, then that tick's frame (in the FrameRing), observed
-#                     at the tick
-OP_PACKED_FRAME = 13  # (op, publish_ns or None, ring position, length): OP_FRAME of a packed
-#                       frame (layout version 3: bytes, see hal.logschema.expand_frame) as it
-#                       is in the FrameRing, not marshalled
-OP_TICK_PACKED = 14   # (op, t, ring position, length, commands): OP_TICK_FRAME of a
-#                       packed frame
+OP_TICK_FRAME = 12  # (op, t, ring position, length, commands): OP_CMDS of the commands,
+#                     OP_TICK, then that tick's frame (in the FrameRing), observed at the tick
 OP_CMDS = 15        # (op, [(robot index, vx, va, vy)] or their journal's bytes, see
-#                     hal.logschema.journal_commands): cmd_vels of a backend's command
+#                     hal.frames.journal_commands): cmd_vels of a backend's command
 #                     journal, at the last tick, on the robots' "cmd_vel" keys of OP_LAYOUT
 
 #: How long a flush or close waits for the writer's answer before checking it is alive (s).
@@ -134,7 +129,7 @@ _U64X2 = struct.Struct("<QQ")
 
 
 class FrameRing:
-    """The recording process's end of the shared-memory ring that carries marshalled
+    """The recording process's end of the shared-memory ring that carries
     recording frames to the writer process, so the pipe only carries small operations.
 
     Layout: a 64-byte header — bytes consumed and batches done, two little-endian u64 the
@@ -428,7 +423,7 @@ class WriterProcess:
         return LogError(f"cannot {what} log {str(self.path)!r}: {self._dead}")
 
     def send(self, batch: list[tuple[Any, ...]], frames: Sequence[bytes] = ()) -> None:
-        """Hand one batch of operations to the writer. ``frames``: the batch's marshalled
+        """Hand one batch of operations to the writer. ``frames``: the batch's
         frames in order that are not in the ring (each of its ``OP_FRAME`` operations giving
         the length of its frame in their place), sent joined in a second message: marshal
         would copy large bytes several times slower.
@@ -478,7 +473,7 @@ class WriterProcess:
             time.sleep(_WAIT_S)
 
     def put_frame(self, data: bytes | memoryview, wait: bool = False) -> int | None:
-        """Copy a frame (marshalled, or packed) into the ring; returns its position, or
+        """Copy a frame into the ring; returns its position, or
         None: no ring, a frame larger than the ring (send it with the batch), or a full ring
         and not
         ``wait`` (send the batch that fills it, then put again with ``wait``: wait for
@@ -656,11 +651,11 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     def journaled(journal: Any) -> None:
         """OP_CMDS: each command (tuples, or a journal's bytes: see
-        :func:`hal.logschema.journal_commands`) as OP_CMD_VEL on its robot's key, at the
+        :func:`hal.frames.journal_commands`) as OP_CMD_VEL on its robot's key, at the
         last tick."""
         ns = rec.now_ns
         if not isinstance(journal, list | tuple):    # a journal's bytes
-            journal = ls.journal_commands(journal)
+            journal = journal_commands(journal)
         pending: list[tuple[int, bytes]] = []       # on known channels: added at once
         for i, vx, va, vy in journal:
             key = cmd_keys[i] if i < len(cmd_keys) else 0
@@ -700,22 +695,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     break            # gone half-way through a hand-over: keep the rest
             for op in decode_batch(data):
                 code = op[0]
-                if code == OP_FRAME:
-                    if len(op) == 4:                     # in the ring
-                        _, seen, position, size = op
-                        start = header + position % capacity
-                        frame = marshal.loads(ring[start:start + size])  # type: ignore[index]
-                        consumed = position + size
-                    else:
-                        _, seen, frame = op
-                        if frame.__class__ is int:       # its length in ``frames``
-                            frame = marshal.loads(frames[offset:offset + frame])
-                            offset += op[2]
-                        elif not isinstance(frame, tuple):   # marshalled bytes
-                            frame = marshal.loads(frame)
-                    assert frames_in is not None, "a recording frame before its layout"
-                    frames_in.write(frame, seen)
-                elif code in (OP_TICK_PACKED, OP_TICK_FRAME):
+                if code == OP_TICK_FRAME:
                     _, t, position, size, journal = op
                     if journal:
                         journaled(journal)
@@ -723,15 +703,19 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     start = header + position % capacity
                     consumed = position + size
                     assert frames_in is not None, "a recording frame before its layout"
-                    block = ring[start:start + size]  # type: ignore[index]
-                    frames_in.write(bytes(block) if code == OP_TICK_PACKED
-                                    else marshal.loads(block), ns)
-                elif code == OP_PACKED_FRAME:
-                    _, seen, position, size = op
-                    start = header + position % capacity
-                    consumed = position + size
+                    frames_in.write(bytes(ring[start:start + size]), ns)  # type: ignore[index]
+                elif code == OP_FRAME:
+                    if len(op) == 4:                     # in the ring
+                        _, seen, position, size = op
+                        start = header + position % capacity
+                        block = bytes(ring[start:start + size])  # type: ignore[index]
+                        consumed = position + size
+                    else:                                # its length in ``frames``
+                        _, seen, size = op
+                        block = bytes(frames[offset:offset + size])
+                        offset += size
                     assert frames_in is not None, "a recording frame before its layout"
-                    frames_in.write(bytes(ring[start:start + size]), seen)  # type: ignore[index]
+                    frames_in.write(block, seen)
                 elif code == OP_CMD_VEL:
                     keyed_cmd_vel(*op[1:])
                 elif code == OP_COMMAND:
@@ -804,9 +788,10 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
 
 class FrameSink:
-    """Writes recording frames (see :func:`hal.logschema.frame_payloads`) into the writer
-    process's recorder: the same messages, in the same order, as writing each of
-    ``frame_payloads``'s payloads (skipping a device whose sample time has not changed)
+    """Writes recording frames (decoded by the layout's codec into a
+    :class:`~hal.frames.Frame`) into the writer process's recorder: the same messages, in
+    the same order, as writing each sample the frame describes, encoded as its interface's
+    codec does (skipping a device whose sample time has not changed),
     followed by the due Foxglove views that :class:`hal.recorder.Views` draws — with the
     channels, frame names and constant parts looked up once instead of per message, and one
     frame's messages (which share their times) added to the chunk in one call.
@@ -824,7 +809,7 @@ class FrameSink:
         self._lasers = layout.get("laser")
         self._cameras = layout.get("blobfinder")
         self._layout = dict(layout)
-        self._packed = layout.get("version", 1) != 1
+        self._codec = frame_codec(str(layout.get("codec")))
         self._devices = devices
         self._period = rec.view_period_s
         #: per interface, per robot: a _Slot (None: not recorded)
@@ -832,7 +817,7 @@ class FrameSink:
             interface: [None if keys[i].get(interface) is None
                         else _Slot(keys[i][interface], devices[keys[i][interface]])
                         for i in range(self._count)]
-            for interface in ls.FRAME_INTERFACES}
+            for interface in FRAME_INTERFACES}
 
     def _channel(self, topic: str, schema: str, meta: Mapping[str, str]) -> int:
         rec = self._rec
@@ -850,10 +835,9 @@ class FrameSink:
                               for topic, schema in topics]
         return slot.view_channels
 
-    def write(self, packed: tuple[Any, ...] | bytes, seen: int | None) -> None:
+    def write(self, packed: bytes, seen: int | None) -> None:
         ls = self._ls
-        frame = ls.expand_frame(self._layout, packed) if self._packed else packed
-        assert isinstance(frame, tuple)
+        frame = self._codec.decode(self._layout, packed)
         (_, t, truth, odometry, velocity, stall, ranges, intensity, beams, scan_id, blobs,
          fiducials) = frame
         ns = ls.to_ns(t)
@@ -868,9 +852,6 @@ class FrameSink:
         slots = self._slots
         stamp: dict[str, int] | None = None      # the views' timestamp, made once
         if truth is not None:
-            if isinstance(truth, bytes | bytearray | memoryview):   # (count × 3) float64 LE
-                flat = struct.unpack(f"<{len(truth) // 8}d", truth)
-                truth = zip(flat[0::3], flat[1::3], flat[2::3], strict=True)
             for slot, (x, y, yaw) in zip(slots["groundtruth"], truth, strict=False):
                 if slot is None or slot.t == t:
                     continue
@@ -899,7 +880,7 @@ class FrameSink:
                     stamp = stamp or ls.fox_time(ns)
                     self._odometry_views(slot, ls.Pose2d(x, y, yaw), stamp, add)
         lasers = self._lasers
-        if ranges is not None and lasers is not None:
+        if ranges is not None and intensity is not None and lasers is not None:
             n = self._count
             m = len(intensity) // n if n else 0
             pack = ls.LASER_HEAD.pack
@@ -933,10 +914,8 @@ class FrameSink:
                     continue
                 slot.t = t
                 add((slot.channel or self._sample_channel(slot), dumps({"t": t, "items": [
-                    {"id": item[0], "pose": item[1:7], "upose": item[7:13]}
-                    if len(item) == 13 else
-                    {"id": item[0], "pose": item[1], "upose": item[2]}
-                    for item in items]}, option=opts)))
+                    {"id": fid, "pose": pose, "upose": upose} for fid, pose, upose in items]},
+                    option=opts)))
         if pending:
             rec = self._rec
             rec._writer.add_messages(ns, at, pending)

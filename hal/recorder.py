@@ -16,15 +16,13 @@ as ``receive()`` hands them out. :func:`record_backend` wraps a whole backend: a
 tick marker and polls every device, so the log holds every sample even if the controller never
 read it, and a replay steps the controller at the recorded ticks.
 
-A backend that offers *recording frames* (``recording_layout()``/``recording_frame()``, see
-:func:`hal.logschema.frame_payloads`; the simulator does) is recorded without wrapping its
-sample devices: after every step one frame carries every robot's newest samples (the
-simulator's: one packed block its sensing kernel fills), so every sample is logged (as with
-``complete=True``) for a fraction of what wrapping ``latest()`` costs. A backend that also
-journals its velocity commands (``journal_commands()``/``take_commands()``; the simulator
-does) has them logged from the journal with each tick's frame, in the order given and at the
-tick they were given in, instead of through a wrapper per call; other commands and comms are
-always recorded by the wrappers.
+A backend that offers *recording frames* (a :class:`~hal.frames.FrameSource`; the simulator
+is one) is recorded without wrapping its sample devices: after every step one frame carries
+every robot's newest samples (the simulator's: one packed block its sensing kernel fills), so
+every sample is logged (as with ``complete=True``) for a fraction of what wrapping
+``latest()`` costs. Its velocity commands are logged from its command journal with each
+tick's frame, in the order given and at the tick they were given in, instead of through a
+wrapper per call; other commands and comms are always recorded by the wrappers.
 
 By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
 in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
@@ -47,7 +45,6 @@ one is handled right after it.
 
 from __future__ import annotations
 
-import marshal
 import math
 import os
 import signal
@@ -68,6 +65,7 @@ from pshal.hal import logschema as ls
 from pshal.hal.backend import Backend, SteppedBackend
 from pshal.hal.clock import Clock
 from pshal.hal.errors import LogError, PshalError
+from pshal.hal.frames import FRAME_INTERFACES, FrameSource
 from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.interfaces import SPECS, CommsMessage
 from pshal.hal.interfaces.spec import CommandSpec, InterfaceSpec, RequestSpec
@@ -81,11 +79,9 @@ from pshal.hal.logwriter import (
     OP_FRAME,
     OP_LAYOUT,
     OP_METADATA,
-    OP_PACKED_FRAME,
     OP_SAMPLE,
     OP_TICK,
     OP_TICK_FRAME,
-    OP_TICK_PACKED,
     OP_WRITE,
     FrameRing,
     WriterProcess,
@@ -98,7 +94,6 @@ _monotonic = time.monotonic
 #: A recorded simulation's tick reads the clock (is a hand-over due?) every this many ticks.
 _CHECK_TICKS = 8
 _get_ident = threading.get_ident
-_marshal_dumps = marshal.dumps
 
 #: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
 #: recording process can lose at most (plus what the writer had not yet written; see
@@ -388,7 +383,7 @@ class Recorder:
                 add, keep = ops.append, frames.append
                 for _ in range(len(batch)):
                     op = popleft()
-                    if op[0] == OP_FRAME and len(op) == 3 and op[2].__class__ is bytes:
+                    if op[0] == OP_FRAME and len(op) == 3:
                         keep(op[2])
                         op = (OP_FRAME, op[1], len(op[2]))
                     add(op)
@@ -437,47 +432,33 @@ class Recorder:
     def frame_layout(self, layout: Mapping[str, Any], keys: Sequence[Mapping[str, int]]
                      ) -> None:
         """Announce a backend's recording-frame layout (see
-        :func:`hal.logschema.frame_payloads`) and each robot's device keys by interface."""
+        :class:`~hal.frames.FrameSource`) and each robot's device keys by interface."""
         assert self._batch is not None
         self._batch.append((OP_LAYOUT, dict(layout), [dict(k) for k in keys]))
 
-    def frame(self, frame: tuple[Any, ...] | memoryview | bytes) -> None:
-        """Log one recording frame (every robot's newest samples; a tuple, or a packed frame
-        of layout version 3, see :func:`hal.logschema.expand_frame`), observed at the last
-        tick (or, before the first tick, at the samples' own time)."""
+    def frame(self, frame: memoryview | bytes) -> None:
+        """Log one recording frame (a :class:`~hal.frames.FrameSource`'s block of bytes),
+        observed at the last tick (or, before the first tick, at the samples' own time)."""
         batch = self._batch
         assert batch is not None
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
         seen = None if self.now is None else self.now_ns
-        packed = frame.__class__ is not tuple
-        if packed:
-            data: bytes | memoryview = frame      # type: ignore[assignment]
-        else:
-            try:   # serialised now, while its values are in the cache: ~3x cheaper
-                data = _marshal_dumps(frame, 2)   # 2: no refs, faster
-            except ValueError:           # a value marshal does not know: pickled later
-                batch.append((OP_FRAME, seen, frame))
-                self._loose_frames += 1
-                return
         proc = self._proc
         assert proc is not None
-        position = proc.put_frame(data)
-        if position is None and proc.fits(len(data)):   # the ring is full
+        position = proc.put_frame(frame)
+        if position is None and proc.fits(len(frame)):   # the ring is full
             self.drain()                 # what fills it goes to the writer, then wait
-            position = proc.put_frame(data, wait=True)
-        if position is None:
-            # Sent apart from the other operations (WriterProcess.send): not marshalled twice.
-            batch.append((OP_FRAME, seen, _marshal_dumps(bytes(data), 2) if packed else data))
+            position = proc.put_frame(frame, wait=True)
+        if position is None:             # sent apart from the batch (WriterProcess.send)
+            batch.append((OP_FRAME, seen, bytes(frame)))
             self._loose_frames += 1
-        elif packed:                     # in the shared-memory ring as it is
-            batch.append((OP_PACKED_FRAME, seen, position, len(data)))
         else:                            # in the shared-memory ring: only where it is
-            batch.append((OP_FRAME, seen, position, len(data)))
+            batch.append((OP_FRAME, seen, position, len(frame)))
 
     def commands(self, journal: Sequence[tuple[int, float, float, float]] | bytes) -> None:
         """Log a backend's velocity commands (robot index, vx, va, vy, in the order given;
-        or a journal's bytes, see :func:`hal.logschema.journal_commands`)
+        or a journal's bytes, see :func:`hal.frames.journal_commands`)
         at the last tick, each on its robot's cmd_vel channel (announced in
         :meth:`frame_layout`'s keys as ``"cmd_vel"``). The writer process only."""
         if len(journal):
@@ -494,39 +475,30 @@ class Recorder:
             return 0
         return round(t * 1e9) if 0.0 <= t < 1e10 else ls.to_ns(t)
 
-    def tick_frame(self, t: float, frame: tuple[Any, ...] | memoryview | None,
-                   commands: Sequence[tuple[int, float, float, float]] | bytes = b"") -> None:
-        """:meth:`commands` (those given since the last tick: tuples, or a journal's bytes,
-        see :func:`hal.logschema.journal_commands`), :meth:`tick` at ``t`` (s), then
-        :meth:`frame` (if not None; the writer process only, like :meth:`frame`), in one
-        operation for the writer process: what a recorded simulator does after every step.
-        A packed frame (see :meth:`frame`) is copied into the writer's ring as it is."""
-        if frame.__class__ is not tuple and self._ring is not None \
-                and commands.__class__ is bytes and t.__class__ is float:
-            self.tick_packed(t, frame, commands)  # type: ignore[arg-type]
-        else:
-            self._tick_frame_slowly(t, frame, commands)
-
     def tick_packed(self, t: float, frame: memoryview | None, commands: bytes) -> None:
-        """:meth:`tick_frame` of a packed frame (or None), a float time and a journal's bytes:
-        what a backend that records its own steps calls after each one (the simulator's
-        ``record_ticks``).
+        """:meth:`commands` (a journal's bytes: those given since the last tick), :meth:`tick`
+        at ``t`` (s), then :meth:`frame` (if not None), in one operation for the writer
+        process: what a :class:`~hal.frames.FrameSource` calls after each step
+        (``record_ticks``).
 
         The hot path of a recorded simulation: a frame that fits in the ring costs one copy
         and one tuple here, and a clock read every few ticks."""
         ring = self._ring
         head = None
         if (ring is not None and frame is not None and not self._closed
-                and 0.0 <= t < 1e10):
+                and t.__class__ is float and 0.0 <= t < 1e10):   # never a numpy scalar
             head = ring.put(frame)
         if head is None:                 # no ring, full, closed, or no frame: step by step
-            self._tick_frame_slowly(t, frame, commands)
+            self.commands(commands)
+            self.tick(t)
+            if frame is not None:
+                self.frame(frame)
             return
         self.now = t
         self.ticks += 1
         self.hot = True
         self._batch.append(  # type: ignore[union-attr]
-            (OP_TICK_PACKED, t, head, len(frame), commands))  # type: ignore[arg-type]
+            (OP_TICK_FRAME, t, head, len(frame), commands))  # type: ignore[arg-type]
         # The clock is read every _CHECK_TICKS ticks (a send is due every SEND_INTERVAL_S;
         # between ticks slower than that the send thread hands over).
         self._countdown -= 1
@@ -537,46 +509,6 @@ class Recorder:
                     or len(self._batch) >= 4096  # type: ignore[arg-type]
                     or self._pending_signal is not None):
                 self.drain()
-
-    def _tick_frame_slowly(self, t: float, frame: tuple[Any, ...] | memoryview | None,
-                           commands: Sequence[tuple[int, float, float, float]] | bytes
-                           ) -> None:
-        """:meth:`tick_frame` of a marshalled frame, or when the ring cannot take it now."""
-        batch = self._batch
-        proc = self._proc
-        data: bytes | memoryview | None = None
-        position = None
-        if frame is not None and batch is not None and proc is not None \
-                and proc.ring is not None:
-            if self._closed:
-                raise LogError(f"log {str(self.path)!r} is closed")
-            if frame.__class__ is tuple:
-                op = OP_TICK_FRAME
-                try:
-                    data = _marshal_dumps(frame, 2)
-                except ValueError:       # a value marshal does not know: the steps apart
-                    data = None
-            else:
-                op = OP_TICK_PACKED
-                data = frame             # type: ignore[assignment]
-            if data is not None:
-                ls.to_ns(t)              # raises for a time no log can hold
-                position = proc.ring.put(data)
-        if position is None:             # no ring, full, or a frame it cannot take
-            self.commands(commands)
-            self.tick(t)
-            if frame is not None:
-                self.frame(frame)
-            return
-        assert batch is not None and data is not None
-        self.now = t
-        self.ticks += 1
-        self.hot = True
-        batch.append((op, float(t), position, len(data), commands))  # no numpy scalar
-        self._last_tick = now = _monotonic()
-        if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
-                or self._pending_signal is not None):
-            self.drain()
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
                    publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
@@ -1040,7 +972,7 @@ class RecordedRobot(Robot):
         """Devices whose samples come from the backend's recording frames, by interface."""
         if framed:
             for device in pollable:
-                if (device.interface in ls.FRAME_INTERFACES
+                if (device.interface in FRAME_INTERFACES
                         and device.address == f"{device.interface}:0"):
                     self.framed[device.interface] = device
                     device.latest = device._inner.latest    # type: ignore[method-assign]
@@ -1196,7 +1128,7 @@ def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None
     tick, else at the newest sample time seen. ``index``/``count`` are the robot's place in
     its run (for the per-robot random streams a replay recreates; default: its id).
     ``framed``: the samples of its ``<interface>:0`` devices of
-    :data:`hal.logschema.FRAME_INTERFACES` come from the backend's recording frames (see
+    :data:`hal.frames.FRAME_INTERFACES` come from the backend's recording frames (see
     :class:`RecordingBackend`), so those devices are not wrapped."""
     return RecordedRobot(robot, recorder, clock=clock, index=index, count=count,
                          framed=framed)
@@ -1223,12 +1155,9 @@ class _TickClock:
 
 
 def uses_frames(backend: Any, recorder: Recorder) -> bool:
-    """Whether ``recorder`` can take ``backend``'s recording frames (the backend offers
-    ``recording_layout()`` and ``recording_frame()``, see
-    :func:`hal.logschema.frame_payloads`; the writer process decodes them)."""
-    return (recorder._batch is not None
-            and callable(getattr(backend, "recording_layout", None))
-            and callable(getattr(backend, "recording_frame", None)))
+    """Whether ``recorder`` can take ``backend``'s recording frames (it is a
+    :class:`~hal.frames.FrameSource`, and the writer process decodes them)."""
+    return recorder._batch is not None and isinstance(backend, FrameSource)
 
 
 class RecordingBackend:
@@ -1256,27 +1185,22 @@ class RecordingBackend:
                         for i, r in enumerate(inner.robots)]
         self._unframed = any(r._pollable for r in self._robots)
         """Whether some devices are not in the frames (and still polled)."""
-        self._take_commands: Callable[[], Any] | None = None
-        """The backend's command journal (see :meth:`flush_commands`), if it keeps one:
-        ``take_command_bytes`` (see :func:`hal.logschema.journal_commands`) where it has
-        one, else ``take_commands`` (tuples)."""
+        self._take_commands: Callable[[], bytes] | None = None
+        """The backend's command journal (see :meth:`flush_commands`), if it keeps one
+        (:func:`hal.frames.journal_commands`)."""
         keys = [{k: d.key for k, d in r.framed.items()} for r in self._robots]
-        take = getattr(inner, "take_command_bytes", None)
-        if not callable(take):
-            take = getattr(inner, "take_commands", None)
-        if self.framed and callable(getattr(inner, "journal_commands", None)) \
-                and callable(take):
+        if self.framed:
+            assert isinstance(inner, FrameSource)
             # Velocity commands go into the backend's journal instead of through a wrapper
             # per call; the journal is logged with every tick's frame.
-            inner.journal_commands()  # type: ignore[attr-defined]
-            self._take_commands = take
+            inner.journal_commands()
+            self._take_commands = inner.take_command_bytes
             for robot, robot_keys in zip(self._robots, keys, strict=True):
                 key = robot.journal_cmd_vel(self.flush_commands)
                 if key:
                     robot_keys["cmd_vel"] = key
         if self.framed:
-            recorder.frame_layout(inner.recording_layout(),  # type: ignore[attr-defined]
-                                  keys)
+            recorder.frame_layout(inner.recording_layout(), keys)  # type: ignore[attr-defined]
         self._frames_only = self.framed and not self._unframed
         """Every sample comes from the frames (a backend that records its own steps can then
         hand the recorder everything a step does, see :class:`RecordingSteppedBackend`)."""
@@ -1369,12 +1293,10 @@ class RecordingSteppedBackend(RecordingBackend):
                  frames: bool = True) -> None:
         super().__init__(inner, recorder, scene, complete=complete, frames=frames)
         self.clock = inner.clock         # the backend's own (it only moves in ``step``)
-        record_ticks = getattr(inner, "record_ticks", None)
-        self._records_itself = (self._frames_only and self._take_commands is not None
-                                and callable(record_ticks))
+        self._records_itself = self._frames_only and isinstance(inner, FrameSource)
         if self._records_itself:
-            assert record_ticks is not None
-            record_ticks(recorder.tick_packed)
+            assert isinstance(inner, FrameSource)
+            inner.record_ticks(recorder.tick_packed)
             self.step = inner.step  # type: ignore[method-assign]
 
     @property

@@ -34,11 +34,10 @@ added to the ``sonar`` section. A world without sonar never casts them.
 
 **Packed records for recording.** Once ``recording`` is set (the world sets it when a recorder
 asks for its recording layout), every tick also copies all robots' truth, laser readings, blobs
-and fiducial items into one preallocated :class:`FrameRecord` (layout version 3 of
-:func:`hal.logschema.expand_frame`): on the compiled path the rows as the kernel wrote them in
-its buffers, on the numpy path built from the tuples (slower, the same bytes; see
-:func:`rows_of`). The world adds the motion block and hands the record to the recorder, which
-copies it into the writer process's ring as it is.
+and fiducial items into one preallocated :class:`FrameRecord` (:mod:`sim_backend.frame`): on
+the compiled path the rows as the kernel wrote them in its buffers, on the numpy path built
+from the tuples (slower, the same bytes; see :func:`rows_of`). The world adds the motion block
+and hands the record to the recorder, which copies it into the writer process's ring as it is.
 """
 
 from __future__ import annotations
@@ -53,8 +52,8 @@ import numpy.typing as npt
 from pshal.hal.geometry import Pose3d
 from pshal.hal.interfaces.blobfinder import Blob
 from pshal.hal.interfaces.fiducial import FiducialItem
-from pshal.hal.logschema import packed_offsets
 from pshal.sim_backend.devices import Frame
+from pshal.sim_backend.frame import packed_offsets
 from pshal.sim_backend.sensors import _compiled, raycast
 from pshal.sim_backend.sensors._records import slot_builder
 from pshal.sim_backend.sensors.blobfinder import BlobfinderSpec, blobfinder_scans
@@ -103,8 +102,8 @@ def rows_of(blobs: Sequence[Sequence[Blob]], fiducials: Sequence[Sequence[Fiduci
 
 
 class FrameRecord:
-    """One tick's packed recording frame (layout version 3 of
-    :func:`hal.logschema.expand_frame`), rewritten in place every tick: the compiled kernel
+    """One tick's packed recording frame (:mod:`sim_backend.frame`), rewritten in place
+    every tick: the compiled kernel
     (or, on the numpy path, :meth:`pack`) copies in the truth, the laser readings and the
     blob and fiducial rows (and the motion array it is given); the world packs the head and
     the motion block at offset 0 (``SimBackend.recording_frame``).

@@ -83,8 +83,8 @@ import structlog
 from pshal.hal.clock import SimClock
 from pshal.hal.config import ConfigNode, load_yaml
 from pshal.hal.errors import DeviceError
+from pshal.hal.frames import journal_commands
 from pshal.hal.geometry import normalize_angle
-from pshal.hal.logschema import FRAME_VERSION, PACKED_HEAD, journal_commands
 from pshal.hal.robot import Robot
 from pshal.sim_backend.comms import CommsHub, SimComms
 from pshal.sim_backend.devices import (
@@ -99,6 +99,7 @@ from pshal.sim_backend.devices import (
     SimPower,
     SimSonar,
 )
+from pshal.sim_backend.frame import FRAME_VERSION, PACKED_HEAD
 from pshal.sim_backend.odometry import Odometry
 from pshal.sim_backend.physics import Physics
 from pshal.sim_backend.sensing import Sensing
@@ -284,7 +285,7 @@ class SimBackend:
         """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
         return np.array(self.frame.truth)
 
-    # -- recording (the optional protocol of hal.logschema.frame_payloads) ------------------
+    # -- recording (hal.frames.FrameSource; the frame: sim_backend.frame) ------------------
     def recording_layout(self) -> dict[str, Any]:
         """What every recording frame's samples share: each robot's laser and camera, the
         frame layout (``version`` 3: packed frames, see :meth:`recording_frame`) and the
@@ -295,11 +296,11 @@ class SimBackend:
             cameras.append(robot.device("blobfinder:0").image_size())
         self.sensing.recording = True
         return {"count": self._n, "laser": lasers, "blobfinder": cameras,
-                "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}
+                "codec": "sim", "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}
 
     def recording_frame(self) -> memoryview | None:
-        """All robots' newest samples as one packed frame (layout version 3 of
-        :func:`hal.logschema.frame_payloads`): what each device's ``latest()`` returns this
+        """All robots' newest samples as one packed frame (:mod:`sim_backend.frame`): what
+        each device's ``latest()`` returns this
         tick, for a fraction of the cost of wrapping them. A view of the sensing's
         :class:`~sim_backend.sensing.FrameRecord`, valid until the next step (copy it to keep
         it). None before the first frame. Its motion block is the world's as it stands: ask
@@ -337,7 +338,7 @@ class SimBackend:
     def take_command_bytes(self) -> bytes:
         """The velocity commands given since the last call, as the journal holds them:
         float64 quadruples robot index, vx, va, vy in native byte order (see
-        :func:`hal.logschema.journal_commands`); empty unless :meth:`journal_commands` was
+        :func:`hal.frames.journal_commands`); empty unless :meth:`journal_commands` was
         called."""
         journal = self.command_journal
         if not journal:

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from pshal.sim_backend.frame import block_offsets
+
 numba: Any
 try:
     numba = importlib.import_module("numba")
@@ -717,56 +719,54 @@ def laser_noise(ranges: Any, z: Any, max_range: Any) -> None:
                 ranges[r, i] = min(max(v, zero), max_range)
 
 
+_block_offsets = _jit(block_offsets)
+
+
 @_jit
-def pack_record(record: Any, at: int, motion: Any, poses: Any, ranges: Any, intensity: Any,
+def pack_record(record: Any, motion: Any, poses: Any, ranges: Any, intensity: Any,
                 blobs: Any, blob_range: Any, k: int, found: Any, where: Any, kf: int) -> int:
-    """Copy one tick's readings into a packed recording frame, ``at`` being where its truth
-    block starts (the layout of :func:`hal.logschema.packed_offsets`): the ``motion`` block
-    (float64 (7n,), just before the truth), truth, laser ranges and
-    intensity (padded to 8 bytes), ``k`` blob rows and ranges (``blob_range`` (k, 1)), ``kf``
-    fiducial rows and x, y.
+    """Copy one tick's readings into a packed recording frame at the offsets of
+    :func:`sim_backend.frame.block_offsets`: the ``motion`` block (float64 (7n,)), truth,
+    laser ranges and intensity (padded to 8 bytes), ``k`` blob rows and ranges
+    (``blob_range`` (k, 1)), ``kf`` fiducial rows and x, y; the head is left to the world.
     Returns the frame's end, or -1 (and writes nothing) if ``record`` has no room for it.
     """
     n, beams = ranges.shape
     m = n * beams
-    end = at + 24 * n + 4 * m + ((m + 7) & ~7) + 88 * k + 32 * kf
-    if at < 8 * motion.size or end > record.size:
+    (motion_at, at, ranges_at, intensity_at, rows_at, range_at, ids_at, xy_at,
+     end) = _block_offsets(n, beams, k, kf)
+    if end > record.size:
         return -1
-    moved = record[at - 8 * motion.size:at].view(np.float64)
+    moved = record[motion_at:at].view(np.float64)
     for i in range(motion.size):
         moved[i] = motion[i]
-    truth = record[at:at + 24 * n].view(np.float64)
+    truth = record[at:ranges_at].view(np.float64)
     for r in range(n):
         truth[3 * r] = poses[r, 0]
         truth[3 * r + 1] = poses[r, 1]
         truth[3 * r + 2] = poses[r, 2]
-    o = at + 24 * n
-    out_ranges = record[o:o + 4 * m].view(np.float32)
-    out_intensity = record[o + 4 * m:o + 5 * m]
+    out_ranges = record[ranges_at:intensity_at].view(np.float32)
+    out_intensity = record[intensity_at:intensity_at + m]
     for r in range(n):
         for i in range(beams):
             out_ranges[r * beams + i] = ranges[r, i]
             out_intensity[r * beams + i] = intensity[r, i]
-    o += 4 * m + ((m + 7) & ~7)
-    rows = record[o:o + 80 * k].view(np.int64)
+    rows = record[rows_at:range_at].view(np.int64)
     for j in range(k):
         for c in range(10):
             rows[10 * j + c] = blobs[j, c]
-    o += 80 * k
-    rng = record[o:o + 8 * k].view(np.float64)
+    rng = record[range_at:ids_at].view(np.float64)
     for j in range(k):
         rng[j] = blob_range[j, 0]
-    o += 8 * k
-    ids = record[o:o + 16 * kf].view(np.int64)
+    ids = record[ids_at:xy_at].view(np.int64)
     for j in range(kf):
         ids[2 * j] = found[j, 0]
         ids[2 * j + 1] = found[j, 1]
-    o += 16 * kf
-    xy = record[o:o + 16 * kf].view(np.float64)
+    xy = record[xy_at:end].view(np.float64)
     for j in range(kf):
         xy[2 * j] = where[j, 0]
         xy[2 * j + 1] = where[j, 1]
-    return o + 16 * kf
+    return end
 
 
 @_jit
@@ -828,8 +828,8 @@ def sense_tick(poses: Any, params: Any, use_grid: bool, grid_cell: float, a: Any
         counts[2] = kf
         counts[3] = mf
     if params[26] >= 0.0:
-        counts[4] = pack_record(record, int(params[26]), motion, poses, ranges, intensity,
-                                blobs, blob_range, k, found, where, counts[2])
+        counts[4] = pack_record(record, motion, poses, ranges, intensity, blobs, blob_range,
+                                k, found, where, counts[2])
     cycles[4] = _cycles()
 
 def warm_up() -> None:

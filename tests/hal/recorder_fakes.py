@@ -4,6 +4,7 @@ them: enough to record, replay and compare without the simulator."""
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -12,6 +13,7 @@ import numpy as np
 
 from pshal.hal.clock import SimClock
 from pshal.hal.errors import CommandError
+from pshal.hal.frames import Frame
 from pshal.hal.geometry import Pose2d, Pose3d, Size2d, Velocity2d
 from pshal.hal.interfaces import (
     Blob,
@@ -24,6 +26,7 @@ from pshal.hal.interfaces import (
     Position2dData,
     Position2dGeometry,
 )
+from pshal.hal.logschema import ENCODERS
 from pshal.hal.robot import Robot
 
 BEAMS = 361
@@ -245,3 +248,68 @@ class FakeWanderer:
 def make_fake_wanderer(robot: Robot, rng: np.random.Generator, options: Mapping[str, Any]
                        ) -> FakeWanderer:
     return FakeWanderer(robot, rng, options)
+
+
+# -- recording frames, written from the packed layout's facts -------------------------------
+
+def pack_frame(frame: Frame) -> bytes:
+    """``frame`` as the simulator packs it (:mod:`sim_backend.frame`: the head "=qdqiiii",
+    then motion, truth, ranges, intensity padded to 8, blob rows and ranges, fiducial rows
+    and x, y): fiducial items keep only their x, y (the codec gives the layout's upose)."""
+    n = len(frame.velocity)
+    odometry = frame.odometry or [(0.0, 0.0, 0.0)] * n
+    truth = frame.truth or [(0.0, 0.0, 0.0)] * n
+    motion = [v for row in odometry for v in row] + [v for row in frame.velocity for v in row]
+    motion += [float(s) for s in frame.stall]
+    intensity = bytes(frame.intensity or b"")
+    blobs = [(r, *row) for r, rows in enumerate(frame.blobs or []) for row in rows]
+    items = [(r, item[0], item[1][0], item[1][1])
+             for r, rows in enumerate(frame.fiducials or []) for item in rows]
+    k = -1 if frame.blobs is None else len(blobs)
+    beams = -1 if frame.ranges is None else frame.beams
+    return b"".join((
+        struct.pack("=qdqiiii", frame.seq, frame.t, frame.scan_id, n, beams, k,
+                    -1 if frame.fiducials is None else len(items)),
+        struct.pack(f"={len(motion)}d", *motion),
+        struct.pack(f"={3 * n}d", *(v for row in truth for v in row)),
+        bytes(frame.ranges or b""), intensity, bytes(-len(intensity) % 8),
+        b"".join(struct.pack("=10q", *row[:10]) for row in blobs),
+        b"".join(struct.pack("=d", row[10]) for row in blobs),
+        b"".join(struct.pack("=2q", r, fid) for r, fid, _, _ in items),
+        b"".join(struct.pack("=2d", x, y) for _, _, x, y in items)))
+
+
+def frame_payloads(layout: Mapping[str, Any], frame: Frame
+                   ) -> list[tuple[int, str, float, bytes]]:
+    """The exact sample channels' messages of ``frame``: (robot index, interface, sample time,
+    payload), each built as the interface's own codec encodes the sample a device would hand
+    out (the reference the writer's frame sink must match)."""
+    t = frame.t
+    out: list[tuple[int, str, float, bytes]] = []
+    for i, (x, y, yaw) in enumerate(frame.truth or []):
+        out.append((i, "groundtruth", t, ENCODERS["groundtruth"](
+            GroundTruthData(t, Pose2d(x, y, yaw)))))
+    if frame.odometry is not None:
+        for i, ((x, y, yaw), (vx, vy, va), stall) in enumerate(
+                zip(frame.odometry, frame.velocity, frame.stall, strict=True)):
+            out.append((i, "position2d", t, ENCODERS["position2d"](Position2dData(
+                t, Pose2d(x, y, yaw), Velocity2d(vx, vy, va), bool(stall)))))
+    beams = frame.beams
+    if frame.ranges is not None and frame.intensity is not None and layout.get("laser"):
+        ranges = np.frombuffer(frame.ranges, "<f4").reshape(-1, beams)
+        intensity = np.frombuffer(frame.intensity, "u1").reshape(-1, beams)
+        for i, config in enumerate(layout["laser"]):
+            if config is not None:
+                lo, hi, res, max_range = config
+                out.append((i, "laser", t, ENCODERS["laser"](LaserData(
+                    t, lo, hi, res, max_range, ranges[i], intensity[i], frame.scan_id))))
+    if frame.blobs is not None and layout.get("blobfinder"):
+        for i, config in enumerate(layout["blobfinder"]):
+            if config is not None:
+                blobs = tuple(Blob(*row) for row in frame.blobs[i])
+                out.append((i, "blobfinder", t, ENCODERS["blobfinder"](
+                    BlobfinderData(t, config[0], config[1], blobs))))
+    for i, items in enumerate(frame.fiducials or []):
+        out.append((i, "fiducial", t, ENCODERS["fiducial"](FiducialData(t, tuple(
+            FiducialItem(fid, Pose3d(*pose), Pose3d(*upose)) for fid, pose, upose in items)))))
+    return out

@@ -5,7 +5,6 @@ a frame sink that writes exactly what the frame's payloads and the Foxglove view
 from __future__ import annotations
 
 import json
-import marshal
 import math
 import os
 import struct
@@ -18,10 +17,12 @@ from typing import Any
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from recorder_fakes import frame_payloads, pack_frame
 from test_recorder_crash import ROOT, _finished, _kill, _start_recording
 
 from pshal.hal import logschema as ls
 from pshal.hal.errors import LogError
+from pshal.hal.frames import FRAME_INTERFACES, Frame
 from pshal.hal.geometry import Pose2d
 from pshal.hal.logfile import open_log, scan
 from pshal.hal.logwriter import OP_TICK, RING_PREFIX, FrameRing, FrameSink, WriterProcess
@@ -137,25 +138,26 @@ def test_a_recording_killed_while_its_writer_starts_leaves_nothing_broken(
 
 # -- the frame sink -----------------------------------------------------------------------
 
-LAYOUT = {"count": 2, "laser": [(-1.5, 1.5, 1.0, 8.0), (-1.0, 1.0, 2.0, 5.0)],
+LAYOUT = {"count": 2, "codec": "sim", "version": 3,
+          "fiducial_upose": (0.0, 0.0, 0.0, 0.0, 0.0, 0.125),
+          "laser": [(-1.5, 1.5, 1.0, 8.0), (-1.0, 1.0, 2.0, 5.0)],
           "blobfinder": [(80, 60), None]}
-INTERFACES = ls.FRAME_INTERFACES
+INTERFACES = FRAME_INTERFACES
 
 
-def _frame(t: float, seq: int, compact: bool) -> tuple[Any, ...]:
+def _frame(t: float, seq: int) -> Frame:
+    """A frame of two robots as the simulator's codec gives it back (fiducial items at
+    (x, y, 0, 0, 0, 0) with the layout's uncertainty)."""
     rng = np.random.default_rng(seq)
     truth = [(1.0 + t, -2.0, 0.25 * seq), (-3.5, 4.0 + t, math.pi - 0.1)]
     ranges = rng.random((2, 4)).astype("<f4")
     ranges[1, 2] = np.inf                            # drawn as 0 in the scan view
-    pose, zero = (0.5, 0.25, 0.0, 0.0, 0.0, 0.125), (0.0,) * 6
-    fiducials: list[list[Any]] = ([[(4, *pose, *zero)], []] if compact
-                                  else [[(4, pose, zero)], []])
-    return (seq, t,
-            struct.pack("<6d", *truth[0], *truth[1]) if compact else truth,
-            [(0.1 * seq, 0.2, -0.3), (math.nan, 1.0, 2.0)],
-            [(0.1, 0.0, 0.2), (0.0, 0.0, 0.0)], [False, True],
-            ranges.tobytes(), bytes([0, 1, 0, 0, 2, 0, 0, 0]), 4, 7 + seq,
-            [[(0, 0xFF0000, 60, 10, 29, 6, 15, 27, 32, 3.5)], []], fiducials)
+    pose = (0.5, 0.25, 0.0, 0.0, 0.0, 0.0)
+    return Frame(seq, t, truth, [(0.1 * seq, 0.2, -0.3), (math.nan, 1.0, 2.0)],
+                 [(0.1, 0.0, 0.2), (0.0, 0.0, 0.0)], [False, True],
+                 ranges.tobytes(), bytes([0, 1, 0, 0, 2, 0, 0, 0]), 4, 7 + seq,
+                 [[(0, 0xFF0000, 60, 10, 29, 6, 15, 27, 32, 3.5)], []],
+                 [[(4, pose, LAYOUT["fiducial_upose"])], []])
 
 
 def _devices(rec: Recorder) -> tuple[dict[int, tuple[Any, ...]], list[dict[str, int]]]:
@@ -176,7 +178,7 @@ def _devices(rec: Recorder) -> tuple[dict[int, tuple[Any, ...]], list[dict[str, 
     return devices, keys
 
 
-def _reference(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> None:
+def _reference(path: Path, frames: list[tuple[Frame, int | None]]) -> None:
     """Each payload of frame_payloads written as a sample, then its views (Views.write on
     the decoded sample), the way a recorder writes wrapped devices' samples."""
     rec = Recorder(path, {}, writer="inline", foxglove_hz=4.0)
@@ -185,7 +187,7 @@ def _reference(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> 
     due: dict[int, float] = {}
     assert rec.view_period_s is not None
     for frame, seen in frames:
-        for i, interface, t, payload in ls.frame_payloads(LAYOUT, frame):
+        for i, interface, t, payload in frame_payloads(LAYOUT, frame):
             key = keys[i].get(interface)
             if key is None or last.get(key) == t:
                 continue
@@ -201,13 +203,13 @@ def _reference(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> 
     rec.close()
 
 
-def _sunk(path: Path, frames: list[tuple[tuple[Any, ...], int | None]]) -> None:
+def _sunk(path: Path, frames: list[tuple[Frame, int | None]]) -> None:
     rec = Recorder(path, {}, writer="inline", foxglove_hz=4.0)
     rec.direct()
     devices, keys = _devices(rec)
     sink = FrameSink(rec, LAYOUT, keys, devices)
     for frame, seen in frames:
-        sink.write(frame, seen)
+        sink.write(pack_frame(frame), seen)
     rec.close()
 
 
@@ -217,13 +219,12 @@ def _messages(path: Path) -> list[tuple[str, int, int, int, bytes]]:
                 for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
 
 
-@pytest.mark.parametrize("compact", [False, True])
 def test_the_frame_sink_writes_the_payloads_and_views_in_the_same_order(
-        tmp_path: Path, compact: bool) -> None:
-    frames: list[tuple[tuple[Any, ...], int | None]] = [(_frame(0.0, 0, compact), None)]
+        tmp_path: Path) -> None:
+    frames: list[tuple[Frame, int | None]] = [(_frame(0.0, 0), None)]
     for k in range(1, 8):
-        frames.append((_frame(0.1 * k, k, compact), round(0.1 * k * 1e9) + 5))
-    frames.append((_frame(0.7, 7, compact), 10**9))  # the same samples again: not rewritten
+        frames.append((_frame(0.1 * k, k), round(0.1 * k * 1e9) + 5))
+    frames.append((_frame(0.7, 7), 10**9))  # the same samples again: not rewritten
     _reference(tmp_path / "reference.mcap", frames)
     _sunk(tmp_path / "sunk.mcap", frames)
     reference = _messages(tmp_path / "reference.mcap")
@@ -233,7 +234,7 @@ def test_the_frame_sink_writes_the_payloads_and_views_in_the_same_order(
 
 # -- frames through the writer process --------------------------------------------------------
 
-def _record_frames(path: Path, ticks: int) -> list[tuple[Any, ...]]:
+def _record_frames(path: Path, ticks: int) -> list[Frame]:
     """Record ``ticks`` frames as a simulator's recording backend does; returns them."""
     rec = Recorder(path, {}, foxglove=False)
     keys = [{interface: rec.device_key(ls.sample_topic(f"r{i}", f"{interface}:0"),
@@ -243,10 +244,10 @@ def _record_frames(path: Path, ticks: int) -> list[tuple[Any, ...]]:
              for interface in INTERFACES if not (interface == "blobfinder" and i == 1)}
             for i in range(2)]
     rec.frame_layout(LAYOUT, keys)
-    frames = [_frame(0.1 * k, k, compact=True) for k in range(ticks)]
+    frames = [_frame(0.1 * k, k) for k in range(ticks)]
     try:
         for frame in frames:
-            rec.tick_frame(frame[1], frame)
+            rec.tick_packed(frame.t, memoryview(pack_frame(frame)), b"")
     finally:
         rec.close()
     return frames
@@ -264,7 +265,7 @@ def test_every_frame_is_written_with_a_full_ring_a_small_one_or_none(
     """No ring, or one smaller than a frame: frames go over the pipe. A ring of two and a
     half frames fills at once, and the recording waits for the writer, never overwrites."""
     from pshal.hal import logwriter
-    size = len(marshal.dumps(_frame(0.0, 0, compact=True), 2))
+    size = len(pack_frame(_frame(0.0, 0)))
     monkeypatch.setattr(logwriter, "RING_BYTES", int(ring_frames * size))
     waits: list[int] = []
     wait = logwriter.WriterProcess._wait
@@ -276,7 +277,7 @@ def test_every_frame_is_written_with_a_full_ring_a_small_one_or_none(
     monkeypatch.setattr(logwriter.WriterProcess, "_wait", counted)
     frames = _record_frames(tmp_path / "log.mcap", ticks=40)
     expected = [payload for frame in frames
-                for i, interface, _, payload in ls.frame_payloads(LAYOUT, frame)
+                for i, interface, _, payload in frame_payloads(LAYOUT, frame)
                 if i == 1 and interface == "laser"]
     assert _laser_payloads(tmp_path / "log.mcap", 1) == expected
     assert (len(waits) > 0) == (ring_frames > 1)
@@ -288,7 +289,7 @@ def test_tick_times_given_as_numpy_scalars_are_logged_as_numbers(tmp_path: Path)
     rec.frame_layout(LAYOUT, [{}, {}])
     try:
         rec.tick(np.float64(0.25))
-        rec.tick_frame(np.float64(0.5), _frame(0.5, 5, compact=True))
+        rec.tick_packed(np.float64(0.5), memoryview(pack_frame(_frame(0.5, 5))), b"")
     finally:
         rec.close()
     with open(tmp_path / "log.mcap", "rb") as f:

@@ -4,6 +4,7 @@ recorder's writer exactly as the devices' own samples would be."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -14,10 +15,15 @@ from mcap.reader import make_reader
 
 from pshal.hal import logschema
 from pshal.hal.errors import CommandError
+from pshal.hal.frames import FRAME_INTERFACES, Frame, frame_codec, journal_commands
 from pshal.hal.recorder import record_backend
+from pshal.sim_backend.frame import FRAME_VERSION, packed_offsets
 from pshal.sim_backend.sensing import rows_of
 from pshal.sim_backend.sensors import _compiled, raycast
 from pshal.sim_backend.world import SimBackend
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hal"))
+from recorder_fakes import frame_payloads
 
 FOXGLOVE = Path(__file__).resolve().parents[1] / "data" / "foxglove"
 
@@ -34,11 +40,12 @@ def test_frame_payloads_are_byte_for_byte_the_devices_samples_encoded() -> None:
         sim.step()
         frame = sim.recording_frame()
         assert frame is not None
+        decoded = frame_codec(layout["codec"]).decode(layout, frame)
         got = {(i, interface): (t, payload)
-               for i, interface, t, payload in logschema.frame_payloads(layout, frame)}
-        assert len(got) == len(sim.robots) * len(logschema.FRAME_INTERFACES)
+               for i, interface, t, payload in frame_payloads(layout, decoded)}
+        assert len(got) == len(sim.robots) * len(FRAME_INTERFACES)
         for i, robot in enumerate(sim.robots):
-            for interface in logschema.FRAME_INTERFACES:
+            for interface in FRAME_INTERFACES:
                 sample = robot.device(f"{interface}:0").latest()
                 assert got[(i, interface)] == (
                     sample.timestamp, logschema.ENCODERS[interface](sample)), interface
@@ -64,7 +71,7 @@ def test_each_tick_packs_the_rows_of_its_blobs_and_items_once_recording_asks(
     sim.configure()
     _driven(sim, 3, 5)
     assert sim.sensing.record is None           # nobody asked: nothing packed
-    assert sim.recording_layout()["version"] == logschema.FRAME_VERSION
+    assert sim.recording_layout()["version"] == FRAME_VERSION
     seen = 0
     for _ in range(40):
         _driven(sim, 1, seen)
@@ -72,7 +79,7 @@ def test_each_tick_packs_the_rows_of_its_blobs_and_items_once_recording_asks(
         assert f.blobs is not None and f.fiducials is not None and record is not None
         assert record.seq == f.seq                  # packed by the tick itself
         rows = b"".join(rows_of(f.blobs, f.fiducials))
-        at = logschema.packed_offsets(len(sim.robots), record.beams, record.blobs,
+        at = packed_offsets(len(sim.robots), record.beams, record.blobs,
                                       record.items)
         assert record.length == at.end
         assert bytes(record.view[at.blob_rows:at.end]) == rows
@@ -84,7 +91,7 @@ def test_each_tick_packs_the_rows_of_its_blobs_and_items_once_recording_asks(
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_packed_frames_give_the_plain_frames_payloads_on_each_kernel(
+def test_packed_frames_decode_to_the_worlds_readings_on_each_kernel(
         kernel: str, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(raycast, "DEFAULT_KERNEL", kernel)
     sim = SimBackend.from_file(None, seed=6)
@@ -92,11 +99,10 @@ def test_packed_frames_give_the_plain_frames_payloads_on_each_kernel(
     sim.activate()
     _driven(sim, 2, 6)
     layout = sim.recording_layout()             # after the first frames: rows built late
-    plain_layout = {k: layout[k] for k in ("count", "laser", "blobfinder")}
     for tick in range(40):
         f = sim.frame
         assert f.blobs is not None and f.fiducials is not None
-        plain = (f.seq, f.time_s, f.truth.tolist(),
+        plain = Frame(f.seq, f.time_s, [tuple(p) for p in f.truth.tolist()],
                  [sim.odometry.pose_of(i) for i in range(len(sim.robots))], f.velocity,
                  f.stall, f.laser_ranges.tobytes() if f.laser_ranges is not None else None,
                  f.laser_intensity.tobytes() if f.laser_intensity is not None else None,
@@ -110,8 +116,7 @@ def test_packed_frames_give_the_plain_frames_payloads_on_each_kernel(
                   for items in f.fiducials])
         packed = sim.recording_frame()
         assert packed is not None
-        assert logschema.frame_payloads(layout, packed) == logschema.frame_payloads(
-            plain_layout, plain), tick
+        assert frame_codec("sim").decode(layout, packed) == plain, tick
         _driven(sim, 1, tick)
 
 
@@ -127,7 +132,7 @@ def test_a_recording_logs_exactly_the_samples_an_unrecorded_twin_hands_out(
 
     def sample_twin() -> None:
         for i, robot in enumerate(twin.robots):
-            for interface in logschema.FRAME_INTERFACES:
+            for interface in FRAME_INTERFACES:
                 expected.setdefault(f"/r{i}/{interface}:0", []).append(
                     logschema.ENCODERS[interface](robot.device(f"{interface}:0").latest()))
 
@@ -189,7 +194,7 @@ def test_a_recording_with_frames_logs_every_sample_and_valid_foxglove_views(
             if schema.name.startswith("foxglove."):
                 validators[schema.name].validate(json.loads(message.data))
     for r in range(n):
-        for interface in logschema.FRAME_INTERFACES:
+        for interface in FRAME_INTERFACES:
             assert counts[f"/r{r}/{interface}:0"] == 9        # configure + 8 ticks
         assert counts[f"/r{r}/laser:0/scan"] == 9
         assert counts[f"/r{r}/position2d:0/cmd_vel"] == 8
@@ -206,15 +211,15 @@ def test_the_inline_writer_records_through_the_device_wrappers(tmp_path: Path) -
 def test_the_kernel_never_packs_past_the_end_of_its_record() -> None:
     """numba checks no bounds: a record without room for the frame is left as it was."""
     n, beams, k, kf = 2, 3, 1, 1
-    at = logschema.packed_offsets(n, beams, k, kf)
+    at = packed_offsets(n, beams, k, kf)
     args = (np.arange(7.0 * n), np.ones((n, 3)), np.ones((n, beams), np.float32),
             np.ones((n, beams), np.uint8), np.ones((k, 10), np.int64), np.ones((k, 1)), k,
             np.ones((kf, 2), np.int64), np.ones((kf, 2)), kf)
     fits = np.zeros(at.end, np.uint8)
-    assert _compiled.pack_record(fits, at.truth, *args) == at.end
+    assert _compiled.pack_record(fits, *args) == at.end
     assert fits[at.motion:].any()
     short = np.zeros(at.end - 1, np.uint8)
-    assert _compiled.pack_record(short, at.truth, *args) == -1
+    assert _compiled.pack_record(short, *args) == -1
     assert not short.any()
 
 
@@ -278,7 +283,7 @@ def test_record_ticks_hands_over_each_steps_time_frame_and_commands_until_stoppe
     sim.journal_commands()
     seen: list[tuple[float, bytes, list[tuple[int, float, float, float]]]] = []
     sim.record_ticks(lambda t, frame, commands: seen.append(
-        (t, bytes(frame), logschema.journal_commands(commands))))
+        (t, bytes(frame), journal_commands(commands))))
     pos = sim.robots[2].position2d()
     for tick in range(3):
         pos.set_cmd_vel(0.1 * tick, 0.2)
