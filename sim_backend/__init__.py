@@ -15,18 +15,20 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from pshal.sim_backend.bench import generated_world
-    from pshal.sim_backend.world import SimBackend
+    from pshal.sim_backend.world import SimBackend, SimWorld
     from pshal.sim_backend.worldfile import Beacon, default_world_path, load_world
 
 _LAZY = {
     "SimBackend": "pshal.sim_backend.world",
+    "SimWorld": "pshal.sim_backend.world",
     "Beacon": "pshal.sim_backend.worldfile",
     "default_world_path": "pshal.sim_backend.worldfile",
     "load_world": "pshal.sim_backend.worldfile",
     "generated_world": "pshal.sim_backend.bench",
 }
 
-__all__ = ["Beacon", "SimBackend", "default_world_path", "generated_world", "load_world"]
+__all__ = ["Beacon", "SimBackend", "SimWorld", "default_world_path", "generated_world",
+           "load_world"]
 
 
 def __getattr__(name: str) -> Any:

@@ -131,8 +131,12 @@ _NO_UNCERTAINTY_ROW: tuple[float, ...] = operator.attrgetter(
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
 
-class SimBackend:
-    """A simulated world of robots (implements :class:`hal.backend.SteppedBackend`)."""
+class SimWorld:
+    """A simulated world of robots (implements :class:`hal.backend.SteppedBackend`); a
+    :class:`SimBackend` also hands a recorder its packed frames. :meth:`from_file` and
+    :meth:`from_config` give a :class:`SimBackend` for a world of one kind of robot and a
+    plain :class:`SimWorld` for one of several kinds (``robot_types``: its robots' readings
+    differ in shape, so a recorder logs each device through its wrappers)."""
 
     def __init__(self, spec: WorldSpec, *, seed: int | None = None) -> None:
         self.spec = spec
@@ -209,25 +213,25 @@ class SimBackend:
         self._motion = np.zeros(7 * n)
         self._head_motion = struct.Struct(PACKED_HEAD.format + f"{7 * n}d")
         self._state = "unconfigured"
-        if spec.mixed:
-            # No packed recording frame for robots of several kinds (their rows differ): a
-            # recorder finds none of these and logs each device through its wrappers.
-            self.recording_layout = None  # type: ignore[method-assign,assignment]
-            self.recording_frame = None  # type: ignore[method-assign,assignment]
-            self.record_ticks = None  # type: ignore[method-assign,assignment]
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
     def from_file(cls, path: str | Path | None = None, *, seed: int | None = None
-                  ) -> SimBackend:
+                  ) -> SimWorld:
         """Load a world file (``None``: the built-in default world, the paper's arena): pshal's
         YAML or a Stage ``.world`` (:mod:`sim_backend.stage`)."""
         return cls.from_config(world_node(path, seed=seed or 0), seed=seed)
 
     @classmethod
-    def from_config(cls, node: ConfigNode, *, seed: int | None = None) -> SimBackend:
+    def from_config(cls, node: ConfigNode, *, seed: int | None = None) -> SimWorld:
         """Build from a parsed world file (e.g. :func:`sim_backend.bench.generated_world`)."""
-        return cls(parse_world(node), seed=seed)
+        return cls.from_spec(parse_world(node), seed=seed)
+
+    @staticmethod
+    def from_spec(spec: WorldSpec, *, seed: int | None = None) -> SimWorld:
+        """A :class:`SimBackend` for a world of one kind of robot, a :class:`SimWorld` for
+        one of several kinds."""
+        return SimWorld(spec, seed=seed) if spec.mixed else SimBackend(spec, seed=seed)
 
     # -- Backend protocol -------------------------------------------------------------------
     @property
@@ -305,80 +309,19 @@ class SimBackend:
         self._sense_and_publish()
         on_tick = self._on_tick
         if on_tick is not None:
-            on_tick(self._clock.now(), self.recording_frame(), self.take_command_bytes())
+            self._tick_recorded(on_tick)
 
     def truth_poses(self) -> F64:
         """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
         return np.array(self.frame.truth)
 
-    # -- recording (hal.frames.FrameSource; the frame: sim_backend.frame) ------------------
-    def recording_layout(self) -> dict[str, Any]:
-        """What every recording frame's samples share: each robot's laser and camera, the
-        frame layout (``version`` 3: packed frames, see :meth:`recording_frame`) and the
-        fiducial items' shared uncertainty. From now on each tick packs its record."""
-        lasers, cameras = [], []
-        for robot in self._robots:
-            lasers.append(robot.device("laser:0").scan_geometry())
-            cameras.append(robot.device("blobfinder:0").image_size())
-        self.sensing.recording = True
-        return {"count": self._n, "laser": lasers, "blobfinder": cameras,
-                "codec": "sim", "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}
-
-    def recording_frame(self) -> memoryview | None:
-        """All robots' newest samples as one packed frame (:mod:`sim_backend.frame`): what
-        each device's ``latest()`` returns this
-        tick, for a fraction of the cost of wrapping them. A view of the sensing's
-        :class:`~sim_backend.sensing.FrameRecord`, valid until the next step (copy it to keep
-        it). None before the first frame. Its motion block is the world's as it stands: ask
-        right after the step (a recorder does)."""
-        f = self.frame
-        if f.seq < 0:
-            return None
-        record = self.sensing.record
-        if record is None or record.seq != f.seq:     # sensed before recording began
-            record = self.sensing.pack_record(f, self._motion)
-        # The head and the motion block (odometry x, y, yaw of every robot, then velocity
-        # vx, vy, va, then stall) in one pack: it costs no call more than the head.
-        from_iterable = chain.from_iterable
-        self._head_motion.pack_into(
-            record.view, 0, f.seq, f.time_s, f.scan_id, self._n, record.beams,
-            record.blobs, record.items, *from_iterable(self.odometry.pose_tuples),
-            *from_iterable(self._velocity), *self._stall)
-        return record.view[:record.length]
-
-    def journal_commands(self) -> None:
-        """From now on keep every ``set_cmd_vel`` as given, for :meth:`take_commands` (what a
-        recorder logs instead of wrapping each robot's ``set_cmd_vel``)."""
-        if self.command_journal is None:
-            self.command_journal = array("d")
-
-    def record_ticks(self, on_tick: Callable[[float, memoryview | None, bytes], None] | None
-                     ) -> None:
-        """After every step from now on, call ``on_tick(t, frame, commands)`` with the step's
-        time, its :meth:`recording_frame` and the velocity commands given before it
-        (:meth:`take_command_bytes`): what a recorder does after each step, here without
-        a wrapper around the step (a recorded step costs as few calls as it can; None: no
-        more). Call :meth:`recording_layout` and :meth:`journal_commands` first."""
-        self._on_tick = on_tick
-
-    def take_command_bytes(self) -> bytes:
-        """The velocity commands given since the last call, as the journal holds them:
-        float64 quadruples robot index, vx, va, vy in native byte order (see
-        :func:`hal.frames.journal_commands`); empty unless :meth:`journal_commands` was
-        called."""
-        journal = self.command_journal
-        if not journal:
-            return b""
-        data = journal.tobytes()
-        del journal[:]
-        return data
-
-    def take_commands(self) -> list[tuple[int, float, float, float]]:
-        """The velocity commands given since the last call (robot index, vx, va, vy), in
-        order; empty unless :meth:`journal_commands` was called."""
-        return journal_commands(self.take_command_bytes())
-
     # -- internals --------------------------------------------------------------------------
+    def _tick_recorded(self, on_tick: Callable[[float, memoryview | None, bytes], None]
+                       ) -> None:
+        """Hand a recorder the step just made (:meth:`SimBackend.record_ticks`; a world of
+        several kinds has no frame and is never asked)."""
+        on_tick(self._clock.now(), None, b"")
+
     def _require_open(self) -> None:
         if self._state == "closed":
             raise DeviceError(f"simulated world {self.spec.name!r} is closed")
@@ -470,3 +413,86 @@ class SimBackend:
             self.timing["bumper"] += time.perf_counter() - t0
         truth.setflags(write=False)
         self.frame = frame
+
+
+class SimBackend(SimWorld):
+    """A simulated world of one kind of robot that also hands a recorder each tick's readings
+    as one packed frame (:class:`hal.frames.FrameSource`, the frame of
+    :mod:`sim_backend.frame`)."""
+
+    def __init__(self, spec: WorldSpec, *, seed: int | None = None) -> None:
+        if spec.mixed:
+            raise ValueError(f"world {spec.name!r} has robots of several kinds, which have no "
+                             "packed frame: build it with SimWorld.from_spec")
+        super().__init__(spec, seed=seed)
+
+    # -- recording (hal.frames.FrameSource; the frame: sim_backend.frame) ------------------
+    def recording_layout(self) -> dict[str, Any]:
+        """What every recording frame's samples share: each robot's laser and camera, the
+        frame layout (``version`` 3: packed frames, see :meth:`recording_frame`) and the
+        fiducial items' shared uncertainty. From now on each tick packs its record."""
+        lasers, cameras = [], []
+        for robot in self._robots:
+            lasers.append(robot.device("laser:0").scan_geometry())
+            cameras.append(robot.device("blobfinder:0").image_size())
+        self.sensing.recording = True
+        return {"count": self._n, "laser": lasers, "blobfinder": cameras,
+                "codec": "sim", "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}
+
+    def recording_frame(self) -> memoryview | None:
+        """All robots' newest samples as one packed frame (:mod:`sim_backend.frame`): what
+        each device's ``latest()`` returns this
+        tick, for a fraction of the cost of wrapping them. A view of the sensing's
+        :class:`~sim_backend.sensing.FrameRecord`, valid until the next step (copy it to keep
+        it). None before the first frame. Its motion block is the world's as it stands: ask
+        right after the step (a recorder does)."""
+        f = self.frame
+        if f.seq < 0:
+            return None
+        record = self.sensing.record
+        if record is None or record.seq != f.seq:     # sensed before recording began
+            record = self.sensing.pack_record(f, self._motion)
+        # The head and the motion block (odometry x, y, yaw of every robot, then velocity
+        # vx, vy, va, then stall) in one pack: it costs no call more than the head.
+        from_iterable = chain.from_iterable
+        self._head_motion.pack_into(
+            record.view, 0, f.seq, f.time_s, f.scan_id, self._n, record.beams,
+            record.blobs, record.items, *from_iterable(self.odometry.pose_tuples),
+            *from_iterable(self._velocity), *self._stall)
+        return record.view[:record.length]
+
+    def journal_commands(self) -> None:
+        """From now on keep every ``set_cmd_vel`` as given, for :meth:`take_commands` (what a
+        recorder logs instead of wrapping each robot's ``set_cmd_vel``)."""
+        if self.command_journal is None:
+            self.command_journal = array("d")
+
+    def record_ticks(self, on_tick: Callable[[float, memoryview | None, bytes], None] | None
+                     ) -> None:
+        """After every step from now on, call ``on_tick(t, frame, commands)`` with the step's
+        time, its :meth:`recording_frame` and the velocity commands given before it
+        (:meth:`take_command_bytes`): what a recorder does after each step, here without
+        a wrapper around the step (a recorded step costs as few calls as it can; None: no
+        more). Call :meth:`recording_layout` and :meth:`journal_commands` first."""
+        self._on_tick = on_tick
+
+    def take_command_bytes(self) -> bytes:
+        """The velocity commands given since the last call, as the journal holds them:
+        float64 quadruples robot index, vx, va, vy in native byte order (see
+        :func:`hal.frames.journal_commands`); empty unless :meth:`journal_commands` was
+        called."""
+        journal = self.command_journal
+        if not journal:
+            return b""
+        data = journal.tobytes()
+        del journal[:]
+        return data
+
+    def take_commands(self) -> list[tuple[int, float, float, float]]:
+        """The velocity commands given since the last call (robot index, vx, va, vy), in
+        order; empty unless :meth:`journal_commands` was called."""
+        return journal_commands(self.take_command_bytes())
+
+    def _tick_recorded(self, on_tick: Callable[[float, memoryview | None, bytes], None]
+                       ) -> None:
+        on_tick(self._clock.now(), self.recording_frame(), self.take_command_bytes())

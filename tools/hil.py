@@ -70,7 +70,7 @@ from pshal.hal.errors import ConfigError, PshalError
 from pshal.hal.hardware import HardwareBackend, load_robot_file
 from pshal.hal.robot import Robot
 from pshal.hal.runner import FixedRateRunner, LockstepRunner
-from pshal.sim_backend.world import SimBackend
+from pshal.sim_backend.world import SimBackend, SimWorld
 from pshal.tools import session
 
 log = structlog.get_logger(__name__)
@@ -88,7 +88,7 @@ MAX_CATCH_UP = 3
 ControllerSpec = str | ControllerFactory
 
 #: Called in the stepping thread after every tick, with the world lock held.
-SimStepHook = Callable[[SimBackend], None]
+SimStepHook = Callable[[SimWorld], None]
 
 T = TypeVar("T")
 
@@ -146,7 +146,7 @@ class _Stepper:
     """Steps the world every ``period_s`` of wall time in a thread; records the true poses of
     the chosen robots after every tick."""
 
-    def __init__(self, sim: SimBackend, lock: threading.Lock, indices: Sequence[int],
+    def __init__(self, sim: SimWorld, lock: threading.Lock, indices: Sequence[int],
                  on_step: SimStepHook | None) -> None:
         self.sim = sim
         self.lock = lock
@@ -257,7 +257,7 @@ class HilResult(RunPaths):
 
 # -- the rig ---------------------------------------------------------------------------------
 
-def choose_robots(sim: SimBackend, robots: int | Sequence[str]) -> list[int]:
+def choose_robots(sim: SimWorld, robots: int | Sequence[str]) -> list[int]:
     """Indices of the chosen robots: the first ``robots`` of the world, or those named."""
     names = [r.name for r in sim.robots]
     if isinstance(robots, str):
@@ -283,7 +283,7 @@ def choose_robots(sim: SimBackend, robots: int | Sequence[str]) -> list[int]:
 ACTS_MAX_IMAGE = 4096
 
 
-def check_world_fits_the_devices(sim: SimBackend) -> None:
+def check_world_fits_the_devices(sim: SimWorld) -> None:
     """A :class:`ConfigError` naming the world file when its camera is more than the ACTS
     link carries (checked here: the drivers would name only the generated fleet file)."""
     spec = sim.spec
@@ -318,7 +318,7 @@ class HilRig:
         self.on_sim_step = on_sim_step
         self.lock = threading.Lock()
         self._stack = contextlib.ExitStack()
-        self.sim: SimBackend | None = None
+        self.sim: SimWorld | None = None
         self.backend: HardwareBackend | None = None
         self.indices: list[int] = []
         self.endpoints: tuple[HilEndpoints, ...] = ()
