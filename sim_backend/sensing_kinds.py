@@ -4,7 +4,8 @@ with several kinds of robot): each robot its own body size, colours and sensors.
 Once per tick, as :class:`~sim_backend.sensing.Sensing` does for a world of one kind: the
 scene is the static geometry plus every robot's own box (its kind's length, width and
 ``origin_x``, its sides in its kind's colours); then, kind by kind, the robots of that kind are
-sensed together through the public kernels (:func:`~.sensors.laser.laser_scans`,
+sensed together through the public kernels (a robot with its own ``color`` shows it on every
+side) (:func:`~.sensors.laser.laser_scans`,
 :func:`~.sensors.blobfinder.blobfinder_scans`, :func:`~.sensors.fiducial.fiducial_scans`,
 :func:`~.sensors.sonar.sonar_scans`, numba where available) with that kind's specs, and every
 robot sees every other robot's body. The frame's per-robot readings are then lists with one
@@ -77,7 +78,9 @@ class KindsSensing:
         self._half_width = np.array([0.5 * k.model.width for k in kinds])
         self._origin_x = np.array([k.model.origin_x for k in kinds])
         st = self.static
-        colors = np.array([side_colors(k) for k in kinds], dtype=np.uint32).reshape(-1)
+        colors = np.array([side_colors(k) if r.color is None else (r.color,) * 4
+                           for k, r in zip(kinds, spec.robots, strict=True)],
+                          dtype=np.uint32).reshape(-1)
         self._owner = np.concatenate((st.owner, np.repeat(np.arange(n, dtype=np.int32), 4)))
         self._color = np.concatenate((st.color, colors))
         self._reflect = np.concatenate((st.reflect, np.zeros(4 * n, np.uint8)))

@@ -42,7 +42,7 @@ values over them; a robot with ``type: NAME`` is of that kind, one without of th
       scout: {size: [0.3, 0.25], max_speed: 1.0, color_left: blue, laser: {samples: 90}}
     robots:
       - {name: r0, pose: [-2, 1, 0]}                 # a pioneer2dx with the world's laser
-      - {name: s0, pose: [2, 1, 0], type: scout}
+      - {name: s0, pose: [2, 1, 0], type: scout, color: orange}   # its own colour
 
 or in full: ``sonar: {poses: [[x, y, yaw_deg], ...], range_max: 5.0, rays: 3, beam: 15}``
 (poses ``p2dx`` or a list, m and degrees on the robot; each transducer casts ``rays`` rays
@@ -212,6 +212,9 @@ class RobotPlacement:
     yaw: float
     kind: int = 0
     """Index of the robot's kind in :attr:`WorldSpec.kinds` (0: the world's own)."""
+    color: int | None = None
+    """The robot's own colour on all four sides (0xRRGGBB), over its kind's markings; None:
+    its kind's."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -333,8 +336,8 @@ class WorldSpec:
 
     @property
     def mixed(self) -> bool:
-        """Whether the robots are of more than one kind (or any of a named type's)."""
-        return any(r.kind for r in self.robots)
+        """Whether the robots differ: any is of a named type, or has its own colour."""
+        return any(r.kind or r.color is not None for r in self.robots)
 
     def kind_of(self, index: int) -> RobotKind:
         """The kind of robot ``index``."""
@@ -596,16 +599,20 @@ def _power(node: ConfigNode) -> PowerConfig:
 def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...]:
     out: list[Beacon] = []
     for b in node.sequence("beacons", []):
-        b.check_keys({"name", "id", "pose", "size", "reflect"})
+        b.check_keys({"name", "id", "pose", "size", "reflect", "shared_id"})
         name = b.string("name")
         bid = b.integer("id", min=1)
+        shared = b.boolean("shared_id", False)
         x, y = b.vector("pose", 2, what="[x, y] in metres")
         size = b.number("size", 0.15, positive=True)
         reflect = b.integer("reflect", 1, min=0, max=255)
         if any(o.name == name for o in out):
             raise b.error(name, "a beacon name not used before", "name")
-        if any(o.id == bid for o in out):
-            raise b.error(bid, "a beacon id not used before (ids identify beacons)", "id")
+        # Ids identify beacons, unless the file says several share one (Stage's
+        # fiducial_return, which many models may return: shared_id on each of them).
+        if any(o.id == bid for o in out) and not shared:
+            raise b.error(bid, "a beacon id not used before (ids identify beacons; "
+                          "shared_id: true lets several beacons share one)", "id")
         if abs(x) + size / 2 >= length / 2 or abs(y) + size / 2 >= width / 2:
             raise b.error([x, y], f"a position with the beacon inside the {length:g} × "
                           f"{width:g} m arena (centred on the origin)", "pose")
@@ -648,14 +655,14 @@ def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
 
 
 def _placement(node: ConfigNode, index: int, types: dict[str, int]) -> RobotPlacement:
-    node.check_keys({"name", "pose", "type"})
+    node.check_keys({"name", "pose", "type", "color"})
     name = node.string("name", f"r{index}")
     x, y, yaw_deg = node.vector("pose", 3, what="[x, y, yaw_deg]")
     kind = 0
     if node.get("type") is not None:
         kind_name = node.string("type", choices=list(types))
         kind = types[kind_name]
-    return RobotPlacement(name, x, y, math.radians(yaw_deg), kind)
+    return RobotPlacement(name, x, y, math.radians(yaw_deg), kind, _color(node, "color", None))
 
 
 def _mount(node: ConfigNode) -> tuple[float, float, float]:

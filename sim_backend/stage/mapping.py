@@ -250,6 +250,10 @@ class _Mapper:
                 world[key] = kind[key]
         if types:
             world["robot_types"] = types
+        ids = [b["id"] for b in beacons]
+        for b in beacons:
+            if ids.count(b["id"]) > 1:     # Stage lets many models return one id
+                b["shared_id"] = True
         if stage_obstacle_return() and walls:
             world["walls_block"] = False
         if self.missing:
@@ -267,14 +271,17 @@ class _Mapper:
 
     def _arena(self, extents: list[tuple[float, float]], bounds: list[tuple[float, float]]
                ) -> list[float]:
-        """pshal's arena is centred on the origin: the floorplans' bounding box, or (no
-        floorplan) every model's with a metre to spare, made symmetric."""
-        if bounds:
-            hx = max(b[0] for b in bounds)
-            hy = max(b[1] for b in bounds)
-        else:
-            hx = max((abs(x) for x, _ in extents), default=1.0) + 1.0
-            hy = max((abs(y) for _, y in extents), default=1.0) + 1.0
+        """pshal's arena is centred on the origin: the floorplans' bounding box, made
+        symmetric, and wider where a model lies outside it (with a metre to spare, as for a
+        world without a floorplan)."""
+        hx = max((b[0] for b in bounds), default=0.0)
+        hy = max((b[1] for b in bounds), default=0.0)
+        ex = max((abs(x) for x, _ in extents), default=0.0)
+        ey = max((abs(y) for _, y in extents), default=0.0)
+        if ex >= hx:
+            hx = max(ex + 1.0, 1.0)
+        if ey >= hy:
+            hy = max(ey + 1.0, 1.0)
         return [round(2.0 * hx, 9), round(2.0 * hy, 9)]
 
     # -- static models ----------------------------------------------------------------------
@@ -284,10 +291,19 @@ class _Mapper:
         x, y, a = self._pose(e)
         sx, sy = self._size(e)
         self._unknown(e, model, set())
-        for c in e.children:
-            self._warn(c.where, model, c.kind, f"a {c.base} inside a fixed model is not "
-                       "simulated; ignored")
         rad = math.radians(a)
+        for c in e.children:
+            if c.base == "model":
+                # A part of a fixed model (a charging station's walls and its charging
+                # block): a model of its own, at its pose in its parent's frame.
+                cx, cy, ca = self._pose(c)
+                world = (x + math.cos(rad) * cx - math.sin(rad) * cy,
+                         y + math.sin(rad) * cx + math.cos(rad) * cy, a + ca)
+                self._static(_placed(c, world), self.name_of(c), walls, beacons, extents,
+                             bounds)
+            elif c.base != "block":
+                self._warn(c.where, model, c.kind, f"a {c.base} inside a fixed model is not "
+                           "simulated; ignored")
         corners = _box(x, y, rad, sx, sy)
         extents.extend(corners)
         if e.has("ctrl"):
@@ -364,6 +380,7 @@ class _Mapper:
                 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], str | None]:
         nodes, kinds = [], []
         controllers: set[str] = set()
+        colours = [f"#{self.color(e, name):06X}" for e, name in robots]
         for e, name in robots:
             x, y, a = self._pose(e)
             nodes.append({"name": name, "pose": [x, y, a]})
@@ -381,6 +398,16 @@ class _Mapper:
                                + ", ".join(sorted(CONTROLLERS))
                                + " (run a pshal controller with --controller)")
         controller = next(iter(controllers)) if len(controllers) == 1 else None
+        # Stage's blobfinder sees a model's one colour on all its sides: the same colour for
+        # every robot is their kind's; different ones are each robot's own.
+        if len(set(colours)) == 1:
+            sides = dict.fromkeys(("color_front", "color_left", "color_right", "color_rear"),
+                                  colours[0])
+            for kind in kinds:
+                kind["pioneer2dx"].update(sides)
+        else:
+            for node, colour in zip(nodes, colours, strict=True):
+                node["color"] = colour
         return nodes, kinds, controller
 
     def _kind(self, e: Entity, name: str) -> dict[str, Any]:
@@ -405,25 +432,27 @@ class _Mapper:
         if drive != "diff":
             self._warn(e.where_of("drive"), name, "drive",
                        f"{drive!r}: pshal drives it as a differential drive (vx, va; no vy)")
-        colour = self.color(e, name)
-        hexed = f"#{colour:06X}"
+        if e.has("bitmap"):
+            self._warn(e.where_of("bitmap"), name, "bitmap",
+                       "a robot's body is the box of its size; its bitmap is not used")
         pioneer: dict[str, Any] = {
             "size": [sx, sy], "origin_x": origin[0] * self.metres,
             "mass": self._number(e, "mass", 10.0) or 10.0,
             "max_speed": max_speed, "max_turn": max_turn,
-            "color_front": hexed, "color_left": hexed, "color_right": hexed,
-            "color_rear": hexed,
         }
         kind: dict[str, Any] = {"pioneer2dx": pioneer, "odometry": self._odometry(e, name)}
         lasers: list[dict[str, Any]] = []
         sonars: list[tuple[list[float], float, float]] = []
-        for c in e.children:
-            if c.base == "ranger":
-                self._ranger(c, name, lasers, sonars)
+        for c, (ox_, oy_, oa_) in self._parts(e, name):
+            if c.base in ("ranger", "laser"):
+                self._ranger(c, name, lasers, sonars, (ox_, oy_, oa_))
             elif c.base == "blobfinder":
                 kind["blobfinder"] = self._blobfinder(c, name)
             elif c.base == "fiducial":
                 kind["fiducial"] = self._fiducial(c, name)
+                if any((ox_, oy_, oa_)) or c.has("pose"):
+                    self._warn(c.where_of("pose"), name, "fiducial pose",
+                               "a fiducial finder is at the robot's pose in pshal")
             elif c.base in UNSUPPORTED_TYPES:
                 self._warn(c.where, name, c.kind, f"a {c.base} is not simulated; ignored")
             elif c.base == "block":
@@ -459,17 +488,49 @@ class _Mapper:
         return {**exact, "trans_bias": max(-0.5, min(0.5, err[0])),
                 "rot_bias": max(-0.5, min(0.5, err[3]))}
 
+    def _parts(self, e: Entity, robot: str) -> list[tuple[Entity, tuple[float, float, float]]]:
+        """A robot's devices with the pose of their parent part (x, y m, heading °): its
+        children, and those of the plain models on it (a body part carrying a sensor, as
+        fasr.world's charging bump carries its fiducial), whose own bodies are warned
+        about and not simulated."""
+        out: list[tuple[Entity, tuple[float, float, float]]] = []
+        for c in e.children:
+            if c.base == "model":
+                px, py, pa = self._pose(c)
+                inner = self._parts(c, robot)
+                if not any(k.base != "block" for k, _ in inner) or c.has("size"):
+                    self._warn(c.where, robot, c.kind, "a model on a robot is not simulated "
+                               "(the robot's body is the box of its size)")
+                cos_a, sin_a = math.cos(math.radians(pa)), math.sin(math.radians(pa))
+                for k, (qx, qy, qa) in inner:
+                    out.append((k, (px + cos_a * qx - sin_a * qy, py + sin_a * qx + cos_a * qy,
+                                    pa + qa)))
+            else:
+                out.append((c, (0.0, 0.0, 0.0)))
+        return out
+
     def _ranger(self, r: Entity, robot: str, lasers: list[dict[str, Any]],
-                sonars: list[tuple[list[float], float, float]]) -> None:
-        rx, ry, ra = self._pose(r)
-        self._unknown(r, robot, {"samples", "fov", "range", "range_max", "range_min", "noise"})
-        sensors = [c for c in r.children if c.base == "sensor"] or [r]
+                sonars: list[tuple[list[float], float, float]],
+                parent: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        x0, y0, a0 = self._pose(r)
+        cos_p, sin_p = math.cos(math.radians(parent[2])), math.sin(math.radians(parent[2]))
+        rx = parent[0] + cos_p * x0 - sin_p * y0
+        ry = parent[1] + sin_p * x0 + cos_p * y0
+        ra = parent[2] + a0
+        legacy = {"samples", "fov", "range", "range_max", "range_min", "noise", "view"}
+        self._unknown(r, robot, legacy)
+        sensors = [c for c in r.children if c.base == "sensor"]
+        if not sensors:
+            if not any(r.has(p) for p in legacy) and r.base == "ranger":
+                return       # a ranger without sensors senses nothing
+            sensors = [r]    # Stage 3's laser, or a ranger with its sensor's properties
         for c in r.children:
             if c.base not in ("sensor", "block"):
                 self._warn(c.where, robot, c.kind, f"a {c.base} inside a ranger; ignored")
         for s in sensors:
             if s is not r:
-                self._unknown(s, robot, {"samples", "fov", "range", "noise", "pose", "size"})
+                self._unknown(s, robot, {"samples", "fov", "range", "noise", "pose", "size",
+                                         "view"})
 
             def get(prop: str, default: float, s: Entity = s) -> float:
                 # Stage 3's laser properties on the ranger itself win over its sensor's.
@@ -477,11 +538,16 @@ class _Mapper:
                     return self._number(r, prop, default)
                 return self._number(s, prop, default)
 
-            rng = self._numbers(s, "range", [0.0, 5.0]) or [0.0, 5.0]
+            view = self._numbers(s, "view")          # Stage 3: [range_min range_max fov]
+            rng = self._numbers(s, "range", view[:2] if view and len(view) >= 2
+                                else [0.0, 8.0 if s.base == "laser" else 5.0]) or [0.0, 5.0]
             rng = rng + [5.0] * (2 - len(rng))
             range_max = get("range_max", rng[1])
-            samples = int(get("samples", 1.0))
-            fov = self._deg(get("fov", math.degrees(0.1) if not self.radians else 0.1))
+            samples = int(get("samples", 180.0 if s.base == "laser" else 1.0))
+            fov_default = view[2] if view and len(view) >= 3 else (
+                180.0 if s.base == "laser" else math.degrees(0.1))
+            fov = self._deg(get("fov", fov_default if not self.radians
+                                else math.radians(fov_default)))
             sx_, sy_, sa = self._pose(s) if s is not r else (0.0, 0.0, 0.0)
             cos_a, sin_a = math.cos(math.radians(ra)), math.sin(math.radians(ra))
             px = rx + cos_a * sx_ - sin_a * sy_
@@ -502,7 +568,7 @@ class _Mapper:
 
     def _blobfinder(self, b: Entity, robot: str) -> dict[str, Any]:
         self._unknown(b, robot, {"colors_count", "colors", "image", "range", "range_max",
-                                 "fov", "pan"})
+                                 "fov", "pan", "channel_count", "channels"})
         out: dict[str, Any] = {}
         image = self._numbers(b, "image")
         if image:
@@ -512,14 +578,17 @@ class _Mapper:
         out["fov"] = self._deg(self._number(b, "fov", 60.0 if not self.radians
                                             else math.pi / 3))
         out["pan"] = self._deg(self._number(b, "pan", 0.0))
-        names = b.value("colors")
+        # Stage 3 named them channels and channel_count.
+        names = b.value("colors") or b.value("channels")
+        key = "colors" if b.has("colors") else "channels"
         if names:
-            count = int(self._number(b, "colors_count", float(len(names))))
+            count = int(self._number(b, "colors_count",
+                                     self._number(b, "channel_count", float(len(names)))))
             cols = []
             for n in names[:count]:
                 col = x11_color(str(n))
                 if col is None or col == 0:
-                    self._warn(b.where_of("colors"), robot, "colors",
+                    self._warn(b.where_of(key), robot, key,
                                f"{n!r} is not an X11 colour a blob can have; dropped")
                     continue
                 cols.append(f"#{col:06X}")
@@ -593,6 +662,15 @@ def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list
         elif va != vb:
             out.append(f"{prefix}{key}")
     return out
+
+
+def _placed(e: Entity, pose: tuple[float, float, float]) -> Entity:
+    """``e`` moved to ``pose`` (x, y m, heading °) in the world frame."""
+    from pshal.sim_backend.stage.syntax import Property
+
+    props = dict(e.props)
+    props["pose"] = Property("pose", (pose[0], pose[1], 0.0, pose[2]), True, e.where_of("pose"))
+    return Entity(e.kind, e.where, e.base, props, e.children, e.chain)
 
 
 def _box(x: float, y: float, yaw: float, sx: float, sy: float) -> list[tuple[float, float]]:

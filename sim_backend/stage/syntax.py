@@ -2,7 +2,8 @@
 
 The format (Stage's ``worldfile.cc``, restated in ``shared/STAGE.md`` §2.1) is a sequence of
 tokens: ``#`` comments to the end of the line, double-quoted strings, numbers, words (a word
-may carry an index, ``point[3]``), ``[ … ]`` tuples and ``( … )`` bodies. At the top level::
+may carry indices, ``point[3]``, Stage 2's ``block[0].point[3]``), ``[ … ]`` tuples and
+``( … )`` bodies. At the top level::
 
     include "pioneer.inc"              # the file's text, read in place
     define autorob pioneer2dx ( … )    # a new type: pioneer2dx's defaults, then these
@@ -158,7 +159,7 @@ _TOKEN = re.compile(r"""
   | (?P<comment>\#[^\n]*)
   | (?P<string>"[^"\n]*")
   | (?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![A-Za-z_]))
-  | (?P<word>[A-Za-z_][A-Za-z0-9_.:\-]*(?:\[\d+\])?)
+  | (?P<word>[A-Za-z_][A-Za-z0-9_.:\-]*(?:\[\d+\][A-Za-z0-9_.:\-]*)*)
   | (?P<punct>[\[\]()])
 """, re.VERBOSE)
 

@@ -99,7 +99,16 @@ def test_robots_of_different_kinds_become_robot_types(write_world: WorldWriter) 
     assert (a.model.length, b.model.length) == (0.44, 0.33)
     assert a.model.sonar is not None and b.model.sonar is None
     assert (a.laser.samples, b.laser.samples) == (180, 361)   # b has no laser: pshal's own
-    assert (a.model.color_left, b.model.color_left) == (0xFF0000, 0x0000FF)
+    # Colours differ: each robot's own, on all its sides.
+    assert [r.color for r in spec.robots] == [0xFF0000, 0x0000FF, 0xFF0000]
+
+
+def test_robots_alike_but_for_their_colour_are_one_kind_of_several_colours(
+        write_world: WorldWriter) -> None:
+    spec = load_world(write_world(HEAD + 'define bot pioneer2dx ( color "random" )\n'
+                                  + "".join(f"bot( pose [ {x} 0 0 0 ] )\n" for x in range(3))))
+    assert spec.mixed and {r.kind for r in spec.robots} == {0}
+    assert len({r.color for r in spec.robots}) == 3
 
 
 def test_robots_whose_localization_differs_are_refused_saying_so(
