@@ -62,7 +62,7 @@ MODEL_PROPS = frozenset({
     "bitmap", "laser_return", "laser.return", "fiducial.return"})
 #: Model types pshal has nothing for.
 UNSUPPORTED_TYPES = frozenset({"camera", "gripper", "actuator", "lightindicator",
-                               "blinkenlight", "bumper"})
+                               "blinkenlight", "bumper", "wifi"})
 #: Controller plugins pshal has its own of (Stage's ``ctrl`` name → pshal's controller).
 CONTROLLERS = {"wander": "wander"}
 
@@ -517,9 +517,23 @@ class _Mapper:
         rx = parent[0] + cos_p * x0 - sin_p * y0
         ry = parent[1] + sin_p * x0 + cos_p * y0
         ra = parent[2] + a0
-        legacy = {"samples", "fov", "range", "range_max", "range_min", "noise", "view"}
+        legacy = {"samples", "fov", "range", "range_max", "range_min", "noise", "view",
+                  "scount", "sview", "ssize"} | {f"spose[{i}]" for i in range(64)}
         self._unknown(r, robot, legacy)
+        if r.has("ctrl"):
+            self._warn(r.where_of("ctrl"), robot, "ctrl", f"controller plugin "
+                       f"{self._string(r, 'ctrl', '')!r} on a ranger is Stage's C++; not run")
         sensors = [c for c in r.children if c.base == "sensor"]
+        if r.has("scount"):        # Stage 3's ring: scount, spose[i], sview
+            ring = self._numbers(r, "sview", [0.0, 5.0, 15.0]) or [0.0, 5.0, 15.0]
+            ring = ring + [15.0] * (3 - len(ring))
+            for i in range(int(self._number(r, "scount", 0.0))):
+                p = self._numbers(r, f"spose[{i}]") or [0.0, 0.0, 0.0]
+                p = p + [0.0] * (3 - len(p))
+                px = rx + cos_p * p[0] - sin_p * p[1]
+                py = ry + sin_p * p[0] + cos_p * p[1]
+                sonars.append(([px, py, ra + p[2]], ring[1] * self.metres, ring[2]))
+            return
         if not sensors:
             if not any(r.has(p) for p in legacy) and r.base == "ranger":
                 return       # a ranger without sensors senses nothing

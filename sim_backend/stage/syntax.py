@@ -39,8 +39,9 @@ from pshal.sim_backend.stage.builtins import BUILTIN_INCLUDES
 BASE_TYPES = frozenset({
     "model", "actuator", "blinkenlight", "blobfinder", "bumper", "camera", "fiducial",
     "gripper", "lightindicator", "position", "ranger", "sensor", "block", "window", "gui",
-    "laser",
+    "laser", "wifi",
 })
+"""(``laser`` is Stage 2/3's; ``wifi`` Stage's unbuilt radio model, which example worlds use.)"""
 
 #: How many levels of include and define a file may nest (a cycle stops here).
 MAX_DEPTH = 32

@@ -156,6 +156,20 @@ def test_a_zoo_of_kinds_like_everything_world_loads_warns_and_runs(write_world: 
     sim.close()
 
 
+def test_stage_3s_sonar_ring_and_an_unbuilt_wifi_model_like_chatterbox_and_wifi_world(
+        write_world: WorldWriter) -> None:
+    w = load_stage_world(write_world("""
+position( name "cb" size [ 0.3 0.3 0.1 ]
+  ranger( scount 2 spose[0] [ 0.05 0 0 ] spose[1] [ 0 0.05 90 ] sview [ 0 1.5 20 ] )
+  wifi( ip "192.168.0.2" model "raytrace" ) )
+"""), quiet=True)
+    sonar = w.world["pioneer2dx"]["sonar"]  # type: ignore[index]
+    assert sonar["poses"] == [[0.05, 0.0, 0.0], [0.0, 0.05, 90.0]]
+    assert (sonar["range_max"], sonar["beam"]) == (1.5, 20.0)
+    assert [x.split(": ", 1)[1] for x in w.warnings] == [
+        "model 'cb': wifi: a wifi is not simulated; ignored"]
+
+
 def test_stage_2_syntax_loads_with_its_laser(write_world: WorldWriter) -> None:
     w = load_stage_world(write_world(OLD), quiet=True)
     spec = SimBackend.from_file(write_world(OLD, "again.world"), seed=0).spec
