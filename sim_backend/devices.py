@@ -81,6 +81,9 @@ class Commands:
     vx: list[float]
     va: list[float]
     power: list[bool]
+    vy: list[float] = field(default_factory=list)
+    """Sideways speeds (m/s) of omni robots (0 for the others); empty in a world without
+    omni robots."""
 
 
 _pose = slot_builder(Pose2d)
@@ -133,6 +136,7 @@ class SimPosition2d(_SimSampled):
         self._name = name
         self._where = f"robot {name!r} {self.address}"
         self._model = model
+        self._omni = model.drive == "omni"
         self._seq = -2
         self._sample: Position2dData | None = None
         self._pose_values: tuple[float, float, float] | None = None
@@ -167,6 +171,9 @@ class SimPosition2d(_SimSampled):
         speed, turn = m.max_speed, m.max_turn
         cmd.vx[self._i] = float(-speed if vx < -speed else speed if vx > speed else vx)
         cmd.va[self._i] = float(-turn if va < -turn else turn if va > turn else va)
+        if self._omni:
+            side = m.max_speed_y
+            cmd.vy[self._i] = float(-side if vy < -side else side if vy > side else vy)
         journal = world.command_journal
         if journal is not None:    # a recorder takes the commands as they were given
             journal.extend((self._i, vx, va, vy))

@@ -174,15 +174,31 @@ class Physics:
         return [(*b.position, b.angle) for b in self.bodies]
 
     def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float],
-             previous_va: Sequence[float]) -> None:
+             previous_va: Sequence[float], vy: Sequence[float] | None = None) -> None:
         """Advance one tick with robot-frame commands ``vx`` (m/s), ``va`` (rad/s); ``yaw``
         is each robot's current heading (rad), ``previous_va`` the turn rate commanded in the
-        previous tick (still in force during the first sub-step)."""
+        previous tick (still in force during the first sub-step). ``vy``: sideways speeds
+        (m/s, to the robot's left) in a world with omni robots; None: none."""
         dt = self.dt_s
         hdt = 0.5 * dt
         lag_s = dt / self.substeps
         sin, cos = math.sin, math.cos
         sub = dt / self.substeps
+        if vy is not None:
+            # Omni: the same chord as below, of the robot-frame velocity (vx, vy), turned to
+            # the heading at mid-arc. Only worlds with omni robots come here.
+            for control, v, u, w, th, pw in zip(self.controls, vx, vy, va, yaw, previous_va,
+                                                strict=True):
+                half = w * hdt
+                k = sin(half) / half if half else 1.0
+                heading = th + pw * lag_s + half
+                c, s = cos(heading), sin(heading)
+                control.velocity = (k * (v * c - u * s), k * (v * s + u * c))
+                control.angular_velocity = w
+            for _ in range(self.substeps):
+                self.space.step(sub)
+            self._stepped = True
+            return
         if self._fast and self._stepped:
             # The hot path: one pass per robot computes its control body's velocity (the
             # arithmetic below, written once more) and hands it straight to Chipmunk.

@@ -172,7 +172,10 @@ class SimWorld:
         self.physics: Physics | None = Physics(spec, start)
         self._truth_raw = self.physics.poses()  # continuous yaw, not wrapped
         self.odometry = Odometry(spec.odometry, start, odo_rngs)
-        self.commands = Commands([0.0] * n, [0.0] * n, [True] * n)
+        self._omni = any(k.model.drive == "omni" for k in kinds)
+        """Whether some robot drives sideways too (its commands' vy reach the physics)."""
+        self.commands = Commands([0.0] * n, [0.0] * n, [True] * n,
+                                 [0.0] * n if self._omni else [])
         self._wrapped = [v for x, y, t in self._truth_raw for v in (x, y, normalize_angle(t))]
         self.frame = Frame(truth=np.array(self._wrapped).reshape(-1, 3))
         self.sensing: Any = (KindsSensing(spec, laser_rngs) if spec.mixed
@@ -331,6 +334,8 @@ class SimWorld:
         for i in range(self._n):
             cmd.vx[i] = 0.0
             cmd.va[i] = 0.0
+        for i in range(len(cmd.vy)):
+            cmd.vy[i] = 0.0
 
     def _current_truth(self) -> F64:
         return self.frame.truth
@@ -348,9 +353,14 @@ class SimWorld:
                 va = [w if p else 0.0 for w, p in zip(cmd.va, cmd.power, strict=True)]
         else:
             vx = va = [0.0] * n
+        vy: list[float] | None = None
+        if self._omni:
+            on = self._state == "active"
+            vy = [v if p and on else 0.0 for v, p in zip(self.commands.vy, self.commands.power,
+                                                         strict=True)]
         before = self._truth_raw
         previous_vx, previous_va = self._applied
-        physics.step(vx, va, [t for _, _, t in before], previous_va)
+        physics.step(vx, va, [t for _, _, t in before], previous_va, vy)
         after = physics.poses()
         self._truth_raw = after
         self._applied = (vx, va)

@@ -183,6 +183,11 @@ class RobotModel:
     sonar: SonarConfig | None = None
     bumper: BumperConfig | None = None
     power: PowerConfig | None = None
+    drive: str = "diff"
+    """``diff``: forward speed and turn rate (a command's vy is ignored); ``omni``: also
+    sideways, up to ``max_speed_y`` (Stage's ``drive "omni"``)."""
+    max_speed_y: float = 0.5
+    """An omni robot's largest sideways speed (m/s)."""
 
     def bumper_segments(self) -> tuple[BumperSegment, ...]:
         """The bumpers of this type (its own list, else :func:`default_bumpers`); () without
@@ -507,7 +512,7 @@ def _robot_model(node: ConfigNode) -> RobotModel:
     d = RobotModel()
     node.check_keys({"size", "origin_x", "mass", "max_speed", "max_turn", "max_force",
                      "max_torque", "stall_ratio", "color_front", "color_left", "color_right",
-                     "color_rear", "sonar", "bumper", "power"})
+                     "color_rear", "sonar", "bumper", "power", "drive", "max_speed_y"})
     length, width = node.vector("size", 2, [d.length, d.width], positive=True,
                                 what="[length, width] in metres")
     return RobotModel(
@@ -526,6 +531,8 @@ def _robot_model(node: ConfigNode) -> RobotModel:
         sonar=_opt_in(node, "sonar", _sonar),
         bumper=_opt_in(node, "bumper", _bumper),
         power=_opt_in(node, "power", _power),
+        drive=node.string("drive", d.drive, choices=("diff", "omni")),
+        max_speed_y=node.number("max_speed_y", d.max_speed_y, min=0.0),
     )
 
 

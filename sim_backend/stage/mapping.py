@@ -429,9 +429,10 @@ class _Mapper:
         max_speed = max(abs(bounds[0]), abs(bounds[1])) * self.metres or 1.0
         max_turn = self._deg(max(abs(bounds[6]), abs(bounds[7]))) or 90.0
         drive = self._string(e, "drive", "diff")
-        if drive != "diff":
+        if drive not in ("diff", "omni"):
             self._warn(e.where_of("drive"), name, "drive",
-                       f"{drive!r}: pshal drives it as a differential drive (vx, va; no vy)")
+                       f"{drive!r}: pshal drives it as a differential drive (vx, va)")
+            drive = "diff"
         if e.has("bitmap"):
             self._warn(e.where_of("bitmap"), name, "bitmap",
                        "a robot's body is the box of its size; its bitmap is not used")
@@ -440,6 +441,9 @@ class _Mapper:
             "mass": self._number(e, "mass", 10.0) or 10.0,
             "max_speed": max_speed, "max_turn": max_turn,
         }
+        if drive == "omni":
+            pioneer["drive"] = "omni"
+            pioneer["max_speed_y"] = max(abs(bounds[2]), abs(bounds[3])) * self.metres
         kind: dict[str, Any] = {"pioneer2dx": pioneer, "odometry": self._odometry(e, name)}
         lasers: list[dict[str, Any]] = []
         sonars: list[tuple[list[float], float, float]] = []

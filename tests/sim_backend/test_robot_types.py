@@ -54,3 +54,35 @@ def test_placements_use_each_robots_own_size(world_node) -> None:
     nodes["robots"][1]["pose"] = [0.75, 0, 0]
     assert parse_world(world_node(**nodes)).kind_of(1).model.length == 0.2
     assert math.isclose(parse_world(world_node(**nodes)).robots[1].x, 0.75)
+
+
+def test_an_omni_robot_drives_sideways_and_a_diff_robot_does_not(world_node) -> None:
+    from pshal.sim_backend.world import SimBackend
+
+    sim = SimBackend.from_config(world_node(
+        robot_types={"omni": {"drive": "omni", "max_speed_y": 0.25}},
+        robots=[{"name": "d", "pose": [-1, 0, 0]},
+                {"name": "o", "pose": [1, 0, 90], "type": "omni"}]), seed=0)
+    diff, omni = sim.robots
+    sim.activate()
+    for _ in range(20):                               # 2 s
+        diff.position2d().set_cmd_vel(0.0, 0.0, 0.3)
+        omni.position2d().set_cmd_vel(0.0, 0.0, 0.3)  # clamped to 0.25 m/s
+        sim.step()
+    (dx, dy, _), (ox, oy, oyaw) = sim.truth_poses().tolist()
+    assert (dx, dy) == pytest.approx((-1.0, 0.0), abs=1e-9)
+    # Facing +y, its left is -x: 2 s at 0.25 m/s, less the first sub-step's lag (50 ms).
+    assert ox == pytest.approx(1.0 - 0.25 * 1.95, abs=0.01)
+    assert oy == pytest.approx(0.0, abs=1e-6) and oyaw == pytest.approx(math.pi / 2)
+    vel = omni.position2d().latest().velocity
+    assert vel.vy == pytest.approx(0.25, abs=1e-6) and vel.vx == pytest.approx(0.0, abs=1e-6)
+    sim.close()
+
+
+def test_a_stage_omni_robot_is_omni_with_its_sideways_bound(tmp_path) -> None:
+    from pshal.sim_backend.worldfile import load_world
+
+    path = tmp_path / "omni.world"
+    path.write_text('position( drive "omni" velocity_bounds [ -1 1 -0.4 0.4 0 0 -90 90 ] )\n')
+    model = load_world(path).model
+    assert (model.drive, model.max_speed_y, model.max_speed) == ("omni", 0.4, 1.0)
