@@ -64,6 +64,9 @@ F64 = npt.NDArray[np.float64]
 CAT_STATIC = 0b01
 CAT_ROBOT = 0b10
 
+#: Standard gravity (m/s²): a box's floor friction is friction × mass × this.
+GRAVITY = 9.81
+
 #: Chipmunk solver iterations per sub-step (its default is 10; see the module docstring).
 SOLVER_ITERATIONS = 10
 
@@ -156,6 +159,27 @@ class Physics:
             self.bodies.append(body)
             self.controls.append(control)
         self.n = len(self.bodies)
+        # Boxes to push: dynamic boxes held to the floor by a pivot and a gear joint to the
+        # static body with no bias and a force of friction × weight — Chipmunk's top-down
+        # friction — so a box slides only while pushed.
+        self.boxes: list[pymunk.Body] = []
+        for bx in spec.boxes:
+            body = pymunk.Body(bx.mass, pymunk.moment_for_box(bx.mass, (bx.length, bx.width)))
+            body.position = (bx.x, bx.y)
+            body.angle = bx.yaw
+            shape = pymunk.Poly.create_box(body, (bx.length, bx.width))
+            shape.friction = 0.5
+            shape.elasticity = 0.0
+            shape.filter = robot_filter
+            pull = bx.friction * bx.mass * GRAVITY
+            pivot = pymunk.PivotJoint(space.static_body, body, (0.0, 0.0), (0.0, 0.0))
+            pivot.max_bias = 0.0
+            pivot.max_force = pull
+            gear = pymunk.GearJoint(space.static_body, body, 0.0, 1.0)
+            gear.max_bias = 0.0
+            gear.max_force = pull * 0.5 * math.hypot(bx.length, bx.width)
+            space.add(body, shape, pivot, gear)
+            self.boxes.append(body)
         handles = [getattr(b, "_body", None) for b in self.bodies + self.controls]
         self._fast = (fast and FAST_PATH_AVAILABLE and None not in handles
                       and getattr(space, "_space", None) is not None)
@@ -172,6 +196,10 @@ class Physics:
             get_p, get_a = _chipmunk.cpBodyGetPosition, _chipmunk.cpBodyGetAngle
             return [(p.x, p.y, get_a(h)) for h in self._body_handles for p in (get_p(h),)]
         return [(*b.position, b.angle) for b in self.bodies]
+
+    def box_poses(self) -> list[tuple[float, float, float]]:
+        """Each box's x, y (m) and heading (rad), in file order."""
+        return [(*b.position, b.angle) for b in self.boxes]
 
     def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float],
              previous_va: Sequence[float], vy: Sequence[float] | None = None) -> None:

@@ -81,10 +81,19 @@ class KindsSensing:
         colors = np.array([side_colors(k) if r.color is None else (r.color,) * 4
                            for k, r in zip(kinds, spec.robots, strict=True)],
                           dtype=np.uint32).reshape(-1)
-        self._owner = np.concatenate((st.owner, np.repeat(np.arange(n, dtype=np.int32), 4)))
-        self._color = np.concatenate((st.color, colors))
-        self._reflect = np.concatenate((st.reflect, np.zeros(4 * n, np.uint8)))
-        self._beacon = np.concatenate((st.beacon, np.full(4 * n, -1, np.int32)))
+        boxes = spec.boxes
+        nb = len(boxes)
+        self._box_size = np.array([(b.length, b.width) for b in boxes]).reshape(-1, 2)
+        self.box_poses: list[tuple[float, float, float]] = [(b.x, b.y, b.yaw) for b in boxes]
+        """Where the boxes are now (x, y m, heading rad); the world sets it every tick."""
+        box_colors = np.repeat(np.array([b.color for b in boxes], dtype=np.uint32), 4)
+        # Static segments, the robots' sides (robot i's from static.size + 4 i), then the
+        # boxes' sides (two-sided, owned by no robot, like walls).
+        self._owner = np.concatenate((st.owner, np.repeat(np.arange(n, dtype=np.int32), 4),
+                                      np.full(4 * nb, -1, np.int32)))
+        self._color = np.concatenate((st.color, colors, box_colors))
+        self._reflect = np.concatenate((st.reflect, np.zeros(4 * (n + nb), np.uint8)))
+        self._beacon = np.concatenate((st.beacon, np.full(4 * (n + nb), -1, np.int32)))
         for t in (self._owner, self._color, self._reflect, self._beacon):
             t.setflags(write=False)
         #: (kind index, its robots' indices, its laser, blobfinder, fiducial, sonar specs,
@@ -108,7 +117,8 @@ class KindsSensing:
         self.record: Any = None
 
     def scene(self, truth: F64) -> Scene:
-        """The static geometry and every robot's own box at ``truth`` (N, 3)."""
+        """The static geometry, every robot's own box at ``truth`` (N, 3) and the boxes at
+        :attr:`box_poses`."""
         n = self.n
         hl, hw, ox = self._half_length, self._half_width, self._origin_x
         # Corners front-right, front-left, rear-left, rear-right, as robot_segments orders
@@ -121,8 +131,23 @@ class KindsSensing:
         corners[:, :4, 0] = truth[:, 0:1] + c * cx - s * cy
         corners[:, :4, 1] = truth[:, 1:2] + s * cx + c * cy
         corners[:, 4] = corners[:, 0]
-        a = np.concatenate((self.static.a, corners[:, :4].reshape(4 * n, 2)))
-        b = np.concatenate((self.static.b, corners[:, 1:].reshape(4 * n, 2)))
+        parts_a = [self.static.a, corners[:, :4].reshape(4 * n, 2)]
+        parts_b = [self.static.b, corners[:, 1:].reshape(4 * n, 2)]
+        if self.box_poses:
+            p = np.array(self.box_poses)
+            h = self._box_size / 2.0
+            bx = np.stack([h[:, 0], h[:, 0], -h[:, 0], -h[:, 0]], axis=1)
+            by = np.stack([-h[:, 1], h[:, 1], h[:, 1], -h[:, 1]], axis=1)
+            bc = np.cos(p[:, 2])[:, None]
+            bs = np.sin(p[:, 2])[:, None]
+            box = np.empty((p.shape[0], 5, 2))
+            box[:, :4, 0] = p[:, 0:1] + bc * bx - bs * by
+            box[:, :4, 1] = p[:, 1:2] + bs * bx + bc * by
+            box[:, 4] = box[:, 0]
+            parts_a.append(box[:, :4].reshape(-1, 2))
+            parts_b.append(box[:, 1:].reshape(-1, 2))
+        a = np.concatenate(parts_a)
+        b = np.concatenate(parts_b)
         a.setflags(write=False)
         b.setflags(write=False)
         return Scene._trusted(a, b, self._owner, self._color, self._reflect, self._beacon)

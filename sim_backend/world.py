@@ -318,6 +318,13 @@ class SimWorld:
         """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
         return np.array(self.frame.truth)
 
+    def box_poses(self) -> F64:
+        """(B, 3) poses of the world's boxes x, y (m), yaw (rad), in file order."""
+        physics = self.physics
+        if physics is None:
+            return np.array([(b.x, b.y, b.yaw) for b in self.spec.boxes]).reshape(-1, 3)
+        return np.array(physics.box_poses()).reshape(-1, 3)
+
     # -- internals --------------------------------------------------------------------------
     def _tick_recorded(self, on_tick: Callable[[float, memoryview | None, bytes], None]
                        ) -> None:
@@ -412,6 +419,8 @@ class SimWorld:
         frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
         # Writable while the sensors read it (the compiled kernels take writable arrays
         # without a copy), read-only before anyone else sees it.
+        if self.spec.boxes and self.physics is not None:
+            self.sensing.box_poses = self.physics.box_poses()
         self.sensing.sense(truth, frame, self.timing, motion)
         if self._bumpers and self.physics is not None:
             t0 = time.perf_counter()

@@ -34,6 +34,10 @@ without them senses and runs exactly as before)::
       bumper: true             # 5 front and 5 rear segments on the footprint's outline
       power: {volts: 12.6, discharge: 0.5}   # start V, V lost per simulated hour
 
+**Boxes to push.** ``boxes: [{name: crate, pose: [1, 0, 30], size: [0.5, 0.4], mass: 10,
+friction: 0.5, color: orange}]``: each slides when pushed, against floor friction of
+``friction`` × its weight; sensors see it where it is.
+
 **Robots of different kinds.** ``robot_types`` names kinds of robot, each the world's robot
 type (``pioneer2dx``) and sensors (``laser``, ``blobfinder``, ``fiducial``) with its own
 values over them; a robot with ``type: NAME`` is of that kind, one without of the world's::
@@ -71,7 +75,7 @@ T = TypeVar("T")
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
     "pioneer2dx", "robots", "laser", "blobfinder", "fiducial", "odometry", "comms",
-    "walls_block", "controller", "quit_time", "robot_types",
+    "walls_block", "controller", "quit_time", "robot_types", "boxes",
 )
 
 #: What a robot type may set: the keys of ``pioneer2dx`` and the per-robot sensors.
@@ -290,6 +294,23 @@ class CommsConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class Box:
+    """A box robots can push: ``length`` × ``width`` m centred on (x, y) at heading ``yaw``
+    (rad), ``mass`` kg, sliding on the floor against a friction of ``friction`` × its weight;
+    ``color`` (0xRRGGBB, 0 unmarked) is what a blobfinder sees on it."""
+
+    name: str
+    x: float
+    y: float
+    yaw: float
+    length: float
+    width: float
+    mass: float = 10.0
+    friction: float = 0.5
+    color: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 class RobotKind:
     """One kind of robot: its body and drive (``model``) and its sensors."""
 
@@ -329,6 +350,9 @@ class WorldSpec:
     quit_time: float = 0.0
     """Seconds after which the world's author meant the run to end (Stage's ``quit_time``;
     0: never), the duration of ``pshal run`` without ``--duration``."""
+    boxes: tuple[Box, ...] = ()
+    """Boxes robots can push (``boxes``); a world with any is sensed as one of several kinds
+    (:mod:`sim_backend.sensing_kinds`), the boxes' sides moving with them."""
     types: tuple[RobotKind, ...] = ()
     """The ``robot_types`` of the file, in order; a robot's ``kind`` k ≥ 1 is ``types[k-1]``
     (kind 0 is the world's own: ``model``, ``laser``, ``blobfinder``, ``fiducial``)."""
@@ -341,8 +365,9 @@ class WorldSpec:
 
     @property
     def mixed(self) -> bool:
-        """Whether the robots differ: any is of a named type, or has its own colour."""
-        return any(r.kind or r.color is not None for r in self.robots)
+        """Whether the robots differ (any is of a named type, or has its own colour), or
+        boxes move among them: what the compiled sensing of one kind cannot hold."""
+        return bool(self.boxes) or any(r.kind or r.color is not None for r in self.robots)
 
     def kind_of(self, index: int) -> RobotKind:
         """The kind of robot ``index``."""
@@ -460,6 +485,7 @@ def parse_world(node: ConfigNode) -> WorldSpec:
         controller=_controller(node),
         quit_time=node.number("quit_time", 0.0, min=0.0),
         types=types,
+        boxes=_boxes(node, length, width),
     )
     _check_placements(spec, robot_nodes)
     return spec
@@ -627,6 +653,25 @@ def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...
     return tuple(out)
 
 
+def _boxes(node: ConfigNode, length: float, width: float) -> tuple[Box, ...]:
+    out: list[Box] = []
+    for b in node.sequence("boxes", []):
+        b.check_keys({"name", "pose", "size", "mass", "friction", "color"})
+        name = b.string("name")
+        if any(o.name == name for o in out):
+            raise b.error(name, "a box name not used before", "name")
+        x, y, yaw = b.vector("pose", 3, what="[x, y, yaw_deg]")
+        bl, bw = b.vector("size", 2, positive=True, what="[length, width] in metres")
+        if abs(x) + max(bl, bw) / 2 >= length / 2 or abs(y) + max(bl, bw) / 2 >= width / 2:
+            raise b.error([x, y], f"a position with the box inside the {length:g} × "
+                          f"{width:g} m arena (centred on the origin)", "pose")
+        out.append(Box(name, x, y, math.radians(yaw), bl, bw,
+                       mass=b.number("mass", 10.0, positive=True),
+                       friction=b.number("friction", 0.5, min=0.0),
+                       color=_color(b, "color", 0) or 0))
+    return tuple(out)
+
+
 def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
     """The file's named robot types: each the world's ``pioneer2dx`` and sensor sections with
     the type's own values over them (a type's ``laser: {samples: 90}`` keeps the world's
@@ -784,11 +829,14 @@ def _check_placements(spec: WorldSpec, nodes: list[ConfigNode]) -> None:
     # Each wall segment's midpoint and half length, for the broad phase against a robot.
     mids = (walls[:, :2] + walls[:, 2:]) / 2.0
     halves = np.hypot(*(walls[:, 2:] - walls[:, :2]).T) / 2.0
-    boxes = []
+    boxes: list[tuple[Any, npt.NDArray[np.float64]]] = []
     for b in spec.beacons:
         h = b.size / 2.0
         boxes.append((b, np.array([[b.x - h, b.y - h], [b.x + h, b.y - h],
                                    [b.x + h, b.y + h], [b.x - h, b.y + h]])))
+    for bx in spec.boxes:
+        boxes.append((bx, footprint(RobotModel(length=bx.length, width=bx.width,
+                                               origin_x=0.0), bx.x, bx.y, bx.yaw)))
     for i, (r, fp) in enumerate(zip(spec.robots, prints, strict=True)):
         where: Any = [r.x, r.y, round(math.degrees(r.yaw), 6)]
         if np.any(np.abs(fp[:, 0]) >= hx) or np.any(np.abs(fp[:, 1]) >= hy):
@@ -802,7 +850,8 @@ def _check_placements(spec: WorldSpec, nodes: list[ConfigNode]) -> None:
                 raise nodes[i].error(where, f"robot {r.name!r} clear of the walls", "pose")
         for b, box in boxes:
             if _overlap(fp, box):
-                raise nodes[i].error(where, f"robot {r.name!r} clear of beacon {b.name!r}",
+                what = "beacon" if isinstance(b, Beacon) else "box"
+                raise nodes[i].error(where, f"robot {r.name!r} clear of {what} {b.name!r}",
                                      "pose")
         if i:
             near = np.flatnonzero(np.hypot(*(centres[:i] - centres[i]).T)

@@ -86,3 +86,43 @@ def test_a_stage_omni_robot_is_omni_with_its_sideways_bound(tmp_path) -> None:
     path.write_text('position( drive "omni" velocity_bounds [ -1 1 -0.4 0.4 0 0 -90 90 ] )\n')
     model = load_world(path).model
     assert (model.drive, model.max_speed_y, model.max_speed) == ("omni", 0.4, 1.0)
+
+
+BOX_WORLD = dict(
+    boxes=[{"name": "crate", "pose": [0, 0, 0], "size": [0.4, 0.4], "mass": 5,
+            "color": "orange"}],
+    laser={"samples": 3, "fov": 20},
+    robots=[{"name": "pusher", "pose": [-0.6, 0, 0]}, {"name": "watcher", "pose": [2.5, 0, 180]}])
+
+
+def test_a_robot_pushes_a_box_and_another_robot_sees_it_come(world_node) -> None:
+    from pshal.sim_backend.world import SimBackend
+
+    sim = SimBackend.from_config(world_node(**BOX_WORLD), seed=0)
+    sim.activate()
+    watcher = sim.robots[1]
+    before = watcher.laser().latest().ranges[1]
+    assert before == pytest.approx(2.5 - 0.2, abs=0.01)            # the crate's near face
+    for _ in range(30):                                            # 3 s at 0.3 m/s
+        sim.robots[0].position2d().set_cmd_vel(0.3, 0.0)
+        sim.step()
+    (x, y, _), = sim.box_poses().tolist()
+    assert x > 0.5 and abs(y) < 0.05                               # pushed along x
+    assert watcher.laser().latest().ranges[1] == pytest.approx(2.5 - x - 0.2, abs=0.02)
+    sim.close()
+
+
+def test_a_box_nobody_pushes_stays_where_it_is(world_node) -> None:
+    from pshal.sim_backend.world import SimBackend
+
+    sim = SimBackend.from_config(world_node(**BOX_WORLD), seed=0)
+    for _ in range(20):
+        sim.step()
+    assert sim.box_poses().tolist() == [[0.0, 0.0, 0.0]]
+    sim.close()
+
+
+def test_a_robot_placed_on_a_box_is_refused(world_node) -> None:
+    nodes = dict(BOX_WORLD, robots=[{"name": "r", "pose": [0.1, 0, 0]}])
+    with pytest.raises(ConfigError, match="robot 'r' clear of box 'crate'"):
+        parse_world(world_node(**nodes))
