@@ -99,3 +99,20 @@ def test_run_refuses_a_stage_world_pshal_cannot_simulate_in_one_line(
     assert main(["run", str(mixed), "--duration", "1", "--no-progress"]) == 2
     line = one_error_line(capsys, "pshal run: error: ")
     assert "pshal cannot simulate this world: robots with different localization" in line
+
+
+def test_convert_keeps_robots_of_several_kinds_and_colours(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    world = tmp_path / "kinds.world"
+    world.write_text('include "pioneer.inc"\ninclude "sick.inc"\n'
+                     'pioneer2dx( name "a" sicklaser( ) color "green" )\n'
+                     'amigobot( name "b" pose [ 2 0 0 0 ] color "blue" )\n'
+                     'position( name "c" pose [ -2 0 0 0 ] drive "omni" size [ 0.3 0.3 0.2 ] )\n')
+    out = tmp_path / "kinds.yaml"
+    assert main(["world", "convert", str(world), str(out)]) == 0
+    capsys.readouterr()
+    from_yaml, from_stage = parse_world(load_yaml(out)), load_world(world)
+    assert dataclasses.replace(from_yaml, source="", name="") == \
+        dataclasses.replace(from_stage, source="", name="")
+    assert [from_yaml.kind_of(i).model.drive for i in range(3)] == ["diff", "diff", "omni"]
+    assert [r.color for r in from_yaml.robots] == [0x00FF00, 0x0000FF, 0xFF0000]
