@@ -161,6 +161,13 @@ class FrameRecord:
         self.length = end
 
 
+#: The kernels' blobfinder of robots that have none (``blobfinder: false``): the one
+#: compiled call always runs a blobfinder, so it gets one column and a millimetre of range —
+#: next to nothing to compute; no device reads what it finds (the robots have no
+#: ``blobfinder:0``, a recording logs none).
+NO_BLOBFINDER = BlobfinderSpec(width=1, height=1, fov=1e-3, range=1e-3, channels=(0x000001,))
+
+
 def static_geometry_of(spec: WorldSpec) -> StaticGeometry:
     """Walls (reflect 0, unmarked) and one square per beacon with its own size and reflect,
     beacon index = position in ``spec.beacons``."""
@@ -203,7 +210,7 @@ class Sensing:
             channels = tuple(dict.fromkeys(c for c in markings if c))
         self.blob_spec = BlobfinderSpec(
             width=bc.image_width, height=bc.image_height, fov=bc.fov, range=bc.range_max,
-            pan=bc.pan, channels=channels)
+            pan=bc.pan, channels=channels) if bc.enabled else NO_BLOBFINDER
         fc = spec.fiducial
         self.fiducial_spec = FiducialSpec(range_min=fc.range_min, range_max=fc.range_max,
                                           range_max_id=fc.range_max_id, fov=fc.fov)

@@ -45,9 +45,10 @@ def side_colors(kind: RobotKind) -> tuple[int, int, int, int]:
                  for c in (m.color_front, m.color_left, m.color_rear, m.color_right))
 
 
-def kind_specs(kind: RobotKind) -> tuple[LaserSpec, BlobfinderSpec, FiducialSpec,
+def kind_specs(kind: RobotKind) -> tuple[LaserSpec, BlobfinderSpec | None, FiducialSpec,
                                          SonarSpec | None]:
-    """The kernels' specs of one kind's sensors (as :class:`~.sensing.Sensing` builds them)."""
+    """The kernels' specs of one kind's sensors (as :class:`~.sensing.Sensing` builds them;
+    None: the kind has no blobfinder, or no sonar)."""
     m, lc, bc, fc = kind.model, kind.laser, kind.blobfinder, kind.fiducial
     laser = LaserSpec(min_angle=-lc.fov / 2.0, max_angle=lc.fov / 2.0, samples=lc.samples,
                       max_range=lc.range_max, pose_x=lc.pose[0], pose_y=lc.pose[1],
@@ -57,7 +58,8 @@ def kind_specs(kind: RobotKind) -> tuple[LaserSpec, BlobfinderSpec, FiducialSpec
         markings = (m.color_left, m.color_right, m.color_rear, m.color_front)
         channels = tuple(dict.fromkeys(c for c in markings if c))
     blob = BlobfinderSpec(width=bc.image_width, height=bc.image_height, fov=bc.fov,
-                          range=bc.range_max, pan=bc.pan, channels=channels)
+                          range=bc.range_max, pan=bc.pan, channels=channels) \
+        if bc.enabled else None
     fid = FiducialSpec(range_min=fc.range_min, range_max=fc.range_max,
                        range_max_id=fc.range_max_id, fov=fc.fov)
     sc = m.sonar
@@ -98,8 +100,9 @@ class KindsSensing:
             t.setflags(write=False)
         #: (kind index, its robots' indices, its laser, blobfinder, fiducial, sonar specs,
         #: its laser's range noise s.d.) for every kind some robot is of, in kind order.
-        self.groups: list[tuple[int, npt.NDArray[np.int64], LaserSpec, BlobfinderSpec,
-                                FiducialSpec, SonarSpec | None, float]] = []
+        self.groups: list[tuple[int, npt.NDArray[np.int64], LaserSpec,
+                                BlobfinderSpec | None, FiducialSpec, SonarSpec | None,
+                                float]] = []
         used = sorted({r.kind for r in spec.robots})
         for k in used:
             idx = np.array([i for i, r in enumerate(spec.robots) if r.kind == k],
@@ -185,9 +188,10 @@ class KindsSensing:
                 ii.setflags(write=False)
                 ranges[i], intensity[i] = rr, ii
             s1 = perf()
-            for i, bl in zip(idx.tolist(), blobfinder_scans(scene, poses, bs, idx),
-                             strict=True):
-                blobs[i] = bl
+            if bs is not None:
+                for i, bl in zip(idx.tolist(), blobfinder_scans(scene, poses, bs, idx),
+                                 strict=True):
+                    blobs[i] = bl
             s2 = perf()
             for i, it in zip(idx.tolist(), fiducial_scans(scene, poses, fs, idx,
                                                           self.beacon_xy, self.beacon_ids),

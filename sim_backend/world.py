@@ -189,11 +189,12 @@ class SimWorld:
             devices: dict[str, Any] = {
                 "position2d:0": SimPosition2d(self, i, placement.name, m),
                 "laser:0": SimLaser(self, i, kind.laser),
-                "blobfinder:0": SimBlobfinder(self, i, kind.blobfinder),
-                "fiducial:0": SimFiducial(self, i),
-                "comms:0": SimComms(self.comms, i),
-                "groundtruth:0": SimGroundTruth(self, i),
             }
+            if kind.blobfinder.enabled:     # blobfinder: false, a Stage robot without one
+                devices["blobfinder:0"] = SimBlobfinder(self, i, kind.blobfinder)
+            devices["fiducial:0"] = SimFiducial(self, i)
+            devices["comms:0"] = SimComms(self.comms, i)
+            devices["groundtruth:0"] = SimGroundTruth(self, i)
             # Opt-in on the robot type (worldfile.RobotModel): absent from a world without.
             if m.sonar is not None:
                 devices["sonar:0"] = SimSonar(self, i, m.sonar)
@@ -453,7 +454,8 @@ class SimBackend(SimWorld):
         lasers, cameras = [], []
         for robot in self._robots:
             lasers.append(robot.device("laser:0").scan_geometry())
-            cameras.append(robot.device("blobfinder:0").image_size())
+            cameras.append(robot.device("blobfinder:0").image_size()
+                           if robot.has("blobfinder:0") else None)
         self.sensing.recording = True
         return {"count": self._n, "laser": lasers, "blobfinder": cameras,
                 "codec": "sim", "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}

@@ -254,6 +254,9 @@ class BlobfinderConfig:
     pan: float = 0.0
     range_max: float = 12.0
     colors: tuple[int, ...] | None = None
+    enabled: bool = True
+    """False (``blobfinder: false``): the robots have no ``blobfinder:0`` at all (a Stage
+    robot without a blobfinder model), and nothing is computed for one."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -693,12 +696,19 @@ def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
         sensors = []
         for key, parse in (("laser", _laser), ("blobfinder", _blobfinder),
                            ("fiducial", _fiducial)):
-            world_part = node.get(key, {}) or {}
-            mine = t.get(key, {}) or {}
-            if not isinstance(mine, dict):
-                raise t.child(key).error(mine, f"a mapping of {key} settings")
-            sensors.append(parse(ConfigNode({**world_part, **mine}, t.source,
-                                            (*t.path, key))))
+            world_part = node.get(key, {})
+            mine = t.get(key, {})
+            if key == "blobfinder" and isinstance(mine, bool):   # on or off for this type
+                merged: Any = mine if mine is False else (
+                    world_part if isinstance(world_part, dict) else True)
+            else:
+                if mine is None:
+                    mine = {}
+                if not isinstance(mine, dict):
+                    raise t.child(key).error(mine, f"a mapping of {key} settings"
+                                             + (" or false" if key == "blobfinder" else ""))
+                merged = {**(world_part if isinstance(world_part, dict) else {}), **mine}
+            sensors.append(parse(ConfigNode(merged, t.source, (*t.path, key))))
         laser, blob, fid = sensors
         assert isinstance(laser, LaserConfig) and isinstance(blob, BlobfinderConfig)
         assert isinstance(fid, FiducialConfig)
@@ -736,6 +746,10 @@ def _laser(node: ConfigNode) -> LaserConfig:
 
 def _blobfinder(node: ConfigNode) -> BlobfinderConfig:
     d = BlobfinderConfig()
+    if node.value is False:
+        return BlobfinderConfig(enabled=False)
+    if node.value is True:
+        node = ConfigNode({}, node.source, node.path)
     node.check_keys({"image", "fov", "pan", "range_max", "colors"})
     image = node.child("image", [d.image_width, d.image_height])
     v = image.value

@@ -394,10 +394,11 @@ class _Mapper:
                     controllers.add(CONTROLLERS[plugin])
                 else:
                     self._warn(e.where_of("ctrl"), name, "ctrl",
-                               f"controller plugin {plugin!r} is Stage's C++; pshal has only "
-                               + ", ".join(sorted(CONTROLLERS))
-                               + " (run a pshal controller with --controller)")
-        controller = next(iter(controllers)) if len(controllers) == 1 else None
+                               f"controller plugin {plugin!r} is Stage's C++; pshal runs its "
+                               "wander instead (another with --controller)")
+        # Stage's controllers are C++ plugins pshal cannot run: its wander stands in for
+        # them all (pshal run --controller chooses another).
+        controller = next(iter(controllers)) if len(controllers) == 1 else "wander"
         # Stage's blobfinder sees a model's one colour on all its sides: the same colour for
         # every robot is their kind's; different ones are each robot's own.
         if len(set(colours)) == 1:
@@ -464,6 +465,9 @@ class _Mapper:
             else:
                 self._warn(c.where, name, c.kind, f"a {c.base} on a robot is not simulated; "
                            "ignored")
+        # A Stage robot without a blobfinder model has none in pshal either (pshal computes
+        # every sensor a robot has every tick; Stage only the subscribed ones).
+        kind.setdefault("blobfinder", False)
         if lasers:
             kind["laser"] = lasers[0]
             for extra in lasers[1:]:
@@ -661,7 +665,7 @@ class _Mapper:
                 section = dict(kind["pioneer2dx"])
                 section.setdefault("sonar", False)
                 for key in ("laser", "blobfinder", "fiducial"):
-                    section[key] = kind.get(key) or dict(DEFAULT_SENSORS[key])
+                    section[key] = kind[key] if key in kind else dict(DEFAULT_SENSORS[key])
                 types[name] = section
                 seen.append((kind, name))
             node["type"] = name

@@ -126,3 +126,36 @@ def test_a_robot_placed_on_a_box_is_refused(world_node) -> None:
     nodes = dict(BOX_WORLD, robots=[{"name": "r", "pose": [0.1, 0, 0]}])
     with pytest.raises(ConfigError, match="robot 'r' clear of box 'crate'"):
         parse_world(world_node(**nodes))
+
+
+def test_blobfinder_false_leaves_robots_without_one_and_records_without_it(
+        world_node, tmp_path) -> None:
+    from mcap.reader import make_reader
+
+    from pshal.hal.recorder import record_backend
+    from pshal.sim_backend.world import SimBackend
+
+    sim = SimBackend.from_config(world_node(blobfinder=False), seed=0)
+    assert not sim.robots[0].has("blobfinder:0") and sim.robots[0].has("laser:0")
+    backend, _ = record_backend(sim, tmp_path / "nb.mcap", {"seed": 0}, foxglove_hz=None)
+    assert backend.framed                      # one kind: the packed frames, as ever
+    backend.configure()
+    backend.activate()
+    for _ in range(3):
+        backend.robots[0].position2d().set_cmd_vel(0.1, 0.0)
+        backend.step()
+    backend.close()
+    with open(tmp_path / "nb.mcap", "rb") as f:
+        topics = {channel.topic for _, channel, _ in make_reader(f).iter_messages()}
+    assert "/r0/laser:0" in topics and "/r0/fiducial:0" in topics
+    assert not any("blobfinder" in t for t in topics)
+
+
+def test_a_type_may_have_a_blobfinder_where_the_world_has_none(world_node) -> None:
+    spec = parse_world(world_node(
+        blobfinder=False, robot_types={"eyes": {"blobfinder": {"fov": 40}}},
+        robots=[{"name": "a", "pose": [-1, 0, 0]}, {"name": "b", "pose": [1, 0, 0],
+                                                     "type": "eyes"}]))
+    assert not spec.kind_of(0).blobfinder.enabled
+    assert spec.kind_of(1).blobfinder.enabled
+    assert spec.kind_of(1).blobfinder.fov == pytest.approx(math.radians(40))

@@ -127,10 +127,23 @@ def test_ctrl_wander_runs_pshals_wander_and_other_plugins_warn(
     assert wander.controller == "wander"
     other = load_stage_world(write_world(HEAD + 'pioneer2dx( name "f" ctrl "fasr" )\n',
                                          "f.world"), quiet=True)
-    assert "controller" not in other.world
+    assert other.world["controller"] == "wander"       # the stand-in for Stage's plugins
     assert other.warnings[0].endswith("model 'f': ctrl: controller plugin 'fasr' is Stage's "
-                                      "C++; pshal has only wander (run a pshal controller "
-                                      "with --controller)")
+                                      "C++; pshal runs its wander instead (another with "
+                                      "--controller)")
+
+
+def test_a_robot_without_a_blobfinder_has_none(write_world: WorldWriter) -> None:
+    from pshal.sim_backend.world import SimBackend
+
+    sim = SimBackend.from_file(write_world(
+        HEAD + 'pioneer2dx( name "plain" )\n'
+        'pioneer2dx( name "eyes" pose [ 2 0 0 0 ] blobfinder( ) )\n'), seed=0)
+    plain, eyes = sim.robots
+    assert not plain.has("blobfinder:0") and eyes.has("blobfinder:0")
+    sim.step()
+    assert eyes.blobfinder().latest() is not None
+    sim.close()
 
 
 def test_lengths_follow_unit_length(write_world: WorldWriter) -> None:
