@@ -11,7 +11,8 @@ number, pshal's own is used and said so here:
   (:data:`~sim_backend.worldfile.P2DX_SONAR_POSES_MM_DEG`), which pshal's simulator already
   uses; Stage's ring differs from them by a few millimetres;
 * the bodies carry no ``block``: a body is the box of its ``size`` (Stage's octagonal
-  Pioneer block fits inside that box);
+  Pioneer block fits inside that box), so ``fancypioneer2dx`` is ``pioneer2dx`` and
+  ``fancysicklaser`` is ``sicklaser``;
 * ``pioneer3dx`` and ``amigobot`` have their size and mass but no sonar ring.
 """
 
@@ -20,9 +21,10 @@ from __future__ import annotations
 from pshal.sim_backend.worldfile import P2DX_SONAR_POSES_MM_DEG
 
 
-def _p2dx_ring() -> str:
+def _p2dx_ring(count: int = 16) -> str:
+    """The first ``count`` transducers of the ring (8: the front ones), as sensors."""
     lines = [f"  p2dxsonar( pose [ {x / 1000:.3f} {y / 1000:.3f} 0 {a} ] )"
-             for x, y, a in P2DX_SONAR_POSES_MM_DEG]
+             for x, y, a in P2DX_SONAR_POSES_MM_DEG[:count]]
     return "\n".join(lines)
 
 
@@ -64,10 +66,24 @@ define pioneer2dx_base_no_sonar pioneer_base
   drive "diff"
 )
 
-define pioneer2dx pioneer2dx_base_no_sonar
+define p2dx_sonar_front ranger
+(
+{_p2dx_ring(8)}
+)
+
+define pioneer2dx_base pioneer2dx_base_no_sonar
 (
   p2dx_sonar( pose [ 0 0 -0.03 0 ] )
 )
+
+define pioneer2dx_base_front_sonar pioneer2dx_base_no_sonar
+(
+  p2dx_sonar_front( pose [ 0 0 -0.03 0 ] )
+)
+
+define pioneer2dx pioneer2dx_base ( )
+define pioneer2dx_front_sonar pioneer2dx_base_front_sonar ( )
+define fancypioneer2dx pioneer2dx_base ( )
 
 define pioneer3dx pioneer_base
 (
@@ -110,6 +126,7 @@ define sickbase sickcommon
 )
 
 define sicklaser sickbase ( sicksensor() )
+define fancysicklaser sicklaser ( )
 """
 
 HOKUYO_INC = """

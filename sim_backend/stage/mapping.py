@@ -258,7 +258,7 @@ class _Mapper:
             world["walls_block"] = False
         if self.missing:
             raise StageUnsupported(wf.path, self.missing)
-        return Mapped(world, self.warnings, controller, quit_time)
+        return Mapped(world, _grouped(self.warnings), controller, quit_time)
 
     def _world_number(self, name: str, default: float) -> float:
         v = self.wf.value(name)
@@ -674,6 +674,26 @@ class _Mapper:
             for key in ("laser", "blobfinder", "fiducial"):
                 first.setdefault(key, dict(DEFAULT_SENSORS[key]))
         return types
+
+def _grouped(warnings: list[str]) -> list[str]:
+    """The warnings, one per place and complaint: the same line of a ``define`` warned for
+    each of its twenty instances is one warning naming them (``models 'r0', 'r1' and 18
+    more``), in the order they first came."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for w in warnings:
+        where, rest = w.split(": model ", 1)
+        model, complaint = rest.split(": ", 1)
+        groups.setdefault((where, complaint), []).append(model)
+    out = []
+    for (where, complaint), models in groups.items():
+        if len(models) == 1:
+            out.append(f"{where}: model {models[0]}: {complaint}")
+        else:
+            shown = ", ".join(models[:3])
+            more = f" and {len(models) - 3} more" if len(models) > 3 else ""
+            out.append(f"{where}: models {shown}{more}: {complaint}")
+    return out
+
 
 def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
     out = []

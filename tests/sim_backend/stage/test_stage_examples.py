@@ -129,8 +129,10 @@ def test_a_foraging_world_like_fasr_loads_warns_and_runs(write_world: WorldWrite
     assert spec.fiducial.range_max == 5.0
     assert any("model 'source': ctrl: controller plugin 'source 1' on a fixed model is not "
                "run" in x for x in w.warnings)
-    assert sum("a model on a robot is not simulated" in x for x in w.warnings) == 3
-    assert sum("fiducial pose" in x for x in w.warnings) == 3
+    # A define's line warned for each of its three robots is one warning naming them.
+    (bump,) = [x for x in w.warnings if "a model on a robot is not simulated" in x]
+    assert ": models 'r0', 'r1', 'position:0': bump: " in bump
+    assert sum("fiducial pose" in x for x in w.warnings) == 1
     sim = run_a_minute(path)
     assert sim.spec.controller == "wander"
     sim.close()
