@@ -70,6 +70,9 @@ class Frame:
     blobs: list[tuple[Blob, ...]] | None = None                       # per robot
     fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
     sonar_ranges: npt.NDArray[np.float32] | None = None               # (N, T)
+    extra_lasers: list[list[Any]] | None = None
+    """laser:k (k ≥ 1) as ``extra_lasers[k-1][i]`` = robot i's (ranges, intensity), or None
+    for a robot without it (sim_backend.sensing_kinds)."""
     bumpers: list[tuple[bool, ...]] | None = None                     # per robot
 
 
@@ -267,6 +270,28 @@ class SimLaser(_SimSampled):
         return (self._min, self._max, self._res, self._range)
 
 
+class SimExtraLaser(SimLaser):
+    """``laser:k`` for k ≥ 1: a robot's further lasers, each its own pose and configuration
+    (worlds of several kinds, :mod:`.sensing_kinds`)."""
+
+    def __init__(self, world: Any, index: int, config: LaserConfig, slot: int) -> None:
+        super().__init__(world, index, config)
+        self.address = f"laser:{slot}"
+        self._slot = slot - 1
+
+    def latest(self) -> LaserData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            extra = frame.extra_lasers
+            if frame.seq < 0 or extra is None:
+                return None
+            ranges, intensity = extra[self._slot][self._i]
+            self._sample = _laser_data_unchecked(frame.time_s, self._min, self._max, self._res,
+                                                 self._range, ranges, intensity, frame.scan_id)
+            self._seq = frame.seq
+        return self._sample
+
+
 class SimBlobfinder(_SimSampled):
     """``blobfinder:0``: colour blobs of other robots' markings."""
 
@@ -407,6 +432,7 @@ __all__ = [
     "Frame",
     "SimBlobfinder",
     "SimBumper",
+    "SimExtraLaser",
     "SimFiducial",
     "SimGroundTruth",
     "SimLaser",

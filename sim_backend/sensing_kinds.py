@@ -33,7 +33,7 @@ from pshal.sim_backend.sensors.fiducial import FiducialSpec, fiducial_scans
 from pshal.sim_backend.sensors.laser import LaserSpec, laser_scans
 from pshal.sim_backend.sensors.scene import Scene
 from pshal.sim_backend.sensors.sonar import SonarSpec, sonar_scans
-from pshal.sim_backend.worldfile import RobotKind, WorldSpec
+from pshal.sim_backend.worldfile import LaserConfig, RobotKind, WorldSpec
 
 F64 = npt.NDArray[np.float64]
 
@@ -49,10 +49,8 @@ def kind_specs(kind: RobotKind) -> tuple[LaserSpec, BlobfinderSpec | None, Fiduc
                                          SonarSpec | None]:
     """The kernels' specs of one kind's sensors (as :class:`~.sensing.Sensing` builds them;
     None: the kind has no blobfinder, or no sonar)."""
-    m, lc, bc, fc = kind.model, kind.laser, kind.blobfinder, kind.fiducial
-    laser = LaserSpec(min_angle=-lc.fov / 2.0, max_angle=lc.fov / 2.0, samples=lc.samples,
-                      max_range=lc.range_max, pose_x=lc.pose[0], pose_y=lc.pose[1],
-                      pose_yaw=lc.pose[2], range_noise_sd=0.0)
+    m, bc, fc = kind.model, kind.blobfinder, kind.fiducial
+    laser = _laser_spec(kind.laser)
     channels = bc.colors
     if channels is None:
         markings = (m.color_left, m.color_right, m.color_rear, m.color_front)
@@ -66,6 +64,12 @@ def kind_specs(kind: RobotKind) -> tuple[LaserSpec, BlobfinderSpec | None, Fiduc
     sonar = None if sc is None else SonarSpec(poses=sc.poses, max_range=sc.range_max,
                                               rays=sc.rays, beam=sc.beam)
     return laser, blob, fid, sonar
+
+
+def _laser_spec(lc: LaserConfig) -> LaserSpec:
+    return LaserSpec(min_angle=-lc.fov / 2.0, max_angle=lc.fov / 2.0, samples=lc.samples,
+                     max_range=lc.range_max, pose_x=lc.pose[0], pose_y=lc.pose[1],
+                     pose_yaw=lc.pose[2], range_noise_sd=0.0)
 
 
 class KindsSensing:
@@ -104,11 +108,15 @@ class KindsSensing:
                                 BlobfinderSpec | None, FiducialSpec, SonarSpec | None,
                                 float]] = []
         used = sorted({r.kind for r in spec.robots})
+        self._extra: dict[int, list[tuple[LaserSpec, float]]] = {}
+        """Per kind, its further lasers' specs and range noise (laser:1, …)."""
         for k in used:
             idx = np.array([i for i, r in enumerate(spec.robots) if r.kind == k],
                            dtype=np.int64)
             kind = spec.kinds[k]
             self.groups.append((k, idx, *kind_specs(kind), kind.laser.range_noise))
+            self._extra[k] = [(_laser_spec(c), c.range_noise) for c in kind.extra_lasers]
+        self._extra_count = max((len(spec.kinds[k].extra_lasers) for k in used), default=0)
         first = kind_specs(kinds[0])
         self.laser_spec, self.blob_spec, self.fiducial_spec, self.sonar_spec = first
         self.beacon_xy = np.array([(b.x, b.y) for b in spec.beacons],
@@ -155,6 +163,26 @@ class KindsSensing:
         b.setflags(write=False)
         return Scene._trusted(a, b, self._owner, self._color, self._reflect, self._beacon)
 
+    def _scans(self, scene: Scene, poses: F64, spec: LaserSpec, idx: npt.NDArray[np.int64],
+               noise: float) -> list[tuple[Any, Any]]:
+        """One laser's read-only (ranges, intensity) for each robot of ``idx``, with its range
+        noise (s.d. m) drawn from each robot's own stream."""
+        r, inten = laser_scans(scene, poses, spec, idx)
+        out = []
+        for row, i in enumerate(idx.tolist()):
+            rr = r[row]
+            if noise > 0:
+                hit = rr < spec.max_range
+                z = self._laser_rngs[i].standard_normal(rr.shape[0]) * noise
+                rr = np.where(hit, np.clip(rr + z, 0.0, spec.max_range), rr).astype(np.float32)
+            else:
+                rr = rr.copy()
+            rr.setflags(write=False)
+            ii = inten[row].copy()
+            ii.setflags(write=False)
+            out.append((rr, ii))
+        return out
+
     def sense(self, truth: F64, frame: Frame, timing: dict[str, float],
               motion: F64 | None = None) -> None:
         """Every robot's sensors at ``truth`` (N, 3), stored in ``frame`` as per-robot lists
@@ -170,23 +198,17 @@ class KindsSensing:
         items: list[Any] = [()] * n
         sonar: list[Any] = [None] * n
         lap = {"laser": 0.0, "blobfinder": 0.0, "fiducial": 0.0, "sonar": 0.0}
-        for _, idx, ls, bs, fs, ss, noise in self.groups:
+        extra: list[list[Any]] = [[None] * n for _ in range(self._extra_count)]
+        for k, idx, ls, bs, fs, ss, noise in self.groups:
             poses = truth[idx]
             s0 = perf()
-            r, inten = laser_scans(scene, poses, ls, idx)
-            for row, i in enumerate(idx.tolist()):
-                rr = r[row]
-                if noise > 0:
-                    hit = rr < ls.max_range
-                    z = self._laser_rngs[i].standard_normal(rr.shape[0]) * noise
-                    rr = np.where(hit, np.clip(rr + z, 0.0, ls.max_range), rr).astype(
-                        np.float32)
-                else:
-                    rr = rr.copy()
-                rr.setflags(write=False)
-                ii = inten[row].copy()
-                ii.setflags(write=False)
+            for i, (rr, ii) in zip(idx.tolist(), self._scans(scene, poses, ls, idx, noise),
+                                   strict=True):
                 ranges[i], intensity[i] = rr, ii
+            for slot, (spec_k, noise_k) in enumerate(self._extra.get(k, [])):
+                for i, scan in zip(idx.tolist(), self._scans(scene, poses, spec_k, idx,
+                                                             noise_k), strict=True):
+                    extra[slot][i] = scan
             s1 = perf()
             if bs is not None:
                 for i, bl in zip(idx.tolist(), blobfinder_scans(scene, poses, bs, idx),
@@ -219,6 +241,8 @@ class KindsSensing:
         frame.fiducials = items
         if any(s is not None for s in sonar):
             frame.sonar_ranges = sonar  # type: ignore[assignment]
+        if extra:
+            frame.extra_lasers = extra
         timing["scene"] += t1 - t0
         for key, value in lap.items():
             timing[key] = timing.get(key, 0.0) + value

@@ -92,6 +92,7 @@ from pshal.sim_backend.devices import (
     Frame,
     SimBlobfinder,
     SimBumper,
+    SimExtraLaser,
     SimFiducial,
     SimGroundTruth,
     SimLaser,
@@ -190,6 +191,8 @@ class SimWorld:
                 "position2d:0": SimPosition2d(self, i, placement.name, m),
                 "laser:0": SimLaser(self, i, kind.laser),
             }
+            for k, extra in enumerate(kind.extra_lasers, start=1):
+                devices[f"laser:{k}"] = SimExtraLaser(self, i, extra, k)
             if kind.blobfinder.enabled:     # blobfinder: false, a Stage robot without one
                 devices["blobfinder:0"] = SimBlobfinder(self, i, kind.blobfinder)
             devices["fiducial:0"] = SimFiducial(self, i)

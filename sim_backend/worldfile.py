@@ -34,6 +34,9 @@ without them senses and runs exactly as before)::
       bumper: true             # 5 front and 5 rear segments on the footprint's outline
       power: {volts: 12.6, discharge: 0.5}   # start V, V lost per simulated hour
 
+**More lasers.** ``extra_lasers: [{samples: 90, fov: 90, pose: [-0.2, 0, 180]}]`` gives
+every robot of the world's kind (or of a type that lists its own) ``laser:1``, ``laser:2``…
+
 **Boxes to push.** ``boxes: [{name: crate, pose: [1, 0, 30], size: [0.5, 0.4], mass: 10,
 friction: 0.5, color: orange}]``: each slides when pushed, against floor friction of
 ``friction`` × its weight; sensors see it where it is.
@@ -75,11 +78,11 @@ T = TypeVar("T")
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
     "pioneer2dx", "robots", "laser", "blobfinder", "fiducial", "odometry", "comms",
-    "walls_block", "controller", "quit_time", "robot_types", "boxes",
+    "walls_block", "controller", "quit_time", "robot_types", "boxes", "extra_lasers",
 )
 
 #: What a robot type may set: the keys of ``pioneer2dx`` and the per-robot sensors.
-KIND_SENSOR_KEYS = ("laser", "blobfinder", "fiducial")
+KIND_SENSOR_KEYS = ("laser", "blobfinder", "fiducial", "extra_lasers")
 
 #: Colour names accepted wherever a colour is expected (else an int 0xRRGGBB or "#RRGGBB").
 COLOR_NAMES: dict[str, int] = {
@@ -315,13 +318,15 @@ class Box:
 
 @dataclass(frozen=True, slots=True)
 class RobotKind:
-    """One kind of robot: its body and drive (``model``) and its sensors."""
+    """One kind of robot: its body and drive (``model``) and its sensors; ``extra_lasers``
+    are its ``laser:1``, ``laser:2``… (each with its own pose and configuration)."""
 
     name: str
     model: RobotModel
     laser: LaserConfig
     blobfinder: BlobfinderConfig
     fiducial: FiducialConfig
+    extra_lasers: tuple[LaserConfig, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -360,17 +365,22 @@ class WorldSpec:
     """The ``robot_types`` of the file, in order; a robot's ``kind`` k ≥ 1 is ``types[k-1]``
     (kind 0 is the world's own: ``model``, ``laser``, ``blobfinder``, ``fiducial``)."""
 
+    extra_lasers: tuple[LaserConfig, ...] = ()
+    """The world's own kind's ``laser:1``, ``laser:2``… (``extra_lasers``)."""
+
     @property
     def kinds(self) -> tuple[RobotKind, ...]:
         """Every kind a robot may be: the world's own (index 0), then :attr:`types`."""
-        own = RobotKind("default", self.model, self.laser, self.blobfinder, self.fiducial)
+        own = RobotKind("default", self.model, self.laser, self.blobfinder, self.fiducial,
+                        self.extra_lasers)
         return (own, *self.types)
 
     @property
     def mixed(self) -> bool:
         """Whether the robots differ (any is of a named type, or has its own colour), or
         boxes move among them: what the compiled sensing of one kind cannot hold."""
-        return bool(self.boxes) or any(r.kind or r.color is not None for r in self.robots)
+        return (bool(self.boxes) or bool(self.extra_lasers)
+                or any(r.kind or r.color is not None for r in self.robots))
 
     def kind_of(self, index: int) -> RobotKind:
         """The kind of robot ``index``."""
@@ -489,6 +499,7 @@ def parse_world(node: ConfigNode) -> WorldSpec:
         quit_time=node.number("quit_time", 0.0, min=0.0),
         types=types,
         boxes=_boxes(node, length, width),
+        extra_lasers=_extra_lasers(node),
     )
     _check_placements(spec, robot_nodes)
     return spec
@@ -656,6 +667,11 @@ def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...
     return tuple(out)
 
 
+def _extra_lasers(node: ConfigNode) -> tuple[LaserConfig, ...]:
+    """``extra_lasers: [{samples, fov, range_max, range_noise, pose}, …]``: laser:1, …"""
+    return tuple(_laser(item) for item in node.sequence("extra_lasers", []))
+
+
 def _boxes(node: ConfigNode, length: float, width: float) -> tuple[Box, ...]:
     out: list[Box] = []
     for b in node.sequence("boxes", []):
@@ -712,7 +728,9 @@ def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
         laser, blob, fid = sensors
         assert isinstance(laser, LaserConfig) and isinstance(blob, BlobfinderConfig)
         assert isinstance(fid, FiducialConfig)
-        out.append(RobotKind(str(name), model, laser, blob, fid))
+        extra = (_extra_lasers(t) if t.has("extra_lasers")
+                 else _extra_lasers(node))       # the world's, unless the type says
+        out.append(RobotKind(str(name), model, laser, blob, fid, extra))
     return tuple(out)
 
 

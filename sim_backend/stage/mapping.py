@@ -231,6 +231,7 @@ class _Mapper:
         self._check_kinds(robots, kinds)
         types = self._types(robots, kinds, robot_nodes)
         kind = kinds[0]
+        extra_lasers = kind["pioneer2dx"].pop("extra_lasers", None)
         arena = self._arena(extents, bounds)
         world: dict[str, Any] = {
             "name": name,
@@ -248,6 +249,8 @@ class _Mapper:
         for key in ("laser", "blobfinder", "fiducial"):
             if kind.get(key) is not None:
                 world[key] = kind[key]
+        if extra_lasers:
+            world["extra_lasers"] = extra_lasers
         if types:
             world["robot_types"] = types
         ids = [b["id"] for b in beacons]
@@ -468,12 +471,12 @@ class _Mapper:
         # A Stage robot without a blobfinder model has none in pshal either (pshal computes
         # every sensor a robot has every tick; Stage only the subscribed ones).
         kind.setdefault("blobfinder", False)
+        for laser in lasers:
+            del laser["where"]
         if lasers:
             kind["laser"] = lasers[0]
-            for extra in lasers[1:]:
-                self._warn(extra["where"], name, "ranger",
-                           "a second laser on one robot: only the first is laser:0; ignored")
-            del kind["laser"]["where"]
+        if len(lasers) > 1:           # laser:1, laser:2… in the order the file has them
+            kind["pioneer2dx"]["extra_lasers"] = lasers[1:]
         if sonars:
             ranges = {r for _, r, _ in sonars}
             pioneer["sonar"] = {"poses": [p for p, _, _ in sonars], "range_max": max(ranges),
@@ -664,6 +667,7 @@ class _Mapper:
                     k += 1
                 section = dict(kind["pioneer2dx"])
                 section.setdefault("sonar", False)
+                section.setdefault("extra_lasers", [])
                 for key in ("laser", "blobfinder", "fiducial"):
                     section[key] = kind[key] if key in kind else dict(DEFAULT_SENSORS[key])
                 types[name] = section

@@ -167,3 +167,26 @@ def test_a_world_of_several_kinds_records_each_robots_own_sensors(
             topics[channel.topic] = topics.get(channel.topic, 0) + 1
     assert topics.get("/big/laser:0", 0) >= 5 and topics.get("/small/laser:0", 0) >= 5
     assert topics.get("/small/sonar:0", 0) >= 5 and "/big/sonar:0" not in topics
+
+
+def test_a_robot_with_two_lasers_reads_each_with_its_own_pose_and_config(
+        write_world: WorldWriter) -> None:
+    path = write_world("""
+model( name "front" pose [ 3 0 0 0 ] size [ 0.2 6 1 ] )
+model( name "back" pose [ -2 0 0 0 ] size [ 0.2 6 1 ] )
+position( name "r" size [ 0.4 0.4 0.2 ] pose [ 0 0 0 0 ]
+  ranger( sensor( range [ 0 8 ] fov 90 samples 3 ) )
+  ranger( pose [ -0.2 0 0 180 ] sensor( range [ 0 5 ] fov 20 samples 5 ) ) )
+position( name "plain" size [ 0.4 0.4 0.2 ] pose [ 0 2 0 0 ]
+  ranger( sensor( range [ 0 8 ] fov 90 samples 3 ) ) )
+""")
+    sim = SimBackend.from_file(path, seed=0)
+    sim.configure()
+    r, plain = sim.robots
+    ahead, behind = r.laser(0).latest(), r.laser(1).latest()
+    assert len(ahead.ranges) == 3 and len(behind.ranges) == 5
+    assert ahead.ranges[1] == pytest.approx(2.9, abs=0.01)      # the wall at x = 2.9 .. 3.1
+    assert behind.ranges[2] == pytest.approx(1.7, abs=0.01)     # from x = -0.2 to -1.9
+    assert behind.max_range == 5.0
+    assert not plain.has("laser:1")
+    sim.close()
