@@ -213,7 +213,8 @@ class Sensing:
             pan=bc.pan, channels=channels) if bc.enabled else NO_BLOBFINDER
         fc = spec.fiducial
         self.fiducial_spec = FiducialSpec(range_min=fc.range_min, range_max=fc.range_max,
-                                          range_max_id=fc.range_max_id, fov=fc.fov)
+                                          range_max_id=fc.range_max_id, fov=fc.fov,
+                                          pose_x=fc.pose[0], pose_yaw=fc.pose[1])
         sc = m.sonar
         self.sonar_spec: SonarSpec | None = None if sc is None else SonarSpec(
             poses=sc.poses, max_range=sc.range_max, rays=sc.rays, beam=sc.beam)

@@ -272,6 +272,8 @@ class FiducialConfig:
     range_max: float = 8.0
     range_max_id: float = 5.0
     fov: float = math.pi
+    pose: tuple[float, float] = (0.0, 0.0)
+    """Where it sits on the robot: x forward (m) and heading (rad)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -795,13 +797,15 @@ def _blobfinder(node: ConfigNode) -> BlobfinderConfig:
 
 def _fiducial(node: ConfigNode) -> FiducialConfig:
     d = FiducialConfig()
-    node.check_keys({"range_min", "range_max", "range_max_id", "fov"})
+    node.check_keys({"range_min", "range_max", "range_max_id", "fov", "pose"})
     range_max = node.number("range_max", d.range_max, positive=True)
+    x, yaw = node.vector("pose", 2, [0.0, 0.0], what="[x, yaw_deg] on the robot")
     return FiducialConfig(
         range_min=node.number("range_min", d.range_min, min=0.0, max=range_max),
         range_max=range_max,
         range_max_id=node.number("range_max_id", d.range_max_id, min=0.0),
         fov=math.radians(node.number("fov", math.degrees(d.fov), positive=True, max=360.0)),
+        pose=(x, math.radians(yaw)),
     )
 
 

@@ -74,7 +74,8 @@ DEFAULT_SENSORS: dict[str, dict[str, Any]] = {
     "laser": {"samples": 361, "fov": 180.0, "range_max": 8.0, "range_noise": 0.0,
               "pose": [0.0, 0.0, 0.0]},
     "blobfinder": {"image": [80, 60], "fov": 60.0, "pan": 0.0, "range_max": 12.0},
-    "fiducial": {"range_min": 0.0, "range_max": 8.0, "range_max_id": 5.0, "fov": 180.0},
+    "fiducial": {"range_min": 0.0, "range_max": 8.0, "range_max_id": 5.0, "fov": 180.0,
+                 "pose": [0.0, 0.0]},
 }
 
 #: The longest physics sub-step (ms) of a translated world.
@@ -458,9 +459,15 @@ class _Mapper:
                 kind["blobfinder"] = self._blobfinder(c, name)
             elif c.base == "fiducial":
                 kind["fiducial"] = self._fiducial(c, name)
-                if any((ox_, oy_, oa_)) or c.has("pose"):
+                fx, fy, fa = self._pose(c)
+                cos_a, sin_a = math.cos(math.radians(oa_)), math.sin(math.radians(oa_))
+                x_on = ox_ + cos_a * fx - sin_a * fy
+                y_on = oy_ + sin_a * fx + cos_a * fy
+                kind["fiducial"]["pose"] = [x_on, oa_ + fa]
+                if abs(y_on) > 1e-9:
                     self._warn(c.where_of("pose"), name, "fiducial pose",
-                               "a fiducial finder is at the robot's pose in pshal")
+                               f"{y_on:g} m to the side: a fiducial finder sits on the "
+                               "robot's axis in pshal (its x and heading are kept)")
             elif c.base in UNSUPPORTED_TYPES:
                 self._warn(c.where, name, c.kind, f"a {c.base} is not simulated; ignored")
             elif c.base == "block":

@@ -159,3 +159,19 @@ def test_a_type_may_have_a_blobfinder_where_the_world_has_none(world_node) -> No
     assert not spec.kind_of(0).blobfinder.enabled
     assert spec.kind_of(1).blobfinder.enabled
     assert spec.kind_of(1).blobfinder.fov == pytest.approx(math.radians(40))
+
+
+def test_a_fiducial_finder_mounted_ahead_reads_a_beacon_that_much_nearer(world_node) -> None:
+    from pshal.sim_backend.world import SimBackend
+
+    def reading(pose: list[float]) -> float:
+        sim = SimBackend.from_config(world_node(
+            beacons=[{"name": "b", "id": 4, "pose": [2.0, 0.0], "size": 0.1}],
+            fiducial={"pose": pose}, robots=[{"name": "r", "pose": [0, 0, 0]}]), seed=0)
+        sim.configure()
+        (item,) = sim.robots[0].fiducial().latest().items
+        sim.close()
+        return math.hypot(item.pose.px, item.pose.py)
+
+    at_axle, ahead = reading([0.0, 0.0]), reading([0.3, 0.0])
+    assert at_axle - ahead == pytest.approx(0.3, abs=1e-6)

@@ -132,7 +132,9 @@ def test_a_foraging_world_like_fasr_loads_warns_and_runs(write_world: WorldWrite
     # A define's line warned for each of its three robots is one warning naming them.
     (bump,) = [x for x in w.warnings if "a model on a robot is not simulated" in x]
     assert ": models 'r0', 'r1', 'position:0': bump: " in bump
-    assert sum("fiducial pose" in x for x in w.warnings) == 1
+    # Its fiducial finder sits on the bump, 0.24 m ahead: no warning, its pose kept.
+    assert not any("fiducial pose" in x for x in w.warnings)
+    assert spec.fiducial.pose == (0.24, 0.0)
     sim = run_a_minute(path)
     assert sim.spec.controller == "wander"
     sim.close()
