@@ -42,8 +42,12 @@ class Odometry:
     """Odometric poses of N robots: x, y (m), yaw (rad in [-π, π)) in the world frame."""
 
     def __init__(self, config: OdometryConfig, start: F64,
-                 rngs: Sequence[np.random.Generator]) -> None:
+                 rngs: Sequence[np.random.Generator],
+                 per_robot: Sequence[OdometryConfig] | None = None) -> None:
+        """``per_robot``: each robot's own error (robots of several kinds); None: every
+        robot has ``config``'s."""
         self.config = config
+        self._per_robot = None if per_robot is None else list(per_robot)
         poses = np.asarray(start, dtype=np.float64).reshape(-1, 3).tolist()
         self.pose_tuples: list[tuple[float, float, float]] = [
             (x, y, _wrap(t)) for x, y, t in poses]
@@ -52,8 +56,11 @@ class Odometry:
         if len(rngs) != len(self.pose_tuples):
             raise ValueError(f"{len(rngs)} generators for {len(self.pose_tuples)} robots")
         self._rngs = list(rngs)
-        self._noisy = (config.trans_noise > 0 or config.rot_noise > 0
-                       or config.drift_noise > 0)
+        self._noisy = any(c.trans_noise > 0 or c.rot_noise > 0 or c.drift_noise > 0
+                          for c in (self._per_robot or [config]))
+        if self._per_robot is not None and len(self._per_robot) != len(self.pose_tuples):
+            raise ValueError(f"{len(self._per_robot)} odometry configs for "
+                             f"{len(self.pose_tuples)} robots")
         self._block: list[list[list[float]]] = []
         self._block_ticks = max(4, min(256, _BLOCK_VALUES // max(len(self.pose_tuples), 1)))
         self._k = 0
@@ -79,6 +86,9 @@ class Odometry:
     def update(self, motion: Sequence[tuple[float, float, float]]) -> None:
         """Integrate one tick of true robot-frame motion: (forward, lateral, rotation) per
         robot: the true displacement rotated into the robot frame at the midpoint heading."""
+        if self._per_robot is not None:
+            self._update_each(motion, self._per_robot)
+            return
         cfg = self.config
         gain = 1.0 + cfg.trans_bias
         rgain = 1.0 + cfg.rot_bias
@@ -116,6 +126,32 @@ class Odometry:
                 mid = ot + 0.5 * r
                 c, s = cos(mid), sin(mid)
                 out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
+        self.pose_tuples = out
+
+    def _update_each(self, motion: Sequence[tuple[float, float, float]],
+                     configs: Sequence[OdometryConfig]) -> None:
+        """:meth:`update` with each robot's own error: the same arithmetic, its parameters
+        per robot (two normals per robot per tick consumed as ever)."""
+        sin, cos, sqrt, hypot = math.sin, math.cos, math.sqrt, math.hypot
+        pi, tau = math.pi, 2.0 * math.pi
+        normals = self._normals() if self._noisy else [(0.0, 0.0)] * len(configs)
+        out = []
+        for (ox, oy, ot), (f, lt, r), (zt, zr), cfg in zip(self.pose_tuples, motion, normals,
+                                                          configs, strict=True):
+            if not (f or lt or r) and ox and oy and ot:
+                out.append((ox, oy, (ot + pi) % tau - pi))
+                continue
+            g = 1.0 + cfg.trans_bias
+            dist = hypot(f, lt)
+            if dist > 0.0 and cfg.trans_noise > 0:
+                g += cfg.trans_noise * zt / sqrt(dist)
+            r = r * (1.0 + cfg.rot_bias) + zr * sqrt(
+                cfg.rot_noise ** 2 * abs(r) + cfg.drift_noise ** 2 * dist)
+            f *= g
+            lt *= g
+            mid = ot + 0.5 * r
+            c, s = cos(mid), sin(mid)
+            out.append((ox + c * f - s * lt, oy + s * f + c * lt, (ot + r + pi) % tau - pi))
         self.pose_tuples = out
 
     def set(self, index: int, x: float, y: float, yaw: float) -> None:

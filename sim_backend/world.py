@@ -172,7 +172,9 @@ class SimWorld:
         start = spec.start_poses()
         self.physics: Physics | None = Physics(spec, start)
         self._truth_raw = self.physics.poses()  # continuous yaw, not wrapped
-        self.odometry = Odometry(spec.odometry, start, odo_rngs)
+        own = [k.odometry for k in kinds]
+        self.odometry = Odometry(spec.odometry, start, odo_rngs, None if all(
+            o is None for o in own) else [spec.odometry if o is None else o for o in own])
         self._omni = any(k.model.drive == "omni" for k in kinds)
         """Whether some robot drives sideways too (its commands' vy reach the physics)."""
         self.commands = Commands([0.0] * n, [0.0] * n, [True] * n,

@@ -82,7 +82,7 @@ WORLD_KEYS = (
 )
 
 #: What a robot type may set: the keys of ``pioneer2dx`` and the per-robot sensors.
-KIND_SENSOR_KEYS = ("laser", "blobfinder", "fiducial", "extra_lasers")
+KIND_SENSOR_KEYS = ("laser", "blobfinder", "fiducial", "extra_lasers", "odometry")
 
 #: Colour names accepted wherever a colour is expected (else an int 0xRRGGBB or "#RRGGBB").
 COLOR_NAMES: dict[str, int] = {
@@ -329,6 +329,8 @@ class RobotKind:
     blobfinder: BlobfinderConfig
     fiducial: FiducialConfig
     extra_lasers: tuple[LaserConfig, ...] = ()
+    odometry: OdometryConfig | None = None
+    """Its own odometry error; None: the world's."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -732,7 +734,15 @@ def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
         assert isinstance(fid, FiducialConfig)
         extra = (_extra_lasers(t) if t.has("extra_lasers")
                  else _extra_lasers(node))       # the world's, unless the type says
-        out.append(RobotKind(str(name), model, laser, blob, fid, extra))
+        odometry = None
+        if t.has("odometry"):                    # over the world's, as the sensors
+            world_odo = node.get("odometry", {}) or {}
+            mine = t.get("odometry") or {}
+            if not isinstance(mine, dict):
+                raise t.child("odometry").error(mine, "a mapping of odometry settings")
+            odometry = _odometry(ConfigNode({**world_odo, **mine}, t.source,
+                                            (*t.path, "odometry")))
+        out.append(RobotKind(str(name), model, laser, blob, fid, extra, odometry))
     return tuple(out)
 
 

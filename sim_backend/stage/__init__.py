@@ -38,7 +38,8 @@ class StageWorld:
 def load_stage_world(path: str | Path, *, seed: int = 0, quiet: bool = False) -> StageWorld:
     """Read the Stage world file at ``path`` and translate it; each warning is also logged
     (unless ``quiet``). A malformed file raises :class:`.syntax.StageSyntaxError`
-    (file:line:column), one pshal cannot simulate :class:`.mapping.StageUnsupported`."""
+    (file:line:column); a missing file or bitmap, or a bad value, a
+    :class:`~hal.errors.PshalError` naming it."""
     from pshal.sim_backend.stage.mapping import map_world
     from pshal.sim_backend.stage.syntax import parse_file
 

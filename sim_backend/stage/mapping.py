@@ -20,10 +20,8 @@ What becomes what:
 * ``window``, GUI and Stage-scheduling properties are accepted and ignored; ``resolution``
   (the size of Stage's ray-tracing grid; pshal traces exact rays) too.
 
-Robots of different kinds (size, drive limits, colour, sensors) become pshal's
-``robot_types``, one per kind, named for the type the file wrote. Robots whose
-``localization`` differs are refused (:class:`StageUnsupported`): pshal's odometry error is
-one for the world.
+Robots of different kinds (size, drive limits, colour, sensors, localization) become
+pshal's ``robot_types``, one per kind, named for the type the file wrote.
 """
 
 from __future__ import annotations
@@ -82,15 +80,6 @@ DEFAULT_SENSORS: dict[str, dict[str, Any]] = {
 PHYSICS_SUBSTEP_MS = 50.0
 
 
-class StageUnsupported(PshalError):
-    """A Stage world that uses what pshal's simulator lacks: the message lists every such
-    thing, one per ``;``."""
-
-    def __init__(self, path: str, missing: list[str]) -> None:
-        self.missing = missing
-        super().__init__(f"{path}: pshal cannot simulate this world: " + "; ".join(missing))
-
-
 @dataclass
 class Mapped:
     """The pshal world (a YAML-ready mapping), what was dropped (one warning each), the
@@ -113,7 +102,6 @@ class _Mapper:
     def __init__(self, wf: WorldFile, seed: int) -> None:
         self.wf = wf
         self.warnings: list[str] = []
-        self.missing: list[str] = []
         self.rng = np.random.default_rng(np.random.SeedSequence([0x57A6E, seed]))
         unit = self._world_str("unit_length", "m")
         if unit not in UNITS_LENGTH:
@@ -229,7 +217,6 @@ class _Mapper:
             raise PshalError(f"{wf.path}: no position model (robot) in the world: pshal "
                              "simulates worlds with at least one robot")
         robot_nodes, kinds, controller = self._robots(robots, extents)
-        self._check_kinds(robots, kinds)
         types = self._types(robots, kinds, robot_nodes)
         kind = kinds[0]
         extra_lasers = kind["pioneer2dx"].pop("extra_lasers", None)
@@ -260,8 +247,6 @@ class _Mapper:
                 b["shared_id"] = True
         if stage_obstacle_return() and walls:
             world["walls_block"] = False
-        if self.missing:
-            raise StageUnsupported(wf.path, self.missing)
         return Mapped(world, _grouped(self.warnings), controller, quit_time)
 
     def _world_number(self, name: str, default: float) -> float:
@@ -640,18 +625,6 @@ class _Mapper:
                 "fov": min(360.0, self._deg(self._number(f, "fov", 180.0 if not self.radians
                                                          else math.pi)))}
 
-    def _check_kinds(self, robots: list[tuple[Entity, str]], kinds: list[dict[str, Any]]
-                     ) -> None:
-        """pshal's odometry error is the world's: robots whose localization differs are
-        something missing."""
-        first_name = robots[0][1]
-        for (e, name), kind in zip(robots[1:], kinds[1:], strict=True):
-            if kind["odometry"] != kinds[0]["odometry"]:
-                self.missing.append(
-                    f"robots with different localization in one world (robot {name!r} at "
-                    f"{e.where.file}:{e.where.line} differs from {first_name!r}: pshal's "
-                    "odometry error is one for the world)")
-
     def _types(self, robots: list[tuple[Entity, str]], kinds: list[dict[str, Any]],
                nodes: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         """Every kind of robot but the first robot's as a named robot type (named for the
@@ -677,6 +650,7 @@ class _Mapper:
                 section.setdefault("extra_lasers", [])
                 for key in ("laser", "blobfinder", "fiducial"):
                     section[key] = kind[key] if key in kind else dict(DEFAULT_SENSORS[key])
+                section["odometry"] = kind["odometry"]
                 types[name] = section
                 seen.append((kind, name))
             node["type"] = name
@@ -738,4 +712,4 @@ def map_world(wf: WorldFile, seed: int = 0) -> Mapped:
     return _Mapper(wf, seed).world()
 
 
-__all__ = ["Mapped", "StageUnsupported", "map_world", "stage_obstacle_return"]
+__all__ = ["Mapped", "map_world", "stage_obstacle_return"]

@@ -175,3 +175,23 @@ def test_a_fiducial_finder_mounted_ahead_reads_a_beacon_that_much_nearer(world_n
 
     at_axle, ahead = reading([0.0, 0.0]), reading([0.3, 0.0])
     assert at_axle - ahead == pytest.approx(0.3, abs=1e-6)
+
+
+def test_a_type_with_its_own_odometry_error_reads_long_and_the_others_exact(world_node
+                                                                             ) -> None:
+    from pshal.sim_backend.world import SimBackend
+
+    sim = SimBackend.from_config(world_node(
+        robot_types={"long": {"odometry": {"trans_bias": 0.1}}},
+        robots=[{"name": "a", "pose": [-1, -1, 0]}, {"name": "b", "pose": [-1, 1, 0],
+                                                     "type": "long"}]), seed=0)
+    sim.activate()
+    for _ in range(10):
+        for r in sim.robots:
+            r.position2d().set_cmd_vel(0.3, 0.0)
+        sim.step()
+    truth = sim.truth_poses()
+    ax, bx = (r.position2d().latest().pose.x for r in sim.robots)
+    assert ax == pytest.approx(truth[0, 0], abs=1e-9)                   # the world's: exact
+    assert bx - (-1.0) == pytest.approx(1.1 * (truth[1, 0] - (-1.0)), rel=1e-6)
+    sim.close()

@@ -91,14 +91,13 @@ def test_run_takes_a_stage_world_and_its_wander_controller(
     assert all(r["distance_m"] > 0.3 for r in result["robots"])
 
 
-def test_run_refuses_a_stage_world_pshal_cannot_simulate_in_one_line(
+def test_run_refuses_a_stage_world_with_a_missing_include_in_one_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    mixed = tmp_path / "mixed.world"
-    mixed.write_text('include "pioneer.inc"\npioneer2dx( name "a" )\n'
-                     'pioneer2dx( name "b" pose [ 2 0 0 0 ] localization "odom" )\n')
-    assert main(["run", str(mixed), "--duration", "1", "--no-progress"]) == 2
+    world = tmp_path / "w.world"
+    world.write_text('include "pioneer.inc"\ninclude "walle.inc"\npioneer2dx( )\n')
+    assert main(["run", str(world), "--duration", "1", "--no-progress"]) == 2
     line = one_error_line(capsys, "pshal run: error: ")
-    assert "pshal cannot simulate this world: robots with different localization" in line
+    assert f"{world}:2:9: include 'walle.inc': no such file in {tmp_path}" in line
 
 
 def test_convert_keeps_robots_of_several_kinds_and_colours(

@@ -12,7 +12,6 @@ import pytest
 
 from pshal.sim_backend.stage import load_stage_world
 from pshal.sim_backend.stage.colors import x11_color
-from pshal.sim_backend.stage.mapping import StageUnsupported
 from pshal.sim_backend.worldfile import load_world
 
 HEAD = 'include "pioneer.inc"\ninclude "sick.inc"\ninclude "map.inc"\n'
@@ -111,14 +110,15 @@ def test_robots_alike_but_for_their_colour_are_one_kind_of_several_colours(
     assert len({r.color for r in spec.robots}) == 3
 
 
-def test_robots_whose_localization_differs_are_refused_saying_so(
+def test_robots_whose_localization_differs_each_keep_their_own_odometry(
         write_world: WorldWriter) -> None:
-    path = write_world(HEAD + 'pioneer2dx( name "a" )\n'
-                       'pioneer2dx( name "b" pose [ 2 0 0 0 ] localization "odom" '
-                       'odom_error [ 0.1 0.1 0 0.1 ] )\n')
-    with pytest.raises(StageUnsupported, match="robots with different localization") as info:
-        load_stage_world(path, quiet=True)
-    assert "robot 'b'" in str(info.value) and "differs from 'a'" in str(info.value)
+    spec = load_world(write_world(HEAD + 'pioneer2dx( name "a" )\n'
+                                  'pioneer2dx( name "b" pose [ 2 0 0 0 ] localization "odom" '
+                                  'odom_error [ 0.1 0.1 0 0.1 ] )\n'))
+    a, b = spec.kind_of(0), spec.kind_of(1)
+    assert a.odometry is None and spec.odometry.trans_noise == 0.0     # gps: exact
+    assert b.odometry is not None
+    assert (b.odometry.trans_bias, b.odometry.rot_bias) == (0.1, 0.1)
 
 
 def test_ctrl_wander_runs_pshals_wander_and_other_plugins_warn(
