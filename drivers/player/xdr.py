@@ -79,7 +79,7 @@ class Header:
         return (self.interf, self.index, self.type, self.subtype)
 
 
-def unpack_header(data: bytes | memoryview, offset: int = 0) -> Header:
+def unpack_header(data: bytes | bytearray | memoryview, offset: int = 0) -> Header:
     """The header at ``offset``; :class:`XdrError` if a u8/u16 field carries more than its
     C type holds (the stream is garbage: a peer closes it)."""
     if len(data) - offset < HEADER_SIZE:
