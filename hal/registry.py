@@ -8,7 +8,7 @@ differently and a name of one kind is a mistake where the other is meant:
   ``replay``; third-party ones in the ``pshal.backends`` entry-point group;
 - **drivers** provide devices on one robot, named by a robot file's ``driver:`` key and built
   as ``DriverClass(addresses, options, devices, clock)`` (:mod:`hal.hardware`): ``p2os``,
-  ``sicklms200``, ``acts``, ``laserbeacon``; third-party ones in ``pshal.drivers``::
+  ``sicklms200``, ``acts``, ``laserbeacon``, ``player``; third-party ones in ``pshal.drivers``::
 
     [project.entry-points."pshal.drivers"]
     mybase = "mybot.driver:MyBaseDriver"
@@ -37,6 +37,7 @@ DRIVERS: dict[str, str] = {
     "sicklms200": "pshal.drivers.sicklms200.driver:SickLms200Driver",
     "acts": "pshal.drivers.acts.driver:ActsDriver",
     "laserbeacon": "pshal.drivers.laserbeacon:LaserBeaconFiducial",
+    "player": "pshal.drivers.player.driver:PlayerDriver",
 }
 
 BACKEND_GROUP = "pshal.backends"

@@ -50,6 +50,7 @@ RTF = 20.0   # 5 ms of wall time per 100 ms tick: the tests see many ticks quick
 @pytest.fixture(scope="module")
 def served() -> Iterator[ServerThread]:
     backend = SimBackend.from_file(None, seed=0)
+    backend.activate()     # the first sensing (numba's kernels loaded) before clients come
     server = PlayerServer(backend, shared_layout(backend.robots, 0, simulated=True), rtf=RTF)
     with ServerThread(server) as running:
         yield running
@@ -313,6 +314,7 @@ def test_a_client_that_stops_reading_does_not_slow_the_others(served: ServerThre
 
 def test_per_robot_ports() -> None:
     backend = SimBackend.from_file(None, seed=0)
+    backend.activate()     # the first sensing (numba's kernels loaded) before clients come
     ports = []
     for _ in range(2):
         s = socket.socket()
