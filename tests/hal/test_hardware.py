@@ -283,7 +283,7 @@ def test_a_backend_named_as_a_driver_is_a_config_error_saying_so(tmp_path: Path)
     err = caught.value
     assert (err.source, err.key_path) == (str(path), "devices.position2d:0.driver")
     assert "'sim' is a backend" in str(err)
-    assert "acts, fake, laserbeacon, p2os, sicklms200" in str(err)
+    assert "acts, fake, laserbeacon, p2os, player, sicklms200" in str(err)
 
 
 def test_a_misspelt_driver_is_told_the_nearest(tmp_path: Path) -> None:
