@@ -246,6 +246,7 @@ class Connection(asyncio.Protocol):
         transport.set_write_buffer_limits(high=WRITE_HIGH_WATER)
         transport.write(xdr.banner())       # one write: libplayerc reads it with one recv
         self.server.clients.add(self)
+        self.server.stats.connections += 1
         log.debug("player client connected", port=self.port, peer=self.peer)
 
     def connection_lost(self, exc: Exception | None) -> None:
@@ -280,11 +281,13 @@ class Connection(asyncio.Protocol):
             body = bytes(buf[xdr.HEADER_SIZE:end])
             del buf[:end]
             self.stats.received += 1
+            self.server.stats.messages += 1
             self.server.handle(self, header, body)
 
     # -- sending --------------------------------------------------------------------------
     def abort(self, why: str) -> None:
         log.info("player client dropped", port=self.port, peer=self.peer, why=why)
+        self.server.stats.aborted += 1
         self.closed = True
         if self.transport is not None:
             self.transport.abort()
@@ -341,9 +344,14 @@ class Connection(asyncio.Protocol):
 
 @dataclass
 class ServerStats:
+    """What the server did: ticks (late: more than a tick behind its pace), connections
+    accepted and closed by the server for garbage, messages read."""
+
     ticks: int = 0
     late_ticks: int = 0
-    clients: int = 0
+    connections: int = 0
+    aborted: int = 0
+    messages: int = 0
 
 
 @dataclass
