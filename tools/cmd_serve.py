@@ -6,6 +6,7 @@ unmodified Player clients (libplayerc, playerc++, their Python bindings).
     pshal serve --ports shared                   # every robot on 6665, robot i at index i
     pshal serve --cfg simple.cfg                 # the addresses a Stage .cfg gives
     pshal serve --controller r1,r2=transport     # r1, r2 driven by pshal, the rest by clients
+    pshal serve --lockstep                       # ticks when every PULL client asked
     pshal serve --fleet drivers/robots/lab-fleet.yaml     # real robots, ports from its serve:
 """
 
@@ -66,6 +67,10 @@ def register(sub: Any) -> None:
                         "which address")
     p.add_argument("--rtf", type=positive_float, default=1.0,
                    help="real-time factor of a simulated world (default 1: real time)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="step the world only when every client in PULL mode has asked for "
+                        "its next frame (a pshal controller over Player in step with the "
+                        "world, as in process); --rtf is then unused")
     p.add_argument("--controller", type=controller_arg, action="append", default=[],
                    metavar="[ROBOTS=]NAME",
                    help="drive robots with a pshal controller: NAME for every robot, or "
@@ -155,7 +160,11 @@ def _serve(args: argparse.Namespace) -> int:
                                           {**context, **options}, ids=indices)
         controllers.update(zip(indices, built, strict=True))
 
-    server = PlayerServer(backend, layout, rtf=args.rtf, host=host, controllers=controllers)
+    if args.lockstep and not simulated:
+        raise PshalError("--lockstep: real robots keep their own time; only a simulated world "
+                         "can wait for its clients")
+    server = PlayerServer(backend, layout, rtf=args.rtf, host=host, controllers=controllers,
+                          lockstep=args.lockstep)
 
     def ready(srv: PlayerServer) -> None:
         by_port: dict[int, list[str]] = {}
@@ -166,7 +175,8 @@ def _serve(args: argparse.Namespace) -> int:
         for number, entries in sorted(by_port.items()):
             console.print(f"port {number}: " + ", ".join(entries), markup=False,
                           highlight=False)
-        pace = f" at {args.rtf:g}× real time" if simulated else ""
+        pace = (" in lockstep with its PULL clients" if args.lockstep
+                else f" at {args.rtf:g}× real time" if simulated else "")
         driven = ", ".join(f"{robots[i].name} by {n}" for i, n in sorted(assigned.items()))
         console.print(f"serving {len(robots)} robot(s){pace} on {host}"
                       + (f"; {driven}" if driven else "") + "; Ctrl-C stops", markup=False,

@@ -88,6 +88,7 @@ class PlayerSettings:
     port: int
     index: int | None
     pull: bool
+    lockstep: bool
     rate_hz: float
     laser_from_ranger: bool
     timeout_s: float
@@ -99,11 +100,13 @@ class PlayerSettings:
     def from_options(cls, options: ConfigNode) -> PlayerSettings:
         driver_options(options, OPTIONS)
         index = options.get("index", None)
+        mode = options.string("mode", OPTIONS["mode"], choices=("push", "pull", "lockstep"))
         return cls(
             host=options.string("host", OPTIONS["host"]),
             port=options.integer("port", OPTIONS["port"], min=1, max=65535),
             index=None if index is None else options.integer("index", 0, min=0, max=0xFFFF),
-            pull=options.string("mode", OPTIONS["mode"], choices=("push", "pull")) == "pull",
+            pull=mode != "push",
+            lockstep=mode == "lockstep",
             rate_hz=options.number("rate_hz", OPTIONS["rate_hz"], positive=True),
             laser_from_ranger=options.string("laser", OPTIONS["laser"],
                                              choices=("laser", "ranger")) == "ranger",
@@ -258,6 +261,8 @@ class PlayerDriver(LinkDriver):
         self._next_pull = 0.0
         self._scan_id = 0
         self._counts.update(messages=0, bad_messages=0)
+        self._frame = threading.Event()            # lockstep: the frame asked for is in
+        self._asked_at: float | None = None
 
     @property
     def where(self) -> str:
@@ -357,6 +362,15 @@ class PlayerDriver(LinkDriver):
 
     def _poll(self) -> None:
         s = self.settings
+        if s.lockstep:
+            # Frames come when asked for (request_frame); a frame asked for and not come
+            # within data_timeout_s loses the link.
+            self._read_one(min(s.data_timeout_s, 0.5))
+            if (self._asked_at is not None
+                    and time.monotonic() - self._asked_at > s.data_timeout_s):
+                raise DeviceTimeout(f"the Player server at {s.where} sent no frame for "
+                                    f"{s.data_timeout_s:g} s")
+            return
         if s.pull:
             now = time.monotonic()
             if now < self._next_pull:
@@ -408,7 +422,7 @@ class PlayerDriver(LinkDriver):
         try:
             header = xdr.unpack_header(self._recv_exactly(xdr.HEADER_SIZE, timeout_s))
         except DeviceTimeout:
-            if self.settings.pull:
+            if self.settings.pull and not self.settings.lockstep:
                 raise
             return xdr.Header(0, 0, 0, 0), b""      # PUSH: quiet for a moment (the caller
             #                                         keeps its own deadlines)
@@ -430,12 +444,17 @@ class PlayerDriver(LinkDriver):
                 self._waiting = None
                 self._reply_ready.set()
             return
+        if header.type == xdr.SYNCH:
+            self._asked_at = None
+            self._frame.set()
+            return
         if header.type != xdr.DATA:
             return
         address = self._local.get((header.interf, header.index))
         if address is None:
             return
-        now = self._clock.now()
+        # Lockstep: the server's time (the world's) stamps the samples; else their arrival.
+        now = header.timestamp if self.settings.lockstep else self._clock.now()
         self._last_data = time.monotonic()
         try:
             if header.interf == c.OPAQUE and header.subtype == c.OPAQUE_DATA_STATE:
@@ -513,6 +532,21 @@ class PlayerDriver(LinkDriver):
         if not ok and not nack_ok:
             raise DeviceError(f"the Player server at {self.settings.where} refused {what}")
         return ok, self._reply_body
+
+    # -- lockstep -------------------------------------------------------------------------
+    def request_frame(self) -> None:
+        """Lockstep: ask for the next frame (REQ DATA). The commands sent before it are
+        applied in the tick that makes it."""
+        self._frame.clear()
+        self._asked_at = time.monotonic()
+        self._send(xdr.Header(c.PLAYER, 0, xdr.REQ, c.PLAYER_REQ_DATA, time.time(),
+                              robot=self.settings.port), b"")
+
+    def wait_frame(self) -> None:
+        """Lockstep: wait until the frame asked for is in (its SYNCH), published."""
+        if not self._frame.wait(self.settings.data_timeout_s):
+            raise DeviceTimeout(f"the Player server at {self.settings.where} sent no frame "
+                                f"within {self.settings.data_timeout_s:g} s")
 
     # -- for the devices --------------------------------------------------------------------
     def geometry(self, address: str) -> Any:

@@ -369,7 +369,7 @@ class PlayerServer:
 
     def __init__(self, backend: Any, layout: Iterable[Served], *, rtf: float = 1.0,
                  host: str = "127.0.0.1", controllers: Mapping[int, Any] | None = None,
-                 period_s: float = 0.1,
+                 period_s: float = 0.1, lockstep: bool = False,
                  on_tick: Callable[[float, float], None] | None = None) -> None:
         if not rtf > 0:
             raise ValueError(f"rtf must be positive; got {rtf!r}")
@@ -380,6 +380,11 @@ class PlayerServer:
         self.stepped = hasattr(backend, "step") and hasattr(backend, "dt_s")
         self.period_s = float(backend.dt_s) if self.stepped else float(period_s)
         self.on_tick = on_tick
+        if lockstep and not self.stepped:
+            raise PshalError("lockstep serves a simulated world only")
+        self.lockstep = lockstep
+        self._limit: int | None = None
+        self._done: asyncio.Event | None = None
         self.ports: dict[int, _Port] = {}
         for served in layout:
             port = self.ports.setdefault(served.port, _Port(served.port))
@@ -430,24 +435,43 @@ class PlayerServer:
         await self.start()
         if ready is not None:
             ready(self)
-        loop = asyncio.get_running_loop()
-        wall_dt = self.period_s / self.rtf if self.stepped else self.period_s
         limit = None if duration_s is None else round(duration_s / self.period_s)
-        next_at = loop.time()
         try:
-            while limit is None or self.stats.ticks < limit:
-                self.tick()
-                next_at += wall_dt
-                delay = next_at - loop.time()
-                if delay < -wall_dt:          # more than a tick behind: do not race to catch up
-                    self.stats.late_ticks += 1
-                    next_at = loop.time()
-                    delay = 0.0
-                await asyncio.sleep(max(0.0, delay))
+            if self.lockstep:
+                self._limit, self._done = limit, asyncio.Event()
+                await self._done.wait()
+            else:
+                await self._paced(limit)
         finally:
             self.stop_all_robots()
             await self.stop()
         return self.stats.ticks
+
+    async def _paced(self, limit: int | None) -> None:
+        loop = asyncio.get_running_loop()
+        wall_dt = self.period_s / self.rtf if self.stepped else self.period_s
+        next_at = loop.time()
+        while limit is None or self.stats.ticks < limit:
+            self.tick()
+            next_at += wall_dt
+            delay = next_at - loop.time()
+            if delay < -wall_dt:          # more than a tick behind: do not race to catch up
+                self.stats.late_ticks += 1
+                next_at = loop.time()
+                delay = 0.0
+            await asyncio.sleep(max(0.0, delay))
+
+    def _lockstep_tick(self) -> None:
+        """Lockstep: tick once every client in PULL mode with a subscription has asked for
+        its next frame (REQ DATA) — the commands it sent before that request are in."""
+        if self._done is None or self._done.is_set():
+            return
+        waiting = [c for c in self.clients if c.pull and c.subscribed and not c.closed]
+        if not waiting or not all(c.requested for c in waiting):
+            return
+        self.tick()
+        if self._limit is not None and self.stats.ticks >= self._limit:
+            self._done.set()
 
     def tick(self) -> None:
         """One tick: step the world (a stepped backend), step the pshal controllers, queue
@@ -461,8 +485,10 @@ class PlayerServer:
         for controller in self.controllers.values():
             controller.step(now)
         self.stats.ticks += 1
+        # Lockstep stamps the data with the world's time (as Stage's plugin does), so a
+        # lockstep client runs on it; otherwise the wall clock, as for real devices.
         wall = time.time()
-        self.publish(wall)
+        self.publish(now if self.lockstep else wall)
         if self.on_tick is not None:
             self.on_tick(now, wall)
 
@@ -520,6 +546,8 @@ class PlayerServer:
                 log.info("commanding client gone: robot stopped", robot=self.robots[i].name,
                          peer=client.peer)
                 self._stop_robot(i)
+        if self.lockstep:
+            self._lockstep_tick()      # the others may all be waiting for this one
 
     # -- messages -------------------------------------------------------------------------
     def meta_message(self, mtype: int, subtype: int, body: bytes = b"") -> bytes:
@@ -540,6 +568,8 @@ class PlayerServer:
             if header.interf == c.PLAYER and header.subtype == c.PLAYER_REQ_DATA:
                 client.requested = True
                 client.flush()
+                if self.lockstep:
+                    self._lockstep_tick()
         elif header.type == xdr.CMD:
             try:
                 self._command(client, header, body)

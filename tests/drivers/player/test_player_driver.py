@@ -7,6 +7,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pshal.drivers.player.server import PlayerServer, ServerThread, shared_layout
@@ -161,3 +162,36 @@ def test_the_link_is_lost_and_comes_back(tmp_path: Path) -> None:
             wait_for(lambda: pos.latest() is not before)
         finally:
             second.stop()
+
+
+def test_lockstep_over_player_is_the_in_process_run(tmp_path: Path) -> None:
+    from pshal.drivers.player.lockstep import PlayerLockstepBackend
+
+    served_world = SimBackend.from_file(None, seed=3)
+    served_world.activate()
+    server = PlayerServer(served_world, shared_layout(served_world.robots, 0, simulated=True),
+                          lockstep=True)
+    local = SimBackend.from_file(None, seed=3)
+    with ServerThread(server):
+        port = server.bound_ports[0]
+        path = tmp_path / "fleet.yaml"
+        path.write_text("robots:\n" + "".join(
+            f"  - name: r{i}\n    devices:\n      position2d:0: {{driver: player, "
+            f"host: 127.0.0.1, port: {port}, index: {i}, mode: lockstep, provides: "
+            f"[laser:0]}}\n" for i in range(2)))
+        remote = PlayerLockstepBackend.from_file(path, dt_s=0.1)
+        with running(remote), running(local):
+            for k in range(30):
+                commands = [(0.3, 0.2 * (k % 5 - 2)), (0.2, -0.1)]
+                for i, (vx, va) in enumerate(commands):
+                    remote.robots[i].position2d().set_cmd_vel(vx, va)
+                    local.robots[i].position2d().set_cmd_vel(vx, va)
+                remote.step()
+                local.step()
+                assert remote.clock.now() == local.clock.now()
+                for i in range(2):
+                    got = remote.robots[i].position2d().latest()
+                    want = local.robots[i].position2d().latest()
+                    assert got == want                        # bit for bit, time included
+                    assert np.array_equal(remote.robots[i].laser().latest().ranges,
+                                          local.robots[i].laser().latest().ranges)

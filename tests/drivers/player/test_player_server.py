@@ -332,3 +332,32 @@ def test_per_robot_ports() -> None:
                 assert cl.subscribe(POSITION2D, 1).type == NACK
                 x = position2d(cl.data_until(POSITION2D, 0, 1).body)[0]
                 assert x == pytest.approx([-2.0, -1.0][i], abs=0.2)
+
+
+def test_lockstep_ticks_once_per_request_of_every_pull_client() -> None:
+    backend = SimBackend.from_file(None, seed=0)
+    backend.activate()
+    server = PlayerServer(backend, shared_layout(backend.robots, 0, simulated=True),
+                          lockstep=True)
+    with ServerThread(server):
+        port = server.bound_ports[0]
+        with PlayerClient(port) as a, PlayerClient(port) as b:
+            for cl, robot in ((a, 0), (b, 1)):
+                cl.datamode(PULL)
+                cl.subscribe(POSITION2D, robot)
+            time.sleep(0.1)
+            assert server.stats.ticks == 0            # nobody asked yet
+            a.send(PLAYER, 0, REQ, 4)
+            time.sleep(0.1)
+            assert server.stats.ticks == 0            # b has not asked
+            frame_b = b.pull_frame()                  # now both have: one tick
+            frame_a = [a.read() for _ in range(3)]
+            assert server.stats.ticks == 1
+            assert [m.type for m in frame_a] == [ACK, DATA, SYNCH]
+            # lockstep data carries the world's time
+            assert frame_a[1].timestamp == frame_b[1].timestamp == pytest.approx(0.1)
+            for k in range(2, 5):
+                a.send(PLAYER, 0, REQ, 4)
+                assert b.pull_frame()[1].timestamp == pytest.approx(0.1 * k)
+                a.read(), a.read(), a.read()
+            assert server.stats.ticks == 4
