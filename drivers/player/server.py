@@ -324,20 +324,26 @@ class Connection(asyncio.Protocol):
             return
         if self.pull and not self.requested:
             return
-        queue, write = self.queue, self.transport.write
-        while queue and not self.paused:
-            write(queue.popleft()[1])
-            self.stats.sent_data += 1
-            self.frame_data += 1
-        if self.pull and not queue and self.frame_data:
+        queue = self.queue
+        if self.paused:
+            return
+        # Everything that may go, in one write (one system call per client and tick): a
+        # batch is at most QUEUE_MAX messages past the high-water mark.
+        batch = [msg for _, msg in queue]
+        queue.clear()
+        self.stats.sent_data += len(batch)
+        self.frame_data += len(batch)
+        if self.pull and self.frame_data:
             if self.overflow:
                 body = c.encode_u32(self.overflow)
-                write(self.server.meta_message(xdr.SYNCH, c.SYNCH_OVERFLOW, body))
+                batch.append(self.server.meta_message(xdr.SYNCH, c.SYNCH_OVERFLOW, body))
             else:
-                write(self.server.meta_message(xdr.SYNCH, c.SYNCH_OK))
+                batch.append(self.server.meta_message(xdr.SYNCH, c.SYNCH_OK))
             self.overflow = 0
             self.requested = False
             self.frame_data = 0
+        if batch:
+            self.transport.write(b"".join(batch))
 
 
 # -- the server -------------------------------------------------------------------------------
