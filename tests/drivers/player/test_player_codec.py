@@ -423,3 +423,23 @@ def test_replace_rule_round_trip(rule: c.ReplaceRule) -> None:
                  st.integers(0, 255), st.integers(0, 255), finite, u32, u32, u32, u32))
 def test_header_round_trip(h: xdr.Header) -> None:
     assert xdr.unpack_header(h.pack()) == h
+
+
+@settings(max_examples=30)
+@given(st.builds(c.DevAddr, u32, u32, st.integers(0, 0xFFFF), st.integers(0, 0xFFFF)),
+       st.text(st.characters(min_codepoint=1, max_codepoint=127), max_size=60))
+def test_driverinfo_round_trip(addr: c.DevAddr, name: str) -> None:
+    assert c.decode_driverinfo(c.encode_driverinfo(addr, name)) == (addr, name)
+
+
+@settings(max_examples=30)
+@given(u32, u32)
+def test_capability_and_u32_round_trip(mtype: int, subtype: int) -> None:
+    assert c.decode_capability(c.encode_capability(mtype, subtype)) == (mtype, subtype)
+    assert c.decode_u32(c.encode_u32(mtype)) == mtype
+
+
+@settings(max_examples=30)
+@given(pose2d)
+def test_pose2d_round_trip(p: Pose2d) -> None:
+    assert c.decode_pose2d(c.encode_pose2d(p)) == p

@@ -195,3 +195,33 @@ def test_lockstep_over_player_is_the_in_process_run(tmp_path: Path) -> None:
                     assert got == want                        # bit for bit, time included
                     assert np.array_equal(remote.robots[i].laser().latest().ranges,
                                           local.robots[i].laser().latest().ranges)
+
+
+def test_a_robot_file_is_served_too(served: ServerThread, tmp_path: Path) -> None:
+    """pshal serve --robot: real robots' latest samples go out every period. Here the 'real'
+    robot is itself a player driver on the simulated server: a Player client of the second
+    server sees and drives simulated r4 through both."""
+    import struct
+
+    import player_client as pc
+
+    from pshal.drivers.player.server import per_robot_layout
+
+    port = served.server.bound_ports[0]
+    hardware = load_robot_file(robot_file(tmp_path, port, index=4, provides="[laser:0]"))
+    relay = PlayerServer(hardware, per_robot_layout(hardware.robots, 0, simulated=False),
+                         period_s=0.05)
+    assert not relay.stepped
+    with running(hardware), ServerThread(relay):
+        with pc.PlayerClient(relay.bound_ports[0]) as cl:
+            assert cl.subscribe(pc.POSITION2D, 0).type == pc.ACK
+            assert cl.subscribe(pc.SIMULATION, 0).type == pc.NACK    # not a simulation
+            x0 = pc.position2d(cl.data_until(pc.POSITION2D, 0, 1).body)
+            assert (x0[0], x0[1]) == pytest.approx((2.0, -1.5), abs=0.3)   # r4
+            cl.cmd_vel(0, 0.0, 0.0, 0.5)
+            sim_r4 = served.server.robots[4].position2d()
+            wait_for(lambda: (s := sim_r4.latest()) is not None and s.velocity.va > 0.4)
+            geom = cl.request(pc.POSITION2D, 0, 1)
+            assert struct.unpack(">9d", geom.body)[7] == 0.44
+        # the relay's client went away: the relay stopped r4, through the first server
+        wait_for(lambda: (s := sim_r4.latest()) is not None and abs(s.velocity.va) < 1e-9)
