@@ -18,7 +18,8 @@ over the five), and stays in PUSH mode. Measured over a window after a warm-up:
   share, and the difference is what serving costs;
 * **latency**: a DATA message's header timestamp (the wall clock when the tick's samples were
   published) to the moment this process has read the whole message, over every message of
-  every client: p50, p99, max.
+  every client: p50, p99, max; and per tick the first client to have its data (the
+  server's share, without this one process's time reading the other sockets).
 
 Targets (issue 18): every client every frame; the world at its pace; serving ≤ 10 % of one
 core for 5 robots × 10 clients; latency p99 ≤ 5 ms on localhost.
@@ -70,6 +71,7 @@ class Client:
     buf: bytearray = field(default_factory=bytearray)
     stamps: list[float] = field(default_factory=list)     # position2d header timestamps
     latencies: list[float] = field(default_factory=list)
+    firsts: dict[float, float] = field(default_factory=dict)   # tick stamp → latency
     data: int = 0
 
 
@@ -163,6 +165,7 @@ def loaded(n_clients: int, seconds: float, warmup_s: float) -> dict[str, float]:
                     c.data += 1
                     if window is not None and h[6] >= window[0]:
                         c.latencies.append(got - h[6])
+                        c.firsts.setdefault(h[6], got - h[6])
                         if h[2] == 4:
                             c.stamps.append(h[6])
     finally:
@@ -181,10 +184,18 @@ def loaded(n_clients: int, seconds: float, warmup_s: float) -> dict[str, float]:
         want = {t for t in ticks_by_robot[c.robot] if t <= cut}
         missed += len(want - set(c.stamps))
     lat = sorted(x for c in clients for x in c.latencies)
+    # Per tick, the first client to have its data: the server's (and the kernel's) share,
+    # without the time this one process takes to read the other sockets.
+    first: dict[float, float] = {}
+    for c in clients:
+        for stamp, latency in c.firsts.items():
+            first[stamp] = min(latency, first.get(stamp, latency))
+    firsts = sorted(first.values())
     pace = sum(len(s) for s in ticks_by_robot.values()) / 5 / wall
     return {"cpu": cpu, "missed": float(missed), "pace": pace,
             "p50": lat[len(lat) // 2], "p99": lat[int(len(lat) * 0.99)], "max": lat[-1],
-            "messages": float(len(lat)), "wall": wall}
+            "messages": float(len(lat)), "wall": wall,
+            "first_p50": firsts[len(firsts) // 2], "first_p99": firsts[int(len(firsts) * 0.99)]}
 
 
 def main() -> None:
@@ -204,7 +215,8 @@ def main() -> None:
               f"(serving {100 * (r['cpu'] - idle):+.1f} %), pace {r['pace']:.2f} ticks/s, "
               f"frames missed {int(r['missed'])}, latency p50 {1e3 * r['p50']:.2f} ms "
               f"p99 {1e3 * r['p99']:.2f} ms max {1e3 * r['max']:.2f} ms over "
-              f"{int(r['messages'])} messages")
+              f"{int(r['messages'])} messages; first client of each tick p50 "
+              f"{1e3 * r['first_p50']:.2f} ms p99 {1e3 * r['first_p99']:.2f} ms")
 
 
 if __name__ == "__main__":

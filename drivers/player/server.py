@@ -29,6 +29,9 @@ any device answers the capability request (subtype 255).
 lockstep with it, right after each tick, in robot order. Another backend (real robots)
 publishes its latest samples every ``period_s``. Headers carry the wall clock (s since the
 epoch) of the tick that produced the data, as a Player server stamps data from real devices.
+With ``lockstep=True`` a simulated world instead ticks when every PULL client with a
+subscription has asked for its next frame (REQ DATA), and stamps data with the world's time:
+a controller over Player steps as in process (:mod:`.lockstep`).
 
 **Robustness.** One asyncio loop serves every client (the standard library's; no thread per
 client). A message is read only once whole; a header that is not Player's (a u8 field over
@@ -58,6 +61,7 @@ from pshal.drivers.player import codec as c
 from pshal.drivers.player import xdr
 from pshal.hal.errors import CommandError, PshalError
 from pshal.hal.geometry import Size2d
+from pshal.hal.interfaces.laser import LaserConfig
 from pshal.hal.robot import Robot
 
 log = structlog.get_logger(__name__)
@@ -165,7 +169,12 @@ ACCEPTS: dict[str, frozenset[tuple[int, int]]] = {
 
 
 class Refused(Exception):
-    """A request the server answers with NACK (internal: never leaves this module)."""
+    """A request the server answers with NACK, ``body`` the NACK's (internal: never leaves
+    this module)."""
+
+    def __init__(self, why: str, body: bytes = b"") -> None:
+        super().__init__(why)
+        self.body = body
 
 
 def _laser_body(sample: Any) -> list[tuple[int, bytes]]:
@@ -192,9 +201,7 @@ DATA_ENCODERS: dict[str, Callable[[Any], list[tuple[int, bytes]]]] = {
 }
 
 
-def _laser_config(sample: Any) -> Any:
-    from pshal.hal.interfaces.laser import LaserConfig
-
+def _laser_config(sample: Any) -> LaserConfig:
     if sample is None:
         raise Refused("no scan yet")
     return LaserConfig(sample.min_angle, sample.max_angle, sample.resolution,
@@ -565,7 +572,7 @@ class PlayerServer:
                 reply = self._request(client, header, body)
             except (Refused, xdr.XdrError, CommandError) as exc:
                 client.stats.nacks += 1
-                nack_body = exc.args[1] if isinstance(exc, Refused) and len(exc.args) > 1 else b""
+                nack_body = exc.body if isinstance(exc, Refused) else b""
                 client.send_now(xdr.message(header.reply(xdr.RESP_NACK, time.time()), nack_body))
                 log.debug("player request refused", port=client.port, key=header.key,
                           why=str(exc.args[0]) if exc.args else "")

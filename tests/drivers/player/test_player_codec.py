@@ -391,7 +391,8 @@ def test_opaque_round_trip(payload: bytes) -> None:
 
 
 @settings(max_examples=30)
-@given(st.text(st.characters(blacklist_characters="\0"), max_size=30), pose2d)
+@given(st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\0"),
+               max_size=30), pose2d)
 def test_sim_pose2d_round_trip(name: str, p: Pose2d) -> None:
     assert c.decode_sim_pose2d(c.encode_sim_pose2d(name, p)) == (name, p)
 
