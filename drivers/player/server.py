@@ -240,6 +240,9 @@ class Connection(asyncio.Protocol):
         self.closed = False
         self.stats = ClientStats()
         self.peer = "?"
+        #: (code, index) → the sample last queued to this client (real robots' devices
+        #: send a sample once).
+        self.last_sent: dict[tuple[int, int], Any] = {}
 
     # -- asyncio's side -------------------------------------------------------------------
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
@@ -412,7 +415,6 @@ class PlayerServer:
         self.commander: dict[int, Connection] = {}
         self.stats = ServerStats()
         self._servers: list[asyncio.AbstractServer] = []
-        self._last: dict[tuple[int, int, int], Any] = {}   # (port, code, index) → sample sent
         self.bound_ports: dict[int, int] = {}               # configured → actual (port 0)
 
     # -- running --------------------------------------------------------------------------
@@ -505,7 +507,13 @@ class PlayerServer:
         if self.on_tick is not None:
             self.on_tick(now, wall)
 
-    def publish(self, wall: float) -> None:
+    def publish(self, stamp: float) -> None:
+        """Queue each subscribed device's data to its subscribers, then flush everyone.
+
+        A simulated world's devices publish every tick, changed or not (as Stage's do: a
+        PULL client waiting on a bumper alone still gets its frame); real robots' devices
+        only a sample a subscriber has not had yet. Each message is encoded once per tick,
+        whatever the number of subscribers."""
         wanted: dict[tuple[int, int, int], list[Connection]] = {}
         for client in self.clients:
             for code, index in client.subscribed:
@@ -515,29 +523,43 @@ class PlayerServer:
             served = self.ports[port].devices.get((code, index))
             if served is None or served.device is None:
                 continue
-            for dkey, msg in self._data_messages(served, key, wall):
+            if served.interface == "opaque":
+                msgs = self._opaque_messages(served, stamp)
                 for client in clients:
+                    for dkey, msg in msgs:
+                        client.enqueue(dkey, msg)
+                continue
+            sample = served.device.latest()
+            if sample is None:
+                continue
+            encoded: list[tuple[tuple[int, int, int, int], bytes]] | None = None
+            for client in clients:
+                if not self.stepped and client.last_sent.get(served.key) is sample:
+                    continue
+                if encoded is None:
+                    encoded = self._data_messages(served, sample, stamp)
+                client.last_sent[served.key] = sample
+                for dkey, msg in encoded:
                     client.enqueue(dkey, msg)
         for client in list(self.clients):
             client.flush()
 
-    def _data_messages(self, served: Served, key: tuple[int, int, int], wall: float
+    def _opaque_messages(self, served: Served, stamp: float
+                         ) -> list[tuple[tuple[int, int, int, int], bytes]]:
+        robot = served.robot
+        if robot is None or self._robot_index[id(robot)] in self.controllers:
+            return []     # a pshal controller reads its own inbox
+        code, index = served.key
+        h = xdr.Header(code, index, xdr.DATA, c.OPAQUE_DATA_STATE, stamp, robot=served.port)
+        return [(h.key, xdr.message(h, c.encode_opaque(m.payload)))
+                for m in served.device.receive()]
+
+    def _data_messages(self, served: Served, sample: Any, stamp: float
                        ) -> list[tuple[tuple[int, int, int, int], bytes]]:
         code, index = served.key
-        if served.interface == "opaque":
-            robot = served.robot
-            if robot is None or self._robot_index[id(robot)] in self.controllers:
-                return []     # a pshal controller reads its own inbox
-            h = xdr.Header(code, index, xdr.DATA, c.OPAQUE_DATA_STATE, wall, robot=served.port)
-            return [(h.key, xdr.message(h, c.encode_opaque(m.payload)))
-                    for m in served.device.receive()]
-        sample = served.device.latest()
-        if sample is None or self._last.get(key) is sample:
-            return []
-        self._last[key] = sample
         out = []
         for subtype, body in DATA_ENCODERS[served.interface](sample):
-            h = xdr.Header(code, index, xdr.DATA, subtype, wall, robot=served.port)
+            h = xdr.Header(code, index, xdr.DATA, subtype, stamp, robot=served.port)
             out.append((h.key, xdr.message(h, body)))
         return out
 

@@ -361,3 +361,29 @@ def test_lockstep_ticks_once_per_request_of_every_pull_client() -> None:
                 assert b.pull_frame()[1].timestamp == pytest.approx(0.1 * k)
                 a.read(), a.read(), a.read()
             assert server.stats.ticks == 4
+
+
+def test_sonar_bumper_and_power_of_a_world_that_has_them() -> None:
+    from pshal.sim_backend.worldfile import default_world_path
+
+    backend = SimBackend.from_file(default_world_path().parent / "sonar_demo.yaml", seed=0)
+    backend.activate()
+    server = PlayerServer(backend, shared_layout(backend.robots, 0, simulated=True), rtf=RTF)
+    with ServerThread(server), PlayerClient(server.bound_ports[0]) as cl:
+        cl.datamode(PULL)
+        for interf in (5, 14, 2):                      # sonar, bumper, power
+            assert cl.subscribe(interf, 0).type == ACK
+        time.sleep(0.05)                               # a tick after the last subscription
+        frame = cl.pull_frame()
+        by_kind = {m.kind: m.body for m in frame}
+        sonar = by_kind[(5, 0, DATA, 1)]               # ranges_count, count, floats
+        n, n2 = struct.unpack_from(">II", sonar)
+        assert n == n2 == 16 and len(sonar) == 8 + 4 * n
+        bumper = by_kind[(14, 0, DATA, 1)]             # count, XDR bytes of the bits
+        n, n2 = struct.unpack_from(">II", bumper)
+        assert n == n2 == 10 and len(bumper) == 8 + 12
+        valid, volts = struct.unpack_from(">If", by_kind[(2, 0, DATA, 1)])
+        assert valid & 1 and 10.0 < volts < 14.0
+        geom = cl.request(5, 0, 1)                     # sonar geometry: 16 pose3d
+        assert geom.type == ACK and len(geom.body) == 8 + 16 * 48
+        assert cl.request(14, 0, 1).type == ACK        # bumper geometry
