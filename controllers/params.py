@@ -29,6 +29,12 @@ CONDITIONS = ("none", "ebe", "imitation")
 POLICIES = ("learn", "random", "stop", "wall_follow", "direct")
 WALL_SIDES = ("right", "left", "nearest")
 FIRST_TARGETS = ("farther", "source", "sink")
+#: τ held constant, or annealed geometrically from ``tau`` to ``tau_end`` over ``tau_anneal``
+#: traversals (``traversal``) or seconds (``time``), then held at ``tau_end``.
+TAU_SCHEDULES = ("constant", "traversal", "time")
+#: The target bit: the current target only, or either beacon ("a target, the source, or the
+#: sink").
+TARGET_BITS = ("current", "either")
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,13 +50,19 @@ class BeaconInfo:
 @dataclass(frozen=True, slots=True)
 class TransportParams:
     # -- the experiment -------------------------------------------------------------------
+    #: The named reading of the paper's open points these options start from
+    #: (:data:`CONFIGURATIONS`); options given explicitly override it.
+    configuration: str = "state-change"
     condition: str = "none"
     policy: str = "learn"
     # -- learner (PAPER.md defaults) --------------------------------------------------------
     alpha: float = 0.1
     gamma: float = 0.95
     lam: float = 0.8
-    tau: float = 0.1
+    tau: float = 0.1                        # τ (the start of the schedule when annealed)
+    tau_schedule: str = "constant"
+    tau_end: float = 0.01                   # τ at the end of an annealing schedule
+    tau_anneal: float = 100.0               # traversals or seconds (tau_schedule) to tau_end
     phi: float = 0.1
     terminal_bootstrap: float = 0.0
     reward_ticks: float = 250.0
@@ -64,6 +76,14 @@ class TransportParams:
     random_on_max_s: float = 30.0
     random_off_min_s: float = 1.0
     random_off_max_s: float = 30.0
+    #: 0: off-periods U(random_off_min_s, random_off_max_s). In (0, 1): off-periods are
+    #: exponential ("at random intervals") with the mean that makes the bit on this share of
+    #: the time on average.
+    random_duty: float = 0.0
+    #: The length of one of the paper's "seconds" in the random bit (1–30) and the imitation
+    #: interval (5): 1.0, or 0.1 if they are the tables' unit (ticks of 100 ms).
+    paper_second_s: float = 1.0
+    target_bit: str = "current"
     blob_min_area: int = 4                   # pixels; smaller blobs are noise
     blob_same_robot_ratio: float = 0.7       # blobs this tall relative to the tallest count
     blob_same_robot_range_m: float = 0.5     # when the tracker gives ranges: this much farther
@@ -95,6 +115,10 @@ class TransportParams:
     ebe_period_ticks: int = 5
     imitation_mean_s: float = 5.0
     imitation_max_pairs: int = 500
+    #: 0: every received sequence is replayed. > 0: a robot replays a received sequence only
+    #: while its replays stay within this many per own traversal (counting the one under
+    #: way): the paper's "roughly one imitation experience per robot per trial".
+    imitation_replays_per_traversal: float = 0.0
     # -- bookkeeping --------------------------------------------------------------------
     initial_q: tuple[tuple[float, ...], ...] | None = field(default=None, repr=False)
 
@@ -106,7 +130,11 @@ class TransportParams:
         names = {f.name for f in dataclasses.fields(cls)}
         ignored = {"dt_s"}
         values: dict[str, Any] = {}
-        for key, raw in options.items():
+        name = options.get("configuration", "state-change")
+        if name not in CONFIGURATIONS:
+            raise ConfigError(SOURCE, "configuration", name,
+                              "one of " + ", ".join(CONFIGURATIONS))
+        for key, raw in {**CONFIGURATIONS[name], **options}.items():
             if key in ignored:
                 continue
             if key not in names:
@@ -135,6 +163,17 @@ class TransportParams:
         need(self.condition in CONDITIONS, "condition", "one of " + ", ".join(CONDITIONS))
         need(self.policy in POLICIES, "policy", "one of " + ", ".join(POLICIES))
         need(self.wall_side in WALL_SIDES, "wall_side", "one of " + ", ".join(WALL_SIDES))
+        need(self.tau_schedule in TAU_SCHEDULES, "tau_schedule",
+             "one of " + ", ".join(TAU_SCHEDULES))
+        need(self.target_bit in TARGET_BITS, "target_bit", "one of " + ", ".join(TARGET_BITS))
+        need(self.tau_schedule == "constant" or 0.0 < self.tau_end <= self.tau, "tau_end",
+             f"a number in (0, tau = {self.tau}]")
+        need(self.tau_anneal > 0.0, "tau_anneal", "a number > 0 (traversals or seconds)")
+        need(0.0 <= self.random_duty < 1.0, "random_duty", "a number in [0, 1) (0: uniform "
+             "off-periods)")
+        need(self.paper_second_s > 0.0, "paper_second_s", "a number > 0 (1.0 or 0.1)")
+        need(self.imitation_replays_per_traversal >= 0.0, "imitation_replays_per_traversal",
+             "a number >= 0 (0: no limit)")
         need(self.first_target in FIRST_TARGETS, "first_target",
              "one of " + ", ".join(FIRST_TARGETS))
         for key in ("alpha", "gamma", "lam"):
@@ -160,6 +199,45 @@ class TransportParams:
             ok = len(self.initial_q) == 32 and all(len(r) == 3 for r in self.initial_q)
             need(ok, "initial_q", "32 rows of 3 Q-values")
 
+
+    def tau_at(self, traversals: int, now_s: float) -> float:
+        """The softmax temperature after ``traversals`` completed, at time ``now_s``.
+
+        >>> p = TransportParams(tau=0.1, tau_schedule="traversal", tau_end=0.01, tau_anneal=100)
+        >>> round(p.tau_at(50, 0.0), 4), p.tau_at(100, 0.0), p.tau_at(500, 0.0)
+        (0.0316, 0.01, 0.01)
+        """
+        if self.tau_schedule == "constant":
+            return self.tau
+        x = traversals if self.tau_schedule == "traversal" else now_s
+        share = min(1.0, x / self.tau_anneal)
+        return float(self.tau * (self.tau_end / self.tau) ** share)
+
+    def random_off_mean_s(self) -> float | None:
+        """The mean off-period (s) for ``random_duty``; None: uniform off-periods."""
+        if self.random_duty <= 0.0:
+            return None
+        on = 0.5 * (self.random_on_min_s + self.random_on_max_s) * self.paper_second_s
+        return on * (1.0 - self.random_duty) / self.random_duty
+
+
+#: The named readings of what the paper leaves open (``docs/paper-reading.md`` gives each
+#: choice with the sentence it reads and the evidence). ``state-change``: PAPER.md's
+#: [default] marks, the first sessions' reading (decide on state change, γ per decision,
+#: constant τ). ``paper``: the reading chosen by the search of issue 21.
+CONFIGURATIONS: dict[str, Mapping[str, Any]] = {
+    "state-change": {},
+    "paper": {
+        "discount_time_s": 2.0,
+        "tau": 0.3,
+        "tau_schedule": "traversal",
+        "tau_end": 0.02,
+        "tau_anneal": 100.0,
+        "imitation_replays_per_traversal": 1.0,
+        "random_duty": 0.2,
+        "target_bit": "either",
+    },
+}
 
 _defaults: dict[str, Any] = {f.name: getattr(TransportParams(), f.name)
                              for f in dataclasses.fields(TransportParams)}

@@ -109,27 +109,37 @@ def _adjacent(b: Blob, ref: Blob) -> bool:
 
 
 class RandomBit:
-    """On for U(on_min, on_max) s, then off for U(off_min, off_max) s, and so on.
+    """On for U(on_min, on_max) s, then off for U(off_min, off_max) s (or an exponential
+    off-period of mean ``off_mean_s``), and so on.
 
     Starts off, with its first off-period drawn like the others, so robots do not switch in
     step. All draws come from the robot's own generator."""
 
     def __init__(self, rng: np.random.Generator, on_s: tuple[float, float] = (1.0, 30.0),
-                 off_s: tuple[float, float] = (1.0, 30.0), start_s: float = 0.0) -> None:
+                 off_s: tuple[float, float] = (1.0, 30.0), start_s: float = 0.0,
+                 off_mean_s: float | None = None) -> None:
+        """``off_mean_s``: off-periods exponential with this mean ("at random intervals")
+        instead of uniform in ``off_s``."""
         self._rng = rng
         self._on = on_s
         self._off = off_s
+        self._off_mean = off_mean_s
         self.value = False
-        self._switch_at = start_s + self._draw(self._off)
+        self._switch_at = start_s + self._draw_off()
 
     def _draw(self, bounds: tuple[float, float]) -> float:
         return float(self._rng.uniform(bounds[0], bounds[1]))
+
+    def _draw_off(self) -> float:
+        if self._off_mean is None:
+            return self._draw(self._off)
+        return float(self._rng.exponential(self._off_mean))
 
     def update(self, now: float) -> bool:
         """The bit at time ``now`` (s); call with non-decreasing times."""
         while now >= self._switch_at:
             self.value = not self.value
-            self._switch_at += self._draw(self._on if self.value else self._off)
+            self._switch_at += self._draw(self._on) if self.value else self._draw_off()
         return self.value
 
 

@@ -10,7 +10,8 @@ its kind and returns payloads to broadcast (the controller sends them through ``
   feedback addressed to it, backs up its current trace with δ = φ (:meth:`QLambda.backup`).
 * :class:`Imitation` — remembers the state–action sequence of its fastest traversal and
   broadcasts it at exponential intervals (mean 5 s); a listener replays a received sequence
-  through its learner with the sender's reward (:meth:`QLambda.replay`), without moving.
+  through its learner with the sender's reward (:meth:`QLambda.replay`), without moving —
+  with a budget, only as many per own traversal as ``replays_per_traversal`` allows.
   A semi-Markov learner (``discount_time_s`` > 0) also sends how long each decision lasted,
   so the receiver discounts the replay as it discounts its own experience.
 """
@@ -69,9 +70,12 @@ class ExpressedBehaviourEvaluation:
 class Imitation:
     def __init__(self, robot_id: int, learner: QLambda, rng: np.random.Generator, *,
                  mean_interval_s: float, max_pairs: int,
-                 discount: Callable[[float], float] | None = None) -> None:
+                 discount: Callable[[float], float] | None = None,
+                 replays_per_traversal: float = 0.0) -> None:
         """``discount(duration_s)``: the receiver's discount for a decision that lasted that
-        long (semi-Markov learners); ``None``: per decision, durations are not sent."""
+        long (semi-Markov learners); ``None``: per decision, durations are not sent.
+        ``replays_per_traversal`` > 0: a received sequence is replayed only while the replays
+        stay within that many per own traversal, the one under way included (0: all)."""
         self.robot_id = robot_id
         self.learner = learner
         self.rng = rng
@@ -83,12 +87,16 @@ class Imitation:
         self.best_reward = 0.0
         self.best_pairs: tuple[tuple[int, int], ...] = ()
         self._next_s: float | None = None
+        self.replays_per_traversal = replays_per_traversal
+        self.traversals = 0
         self.sent = 0
         self.replayed = 0
+        self.skipped = 0
 
     def traversal_done(self, pairs: Sequence[tuple[int, int]], ticks: int, reward: float,
                        durations_s: Sequence[float] | None = None) -> None:
         """Keep the fastest traversal's decisions (and how long each lasted, if given)."""
+        self.traversals += 1
         if pairs and (self.best_ticks is None or ticks < self.best_ticks):
             self.best_ticks = ticks
             self.best_reward = reward
@@ -111,6 +119,10 @@ class Imitation:
 
     def hear(self, msg: messages.Imitation) -> None:
         if msg.sender == self.robot_id:
+            return
+        budget = self.replays_per_traversal
+        if budget and self.replayed >= budget * (self.traversals + 1):
+            self.skipped += 1
             return
         gammas = None
         if self.discount is not None and msg.durations_s is not None:

@@ -98,6 +98,8 @@ class Transport:
         "feedback got": "approvals received from other robots (ebe)",
         "imitations sent": "own fastest traversals broadcast (imitation)",
         "replayed": "other robots' traversals replayed into the learner (imitation)",
+        "replays skipped": "traversals heard but not replayed: over the replay budget per "
+                           "traversal (imitation)",
         "dropped msgs": "messages refused as malformed or foreign",
     }
 
@@ -124,8 +126,11 @@ class Transport:
         self.dt_s = float(options.get("dt_s", 0.1))
         self.learner = QLambda(p.alpha, p.gamma, p.lam, terminal_bootstrap=p.terminal_bootstrap,
                                initial_q=p.initial_q)
-        self.random_bit = state.RandomBit(rng, (p.random_on_min_s, p.random_on_max_s),
-                                          (p.random_off_min_s, p.random_off_max_s))
+        unit = p.paper_second_s
+        self.random_bit = state.RandomBit(
+            rng, (p.random_on_min_s * unit, p.random_on_max_s * unit),
+            (p.random_off_min_s * unit, p.random_off_max_s * unit),
+            off_mean_s=p.random_off_mean_s())
         initial = Pose2d(*p.initial_pose) if p.initial_pose is not None else None
         self.estimator = PoseEstimator({b.id: (b.x, b.y) for b in p.beacons},
                                        gain=p.beacon_gain, yaw_gain=p.beacon_yaw_gain,
@@ -139,8 +144,9 @@ class Transport:
                                                  period_ticks=p.ebe_period_ticks)
                     if p.condition == "ebe" else None)
         self.imitation = (Imitation(self.robot_id, self.learner, rng,
-                                    mean_interval_s=p.imitation_mean_s,
+                                    mean_interval_s=p.imitation_mean_s * unit,
                                     max_pairs=p.imitation_max_pairs,
+                                    replays_per_traversal=p.imitation_replays_per_traversal,
                                     discount=self._discount if p.discount_time_s > 0 else None)
                           if p.condition == "imitation" else None)
         #: Completed traversals not yet collected; the experiment tool drains this list.
@@ -168,6 +174,9 @@ class Transport:
         self._radius = p.arrival_radius_m
         self._marks: object = _NOTHING_SEEN_YET     # the blob tuple _marks_bits is for
         self._marks_bits = 0
+        #: target_bit "either": the ids whose sighting sets the target bit (None: the target's).
+        self._either = (frozenset(b.id for b in self._ends) if p.target_bit == "either"
+                        else None)
 
     # -- the tick -----------------------------------------------------------------------
     def step(self, now: float) -> None:
@@ -216,8 +225,11 @@ class Transport:
         if marks is not self._marks:
             self._marks = marks
             self._marks_bits = state.robot_bits(blobs, *self._blob_args) & state.ROBOT_BITS
+        either = self._either
+        visible = seen is not None or (either is not None
+                                       and any(item.id in either for item in items))
         # state.encode(state.target_visible(...), random bit, state.robot_bits(...))
-        s = ((state.TARGET if seen is not None else 0)
+        s = ((state.TARGET if visible else 0)
              | (state.RANDOM if self.random_bit.update(now) else 0)
              | self._marks_bits)
         self._since_decision += 1
@@ -281,6 +293,12 @@ class Transport:
         self._traversal_start = self.tick
         self.target = 1 - self.target
 
+    def tau(self, now: float) -> float:
+        """The softmax temperature of a decision now (``tau_schedule``)."""
+        if self.p.tau_schedule == "constant":
+            return self.p.tau
+        return self.p.tau_at(self.traversals, now)
+
     def _step_gamma(self) -> float | None:
         """The discount of the decision now ending (None: the learner's per-decision γ)."""
         if self.p.discount_time_s <= 0.0:
@@ -297,7 +315,7 @@ class Transport:
             if continuing:
                 delta = self.learner.update(self.state, self.action, 0.0, s,
                                             self._step_gamma())
-            a = self.learner.choose(s, p.tau, self.rng)
+            a = self.learner.choose(s, self.tau(now), self.rng)
         elif p.policy == "random":
             a = int(self.rng.integers(len(ACTIONS)))
         else:
@@ -369,6 +387,8 @@ class Transport:
         if self.imitation is not None:
             out["imitations sent"] = self.imitation.sent
             out["replayed"] = self.imitation.replayed
+            if self.imitation.replays_per_traversal:
+                out["replays skipped"] = self.imitation.skipped
         if self.counters["malformed"] or self.counters["foreign"]:
             out["dropped msgs"] = self.counters["malformed"] + self.counters["foreign"]
         return out

@@ -41,6 +41,10 @@ if TYPE_CHECKING:
     from pshal.tools.experiment_run import RunSpec
 
 QUICK_RUNS, QUICK_TRAVERSALS = 2, 25
+#: The named configurations (``controllers.params.CONFIGURATIONS``, kept in step by a test:
+#: this module must not import the controllers at start-up).
+CONFIGURATION_NAMES = ("paper", "state-change")
+DEFAULT_CONFIGURATION = "state-change"
 # A robot that has not arrived for 20 000 ticks (33 simulated minutes, 80 calibrated traversals,
 # twice the longest traversal of any run that completed) has frozen, and its run cannot reach
 # its traversal count: the run ends there and says so (``ended: "stalled"``) instead of
@@ -99,6 +103,12 @@ def register(sub: Any) -> None:
                    help="the run --record records (default: the first condition's run 0)")
     p.add_argument("--force", action="store_true",
                    help="let --record overwrite an existing file")
+    p.add_argument("--config", dest="configuration", default=DEFAULT_CONFIGURATION,
+                   choices=CONFIGURATION_NAMES, metavar="NAME",
+                   help="the reading of what the paper leaves open that the controller "
+                        f"options start from: {' or '.join(CONFIGURATION_NAMES)} "
+                        "(docs/paper-reading.md; --options and --set override single "
+                        f"values; default {DEFAULT_CONFIGURATION})")
     p.add_argument("--options", metavar="FILE", default=None,
                    help="controller options (YAML)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
@@ -134,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
     from pshal.tools.output import stderr_console, stdout_console
 
     world = world_of(args)
-    options = session.load_options(args.options, args.overrides)
+    options = {"configuration": args.configuration,
+               **session.load_options(args.options, args.overrides)}
     if args.calibrate:
         from pshal.tools.experiment_calibrate import calibrate
 
