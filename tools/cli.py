@@ -29,6 +29,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "pshal.tools.cmd_report",
     "pshal.tools.cmd_replay",
     "pshal.tools.cmd_log",
+    "pshal.tools.cmd_sweep",
 )
 
 LOG_FORMATS = ("console", "json")

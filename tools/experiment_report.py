@@ -74,8 +74,22 @@ def analyse(data: dict[str, list[st.RunData]], block: int) -> dict[str, Any]:
             "wall_s": sum(r.summary.get("wall_s", 0.0) for r in runs),
             "sim_s": sum(r.summary.get("sim_s", 0.0) for r in runs),
         }
-    out["claims"] = claims(data, block)
+    out["claims"] = with_holm(claims(data, block))
     return out
+
+
+def with_holm(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each claim with ``p_holm`` (Holm's step-down adjustment over every claim tested here,
+    so that testing many claims at once does not make some "significant" by chance) and its
+    verdict at that p (``reproduced_holm``; None where the plain verdict is not judged)."""
+    adjusted = st.holm([c["test"]["p"] for c in found])
+    for c, p in zip(found, adjusted, strict=True):
+        c["p_holm"] = p
+        if c["reproduced"] is None or not math.isfinite(p):
+            c["reproduced_holm"] = None
+        else:
+            c["reproduced_holm"] = (p < c["level"]) == c["expect"]
+    return found
 
 
 def _summ(v: np.ndarray) -> dict[str, float]:
@@ -103,7 +117,7 @@ def _claim(text: str, samples: str, a: np.ndarray, b: np.ndarray, alternative: s
     return {"claim": text, "samples": samples, "mean_a": float(np.mean(a)) if a.size else None,
             "mean_b": float(np.mean(b)) if b.size else None, "test": test.as_dict(),
             "test_by_run": None if by_run is None else by_run.as_dict(), "level": level,
-            "significant": significant, "reproduced": holds,
+            "significant": significant, "reproduced": holds, "expect": expect,
             "survivors_only": bool(short)}
 
 
@@ -198,7 +212,7 @@ def _sooner_claim(cond: str, runs: list[st.RunData], base: list[st.RunData],
                      "n_b": int(b.reached.size + b.censored.size), "alternative": "greater",
                      "test": "logrank"},
             "test_by_run": None, "level": 0.05, "significant": significant,
-            "reproduced": significant, "survivors_only": False}
+            "reproduced": significant, "expect": True, "survivors_only": False}
 
 
 def _ratio(c: dict[str, Any]) -> float | None:

@@ -273,6 +273,23 @@ def composition(runs: Sequence[RunData]) -> dict[str, float]:
             for a, name in enumerate(ACTIONS)}
 
 
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (NaN stays NaN and is not counted): the i-th
+    smallest of m p-values becomes max over j ≤ i of min(1, (m − j + 1)·p_(j)).
+
+    >>> holm([0.01, 0.04, 0.03, math.nan])
+    [0.03, 0.06, 0.06, nan]
+    """
+    order = sorted((p, i) for i, p in enumerate(pvalues) if math.isfinite(p))
+    m = len(order)
+    out = [math.nan] * len(pvalues)
+    running = 0.0
+    for rank, (p, i) in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p))
+        out[i] = running
+    return out
+
+
 def finite(values: F64) -> F64:
     return values[np.isfinite(values)]
 
