@@ -229,7 +229,7 @@ CONFIGURATIONS: dict[str, Mapping[str, Any]] = {
     "state-change": {},
     "paper": {
         "discount_time_s": 2.0,
-        "tau": 0.3,
+        "tau": 0.1,
         "tau_schedule": "traversal",
         "tau_end": 0.02,
         "tau_anneal": 100.0,

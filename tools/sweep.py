@@ -99,17 +99,22 @@ def grid_points(axes: Sequence[tuple[str, list[Any]]]) -> list[Point]:
 
 def random_points(n: int, axes: Sequence[tuple[str, list[Any]]],
                   ranges: Sequence[tuple[str, tuple[float, float]]], seed: int) -> list[Point]:
-    """``n`` points: each axis a uniform choice of its values, each range a uniform draw
-    (rounded to 4 significant digits, so the values read well), from one seeded stream."""
+    """``n`` distinct points: each axis a uniform choice of its values, each range a uniform
+    draw (rounded to 4 significant digits, so the values read well), from one seeded stream.
+    A point drawn twice is drawn again; fewer than ``n`` when the space has fewer."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, 21]))
-    points = []
-    for _ in range(n):
+    points: list[Point] = []
+    for _ in range(100 * n):
+        if len(points) == n:
+            break
         values: dict[str, Any] = {}
         for key, choices in axes:
             values[key] = choices[int(rng.integers(len(choices)))]
         for key, (lo, hi) in ranges:
             values[key] = float(f"{rng.uniform(lo, hi):.4g}")
-        points.append(Point(values))
+        point = Point(values)
+        if point not in points:
+            points.append(point)
     return points
 
 

@@ -78,6 +78,12 @@ def test_random_points_are_seeded_and_inside_their_ranges() -> None:
     assert {p.values["target_bit"] for p in a} == {"current", "either"}
 
 
+def test_random_points_are_distinct_and_no_more_than_the_space_holds() -> None:
+    axes = [("a", [0, 1]), ("b", [0, 1, 2])]
+    points = sweep.random_points(10, axes, [], seed=0)
+    assert len(points) == 6 and len({p.id for p in points}) == 6
+
+
 def test_a_points_name_depends_only_on_its_values() -> None:
     assert sweep.Point({"a": 1, "b": 2}).id == sweep.Point({"b": 2, "a": 1}).id
     assert sweep.Point({"a": 1}).id != sweep.Point({"a": 2}).id
