@@ -75,6 +75,7 @@ def analyse(data: dict[str, list[st.RunData]], block: int) -> dict[str, Any]:
             "sim_s": sum(r.summary.get("sim_s", 0.0) for r in runs),
         }
     out["claims"] = with_holm(claims(data, block))
+    out["agreement"] = agreement_rows(data, block)
     return out
 
 
@@ -186,6 +187,7 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
                                       runs_b=br,
                                       reaching=[st.targets_reaching(runs, k, block),
                                                 st.targets_reaching(base, k, block)]))
+    out.extend(_policy_claims(data))
     for cond, runs in data.items():
         rates = st.stop_rates(runs)
         yellow = st.finite(rates["yellow"])
@@ -193,7 +195,84 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
             out.append(_claim(f"{cond}: stop-rate yellow < {other}",
                               "one stop-rate per Q-table (robot × run), visited states only",
                               yellow, st.finite(rates[other]), "less"))
+    none_rates = st.stop_rates(base)["robot visible"] if base else None
+    for cond in ("ebe", "imitation"):
+        if none_rates is None or not data.get(cond):
+            continue
+        visible = st.stop_rates(data[cond])["robot visible"]
+        out.append(_claim(f"{cond}: stopping more pronounced than none (stop-rate over the "
+                          "states with a robot visible)",
+                          "one stop-rate per Q-table (robot × run), visited states only",
+                          st.finite(visible), st.finite(none_rates), "greater"))
     return out
+
+
+#: The paper pools each table row over 5 runs × 5 robots; we take its n to be 25 (one value
+#: per robot and run; the paper does not say whether a row averages a window).
+PAPER_ROW_N = 25
+
+
+def _policy_claims(data: dict[str, list[st.RunData]]) -> list[dict[str, Any]]:
+    """"Policies dominated by the direct target approach, with significant portions of
+    wall-following" — per Q-table shares of visited states by best action: direct above
+    wall-following and above stop (paired), wall-following above 10 % (one-sample)."""
+    out = []
+    for cond, runs in data.items():
+        shares = st.composition_per_table(runs)
+        if shares.shape[0] < 2:
+            continue
+        stop, wall, direct = shares[:, 0], shares[:, 1], shares[:, 2]
+        for text, test, a, b in (
+                ("direct approach dominates: above wall-following",
+                 st.paired_greater(direct, wall), direct, wall),
+                ("direct approach dominates: above stop", st.paired_greater(direct, stop),
+                 direct, stop),
+                ("a significant share of wall-following (above 10 % of visited states)",
+                 st.above(wall, 0.10), wall, np.array([0.10]))):
+            out.append(_tested(f"{cond}: {text}", "per Q-table shares of visited states by "
+                               "best action (robot × run)", a, b, test))
+    return out
+
+
+def _tested(text: str, samples: str, a: np.ndarray, b: np.ndarray, test: st.Welch,
+            level: float = 0.05, expect: bool = True) -> dict[str, Any]:
+    significant = bool(test.p < level) if math.isfinite(test.p) else None
+    return {"claim": text, "samples": samples,
+            "mean_a": float(np.mean(a)) if a.size else None,
+            "mean_b": float(np.mean(b)) if b.size else None, "test": test.as_dict(),
+            "test_by_run": None, "level": level, "significant": significant,
+            "reproduced": None if significant is None else significant == expect,
+            "expect": expect, "survivors_only": False}
+
+
+def agreement_rows(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]]:
+    """Each of the paper's table values beside ours: a two-sided Welch test from the
+    paper's mean, s.d. and n (:data:`PAPER_ROW_N`); "agrees" when not significantly
+    different at 5 %, which with our pooled n is a real test only where the means are close.
+    Also T_g ≈ T_i / 5 at matched horizons (within 20 %)."""
+    rows = []
+    for cond, runs in data.items():
+        paper = st.PAPER.get(cond, {})
+        for k in st.TRAVERSAL_ROWS:
+            for kind, index, sample in (
+                    ("traversal", k, st.traversal_block(runs, k, block)[0]),
+                    ("target", 5 * k, st.target_block(runs, 5 * k, block)[0])):
+                ref = paper.get(kind, {}).get(index)
+                if ref is None or sample.size == 0:
+                    continue
+                test = st.agreement(sample, ref[0], ref[1], PAPER_ROW_N)
+                rows.append({"condition": cond, "kind": kind, "index": index,
+                             "paper": ref[0], "ours": float(sample.mean()), "n": int(sample.size),
+                             "p": test.p, "agrees": None if not math.isfinite(test.p)
+                             else bool(test.p >= 0.05)})
+            ti = st.traversal_block(runs, k, block)[0]
+            tg = st.target_block(runs, 5 * k, block)[0]
+            if ti.size and tg.size:
+                ratio = float(tg.mean()) / (float(ti.mean()) / 5.0)
+                rows.append({"condition": cond, "kind": "T_g / (T_i / 5)", "index": k,
+                             "paper": 1.0, "ours": ratio, "n": int(tg.size), "p": None,
+                             "agrees": abs(ratio - 1.0) <= 0.2})
+    return rows
 
 
 def _sooner_claim(cond: str, runs: list[st.RunData], base: list[st.RunData],
@@ -255,20 +334,40 @@ def render(result: dict[str, Any], console: Console) -> None:
         console.print(f"  {c['complete']}/{c['runs']} runs complete{stalled}; "
                       f"{c['sim_s']:,.0f} s "
                       f"simulated in {c['wall_s']:,.0f} s of worker wall time")
-    t = Table(title="Claims (Welch's t-test; p for the stated direction; 'by run' uses "
-                    "per-run block means)")
-    for col in ("claim", "samples", "means (a vs b)", "p", "p by run", "verdict"):
+    t = Table(title="Claims (Welch's t-test unless the samples say otherwise; p for the "
+                    "stated direction; 'by run' uses per-run block means; Holm: the verdict "
+                    "at Holm's adjusted p over every claim of this report)")
+    for col in ("claim", "samples", "means (a vs b)", "p", "p by run", "p Holm", "verdict",
+                "Holm"):
         t.add_column(col, overflow="fold")
     for c in result["claims"]:
         p = c["test"]["p"]
         pr = c["test_by_run"]["p"] if c["test_by_run"] else None
-        verdict = {True: "[green]reproduced", False: "[red]not reproduced",
-                   None: "–"}[c["reproduced"]]
+        verdicts = {True: "[green]reproduced", False: "[red]not reproduced", None: "–"}
+        verdict = verdicts[c["reproduced"]]
+        holm = verdicts[c.get("reproduced_holm")]
         means = f"{_f(c['mean_a'], 2)} vs {_f(c['mean_b'], 2)}"
         if c.get("ratio_final_initial") is not None:
             means += (f" (ratio {c['ratio_final_initial']:.2f}; paper "
                       f"{c['paper_ratio']:.2f})")
-        t.add_row(c["claim"], c["samples"], means, _p(p), _p(pr), verdict)
+        t.add_row(c["claim"], c["samples"], means, _p(p), _p(pr),
+                  _p(c.get("p_holm")), verdict, holm)
+    console.print(t)
+    _render_agreement(result.get("agreement", []), console)
+
+
+def _render_agreement(rows: list[dict[str, Any]], console: Console) -> None:
+    if not rows:
+        return
+    t = Table(title=f"The paper's numbers beside ours (two-sided Welch from the paper's mean, "
+                    f"s.d. and n = {PAPER_ROW_N}; agrees: p ≥ 0.05; T_g/(T_i/5): within 20 %)")
+    for col in ("condition", "value", "index", "paper", "ours", "n", "p", "agrees"):
+        t.add_column(col, justify="right", overflow="fold")
+    for r in rows:
+        agrees = {True: "[green]yes", False: "[red]no", None: "–"}[r["agrees"]]
+        t.add_row(r["condition"], r["kind"], str(r["index"]), _f(r["paper"], 2 if r["kind"]
+                  .startswith("T_g /") else 1), _f(r["ours"], 2 if r["kind"].startswith("T_g /")
+                  else 1), str(r["n"]), _p(r["p"]), agrees)
     console.print(t)
 
 

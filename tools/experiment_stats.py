@@ -41,6 +41,7 @@ STATE_SETS: dict[str, list[int]] = {
     "robot, no yellow": [s for s in range(32) if s & (RED | GREEN) and not s & YELLOW],
     "red, no yellow": [s for s in range(32) if s & RED and not s & YELLOW],
     "green, no yellow": [s for s in range(32) if s & GREEN and not s & YELLOW],
+    "robot visible": [s for s in range(32) if s & (RED | GREEN | YELLOW)],
 }
 
 #: The paper's tables: index → (mean, s.d.), traversal time then target time (ticks).
@@ -288,6 +289,48 @@ def holm(pvalues: Sequence[float]) -> list[float]:
         running = max(running, min(1.0, (m - rank) * p))
         out[i] = running
     return out
+
+
+def composition_per_table(runs: Sequence[RunData]) -> F64:
+    """Per Q-table (robot × run), the share of its visited states whose best action is each
+    behaviour: shape (tables, 3), columns in :data:`ACTIONS` order."""
+    rows = []
+    for run in runs:
+        if run.qtables is None or run.tried is None:
+            continue
+        for q, tried in zip(run.qtables, run.tried, strict=True):
+            best = best_actions(q, tried)
+            seen = best[best >= 0]
+            if seen.size:
+                rows.append([float(np.mean(seen == a)) for a in range(len(ACTIONS))])
+    return np.array(rows, dtype=np.float64).reshape(-1, len(ACTIONS))
+
+
+def agreement(ours: F64, paper_mean: float, paper_sd: float, paper_n: int) -> Welch:
+    """Two-sided Welch test of our pooled sample against the paper's row given as mean, s.d.
+    and the number of values it pooled (``paper_n``)."""
+    if ours.size < 2 or not math.isfinite(paper_mean):
+        return Welch(math.nan, math.nan, int(ours.size), paper_n, "two-sided")
+    res = stats.ttest_ind_from_stats(float(ours.mean()), float(ours.std(ddof=1)), ours.size,
+                                     paper_mean, paper_sd, paper_n, equal_var=False)
+    return Welch(float(res.statistic), float(res.pvalue), int(ours.size), paper_n,
+                 "two-sided")
+
+
+def above(values: F64, level: float) -> Welch:
+    """One-sample t-test, one-sided: the mean of ``values`` is above ``level``."""
+    if values.size < 2 or float(np.var(values)) == 0.0:
+        return Welch(math.nan, math.nan, int(values.size), 0, "greater")
+    res = stats.ttest_1samp(values, level, alternative="greater")
+    return Welch(float(res.statistic), float(res.pvalue), int(values.size), 0, "greater")
+
+
+def paired_greater(a: F64, b: F64) -> Welch:
+    """Paired t-test, one-sided: a > b (the same Q-tables' shares)."""
+    if a.size < 2 or float(np.var(a - b)) == 0.0:
+        return Welch(math.nan, math.nan, int(a.size), int(b.size), "greater")
+    res = stats.ttest_rel(a, b, alternative="greater")
+    return Welch(float(res.statistic), float(res.pvalue), int(a.size), int(b.size), "greater")
 
 
 def finite(values: F64) -> F64:
