@@ -71,6 +71,7 @@ def analyse(data: dict[str, list[st.RunData]], block: int) -> dict[str, Any]:
             "rows": rows,
             "stop_rates": {k: _summ(st.finite(v)) for k, v in rates.items()},
             "composition": st.composition(runs),
+            "lanes": _lanes(runs),
             "wall_s": sum(r.summary.get("wall_s", 0.0) for r in runs),
             "sim_s": sum(r.summary.get("sim_s", 0.0) for r in runs),
         }
@@ -91,6 +92,14 @@ def with_holm(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
         else:
             c["reproduced_holm"] = (p < c["level"]) == c["expect"]
     return found
+
+
+def _lanes(runs: list[st.RunData]) -> dict[str, float]:
+    """Mean over runs of :func:`~tools.experiment_stats.lane_shares` (empty: no occupancy)."""
+    shares = [x for r in runs if (x := st.lane_shares(r)) is not None]
+    if not shares:
+        return {}
+    return {k: float(np.mean([x[k] for x in shares])) for k in shares[0]}
 
 
 def _summ(v: np.ndarray) -> dict[str, float]:
@@ -330,6 +339,9 @@ def render(result: dict[str, Any], console: Console) -> None:
                           for k, v in c["stop_rates"].items())
         console.print(f"  policy (best action, visited states): {comp}")
         console.print(f"  stop-rates: {rates}")
+        if c.get("lanes"):
+            console.print("  where they drove, away from the beacons (ground truth): " +
+                          ", ".join(f"{k} {100 * v:.0f} %" for k, v in c["lanes"].items()))
         stalled = f" ({c['stalled']} stalled: a robot froze)" if c["stalled"] else ""
         console.print(f"  {c['complete']}/{c['runs']} runs complete{stalled}; "
                       f"{c['sim_s']:,.0f} s "

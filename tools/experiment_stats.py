@@ -333,6 +333,51 @@ def paired_greater(a: F64, b: F64) -> Welch:
     return Welch(float(res.statistic), float(res.pvalue), int(a.size), int(b.size), "greater")
 
 
+#: Where a lane counts: within this many metres of the wall-following line (wall_distance_m
+#: inside a wall) or of the straight line between the beacons.
+LANE_HALF_WIDTH_M = 0.25
+
+
+def lane_shares(run: RunData) -> dict[str, float] | None:
+    """The spatial organisation, from where the robots drove (ground-truth occupancy): the
+    share of the time spent away from the beacons' arrival zones (0.75 m + a lane's half
+    width) that was in a **wall lane** (within :data:`LANE_HALF_WIDTH_M` of the line
+    ``wall_distance_m`` inside the arena's walls), on the **centre line** (that close to the
+    straight line between the beacons), or elsewhere. None without occupancy or beacons."""
+    occ = run.occupancy
+    options = run.config.get("controller_options") or {}
+    beacons = options.get("beacons") or []
+    if occ is None or len(beacons) < 2 or occ.sum() == 0:
+        return None
+    cell = float(run.summary.get("occupancy_cell_m", 0.1))
+    w, h = (float(v) for v in (run.summary.get("arena_size") or options.get("arena_size")
+                               or (8.0, 6.0)))
+    rows, cols = occ.shape
+    ys = (np.arange(rows) + 0.5) * cell - h / 2.0
+    xs = (np.arange(cols) + 0.5) * cell - w / 2.0
+    x, y = np.meshgrid(xs, ys)
+    half = LANE_HALF_WIDTH_M
+    near_beacon = np.zeros(occ.shape, dtype=bool)
+    for b in beacons:
+        near_beacon |= np.hypot(x - float(b["x"]), y - float(b["y"])) <= \
+            float(options.get("arrival_radius_m", 0.75)) + half
+    inset = float(options.get("wall_distance_m", 0.55))
+    to_wall = np.minimum.reduce([x + w / 2, w / 2 - x, y + h / 2, h / 2 - y])
+    wall_lane = np.abs(to_wall - inset) <= half
+    (ax, ay), (bx, by) = ((float(b["x"]), float(b["y"])) for b in beacons[:2])
+    length = math.hypot(bx - ax, by - ay) or 1.0
+    along = ((x - ax) * (bx - ax) + (y - ay) * (by - ay)) / length
+    across = np.abs((x - ax) * (by - ay) - (y - ay) * (bx - ax)) / length
+    centre = (across <= half) & (along >= 0) & (along <= length) & ~wall_lane
+    away = ~near_beacon
+    total = float(occ[away].sum())
+    if total == 0.0:
+        return None
+    wall = float(occ[away & wall_lane].sum()) / total
+    mid = float(occ[away & centre].sum()) / total
+    return {"wall lanes": wall, "centre line": mid, "elsewhere": 1.0 - wall - mid}
+
+
 def finite(values: F64) -> F64:
     return values[np.isfinite(values)]
 

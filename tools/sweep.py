@@ -239,6 +239,8 @@ def run_row(point: Point, keys: Sequence[str], run: Any, block: int) -> dict[str
             float(finite.mean()) if finite.size else None)
     for name, share in st.composition([data]).items():
         row["best_" + name] = share
+    for name, share in (st.lane_shares(data) or {}).items():
+        row["lane_" + name.replace(" ", "_")] = share
     return row
 
 

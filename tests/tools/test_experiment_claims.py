@@ -107,3 +107,25 @@ def test_stopping_more_pronounced_with_communication(tmp_path: Path) -> None:
     c = claims["ebe: stopping more pronounced than none (stop-rate over the states with a "
                "robot visible)"]
     assert c["reproduced"] is True and c["mean_b"] == 0.0
+
+
+BEACONS = [{"name": "source", "id": 1, "x": -3.4, "y": 0.0},
+           {"name": "sink", "id": 2, "x": 3.4, "y": 0.0}]
+
+
+@pytest.mark.parametrize("row, lane", [(5, "wall lanes"), (30, "centre line"),
+                                       (15, "elsewhere")])
+def test_lane_shares_say_where_the_robots_drove_away_from_the_beacons(
+        tmp_path: Path, row: int, lane: str) -> None:
+    from pshal.tools.experiment_store import save_array
+
+    d = make_run(tmp_path, "none", 0, [[500] * 3],
+                 controller_options={"beacons": BEACONS, "wall_distance_m": 0.55})
+    occ = np.zeros((60, 80), dtype=np.int64)
+    occ[row, 20:60] = 10            # y = row·0.1 + 0.05 − 3: −2.45 (the lane), 0.05, −1.45
+    occ[30, 2:5] = 1000             # at the source's arrival zone: not counted
+    save_array(d / "occupancy.npy", occ)
+    (run,) = experiment_report.load([str(tmp_path)])["none"]
+    shares = st.lane_shares(run)
+    assert shares is not None and shares[lane] == pytest.approx(1.0)
+    assert sum(shares.values()) == pytest.approx(1.0)
