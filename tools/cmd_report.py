@@ -2,6 +2,7 @@
 
     pshal report results/                     # tables, claims, stop-rates, policies
     pshal report results/ --json > r.json     # everything as JSON
+    pshal report results/ --markdown          # the same tables in Markdown
     pshal report results/ --plots figs/       # Figure 3 and heat maps as PNG
 
 ``DIR`` may be an experiment directory (``pshal experiment --out``), a condition directory or
@@ -32,6 +33,8 @@ def register(sub: Any) -> None:
     p.add_argument("--block", type=argtypes.positive_int, default=10, metavar="N",
                    help="traversals averaged per row (target times: 5 × N; default 10)")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.add_argument("--markdown", action="store_true",
+                   help="print Markdown tables instead (docs/reproduction.md is made so)")
     p.add_argument("--plots", metavar="DIR", default=None,
                    help="write the figures as PNG files to this folder (made if missing)")
     p.add_argument("--force", action="store_true",
@@ -58,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
         result["plots"] = [str(p) for p in plots(data, args.block, plots_dir)]
     if args.json:
         print(json.dumps(result, indent=2, default=_json_default, allow_nan=True))
+    elif args.markdown:
+        print(report.render_markdown(result), end="")
     else:
         console = stdout_console()
         report.render(result, console)

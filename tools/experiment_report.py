@@ -238,8 +238,10 @@ def _policy_claims(data: dict[str, list[st.RunData]]) -> list[dict[str, Any]]:
                  direct, stop),
                 ("a significant share of wall-following (above 10 % of visited states)",
                  st.above(wall, 0.10), wall, np.array([0.10]))):
-            out.append(_tested(f"{cond}: {text}", "per Q-table shares of visited states by "
-                               "best action (robot × run)", a, b, test))
+            c = _tested(f"{cond}: {text}", "per Q-table shares of visited states by "
+                        "best action (robot × run)", a, b, test)
+            c["test"]["test"] = "one-sample t" if b.size == 1 else "paired t"
+            out.append(c)
     return out
 
 
@@ -387,3 +389,105 @@ def _p(p: float | None) -> str:
     if p is None or not math.isfinite(p):
         return "–"
     return f"{p:.2g}"
+
+
+# -- Markdown (docs/reproduction.md is written from this) -----------------------------------
+
+def paper_says(claim: str) -> str:
+    """What the paper reports for a claim of :func:`claims` (its numbers where it gives any)."""
+    import re
+
+    paper = st.PAPER
+    if m := re.match(r"(\w+): (traversal|target) time at (\d+) < initial", claim):
+        cond, kind, k = m.group(1), m.group(2), int(m.group(3))
+        rows = paper.get(cond, {}).get(kind, {})
+        if k in rows and 0 in rows:
+            return (f"{rows[k][0]:g} vs {rows[0][0]:g} (ratio {rows[k][0] / rows[0][0]:.2f}), "
+                    "significant")
+        return "significantly lower than the initial random policy"
+    if m := re.match(r"(\w+): faster than none at traversal (\d+)", claim):
+        cond, k = m.group(1), int(m.group(2))
+        return (f"{paper[cond]['traversal'][k][0]:g} vs {paper['none']['traversal'][k][0]:g}, "
+                "significant at 95 %")
+    if m := re.match(r"(\w+): none has caught up by traversal (\d+)", claim):
+        cond, k = m.group(1), int(m.group(2))
+        return (f"{paper[cond]['traversal'][k][0]:g} vs {paper['none']['traversal'][k][0]:g}, "
+                "no communication has caught up")
+    if "sooner than none (log-rank)" in claim:
+        return "(the claim above without survivorship: robots that froze count)"
+    if m := re.match(r"(\w+): target time below none at arrival (\d+) \((\d+) %\)", claim):
+        cond, k, level = m.group(1), int(m.group(2)), int(m.group(3))
+        holds = level == 90 or k in (125, 375)
+        return (f"{paper[cond]['target'][k][0]:g} vs {paper['none']['target'][k][0]:g}; "
+                + ("significant" if holds else "not significant") + f" at {level} %")
+    if "stop-rate yellow" in claim:
+        return "significantly lower (no numbers given)"
+    if "direct approach dominates" in claim or "share of wall-following" in claim:
+        return "dominated by direct approach, significant portions of wall-following"
+    if "stopping more pronounced" in claim:
+        return "more pronounced with communication (no numbers given)"
+    return ""
+
+
+def _md(v: Any, digits: int = 1) -> str:
+    return _f(v, digits).replace("|", "\\|")
+
+
+def render_markdown(result: dict[str, Any]) -> str:
+    """Tables 1–3, the claims (paper, ours, test, verdict) and the paper's numbers beside
+    ours, as Markdown."""
+    block = result["block"]
+    lines: list[str] = []
+    for cond, c in result["conditions"].items():
+        lines += [f"### {TITLES.get(cond, cond)}", "",
+                  f"{c['runs']} run(s) × {c['robots']} robots, {c['complete']} complete, "
+                  f"{c['stalled']} stalled; block {block} traversals / {5 * block} target "
+                  "times; ticks.", "",
+                  "| t_i | T_i | s_i | n_i | paper T_i | paper s_i | t_g | T_g | s_g | "
+                  "paper T_g | paper s_g | T_i/5 |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in c["rows"]:
+            lines.append("| " + " | ".join([
+                str(r["t_i"]), _md(r["T_i"]), _md(r["s_i"]), str(r["n_i"]), _md(r["paper_T_i"]),
+                _md(r["paper_s_i"]), str(r["t_g"]), _md(r["T_g"]), _md(r["s_g"]),
+                _md(r["paper_T_g"]), _md(r["paper_s_g"]), _md(r["T_i_over_5"])]) + " |")
+        comp = ", ".join(f"{k} {100 * v:.0f} %" for k, v in c["composition"].items()
+                         if math.isfinite(v))
+        rates = "; ".join(f"{k} {_f(v['mean'], 2)}" for k, v in c["stop_rates"].items())
+        lines += ["", f"Best action over visited states: {comp}. Stop-rates: {rates}."]
+        if c.get("lanes"):
+            lines.append("Away from the beacons, time spent: " + ", ".join(
+                f"{k} {100 * v:.0f} %" for k, v in c["lanes"].items()) + ".")
+        lines.append("")
+    lines += ["### The claims", "",
+              "Each row: the paper's number or statement, ours, the test (p for the claim's "
+              "direction), Holm's adjusted p over every claim here, and the verdict at it "
+              "(the plain verdict in brackets where it differs).", "",
+              "| claim | paper | ours | test | p | p Holm | verdict |",
+              "|---|---|---|---|---|---|---|"]
+    names = {True: "**reproduced**", False: "not reproduced", None: "not judged"}
+    for c in result["claims"]:
+        ours = f"{_md(c['mean_a'], 2)} vs {_md(c['mean_b'], 2)}"
+        if c.get("ratio_final_initial") is not None:
+            ours += f" (ratio {c['ratio_final_initial']:.2f})"
+        test = c["test"]
+        kind = test.get("test", "Welch")
+        n = f"n = {test.get('n_a')}" + (f" / {test.get('n_b')}" if test.get("n_b") else "")
+        verdict = names[c.get("reproduced_holm")]
+        if c.get("reproduced_holm") != c["reproduced"]:
+            verdict += f" ({names[c['reproduced']]} before Holm)"
+        lines.append(f"| {c['claim']} | {paper_says(c['claim'])} | {ours} | {kind}, "
+                     f"{test.get('alternative')}, {n} | {_p(test['p'])} | "
+                     f"{_p(c.get('p_holm'))} | {verdict} |")
+    lines += ["", "### The paper's numbers beside ours", "",
+              f"Two-sided Welch test from the paper's mean, s.d. and n = {PAPER_ROW_N}; "
+              "agrees: p ≥ 0.05. T_g / (T_i / 5): agrees within 20 %.", "",
+              "| condition | value | index | paper | ours | n | p | agrees |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in result.get("agreement", []):
+        digits = 2 if r["kind"].startswith("T_g /") else 1
+        agrees = {True: "yes", False: "**no**", None: "–"}[r["agrees"]]
+        lines.append(f"| {r['condition']} | {r['kind']} | {r['index']} | "
+                     f"{_md(r['paper'], digits)} | {_md(r['ours'], digits)} | {r['n']} | "
+                     f"{_p(r['p'])} | {agrees} |")
+    return "\n".join(lines) + "\n"

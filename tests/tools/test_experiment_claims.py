@@ -129,3 +129,23 @@ def test_lane_shares_say_where_the_robots_drove_away_from_the_beacons(
     shares = st.lane_shares(run)
     assert shares is not None and shares[lane] == pytest.approx(1.0)
     assert sum(shares.values()) == pytest.approx(1.0)
+
+
+def test_markdown_report_has_every_claim_with_the_papers_number(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from pshal.tools.cli import main
+
+    rng = np.random.default_rng(5)
+    for k in range(2):
+        for cond in ("none", "imitation"):
+            make_run(tmp_path, cond, k, [[int(t) for t in rng.integers(400, 1200, 30)]
+                                         for _ in range(5)])
+    assert main(["report", str(tmp_path), "--markdown"]) == 0
+    out = capsys.readouterr().out
+    claim_rows = [line for line in out.splitlines() if line.startswith("| none:")
+                  or line.startswith("| imitation:")]
+    result = experiment_report.analyse(experiment_report.load([str(tmp_path)]), 10)
+    assert len(claim_rows) == len(result["claims"])
+    faster = next(r for r in claim_rows if "faster than none at traversal 25" in r)
+    assert "609.9 vs 843.9, significant at 95 %" in faster
+    assert "### Table 1 — no communication" in out and "### Table 3 — imitation" in out
