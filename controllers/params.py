@@ -228,14 +228,13 @@ class TransportParams:
 CONFIGURATIONS: dict[str, Mapping[str, Any]] = {
     "state-change": {},
     "paper": {
-        "discount_time_s": 2.0,
+        "discount_time_s": 2.0,                 # semi-Markov: γ per 2 s of elapsed time
         "tau": 0.1,
-        "tau_schedule": "traversal",
-        "tau_end": 0.02,
-        "tau_anneal": 100.0,
-        "imitation_replays_per_traversal": 1.0,
-        "random_duty": 0.2,
-        "target_bit": "either",
+        "tau_schedule": "constant",             # annealing lost claims in the search
+        "imitation_replays_per_traversal": 1.0,  # "roughly one imitation experience per
+                                                 # robot per trial"
+        "random_duty": 0.2,                     # on a fifth of the time: "mostly off"
+        "target_bit": "current",
     },
 }
 

@@ -44,7 +44,7 @@ QUICK_RUNS, QUICK_TRAVERSALS = 2, 25
 #: The named configurations (``controllers.params.CONFIGURATIONS``, kept in step by a test:
 #: this module must not import the controllers at start-up).
 CONFIGURATION_NAMES = ("paper", "state-change")
-DEFAULT_CONFIGURATION = "state-change"
+DEFAULT_CONFIGURATION = "paper"
 # A robot that has not arrived for 20 000 ticks (33 simulated minutes, 80 calibrated traversals,
 # twice the longest traversal of any run that completed) has frozen, and its run cannot reach
 # its traversal count: the run ends there and says so (``ended: "stalled"``) instead of

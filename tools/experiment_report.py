@@ -137,6 +137,11 @@ def claims(data: dict[str, list[st.RunData]], block: int) -> list[dict[str, Any]
         # The last row some robots reached (frozen or capped runs contribute what they have;
         # n in the test says how many traversals were pooled).
         reached = max((r.size for run in runs for r in run.traversals), default=0)
+        # Runs asked for fewer than 200 traversals are judged at what they were asked for
+        # (robots that got there first go on working, so some pass it).
+        asked = max((int(run.config.get("traversals") or 0) for run in runs), default=0)
+        if 0 < asked < reached:
+            reached = asked
         final = 200 if reached >= 200 else (reached // block) * block
         if final >= 2 * block:
             a, ar = st.traversal_block(runs, final, block)
