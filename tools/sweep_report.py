@@ -109,7 +109,8 @@ def heatmaps(summaries: Sequence[Mapping[str, Any]], points: Sequence[sweep.Poin
                         and by_id[p.id][field] is not None]
                 if cell:
                     grid[iy, ix] = float(np.mean(cell))
-        fig, ax = plt.subplots(figsize=(1.6 + 1.2 * len(xs), 1.4 + 0.8 * len(ys)))
+        fig, ax = plt.subplots(figsize=(max(4.5, 1.6 + 1.2 * len(xs)),
+                                        1.6 + 0.8 * len(ys)))
         image = ax.imshow(grid, cmap="viridis", origin="lower", aspect="auto")
         for iy in range(len(ys)):
             for ix in range(len(xs)):
@@ -120,7 +121,9 @@ def heatmaps(summaries: Sequence[Mapping[str, Any]], points: Sequence[sweep.Poin
         ax.set_xlabel(xk)
         ax.set_yticks(range(len(ys)), [str(y) for y in ys])
         ax.set_ylabel(yk or "")
-        ax.set_title(title + (" (mean over other parameters)" if len(keys) > 2 else ""))
+        others = [k for k in keys[2:] if len(_distinct(p.values[k] for p in points)) > 1]
+        ax.set_title(title + ("\n(mean over " + ", ".join(others) + ")" if others else ""),
+                     fontsize="medium")
         fig.colorbar(image, ax=ax)
         fig.tight_layout()
         path = folder / name
