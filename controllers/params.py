@@ -113,6 +113,9 @@ class TransportParams:
     initial_pose: tuple[float, float, float] | None = None   # None: odometry frame = world
     # -- communication ------------------------------------------------------------------
     ebe_period_ticks: int = 5
+    #: 0: every feedback addressed to a robot is backed up. > 0: at most this many per own
+    #: traversal (the one under way included); the paper gives no rate for feedback.
+    ebe_feedback_per_traversal: float = 0.0
     imitation_mean_s: float = 5.0
     imitation_max_pairs: int = 500
     #: 0: every received sequence is replayed. > 0: a robot replays a received sequence only
@@ -172,6 +175,8 @@ class TransportParams:
         need(0.0 <= self.random_duty < 1.0, "random_duty", "a number in [0, 1) (0: uniform "
              "off-periods)")
         need(self.paper_second_s > 0.0, "paper_second_s", "a number > 0 (1.0 or 0.1)")
+        need(self.ebe_feedback_per_traversal >= 0.0, "ebe_feedback_per_traversal",
+             "a number >= 0 (0: no limit)")
         need(self.imitation_replays_per_traversal >= 0.0, "imitation_replays_per_traversal",
              "a number >= 0 (0: no limit)")
         need(self.first_target in FIRST_TARGETS, "first_target",

@@ -27,9 +27,14 @@ from pshal.controllers.learner import QLambda
 
 
 class ExpressedBehaviourEvaluation:
-    def __init__(self, robot_id: int, learner: QLambda, *, phi: float, period_ticks: int
-                 ) -> None:
+    def __init__(self, robot_id: int, learner: QLambda, *, phi: float, period_ticks: int,
+                 feedback_per_traversal: float = 0.0) -> None:
+        """``feedback_per_traversal`` > 0: back up at most that many feedbacks per own
+        traversal, the one under way included (0: all)."""
         self.robot_id = robot_id
+        self.feedback_per_traversal = feedback_per_traversal
+        self.traversals = 0
+        self.feedback_skipped = 0
         self.learner = learner
         self.phi = phi
         self.period = period_ticks
@@ -62,6 +67,10 @@ class ExpressedBehaviourEvaluation:
     def feedback(self, msg: messages.Feedback, state: int, action: int) -> None:
         """A feedback message: back up our current trace with δ = φ if it is for us."""
         if msg.target != self.robot_id or msg.sender == self.robot_id:
+            return
+        budget = self.feedback_per_traversal
+        if budget and self.feedback_received >= budget * (self.traversals + 1):
+            self.feedback_skipped += 1
             return
         self.feedback_received += 1
         self.learner.backup(state, action, self.phi)

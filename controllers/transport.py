@@ -98,6 +98,8 @@ class Transport:
         "feedback got": "approvals received from other robots (ebe)",
         "imitations sent": "own fastest traversals broadcast (imitation)",
         "replayed": "other robots' traversals replayed into the learner (imitation)",
+        "feedback skipped": "approvals received but not backed up: over the budget per "
+                            "traversal (ebe)",
         "replays skipped": "traversals heard but not replayed: over the replay budget per "
                            "traversal (imitation)",
         "dropped msgs": "messages refused as malformed or foreign",
@@ -140,8 +142,9 @@ class Transport:
                            stop_m=p.stop_m, slow_m=p.slow_m, wall_side=p.wall_side,
                            wall_distance_m=p.wall_distance_m, wall_gain=p.wall_gain,
                            wall_capture_m=p.wall_capture_m)
-        self.ebe = (ExpressedBehaviourEvaluation(self.robot_id, self.learner, phi=p.phi,
-                                                 period_ticks=p.ebe_period_ticks)
+        self.ebe = (ExpressedBehaviourEvaluation(
+                        self.robot_id, self.learner, phi=p.phi, period_ticks=p.ebe_period_ticks,
+                        feedback_per_traversal=p.ebe_feedback_per_traversal)
                     if p.condition == "ebe" else None)
         self.imitation = (Imitation(self.robot_id, self.learner, rng,
                                     mean_interval_s=p.imitation_mean_s * unit,
@@ -280,6 +283,8 @@ class Transport:
                 td_error=delta)
         self.learner.reset_trace()
         self.traversals += 1
+        if self.ebe is not None:
+            self.ebe.traversals = self.traversals
         self.traversal_ticks.append(t)
         self.arrivals.append(Arrival(self.robot_id, self.traversals, self._ends[self.target].name,
                                      t, self.tick, now, reward))
@@ -384,6 +389,8 @@ class Transport:
         if self.ebe is not None:
             out["feedback sent"] = self.ebe.feedback_sent
             out["feedback got"] = self.ebe.feedback_received
+            if self.ebe.feedback_per_traversal:
+                out["feedback skipped"] = self.ebe.feedback_skipped
         if self.imitation is not None:
             out["imitations sent"] = self.imitation.sent
             out["replayed"] = self.imitation.replayed

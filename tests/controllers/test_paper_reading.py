@@ -142,3 +142,29 @@ def test_without_a_budget_every_sequence_heard_is_replayed() -> None:
 def test_bad_values_of_the_open_points_name_the_option(key: str, value: object) -> None:
     with pytest.raises(ConfigError, match=key):
         TransportParams.from_options({key: value})
+
+
+def test_the_feedback_budget_allows_this_many_backups_per_own_traversal() -> None:
+    from pshal.controllers.strategies import ExpressedBehaviourEvaluation
+
+    ql = QLambda()
+    ebe = ExpressedBehaviourEvaluation(0, ql, phi=0.1, period_ticks=5,
+                                       feedback_per_traversal=2.0)
+    msg = m.decode(m.encode_feedback(4, 0))
+    assert isinstance(msg, m.Feedback)
+    for _ in range(5):
+        ebe.feedback(msg, 3, 0)
+    assert (ebe.feedback_received, ebe.feedback_skipped) == (2, 3)
+    assert ql.q[3, 0] == pytest.approx(2 * 0.1 * 0.1)      # two backups of α·φ
+    ebe.traversals = 1
+    ebe.feedback(msg, 3, 0)
+    assert ebe.feedback_received == 3
+
+
+def test_the_controller_counts_its_traversals_for_the_feedback_budget() -> None:
+    c, dev = controller(condition="ebe", ebe_feedback_per_traversal=1.0)
+    c.step(0.0)
+    dev["fiducial:0"].see(2, 0.5)
+    c.step(0.1)
+    assert c.ebe is not None and c.ebe.traversals == 1
+    assert "feedback skipped" in c.summary()
