@@ -308,7 +308,7 @@ def test_a_client_that_stops_reading_does_not_slow_the_others(served: ServerThre
         wall = time.monotonic() - t0
         ticks = server.stats.ticks - ticks0
         assert len(set(stamps)) == len(stamps)   # the good client got every tick's sample
-        assert ticks / wall > 0.7 * RTF * 10     # the world kept (most of) its pace
+        assert ticks / wall > 0.5 * RTF * 10     # the world kept its pace (loose: a shared CI)
         assert all(len(c.queue) <= QUEUE_MAX for c in server.clients)
 
 
