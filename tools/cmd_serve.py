@@ -121,7 +121,7 @@ def _serve(args: argparse.Namespace) -> int:
 
         backend = load_robot_file(hardware_file)
         serve_settings = backend.fleet.serve if backend.fleet is not None else None
-        context = backend.context()
+        context = {**backend.context(), "dt_s": 0.1}   # the server publishes every 0.1 s
         simulated = False
     else:
         world = args.world
