@@ -497,8 +497,12 @@ class PlayerServer:
         else:
             backend.check()
         now = backend.clock.now()
-        for controller in self.controllers.values():
-            controller.step(now)
+        # Real robots: a robot the fault policy holds is not stepped (hal.hardware).
+        which = getattr(backend, "robots_to_step", None)
+        flags = which() if which is not None and self.controllers else None
+        for i, controller in self.controllers.items():
+            if flags is None or flags[i]:
+                controller.step(now)
         self.stats.ticks += 1
         # Lockstep stamps the data with the world's time (as Stage's plugin does), so a
         # lockstep client runs on it; otherwise the wall clock, as for real devices.
