@@ -387,3 +387,21 @@ def test_sonar_bumper_and_power_of_a_world_that_has_them() -> None:
         geom = cl.request(5, 0, 1)                     # sonar geometry: 16 pose3d
         assert geom.type == ACK and len(geom.body) == 8 + 16 * 48
         assert cl.request(14, 0, 1).type == ACK        # bumper geometry
+
+
+def test_the_libplayerc_client_flow(port: int) -> None:
+    """player.md §1.10, step by step: banner, DATAMODE PULL at once, subscribe, reads,
+    a velocity, unsubscribe (access 2 back, as libplayerc checks on close), disconnect."""
+    with PlayerClient(port) as cl:
+        assert cl.datamode(PULL).type == ACK                        # step 2
+        ack = cl.subscribe(POSITION2D, 2)                           # step 4
+        assert ack.type == ACK and struct.unpack_from(">I", ack.body, 16)[0] == 1
+        for _ in range(3):                                          # step 5
+            frame = cl.pull_frame()
+            assert any(m.kind == (POSITION2D, 2, DATA, 1) for m in frame)
+        cl.cmd_vel(2, 0.0, 0.0, 0.0)                                # step 6
+        bye = cl.subscribe(POSITION2D, 2, access=2)                 # step 7
+        assert bye.type == ACK and struct.unpack_from(">I", bye.body, 16)[0] == 2
+        cl.subscribe(LASER, 2)
+        frame = cl.pull_frame()
+        assert {m.interf for m in frame[1:-1]} == {LASER}          # position2d no more
