@@ -403,5 +403,7 @@ def test_the_libplayerc_client_flow(port: int) -> None:
         bye = cl.subscribe(POSITION2D, 2, access=2)                 # step 7
         assert bye.type == ACK and struct.unpack_from(">I", bye.body, 16)[0] == 2
         cl.subscribe(LASER, 2)
+        cl.pull_frame()                       # may still hold position2d queued before
+        time.sleep(0.02)
         frame = cl.pull_frame()
         assert {m.interf for m in frame[1:-1]} == {LASER}          # position2d no more
