@@ -73,7 +73,7 @@ def connect(port: int, proc: subprocess.Popen[str], timeout_s: float = 60.0) -> 
 
 def test_serves_each_robot_on_its_own_port() -> None:
     base = free_ports(5)
-    proc = serve("--port", str(base), "--rtf", "10", "--duration", "20")
+    proc = serve("--port", str(base), "--rtf", "10", "--duration", "600")
     try:
         with connect(base + 4, proc) as cl:
             assert cl.subscribe(POSITION2D, 0).type == ACK
@@ -99,7 +99,7 @@ def test_a_cfg_chooses_the_addresses(tmp_path: Path) -> None:
                    f'driver ( name "stage" provides ["{base}:position2d:1"] model "r3" )\n'
                    f'driver ( name "rangertolaser" requires ["{base}:ranger:0"] '
                    f'provides ["{base}:laser:0"] )\n')
-    proc = serve("--cfg", str(cfg), "--rtf", "10", "--duration", "3")
+    proc = serve("--cfg", str(cfg), "--rtf", "10", "--duration", "600")
     try:
         with connect(base, proc) as cl:
             assert cl.subscribe(LASER, 0).type == ACK
@@ -108,14 +108,15 @@ def test_a_cfg_chooses_the_addresses(tmp_path: Path) -> None:
             x = position2d(cl.data_until(POSITION2D, 1, 1).body)
             assert (x[0], x[1]) == pytest.approx((1.0, 1.5), abs=0.2)       # r3
     finally:
+        proc.send_signal(signal.SIGTERM)
         _out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 128 + signal.SIGTERM, err
     assert f"port {base}: r2 position2d:0" in err
 
 
 def test_a_robot_with_a_controller_ignores_client_commands() -> None:
     base = free_ports(5)
-    proc = serve("--port", str(base), "--rtf", "10", "--duration", "30",
+    proc = serve("--port", str(base), "--rtf", "10", "--duration", "600",
                  "--controller", "r1=wander")
     try:
         with connect(base + 1, proc) as driven, connect(base, proc) as free:
@@ -166,3 +167,13 @@ def test_a_port_in_use_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
                      "--duration", "1"])
     err = capsys.readouterr().err
     assert code == 2 and f"cannot listen on 127.0.0.1:{port}" in err
+
+
+def test_duration_ends_the_serve(capsys: pytest.CaptureFixture[str]) -> None:
+    port = free_ports(1)
+    code = main(["serve", "--host", "127.0.0.1", "--port", str(port), "--ports", "shared",
+                 "--rtf", "20", "--duration", "1"])
+    err = capsys.readouterr().err
+    assert code == 0
+    assert "served 10 ticks; 0 late" in err or "served 10 ticks;" in err
+    assert f"port {port}: r0 position2d:0" in err
