@@ -175,5 +175,5 @@ def test_duration_ends_the_serve(capsys: pytest.CaptureFixture[str]) -> None:
                  "--rtf", "20", "--duration", "1"])
     err = capsys.readouterr().err
     assert code == 0
-    assert "served 10 ticks; 0 late" in err or "served 10 ticks;" in err
+    assert "served 10 ticks;" in err
     assert f"port {port}: r0 position2d:0" in err
