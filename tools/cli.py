@@ -30,6 +30,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "pshal.tools.cmd_replay",
     "pshal.tools.cmd_log",
     "pshal.tools.cmd_world",
+    "pshal.tools.cmd_serve",
+    "pshal.tools.cmd_sweep",
 )
 
 LOG_FORMATS = ("console", "json")

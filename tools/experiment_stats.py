@@ -41,6 +41,7 @@ STATE_SETS: dict[str, list[int]] = {
     "robot, no yellow": [s for s in range(32) if s & (RED | GREEN) and not s & YELLOW],
     "red, no yellow": [s for s in range(32) if s & RED and not s & YELLOW],
     "green, no yellow": [s for s in range(32) if s & GREEN and not s & YELLOW],
+    "robot visible": [s for s in range(32) if s & (RED | GREEN | YELLOW)],
 }
 
 #: The paper's tables: index → (mean, s.d.), traversal time then target time (ticks).
@@ -271,6 +272,110 @@ def composition(runs: Sequence[RunData]) -> dict[str, float]:
     total = counts.sum()
     return {name: (float(counts[a] / total) if total else math.nan)
             for a, name in enumerate(ACTIONS)}
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (NaN stays NaN and is not counted): the i-th
+    smallest of m p-values becomes max over j ≤ i of min(1, (m − j + 1)·p_(j)).
+
+    >>> holm([0.01, 0.04, 0.03, math.nan])
+    [0.03, 0.06, 0.06, nan]
+    """
+    order = sorted((p, i) for i, p in enumerate(pvalues) if math.isfinite(p))
+    m = len(order)
+    out = [math.nan] * len(pvalues)
+    running = 0.0
+    for rank, (p, i) in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p))
+        out[i] = running
+    return out
+
+
+def composition_per_table(runs: Sequence[RunData]) -> F64:
+    """Per Q-table (robot × run), the share of its visited states whose best action is each
+    behaviour: shape (tables, 3), columns in :data:`ACTIONS` order."""
+    rows = []
+    for run in runs:
+        if run.qtables is None or run.tried is None:
+            continue
+        for q, tried in zip(run.qtables, run.tried, strict=True):
+            best = best_actions(q, tried)
+            seen = best[best >= 0]
+            if seen.size:
+                rows.append([float(np.mean(seen == a)) for a in range(len(ACTIONS))])
+    return np.array(rows, dtype=np.float64).reshape(-1, len(ACTIONS))
+
+
+def agreement(ours: F64, paper_mean: float, paper_sd: float, paper_n: int) -> Welch:
+    """Two-sided Welch test of our pooled sample against the paper's row given as mean, s.d.
+    and the number of values it pooled (``paper_n``)."""
+    if ours.size < 2 or not math.isfinite(paper_mean):
+        return Welch(math.nan, math.nan, int(ours.size), paper_n, "two-sided")
+    res = stats.ttest_ind_from_stats(float(ours.mean()), float(ours.std(ddof=1)), ours.size,
+                                     paper_mean, paper_sd, paper_n, equal_var=False)
+    return Welch(float(res.statistic), float(res.pvalue), int(ours.size), paper_n,
+                 "two-sided")
+
+
+def above(values: F64, level: float) -> Welch:
+    """One-sample t-test, one-sided: the mean of ``values`` is above ``level``."""
+    if values.size < 2 or float(np.var(values)) == 0.0:
+        return Welch(math.nan, math.nan, int(values.size), 0, "greater")
+    res = stats.ttest_1samp(values, level, alternative="greater")
+    return Welch(float(res.statistic), float(res.pvalue), int(values.size), 0, "greater")
+
+
+def paired_greater(a: F64, b: F64) -> Welch:
+    """Paired t-test, one-sided: a > b (the same Q-tables' shares)."""
+    if a.size < 2 or float(np.var(a - b)) == 0.0:
+        return Welch(math.nan, math.nan, int(a.size), int(b.size), "greater")
+    res = stats.ttest_rel(a, b, alternative="greater")
+    return Welch(float(res.statistic), float(res.pvalue), int(a.size), int(b.size), "greater")
+
+
+#: Where a lane counts: within this many metres of the wall-following line (wall_distance_m
+#: inside a wall) or of the straight line between the beacons.
+LANE_HALF_WIDTH_M = 0.25
+
+
+def lane_shares(run: RunData) -> dict[str, float] | None:
+    """The spatial organisation, from where the robots drove (ground-truth occupancy): the
+    share of the time spent away from the beacons' arrival zones (0.75 m + a lane's half
+    width) that was in a **wall lane** (within :data:`LANE_HALF_WIDTH_M` of the line
+    ``wall_distance_m`` inside the arena's walls), on the **centre line** (that close to the
+    straight line between the beacons), or elsewhere. None without occupancy or beacons."""
+    occ = run.occupancy
+    options = run.config.get("controller_options") or {}
+    beacons = options.get("beacons") or []
+    if occ is None or len(beacons) < 2 or occ.sum() == 0:
+        return None
+    cell = float(run.summary.get("occupancy_cell_m", 0.1))
+    w, h = (float(v) for v in (run.summary.get("arena_size") or options.get("arena_size")
+                               or (8.0, 6.0)))
+    rows, cols = occ.shape
+    ys = (np.arange(rows) + 0.5) * cell - h / 2.0
+    xs = (np.arange(cols) + 0.5) * cell - w / 2.0
+    x, y = np.meshgrid(xs, ys)
+    half = LANE_HALF_WIDTH_M
+    near_beacon = np.zeros(occ.shape, dtype=bool)
+    for b in beacons:
+        near_beacon |= np.hypot(x - float(b["x"]), y - float(b["y"])) <= \
+            float(options.get("arrival_radius_m", 0.75)) + half
+    inset = float(options.get("wall_distance_m", 0.55))
+    to_wall = np.minimum.reduce([x + w / 2, w / 2 - x, y + h / 2, h / 2 - y])
+    wall_lane = np.abs(to_wall - inset) <= half
+    (ax, ay), (bx, by) = ((float(b["x"]), float(b["y"])) for b in beacons[:2])
+    length = math.hypot(bx - ax, by - ay) or 1.0
+    along = ((x - ax) * (bx - ax) + (y - ay) * (by - ay)) / length
+    across = np.abs((x - ax) * (by - ay) - (y - ay) * (bx - ax)) / length
+    centre = (across <= half) & (along >= 0) & (along <= length) & ~wall_lane
+    away = ~near_beacon
+    total = float(occ[away].sum())
+    if total == 0.0:
+        return None
+    wall = float(occ[away & wall_lane].sum()) / total
+    mid = float(occ[away & centre].sum()) / total
+    return {"wall lanes": wall, "centre line": mid, "elsewhere": 1.0 - wall - mid}
 
 
 def finite(values: F64) -> F64:
