@@ -130,6 +130,10 @@ def test_pull_frame_is_ack_then_data_then_synch(port: int) -> None:
         assert cl.datamode(PULL).type == ACK
         cl.subscribe(POSITION2D, 1)
         cl.subscribe(LASER, 1)
+        # A tick between the two subscriptions queues position2d alone: the first frame
+        # brings what was queued before the laser's subscription. Every later one, both.
+        first = cl.pull_frame()
+        assert {m.kind for m in first[1:-1]} <= {(POSITION2D, 1, DATA, 1), (LASER, 1, DATA, 1)}
         for _ in range(3):
             frame = cl.pull_frame()
             assert frame[0].kind == (PLAYER, 0, ACK, 4) and frame[0].size == 0
