@@ -34,6 +34,18 @@ from pshal.tools.experiment_store import CONDITIONS
 from pshal.tools.files import check_output_folder, make_output_folder
 
 
+def scheduler_address(text: str) -> str:
+    """``--scheduler``: ``inline``, or a Dask scheduler's address ``[tcp://]HOST:PORT``."""
+    if text == "inline":
+        return text
+    _, _, rest = text.rpartition("://")
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(
+            f"must be a Dask scheduler's address (tcp://HOST:PORT) or inline, got {text!r}")
+    return text
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "sweep", help="the experiment over a grid or random search of controller options",
@@ -75,7 +87,7 @@ def register(sub: Any) -> None:
     p.add_argument("--stall-ticks", type=argtypes.nonnegative_int, default=STALL_TICKS,
                    metavar="N", help=f"end a run when a robot has not arrived for N ticks "
                                      f"(default {STALL_TICKS}, 0 = never)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+    p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="ADDRESS",
                    help="a Dask scheduler (tcp://host:8786) whose workers share the --out "
                         "folder; 'inline' runs here, one run at a time; default: a "
                         "LocalCluster on this machine")

@@ -148,6 +148,9 @@ def task_key(point: Point, spec: RunSpec) -> str:
     return f"pshal-run-{point.id}-{spec.condition}-{spec.run}"
 
 
+#: How long to try to reach a ``--scheduler`` before giving up (s).
+CONNECT_TIMEOUT_S = 10.0
+
 _LOGGING_SET: list[tuple[str | None, str]] = []
 
 
@@ -184,7 +187,7 @@ def execute(todo: Sequence[tuple[Point, RunSpec]], scheduler: str | None, worker
                                    dashboard_address=None)
             client = Client(cluster)
         else:
-            client = Client(scheduler, timeout=10)
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except OSError as exc:
         if cluster is not None:
             cluster.close()

@@ -96,6 +96,8 @@ def test_a_points_name_depends_only_on_its_values() -> None:
     (("--grid", "gamma=2.0"), "gamma"),
     (("--grid", "gamm=0.9"), "did you mean"),
     (("--grid", "gamma=0.9", "--workers", "0"), "--workers"),
+    (("--grid", "gamma=0.9", "--scheduler", "nonsense"), "--scheduler"),
+    (("--grid", "gamma=0.9", "--scheduler", "tcp://host:99999"), "--scheduler"),
 ])
 def test_bad_sweep_arguments_are_one_line_exit_2(tmp_path: Path, argv: tuple[str, ...],
                                                  words: str,
@@ -128,6 +130,23 @@ def test_a_2x2_grid_on_a_local_cluster_of_2_workers_then_resumed(
     assert cli.main(argv) == 0                       # again: nothing re-run
     assert "8 finished run(s) kept, 0 to run" in capsys.readouterr().err
     assert {p: p.stat().st_mtime_ns for p in out.rglob("summary.json")} == before
+
+
+def test_a_scheduler_that_does_not_answer_is_one_line_exit_2(
+        tmp_path: Path, two_robots: str, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import socket
+
+    monkeypatch.setattr(sweep, "CONNECT_TIMEOUT_S", 1.0)
+
+    with socket.socket() as s:          # a port nobody listens on (bound, never listening)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        assert cli.main(["sweep", two_robots, "--grid", "gamma=0.9", *RUN_ARGS,
+                         "--scheduler", f"tcp://127.0.0.1:{port}",
+                         "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--scheduler: cannot reach the Dask scheduler" in err and "\n" not in err
 
 
 def test_a_sweep_with_other_settings_in_the_same_folder_is_refused(
