@@ -431,18 +431,24 @@ def is_stage_world(path: str | Path) -> bool:
     return Path(path).suffix == ".world"
 
 
-def world_controller(path: str | Path | None) -> str | None:
-    """The controller a world file asks its robots to run (``controller:``, or a Stage
-    world's ``ctrl "wander"``); None: none named (the built-in world names none)."""
+def world_run_hints(path: str | Path | None) -> tuple[str | None, float]:
+    """What a world file asks of a run without being validated whole: the controller its
+    robots run (``controller:``, a Stage world's ``ctrl``; None: none named) and how long to
+    run (``quit_time``, s; 0: not said). The built-in world names neither."""
     if path is None:
-        return None
+        return None, 0.0
     if is_stage_world(path):
         from pshal.sim_backend.stage import load_stage_world
 
-        asked = load_stage_world(path, quiet=True).world.get("controller")
+        values: Any = load_stage_world(path, quiet=True).world
     else:
-        asked = load_yaml(path).get("controller")
-    return asked if isinstance(asked, str) else None
+        values = load_yaml(path).value
+    if not isinstance(values, dict):
+        return None, 0.0
+    asked, quit_time = values.get("controller"), values.get("quit_time", 0.0)
+    ok = isinstance(quit_time, int | float) and not isinstance(quit_time, bool) \
+        and math.isfinite(quit_time) and quit_time > 0
+    return (asked if isinstance(asked, str) else None), (float(quit_time) if ok else 0.0)
 
 
 def world_node(path: str | Path | None = None, *, seed: int = 0) -> ConfigNode:

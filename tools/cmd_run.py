@@ -95,8 +95,8 @@ def register(sub: Any) -> None:
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="which controller to run (the list is below)")
     p.add_argument("--duration", type=positive_float, default=None, metavar="S",
-                   help="seconds to run (default: 3600 simulated seconds in a simulation, "
-                        "120 s on real robots)")
+                   help="seconds to run (default: the world's quit_time, else 3600 "
+                        "simulated seconds in a simulation; 120 s on real robots)")
     p.add_argument("--seed", type=seed, default=0,
                    help="run seed: the same seed gives the same simulated run (default 0)")
     p.add_argument("--options", metavar="FILE", default=None,
@@ -142,10 +142,11 @@ def run(args: argparse.Namespace) -> int:
     from pshal.tools import session
     from pshal.tools.output import stderr_console
 
+    # A world may name its controller and run length (a Stage world's ctrl and quit_time).
+    asked, quit_time = (None, 0.0) if args.robot else session.world_run_hints(args.world)
     if args.duration is None:
-        args.duration = 120.0 if args.robot else 3600.0
-    name = (args.controller or (None if args.robot else session.world_controller(args.world))
-            or session.default_controller())
+        args.duration = 120.0 if args.robot else (quit_time or 3600.0)
+    name = args.controller or asked or session.default_controller()
     session.controller_factory(name)     # an unknown or broken controller: say so now
     options = session.load_options(args.options, args.overrides)
     console = stderr_console()

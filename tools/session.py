@@ -37,11 +37,12 @@ def default_controller() -> str:
     return default if default in controller_registry.CONTROLLERS else "wander"
 
 
-def world_controller(world: str | Path | None) -> str | None:
-    """The controller a world file names for its robots (a Stage world's ``ctrl``), if any."""
-    from pshal.sim_backend.worldfile import world_controller as named
+def world_run_hints(world: str | Path | None) -> tuple[str | None, float]:
+    """The controller a world file names for its robots (a Stage world's ``ctrl``) and its
+    run length (Stage's ``quit_time``, s; 0: none)."""
+    from pshal.sim_backend.worldfile import world_run_hints as hints
 
-    return named(world)
+    return hints(world)
 
 
 def controller_factory(name: str) -> ControllerFactory:

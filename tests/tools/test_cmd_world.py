@@ -115,3 +115,11 @@ def test_convert_keeps_robots_of_several_kinds_and_colours(
         dataclasses.replace(from_stage, source="", name="")
     assert [from_yaml.kind_of(i).model.drive for i in range(3)] == ["diff", "diff", "omni"]
     assert [r.color for r in from_yaml.robots] == [0x00FF00, 0x0000FF, 0xFF0000]
+
+
+def test_run_of_a_stage_world_lasts_its_quit_time_unless_told(
+        stage_world: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(stage_world), "--json", "--no-progress"]) == 0
+    assert json.loads(capsys.readouterr().out)["simulated_s"] == pytest.approx(30.0)
+    assert main(["run", str(stage_world), "--json", "--no-progress", "--duration", "2"]) == 0
+    assert json.loads(capsys.readouterr().out)["simulated_s"] == pytest.approx(2.0)
