@@ -290,8 +290,9 @@ class SickLms200Driver(LinkDriver):
         self._stop_reader(max(2.0, 3 * self.settings.timeout_s))
         if self._active and self.connected:
             try:
-                self._request(p.stop_streaming(), p.Reply.MODE, "stop continuous output",
-                              retries=1)
+                # Every try the settings allow, as for any request: a reply lost in the
+                # stream's bytes (or late on a loaded machine) is asked for again.
+                self._request(p.stop_streaming(), p.Reply.MODE, "stop continuous output")
             except DeviceError as exc:  # the stream stops anyway when we close the port
                 self._log.warning("could not stop the LMS stream", error=str(exc))
         self._active = False
