@@ -77,6 +77,7 @@ import structlog
 from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
+from pshal.hal.interfaces.blobfinder import BLOB_FIELDS
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -907,7 +908,9 @@ class FrameSink:
                 slot.t = t
                 width, height = config
                 add((slot.channel or self._sample_channel(slot), dumps(
-                    {"t": t, "width": width, "height": height, "blobs": rows}, option=opts)))
+                    {"t": t, "width": width, "height": height,
+                     "blobs": [dict(zip(BLOB_FIELDS, row, strict=True)) for row in rows]},
+                    option=opts)))
         if fiducials is not None:
             for slot, items in zip(slots["fiducial"], fiducials, strict=False):
                 if slot is None or slot.t == t:

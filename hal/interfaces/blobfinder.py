@@ -56,19 +56,33 @@ class Blobfinder(Device, Protocol):
 
 # -- in a log -------------------------------------------------------------------------------
 
-def _blob_row(b: Blob) -> list[Any]:
-    return [b.id, b.color, b.area, b.x, b.y, b.left, b.right, b.top, b.bottom, b.range]
+BLOB_FIELDS = ("id", "color", "area", "x", "y", "left", "right", "top", "bottom", "range")
+"""A blob's fields in a log, in :class:`Blob`'s order (one JSON object per blob)."""
 
 
 def encode_blobfinder(s: BlobfinderData) -> dict[str, Any]:
     return {"t": s.timestamp, "width": s.width, "height": s.height,
-            "blobs": [_blob_row(b) for b in s.blobs]}
+            "blobs": [{"id": b.id, "color": b.color, "area": b.area, "x": b.x, "y": b.y,
+                       "left": b.left, "right": b.right, "top": b.top, "bottom": b.bottom,
+                       "range": b.range} for b in s.blobs]}
+
+
+def _blob(r: Any) -> Blob:
+    """A blob from its object, or (logs written before 2026-12-18) its row of ten values."""
+    if isinstance(r, Mapping):
+        r = [r[name] for name in BLOB_FIELDS]
+    return Blob(int(r[0]), int(r[1]), int(r[2]), int(r[3]), int(r[4]), int(r[5]), int(r[6]),
+                int(r[7]), int(r[8]), _num(r[9]))
 
 
 def decode_blobfinder(d: Mapping[str, Any]) -> BlobfinderData:
-    blobs = tuple(Blob(int(r[0]), int(r[1]), int(r[2]), int(r[3]), int(r[4]), int(r[5]),
-                       int(r[6]), int(r[7]), int(r[8]), _num(r[9])) for r in d["blobs"])
-    return BlobfinderData(_num(d["t"]), int(d["width"]), int(d["height"]), blobs)
+    return BlobfinderData(_num(d["t"]), int(d["width"]), int(d["height"]),
+                          tuple(_blob(r) for r in d["blobs"]))
+
+
+_BLOB_SCHEMA = {"type": "object", "properties": {
+    name: NUM if name == "range" else INT for name in BLOB_FIELDS},
+    "required": list(BLOB_FIELDS)}
 
 
 SPEC = InterfaceSpec(
@@ -76,8 +90,7 @@ SPEC = InterfaceSpec(
     codec=json_codec(encode_blobfinder, decode_blobfinder),
     schema=json_schema(
         "pshal.BlobfinderData", "blobfinder: image size (px) and blobs "
-        "[id, color 0xRRGGBB, area, x, y, left, right, top, bottom, range m]",
-        {"t": NUM, "width": INT, "height": INT,
-         "blobs": {"type": "array", "items": {"type": "array", "minItems": 10, "maxItems": 10}}},
+        "{id, color 0xRRGGBB, area, x, y, left, right, top, bottom (px), range m}",
+        {"t": NUM, "width": INT, "height": INT, "blobs": {"type": "array", "items": _BLOB_SCHEMA}},
         ("t", "width", "height", "blobs")),
 )

@@ -119,10 +119,11 @@ def struct_schema(name: str, layout: bytes) -> Schema:
     return Schema(name, BINARY_ENCODING, BINARY_ENCODING, layout)
 
 
-#: JSON schema pieces. ``NUM`` admits null: orjson writes a non-finite float as null (older
-#: channels); the new interfaces use ``NUMBER`` (no union type: Foxglove's loader rejects them).
-NUM: dict[str, Any] = {"type": ["number", "null"]}
+#: JSON schema pieces, each one Foxglove and Lichtblick load: ``type`` is one string (never a
+#: union such as ["number", "null"], which their loader refuses), arrays never hold arrays.
+#: A non-finite float is written as null (orjson) under a "number" type all the same.
 NUMBER: dict[str, Any] = {"type": "number"}
+NUM = NUMBER
 INT: dict[str, Any] = {"type": "integer"}
 BOOL: dict[str, Any] = {"type": "boolean"}
 B64: dict[str, Any] = {"type": "string", "contentEncoding": "base64"}

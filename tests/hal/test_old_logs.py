@@ -1,5 +1,6 @@
 """Logs recorded before the interfaces were declared as specs still replay, and a recording
-made now writes the very same messages.
+made now writes the very same messages (the blobfinder's the same samples: since 2026-12-18 a
+blob is a JSON object, which Foxglove's schema loader takes, not a row of ten values).
 
 ``tests/data/logs/before-specs.mcap`` was recorded by commit a127030 (before the specs) from
 the recorder's fake world — ``FakeWorld(2, seed=5, beams=31)``, the fake wanderer with
@@ -16,20 +17,25 @@ from recorder_fakes import FakeWorld, make_fake_wanderer
 
 from pshal.drivers.replay import ReplayBackend, compare_commands
 from pshal.hal import LockstepRunner, logschema, robot_rngs, running
+from pshal.hal.interfaces import BlobfinderData
 from pshal.hal.logfile import open_log
 from pshal.hal.recorder import record_backend
 
 OLD = Path(__file__).resolve().parents[1] / "data" / "logs" / "before-specs.mcap"
 
 
-def _messages(path: Path) -> dict[str, list[tuple[int, int, bytes]]]:
-    """topic → [(log time, publish time, data)] of every pshal channel."""
-    out: dict[str, list[tuple[int, int, bytes]]] = {}
+def _messages(path: Path) -> dict[str, list[tuple[int, int, object]]]:
+    """topic → [(log time, publish time, data)] of every pshal channel (a blobfinder's data
+    decoded: its encoding changed, its samples did not)."""
+    out: dict[str, list[tuple[int, int, object]]] = {}
     log = open_log(path)
     try:
         for channel, message in log.messages():
+            data: object = bytes(message.data)
+            if channel.topic.endswith("/blobfinder:0"):
+                data = logschema.DECODERS["blobfinder"](message.data)
             out.setdefault(channel.topic, []).append(
-                (message.log_time, message.publish_time, bytes(message.data)))
+                (message.log_time, message.publish_time, data))
     finally:
         log.close()
     return out
@@ -55,10 +61,15 @@ def test_every_old_sample_decodes_with_today_s_codecs() -> None:
         if robot == "pshal" or command or interface not in logschema.DECODERS:
             continue
         for _, _, data in messages:
+            if interface == "blobfinder":    # decoded from its rows already (see _messages)
+                assert isinstance(data, BlobfinderData)
+                assert logschema.DECODERS[interface](logschema.ENCODERS[interface](data)) == data
+                continue
+            assert isinstance(data, bytes)
             sample = logschema.DECODERS[interface](data)
             assert logschema.ENCODERS[interface](sample) == data
             decoded += 1
-    assert decoded >= 4 * 2 * 12
+    assert decoded >= 3 * 2 * 12
 
 
 def test_recording_the_same_run_today_writes_the_same_messages(tmp_path: Path) -> None:
