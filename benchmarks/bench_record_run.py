@@ -49,12 +49,11 @@ from typing import Any
 
 
 def set_up(controller: str, record: str | None, command: str,
-           start_recording: Callable[..., tuple[Any, Any, Any]] | None = None
-           ) -> tuple[Any, list[Any], Any, Any]:
+           start_recording: Callable[..., tuple[Any, Any]] | None = None
+           ) -> tuple[Any, list[Any], Any]:
     """What ``pshal run [--record FILE]`` sets up on the built-in world (seed 0): returns the
-    backend, the controllers, the recorder and the function that puts the signal handlers
-    back (both None unrecorded). ``start_recording``: instead of
-    :func:`tools.session.start_recording`, with its arguments."""
+    backend, the controllers and the recorder (None unrecorded). ``start_recording``: instead
+    of :func:`tools.session.start_recording`, with its arguments."""
     import logging
 
     import structlog
@@ -64,14 +63,14 @@ def set_up(controller: str, record: str | None, command: str,
 
     backend: Any = session.load_sim(None, 0)
     options = session.sim_context(backend)
-    recorder = restore = None
+    recorder = None
     if record:
-        backend, recorder, restore = (start_recording or session.start_recording)(
+        backend, recorder = (start_recording or session.start_recording)(
             backend, record, {"command": command, "seed": 0, "controller": controller})
     controllers = session.build_controllers(backend.robots, controller, 0, options)
     if recorder is not None:
         session.record_decisions(controllers, recorder)
-    return backend, controllers, recorder, restore
+    return backend, controllers, recorder
 
 
 def child(controller: str, duration: float, record: str | None) -> None:
@@ -81,15 +80,13 @@ def child(controller: str, duration: float, record: str | None) -> None:
     from pshal.hal.backend import running
     from pshal.hal.runner import LockstepRunner
 
-    backend, controllers, recorder, restore = set_up(controller, record, "bench_record_run")
+    backend, controllers, recorder = set_up(controller, record, "bench_record_run")
     with running(backend):
         start, start_cpu = time.perf_counter(), time.thread_time()
         LockstepRunner(backend, controllers).run(duration_s=duration)
         ticks_s = time.perf_counter() - start
         ticks_cpu_s = time.thread_time() - start_cpu
         ticks = backend.clock.ticks
-    if restore is not None:
-        restore()
     usage = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"ticks": ticks, "ticks_s": ticks_s, "ticks_cpu_s": ticks_cpu_s,
                       "cpu_s": usage.ru_utime + usage.ru_stime,

@@ -53,16 +53,16 @@ def twin(controller: str, record: str | None, idle_writer: bool = False) -> None
     if not record and len(cpus) > 1:   # where a recording keeps its simulation: off the
         os.sched_setaffinity(0, set(cpus[:-1]))   # writer's CPU (not beside the other's)
 
-    def start_idle(backend: Any, path: str, metadata: dict[str, Any]) -> tuple[Any, Any, Any]:
+    def start_idle(backend: Any, path: str, metadata: dict[str, Any]) -> tuple[Any, Any]:
         from pshal.hal import logwriter
-        from pshal.hal.recorder import install_signal_handlers, record_backend
+        from pshal.hal.recorder import record_backend
 
         logwriter.FrameSink.write = lambda self, packed, seen: None  # type: ignore
         # forked, so that the writer process has the change too
         backend, recorder = record_backend(backend, path, metadata, start_method="fork")
-        return backend, recorder, install_signal_handlers(recorder)
+        return backend, recorder
 
-    backend, controllers, recorder, restore = bench_record_run.set_up(
+    backend, controllers, recorder = bench_record_run.set_up(
         controller, record, "bench_record_twin", start_idle if idle_writer else None)
     runner = LockstepRunner(backend, controllers)
     out = sys.stdout
@@ -75,8 +75,6 @@ def twin(controller: str, record: str | None, idle_writer: bool = False) -> None
             runner.run(max_ticks=ticks)
             out.write(f"{time.perf_counter() - start} {time.thread_time() - start_cpu}\n")
             out.flush()
-    if restore is not None:
-        restore()
     size = os.path.getsize(record) if record else 0
     out.write(json.dumps({"writer_cpu_s": 0.0 if recorder is None else recorder.writer_cpu_s,
                           "bytes": size}) + "\n")

@@ -285,6 +285,12 @@ class ReplayBackend:
         self._wall0: float | None = None
         self._sample_time: float | None = None
         self._log0 = 0.0
+        self._offset_ns = int(self.log.run.get("time_offset_ns", "0"))
+        """What the recording added to every message time (Unix-epoch stamps of a real run)."""
+        everyone = [r.name for r in self.log.robots]
+        self._places = [everyone.index(info.name) for info in infos]
+        self._all = (True,) * len(infos)
+        self._stepped = self._all
         backend_meta = self.log.metadata.get("pshal.backend", {})
         self._dt_s = float(ls.loads(backend_meta["dt_s"])) if backend_meta.get(
             "dt_s", "null") != "null" else 0.1
@@ -337,6 +343,11 @@ class ReplayBackend:
     def check(self) -> None:
         pass
 
+    def robots_to_step(self) -> tuple[bool, ...]:
+        """Per replayed robot, whether the recorded run stepped its controller at this tick
+        (a fault policy held it, :mod:`hal.hardware`): a replay steps the same ones."""
+        return self._stepped
+
     def step(self) -> None:
         """Advance to the next recorded tick and show what was observed at it."""
         self.configure()
@@ -346,20 +357,25 @@ class ReplayBackend:
         if self._has_ticks:
             channel, message = self._take()
             if self._is_tick(channel):
-                self._clock.t = float(ls.loads(message.data)["t"])
+                tick = ls.loads(message.data)
+                self._clock.t = float(tick["t"])
+                stepped = tick.get("stepped")
+                self._stepped = (self._all if stepped is None
+                                 else tuple(bool(stepped[i]) for i in self._places))
             else:
                 self._apply(channel, message)
             while (item := self._peek()) is not None and not self._is_tick(item[0]):
                 self._apply(*self._take())
         else:
             target = first[1].publish_time
-            self._clock.t = target / 1e9
+            self._clock.t = (target - self._offset_ns) / 1e9
             self._sample_time = None
             while (item := self._peek()) is not None and item[1].publish_time <= target:
                 self._apply(*self._take())
             # ns lose the last bits of a float time; a sample observed at its own timestamp
             # carries the exact value
-            if self._sample_time is not None and ls.to_ns(self._sample_time) == target:
+            if (self._sample_time is not None
+                    and ls.to_ns(self._sample_time) + self._offset_ns == target):
                 self._clock.t = self._sample_time
         self.ticks += 1
         self._pace()
@@ -448,7 +464,8 @@ class ReplayBackend:
     def _command_time(self, message: Message) -> float:
         # commands are logged at the tick time; the tick's float is exact, ns are not
         t = self._clock.t
-        return t if ls.to_ns(t) == message.log_time else message.log_time / 1e9
+        ns = message.log_time - self._offset_ns
+        return t if ls.to_ns(t) == ns else ns / 1e9
 
     def _decision_handler(self, message: Message) -> None:
         self.logged_decisions.append(ls.loads(message.data))

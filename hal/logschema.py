@@ -163,7 +163,9 @@ PSHAL_SCHEMAS: dict[str, bytes] = {
     name: schema.data for name, schema in SPEC_SCHEMAS.items() if schema.encoding == "jsonschema"
 } | {
     "pshal.Tick": _schema(
-        "pshal.Tick", "one step of the controllers at time t (s)", {"t": _NUM}, ("t",)),
+        "pshal.Tick", "one step of the controllers at time t (s); stepped: which robots' "
+        "controllers were (only when some were held)",
+        {"t": _NUM, "stepped": {"type": "array", "items": {"type": "boolean"}}}, ("t",)),
     "pshal.Decision": _schema(
         "pshal.Decision", "a controller's decision: input state, chosen behaviour, TD error, "
         "reward, Q-values touched … (free-form fields)",

@@ -37,8 +37,9 @@ Failure behaviour:
 * The writer dies or fails (disk full): the next hand-over, flush or close in the recording
   process raises :class:`~hal.errors.LogError` naming the log and the writer's error; nothing
   waits for a dead writer.
-* SIGINT (Ctrl-C reaches the whole process group) is ignored by the writer: the recording
-  process decides, flushes and closes. SIGTERM makes the writer finish the file and exit.
+* SIGINT and SIGHUP (Ctrl-C and a closed terminal reach the whole process group) are ignored
+  by the writer: the recording process decides, flushes and closes. SIGTERM makes the writer
+  finish the file and exit.
 * No crash leaves the ring in ``/dev/shm``: its name is unlinked as soon as the writer has
   mapped it (see :class:`FrameRing`).
 
@@ -96,7 +97,7 @@ OP_DEVICE = 1       # (op, key, topic, schema, meta, robot, interface, address, 
 OP_SAMPLE = 2       # (op, key, payload, log_ns, publish_ns, view)
 OP_COMMAND_CH = 3   # (op, key, topic, schema, meta, command)
 OP_COMMAND = 4      # (op, key, log_ns, args)
-OP_TICK = 5         # (op, t)
+OP_TICK = 5         # (op, t) or (op, t, [stepped per robot])
 OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
@@ -107,6 +108,7 @@ OP_FRAME = 10       # (op, publish_ns or None, ring position, length): a FrameSo
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
 OP_TICK_FRAME = 12  # (op, t, ring position, length, commands): OP_CMDS of the commands,
 #                     OP_TICK, then that tick's frame (in the FrameRing), observed at the tick
+OP_ATTACHMENT = 16  # (op, name, data, media type, log_ns, create_ns)
 OP_CMDS = 15        # (op, [(robot index, vx, va, vy)] or their journal's bytes, see
 #                     hal.frames.journal_commands): cmd_vels of a backend's command
 #                     journal, at the last tick, on the robots' "cmd_vel" keys of OP_LAYOUT
@@ -308,6 +310,7 @@ class WriterProcess:
                  method: str | None = None, ring_bytes: int | None = None) -> None:
         self.path = Path(path)
         ctx = multiprocessing.get_context(method or start_method())
+        self._method = ctx.get_start_method()
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["pshal.hal.logwriter", "pshal.hal.recorder"])
         self.ring: FrameRing | None = None
@@ -469,7 +472,7 @@ class WriterProcess:
                 raise LogError(f"cannot write log {str(self.path)!r}: {self._dead}")
             if now - checked > _POLL_S:
                 checked = now
-                if not self._process.is_alive() or self._conn.poll(0):
+                if not self._alive() or self._conn.poll(0):
                     raise self._failure("write")
             time.sleep(_WAIT_S)
 
@@ -514,8 +517,24 @@ class WriterProcess:
                     continue
             except (EOFError, OSError):
                 raise self._failure("write") from None
-            if not self._process.is_alive():
+            if not self._alive():
                 raise self._failure("write")
+
+    def _alive(self) -> bool:
+        """Whether the writer still runs, asked of the OS: a forkserver's child is not ours,
+        and multiprocessing takes it for dead once the forkserver has gone (a closed
+        terminal's SIGHUP ends it while the writer, which ignores it, goes on)."""
+        if self._process.is_alive():
+            return True
+        if not self._pid or self._method != "forkserver":
+            return False
+        try:
+            os.kill(self._pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:       # pragma: no cover - a pid taken by another user's
+            return False
+        return True
 
     def flush(self) -> None:
         """Return once everything sent so far is written and handed to the OS."""
@@ -582,7 +601,10 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     from pshal.hal.geometry import Pose2d
     from pshal.hal.recorder import Recorder, Views
 
+    # Ctrl-C and a terminal's hang-up reach the whole process group: the recording process
+    # decides (it stops the robots, then closes the log), not the writer.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     stop = threading.Event()
     busy = [False]                   # applying a batch: finish it before stopping
 
@@ -615,13 +637,17 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
 
-    def tick(t: float) -> int:
-        """What ``rec.tick(t)`` does, without its drain; returns the tick's time in ns."""
+    def tick(t: float, stepped: list[bool] | None = None) -> int:
+        """What ``rec.tick(t, stepped)`` does, without its drain; returns the tick's time in
+        ns."""
         nonlocal tick_channel
         ns = ls.to_ns(t)
         rec.now = t
         rec.ticks += 1
-        if tick_channel:
+        if stepped is not None:
+            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t, "stepped": stepped}, ns)
+            tick_channel = rec._channels[ls.TICK_TOPIC]
+        elif tick_channel:
             add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
             rec.messages += 1
         else:
@@ -731,7 +757,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     else:                 # a cmd_vel on its known channel
                         cmd_vel(channel, ns, *args)
                 elif code == OP_TICK:
-                    tick(op[1])
+                    tick(*op[1:])
                 elif code == OP_SAMPLE:
                     _, key, payload, ns, seen, view = op
                     topic, schema, meta, robot_views, interface, address = devices[key]
@@ -759,6 +785,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     commands[key] = (topic, schema, meta, command)
                 elif code == OP_METADATA:
                     rec.add_metadata(op[1], op[2])
+                elif code == OP_ATTACHMENT:
+                    _, name, blob, media_type, ns, created = op
+                    rec._writer.add_attachment(name, media_type, blob, ns, created)
                 elif code == OP_FLUSH:
                     rec.flush()
                     _reply(conn, "flushed", rec.messages, rec.ticks)

@@ -31,6 +31,8 @@ import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
+    Attachment,
+    AttachmentIndex,
     Channel,
     ChunkIndex,
     DataEnd,
@@ -56,8 +58,12 @@ class FastWriter:
 
     def __init__(self, stream: IO[bytes], *, profile: str, library: str,
                  chunk_size: int = 1 << 20, zstd_level: int = 1,
-                 background: bool = True) -> None:
+                 background: bool = True, time_offset_ns: int = 0) -> None:
+        """``time_offset_ns`` is added to every message's log and publish time (a wall-time
+        recording's Unix-epoch stamps)."""
         self._stream = stream
+        self._time_offset = int(time_offset_ns)
+        self._attachment_indexes: list[AttachmentIndex] = []
         self._chunk_size = chunk_size
         self._compressor = zstandard.ZstdCompressor(level=zstd_level)
         self._schemas: list[Schema] = []
@@ -158,6 +164,9 @@ class FastWriter:
     def add_message(self, channel_id: int, log_time: int, data: bytes,
                     publish_time: int) -> None:
         """Append one message to the open chunk (cut when it exceeds ``chunk_size``)."""
+        if self._time_offset:
+            log_time += self._time_offset
+            publish_time += self._time_offset
         n = len(data)
         size = self._size
         self._parts += (_pack_message(5, 22 + n, channel_id, 0, log_time, publish_time), data)
@@ -176,6 +185,9 @@ class FastWriter:
         what :meth:`add_message` does for each, in one call (the chunk is cut after them)."""
         if not messages:
             return
+        if self._time_offset:
+            log_time += self._time_offset
+            publish_time += self._time_offset
         parts, index, size = self._parts, self._index, self._size
         add = parts.append
         for channel_id, data in messages:
@@ -214,6 +226,23 @@ class FastWriter:
             self._metadata_indexes.append(MetadataIndex(offset=self._offset,
                                                         length=len(record), name=name))
             self._metadata_count += 1
+            self._out(record)
+
+        self._run(write)
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int,
+                       create_time: int) -> None:
+        """An attachment record (a file stored in the log), indexed in the summary."""
+        rb = RecordBuilder()
+        Attachment(log_time=log_time, create_time=create_time, name=name,
+                   media_type=media_type, data=data).write(rb)
+        record = rb.end()
+
+        def write() -> None:
+            self._attachment_indexes.append(AttachmentIndex(
+                offset=self._offset, length=len(record), log_time=log_time,
+                create_time=create_time, data_size=len(data), name=name,
+                media_type=media_type))
             self._out(record)
 
         self._run(write)
@@ -297,12 +326,13 @@ class FastWriter:
         group(Opcode.SCHEMA, self._schemas)
         group(Opcode.CHANNEL, self._channels)
         group(Opcode.STATISTICS, [Statistics(
-            attachment_count=0, channel_count=len(self._channels),
+            attachment_count=len(self._attachment_indexes), channel_count=len(self._channels),
             channel_message_counts=dict(self._counts), chunk_count=len(self._chunk_indexes),
             message_count=self._message_count, message_end_time=self._end,
             message_start_time=self._start, metadata_count=self._metadata_count,
             schema_count=len(self._schemas))])
         group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.ATTACHMENT_INDEX, self._attachment_indexes)
         group(Opcode.METADATA_INDEX, self._metadata_indexes)
         summary_offset_start = summary_start + summary.count
         for offset in groups:

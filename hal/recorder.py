@@ -2,7 +2,6 @@
 
     backend, recorder = record_backend(SimBackend.from_file(None, seed=3), "run.mcap",
                                        {"world": "default", "seed": 3})
-    restore = install_signal_handlers(recorder)       # tools only: flush on Ctrl-C / SIGTERM
     controllers = [make_wander(r, rng, {}) for r, rng in zip(backend.robots, robot_rngs(3, 5))]
     with running(backend):                            # closing the backend closes the log
         LockstepRunner(backend, controllers).run(duration_s=60)
@@ -38,16 +37,15 @@ OS, so a process killed with ``kill -9`` loses less than a second (``pshal log r
 rebuilds the index; with the writer process, killing only the recording process leaves a
 finished log). ``close()`` writes the summary and index.
 
-Thread safety: writes may come from any thread (a lock guards the writer). Signal handlers
-(:func:`install_signal_handlers`) never interrupt a write half-way: a signal arriving during
-one is handled right after it.
+Thread safety: writes may come from any thread (a lock guards the writer). Signals are the
+tools' (``tools.session.stop_on_signals``): a run stops at a tick boundary, and closing the
+backend finishes the log.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import signal
 import threading
 import time
 from collections import deque
@@ -56,7 +54,7 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from types import FrameType, TracebackType
+from types import TracebackType
 from typing import IO, Any
 
 import structlog
@@ -71,6 +69,7 @@ from pshal.hal.interfaces import SPECS, CommsMessage
 from pshal.hal.interfaces.spec import CommandSpec, InterfaceSpec, RequestSpec
 from pshal.hal.logfile import open_log, refuse_input, replacing
 from pshal.hal.logwriter import (
+    OP_ATTACHMENT,
     OP_CMD_VEL,
     OP_CMDS,
     OP_COMMAND,
@@ -93,7 +92,6 @@ log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
 #: A recorded simulation's tick reads the clock (is a hand-over due?) every this many ticks.
 _CHECK_TICKS = 8
-_get_ident = threading.get_ident
 
 #: Wall time (s) between two hand-overs to the writer process: what a ``kill -9`` of the
 #: recording process can lose at most (plus what the writer had not yet written; see
@@ -162,12 +160,14 @@ class Recorder:
         writer: str = "process",
         start_method: str | None = None,
         overwrite: bool = False,
+        time_offset_ns: int = 0,
     ) -> None:
         if writer not in ("process", "inline"):
             raise ValueError(f"writer must be 'process' or 'inline'; got {writer!r}")
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
         self.path = Path(path)
+        self._time_offset_ns = int(time_offset_ns)
         if foxglove_hz is not None and not foxglove_hz > 0:
             raise ValueError(f"foxglove_hz must be positive or None; got {foxglove_hz!r}")
         self.foxglove = foxglove
@@ -176,9 +176,6 @@ class Recorder:
         """Log time (s) between two Foxglove views of a device; None: no views."""
         self.flush_interval_s = float(flush_interval_s)
         self._lock = threading.Lock()
-        self._main_thread = threading.main_thread().ident
-        self._depth = 0                      # main-thread critical sections in progress
-        self._pending_signal: int | None = None
         self._closed = False
         self.now: float | None = None
         """Time of the last tick (s), the time commands are logged at; None before one."""
@@ -210,6 +207,7 @@ class Recorder:
             self._proc = WriterProcess(self.path, metadata, {
                 "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
                 "foxglove": foxglove, "foxglove_hz": foxglove_hz, "zstd_level": zstd_level,
+                "time_offset_ns": time_offset_ns,
                 "overwrite": True,            # the file this recorder has just created
             }, start_method)
             self._batch = deque()
@@ -225,7 +223,8 @@ class Recorder:
         self._file = self._create(overwrite)
         self._writer = FastWriter(self._file, profile=ls.PROFILE,
                                   library=f"pshal/{pshal_version()}", chunk_size=chunk_size,
-                                  background=background_writer, zstd_level=zstd_level)
+                                  background=background_writer, zstd_level=zstd_level,
+                                  time_offset_ns=time_offset_ns)
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
@@ -233,7 +232,7 @@ class Recorder:
         self._last_flush = time.monotonic()
         run = {"pshal_version": pshal_version(),
                "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-               "json_library": ls.JSON_LIBRARY}
+               "json_library": ls.JSON_LIBRARY, "time_offset_ns": str(int(time_offset_ns))}
         run.update({str(k): _metadata_value(v) for k, v in (metadata or {}).items()})
         self.add_metadata(ls.RUN_METADATA, run)
         self._file.flush()                   # a valid MCAP prefix on disk from the start
@@ -258,36 +257,12 @@ class Recorder:
             raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
 
     # -- low level ------------------------------------------------------------------------
-    def _enter(self) -> bool:
-        """Start a critical section; returns whether it is on the main thread, where signal
-        handlers run and must not interrupt a write half-way."""
-        if threading.get_ident() == self._main_thread:
-            self._depth += 1
-            return True
-        return False
-
-    def _leave(self, main: bool) -> None:
-        if main:
-            self._depth -= 1
-            if self._depth == 0 and self._pending_signal is not None:
-                signum, self._pending_signal = self._pending_signal, None
-                try:
-                    self._flush_now()
-                except LogError as exc:  # a dead writer must not hide the signal
-                    log.error("log flush on signal failed", path=str(self.path),
-                              error=str(exc))
-                _raise_for_signal(signum)
-
     @contextmanager
     def _critical(self) -> Iterator[None]:
-        main = self._enter()
-        try:
-            with self._lock:
-                if self._closed:
-                    raise LogError(f"log {str(self.path)!r} is closed")
-                yield
-        finally:
-            self._leave(main)
+        with self._lock:
+            if self._closed:
+                raise LogError(f"log {str(self.path)!r} is closed")
+            yield
 
     def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
         schema_encoding, message_encoding, data = ls.schema_record(schema)
@@ -392,20 +367,13 @@ class Recorder:
 
     def drain(self) -> None:
         """Hand the queued messages to the writer (and flush if the interval is over)."""
-        main = _get_ident() == self._main_thread
-        if main:
-            self._depth += 1
-        try:
-            with self._lock:
-                if self._closed:
-                    pass
-                elif self._batch is not None:
-                    self._send_locked()
-                else:
-                    self._drain_locked()
-        finally:
-            if main:
-                self._leave(main)
+        with self._lock:
+            if self._closed:
+                pass
+            elif self._batch is not None:
+                self._send_locked()
+            else:
+                self._drain_locked()
 
     def _key(self, op: tuple[Any, ...]) -> int:
         """A new channel key for the writer process, announced by ``op`` (with ``op[1]``
@@ -502,12 +470,11 @@ class Recorder:
         # The clock is read every _CHECK_TICKS ticks (a send is due every SEND_INTERVAL_S;
         # between ticks slower than that the send thread hands over).
         self._countdown -= 1
-        if self._countdown <= 0 or self._pending_signal is not None:
+        if self._countdown <= 0:
             self._countdown = _CHECK_TICKS
             self._last_tick = now = _monotonic()
             if (now - self._last_send >= SEND_INTERVAL_S
-                    or len(self._batch) >= 4096  # type: ignore[arg-type]
-                    or self._pending_signal is not None):
+                    or len(self._batch) >= 4096):  # type: ignore[arg-type]
                 self.drain()
 
     def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
@@ -523,6 +490,17 @@ class Recorder:
                 self._batch.append((OP_METADATA, name, values))
             else:
                 self._writer.add_metadata(name, values)
+
+    def add_attachment(self, name: str, data: bytes, media_type: str = "text/plain") -> None:
+        """Store a file in the log (an MCAP attachment: the world or robot file, the
+        controller's resolved options), stamped with the last tick's time."""
+        with self._critical():
+            ns = self.now_ns + self._time_offset_ns
+            created = time.time_ns()
+            if self._batch is not None:
+                self._batch.append((OP_ATTACHMENT, name, bytes(data), media_type, ns, created))
+            else:
+                self._writer.add_attachment(name, media_type, bytes(data), ns, created)
 
     def _flush_locked(self) -> None:
         if self._proc is not None:
@@ -632,28 +610,32 @@ class Recorder:
         self.close()
 
     # -- what tools and controllers call ---------------------------------------------------
-    def tick(self, t: float) -> None:
+    def tick(self, t: float, stepped: Sequence[bool] | None = None) -> None:
         """Mark one step of the controllers at time ``t`` (s): commands that follow are logged
-        at ``t`` and samples observed from now on become visible at ``t`` in a replay."""
+        at ``t`` and samples observed from now on become visible at ``t`` in a replay.
+        ``stepped``: which robots' controllers are stepped (None: all; logged only when some
+        are not, so that a replay steps the same ones)."""
         ns = ls.to_ns(t)
         self.now = t
         self.ticks += 1
+        held = None if stepped is None or all(stepped) else [bool(s) for s in stepped]
         if self._batch is not None:
             if self._closed:
                 raise LogError(f"log {str(self.path)!r} is closed")
             self.hot = True
             batch = self._batch
-            batch.append((OP_TICK, float(t)))   # never a numpy scalar (marshal)
+            # never a numpy scalar (marshal)
+            batch.append((OP_TICK, float(t)) if held is None else (OP_TICK, float(t), held))
             # One hand-over per SEND_INTERVAL_S of wall time (or 4096 operations): a pipe
             # write costs ~10 µs of system time whatever its size, so a fast simulation
             # sends many ticks at once; a slow one still every tick or so. Between ticks
             # the send thread hands over what waits longer than that.
             self._last_tick = now = _monotonic()
-            if (len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S
-                    or self._pending_signal is not None):
+            if len(batch) >= 4096 or now - self._last_send >= SEND_INTERVAL_S:
                 self.drain()
             return
-        self.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+        self.write_json(ls.TICK_TOPIC, "pshal.Tick",
+                        {"t": t} if held is None else {"t": t, "stepped": held}, ns)
         self.drain()
 
     def decision(self, robot_name: str, t: float, **fields: Any) -> None:
@@ -686,43 +668,6 @@ class Recorder:
         ns = ls.to_ns(t)
         self.write_json(ls.SCENE_TOPIC, "foxglove.SceneUpdate",
                         ls.fox_scene_update(scene, list(robots), ns), ns)
-
-
-def _raise_for_signal(signum: int) -> None:
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    raise SystemExit(128 + signum)
-
-
-def install_signal_handlers(
-    recorder: Recorder, signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)
-) -> Callable[[], None]:
-    """Make SIGINT and SIGTERM flush ``recorder`` and then stop the program the usual way
-    (``KeyboardInterrupt`` for SIGINT, ``SystemExit(128 + signum)`` otherwise), so the runner
-    stops the robots and the tool closes the log. For tools only (call from the main thread).
-    Returns a function that puts the previous handlers back."""
-    previous: dict[int, Any] = {}
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        if recorder.closed:
-            _raise_for_signal(signum)
-        if recorder._depth > 0:          # in the middle of a write: finish it first
-            recorder._pending_signal = signum
-            return
-        try:
-            recorder._flush_now()
-        except LogError as exc:          # a dead writer must not hide the signal
-            log.error("log flush on signal failed", path=str(recorder.path), error=str(exc))
-        _raise_for_signal(signum)
-
-    for signum in signals:
-        previous[signum] = signal.signal(signum, handler)
-
-    def restore() -> None:
-        for signum, old in previous.items():
-            signal.signal(signum, old)
-
-    return restore
 
 
 # -- recording robots ---------------------------------------------------------------------
@@ -1136,24 +1081,6 @@ def record_robot(robot: Robot, recorder: Recorder, *, clock: Clock | None = None
 
 # -- recording backends -------------------------------------------------------------------
 
-class _TickClock:
-    """The inner clock, held at the last tick between ticks of a wall-time backend, so the
-    time a controller is stepped with is exactly the logged tick time (and a replay gives
-    it the same ``now``)."""
-
-    def __init__(self, inner: Clock) -> None:
-        self.inner = inner
-        self.held: float | None = None
-
-    def now(self) -> float:
-        return self.inner.now() if self.held is None else self.held
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-
 def uses_frames(backend: Any, recorder: Recorder) -> bool:
     """Whether ``recorder`` can take ``backend``'s recording frames (it is a
     :class:`~hal.frames.FrameSource`, and the writer process decodes them)."""
@@ -1161,14 +1088,14 @@ def uses_frames(backend: Any, recorder: Recorder) -> bool:
 
 
 class RecordingBackend:
-    """A backend whose robots are recorded (see :func:`record_backend`). Everything else
-    (attributes such as the simulator's ``timing``) is passed through to ``inner``.
+    """A backend whose robots are recorded (see :func:`record_backend`); it observes the runner
+    (:attr:`run_observers`, :class:`hal.runner.RunObserver`): at every tick it marks the tick
+    (with the robots the runner steps) and logs the devices' new samples. Everything else —
+    the simulator's ``timing``, a hardware backend's ``robots_to_step``, ``health`` and
+    ``resume`` — is the inner backend's, passed through.
 
-    On a wall-time backend the runner's once-per-tick ``check()`` marks the tick, and
-    ``clock.now()`` then returns that tick's time until the next one."""
-
-    _records_itself = False
-    """The backend hands the recorder each step itself (see :class:`RecordingSteppedBackend`)."""
+    A :class:`~hal.frames.FrameSource` (the simulator) hands the recorder each step itself
+    (``record_ticks``): its ticks cost the runner nothing more."""
 
     def __init__(self, inner: Backend, recorder: Recorder,
                  scene: ls.SceneDescription | None = None, *, complete: bool = False,
@@ -1189,6 +1116,8 @@ class RecordingBackend:
         """The backend's command journal (see :meth:`flush_commands`), if it keeps one
         (:func:`hal.frames.journal_commands`)."""
         keys = [{k: d.key for k, d in r.framed.items()} for r in self._robots]
+        self._records_itself = False
+        """The backend hands the recorder each step itself (``record_ticks``)."""
         if self.framed:
             assert isinstance(inner, FrameSource)
             # Velocity commands go into the backend's journal instead of through a wrapper
@@ -1199,15 +1128,14 @@ class RecordingBackend:
                 key = robot.journal_cmd_vel(self.flush_commands)
                 if key:
                     robot_keys["cmd_vel"] = key
-        if self.framed:
-            recorder.frame_layout(inner.recording_layout(), keys)  # type: ignore[attr-defined]
-        self._frames_only = self.framed and not self._unframed
-        """Every sample comes from the frames (a backend that records its own steps can then
-        hand the recorder everything a step does, see :class:`RecordingSteppedBackend`)."""
+            recorder.frame_layout(inner.recording_layout(), keys)
+            self._records_itself = not self._unframed
+            if self._records_itself:
+                inner.record_ticks(recorder.tick_packed)
         self._scene_written = False
-        self._clock = _TickClock(inner.clock)
-        self.clock: Clock = self._clock
-        """What the controllers' time comes from: the backend's, held at each tick."""
+        self.run_observers: tuple[RecordingBackend, ...] = (
+            () if self._records_itself else (self,))
+        """What the runner tells of each tick (:class:`hal.runner.Observed`)."""
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "inner":
@@ -1217,6 +1145,10 @@ class RecordingBackend:
     @property
     def robots(self) -> Sequence[RecordedRobot]:
         return self._robots
+
+    @property
+    def clock(self) -> Clock:
+        return self.inner.clock
 
     def poll(self) -> None:
         """After a tick: log every new sample (``complete``) or those whose view is due;
@@ -1262,29 +1194,29 @@ class RecordingBackend:
         finally:
             self.recorder.close()
 
+    def check(self) -> None:
+        self.inner.check()
+
     def flush_commands(self) -> None:
         """Log the velocity commands in the backend's journal (at the last tick)."""
         if self._take_commands is not None:
             self.recorder.commands(self._take_commands())
 
-    def check(self) -> None:
-        """The runner's once-per-tick call on wall-time backends: also marks a tick."""
-        self.inner.check()
-        self._clock.held = None
-        t = self.inner.clock.now()
+    # -- hal.runner.RunObserver ---------------------------------------------------------------
+    def tick(self, now: float, stepped: Sequence[bool] | None) -> None:
+        """Mark the tick at ``now`` (after the journal's commands of the last one) and log
+        what the devices show at it."""
         self.flush_commands()
-        self.recorder.tick(t)
-        self._clock.held = t
+        self.recorder.tick(now, stepped)
         self.poll()
+
+    def tick_done(self, now: float) -> None:
+        pass
 
 
 class RecordingSteppedBackend(RecordingBackend):
-    """A recorded :class:`~hal.backend.SteppedBackend`: each step is a tick.
-
-    A backend that records its own steps (the simulator's ``record_ticks``: after each step
-    it hands the recorder the step's time, frame and commands) is stepped directly: this
-    backend's ``step`` and ``clock`` are then the backend's own, so that a recorded step
-    costs no call more than that hand-over."""
+    """A recorded :class:`~hal.backend.SteppedBackend` (each step is a tick). One that
+    records its own steps is stepped directly: a recorded step costs no call more."""
 
     inner: SteppedBackend
 
@@ -1292,11 +1224,7 @@ class RecordingSteppedBackend(RecordingBackend):
                  scene: ls.SceneDescription | None = None, *, complete: bool = False,
                  frames: bool = True) -> None:
         super().__init__(inner, recorder, scene, complete=complete, frames=frames)
-        self.clock = inner.clock         # the backend's own (it only moves in ``step``)
-        self._records_itself = self._frames_only and isinstance(inner, FrameSource)
         if self._records_itself:
-            assert isinstance(inner, FrameSource)
-            inner.record_ticks(recorder.tick_packed)
             self.step = inner.step  # type: ignore[method-assign]
 
     @property
@@ -1304,16 +1232,7 @@ class RecordingSteppedBackend(RecordingBackend):
         return self.inner.dt_s
 
     def step(self) -> None:
-        inner = self.inner
-        take = self._take_commands
-        commands = b"" if take is None else take()   # given before this step
-        inner.step()
-        self.recorder.commands(commands)
-        self.recorder.tick(inner.clock.now())
-        self.poll()
-
-    def check(self) -> None:
-        self.inner.check()
+        self.inner.step()
 
 
 def record_backend(
@@ -1332,6 +1251,8 @@ def record_backend(
     start_method: str | None = None,
     frames: bool = True,
     overwrite: bool = False,
+    attachments: Mapping[str, bytes] = {},
+    wall_time: bool = False,
 ) -> tuple[RecordingBackend, Recorder]:
     """Record every robot of ``backend`` to ``path``; returns the recording backend (use it in
     place of ``backend``: its ``robots`` are the recorded robots) and the recorder.
@@ -1344,11 +1265,18 @@ def record_backend(
     (default: a writer process). ``frames``: take every sample from the backend's recording
     frames when it offers them (the simulator) and the writer is a process: every sample is
     logged (as ``complete``) for less than wrapping the devices costs. ``overwrite``: replace
-    an existing file at ``path`` (otherwise a :class:`LogError`)."""
+    an existing file at ``path`` (otherwise a :class:`LogError`). ``attachments``: files
+    stored in the log (name → bytes). ``wall_time``: stamp every message with Unix-epoch time
+    (the backend's clock plus its offset from the epoch now, kept in the run metadata as
+    ``time_offset_ns``), so that logs of several real robots line up; the samples and ticks
+    keep the backend's own times, which a replay gives the controllers."""
+    offset = time.time_ns() - ls.to_ns(backend.clock.now()) if wall_time else 0
     recorder = Recorder(path, metadata, foxglove=foxglove, foxglove_hz=foxglove_hz,
                         flush_interval_s=flush_interval_s, background_writer=background_writer,
                         zstd_level=zstd_level, writer=writer, start_method=start_method,
-                        overwrite=overwrite)
+                        overwrite=overwrite, time_offset_ns=offset)
+    for name, data in attachments.items():
+        recorder.add_attachment(name, data)
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),

@@ -7,6 +7,15 @@
 
 If a controller raises, every robot is stopped (backend ``deactivate``) and a
 :class:`~hal.errors.ControllerError` names the robot and the time.
+
+**Observers.** A :class:`RunObserver` is told of every tick: :meth:`~RunObserver.tick` once
+the backend has stepped (lockstep) or been checked (fixed rate), with the time the controllers
+are stepped at and which of them are (a fault policy may hold some, see
+:class:`StepsSomeRobots`); :meth:`~RunObserver.tick_done` once they all have: a tick boundary,
+where a recording marks nothing half-done and a signal may stop the run. A runner takes them
+as ``observers``, and also those a backend brings (:class:`Observed`: a recording backend)::
+
+    runner = FixedRateRunner(backend, controllers, observers=[my_observer])
 """
 
 from __future__ import annotations
@@ -14,6 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import structlog
 
@@ -27,6 +37,39 @@ log = structlog.get_logger(__name__)
 
 #: Called after every tick with the time in seconds; return ``True`` to stop the run.
 TickHook = Callable[[float], bool | None]
+
+
+class RunObserver(Protocol):
+    """Told of every tick of a run (see the module docstring)."""
+
+    def tick(self, now: float, stepped: Sequence[bool] | None) -> None:
+        """The backend has stepped or been checked; the controllers are about to be stepped
+        at ``now`` (s): all of them (``stepped`` None) or those whose flag is true."""
+
+    def tick_done(self, now: float) -> None:
+        """Every controller of the tick at ``now`` has been stepped."""
+
+
+@runtime_checkable
+class Observed(Protocol):
+    """A backend whose run must be observed (a recording backend): its observers join the
+    runner's own."""
+
+    @property
+    def run_observers(self) -> Sequence[RunObserver]: ...
+
+
+@runtime_checkable
+class StepsSomeRobots(Protocol):
+    """A backend that says, each tick, which robots' controllers are stepped (a hardware
+    backend holding a faulty robot, :mod:`hal.hardware`; a replay of such a run)."""
+
+    def robots_to_step(self) -> Sequence[bool]: ...
+
+
+def _observers(backend: Backend, observers: Sequence[RunObserver]) -> list[RunObserver]:
+    own = list(backend.run_observers) if isinstance(backend, Observed) else []
+    return [*observers, *own]
 
 
 @dataclass
@@ -64,6 +107,7 @@ class LockstepRunner:
         backend: SteppedBackend,
         controllers: Sequence[Controller],
         on_tick: TickHook | None = None,
+        observers: Sequence[RunObserver] = (),
     ) -> None:
         if len(controllers) != len(backend.robots):
             raise ValueError(
@@ -72,6 +116,7 @@ class LockstepRunner:
         self.backend = backend
         self.controllers = list(controllers)
         self.on_tick = on_tick
+        self.observers = _observers(backend, observers)
         self.timing = Timing()
 
     def run(self, duration_s: float | None = None, max_ticks: int | None = None) -> int:
@@ -85,6 +130,8 @@ class LockstepRunner:
             by_time = round(duration_s / backend.dt_s)
             ticks_limit = by_time if ticks_limit is None else min(ticks_limit, by_time)
         perf = time.perf_counter
+        observers = self.observers
+        some = backend.robots_to_step if isinstance(backend, StepsSomeRobots) else None
         done = 0
         try:
             while ticks_limit is None or done < ticks_limit:
@@ -92,7 +139,12 @@ class LockstepRunner:
                 backend.step()
                 t1 = perf()
                 now = backend.clock.now()
-                _step_controllers(robots, self.controllers, now, backend)
+                which = None if some is None else some()
+                for observer in observers:
+                    observer.tick(now, which)
+                _step_controllers(robots, self.controllers, now, backend, which)
+                for observer in observers:
+                    observer.tick_done(now)
                 t2 = perf()
                 self.timing.backend_s += t1 - t0
                 self.timing.controllers_s += t2 - t1
@@ -109,10 +161,10 @@ class LockstepRunner:
 class FixedRateRunner:
     """Run controllers at ``rate_hz`` against wall time (hardware).
 
-    Each tick calls the backend's ``check()`` and then, if the backend has one,
+    Each tick calls the backend's ``check()`` and then, for a :class:`StepsSomeRobots`,
     ``robots_to_step()`` — a flag per robot — and steps only those robots' controllers (a
-    hardware backend holds a robot whose device is down: :mod:`hal.hardware`). A backend
-    without the method has every robot stepped."""
+    hardware backend holds a robot whose device is down: :mod:`hal.hardware`); any other
+    backend has every robot stepped. (The lockstep runner does the same.)"""
 
     def __init__(
         self,
@@ -121,6 +173,7 @@ class FixedRateRunner:
         rate_hz: float = 10.0,
         on_tick: TickHook | None = None,
         clock: WallClock | None = None,
+        observers: Sequence[RunObserver] = (),
     ) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate must be positive; got {rate_hz!r} Hz")
@@ -129,11 +182,13 @@ class FixedRateRunner:
         self.period_s = 1.0 / rate_hz
         self.on_tick = on_tick
         self.clock = clock or WallClock()
+        self.observers = _observers(backend, observers)
         self.overruns = 0
 
     def run(self, duration_s: float | None = None, max_ticks: int | None = None) -> int:
         backend, robots = self.backend, self.backend.robots
-        which: Callable[[], Sequence[bool]] | None = getattr(backend, "robots_to_step", None)
+        some = backend.robots_to_step if isinstance(backend, StepsSomeRobots) else None
+        observers = self.observers
         start = self.clock.now()
         done = 0
         try:
@@ -142,8 +197,13 @@ class FixedRateRunner:
                 if duration_s is not None and now - start >= duration_s:
                     break
                 backend.check()
-                _step_controllers(robots, self.controllers, backend.clock.now(), backend,
-                                  which() if which is not None else None)
+                at = backend.clock.now()
+                which = None if some is None else some()
+                for observer in observers:
+                    observer.tick(at, which)
+                _step_controllers(robots, self.controllers, at, backend, which)
+                for observer in observers:
+                    observer.tick_done(at)
                 done += 1
                 if self.on_tick is not None and self.on_tick(now):
                     break

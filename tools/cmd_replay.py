@@ -1,10 +1,11 @@
-"""``pshal replay FILE.mcap [--robots NAME[,NAME…]] [--controller NAME] [--speed X]``.
+"""``pshal replay FILE.mcap [--robots NAME[,NAME…]] [--controller NAME | --play] [--speed X]``.
 
-With ``--controller`` the controller is run again on the logged sensor data, with the random
-stream of the recorded run (the log's seed, each robot's stream by its recorded index) and the
-recorded controller options, and its commands are compared with the logged ones: the first
-divergence is reported and the exit status is 1. Without a controller the log is played back
-and summarised. ``--robot NAME`` is the old spelling of ``--robots NAME``.
+The logged controller (or ``--controller``'s) is run again on the logged sensor data, with the
+random streams of the recorded run (the log's seed, each robot's stream by its recorded index,
+or as the run's metadata ``controllers`` gives each robot's) and the recorded controller
+options, and its commands are compared with the logged ones: the first divergence is reported
+and the exit status is 1. ``--play`` (or a log that names no controller) plays the log back and
+summarises it. ``--robot NAME`` is the old spelling of ``--robots NAME``.
 """
 
 from __future__ import annotations
@@ -21,14 +22,14 @@ if TYPE_CHECKING:
     from pshal.hal.controller import Controller
 
 DESCRIPTION = """\
-Play a recorded log back, or run a controller again on it and compare its commands with the
-recorded ones.
+Run the recorded controller again on a log and compare its commands with the recorded ones,
+or play the log back.
 
-With --controller, the controller sees the logged sensor data, with the random numbers and
-the controller options of the recorded run, and every command it gives is compared with the
-log: a replay that matches says so (exit status 0); otherwise the first difference is shown
-(time, robot, expected and given command) and the exit status is 1. Without --controller the
-log is played back and summarised.
+The controller the log names (or --controller's) sees the logged sensor data, with the random
+numbers and the controller options of the recorded run, and every command it gives is
+compared with the log: a replay that matches says so (exit status 0); otherwise the first
+difference is shown (time, robot, expected and given command) and the exit status is 1.
+--play, or a log that names no controller, plays the log back and summarises it.
 
 --speed paces the replay: 1 is real time, 10 ten times faster; by default it runs as fast as
 the controller goes."""
@@ -54,7 +55,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--robot", dest="robots", type=robot_names, help=argparse.SUPPRESS)
     parser.add_argument("--controller", default=None, metavar="NAME",
                         help="the controller to run again on the log (a name that "
-                             "'pshal run --controller' takes)")
+                             "'pshal run --controller' takes; default: the log's)")
+    parser.add_argument("--play", action="store_true",
+                        help="only play the log back and summarise it, run no controller")
     parser.add_argument("--speed", type=positive_float, default=None, metavar="X",
                         help="times real time (1 = real time); default: as fast as possible")
     parser.set_defaults(func=run)
@@ -88,6 +91,9 @@ def _controllers(backend: ReplayBackend, name: str) -> list[Controller]:
     from pshal.tools.session import controller_factory
 
     factory = controller_factory(name)
+    raw = backend.log.run.get("controllers")
+    if raw is not None:            # each robot's own options and stream (a real robots' run)
+        return _own_controllers(backend, factory, ls_loads(raw))
     seed = backend.seed
     if seed is None:
         raise LogError(f"{backend.path}: the log's metadata has no seed, so the controllers' "
@@ -97,6 +103,38 @@ def _controllers(backend: ReplayBackend, name: str) -> list[Controller]:
     options = _options(backend)
     return [factory(robot, rngs[info.index], options)
             for robot, info in zip(backend.robots, backend.infos, strict=True)]
+
+
+def ls_loads(raw: str) -> Any:
+    """A run metadata value (JSON, or a plain string as the recorder stores strings)."""
+    from pshal.hal import logschema as ls
+
+    try:
+        return ls.loads(raw)
+    except ValueError:
+        return raw
+
+
+def _own_controllers(backend: ReplayBackend, factory: Any, specs: Any) -> list[Controller]:
+    """The controllers of a run whose metadata ``controllers`` gives each robot's options and
+    random stream (``pshal run --robot``: see ``tools.session.controller_specs``)."""
+    import numpy as np
+
+    from pshal.hal.controller import robot_rng
+
+    if not isinstance(specs, list) or not all(isinstance(x, dict) for x in specs):
+        raise LogError(f"{backend.path}: metadata controllers is not a list of mappings")
+    by_name = {str(x.get("robot")): x for x in specs}
+    out = []
+    for robot in backend.robots:
+        spec = by_name.get(robot.name)
+        if spec is None:
+            raise LogError(f"{backend.path}: metadata controllers has no robot {robot.name!r}")
+        own = spec.get("own_seed")
+        rng = (np.random.default_rng(int(own)) if own is not None
+               else robot_rng(int(spec["seed"]), int(spec["stream"])))
+        out.append(factory(robot, rng, dict(spec.get("options") or {})))
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,7 +148,11 @@ def run(args: argparse.Namespace) -> int:
     backend = ReplayBackend(args.file, robot=args.robots, speed=args.speed)
     try:
         names = ", ".join(r.name for r in backend.robots)
-        if args.controller is None:
+        if args.controller is None and not args.play:
+            logged = backend.log.run.get("controller")
+            args.controller = None if logged is None else str(ls_loads(logged))
+        if args.controller is None or args.play:
+            args.controller = None
             idle = [_Idle(r) for r in backend.robots]
             controllers: list[Any] = list(idle)
         else:

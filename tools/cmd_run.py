@@ -110,7 +110,8 @@ def register(sub: Any) -> None:
                         "file's rate_hz (default: the file's rate_hz, else 10 Hz); only "
                         "with --robot (a simulation steps them once per tick)")
     p.add_argument("--record", metavar="FILE.mcap", default=None,
-                   help="record every sample, command and decision of a simulation to an "
+                   help="record every sample, command and decision of the run (simulated or "
+                        "real robots) to an "
                         "MCAP log")
     p.add_argument("--force", action="store_true",
                    help="let --record overwrite an existing file")
@@ -128,11 +129,8 @@ def check_arguments(args: argparse.Namespace) -> None:
     if args.rate is not None and not args.robot:
         raise PshalError("--rate is the controller rate on real robots, only for --robot; a "
                          "simulation steps every controller once per tick")
-    if args.record and args.robot:
-        raise PshalError("--record: recording real robots is not available yet; record a "
-                         "simulation (drop --robot) or drop --record")
     if args.record:
-        inputs = [p for p in (args.world, args.options) if p]
+        inputs = [p for p in (args.world, args.options, args.robot) if p]
         check_output(args.record, force=args.force, inputs=inputs, option="--record")
 
 
@@ -150,10 +148,10 @@ def run(args: argparse.Namespace) -> int:
     console = stderr_console()
     # SIGTERM and SIGHUP take Ctrl-C's path (robots stopped, the summary of what ran so far),
     # ending with the shell's 128 + the signal.
-    with session.stop_on_signals():
+    with session.stop_on_signals() as stop:
         if args.robot:
-            return _run_hardware(args, name, options, console)
-        return _run_sim(args, name, options, console, started)
+            return _run_hardware(args, name, options, console, stop)
+        return _run_sim(args, name, options, console, started, stop)
 
 
 def _announce_compile(console: Console) -> None:
@@ -167,7 +165,7 @@ def _announce_compile(console: Console) -> None:
 
 
 def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
-             console: Console, started: float) -> int:
+             console: Console, started: float, stop: Any) -> int:
     from pathlib import Path
 
     from pshal.tools import session
@@ -182,13 +180,13 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
         "robot_count": len(backend.robots),
         "duration_s": args.duration,
     }
-    restore_signals = None
     recorder: Any = None
     if args.record:
-        backend, recorder, restore_signals = session.start_recording(backend, args.record, {
+        backend, recorder = session.start_recording(backend, args.record, {
             "command": "run", "world": args.world or "default", "seed": args.seed,
             "controller": name, "controller_options": options,
-        }, overwrite=args.force)
+        }, overwrite=args.force, attachments=session.run_attachments(
+            world=args.world, options=options))
     try:
         try:
             # The controllers check their options: a mistake is told before the kernels
@@ -203,12 +201,10 @@ def _run_sim(args: argparse.Namespace, name: str, options: dict[str, Any],
         if recorder is not None:
             session.record_decisions(controllers, recorder)
         _announce_compile(console)
-        summary = _run_sim_loop(args, backend, controllers, console, started)
+        summary = _run_sim_loop(args, backend, controllers, console, started, stop)
     finally:
-        if restore_signals is not None:
-            restore_signals()
-            if recorder is not None:
-                console.print(f"recorded to {args.record}")
+        if recorder is not None:
+            console.print(f"recorded to {args.record}")
     summary.header = header
     summary.title = _sim_title(summary)
     _print_summary(summary, as_json=args.json)
@@ -238,7 +234,7 @@ class Summary:
 
 
 def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[Any],
-                  console: Console, started: float) -> Summary:
+                  console: Console, started: float, stop: Any) -> Summary:
     import numpy as np
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -279,19 +275,12 @@ def _run_sim_loop(args: argparse.Namespace, backend: Any, controllers: Sequence[
 
         with progress:
             task = progress.add_task("run", total=args.duration, rtf="–")
-            runner = LockstepRunner(backend, controllers, on_tick=on_tick)
+            runner = LockstepRunner(backend, controllers, on_tick=on_tick, observers=[stop])
             try:
                 runner.run(duration_s=args.duration)
             except KeyboardInterrupt as exc:
-                # The runner has stopped the robots; summarise so far.
+                # The runner has stopped the robots at a tick boundary; summarise so far.
                 complete, interrupt = False, exc
-            except SystemExit as exc:
-                # A recording's own handlers (hal.recorder) flush the log on SIGTERM and
-                # SIGHUP, then end with SystemExit(128 + signum): the same stop as Ctrl-C.
-                signum = exc.code - 128 if isinstance(exc.code, int) else 0
-                if args.record is None or signum not in session.STOP_SIGNALS:
-                    raise
-                complete, interrupt = False, session.Interrupted(signum)
             wall = time.perf_counter() - wall0
             progress.update(task, completed=backend.clock.now(),
                             rtf=f"{backend.clock.now() / max(wall, 1e-9):,.0f}")
@@ -419,7 +408,9 @@ def _fmt(value: Any) -> str:
 
 
 def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
-                  console: Console) -> int:
+                  console: Console, stop: Any) -> int:
+    from pathlib import Path
+
     from pshal.hal.backend import running
     from pshal.hal.hardware import load_robot_file
     from pshal.hal.runner import FixedRateRunner
@@ -442,16 +433,35 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
                  for spec in fleet.robots]
     # Each robot's stream from the run seed and its id (a fleet's ids default to their
     # places: the streams by place), unless the file gives it a seed.
-    controllers = session.build_controllers(backend.robots, name, args.seed, per_robot,
-                                            seeds=[spec.seed for spec in fleet.robots],
-                                            ids=[spec.id for spec in fleet.robots])
+    seeds = [spec.seed for spec in fleet.robots]
+    ids = [spec.id for spec in fleet.robots]
+    recorder: Any = None
+    if args.record:
+        # Stamped with Unix-epoch time, so that the logs of several robots line up; each
+        # robot's options and random stream kept for the replay.
+        backend, recorder = session.start_recording(backend, args.record, {
+            "command": "run", "robot_file": args.robot, "seed": args.seed, "controller": name,
+            "rate_hz": rate, "controllers": session.controller_specs(
+                backend.robots, args.seed, per_robot, seeds, ids),
+        }, overwrite=args.force, wall_time=True, attachments=session.run_attachments(
+            robot_file=args.robot, options=per_robot))
+    try:
+        controllers = session.build_controllers(backend.robots, name, args.seed, per_robot,
+                                                seeds=seeds, ids=ids)
+    except BaseException:
+        if recorder is not None:
+            backend.close()
+            Path(args.record).unlink(missing_ok=True)
+        raise
+    if recorder is not None:
+        session.record_decisions(controllers, recorder)
     complete = True
     interrupt: KeyboardInterrupt | None = None
     gave_up: str | None = None   # why the run ended with every robot given up
     operator = any(spec.faults is not None and spec.faults.resume == "operator"
                    for spec in fleet.robots)
     with running(backend), session.resume_on_signal(backend):
-        runner = FixedRateRunner(backend, controllers, rate_hz=rate)
+        runner = FixedRateRunner(backend, controllers, rate_hz=rate, observers=[stop])
         console.print(f"running {name!r} on {len(backend.robots)} robot(s) "
                       f"for {args.duration:g} s; Ctrl-C stops the robots"
                       + (f"; kill -USR1 {os.getpid()} resumes the robots held for an operator"
@@ -473,6 +483,8 @@ def _run_hardware(args: argparse.Namespace, name: str, options: dict[str, Any],
         legend = _add_controller_columns(rows, controllers, {
             "odometry pose": "where each robot's odometry puts it at the end: x, y in m, "
                              "yaw in degrees"})
+    if recorder is not None:
+        console.print(f"recorded to {args.record}")
     # The fault policy's per-robot state (hal.hardware), read once every robot is closed.
     columns, errors = _add_health_columns(rows, backend.health(), legend)
     summary = Summary(

@@ -84,9 +84,8 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
     atomic_write_json(out / "config.json", {**asdict(spec), "controller": CONTROLLER,
                                             "controller_options": _jsonable(options)})
     recorder: Any = None
-    restore_signals: Any = None
     if spec.record:
-        backend, recorder, restore_signals = session.start_recording(backend, spec.record, {
+        backend, recorder = session.start_recording(backend, spec.record, {
             "command": "experiment", "world": spec.world or "default", "seed": spec.seed,
             "controller": CONTROLLER, "controller_options": _jsonable(options),
             "condition": spec.condition, "run": spec.run}, overwrite=spec.record_overwrite)
@@ -153,8 +152,6 @@ def run_one(spec: RunSpec, progress: Any = None) -> dict[str, Any]:
             ticks = runner.run(max_ticks=spec.tick_limit)
     finally:
         log.close()
-        if restore_signals is not None:
-            restore_signals()
     wall = time.perf_counter() - wall0
     save_qtables(out / "qtables.npz", np.stack([c.learner.q for c in controllers]),
                  np.stack([c.learner.tried for c in controllers]))

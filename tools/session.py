@@ -230,17 +230,73 @@ def path_length(poses_before: np.ndarray, poses_after: np.ndarray) -> np.ndarray
 
 
 def start_recording(backend: Any, path: str | Path, metadata: Mapping[str, Any], *,
-                    overwrite: bool = False) -> tuple[Any, Any, Any]:
-    """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`) with SIGINT,
-    SIGTERM and SIGHUP flushing the log (:data:`STOP_SIGNALS`; the recorder's handlers then
-    end with ``KeyboardInterrupt`` for SIGINT, ``SystemExit(128 + signum)`` otherwise):
-    returns the recording backend to use in its place, the recorder and the function that puts
-    the previous signal handlers back. ``overwrite``: replace an existing file (the user said
-    ``--force``)."""
-    from pshal.hal.recorder import install_signal_handlers, record_backend
+                    overwrite: bool = False, attachments: Mapping[str, bytes] = {},
+                    wall_time: bool = False) -> tuple[Any, Any]:
+    """Record ``backend`` to ``path`` (:func:`hal.recorder.record_backend`): returns the
+    recording backend to use in its place and the recorder. A signal stops the run at a tick
+    boundary (:func:`stop_on_signals`), and closing the backend finishes the log.
+    ``attachments``: files to store in the log (name → bytes); ``wall_time``: stamp the log
+    with Unix-epoch time (real robots); ``overwrite``: replace an existing file (the user
+    said ``--force``)."""
+    from pshal.hal.recorder import record_backend
 
-    recording, recorder = record_backend(backend, path, metadata, overwrite=overwrite)
-    return recording, recorder, install_signal_handlers(recorder, STOP_SIGNALS)
+    return record_backend(backend, path, metadata, overwrite=overwrite,
+                          attachments=attachments, wall_time=wall_time)
+
+
+#: Option names whose values never go into a log (a fleet's key lives in its own file, but an
+#: option of this name would be one too).
+SECRET_NAMES = frozenset({"key", "secret", "password", "token", "passphrase"})
+
+
+def without_secrets(value: Any) -> Any:
+    """``value`` with the value of every mapping key in :data:`SECRET_NAMES` replaced."""
+    if isinstance(value, Mapping):
+        return {k: "<not recorded>" if str(k).lower() in SECRET_NAMES else without_secrets(v)
+                for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [without_secrets(v) for v in value]
+    return value
+
+
+def run_attachments(*, world: str | None = None, robot_file: str | None = None,
+                    options: Any = None) -> dict[str, bytes]:
+    """What a recording stores beside the run: the world file (the built-in one when none is
+    given) or the robot file, and the controller's resolved options (one mapping, or one per
+    robot), as JSON — with no secret (:func:`without_secrets`)."""
+    import yaml
+
+    from pshal.hal import logschema as ls
+
+    out: dict[str, bytes] = {}
+    if robot_file is not None:
+        text = Path(robot_file).read_text()
+        parsed = yaml.safe_load(text)
+        if without_secrets(parsed) != parsed:
+            text = yaml.safe_dump(without_secrets(parsed), sort_keys=False)
+        out[Path(robot_file).name] = text.encode()
+    else:
+        from pshal.sim_backend.worldfile import default_world_path
+
+        path = Path(world) if world else Path(default_world_path())
+        out[path.name] = path.read_bytes()
+    if options is not None:
+        out["controller_options.json"] = ls.dumps(without_secrets(options))
+    return out
+
+
+def controller_specs(robots: Sequence[Robot], seed: int,
+                     options: Sequence[Mapping[str, Any]], seeds: Sequence[int | None],
+                     ids: Sequence[int]) -> list[dict[str, Any]]:
+    """Per robot, what a replay needs to build its controller again: its options and its
+    random stream (``seed``/``stream``: :func:`hal.controller.robot_rng`, or ``own_seed``:
+    the robot file's seed), as :func:`controller_rngs` draws them."""
+    out = []
+    for robot, opts, own, ident in zip(robots, options, seeds, ids, strict=True):
+        rng: dict[str, Any] = ({"own_seed": own} if own is not None
+                               else {"seed": seed, "stream": ident})
+        out.append({"robot": robot.name, "options": without_secrets(dict(opts)), **rng})
+    return out
 
 
 def record_decisions(controllers: Sequence[Any], recorder: Any) -> None:
@@ -270,22 +326,44 @@ class Interrupted(KeyboardInterrupt):
         self.signum = int(signum)
 
 
+class SignalStop:
+    """What :func:`stop_on_signals` yields: a :class:`hal.runner.RunObserver` for the runner
+    (``observers=[stop]``), so that a signal arriving during a tick stops the run at the end
+    of it, never half-way (a recording then holds no tick of which some robots' commands are
+    missing)."""
+
+    def __init__(self) -> None:
+        self.in_tick = False
+        self.pending: int | None = None
+
+    def tick(self, now: float, stepped: Sequence[bool] | None) -> None:
+        self.in_tick = True
+
+    def tick_done(self, now: float) -> None:
+        self.in_tick = False
+        if self.pending is not None:
+            signum, self.pending = self.pending, None
+            raise Interrupted(signum)
+
+
 @contextmanager
-def stop_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[None]:
+def stop_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[SignalStop]:
     """While inside, SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in the main thread,
     the path Ctrl-C takes: the runner stops the controllers, :func:`hal.backend.running`
-    deactivates (zero velocity, motors off) and closes (STOP, CLOSE) every robot. Only the
-    first signal raises: one arriving while the robots are being stopped is logged and
-    ignored, so a second Ctrl-C or a repeated SIGTERM cannot cut the stopping short. A signal
-    ignored when this starts (SIG_IGN, as ``nohup`` leaves SIGHUP) stays ignored. The previous
-    handlers are back on leaving. Off the main thread (where Python cannot take signals) it
-    does nothing.
+    deactivates (zero velocity, motors off) and closes (STOP, CLOSE) every robot. A runner
+    given the yielded :class:`SignalStop` as an observer raises it at the end of the tick
+    the signal arrived in (a tick boundary); elsewhere it is raised at once. Only the first
+    signal raises: one arriving while the robots are being stopped is logged and ignored, so
+    a second Ctrl-C or a repeated SIGTERM cannot cut the stopping short. A signal ignored when
+    this starts (SIG_IGN, as ``nohup`` leaves SIGHUP) stays ignored. The previous handlers are
+    back on leaving. Off the main thread (where Python cannot take signals) it does nothing.
 
-        with session.stop_on_signals(), running(backend):
-            runner.run(duration_s=60)     # SIGTERM: robots stopped, Interrupted(SIGTERM)
+        with session.stop_on_signals() as stop, running(backend):
+            FixedRateRunner(backend, controllers, observers=[stop]).run(duration_s=60)
     """
+    stop = SignalStop()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield stop
         return
     raised: list[int] = []
 
@@ -295,6 +373,9 @@ def stop_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[None]:
                         signal=signal.Signals(signum).name, first=signal.Signals(raised[0]).name)
             return
         raised.append(signum)
+        if stop.in_tick:
+            stop.pending = signum       # raised at the end of this tick
+            return
         raise Interrupted(signum)
 
     previous: dict[int, Any] = {}
@@ -303,7 +384,7 @@ def stop_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[None]:
             if signal.getsignal(signum) is signal.SIG_IGN:
                 continue
             previous[signum] = signal.signal(signum, handler)
-        yield
+        yield stop
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)

@@ -19,7 +19,7 @@ from recorder_fakes import FakeWorld
 
 from pshal.hal.errors import LogError
 from pshal.hal.logfile import log_info, open_log, recover, scan
-from pshal.hal.recorder import Recorder, install_signal_handlers, record_robot
+from pshal.hal.recorder import Recorder, record_robot
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -232,36 +232,3 @@ def test_recover_refuses_to_overwrite_its_input(tmp_path: Path) -> None:
     _multi_chunk_log(tmp_path / "a.mcap", ticks=3)
     with pytest.raises(LogError, match="overwrite"):
         recover(tmp_path / "a.mcap", tmp_path / "a.mcap")
-
-
-def test_sigterm_flushes_the_log_and_exits_with_143(tmp_path: Path) -> None:
-    recorder = Recorder(tmp_path / "log.mcap", {}, flush_interval_s=60.0)
-    restore = install_signal_handlers(recorder)
-    try:
-        recorder.tick(0.1)
-        with pytest.raises(SystemExit) as stopped:
-            os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(1.0)           # the handler runs before this returns
-        assert stopped.value.code == 143
-        assert any(isinstance(r, Message) for r in scan(tmp_path / "log.mcap").records)
-    finally:
-        restore()
-        recorder.close()
-
-
-def test_a_signal_during_a_write_is_handled_right_after_it(tmp_path: Path) -> None:
-    recorder = Recorder(tmp_path / "log.mcap", {}, flush_interval_s=60.0)
-    restore = install_signal_handlers(recorder)
-    try:
-        handler = signal.getsignal(signal.SIGINT)
-        assert callable(handler)
-        recorder._depth = 1            # as if interrupted inside a write
-        handler(signal.SIGINT, None)   # must not raise in the middle of the write
-        recorder._depth = 0
-        with pytest.raises(KeyboardInterrupt):
-            recorder.tick(0.2)         # the next write completes, then the signal acts
-        assert recorder.messages == 1
-        assert any(isinstance(r, Message) for r in scan(tmp_path / "log.mcap").records)
-    finally:
-        restore()
-        recorder.close()

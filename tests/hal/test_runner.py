@@ -183,9 +183,49 @@ def test_fixed_rate_runner_steps_only_the_robots_the_backend_flags() -> None:
     assert [entry.split("@")[0] for entry in log] == ["a", "b", "a", "a", "b"]
 
 
-def test_lockstep_runner_steps_every_robot_whatever_the_backend_flags() -> None:
-    backend = HoldingBackend([(False, False)] * 3)
+def test_lockstep_runner_steps_only_the_robots_the_backend_flags() -> None:
+    """A replay of a hardware run steps the controllers the fault policy stepped then."""
+    backend = HoldingBackend([(True, False), (False, False), (True, True)])
+    backend.step = lambda: (backend.clock.tick(), setattr(backend, "checks",  # type: ignore
+                                                          backend.checks + 1))
     log: list[str] = []
     assert LockstepRunner(backend, [Recorder("a", log), Recorder("b", log)]).run(
-        max_ticks=2) == 2
-    assert log == ["a@0.1", "b@0.1", "a@0.2", "b@0.2"]
+        max_ticks=3) == 3
+    assert log == ["a@0.1", "a@0.3", "b@0.3"]
+
+
+class Watcher:
+    """A run observer that notes every call, beside the controllers' own steps."""
+
+    def __init__(self, log: list[str]) -> None:
+        self.log = log
+
+    def tick(self, now: float, stepped: Sequence[bool] | None) -> None:
+        self.log.append(f"tick@{now:.1f}:{stepped}")
+
+    def tick_done(self, now: float) -> None:
+        self.log.append(f"done@{now:.1f}")
+
+
+@pytest.mark.parametrize("fixed_rate", [False, True])
+def test_observers_see_each_tick_before_and_after_its_controllers(fixed_rate: bool) -> None:
+    backend = HoldingBackend([(True, False), (True, True)])
+    if not fixed_rate:
+        backend.step = lambda: (backend.clock.tick(), setattr(  # type: ignore
+            backend, "checks", backend.checks + 1))
+    log: list[str] = []
+    controllers = [Recorder("a", log), Recorder("b", log)]
+    runner = (FixedRateRunner(backend, controllers, rate_hz=500, observers=[Watcher(log)])
+              if fixed_rate else LockstepRunner(backend, controllers, observers=[Watcher(log)]))
+    assert runner.run(max_ticks=2) == 2
+    t1, t2 = ("0.0", "0.0") if fixed_rate else ("0.1", "0.2")
+    assert log == [f"tick@{t1}:(True, False)", f"a@{t1}", f"done@{t1}",
+                   f"tick@{t2}:(True, True)", f"a@{t2}", f"b@{t2}", f"done@{t2}"]
+
+
+def test_a_backend_brings_its_own_observers() -> None:
+    log: list[str] = []
+    backend = FakeBackend(1)
+    backend.run_observers = [Watcher(log)]  # type: ignore[attr-defined]
+    LockstepRunner(backend, [Recorder("a", log)]).run(max_ticks=1)
+    assert log == ["tick@0.1:None", "a@0.1", "done@0.1"]

@@ -61,11 +61,11 @@ def test_a_world_file_with_robot_is_refused(tmp_path: Path,
     assert "w.yaml" in line and "--robot" in line
 
 
-def test_record_on_real_robots_is_refused_as_not_available_yet(
+def test_record_on_a_missing_robot_file_is_one_line_and_no_log(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--robot", str(tmp_path / "r.yaml"), "--record",
                  str(tmp_path / "run.mcap"), *QUICK]) == 2
-    assert "not available yet" in one_error_line(capsys)
+    assert "r.yaml" in one_error_line(capsys)
     assert not (tmp_path / "run.mcap").exists()
 
 
