@@ -344,13 +344,18 @@ class RecoveryReport:
     bytes_total: int
     start_ns: int | None
     end_ns: int | None
+    cut: int = 0
+    """Messages of the last tick left out: it may have been cut short (some robots'
+    commands lost), and a replay of it would report a divergence that never was."""
 
     def __str__(self) -> str:
         span = ("" if self.start_ns is None or self.end_ns is None else
                 f", {self.start_ns / 1e9:.3f}–{self.end_ns / 1e9:.3f} s")
+        cut = (f"; the last tick left out ({self.cut} messages), the log ends at its last "
+               "complete one" if self.cut else "")
         return (f"saved {self.messages} messages from {self.chunks - self.bad_chunks} of "
                 f"{self.chunks} chunks ({self.bytes_salvaged} of {self.bytes_total} bytes"
-                f"{span}; {self.metadata} metadata records)")
+                f"{span}; {self.metadata} metadata records{cut})")
 
 
 def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
@@ -365,6 +370,10 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
         raise _bare_error(src_p)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
+    # A data section that ended properly (only the summary lost) holds whole ticks only.
+    records = result.records if result.finished else _complete_ticks(result.records)
+    cut = sum(isinstance(r, Message) for r in result.records) - sum(
+        isinstance(r, Message) for r in records)
     messages = metadata = 0
     start: int | None = None
     end: int | None = None
@@ -373,7 +382,7 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
         header = result.header
         writer.start(profile=header.profile if header else "",
                      library=header.library if header else "pshal recover")
-        for record in result.records:
+        for record in records:
             if isinstance(record, Schema):
                 if record.id not in schema_ids:
                     schema_ids[record.id] = writer.register_schema(record.name, record.encoding,
@@ -401,7 +410,19 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
                                       record.media_type, record.data)
         writer.finish()
     return RecoveryReport(messages, result.chunks, result.bad_chunks, metadata,
-                          result.bytes_used, result.bytes_total, start, end)
+                          result.bytes_used, result.bytes_total, start, end, cut)
+
+
+def _complete_ticks(records: list[Any]) -> list[Any]:
+    """``records`` without the messages from the last tick marker on: a recording writes a
+    tick's marker, then what the tick observed and commanded, so every tick before the last
+    is whole, and the last may not be. (Schemas, channels, metadata and attachments stay.)"""
+    ticks = {r.id for r in records if isinstance(r, Channel) and r.topic == ls.TICK_TOPIC}
+    last = max((i for i, r in enumerate(records)
+                if isinstance(r, Message) and r.channel_id in ticks), default=None)
+    if last is None:
+        return records
+    return [r for i, r in enumerate(records) if i < last or not isinstance(r, Message)]
 
 
 # -- writing a log from another one -----------------------------------------------------------

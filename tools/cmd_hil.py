@@ -72,8 +72,12 @@ def register(sub: Any) -> None:
     p.add_argument("--write-robot-file", metavar="FILE", default=None,
                    help="also save the generated fleet file (its ports exist only during the "
                         "run); an existing file only with --force")
+    p.add_argument("--record", metavar="FILE.mcap", default=None,
+                   help="record the robots' every sample, command and decision (what the "
+                        "drivers hand the controllers) to an MCAP log: pshal replay FILE "
+                        "checks it")
     p.add_argument("--force", action="store_true",
-                   help="let --write-robot-file replace an existing file")
+                   help="let --write-robot-file or --record replace an existing file")
     p.add_argument("--no-direct", action="store_true",
                    help="skip the comparison run directly on the simulator")
     p.add_argument("--serve", action="store_true",
@@ -94,6 +98,13 @@ def run(args: argparse.Namespace) -> int:
         check_output(args.write_robot_file, force=args.force,
                      inputs=[f for f in (args.world, args.options) if f],
                      option="--write-robot-file")
+    if args.record:
+        if args.serve:
+            raise PshalError("--record records the controllers' run: not with --serve (record "
+                             "the pshal run --robot that drives the fakes)")
+        check_output(args.record, force=args.force,
+                     inputs=[f for f in (args.world, args.options, args.write_robot_file)
+                             if f], option="--record")
     from rich.markup import escape
 
     from pshal.tools import session
@@ -107,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     console = stdout_console()
     # SIGTERM and SIGHUP take Ctrl-C's path: every driver deactivated (zero velocity, motors
     # off) and closed (STOP, CLOSE) before the fakes and the world stop.
-    with session.stop_on_signals(), \
+    with session.stop_on_signals() as stop, \
             HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
         for e in rig.endpoints:
             console.print(f"[bold]{escape(e.robot)}[/]: fake P2OS robot on {e.p2os}, fake SICK "
@@ -124,11 +135,17 @@ def run(args: argparse.Namespace) -> int:
                           highlight=False)
         if args.serve:
             return _serve(rig, args, console)
+        recorder = (rig.record(args.record, args.controller, options, overwrite=args.force)
+                    if args.record else None)
         controllers = rig.build_controllers(args.controller, options)
+        if recorder is not None:
+            session.record_decisions(controllers, recorder)
         console.print(f"running {args.controller!r} on {len(controllers)} robot(s) through the "
                       f"drivers for {args.duration:g} s; Ctrl-C stops the robots",
                       markup=False, highlight=False)
-        result = rig.run(controllers, args.duration, args.rate)
+        result = rig.run(controllers, args.duration, args.rate, observers=[stop])
+        if recorder is not None:
+            console.print(f"recorded to {args.record}", markup=False, highlight=False)
     direct = None
     if not args.no_direct:
         # As long as the controllers ran under HIL (the world ran a little longer: while the

@@ -320,6 +320,8 @@ class HilRig:
         self._stack = contextlib.ExitStack()
         self.sim: SimBackend | None = None
         self.backend: HardwareBackend | None = None
+        self.recording: Any = None
+        """The recording backend around :attr:`backend` (see :meth:`record`), or None."""
         self.indices: list[int] = []
         self.endpoints: tuple[HilEndpoints, ...] = ()
         self.robot_file = ""
@@ -433,23 +435,43 @@ class HilRig:
         """One controller per HIL robot; named controllers get what the simulator would tell
         them about the world (beacons, arena size) under their own options."""
         assert self.sim is not None and self.backend is not None
-        return _controllers(self.backend.robots, controller, self.seed,
-                            {**session.sim_context(self.sim), **(options or {})},
-                            self.indices)
+        robots = (self.recording or self.backend).robots
+        self._options = {**session.sim_context(self.sim), **(options or {})}
+        return _controllers(robots, controller, self.seed, self._options, self.indices)
+
+    def record(self, path: str | Path, controller: str, options: Mapping[str, Any],
+               overwrite: bool = False) -> Any:
+        """Record the run (before :meth:`build_controllers`) to ``path`` as ``pshal run
+        --robot --record`` records real robots: Unix-epoch stamps, the fleet file and the
+        options attached, each robot's options and stream for the replay. Returns the
+        recorder (for the controllers' decisions)."""
+        assert self.sim is not None and self.backend is not None
+        every = {**session.sim_context(self.sim), **options}
+        n = len(self.backend.robots)
+        self.recording, recorder = session.start_recording(self.backend, path, {
+            "command": "hil", "world": str(self.world or "default"), "seed": self.seed,
+            "controller": controller, "controllers": session.controller_specs(
+                self.backend.robots, self.seed, [every] * n, [None] * n, self.indices),
+        }, overwrite=overwrite, wall_time=True, attachments={
+            "hil-fleet.yaml": self.robot_file.encode(),
+            **session.run_attachments(world=None if self.world is None else str(self.world),
+                                      options=every)})
+        return recorder
 
     def run(self, controllers: Sequence[Controller], duration_s: float,
-            rate_hz: float = 10.0) -> HilResult:
+            rate_hz: float = 10.0, observers: Sequence[Any] = ()) -> HilResult:
         """Configure and activate the drivers, step the world at real time and run the
-        controllers for ``duration_s`` of wall time. The drivers are deactivated and closed
-        before this returns or raises."""
+        controllers for ``duration_s`` of wall time (``observers``: the runner's, see
+        :class:`hal.runner.RunObserver`). The drivers are deactivated and closed (and a
+        recording finished) before this returns or raises."""
         assert self.sim is not None and self.backend is not None
         if self._stepper is not None:
             raise PshalError("a HIL rig runs once: its drivers are closed after the run")
-        backend = self.backend
+        backend = self.recording or self.backend
         stepper = _Stepper(self.sim, self.lock, self.indices, self.on_sim_step)
         self._stepper = stepper
         runner = FixedRateRunner(backend, controllers, rate_hz=rate_hz,
-                                 on_tick=lambda _now: stepper.check())
+                                 on_tick=lambda _now: stepper.check(), observers=observers)
         wall0 = time.monotonic()
         with contextlib.ExitStack() as stack:
             stack.callback(stepper.stop)

@@ -153,3 +153,16 @@ def test_a_signal_during_a_tick_stops_the_run_at_its_end() -> None:
         LockstepRunner(World(), [Step("a"), Step("b")], observers=[stop]).run(max_ticks=5)
     assert stopped.value.signum == signal.SIGTERM
     assert stepped == ["a@0.1", "b@0.1", "a@0.2", "b@0.2"]
+
+
+def test_a_hil_run_is_recorded_and_replays_bit_for_bit(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "hil.mcap"
+    assert main(["hil", "--duration", "2", "--rate", "10", "--record", str(log),
+                 "--no-direct"]) == 0
+    assert "recorded to" in capsys.readouterr().out
+    with open(log, "rb") as f:
+        attachments = {a.name for a in make_reader(f).iter_attachments()}
+    assert {"hil-fleet.yaml", "controller_options.json"} <= attachments
+    assert main(["replay", str(log)]) == 0
+    assert "match the log bit for bit" in capsys.readouterr().out
