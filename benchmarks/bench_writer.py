@@ -87,7 +87,7 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
             robot_keys[interface] = key
         keys.append(robot_keys)
     sink = lw.FrameSink(rec, layout, keys, devices)
-    writer = rec._writer
+    writer = rec.sink.writer  # type: ignore[attr-defined]
     finish = writer._finish_chunk
     chunk_s = [0.0]
     raw = [0]

@@ -79,6 +79,7 @@ from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
 from pshal.hal.interfaces.blobfinder import BLOB_FIELDS
+from pshal.hal.sink import McapSink
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -108,7 +109,7 @@ OP_FRAME = 10       # (op, publish_ns or None, ring position, length): a FrameSo
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
 OP_TICK_FRAME = 12  # (op, t, ring position, length, commands): OP_CMDS of the commands,
 #                     OP_TICK, then that tick's frame (in the FrameRing), observed at the tick
-OP_ATTACHMENT = 16  # (op, name, data, media type, log_ns, create_ns)
+OP_ATTACHMENT = 16  # (op, name, data, media type, log_ns)
 OP_CMDS = 15        # (op, [(robot index, vx, va, vy)] or their journal's bytes, see
 #                     hal.frames.journal_commands): cmd_vels of a backend's command
 #                     journal, at the last tick, on the robots' "cmd_vel" keys of OP_LAYOUT
@@ -633,7 +634,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     header = FrameRing.HEADER
     batches = consumed = 0
     idle_s = rec.flush_interval_s / 4
-    add = rec._writer.add_message
+    sink = rec.sink
+    assert isinstance(sink, McapSink)     # the recorder's own file: its fast calls too
+    add = sink.write
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
 
@@ -648,7 +651,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t, "stepped": stepped}, ns)
             tick_channel = rec._channels[ls.TICK_TOPIC]
         elif tick_channel:
-            add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
+            add(tick_channel, _orjson_dumps({"t": t}, option=_OPTS), ns, ns)
             rec.messages += 1
         else:
             rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
@@ -661,7 +664,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     def cmd_vel(channel: int, ns: int, vx: float, va: float, vy: float) -> None:
         """A cmd_vel on its known channel."""
-        add(channel, ns, cmd_vel_payload(vx, va, vy), ns)
+        add(channel, cmd_vel_payload(vx, va, vy), ns, ns)
         rec.messages += 1
 
     cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
@@ -700,7 +703,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     def add_pending(ns: int, pending: list[tuple[int, bytes]]) -> None:
         if pending:
-            rec._writer.add_messages(ns, ns, pending)
+            sink.write_many(ns, ns, pending)
             rec.messages += len(pending)
 
     try:
@@ -786,8 +789,8 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                 elif code == OP_METADATA:
                     rec.add_metadata(op[1], op[2])
                 elif code == OP_ATTACHMENT:
-                    _, name, blob, media_type, ns, created = op
-                    rec._writer.add_attachment(name, media_type, blob, ns, created)
+                    _, name, blob, media_type, ns = op
+                    sink.attachment(name, blob, media_type, ns)
                 elif code == OP_FLUSH:
                     rec.flush()
                     _reply(conn, "flushed", rec.messages, rec.ticks)
@@ -950,7 +953,7 @@ class FrameSink:
                     option=opts)))
         if pending:
             rec = self._rec
-            rec._writer.add_messages(ns, at, pending)
+            rec.sink.write_many(ns, at, pending)
             rec.messages += len(pending)
             rec._dirty = True
 

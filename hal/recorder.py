@@ -45,7 +45,6 @@ backend finishes the log.
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 from collections import deque
@@ -55,7 +54,7 @@ from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import Any
 
 import structlog
 
@@ -85,8 +84,8 @@ from pshal.hal.logwriter import (
     FrameRing,
     WriterProcess,
 )
-from pshal.hal.mcapwrite import FastWriter
 from pshal.hal.robot import Robot, parse_address
+from pshal.hal.sink import LogSink, McapSink, create_log
 
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
@@ -143,7 +142,10 @@ class Recorder:
     level -1 (valgrind), for files 3 % larger (``benchmarks/bench_writer.py``).
 
     ``path`` must not exist (a :class:`LogError` says so: a log is never overwritten by
-    accident); ``overwrite=True`` replaces an existing file.
+    accident); ``overwrite=True`` replaces an existing file. ``sink`` (inline only): a
+    :class:`~hal.sink.LogSink` of one's own to write to instead of the MCAP file at
+    ``path`` (a live view); ``time_offset_ns`` is added to every message time (see
+    :func:`record_backend`'s ``wall_time``).
     """
 
     def __init__(
@@ -161,9 +163,12 @@ class Recorder:
         start_method: str | None = None,
         overwrite: bool = False,
         time_offset_ns: int = 0,
+        sink: LogSink | None = None,
     ) -> None:
         if writer not in ("process", "inline"):
             raise ValueError(f"writer must be 'process' or 'inline'; got {writer!r}")
+        if sink is not None and writer != "inline":
+            raise ValueError("a sink of one's own is written in this process: writer='inline'")
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
         self.path = Path(path)
@@ -203,7 +208,7 @@ class Recorder:
             # What the writer would find wrong at its start is found here, at once: the writer
             # starts in the background (WriterProcess) and says so only at the first hand-over.
             metadata = {str(k): _metadata_value(v) for k, v in (metadata or {}).items()}
-            self._create(overwrite).close()   # created here; the writer opens it again
+            create_log(self.path, overwrite).close()   # created here; the writer opens it again
             self._proc = WriterProcess(self.path, metadata, {
                 "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
                 "foxglove": foxglove, "foxglove_hz": foxglove_hz, "zstd_level": zstd_level,
@@ -220,12 +225,11 @@ class Recorder:
                                              daemon=True)
             self._flusher.start()
             return
-        self._file = self._create(overwrite)
-        self._writer = FastWriter(self._file, profile=ls.PROFILE,
-                                  library=f"pshal/{pshal_version()}", chunk_size=chunk_size,
-                                  background=background_writer, zstd_level=zstd_level,
-                                  time_offset_ns=time_offset_ns)
-        self._schemas: dict[str, int] = {}
+        self.sink: LogSink = sink if sink is not None else McapSink(
+            self.path, overwrite=overwrite, chunk_size=chunk_size, zstd_level=zstd_level,
+            background=background_writer, time_offset_ns=time_offset_ns,
+            library=f"pshal/{pshal_version()}")
+        """Where the messages go (inline): an MCAP file here, or the sink given."""
         self._channels: dict[str, int] = {}
         self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
         self._dirty = False
@@ -235,26 +239,11 @@ class Recorder:
                "json_library": ls.JSON_LIBRARY, "time_offset_ns": str(int(time_offset_ns))}
         run.update({str(k): _metadata_value(v) for k, v in (metadata or {}).items()})
         self.add_metadata(ls.RUN_METADATA, run)
-        self._file.flush()                   # a valid MCAP prefix on disk from the start
+        self.sink.flush()                    # a valid MCAP prefix on disk from the start
         self._stop = threading.Event()
         self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
                                          daemon=True)
         self._flusher.start()
-
-    def _create(self, overwrite: bool) -> IO[bytes]:
-        """The log file, opened for writing: created, or (``overwrite``) truncated."""
-        try:
-            # "xb" creates the file or fails, in one step: no window in which another
-            # program's file at the same path could be truncated.
-            return open(self.path, "wb" if overwrite else "xb")
-        except FileExistsError:
-            if self.path.is_dir():
-                raise LogError(f"cannot write log {str(self.path)!r}: it is a directory") from None
-            raise LogError(f"log {str(self.path)!r} exists; a recording never replaces a file "
-                           "unless told to (overwrite=True; on the command line, --force)"
-                           ) from None
-        except OSError as exc:
-            raise LogError(f"cannot write log {str(self.path)!r}: {exc.strerror}") from None
 
     # -- low level ------------------------------------------------------------------------
     @contextmanager
@@ -265,14 +254,7 @@ class Recorder:
             yield
 
     def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
-        schema_encoding, message_encoding, data = ls.schema_record(schema)
-        schema_id = self._schemas.get(schema)
-        if schema_id is None:
-            schema_id = self._writer.register_schema(schema, schema_encoding, data)
-            self._schemas[schema] = schema_id
-        channel_id = self._writer.register_channel(topic, message_encoding, schema_id,
-                                                   dict(metadata))
-        self._channels[topic] = channel_id
+        channel_id = self._channels[topic] = self.sink.channel(topic, schema, metadata)
         return channel_id
 
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
@@ -289,8 +271,8 @@ class Recorder:
             channel_id = self._channels.get(topic)
             if channel_id is None:
                 channel_id = self._channel(topic, schema, channel_metadata)
-            self._writer.add_message(channel_id, log_ns, payload,
-                                     log_ns if publish_ns is None else publish_ns)
+            self.sink.write(channel_id, payload, log_ns,
+                            log_ns if publish_ns is None else publish_ns)
             self.messages += 1
             self._dirty = True
             return
@@ -327,7 +309,7 @@ class Recorder:
                     self._flush_locked()
 
     def _drain_locked(self) -> None:
-        queue, channels, add = self._queue, self._channels, self._writer.add_message
+        queue, channels, write = self._queue, self._channels, self.sink.write
         popleft = queue.popleft
         n = 0
         while queue:
@@ -335,7 +317,7 @@ class Recorder:
             channel_id = channels.get(topic)
             if channel_id is None:
                 channel_id = self._channel(topic, schema, meta)
-            add(channel_id, log_ns, payload, publish_ns)
+            write(channel_id, payload, log_ns, publish_ns)
             n += 1
         if n:
             self.messages += n
@@ -489,18 +471,17 @@ class Recorder:
             if self._batch is not None:
                 self._batch.append((OP_METADATA, name, values))
             else:
-                self._writer.add_metadata(name, values)
+                self.sink.metadata(name, values)
 
     def add_attachment(self, name: str, data: bytes, media_type: str = "text/plain") -> None:
         """Store a file in the log (an MCAP attachment: the world or robot file, the
         controller's resolved options), stamped with the last tick's time."""
         with self._critical():
             ns = self.now_ns + self._time_offset_ns
-            created = time.time_ns()
             if self._batch is not None:
-                self._batch.append((OP_ATTACHMENT, name, bytes(data), media_type, ns, created))
+                self._batch.append((OP_ATTACHMENT, name, bytes(data), media_type, ns))
             else:
-                self._writer.add_attachment(name, media_type, bytes(data), ns, created)
+                self.sink.attachment(name, bytes(data), media_type, ns)
 
     def _flush_locked(self) -> None:
         if self._proc is not None:
@@ -510,7 +491,7 @@ class Recorder:
             return
         if self._queue:
             self._drain_locked()
-        self._writer.flush()
+        self.sink.flush()
         self._dirty = False
         self._last_flush = time.monotonic()
 
@@ -582,11 +563,8 @@ class Recorder:
             self._closed = True
             try:
                 self._drain_locked()
-                self._writer.finish()
-                self._file.flush()
-                os.fsync(self._file.fileno())
             finally:
-                self._file.close()
+                self.sink.close()
         if self._flusher is not threading.current_thread():
             self._flusher.join(timeout=2.0)
         if not self.quiet:

@@ -22,7 +22,7 @@ def _recorded(path: Path, ticks: int = 40) -> None:
     """The fake world, every sample logged, small chunks (so a cut falls inside a tick)."""
     backend, recorder = record_backend(FakeWorld(2, seed=6, beams=31), path, {"seed": 6},
                                        writer="inline", foxglove=False, complete=True)
-    recorder._writer._chunk_size = 1500      # a chunk every few messages
+    recorder.sink.writer._chunk_size = 1500      # type: ignore[attr-defined]  # small chunks
     controllers = [make_fake_wanderer(r, g, {})
                    for r, g in zip(backend.robots, robot_rngs(6, 2), strict=True)]
     with running(backend):
