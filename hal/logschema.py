@@ -42,10 +42,10 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -343,19 +343,30 @@ class SceneDescription:
 
     @classmethod
     def from_backend(cls, backend: Any) -> SceneDescription | None:
-        """Duck-typed: a backend with ``arena_size`` (x, y) and/or ``beacons`` (objects with
-        ``id``, ``x``, ``y`` and optionally ``size``, ``name``), like the simulator; ``None``
-        for a backend that knows no world (real robots, replays)."""
-        arena = getattr(backend, "arena_size", None)
-        beacons = getattr(backend, "beacons", None)
-        if arena is None and beacons is None:
+        """The world of a :class:`KnowsItsWorld` backend (the simulator): its arena and its
+        beacons (objects with ``id``, ``x``, ``y`` and optionally ``size``, ``name``);
+        ``None`` for a backend that knows no world (real robots, replays)."""
+        if not isinstance(backend, KnowsItsWorld):
             return None
+        arena = backend.arena_size
         return cls(
-            arena=(float(arena[0]), float(arena[1])) if arena is not None else None,
+            arena=(float(arena[0]), float(arena[1])),
             beacons=tuple(
                 SceneBeacon(int(b.id), float(b.x), float(b.y), float(getattr(b, "size", 0.1)),
-                            str(getattr(b, "name", ""))) for b in (beacons or ())),
+                            str(getattr(b, "name", ""))) for b in backend.beacons),
         )
+
+
+@runtime_checkable
+class KnowsItsWorld(Protocol):
+    """A backend that can tell its world (the simulator): the arena's (x, y) size in metres,
+    centred on the origin, and its beacons."""
+
+    @property
+    def arena_size(self) -> tuple[float, float]: ...
+
+    @property
+    def beacons(self) -> Sequence[Any]: ...
 
 
 def _color(rgb: int, a: float = 1.0) -> dict[str, float]:

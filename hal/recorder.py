@@ -1258,7 +1258,7 @@ def record_backend(
     recorder.add_metadata("pshal.backend", {
         "type": f"{type(backend).__module__}.{type(backend).__qualname__}",
         "robot_count": len(backend.robots),
-        "dt_s": getattr(backend, "dt_s", None),
+        "dt_s": backend.dt_s if isinstance(backend, SteppedBackend) else None,
         "complete": complete or (frames and uses_frames(backend, recorder)),
     })
     try:
