@@ -72,7 +72,6 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-import numpy as np
 import structlog
 
 from pshal.hal import logschema as _ls
@@ -863,11 +862,6 @@ class FrameSink:
         slot.channel = self._channel(slot.topic, slot.schema, slot.meta)
         return slot.channel
 
-    def _view_channels(self, slot: _Slot, topics: Sequence[tuple[str, str]]) -> list[int]:
-        slot.view_channels = [self._channel(topic, schema, slot.meta)
-                              for topic, schema in topics]
-        return slot.view_channels
-
     def write(self, packed: bytes, seen: int | None) -> None:
         ls = self._ls
         frame = self._codec.decode(self._layout, packed)
@@ -883,7 +877,6 @@ class FrameSink:
         pending: list[tuple[int, bytes]] = []
         add = pending.append
         slots = self._slots
-        stamp: dict[str, int] | None = None      # the views' timestamp, made once
         if truth is not None:
             for slot, (x, y, yaw) in zip(slots["groundtruth"], truth, strict=False):
                 if slot is None or slot.t == t:
@@ -893,13 +886,7 @@ class FrameSink:
                      pack_groundtruth(cdr, t, x, y, yaw)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
-                    stamp = stamp or ls.fox_time(ns)
-                    pose = ls.Pose2d(x, y, yaw)
-                    slot.views._truth = pose
-                    channel = (slot.view_channels or self._view_channels(
-                        slot, ((slot.topic + "/pose", "foxglove.PoseInFrame"),)))[0]
-                    add((channel, dumps({"timestamp": stamp, "frame_id": ls.WORLD_FRAME,
-                                         "pose": ls.fox_pose(pose)}, option=opts)))
+                    self._view(slot, "groundtruth", pending, ns, at)
         if odometry is not None:
             for slot, (x, y, yaw), (vx, vy, va), st in zip(
                     slots["position2d"], odometry, velocity, stall, strict=True):
@@ -910,8 +897,7 @@ class FrameSink:
                     cdr, t, x, y, yaw, vx, vy, va, st != 0)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
-                    stamp = stamp or ls.fox_time(ns)
-                    self._odometry_views(slot, ls.Pose2d(x, y, yaw), stamp, add)
+                    self._view(slot, "position2d", pending, ns, at)
         lasers = self._lasers
         if ranges is not None and intensity is not None and lasers is not None:
             n = self._count
@@ -929,9 +915,7 @@ class FrameSink:
                     rv[step * i: step * (i + 1)], iv[m * i: m * (i + 1)]))))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
-                    stamp = stamp or ls.fox_time(ns)
-                    self._scan_view(slot, lo, res, np.frombuffer(ranges, "<f4", beams, step * i),
-                                    np.frombuffer(intensity, "u1", m, m * i), stamp, add)
+                    self._view(slot, "laser", pending, ns, at)
         cameras = self._cameras
         if blobs is not None and cameras is not None:
             for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):
@@ -957,65 +941,25 @@ class FrameSink:
             rec.messages += len(pending)
             rec._dirty = True
 
-    # The views: exactly what hal.recorder.Views.write writes for these samples.
-    def _odometry_views(self, slot: _Slot, odom: Any, stamp: dict[str, int],
-                        add: Any) -> None:
-        ls, views = self._ls, slot.views
-        if slot.address != "position2d:0":
-            return
-        name = views.robot
-        odom_frame = f"{name}/odom"
-        channels = slot.view_channels or self._view_channels(slot, (
-            (slot.topic + "/pose", "foxglove.PoseInFrame"),
-            (f"/{name}/tf", "foxglove.FrameTransform")))
-        pose_channel, tf_channel = channels
-        dumps, opts = _orjson_dumps, _OPTS
-        add((pose_channel, dumps({"timestamp": stamp, "frame_id": odom_frame,
-                                  "pose": ls.fox_pose(odom)}, option=opts)))
-        world_odom = None
-        if views._truth is not None:
-            world_odom = views._truth.compose(ls.inverse(odom))
-        elif not views._world_odom_sent:
-            world_odom = ls.Pose2d()
-            views._world_odom_sent = True
-        if world_odom is not None:
-            add((tf_channel, dumps(_transform(ls.WORLD_FRAME, odom_frame, world_odom, stamp),
-                                   option=opts)))
-        add((tf_channel, dumps(_transform(odom_frame, f"{name}/base_link", odom, stamp),
-                               option=opts)))
-
-    def _scan_view(self, slot: _Slot, lo: float, res: float, ranges: np.ndarray,
-                   intensity: np.ndarray, stamp: dict[str, int], add: Any) -> None:
-        ls, views = self._ls, slot.views
-        if slot.scan is None:
-            mount = views.mounts.get(slot.address, ls.Pose2d())
-            slot.scan = (f"{views.robot}/base_link", ls.fox_pose(mount, 0.0))
-            self._view_channels(slot, ((slot.topic + "/scan", "foxglove.LaserScan"),))
-        frame_id, mount_pose = slot.scan
-        if not np.isfinite(ranges).all():
-            ranges = np.where(np.isfinite(ranges), ranges, np.float32(0.0))
-        add((slot.view_channels[0], _orjson_dumps(
-            {"timestamp": stamp, "frame_id": frame_id, "pose": mount_pose,
-             "start_angle": lo, "end_angle": lo + max(ranges.size - 1, 0) * res,
-             "ranges": ranges, "intensities": intensity}, option=_OPTS)))
-
-
-def _transform(parent: str, child: str, p: Any, stamp: dict[str, int]) -> dict[str, Any]:
-    """:func:`hal.logschema.fox_transform` with the timestamp made once per frame."""
-    x, y, yaw = p.x, p.y, p.yaw
-    yaw = yaw if math.isfinite(yaw) else 0.0
-    return {"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
-            "translation": {"x": x if math.isfinite(x) else 0.0,
-                            "y": y if math.isfinite(y) else 0.0, "z": 0.0},
-            "rotation": {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0),
-                         "w": math.cos(yaw / 2.0)}}
+    def _view(self, slot: _Slot, interface: str, pending: list[tuple[int, bytes]], ns: int,
+              at: int) -> None:
+        """The Foxglove views of the sample just added (the last of ``pending``), drawn by
+        the one implementation of them (:class:`hal.recorder.Views`), after the messages
+        before them: a view is due about once a second per device, so decoding its sample
+        again costs nothing that shows."""
+        payload = pending[-1][1]
+        rec = self._rec
+        rec.sink.write_many(ns, at, pending)
+        rec.messages += len(pending)
+        pending.clear()
+        slot.views.write(interface, slot.address, slot.topic, slot.meta,
+                         self._ls.DECODERS[interface](payload), ns, at)
 
 
 class _Slot:
     """One framed device in the writer: its channel and where its samples and views are."""
 
-    __slots__ = ("address", "channel", "meta", "next_view", "scan", "schema", "t", "topic",
-                 "view_channels", "views")
+    __slots__ = ("address", "channel", "meta", "next_view", "schema", "t", "topic", "views")
 
     def __init__(self, key: int, device: tuple[str, str, dict[str, str], Any, str, str]
                  ) -> None:
@@ -1023,5 +967,3 @@ class _Slot:
         self.channel = 0                  # 0: not registered yet
         self.t: float | None = None       # time of the last sample written
         self.next_view = -1.0             # sample time (s) of the next view
-        self.view_channels: list[int] = []
-        self.scan: tuple[str, dict[str, Any]] | None = None
