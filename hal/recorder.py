@@ -10,10 +10,12 @@
 devices, each wrapped so that every *new* sample ``latest()`` returns (deduplicated by
 timestamp and scan id) and every command (``set_cmd_vel``, ``set_motor_power``,
 ``set_odometry``, comms ``send``) is written to the log; received comms messages are written
-as ``receive()`` hands them out. :func:`record_backend` wraps a whole backend: after every step
-(or, for a wall-time backend, every ``check()`` the runner makes once per tick) it writes a
-tick marker and polls every device, so the log holds every sample even if the controller never
-read it, and a replay steps the controller at the recorded ticks.
+as ``receive()`` hands them out. :func:`record_backend` wraps a whole backend and observes
+the runner (:class:`hal.runner.RunObserver`, lockstep or fixed-rate alike): at every tick it
+writes a tick marker (with the robots a fault policy holds) and polls every device, so the log
+holds every sample even if the controller never read it, and a replay steps the controllers
+at the recorded ticks. A wall-time backend's log is stamped with Unix-epoch time
+(``wall_time=True``); files can be attached (``attachments``).
 
 A backend that offers *recording frames* (a :class:`~hal.frames.FrameSource`; the simulator
 is one) is recorded without wrapping its sample devices: after every step one frame carries
@@ -26,7 +28,8 @@ wrapper per call; other commands and comms are always recorded by the wrappers.
 By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
 in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
 each frame into a shared-memory ring and hands over batches of plain values every 50 ms of
-wall time. ``writer="inline"`` does it all here.
+wall time. ``writer="inline"`` does it all here, through a :class:`~hal.sink.LogSink` (the
+MCAP file, or a sink of one's own).
 Scripts that record with the writer process need the usual multiprocessing
 ``if __name__ == "__main__":`` guard.
 
