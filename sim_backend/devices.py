@@ -61,12 +61,18 @@ class Frame:
     truth: F64 = field(default_factory=lambda: np.zeros((0, 3)))      # yaw wrapped
     velocity: list[tuple[float, float, float]] = field(default_factory=list)  # robot frame
     stall: list[bool] = field(default_factory=list)
-    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B), read-only
-    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B), read-only
+    # Per-robot readings are read-only (N, B) arrays, or, in a world of several kinds of
+    # robot (sim_backend.sensing_kinds), lists of one read-only row per robot (None: the
+    # robot has no such sensor); either way row i is robot i's.
+    laser_ranges: npt.NDArray[np.float32] | None = None               # (N, B)
+    laser_intensity: npt.NDArray[np.uint8] | None = None              # (N, B)
     scan_id: int = 0
     blobs: list[tuple[Blob, ...]] | None = None                       # per robot
     fiducials: list[tuple[FiducialItem, ...]] | None = None           # per robot
-    sonar_ranges: npt.NDArray[np.float32] | None = None               # (N, T), read-only
+    sonar_ranges: npt.NDArray[np.float32] | None = None               # (N, T)
+    extra_lasers: list[list[Any]] | None = None
+    """laser:k (k ≥ 1) as ``extra_lasers[k-1][i]`` = robot i's (ranges, intensity), or None
+    for a robot without it (sim_backend.sensing_kinds)."""
     bumpers: list[tuple[bool, ...]] | None = None                     # per robot
 
 
@@ -78,6 +84,9 @@ class Commands:
     vx: list[float]
     va: list[float]
     power: list[bool]
+    vy: list[float] = field(default_factory=list)
+    """Sideways speeds (m/s) of omni robots (0 for the others); empty in a world without
+    omni robots."""
 
 
 _pose = slot_builder(Pose2d)
@@ -130,6 +139,7 @@ class SimPosition2d(_SimSampled):
         self._name = name
         self._where = f"robot {name!r} {self.address}"
         self._model = model
+        self._omni = model.drive == "omni"
         self._seq = -2
         self._sample: Position2dData | None = None
         self._pose_values: tuple[float, float, float] | None = None
@@ -164,6 +174,9 @@ class SimPosition2d(_SimSampled):
         speed, turn = m.max_speed, m.max_turn
         cmd.vx[self._i] = float(-speed if vx < -speed else speed if vx > speed else vx)
         cmd.va[self._i] = float(-turn if va < -turn else turn if va > turn else va)
+        if self._omni:
+            side = m.max_speed_y
+            cmd.vy[self._i] = float(-side if vy < -side else side if vy > side else vy)
         journal = world.command_journal
         if journal is not None:    # a recorder takes the commands as they were given
             journal.extend((self._i, vx, va, vy))
@@ -255,6 +268,28 @@ class SimLaser(_SimSampled):
     def scan_geometry(self) -> tuple[float, float, float, float]:
         """(min_angle, max_angle, resolution, max_range) of every scan (rad, rad, rad, m)."""
         return (self._min, self._max, self._res, self._range)
+
+
+class SimExtraLaser(SimLaser):
+    """``laser:k`` for k ≥ 1: a robot's further lasers, each its own pose and configuration
+    (worlds of several kinds, :mod:`.sensing_kinds`)."""
+
+    def __init__(self, world: Any, index: int, config: LaserConfig, slot: int) -> None:
+        super().__init__(world, index, config)
+        self.address = f"laser:{slot}"
+        self._slot = slot - 1
+
+    def latest(self) -> LaserData | None:
+        frame: Frame = self._world.frame
+        if self._seq != frame.seq:
+            extra = frame.extra_lasers
+            if frame.seq < 0 or extra is None:
+                return None
+            ranges, intensity = extra[self._slot][self._i]
+            self._sample = _laser_data_unchecked(frame.time_s, self._min, self._max, self._res,
+                                                 self._range, ranges, intensity, frame.scan_id)
+            self._seq = frame.seq
+        return self._sample
 
 
 class SimBlobfinder(_SimSampled):
@@ -397,6 +432,7 @@ __all__ = [
     "Frame",
     "SimBlobfinder",
     "SimBumper",
+    "SimExtraLaser",
     "SimFiducial",
     "SimGroundTruth",
     "SimLaser",

@@ -81,7 +81,7 @@ import numpy.typing as npt
 import structlog
 
 from pshal.hal.clock import SimClock
-from pshal.hal.config import ConfigNode, load_yaml
+from pshal.hal.config import ConfigNode
 from pshal.hal.errors import DeviceError
 from pshal.hal.frames import journal_commands
 from pshal.hal.geometry import normalize_angle
@@ -92,6 +92,7 @@ from pshal.sim_backend.devices import (
     Frame,
     SimBlobfinder,
     SimBumper,
+    SimExtraLaser,
     SimFiducial,
     SimGroundTruth,
     SimLaser,
@@ -103,8 +104,15 @@ from pshal.sim_backend.frame import FRAME_VERSION, PACKED_HEAD
 from pshal.sim_backend.odometry import Odometry
 from pshal.sim_backend.physics import Physics
 from pshal.sim_backend.sensing import Sensing
+from pshal.sim_backend.sensing_kinds import KindsSensing
 from pshal.sim_backend.sensors.fiducial import _NO_UNCERTAINTY as NO_UNCERTAINTY
-from pshal.sim_backend.worldfile import Beacon, WorldSpec, default_world_path, parse_world
+from pshal.sim_backend.worldfile import (
+    Beacon,
+    BumperSegment,
+    WorldSpec,
+    parse_world,
+    world_node,
+)
 
 log = structlog.get_logger(__name__)
 
@@ -124,8 +132,12 @@ _NO_UNCERTAINTY_ROW: tuple[float, ...] = operator.attrgetter(
 TIMING_SECTIONS = ("physics", "scene", "laser", "blobfinder", "fiducial", "comms")
 
 
-class SimBackend:
-    """A simulated world of robots (implements :class:`hal.backend.SteppedBackend`)."""
+class SimWorld:
+    """A simulated world of robots (implements :class:`hal.backend.SteppedBackend`); a
+    :class:`SimBackend` also hands a recorder its packed frames. :meth:`from_file` and
+    :meth:`from_config` give a :class:`SimBackend` for a world of one kind of robot and a
+    plain :class:`SimWorld` for one of several kinds (``robot_types``: its robots' readings
+    differ in shape, so a recorder logs each device through its wrappers)."""
 
     def __init__(self, spec: WorldSpec, *, seed: int | None = None) -> None:
         self.spec = spec
@@ -135,12 +147,22 @@ class SimBackend:
         self._clock = SimClock(spec.dt_s)
         self.timing: dict[str, float] = dict.fromkeys(TIMING_SECTIONS, 0.0)
         m = spec.model
-        if m.sonar is not None:
+        kinds = [spec.kind_of(i) for i in range(n)]
+        if any(k.model.sonar is not None for k in kinds):
             self.timing["sonar"] = 0.0
         self._bumpers = m.bumper_segments()
         """The robot type's bumpers (() without: contacts are then never read)."""
-        if self._bumpers:
+        self._kind_bumpers: list[tuple[BumperSegment, ...]] | None = None
+        """With robots of several kinds: each robot's own bumpers (None: one kind)."""
+        if spec.mixed:
+            self._kind_bumpers = [k.model.bumper_segments() for k in kinds]
+            if not any(self._kind_bumpers):
+                self._kind_bumpers = None
+            self._bumpers = ()
+        if self._bumpers or self._kind_bumpers:
             self.timing["bumper"] = 0.0
+        self._slack = [(1.0 - k.model.stall_ratio) for k in kinds]
+        """Each robot's share of the commanded motion it may lose before it stalls."""
 
         root = np.random.SeedSequence([SEED_SALT, self.seed])
         streams = [child.spawn(2) for child in root.spawn(n)]
@@ -150,23 +172,34 @@ class SimBackend:
         start = spec.start_poses()
         self.physics: Physics | None = Physics(spec, start)
         self._truth_raw = self.physics.poses()  # continuous yaw, not wrapped
-        self.odometry = Odometry(spec.odometry, start, odo_rngs)
-        self.commands = Commands([0.0] * n, [0.0] * n, [True] * n)
+        own = [k.odometry for k in kinds]
+        self.odometry = Odometry(spec.odometry, start, odo_rngs, None if all(
+            o is None for o in own) else [spec.odometry if o is None else o for o in own])
+        self._omni = any(k.model.drive == "omni" for k in kinds)
+        """Whether some robot drives sideways too (its commands' vy reach the physics)."""
+        self.commands = Commands([0.0] * n, [0.0] * n, [True] * n,
+                                 [0.0] * n if self._omni else [])
         self._wrapped = [v for x, y, t in self._truth_raw for v in (x, y, normalize_angle(t))]
         self.frame = Frame(truth=np.array(self._wrapped).reshape(-1, 3))
-        self.sensing = Sensing(spec, laser_rngs)
+        self.sensing: Any = (KindsSensing(spec, laser_rngs) if spec.mixed
+                             else Sensing(spec, laser_rngs))
         self.comms = CommsHub(spec.comms, n, self._current_truth, self._clock.now)
 
         self._robots: list[Robot] = []
         for i, placement in enumerate(spec.robots):
+            kind = kinds[i]
+            m = kind.model
             devices: dict[str, Any] = {
                 "position2d:0": SimPosition2d(self, i, placement.name, m),
-                "laser:0": SimLaser(self, i, spec.laser),
-                "blobfinder:0": SimBlobfinder(self, i, spec.blobfinder),
-                "fiducial:0": SimFiducial(self, i),
-                "comms:0": SimComms(self.comms, i),
-                "groundtruth:0": SimGroundTruth(self, i),
+                "laser:0": SimLaser(self, i, kind.laser),
             }
+            for k, extra in enumerate(kind.extra_lasers, start=1):
+                devices[f"laser:{k}"] = SimExtraLaser(self, i, extra, k)
+            if kind.blobfinder.enabled:     # blobfinder: false, a Stage robot without one
+                devices["blobfinder:0"] = SimBlobfinder(self, i, kind.blobfinder)
+            devices["fiducial:0"] = SimFiducial(self, i)
+            devices["comms:0"] = SimComms(self.comms, i)
+            devices["groundtruth:0"] = SimGroundTruth(self, i)
             # Opt-in on the robot type (worldfile.RobotModel): absent from a world without.
             if m.sonar is not None:
                 devices["sonar:0"] = SimSonar(self, i, m.sonar)
@@ -193,15 +226,21 @@ class SimBackend:
     # -- construction ---------------------------------------------------------------------
     @classmethod
     def from_file(cls, path: str | Path | None = None, *, seed: int | None = None
-                  ) -> SimBackend:
-        """Load a world file (``None``: the built-in default world, the paper's arena)."""
-        return cls.from_config(load_yaml(default_world_path() if path is None else path),
-                               seed=seed)
+                  ) -> SimWorld:
+        """Load a world file (``None``: the built-in default world, the paper's arena): pshal's
+        YAML or a Stage ``.world`` (:mod:`sim_backend.stage`)."""
+        return cls.from_config(world_node(path, seed=seed or 0), seed=seed)
 
     @classmethod
-    def from_config(cls, node: ConfigNode, *, seed: int | None = None) -> SimBackend:
+    def from_config(cls, node: ConfigNode, *, seed: int | None = None) -> SimWorld:
         """Build from a parsed world file (e.g. :func:`sim_backend.bench.generated_world`)."""
-        return cls(parse_world(node), seed=seed)
+        return cls.from_spec(parse_world(node), seed=seed)
+
+    @staticmethod
+    def from_spec(spec: WorldSpec, *, seed: int | None = None) -> SimWorld:
+        """A :class:`SimBackend` for a world of one kind of robot, a :class:`SimWorld` for
+        one of several kinds."""
+        return SimWorld(spec, seed=seed) if spec.mixed else SimBackend(spec, seed=seed)
 
     # -- Backend protocol -------------------------------------------------------------------
     @property
@@ -279,11 +318,138 @@ class SimBackend:
         self._sense_and_publish()
         on_tick = self._on_tick
         if on_tick is not None:
-            on_tick(self._clock.now(), self.recording_frame(), self.take_command_bytes())
+            self._tick_recorded(on_tick)
 
     def truth_poses(self) -> F64:
         """(N, 3) true poses x, y (m), yaw (rad in [-π, π)), a copy."""
         return np.array(self.frame.truth)
+
+    def box_poses(self) -> F64:
+        """(B, 3) poses of the world's boxes x, y (m), yaw (rad), in file order."""
+        physics = self.physics
+        if physics is None:
+            return np.array([(b.x, b.y, b.yaw) for b in self.spec.boxes]).reshape(-1, 3)
+        return np.array(physics.box_poses()).reshape(-1, 3)
+
+    # -- internals --------------------------------------------------------------------------
+    def _tick_recorded(self, on_tick: Callable[[float, memoryview | None, bytes], None]
+                       ) -> None:
+        """Hand a recorder the step just made (:meth:`SimBackend.record_ticks`; a world of
+        several kinds has no frame and is never asked)."""
+        on_tick(self._clock.now(), None, b"")
+
+    def _require_open(self) -> None:
+        if self._state == "closed":
+            raise DeviceError(f"simulated world {self.spec.name!r} is closed")
+
+    def _zero_commands(self) -> None:
+        cmd = self.commands
+        for i in range(self._n):
+            cmd.vx[i] = 0.0
+            cmd.va[i] = 0.0
+        for i in range(len(cmd.vy)):
+            cmd.vy[i] = 0.0
+
+    def _current_truth(self) -> F64:
+        return self.frame.truth
+
+    def _move(self) -> None:
+        physics = self.physics
+        assert physics is not None
+        n = self._n
+        if self._state == "active":
+            cmd = self.commands
+            if all(cmd.power):  # the usual case: the commands as they are, copied
+                vx, va = cmd.vx[:], cmd.va[:]
+            else:
+                vx = [v if p else 0.0 for v, p in zip(cmd.vx, cmd.power, strict=True)]
+                va = [w if p else 0.0 for w, p in zip(cmd.va, cmd.power, strict=True)]
+        else:
+            vx = va = [0.0] * n
+        vy: list[float] | None = None
+        if self._omni:
+            on = self._state == "active"
+            vy = [v if p and on else 0.0 for v, p in zip(self.commands.vy, self.commands.power,
+                                                         strict=True)]
+        before = self._truth_raw
+        previous_vx, previous_va = self._applied
+        physics.step(vx, va, [t for _, _, t in before], previous_va, vy)
+        after = physics.poses()
+        self._truth_raw = after
+        self._applied = (vx, va)
+
+        # One pass per robot: motion in the robot frame (what the encoders see), stall,
+        # velocity and the wrapped pose. Plain floats: at a handful of robots numpy's per-call
+        # cost would dominate; at hundreds this loop is still a small share of the tick.
+        dt = self.spec.dt_s
+        inv = 1.0 / dt
+        slacks = self._slack
+        lag = physics.lag_fraction
+        keep = 1.0 - lag
+        sin, cos, pi, tau = math.sin, math.cos, math.pi, 2.0 * math.pi
+        motion: list[tuple[float, float, float]] = []
+        velocity: list[tuple[float, float, float]] = []
+        stall: list[bool] = []
+        wrapped: list[float] = []  # flat x, y, yaw: numpy converts a flat list fastest
+        for (x0, y0, t0), (x1, y1, t1), v, w, pv, pw, share in zip(
+                before, after, vx, va, previous_vx, previous_va, slacks, strict=True):
+            slack = share * dt
+            r = t1 - t0
+            mid = t0 + 0.5 * r
+            c, s = cos(mid), sin(mid)
+            dx, dy = x1 - x0, y1 - y0
+            f = c * dx + s * dy
+            lt = c * dy - s * dx
+            motion.append((f, lt, r))
+            velocity.append((f * inv, lt * inv, r * inv))
+            stalled = False
+            if v >= STALL_MIN_SPEED or v <= -STALL_MIN_SPEED:
+                short = (lag * pv + keep * v) * dt - f       # shortfall, signed like v
+                stalled = (short if v > 0 else -short) > slack * abs(v)
+            if not stalled and (w >= STALL_MIN_TURN or w <= -STALL_MIN_TURN):
+                short = (lag * pw + keep * w) * dt - r
+                stalled = (short if w > 0 else -short) > slack * abs(w)
+            stall.append(stalled)
+            wrapped.extend((x1, y1, (t1 + pi) % tau - pi))
+        self.odometry.update(motion)
+        self._stall = stall
+        self._velocity = velocity
+        self._wrapped = wrapped
+
+    def _sense_and_publish(self) -> None:
+        # Recording: the kernel packs this tick's record; its motion block and head are
+        # packed by recording_frame (the kernel's copy of the motion array is overwritten).
+        motion = self._motion if self.sensing.recording else None
+        truth = np.array(self._wrapped).reshape(-1, 3)
+        # Positional: seq, time_s, truth, velocity, stall.
+        frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
+        # Writable while the sensors read it (the compiled kernels take writable arrays
+        # without a copy), read-only before anyone else sees it.
+        if self.spec.boxes and self.physics is not None:
+            self.sensing.box_poses = self.physics.box_poses()
+        self.sensing.sense(truth, frame, self.timing, motion)
+        if self._bumpers and self.physics is not None:
+            t0 = time.perf_counter()
+            frame.bumpers = self.physics.bumpers_pressed(self._bumpers)
+            self.timing["bumper"] += time.perf_counter() - t0
+        elif self._kind_bumpers is not None and self.physics is not None:
+            t0 = time.perf_counter()
+            frame.bumpers = self.physics.bumpers_pressed_each(self._kind_bumpers)
+            self.timing["bumper"] += time.perf_counter() - t0
+        truth.setflags(write=False)
+        self.frame = frame
+
+
+class SimBackend(SimWorld):
+    """A simulated world of one kind of robot that also hands a recorder each tick's readings
+    as one packed frame (:class:`hal.frames.FrameSource`, the frame of
+    :mod:`sim_backend.frame`)."""
+
+    def __init__(self, spec: WorldSpec, *, seed: int | None = None) -> None:
+        if spec.mixed:
+            raise ValueError(f"world {spec.name!r} has robots of several kinds, which have no "
+                             "packed frame: build it with SimWorld.from_spec")
+        super().__init__(spec, seed=seed)
 
     # -- recording (hal.frames.FrameSource; the frame: sim_backend.frame) ------------------
     def recording_layout(self) -> dict[str, Any]:
@@ -293,7 +459,8 @@ class SimBackend:
         lasers, cameras = [], []
         for robot in self._robots:
             lasers.append(robot.device("laser:0").scan_geometry())
-            cameras.append(robot.device("blobfinder:0").image_size())
+            cameras.append(robot.device("blobfinder:0").image_size()
+                           if robot.has("blobfinder:0") else None)
         self.sensing.recording = True
         return {"count": self._n, "laser": lasers, "blobfinder": cameras,
                 "codec": "sim", "version": FRAME_VERSION, "fiducial_upose": _NO_UNCERTAINTY_ROW}
@@ -352,90 +519,6 @@ class SimBackend:
         order; empty unless :meth:`journal_commands` was called."""
         return journal_commands(self.take_command_bytes())
 
-    # -- internals --------------------------------------------------------------------------
-    def _require_open(self) -> None:
-        if self._state == "closed":
-            raise DeviceError(f"simulated world {self.spec.name!r} is closed")
-
-    def _zero_commands(self) -> None:
-        cmd = self.commands
-        for i in range(self._n):
-            cmd.vx[i] = 0.0
-            cmd.va[i] = 0.0
-
-    def _current_truth(self) -> F64:
-        return self.frame.truth
-
-    def _move(self) -> None:
-        physics = self.physics
-        assert physics is not None
-        n = self._n
-        if self._state == "active":
-            cmd = self.commands
-            if all(cmd.power):  # the usual case: the commands as they are, copied
-                vx, va = cmd.vx[:], cmd.va[:]
-            else:
-                vx = [v if p else 0.0 for v, p in zip(cmd.vx, cmd.power, strict=True)]
-                va = [w if p else 0.0 for w, p in zip(cmd.va, cmd.power, strict=True)]
-        else:
-            vx = va = [0.0] * n
-        before = self._truth_raw
-        previous_vx, previous_va = self._applied
-        physics.step(vx, va, [t for _, _, t in before], previous_va)
-        after = physics.poses()
-        self._truth_raw = after
-        self._applied = (vx, va)
-
-        # One pass per robot: motion in the robot frame (what the encoders see), stall,
-        # velocity and the wrapped pose. Plain floats: at a handful of robots numpy's per-call
-        # cost would dominate; at hundreds this loop is still a small share of the tick.
-        dt = self.spec.dt_s
-        inv = 1.0 / dt
-        slack = (1.0 - self.spec.model.stall_ratio) * dt
-        lag = physics.lag_fraction
-        keep = 1.0 - lag
-        sin, cos, pi, tau = math.sin, math.cos, math.pi, 2.0 * math.pi
-        motion: list[tuple[float, float, float]] = []
-        velocity: list[tuple[float, float, float]] = []
-        stall: list[bool] = []
-        wrapped: list[float] = []  # flat x, y, yaw: numpy converts a flat list fastest
-        for (x0, y0, t0), (x1, y1, t1), v, w, pv, pw in zip(
-                before, after, vx, va, previous_vx, previous_va, strict=True):
-            r = t1 - t0
-            mid = t0 + 0.5 * r
-            c, s = cos(mid), sin(mid)
-            dx, dy = x1 - x0, y1 - y0
-            f = c * dx + s * dy
-            lt = c * dy - s * dx
-            motion.append((f, lt, r))
-            velocity.append((f * inv, lt * inv, r * inv))
-            stalled = False
-            if v >= STALL_MIN_SPEED or v <= -STALL_MIN_SPEED:
-                short = (lag * pv + keep * v) * dt - f       # shortfall, signed like v
-                stalled = (short if v > 0 else -short) > slack * abs(v)
-            if not stalled and (w >= STALL_MIN_TURN or w <= -STALL_MIN_TURN):
-                short = (lag * pw + keep * w) * dt - r
-                stalled = (short if w > 0 else -short) > slack * abs(w)
-            stall.append(stalled)
-            wrapped.extend((x1, y1, (t1 + pi) % tau - pi))
-        self.odometry.update(motion)
-        self._stall = stall
-        self._velocity = velocity
-        self._wrapped = wrapped
-
-    def _sense_and_publish(self) -> None:
-        # Recording: the kernel packs this tick's record; its motion block and head are
-        # packed by recording_frame (the kernel's copy of the motion array is overwritten).
-        motion = self._motion if self.sensing.recording else None
-        truth = np.array(self._wrapped).reshape(-1, 3)
-        # Positional: seq, time_s, truth, velocity, stall.
-        frame = Frame(self.frame.seq + 1, self._clock.now(), truth, self._velocity, self._stall)
-        # Writable while the sensors read it (the compiled kernels take writable arrays
-        # without a copy), read-only before anyone else sees it.
-        self.sensing.sense(truth, frame, self.timing, motion)
-        if self._bumpers and self.physics is not None:
-            t0 = time.perf_counter()
-            frame.bumpers = self.physics.bumpers_pressed(self._bumpers)
-            self.timing["bumper"] += time.perf_counter() - t0
-        truth.setflags(write=False)
-        self.frame = frame
+    def _tick_recorded(self, on_tick: Callable[[float, memoryview | None, bytes], None]
+                       ) -> None:
+        on_tick(self._clock.now(), self.recording_frame(), self.take_command_bytes())
