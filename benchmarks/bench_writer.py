@@ -64,20 +64,18 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
     closing chunks, and the chunks' raw bytes."""
     from pshal.hal import logschema as ls
     from pshal.hal import logwriter as lw
-    from pshal.hal import recorder as rc
     from pshal.hal.frames import FRAME_INTERFACES
+    from pshal.hal.views import Views
     from pshal.sim_backend.frame import PACKED_HEAD
 
-    rec = rc.Recorder(path, {"seed": 1}, writer="inline", foxglove=views_hz > 0,
-                      foxglove_hz=views_hz if views_hz > 0 else None, zstd_level=zstd_level,
-                      overwrite=True)   # each repeat writes the same file again
-    rec.quiet = True
-    rec.direct()
+    rec = lw.DirectWriter(path, {"seed": 1}, foxglove=views_hz > 0,
+                          foxglove_hz=views_hz if views_hz > 0 else None,
+                          zstd_level=zstd_level, overwrite=True)   # each repeat: the same file
     devices: dict[int, tuple[str, str, dict[str, str], Any, str, str]] = {}
     keys: list[dict[str, int]] = []
     key = 0
     for name in names:
-        views = rc.Views(rec, name, {"laser:0": ls.Pose2d(0.16, 0.0, 0.0)})
+        views = Views(rec, name, {"laser:0": ls.Pose2d(0.16, 0.0, 0.0)})
         robot_keys = {}
         for interface in FRAME_INTERFACES:
             key += 1
@@ -87,7 +85,7 @@ def write_log(path: Path, layout: dict[str, Any], packed: list[bytes], names: li
             robot_keys[interface] = key
         keys.append(robot_keys)
     sink = lw.FrameSink(rec, layout, keys, devices)
-    writer = rec.sink.writer  # type: ignore[attr-defined]
+    writer = rec.sink.writer
     finish = writer._finish_chunk
     chunk_s = [0.0]
     raw = [0]

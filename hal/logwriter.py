@@ -78,7 +78,7 @@ from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
 from pshal.hal.interfaces.blobfinder import BLOB_FIELDS
-from pshal.hal.sink import McapSink
+from pshal.hal.sink import McapSink, pshal_version, run_record
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -599,7 +599,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
            shm: SharedMemory | None, capacity: int) -> None:
     from pshal.hal import logschema as ls
     from pshal.hal.geometry import Pose2d
-    from pshal.hal.recorder import Recorder, Views
+    from pshal.hal.views import Views
 
     # Ctrl-C and a terminal's hang-up reach the whole process group: the recording process
     # decides (it stops the robots, then closes the log), not the writer.
@@ -615,12 +615,10 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     signal.signal(signal.SIGTERM, on_term)
     try:
-        rec = Recorder(path, metadata, writer="inline", **options)
+        rec = DirectWriter(path, metadata, **options)
     except Exception as exc:
         _reply(conn, "error", str(exc))
         return
-    rec.quiet = True                 # the recording process logs the closing line
-    rec.direct()                     # one thread here: writes go straight to the chunk
     started_cpu = time.process_time()
     _reply(conn, "ready", multiprocessing.current_process().pid)
     devices: dict[int, tuple[str, str, dict[str, str], Views, str, str]] = {}
@@ -634,7 +632,6 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     batches = consumed = 0
     idle_s = rec.flush_interval_s / 4
     sink = rec.sink
-    assert isinstance(sink, McapSink)     # the recorder's own file: its fast calls too
     add = sink.write
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
@@ -817,6 +814,72 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         finally:
             raise SystemExit(1) from None
     rec.close()
+
+
+class DirectWriter:
+    """The writer process's file: every write goes straight into the open chunk of a
+    :class:`~hal.sink.McapSink` (no queue, no thread: the one thread writing calls
+    :meth:`flush_if_due` between batches and when idle). The options are the recorder's
+    (see :class:`hal.recorder.Recorder`)."""
+
+    def __init__(self, path: str | Path, metadata: Mapping[str, Any] | None, *,
+                 flush_interval_s: float = 0.5, chunk_size: int = 1 << 20,
+                 foxglove: bool = True, foxglove_hz: float | None = 1.0, zstd_level: int = -5,
+                 time_offset_ns: int = 0, overwrite: bool = False) -> None:
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
+        self.sink = McapSink(path, overwrite=overwrite, chunk_size=chunk_size,
+                             zstd_level=zstd_level, time_offset_ns=time_offset_ns,
+                             library=f"pshal/{pshal_version()}")
+        self.flush_interval_s = float(flush_interval_s)
+        self.view_period_s: float | None = (
+            None if not foxglove else 0.0 if foxglove_hz is None else 1.0 / foxglove_hz)
+        self._channels: dict[str, int] = {}
+        self.now: float | None = None
+        self.ticks = 0
+        self.messages = 0
+        self._dirty = False
+        self._last_flush = time.monotonic()
+        self.sink.metadata(_ls.RUN_METADATA, run_record(metadata, time_offset_ns))
+        self.sink.flush()
+
+    @property
+    def now_ns(self) -> int:
+        return 0 if self.now is None else _ls.to_ns(self.now)
+
+    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
+        channel = self._channels[topic] = self.sink.channel(topic, schema, metadata)
+        return channel
+
+    def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
+              publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
+              ) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channel(topic, schema, channel_metadata)
+        self.sink.write(channel, payload, log_ns, log_ns if publish_ns is None else publish_ns)
+        self.messages += 1
+        self._dirty = True
+
+    def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
+                   publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
+                   ) -> None:
+        self.write(topic, schema, _ls.dumps(message), log_ns, publish_ns, channel_metadata)
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self.sink.metadata(name, data)
+
+    def flush(self) -> None:
+        self.sink.flush()
+        self._dirty = False
+        self._last_flush = time.monotonic()
+
+    def flush_if_due(self) -> None:
+        if self._dirty and time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def close(self) -> None:
+        self.sink.close()
 
 
 class FrameSink:

@@ -53,8 +53,6 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from datetime import UTC, datetime
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -88,7 +86,8 @@ from pshal.hal.logwriter import (
     WriterProcess,
 )
 from pshal.hal.robot import Robot, parse_address
-from pshal.hal.sink import LogSink, McapSink, create_log
+from pshal.hal.sink import LogSink, McapSink, create_log, metadata_value, pshal_version, run_record
+from pshal.hal.views import Views
 
 log = structlog.get_logger(__name__)
 _monotonic = time.monotonic
@@ -102,17 +101,6 @@ SEND_INTERVAL_S = 0.05
 
 #: Footprint drawn for a robot whose position2d cannot tell its geometry (a Pioneer 3-DX).
 DEFAULT_FOOTPRINT = Size2d(0.44, 0.38)
-
-
-def pshal_version() -> str:
-    try:
-        return version("pshal")
-    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
-        return "unknown"
-
-
-def _metadata_value(value: Any) -> str:
-    return value if isinstance(value, str) else ls.dumps(value).decode()
 
 
 class Recorder:
@@ -205,12 +193,10 @@ class Recorder:
         """Frames in the batch that are not in the writer process's ring."""
         self._ring: FrameRing | None = None
         """The writer process's shared-memory frame ring (None: none, or inline)."""
-        self._direct = False
-        """Writes go straight into the open chunk (the writer process's recorder)."""
         if writer == "process":
             # What the writer would find wrong at its start is found here, at once: the writer
             # starts in the background (WriterProcess) and says so only at the first hand-over.
-            metadata = {str(k): _metadata_value(v) for k, v in (metadata or {}).items()}
+            metadata = {str(k): metadata_value(v) for k, v in (metadata or {}).items()}
             create_log(self.path, overwrite).close()   # created here; the writer opens it again
             self._proc = WriterProcess(self.path, metadata, {
                 "flush_interval_s": flush_interval_s, "chunk_size": chunk_size,
@@ -237,11 +223,7 @@ class Recorder:
         self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
         self._dirty = False
         self._last_flush = time.monotonic()
-        run = {"pshal_version": pshal_version(),
-               "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-               "json_library": ls.JSON_LIBRARY, "time_offset_ns": str(int(time_offset_ns))}
-        run.update({str(k): _metadata_value(v) for k, v in (metadata or {}).items()})
-        self.add_metadata(ls.RUN_METADATA, run)
+        self.add_metadata(ls.RUN_METADATA, run_record(metadata, time_offset_ns))
         self.sink.flush()                    # a valid MCAP prefix on disk from the start
         self._stop = threading.Event()
         self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
@@ -270,15 +252,6 @@ class Recorder:
         flush, in order."""
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        if self._direct:
-            channel_id = self._channels.get(topic)
-            if channel_id is None:
-                channel_id = self._channel(topic, schema, channel_metadata)
-            self.sink.write(channel_id, payload, log_ns,
-                            log_ns if publish_ns is None else publish_ns)
-            self.messages += 1
-            self._dirty = True
-            return
         batch = self._batch
         if batch is not None:
             batch.append((OP_WRITE, topic, schema, payload, log_ns,
@@ -291,25 +264,6 @@ class Recorder:
                       log_ns if publish_ns is None else publish_ns, channel_metadata))
         if len(queue) >= 512:
             self.drain()
-
-    def direct(self) -> None:
-        """The writer process's mode (inline only): every write goes straight into the open
-        chunk, and no thread flushes: the caller, the only thread writing, calls
-        :meth:`flush_if_due` (between batches, and when idle)."""
-        assert self._batch is None
-        self._stop.set()
-        if self._flusher.is_alive():
-            self._flusher.join()
-        with self._lock:
-            self._drain_locked()
-        self._direct = True
-
-    def flush_if_due(self) -> None:
-        """Direct mode: flush if something was written ``flush_interval_s`` ago or more."""
-        if self._dirty and _monotonic() - self._last_flush >= self.flush_interval_s:
-            with self._lock:
-                if not self._closed:
-                    self._flush_locked()
 
     def _drain_locked(self) -> None:
         queue, channels, write = self._queue, self._channels, self.sink.write
@@ -470,7 +424,7 @@ class Recorder:
     def add_metadata(self, name: str, data: Mapping[str, Any]) -> None:
         """An MCAP metadata record (values that are not strings are stored as JSON)."""
         with self._critical():
-            values = {str(k): _metadata_value(v) for k, v in data.items()}
+            values = {str(k): metadata_value(v) for k, v in data.items()}
             if self._batch is not None:
                 self._batch.append((OP_METADATA, name, values))
             else:
@@ -813,58 +767,6 @@ _WRAPPERS: dict[str, type[_Recorded]] = _GENERIC | {
 #: Interfaces drawn in Foxglove (polled at the view rate so a robot is drawn even if its
 #: controller never reads its pose).
 _VIEWED = ("groundtruth", "position2d", "laser")
-
-
-class Views:
-    """Writes the Foxglove views of one robot's samples (scan in its base frame, odometric
-    pose, transforms ``world → <robot>/odom → <robot>/base_link``, true pose)."""
-
-    def __init__(self, recorder: Recorder, robot: str, mounts: Mapping[str, Pose2d]) -> None:
-        self.recorder = recorder
-        self.robot = robot
-        self.mounts = mounts
-        self._truth: Pose2d | None = None
-        self._world_odom_sent = False
-
-    def write(self, interface: str, address: str, topic: str, meta: Mapping[str, str],
-              sample: Any, ns: int, seen: int) -> int:
-        """Write the views of one sample; returns how many messages that took."""
-        rec, name = self.recorder, self.robot
-        if interface == "laser":
-            mount = self.mounts.get(address, Pose2d())
-            rec.write_json(topic + "/scan", "foxglove.LaserScan",
-                           ls.fox_laser_scan(sample, ns, f"{name}/base_link", mount), ns, seen,
-                           meta)
-            return 1
-        if interface == "position2d" and address == "position2d:0":
-            odom = sample.pose
-            rec.write_json(topic + "/pose", "foxglove.PoseInFrame",
-                           ls.fox_pose_in_frame(odom, ns, f"{name}/odom"), ns, seen, meta)
-            tf = f"/{name}/tf"
-            written = 3
-            if self._truth is not None:
-                world_odom = self._truth.compose(ls.inverse(odom))
-                rec.write_json(tf, "foxglove.FrameTransform",
-                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", world_odom, ns),
-                               ns, seen, meta)
-            elif not self._world_odom_sent:
-                rec.write_json(tf, "foxglove.FrameTransform",
-                               ls.fox_transform(ls.WORLD_FRAME, f"{name}/odom", Pose2d(), ns),
-                               ns, seen, meta)
-                self._world_odom_sent = True
-            else:
-                written = 2
-            rec.write_json(tf, "foxglove.FrameTransform",
-                           ls.fox_transform(f"{name}/odom", f"{name}/base_link", odom, ns),
-                           ns, seen, meta)
-            return written
-        if interface == "groundtruth":
-            self._truth = sample.pose
-            rec.write_json(topic + "/pose", "foxglove.PoseInFrame",
-                           ls.fox_pose_in_frame(sample.pose, ns, ls.WORLD_FRAME), ns, seen,
-                           meta)
-            return 1
-        return 0
 
 
 class RecordedRobot(Robot):

@@ -23,8 +23,10 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import IO, Protocol
+from typing import IO, Any, Protocol
 
 from pshal.hal import logschema as ls
 from pshal.hal.errors import LogError
@@ -58,6 +60,28 @@ class LogSink(Protocol):
     def close(self) -> None:
         """Finish (an MCAP file: its summary and index). Safe to call more than once."""
         ...
+
+
+def pshal_version() -> str:
+    try:
+        return version("pshal")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+def metadata_value(value: Any) -> str:
+    """A metadata value as stored: a string as it is, anything else as JSON."""
+    return value if isinstance(value, str) else ls.dumps(value).decode()
+
+
+def run_record(metadata: Mapping[str, Any] | None, time_offset_ns: int) -> dict[str, str]:
+    """The run's metadata record (:data:`hal.logschema.RUN_METADATA`): pshal's version, the
+    creation time, the JSON library, the time offset, then ``metadata``."""
+    run = {"pshal_version": pshal_version(),
+           "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+           "json_library": ls.JSON_LIBRARY, "time_offset_ns": str(int(time_offset_ns))}
+    run.update({str(k): metadata_value(v) for k, v in (metadata or {}).items()})
+    return run
 
 
 def create_log(path: Path, overwrite: bool) -> IO[bytes]:

@@ -25,7 +25,14 @@ from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, Frame
 from pshal.hal.geometry import Pose2d
 from pshal.hal.logfile import open_log, scan
-from pshal.hal.logwriter import OP_TICK, RING_PREFIX, FrameRing, FrameSink, WriterProcess
+from pshal.hal.logwriter import (
+    OP_TICK,
+    RING_PREFIX,
+    DirectWriter,
+    FrameRing,
+    FrameSink,
+    WriterProcess,
+)
 from pshal.hal.recorder import Recorder, Views, record_backend
 
 SHM = Path("/dev/shm")
@@ -160,7 +167,7 @@ def _frame(t: float, seq: int) -> Frame:
                  [[(4, pose, LAYOUT["fiducial_upose"])], []])
 
 
-def _devices(rec: Recorder) -> tuple[dict[int, tuple[Any, ...]], list[dict[str, int]]]:
+def _devices(rec: Any) -> tuple[dict[int, tuple[Any, ...]], list[dict[str, int]]]:
     devices: dict[int, tuple[Any, ...]] = {}
     keys: list[dict[str, int]] = []
     for i in range(2):
@@ -204,8 +211,7 @@ def _reference(path: Path, frames: list[tuple[Frame, int | None]]) -> None:
 
 
 def _sunk(path: Path, frames: list[tuple[Frame, int | None]]) -> None:
-    rec = Recorder(path, {}, writer="inline", foxglove_hz=4.0)
-    rec.direct()
+    rec = DirectWriter(path, {}, foxglove_hz=4.0)     # what the writer process writes with
     devices, keys = _devices(rec)
     sink = FrameSink(rec, LAYOUT, keys, devices)
     for frame, seen in frames:
