@@ -82,9 +82,9 @@ import structlog
 
 from pshal.hal.clock import SimClock
 from pshal.hal.config import ConfigNode
-from pshal.hal.errors import DeviceError
+from pshal.hal.errors import CommandError, DeviceError
 from pshal.hal.frames import journal_commands
-from pshal.hal.geometry import normalize_angle
+from pshal.hal.geometry import Pose2d, normalize_angle
 from pshal.hal.robot import Robot
 from pshal.sim_backend.comms import CommsHub, SimComms
 from pshal.sim_backend.devices import (
@@ -330,6 +330,52 @@ class SimWorld:
         if physics is None:
             return np.array([(b.x, b.y, b.yaw) for b in self.spec.boxes]).reshape(-1, 3)
         return np.array(physics.box_poses()).reshape(-1, 3)
+
+    def place(self, name: str, pose: Pose2d) -> None:
+        """Put robot ``name`` at ``pose`` (world frame, the axle) at once, at rest: its body
+        and control body move there with zero velocity, and the world publishes a new frame
+        (same time) whose ground truth and sensors see it there. Odometry is the robot's own
+        estimate and is not reset (the jump is not motion it measured). A pose outside the
+        arena, not finite, or where the robot would overlap a wall, a beacon, a box or
+        another robot is refused (:class:`CommandError`, one line) and nothing moves."""
+        self._require_open()
+        index = next((i for i, r in enumerate(self._robots) if r.name == name), None)
+        if index is None:
+            raise CommandError(f"place: no robot named {name!r}")
+        x, y, yaw = float(pose.x), float(pose.y), float(pose.yaw)
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            raise CommandError(f"place {name}: pose ({x}, {y}, {yaw}) is not finite")
+        half_x, half_y = self.spec.arena_size[0] / 2.0, self.spec.arena_size[1] / 2.0
+        if not (-half_x < x < half_x and -half_y < y < half_y):
+            raise CommandError(f"place {name}: ({x:.3f}, {y:.3f}) is outside the arena")
+        physics = self.physics
+        assert physics is not None
+        body, control = physics.bodies[index], physics.controls[index]
+        was = (body.position, body.angle)
+        body.position, body.angle = (x, y), yaw
+        physics.space.reindex_shapes_for_body(body)
+        hits = [h for shape in body.shapes for h in physics.space.shape_query(shape)
+                if h.shape is not None and h.shape.body is not body]
+        if hits:
+            body.position, body.angle = was
+            physics.space.reindex_shapes_for_body(body)
+            other = hits[0].shape.body if hits[0].shape is not None else None
+            what = "another robot" if other in physics.bodies else "an obstacle"
+            raise CommandError(f"place {name}: ({x:.3f}, {y:.3f}) overlaps {what}")
+        control.position, control.angle = (x, y), yaw
+        for b in (body, control):
+            b.velocity, b.angular_velocity = (0.0, 0.0), 0.0
+        raw = list(self._truth_raw)
+        raw[index] = (x, y, yaw)
+        self._truth_raw = raw
+        self._wrapped[3 * index:3 * index + 3] = [x, y, normalize_angle(yaw)]
+        velocity = list(self._velocity)
+        velocity[index] = (0.0, 0.0, 0.0)
+        self._velocity = velocity
+        stall = list(self._stall)
+        stall[index] = False
+        self._stall = stall
+        self._sense_and_publish()
 
     # -- internals --------------------------------------------------------------------------
     def _tick_recorded(self, on_tick: Callable[[float, memoryview | None, bytes], None]
