@@ -53,14 +53,14 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import structlog
 
 from pshal.drivers.player import codec as c
 from pshal.drivers.player import xdr
 from pshal.hal.errors import CommandError, PshalError
-from pshal.hal.geometry import Size2d
+from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.interfaces.laser import LaserConfig
 from pshal.hal.robot import Robot
 
@@ -160,12 +160,22 @@ ACCEPTS: dict[str, frozenset[tuple[int, int]]] = {
     "sonar": frozenset({(xdr.REQ, c.SONAR_REQ_GET_GEOM)}),
     "bumper": frozenset({(xdr.REQ, c.BUMPER_REQ_GET_GEOM)}),
     "opaque": frozenset({(xdr.CMD, c.OPAQUE_CMD_DATA)}),
-    "simulation": frozenset({(xdr.REQ, c.SIMULATION_REQ_GET_POSE2D)}),
+    "simulation": frozenset({(xdr.REQ, c.SIMULATION_REQ_GET_POSE2D),
+                             (xdr.REQ, c.SIMULATION_REQ_SET_POSE2D)}),
     "blobfinder": frozenset(), "fiducial": frozenset(), "power": frozenset(),
     "player": frozenset({(xdr.REQ, s) for s in (
         c.PLAYER_REQ_DEVLIST, c.PLAYER_REQ_DRIVERINFO, c.PLAYER_REQ_DEV, c.PLAYER_REQ_DATA,
         c.PLAYER_REQ_DATAMODE, c.PLAYER_REQ_ADD_REPLACE_RULE)}),
 }
+
+
+@runtime_checkable
+class Placing(Protocol):
+    """A backend that can put a named robot at a pose at once (the simulator's
+    ``SimWorld.place``): what ``simulation:0`` SET_POSE2D needs. It raises a
+    :class:`~pshal.hal.errors.PshalError` (one line) for a pose it refuses."""
+
+    def place(self, name: str, pose: Pose2d) -> None: ...
 
 
 class Refused(Exception):
@@ -781,6 +791,18 @@ def _sim_get_pose(server: PlayerServer, s: Served, body: bytes) -> bytes:
     raise Refused(f"no model {name!r}")
 
 
+def _sim_set_pose(server: PlayerServer, s: Served, body: bytes) -> bytes:
+    name, pose = c.decode_sim_pose2d(body)
+    backend = server.backend
+    if not isinstance(backend, Placing):
+        raise Refused(f"this world cannot place {name!r}")
+    try:
+        backend.place(name, pose)
+    except PshalError as exc:
+        raise Refused(str(exc)) from exc
+    return b""
+
+
 _REQUESTS: dict[tuple[str, int], Callable[[PlayerServer, Served, bytes], bytes]] = {
     ("position2d", c.POSITION2D_REQ_GET_GEOM): _pos_geom,
     ("position2d", c.POSITION2D_REQ_MOTOR_POWER): _pos_motor,
@@ -793,9 +815,10 @@ _REQUESTS: dict[tuple[str, int], Callable[[PlayerServer, Served, bytes], bytes]]
     ("sonar", c.SONAR_REQ_GET_GEOM): _sonar_geom,
     ("bumper", c.BUMPER_REQ_GET_GEOM): _bumper_geom,
     ("simulation", c.SIMULATION_REQ_GET_POSE2D): _sim_get_pose,
+    ("simulation", c.SIMULATION_REQ_SET_POSE2D): _sim_set_pose,
 }
 
-__all__ = ["ACCEPTS", "Connection", "PlayerServer", "Served", "device_table",
+__all__ = ["ACCEPTS", "Connection", "Placing", "PlayerServer", "Served", "device_table",
            "per_robot_layout", "shared_layout"]
 
 
