@@ -25,8 +25,12 @@ from player_client import (
     RANGER,
     REQ_ADD_REPLACE_RULE,
     REQ_DEVLIST,
+    SIMULATION,
     PlayerClient,
+    laser,
     position2d,
+    ranger_doubles,
+    xdr_bytes,
 )
 
 from pshal.tools.cli import main
@@ -177,3 +181,55 @@ def test_duration_ends_the_serve(capsys: pytest.CaptureFixture[str]) -> None:
     assert code == 0
     assert "served 10 ticks;" in err
     assert f"port {port}: r0 position2d:0" in err
+
+
+STAGE_WORLD = '''# A Stage world (STAGE.md): a wall across x = 0, two Pioneers with a SICK each.
+include "pioneer.inc"
+include "sick.inc"
+interval_sim 100
+model( name "wall" pose [ 0 0 0 0 ] size [ 0.2 6 1 ] )
+define bot pioneer2dx ( sicklaser( samples 3 fov 20 ) )
+bot( name "west" pose [ -2 0 0 0 ] )
+bot( name "east" pose [ 3 0 0 180 ] )
+'''
+
+
+def test_a_cfg_naming_a_stage_world_serves_it(tmp_path: Path) -> None:
+    base = free_ports(2)
+    (tmp_path / "wall.world").write_text(STAGE_WORLD)
+    cfg = tmp_path / "wall.cfg"
+    cfg.write_text(   # as STAGE.md §2.8 lays out a Stage plugin's .cfg
+        f'driver ( name "stage" provides ["{base}:simulation:0"] plugin "stageplugin"\n'
+        '         worldfile "wall.world" )\n'
+        f'driver ( name "stage" provides ["{base}:position2d:0" "{base}:ranger:0"] '
+        'model "west" )\n'
+        f'driver ( name "stage" provides ["{base + 1}:position2d:0" "{base + 1}:ranger:0"] '
+        'model "east" )\n'
+        f'driver ( name "rangertolaser" requires ["{base}:ranger:0"] '
+        f'provides ["{base}:laser:0"] )\n')
+    proc = serve("--cfg", str(cfg), "--rtf", "10", "--duration", "600")
+    try:
+        with connect(base, proc) as west, connect(base + 1, proc) as east:
+            assert west.subscribe(LASER, 0).type == ACK
+            assert east.subscribe(RANGER, 0).type == ACK
+            assert east.subscribe(LASER, 0).type == NACK             # no rangertolaser there
+            assert east.subscribe(POSITION2D, 0).type == ACK
+            x = position2d(east.data_until(POSITION2D, 0, 1).body)
+            assert (x[0], x[1]) == pytest.approx((3.0, 0.0), abs=0.1)
+            assert laser(west.data_until(LASER, 0, 1).body)[1][1] == pytest.approx(1.9,
+                                                                                   abs=0.02)
+            assert ranger_doubles(east.data_until(RANGER, 0, 1).body)[1] == pytest.approx(
+                2.9, abs=0.02)
+            # simulation:0 from the cfg's plugin block: place "west" 1 m nearer the wall.
+            assert west.subscribe(SIMULATION, 0).type == ACK
+            body = xdr_bytes(b"west\0") + struct.pack(">3d", -1.0, 0.0, 0.0)
+            assert west.request(SIMULATION, 0, 2, body).type == ACK
+            deadline = time.monotonic() + 10
+            near = 0.0
+            while time.monotonic() < deadline and near != pytest.approx(0.9, abs=0.02):
+                near = laser(west.data_until(LASER, 0, 1).body)[1][1]
+            assert near == pytest.approx(0.9, abs=0.02)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
