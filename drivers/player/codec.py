@@ -285,6 +285,23 @@ def decode_cmd_vel(data: bytes) -> CmdVel:
     return read_all(data, "player_position2d_cmd_vel_t", read)
 
 
+@dataclass(frozen=True, slots=True)
+class CmdCar:
+    """``player_position2d_cmd_car_t`` (``004_position2d.def``): velocity (m/s), angle (the
+    turning angle; Stage's plugin takes it as the turn rate, rad/s)."""
+
+    velocity: float
+    angle: float
+
+
+def encode_cmd_car(cmd: CmdCar) -> bytes:
+    return Writer().f64(cmd.velocity, cmd.angle).bytes()
+
+
+def decode_cmd_car(data: bytes) -> CmdCar:
+    return read_all(data, "player_position2d_cmd_car_t", lambda r: CmdCar(*r.f64s(2)))
+
+
 def encode_pose2d(p: Pose2d) -> bytes:
     """``player_pose2d_t`` (SET_ODOM's body)."""
     return Writer().f64(p.x, p.y, p.yaw).bytes()

@@ -151,7 +151,8 @@ def shared_layout(robots: Sequence[Robot], port: int = xdr.DEFAULT_PORT, *,
 
 #: (type, subtype) each interface accepts from a client: what the capability request says.
 ACCEPTS: dict[str, frozenset[tuple[int, int]]] = {
-    "position2d": frozenset({(xdr.CMD, c.POSITION2D_CMD_VEL), (xdr.REQ, c.POSITION2D_REQ_GET_GEOM),
+    "position2d": frozenset({(xdr.CMD, c.POSITION2D_CMD_VEL), (xdr.CMD, c.POSITION2D_CMD_CAR),
+                             (xdr.REQ, c.POSITION2D_REQ_GET_GEOM),
                              (xdr.REQ, c.POSITION2D_REQ_MOTOR_POWER),
                              (xdr.REQ, c.POSITION2D_REQ_SET_ODOM),
                              (xdr.REQ, c.POSITION2D_REQ_RESET_ODOM)}),
@@ -706,6 +707,10 @@ class PlayerServer:
         if served.interface == "position2d" and header.subtype == c.POSITION2D_CMD_VEL:
             cmd = c.decode_cmd_vel(body)
             served.device.set_cmd_vel(cmd.vx, cmd.va, cmd.vy)
+            self.commander[i] = client
+        elif served.interface == "position2d" and header.subtype == c.POSITION2D_CMD_CAR:
+            car = c.decode_cmd_car(body)     # as Stage's plugin: the angle is the turn rate
+            served.device.set_cmd_vel(car.velocity, car.angle)
             self.commander[i] = client
         elif served.interface == "opaque" and header.subtype == c.OPAQUE_CMD_DATA:
             served.device.send(c.decode_opaque(body))

@@ -281,6 +281,21 @@ pose3d = st.builds(Pose3d, finite, finite, finite, finite, finite, finite)
 stamp = finite
 
 
+def test_cmd_car_golden() -> None:
+    # player_position2d_cmd_car_t (playerproject/player 004_position2d.def): double velocity,
+    # double angle — 0.5 m/s, 0.25.
+    body = hx("3fe0000000000000 3fd0000000000000")
+    assert c.encode_cmd_car(c.CmdCar(0.5, 0.25)) == body
+    assert c.decode_cmd_car(body) == c.CmdCar(0.5, 0.25)
+
+
+@settings(max_examples=50)
+@given(finite, finite)
+def test_cmd_car_round_trip(velocity: float, angle: float) -> None:
+    cmd = c.CmdCar(velocity, angle)
+    assert c.decode_cmd_car(c.encode_cmd_car(cmd)) == cmd
+
+
 @settings(max_examples=50)
 @given(stamp, pose2d, st.builds(Velocity2d, finite, finite, finite), st.booleans())
 def test_position2d_round_trip(t: float, p: Pose2d, v: Velocity2d, stall: bool) -> None:

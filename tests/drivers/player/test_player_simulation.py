@@ -1,5 +1,6 @@
 """``simulation:0`` SET_POSE2D over real TCP, by the independent client (``player_client.py``):
-a named robot is placed, its pose read back, its laser sees the new place; refusals NACK."""
+a named robot is placed, its pose read back, its laser sees the new place; refusals NACK.
+Also position2d's CMD CAR, which Stage's plugin takes as (velocity, turn rate)."""
 
 from __future__ import annotations
 
@@ -9,12 +10,15 @@ from collections.abc import Iterator
 import pytest
 from player_client import (
     ACK,
+    CMD,
     DATA,
     LASER,
     NACK,
+    PLAYER,
     POSITION2D,
     PULL,
     REQ,
+    REQ_ADD_REPLACE_RULE,
     SIMULATION,
     PlayerClient,
     laser,
@@ -82,3 +86,22 @@ def test_set_pose_refused_is_nacked_and_moves_nothing(port: int,
         assert cl.request(SIMULATION, 0, SET_POSE2D, pose_req(b"nobody", 0, 0, 0)).type == NACK
         m = cl.request(SIMULATION, 0, GET_POSE2D, pose_req(b"r0", 0.0, 0.0, 0.0))
         assert struct.unpack_from(">2d", m.body, 12) == pytest.approx((-2.0, -1.5), abs=1e-3)
+
+
+def test_car_command_drives_like_stage(port: int) -> None:
+    # player_position2d_cmd_car_t: double velocity, double angle (004_position2d.def);
+    # Stage's p_position.cc sets the speed (velocity, 0, angle): angle is the turn rate.
+    with PlayerClient(port) as cl:
+        cl.datamode(PULL)
+        cl.request(PLAYER, 0, REQ_ADD_REPLACE_RULE, struct.pack(">5i", -1, -1, DATA, -1, 1))
+        assert cl.subscribe(POSITION2D, 0).type == ACK
+        assert cl.request(POSITION2D, 0, CAPABILITIES, struct.pack(">II", CMD, 3)).type == ACK
+        cl.send(POSITION2D, 0, CMD, 3, struct.pack(">2d", 0.0, 0.5))
+        state = None
+        for _ in range(100):          # until the turn is under way (a few ticks)
+            msgs = [m for m in cl.pull_frame() if (m.interf, m.type) == (POSITION2D, DATA)]
+            state = position2d(msgs[-1].body) if msgs else state
+            if state is not None and state[5] == pytest.approx(0.5, abs=0.05):
+                break
+        assert state is not None
+        assert state[5] == pytest.approx(0.5, abs=0.05) and abs(state[3]) < 0.01
