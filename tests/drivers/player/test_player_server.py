@@ -190,13 +190,16 @@ def test_ranger_and_laser_give_the_same_scan(port: int) -> None:
         cl.datamode(PULL)
         cl.subscribe(LASER, 4)
         cl.subscribe(RANGER, 4)
+        # A tick may come between the two subscriptions (laser data, no ranger yet): drain
+        # what was queued, then compare the newest of each from ticks that had both.
+        cl.pull_frame()
         frame = cl.pull_frame()
-        scan = next(m for m in frame if m.kind == (LASER, 4, DATA, 1))
-        ranges = next(m for m in frame if m.kind == (RANGER, 4, DATA, 1))
+        scan = [m for m in frame if m.kind == (LASER, 4, DATA, 1)][-1]
+        ranges = [m for m in frame if m.kind == (RANGER, 4, DATA, 1)][-1]
         _, laser_ranges, intensity, _ = laser(scan.body)
         assert len(laser_ranges) == 361
         assert ranger_doubles(ranges.body) == laser_ranges
-        intns = next(m for m in frame if m.kind == (RANGER, 4, DATA, 3))
+        intns = [m for m in frame if m.kind == (RANGER, 4, DATA, 3)][-1]
         assert ranger_doubles(intns.body) == [float(b) for b in intensity]
 
 
