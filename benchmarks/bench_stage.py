@@ -112,17 +112,21 @@ def measure(path: Path, seconds: float) -> dict[str, Any]:
                 c.step(now)
 
     steps(20)        # warm-up: compilation, first allocations
-    rates = []
+    rates, cpu_rates = [], []
     start = time.perf_counter()
     while time.perf_counter() - start < seconds or len(rates) < 3:
-        b0 = time.perf_counter()
+        b0, c0 = time.perf_counter(), time.process_time()
         steps(BATCH)
+        c1 = time.process_time()
         rates.append(BATCH * dt / (time.perf_counter() - b0))
+        if c1 > c0:     # a batch shorter than the CPU clock's tick has no CPU figure
+            cpu_rates.append(BATCH * dt / (c1 - c0))
     spec = sim.spec
     out = {"robots": len(spec.robots), "walls": len(spec.walls), "step_ms": dt * 1000,
            "laser": spec.laser.samples, "sonar": 0 if spec.model.sonar is None
            else len(spec.model.sonar.poses), "load_s": load_s,
-           "median": statistics.median(rates), "best": max(rates), "batches": len(rates)}
+           "median": statistics.median(rates), "best": max(rates), "batches": len(rates),
+           "cpu": statistics.median(cpu_rates) if cpu_rates else float("nan")}
     sim.close()
     return out
 
@@ -142,7 +146,8 @@ def main() -> None:
         folder = Path(tmp)
         cave(folder / "cave.png")
         print(f"{'world':10} {'robots':>6} {'step':>6} {'laser':>5} {'sonar':>5} {'walls':>5} "
-              f"{'pshal median':>13} {'best':>8} {'Stage 4.3':>10} {'goal':>6} {'x Stage':>8}")
+              f"{'pshal median':>13} {'best':>8} {'CPU':>7} {'Stage 4.3':>10} {'goal':>6} "
+              f"{'x Stage':>8}")
         for name in names:
             path = folder / f"{name}.world"
             path.write_text(world_text(name))
@@ -153,8 +158,11 @@ def main() -> None:
             times_stage = "" if low is None else f"{r['median'] / low:.1f}"
             print(f"{name:10} {r['robots']:6d} {r['step_ms']:4.0f}ms {r['laser']:5d} "
                   f"{r['sonar']:5d} {r['walls']:5d} {r['median']:12.0f}× {r['best']:7.0f}× "
+                  f"{r['cpu']:6.0f}× "
                   f"{stage:>10} {goal_s:>6} {times_stage:>8}")
-        print("x Stage: pshal's median over the low end of Stage's range.")
+        print("x Stage: pshal's median over the low end of Stage's range. CPU: simulated "
+              "seconds over this process's CPU seconds (median of batches): on a shared "
+              "machine steadier than wall time, for before/after comparisons.")
 
 if __name__ == "__main__":
     main()
