@@ -19,8 +19,10 @@ Every robot runs pshal's wander controller (the ``ctrl "wander"`` of the world f
 every sensor of every robot is computed every step (pshal has no "only when subscribed":
 blobfinder, fiducial and comms run too). The real-time factor is simulated seconds over wall
 seconds of stepping the world and the controllers (loading excluded, as in Stage's figures);
-the median of batches of ``BATCH`` steps, and the best batch. Run under ``nice`` on a shared
-machine and compare figures of one run.
+the median of batches of ``BATCH`` steps, and the best batch. The ``CPU`` column is the same
+median over this process's CPU seconds: on a shared machine it moves less than wall time, so
+before/after comparisons quote it. Run under ``nice`` on a shared machine and compare figures
+of one run.
 """
 
 from __future__ import annotations
