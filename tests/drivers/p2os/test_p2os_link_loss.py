@@ -24,7 +24,9 @@ def moving(fake_left_right: tuple[float, float]) -> bool:
 def test_a_pulled_cable_leaves_the_robot_coasting_until_its_firmware_watchdog() -> None:
     fake = fake_robot(watchdog_s=2.0)  # P2OS's default
     path = fake.pty()
-    with connected(fake, path) as driver, capture_logs() as logs:
+    # The host's own watchdog (0.5 s by default) kept out of it: on a loaded machine noticing
+    # the loss can take longer, and the host would have "stopped" the robot by then.
+    with connected(fake, path, watchdog_s=10.0) as driver, capture_logs() as logs:
         driver.device.set_cmd_vel(0.2, 0.0)
         assert wait_until(lambda: moving(fake.wheel_speeds_mm_s))
         pulled = time.monotonic()
