@@ -38,6 +38,7 @@ DRIVERS: dict[str, str] = {
     "acts": "pshal.drivers.acts.driver:ActsDriver",
     "laserbeacon": "pshal.drivers.laserbeacon:LaserBeaconFiducial",
     "player": "pshal.drivers.player.driver:PlayerDriver",
+    "zenohbus": "pshal.drivers.zenohbus.driver:ZenohComms",
 }
 
 BACKEND_GROUP = "pshal.backends"
