@@ -31,6 +31,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "pshal.tools.cmd_log",
     "pshal.tools.cmd_serve",
     "pshal.tools.cmd_sweep",
+    "pshal.tools.cmd_fleet",
 )
 
 LOG_FORMATS = ("console", "json")

@@ -21,6 +21,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
+from typing import Any
 
 import zenoh
 
@@ -143,6 +144,17 @@ class FleetBus:
             self._counts["sent"] += 1
         self._publishers[kind].put(encode(env, self._key))
 
+    def wait_for_listeners(self, kind: Kind, timeout_s: float) -> bool:
+        """Wait until some other process subscribes to ``kind``'s key expression (a fresh
+        session learns the others' subscriptions in a few milliseconds); whether one does."""
+        publisher = self._publishers[kind]
+        end = time.monotonic() + timeout_s
+        while not _matching(publisher):
+            if time.monotonic() >= end:
+                return False
+            time.sleep(0.005)
+        return True
+
     def counts(self) -> dict[str, int]:
         """``sent``, ``accepted`` and each refusal (``malformed``, ``unauthenticated``,
         ``replayed``, ``stale``) so far, and ``own`` (this process's echoes, ignored)."""
@@ -169,3 +181,8 @@ class FleetBus:
         if self._on_envelope is not None:
             self._on_envelope(env, now)
 
+
+def _matching(publisher: zenoh.Publisher) -> bool:
+    # A MatchingStatus at run time, typed ``bool`` in the package's stubs.
+    status: Any = publisher.matching_status
+    return bool(status.matching)

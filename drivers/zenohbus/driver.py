@@ -121,6 +121,7 @@ class ZenohComms:
         self.delivered = 0
         self.out_of_range = 0
         self.stopped = False
+        self._resume_requested = False
         self.last_received: float | None = None
         self.devices = {a: ZenohCommsDevice(a, self) for a in self.addresses}
 
@@ -150,6 +151,12 @@ class ZenohComms:
         if self.stopped:
             raise DisconnectedError(f"{self._where}: fleet stop (resume with pshal fleet "
                                     "resume NAME)")
+
+    def take_resume(self) -> bool:
+        """Whether the operator resumed this robot over the bus since the last call (for a
+        robot held with motors off, ``resume: operator``, the run resumes it then)."""
+        taken, self._resume_requested = self._resume_requested, False
+        return taken
 
     def counts(self) -> dict[str, int]:
         """The link counters every driver has (a Zenoh session reconnects by itself: zero),
@@ -187,6 +194,7 @@ class ZenohComms:
         if env.kind is Kind.RESUME:
             if env.payload == str(self.robot_id).encode():
                 self.stopped = False
+                self._resume_requested = True
             return
         own = self.own_pose()
         if own is None or math.hypot(env.pose.x - own.x, env.pose.y - own.y) > self.radius_m:
