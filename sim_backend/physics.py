@@ -64,6 +64,9 @@ F64 = npt.NDArray[np.float64]
 CAT_STATIC = 0b01
 CAT_ROBOT = 0b10
 
+#: Standard gravity (m/s²): a box's floor friction is friction × mass × this.
+GRAVITY = 9.81
+
 #: Chipmunk solver iterations per sub-step (its default is 10; see the module docstring).
 SOLVER_ITERATIONS = 10
 
@@ -110,7 +113,10 @@ class Physics:
         static_filter = pymunk.ShapeFilter(categories=CAT_STATIC)
         static = space.static_body
         shapes: list[pymunk.Shape] = []
-        for x0, y0, x1, y1 in spec.wall_segments().tolist():
+        segments = spec.wall_segments()
+        if not spec.walls_block:     # Stage's obstacle_return 0: seen, not felt
+            segments = segments[:4]
+        for x0, y0, x1, y1 in segments.tolist():
             seg = pymunk.Segment(static, (x0, y0), (x1, y1), 0.0)
             shapes.append(seg)
         for b in spec.beacons:
@@ -124,15 +130,15 @@ class Physics:
             s.filter = static_filter
         space.add(*shapes)
 
-        m = spec.model
-        hl, hw, ox = m.length / 2.0, m.width / 2.0, m.origin_x
-        verts = [(ox - hl, -hw), (ox + hl, -hw), (ox + hl, hw), (ox - hl, hw)]
-        # Moment of the offset box about the axle (parallel-axis theorem).
-        moment = pymunk.moment_for_box(m.mass, (m.length, m.width)) + m.mass * ox * ox
         robot_filter = pymunk.ShapeFilter(categories=CAT_ROBOT)
         self.bodies: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
-        for x, y, yaw in np.asarray(start_poses, dtype=np.float64).tolist():
+        for i, (x, y, yaw) in enumerate(np.asarray(start_poses, dtype=np.float64).tolist()):
+            m = spec.kind_of(i).model          # each robot its own kind's body
+            hl, hw, ox = m.length / 2.0, m.width / 2.0, m.origin_x
+            verts = [(ox - hl, -hw), (ox + hl, -hw), (ox + hl, hw), (ox - hl, hw)]
+            # Moment of the offset box about the axle (parallel-axis theorem).
+            moment = pymunk.moment_for_box(m.mass, (m.length, m.width)) + m.mass * ox * ox
             body = pymunk.Body(m.mass, moment)
             body.position = (x, y)
             body.angle = yaw
@@ -153,6 +159,27 @@ class Physics:
             self.bodies.append(body)
             self.controls.append(control)
         self.n = len(self.bodies)
+        # Boxes to push: dynamic boxes held to the floor by a pivot and a gear joint to the
+        # static body with no bias and a force of friction × weight — Chipmunk's top-down
+        # friction — so a box slides only while pushed.
+        self.boxes: list[pymunk.Body] = []
+        for bx in spec.boxes:
+            body = pymunk.Body(bx.mass, pymunk.moment_for_box(bx.mass, (bx.length, bx.width)))
+            body.position = (bx.x, bx.y)
+            body.angle = bx.yaw
+            shape = pymunk.Poly.create_box(body, (bx.length, bx.width))
+            shape.friction = 0.5
+            shape.elasticity = 0.0
+            shape.filter = robot_filter
+            pull = bx.friction * bx.mass * GRAVITY
+            pivot = pymunk.PivotJoint(space.static_body, body, (0.0, 0.0), (0.0, 0.0))
+            pivot.max_bias = 0.0
+            pivot.max_force = pull
+            gear = pymunk.GearJoint(space.static_body, body, 0.0, 1.0)
+            gear.max_bias = 0.0
+            gear.max_force = pull * 0.5 * math.hypot(bx.length, bx.width)
+            space.add(body, shape, pivot, gear)
+            self.boxes.append(body)
         handles = [getattr(b, "_body", None) for b in self.bodies + self.controls]
         self._fast = (fast and FAST_PATH_AVAILABLE and None not in handles
                       and getattr(space, "_space", None) is not None)
@@ -170,16 +197,36 @@ class Physics:
             return [(p.x, p.y, get_a(h)) for h in self._body_handles for p in (get_p(h),)]
         return [(*b.position, b.angle) for b in self.bodies]
 
+    def box_poses(self) -> list[tuple[float, float, float]]:
+        """Each box's x, y (m) and heading (rad), in file order."""
+        return [(*b.position, b.angle) for b in self.boxes]
+
     def step(self, vx: Sequence[float], va: Sequence[float], yaw: Sequence[float],
-             previous_va: Sequence[float]) -> None:
+             previous_va: Sequence[float], vy: Sequence[float] | None = None) -> None:
         """Advance one tick with robot-frame commands ``vx`` (m/s), ``va`` (rad/s); ``yaw``
         is each robot's current heading (rad), ``previous_va`` the turn rate commanded in the
-        previous tick (still in force during the first sub-step)."""
+        previous tick (still in force during the first sub-step). ``vy``: sideways speeds
+        (m/s, to the robot's left) in a world with omni robots; None: none."""
         dt = self.dt_s
         hdt = 0.5 * dt
         lag_s = dt / self.substeps
         sin, cos = math.sin, math.cos
         sub = dt / self.substeps
+        if vy is not None:
+            # Omni: the same chord as below, of the robot-frame velocity (vx, vy), turned to
+            # the heading at mid-arc. Only worlds with omni robots come here.
+            for control, v, u, w, th, pw in zip(self.controls, vx, vy, va, yaw, previous_va,
+                                                strict=True):
+                half = w * hdt
+                k = sin(half) / half if half else 1.0
+                heading = th + pw * lag_s + half
+                c, s = cos(heading), sin(heading)
+                control.velocity = (k * (v * c - u * s), k * (v * s + u * c))
+                control.angular_velocity = w
+            for _ in range(self.substeps):
+                self.space.step(sub)
+            self._stepped = True
+            return
         if self._fast and self._stepped:
             # The hot path: one pass per robot computes its control body's velocity (the
             # arithmetic below, written once more) and hands it straight to Chipmunk.
@@ -251,14 +298,25 @@ class Physics:
         its face (the contact's normal within :data:`BUMPER_MAX_ANGLE` of the bumper's
         facing: a wall along the robot's side touches the corner of a front bumper, but does
         not press it)."""
-        faces = [(seg.ends(), math.cos(seg.yaw), math.sin(seg.yaw)) for seg in bumpers]
-        none = (False,) * len(faces)
+        return self.bumpers_pressed_each([bumpers] * self.n, tolerance_m)
+
+    def bumpers_pressed_each(self, bumpers: Sequence[Sequence[BumperSegment]],
+                             tolerance_m: float = BUMPER_TOLERANCE_M
+                             ) -> list[tuple[bool, ...]]:
+        """As :meth:`bumpers_pressed`, each robot ``i`` with its own ``bumpers[i]`` (robots
+        of several kinds)."""
         min_cos = math.cos(BUMPER_MAX_ANGLE)
         out: list[tuple[bool, ...]] = []
+        cache: dict[int, list[tuple[tuple[Point, Point], float, float]]] = {}
         for i in range(self.n):
-            patches = self.contact_patches(i)
+            segs = bumpers[i]
+            faces = cache.get(id(segs))
+            if faces is None:
+                faces = cache[id(segs)] = [(seg.ends(), math.cos(seg.yaw), math.sin(seg.yaw))
+                                           for seg in segs]
+            patches = self.contact_patches(i) if faces else []
             if not patches:
-                out.append(none)
+                out.append((False,) * len(faces))
                 continue
             out.append(tuple(
                 any(n[0] * fx + n[1] * fy > min_cos and _segments_near(p, q, a, b, tolerance_m)

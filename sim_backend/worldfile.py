@@ -34,6 +34,23 @@ without them senses and runs exactly as before)::
       bumper: true             # 5 front and 5 rear segments on the footprint's outline
       power: {volts: 12.6, discharge: 0.5}   # start V, V lost per simulated hour
 
+**More lasers.** ``extra_lasers: [{samples: 90, fov: 90, pose: [-0.2, 0, 180]}]`` gives
+every robot of the world's kind (or of a type that lists its own) ``laser:1``, ``laser:2``…
+
+**Boxes to push.** ``boxes: [{name: crate, pose: [1, 0, 30], size: [0.5, 0.4], mass: 10,
+friction: 0.5, color: orange}]``: each slides when pushed, against floor friction of
+``friction`` × its weight; sensors see it where it is.
+
+**Robots of different kinds.** ``robot_types`` names kinds of robot, each the world's robot
+type (``pioneer2dx``) and sensors (``laser``, ``blobfinder``, ``fiducial``) with its own
+values over them; a robot with ``type: NAME`` is of that kind, one without of the world's::
+
+    robot_types:
+      scout: {size: [0.3, 0.25], max_speed: 1.0, color_left: blue, laser: {samples: 90}}
+    robots:
+      - {name: r0, pose: [-2, 1, 0]}                 # a pioneer2dx with the world's laser
+      - {name: s0, pose: [2, 1, 0], type: scout, color: orange}   # its own colour
+
 or in full: ``sonar: {poses: [[x, y, yaw_deg], ...], range_max: 5.0, rays: 3, beam: 15}``
 (poses ``p2dx`` or a list, m and degrees on the robot; each transducer casts ``rays`` rays
 evenly over a ``beam``° cone and reads the nearest hit), ``bumper: {bumpers: [[x, y, yaw_deg,
@@ -61,7 +78,11 @@ T = TypeVar("T")
 WORLD_KEYS = (
     "interval_sim", "physics_substeps", "seed", "name", "arena", "walls", "beacons",
     "pioneer2dx", "robots", "laser", "blobfinder", "fiducial", "odometry", "comms",
+    "walls_block", "controller", "quit_time", "robot_types", "boxes", "extra_lasers",
 )
+
+#: What a robot type may set: the keys of ``pioneer2dx`` and the per-robot sensors.
+KIND_SENSOR_KEYS = ("laser", "blobfinder", "fiducial", "extra_lasers", "odometry")
 
 #: Colour names accepted wherever a colour is expected (else an int 0xRRGGBB or "#RRGGBB").
 COLOR_NAMES: dict[str, int] = {
@@ -169,6 +190,11 @@ class RobotModel:
     sonar: SonarConfig | None = None
     bumper: BumperConfig | None = None
     power: PowerConfig | None = None
+    drive: str = "diff"
+    """``diff``: forward speed and turn rate (a command's vy is ignored); ``omni``: also
+    sideways, up to ``max_speed_y`` (Stage's ``drive "omni"``)."""
+    max_speed_y: float = 0.5
+    """An omni robot's largest sideways speed (m/s)."""
 
     def bumper_segments(self) -> tuple[BumperSegment, ...]:
         """The bumpers of this type (its own list, else :func:`default_bumpers`); () without
@@ -196,6 +222,11 @@ class RobotPlacement:
     x: float
     y: float
     yaw: float
+    kind: int = 0
+    """Index of the robot's kind in :attr:`WorldSpec.kinds` (0: the world's own)."""
+    color: int | None = None
+    """The robot's own colour on all four sides (0xRRGGBB), over its kind's markings; None:
+    its kind's."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,6 +257,9 @@ class BlobfinderConfig:
     pan: float = 0.0
     range_max: float = 12.0
     colors: tuple[int, ...] | None = None
+    enabled: bool = True
+    """False (``blobfinder: false``): the robots have no ``blobfinder:0`` at all (a Stage
+    robot without a blobfinder model), and nothing is computed for one."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -238,6 +272,8 @@ class FiducialConfig:
     range_max: float = 8.0
     range_max_id: float = 5.0
     fov: float = math.pi
+    pose: tuple[float, float] = (0.0, 0.0)
+    """Where it sits on the robot: x forward (m) and heading (rad)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,6 +302,38 @@ class CommsConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class Box:
+    """A box robots can push: ``length`` × ``width`` m centred on (x, y) at heading ``yaw``
+    (rad), ``mass`` kg, sliding on the floor against a friction of ``friction`` × its weight;
+    ``color`` (0xRRGGBB, 0 unmarked) is what a blobfinder sees on it."""
+
+    name: str
+    x: float
+    y: float
+    yaw: float
+    length: float
+    width: float
+    mass: float = 10.0
+    friction: float = 0.5
+    color: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class RobotKind:
+    """One kind of robot: its body and drive (``model``) and its sensors; ``extra_lasers``
+    are its ``laser:1``, ``laser:2``… (each with its own pose and configuration)."""
+
+    name: str
+    model: RobotModel
+    laser: LaserConfig
+    blobfinder: BlobfinderConfig
+    fiducial: FiducialConfig
+    extra_lasers: tuple[LaserConfig, ...] = ()
+    odometry: OdometryConfig | None = None
+    """Its own odometry error; None: the world's."""
+
+
+@dataclass(frozen=True, slots=True)
 class WorldSpec:
     """Everything a world file says, validated, in SI units."""
 
@@ -285,6 +353,43 @@ class WorldSpec:
     fiducial: FiducialConfig
     odometry: OdometryConfig
     comms: CommsConfig
+    walls_block: bool = True
+    """Whether ``walls`` stop robots (the arena's boundary always does); False: sensors see
+    them, robots pass through (Stage's ``obstacle_return 0`` on a floorplan)."""
+    controller: str | None = None
+    """The controller the world's robots ask for (a Stage world's ``ctrl "wander"``), used
+    by ``pshal run`` when no ``--controller`` is given; None: the default."""
+    quit_time: float = 0.0
+    """Seconds after which the world's author meant the run to end (Stage's ``quit_time``;
+    0: never), the duration of ``pshal run`` without ``--duration``."""
+    boxes: tuple[Box, ...] = ()
+    """Boxes robots can push (``boxes``); a world with any is sensed as one of several kinds
+    (:mod:`sim_backend.sensing_kinds`), the boxes' sides moving with them."""
+    types: tuple[RobotKind, ...] = ()
+    """The ``robot_types`` of the file, in order; a robot's ``kind`` k ≥ 1 is ``types[k-1]``
+    (kind 0 is the world's own: ``model``, ``laser``, ``blobfinder``, ``fiducial``)."""
+
+    extra_lasers: tuple[LaserConfig, ...] = ()
+    """The world's own kind's ``laser:1``, ``laser:2``… (``extra_lasers``)."""
+
+    @property
+    def kinds(self) -> tuple[RobotKind, ...]:
+        """Every kind a robot may be: the world's own (index 0), then :attr:`types`."""
+        own = RobotKind("default", self.model, self.laser, self.blobfinder, self.fiducial,
+                        self.extra_lasers)
+        return (own, *self.types)
+
+    @property
+    def mixed(self) -> bool:
+        """Whether the robots differ (any is of a named type, or has its own colour), or
+        boxes move among them: what the compiled sensing of one kind cannot hold."""
+        return (bool(self.boxes) or bool(self.extra_lasers)
+                or any(r.kind or r.color is not None for r in self.robots))
+
+    def kind_of(self, index: int) -> RobotKind:
+        """The kind of robot ``index``."""
+        k = self.robots[index].kind
+        return self.kinds[k]
 
     @property
     def arena_size(self) -> tuple[float, float]:
@@ -314,9 +419,42 @@ def shipped_world_path(name: str) -> Path:
     return Path(str(resources.files("pshal.sim_backend") / "worlds" / f"{name}.yaml"))
 
 
-def load_world(path: str | Path | None = None) -> WorldSpec:
-    """Read and validate a world file (``None``: the built-in default world)."""
-    return parse_world(load_yaml(default_world_path() if path is None else path))
+def load_world(path: str | Path | None = None, *, seed: int = 0) -> WorldSpec:
+    """Read and validate a world file (``None``: the built-in default world): pshal's YAML,
+    or a Stage world file (``.world``, see :mod:`sim_backend.stage`; ``seed`` draws its
+    random colours)."""
+    return parse_world(world_node(path, seed=seed))
+
+
+def is_stage_world(path: str | Path) -> bool:
+    """Whether ``path`` names a Stage world file (``.world``) rather than pshal's YAML."""
+    return Path(path).suffix == ".world"
+
+
+def world_controller(path: str | Path | None) -> str | None:
+    """The controller a world file asks its robots to run (``controller:``, or a Stage
+    world's ``ctrl "wander"``); None: none named (the built-in world names none)."""
+    if path is None:
+        return None
+    if is_stage_world(path):
+        from pshal.sim_backend.stage import load_stage_world
+
+        asked = load_stage_world(path, quiet=True).world.get("controller")
+    else:
+        asked = load_yaml(path).get("controller")
+    return asked if isinstance(asked, str) else None
+
+
+def world_node(path: str | Path | None = None, *, seed: int = 0) -> ConfigNode:
+    """A world file as a parsed node (``None``: the built-in default world); a Stage
+    ``.world`` is read and translated (its warnings logged, :mod:`sim_backend.stage`)."""
+    if path is None:
+        return load_yaml(default_world_path())
+    if is_stage_world(path):
+        from pshal.sim_backend.stage import load_stage_world
+
+        return load_stage_world(path, seed=seed).node
+    return load_yaml(path)
 
 
 # -- parsing --------------------------------------------------------------------------------
@@ -338,11 +476,16 @@ def parse_world(node: ConfigNode) -> WorldSpec:
 
     walls = tuple(_polyline(w) for w in node.sequence("walls", []))
     model = _robot_model(node.child("pioneer2dx", {}))
+    laser = _laser(node.child("laser", {}))
+    blobfinder = _blobfinder(node.child("blobfinder", {}))
+    fiducial = _fiducial(node.child("fiducial", {}))
+    types = _robot_types(node)
     beacons = _beacons(node, length, width)
     robot_nodes = node.sequence("robots")
     if not robot_nodes:
         raise node.error([], "at least one robot", "robots")
-    robots = tuple(_placement(r, i) for i, r in enumerate(robot_nodes))
+    type_index = {t.name: k + 1 for k, t in enumerate(types)}
+    robots = tuple(_placement(r, i, type_index) for i, r in enumerate(robot_nodes))
     seen: set[str] = set()
     for i, r in enumerate(robots):
         if r.name in seen:
@@ -352,15 +495,24 @@ def parse_world(node: ConfigNode) -> WorldSpec:
     spec = WorldSpec(
         source=node.source, name=name, dt_s=interval_ms / 1000.0, physics_substeps=substeps,
         seed=seed, arena_length=length, arena_width=width, walls=walls, beacons=beacons,
-        model=model, robots=robots,
-        laser=_laser(node.child("laser", {})),
-        blobfinder=_blobfinder(node.child("blobfinder", {})),
-        fiducial=_fiducial(node.child("fiducial", {})),
+        model=model, robots=robots, laser=laser, blobfinder=blobfinder, fiducial=fiducial,
         odometry=_odometry(node.child("odometry", {})),
         comms=_comms(node.child("comms", {})),
+        walls_block=node.boolean("walls_block", True),
+        controller=_controller(node),
+        quit_time=node.number("quit_time", 0.0, min=0.0),
+        types=types,
+        boxes=_boxes(node, length, width),
+        extra_lasers=_extra_lasers(node),
     )
     _check_placements(spec, robot_nodes)
     return spec
+
+
+def _controller(node: ConfigNode) -> str | None:
+    if node.get("controller") is None:
+        return None
+    return node.string("controller")
 
 
 def _polyline(node: ConfigNode) -> tuple[tuple[float, float], ...]:
@@ -404,7 +556,7 @@ def _robot_model(node: ConfigNode) -> RobotModel:
     d = RobotModel()
     node.check_keys({"size", "origin_x", "mass", "max_speed", "max_turn", "max_force",
                      "max_torque", "stall_ratio", "color_front", "color_left", "color_right",
-                     "color_rear", "sonar", "bumper", "power"})
+                     "color_rear", "sonar", "bumper", "power", "drive", "max_speed_y"})
     length, width = node.vector("size", 2, [d.length, d.width], positive=True,
                                 what="[length, width] in metres")
     return RobotModel(
@@ -423,6 +575,8 @@ def _robot_model(node: ConfigNode) -> RobotModel:
         sonar=_opt_in(node, "sonar", _sonar),
         bumper=_opt_in(node, "bumper", _bumper),
         power=_opt_in(node, "power", _power),
+        drive=node.string("drive", d.drive, choices=("diff", "omni")),
+        max_speed_y=node.number("max_speed_y", d.max_speed_y, min=0.0),
     )
 
 
@@ -496,16 +650,20 @@ def _power(node: ConfigNode) -> PowerConfig:
 def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...]:
     out: list[Beacon] = []
     for b in node.sequence("beacons", []):
-        b.check_keys({"name", "id", "pose", "size", "reflect"})
+        b.check_keys({"name", "id", "pose", "size", "reflect", "shared_id"})
         name = b.string("name")
         bid = b.integer("id", min=1)
+        shared = b.boolean("shared_id", False)
         x, y = b.vector("pose", 2, what="[x, y] in metres")
         size = b.number("size", 0.15, positive=True)
         reflect = b.integer("reflect", 1, min=0, max=255)
         if any(o.name == name for o in out):
             raise b.error(name, "a beacon name not used before", "name")
-        if any(o.id == bid for o in out):
-            raise b.error(bid, "a beacon id not used before (ids identify beacons)", "id")
+        # Ids identify beacons, unless the file says several share one (Stage's
+        # fiducial_return, which many models may return: shared_id on each of them).
+        if any(o.id == bid for o in out) and not shared:
+            raise b.error(bid, "a beacon id not used before (ids identify beacons; "
+                          "shared_id: true lets several beacons share one)", "id")
         if abs(x) + size / 2 >= length / 2 or abs(y) + size / 2 >= width / 2:
             raise b.error([x, y], f"a position with the beacon inside the {length:g} × "
                           f"{width:g} m arena (centred on the origin)", "pose")
@@ -513,11 +671,90 @@ def _beacons(node: ConfigNode, length: float, width: float) -> tuple[Beacon, ...
     return tuple(out)
 
 
-def _placement(node: ConfigNode, index: int) -> RobotPlacement:
-    node.check_keys({"name", "pose"})
+def _extra_lasers(node: ConfigNode) -> tuple[LaserConfig, ...]:
+    """``extra_lasers: [{samples, fov, range_max, range_noise, pose}, …]``: laser:1, …"""
+    return tuple(_laser(item) for item in node.sequence("extra_lasers", []))
+
+
+def _boxes(node: ConfigNode, length: float, width: float) -> tuple[Box, ...]:
+    out: list[Box] = []
+    for b in node.sequence("boxes", []):
+        b.check_keys({"name", "pose", "size", "mass", "friction", "color"})
+        name = b.string("name")
+        if any(o.name == name for o in out):
+            raise b.error(name, "a box name not used before", "name")
+        x, y, yaw = b.vector("pose", 3, what="[x, y, yaw_deg]")
+        bl, bw = b.vector("size", 2, positive=True, what="[length, width] in metres")
+        if abs(x) + max(bl, bw) / 2 >= length / 2 or abs(y) + max(bl, bw) / 2 >= width / 2:
+            raise b.error([x, y], f"a position with the box inside the {length:g} × "
+                          f"{width:g} m arena (centred on the origin)", "pose")
+        out.append(Box(name, x, y, math.radians(yaw), bl, bw,
+                       mass=b.number("mass", 10.0, positive=True),
+                       friction=b.number("friction", 0.5, min=0.0),
+                       color=_color(b, "color", 0) or 0))
+    return tuple(out)
+
+
+def _robot_types(node: ConfigNode) -> tuple[RobotKind, ...]:
+    """The file's named robot types: each the world's ``pioneer2dx`` and sensor sections with
+    the type's own values over them (a type's ``laser: {samples: 90}`` keeps the world's
+    laser's other values)."""
+    types = node.child("robot_types", {})
+    v = types.value
+    if not isinstance(v, dict):
+        raise types.error(v, "a mapping of type name → its robot type and sensors")
+    out = []
+    for name in v:
+        t = types.child(name)
+        if not isinstance(t.value, dict):
+            raise t.error(t.value, "a mapping: the pioneer2dx keys, laser, blobfinder, fiducial")
+        if name == "default":
+            raise t.error(name, "a type name other than 'default' (the world's own kind)")
+        own = {k: x for k, x in t.value.items() if k not in KIND_SENSOR_KEYS}
+        base = node.get("pioneer2dx", {}) or {}
+        model = _robot_model(ConfigNode({**base, **own}, t.source, t.path))
+        sensors = []
+        for key, parse in (("laser", _laser), ("blobfinder", _blobfinder),
+                           ("fiducial", _fiducial)):
+            world_part = node.get(key, {})
+            mine = t.get(key, {})
+            if key == "blobfinder" and isinstance(mine, bool):   # on or off for this type
+                merged: Any = mine if mine is False else (
+                    world_part if isinstance(world_part, dict) else True)
+            else:
+                if mine is None:
+                    mine = {}
+                if not isinstance(mine, dict):
+                    raise t.child(key).error(mine, f"a mapping of {key} settings"
+                                             + (" or false" if key == "blobfinder" else ""))
+                merged = {**(world_part if isinstance(world_part, dict) else {}), **mine}
+            sensors.append(parse(ConfigNode(merged, t.source, (*t.path, key))))
+        laser, blob, fid = sensors
+        assert isinstance(laser, LaserConfig) and isinstance(blob, BlobfinderConfig)
+        assert isinstance(fid, FiducialConfig)
+        extra = (_extra_lasers(t) if t.has("extra_lasers")
+                 else _extra_lasers(node))       # the world's, unless the type says
+        odometry = None
+        if t.has("odometry"):                    # over the world's, as the sensors
+            world_odo = node.get("odometry", {}) or {}
+            mine = t.get("odometry") or {}
+            if not isinstance(mine, dict):
+                raise t.child("odometry").error(mine, "a mapping of odometry settings")
+            odometry = _odometry(ConfigNode({**world_odo, **mine}, t.source,
+                                            (*t.path, "odometry")))
+        out.append(RobotKind(str(name), model, laser, blob, fid, extra, odometry))
+    return tuple(out)
+
+
+def _placement(node: ConfigNode, index: int, types: dict[str, int]) -> RobotPlacement:
+    node.check_keys({"name", "pose", "type", "color"})
     name = node.string("name", f"r{index}")
     x, y, yaw_deg = node.vector("pose", 3, what="[x, y, yaw_deg]")
-    return RobotPlacement(name, x, y, math.radians(yaw_deg))
+    kind = 0
+    if node.get("type") is not None:
+        kind_name = node.string("type", choices=list(types))
+        kind = types[kind_name]
+    return RobotPlacement(name, x, y, math.radians(yaw_deg), kind, _color(node, "color", None))
 
 
 def _mount(node: ConfigNode) -> tuple[float, float, float]:
@@ -539,6 +776,10 @@ def _laser(node: ConfigNode) -> LaserConfig:
 
 def _blobfinder(node: ConfigNode) -> BlobfinderConfig:
     d = BlobfinderConfig()
+    if node.value is False:
+        return BlobfinderConfig(enabled=False)
+    if node.value is True:
+        node = ConfigNode({}, node.source, node.path)
     node.check_keys({"image", "fov", "pan", "range_max", "colors"})
     image = node.child("image", [d.image_width, d.image_height])
     v = image.value
@@ -566,13 +807,15 @@ def _blobfinder(node: ConfigNode) -> BlobfinderConfig:
 
 def _fiducial(node: ConfigNode) -> FiducialConfig:
     d = FiducialConfig()
-    node.check_keys({"range_min", "range_max", "range_max_id", "fov"})
+    node.check_keys({"range_min", "range_max", "range_max_id", "fov", "pose"})
     range_max = node.number("range_max", d.range_max, positive=True)
+    x, yaw = node.vector("pose", 2, [0.0, 0.0], what="[x, yaw_deg] on the robot")
     return FiducialConfig(
         range_min=node.number("range_min", d.range_min, min=0.0, max=range_max),
         range_max=range_max,
         range_max_id=node.number("range_max_id", d.range_max_id, min=0.0),
         fov=math.radians(node.number("fov", math.degrees(d.fov), positive=True, max=360.0)),
+        pose=(x, math.radians(yaw)),
     )
 
 
@@ -622,32 +865,43 @@ def _overlap(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
 
 def _check_placements(spec: WorldSpec, nodes: list[ConfigNode]) -> None:
     hx, hy = spec.arena_length / 2.0, spec.arena_width / 2.0
-    m = spec.model
-    prints = [footprint(m, r.x, r.y, r.yaw) for r in spec.robots]
-    # Broad phase: footprint centres and circumradius; exact tests only for near pairs.
+    models = [spec.kind_of(i).model for i in range(len(spec.robots))]
+    prints = [footprint(m, r.x, r.y, r.yaw) for m, r in zip(models, spec.robots, strict=True)]
+    # Broad phase: footprint centres and circumradii; exact tests only for near pairs.
     centres = np.array([fp.mean(axis=0) for fp in prints]).reshape(-1, 2)
-    radius = math.hypot(m.length, m.width) / 2.0
-    extra = [np.array(s).reshape(2, 2) for s in spec.wall_segments()[4:]]
-    boxes = []
+    radii = np.array([math.hypot(m.length, m.width) / 2.0 for m in models])
+    walls = spec.wall_segments()[4:]
+    extra = [np.array(s).reshape(2, 2) for s in walls]
+    # Each wall segment's midpoint and half length, for the broad phase against a robot.
+    mids = (walls[:, :2] + walls[:, 2:]) / 2.0
+    halves = np.hypot(*(walls[:, 2:] - walls[:, :2]).T) / 2.0
+    boxes: list[tuple[Any, npt.NDArray[np.float64]]] = []
     for b in spec.beacons:
         h = b.size / 2.0
         boxes.append((b, np.array([[b.x - h, b.y - h], [b.x + h, b.y - h],
                                    [b.x + h, b.y + h], [b.x - h, b.y + h]])))
+    for bx in spec.boxes:
+        boxes.append((bx, footprint(RobotModel(length=bx.length, width=bx.width,
+                                               origin_x=0.0), bx.x, bx.y, bx.yaw)))
     for i, (r, fp) in enumerate(zip(spec.robots, prints, strict=True)):
         where: Any = [r.x, r.y, round(math.degrees(r.yaw), 6)]
         if np.any(np.abs(fp[:, 0]) >= hx) or np.any(np.abs(fp[:, 1]) >= hy):
             raise nodes[i].error(where, f"robot {r.name!r} wholly inside the "
                                  f"{spec.arena_length:g} × {spec.arena_width:g} m arena "
                                  "(centred on the origin)", "pose")
-        for seg in extra:
-            if _overlap(fp, seg):
+        near_walls = np.flatnonzero(np.hypot(*(mids - centres[i]).T)
+                                    <= halves + radii[i] + 1e-9)
+        for w in near_walls.tolist():
+            if _overlap(fp, extra[w]):
                 raise nodes[i].error(where, f"robot {r.name!r} clear of the walls", "pose")
         for b, box in boxes:
             if _overlap(fp, box):
-                raise nodes[i].error(where, f"robot {r.name!r} clear of beacon {b.name!r}",
+                what = "beacon" if isinstance(b, Beacon) else "box"
+                raise nodes[i].error(where, f"robot {r.name!r} clear of {what} {b.name!r}",
                                      "pose")
         if i:
-            near = np.flatnonzero(np.hypot(*(centres[:i] - centres[i]).T) < 2.0 * radius)
+            near = np.flatnonzero(np.hypot(*(centres[:i] - centres[i]).T)
+                                  < radii[:i] + radii[i])
             for j in near.tolist():
                 if _overlap(fp, prints[j]):
                     raise nodes[i].error(where, f"robot {r.name!r} not overlapping robot "
