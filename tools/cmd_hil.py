@@ -76,6 +76,9 @@ def register(sub: Any) -> None:
                    help="let --write-robot-file replace an existing file")
     p.add_argument("--no-direct", action="store_true",
                    help="skip the comparison run directly on the simulator")
+    p.add_argument("--bus", action="store_true",
+                   help="drive each robot from a process of its own (pshal fleet run), the "
+                        "robots talking over the fleet bus on this computer")
     p.add_argument("--serve", action="store_true",
                    help="only run the world behind the fakes (for --duration, or until Ctrl-C "
                         "with --duration 0): drive them from another process with "
@@ -107,8 +110,11 @@ def run(args: argparse.Namespace) -> int:
     console = stdout_console()
     # SIGTERM and SIGHUP take Ctrl-C's path: every driver deactivated (zero velocity, motors
     # off) and closed (STOP, CLOSE) before the fakes and the world stop.
+    from pshal.tools.fleet_hil import BUS
+
     with session.stop_on_signals(), \
-            HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate) as rig:
+            HilRig(args.world, args.seed, robots, sick_rate_hz=args.sick_rate,
+                   bus=BUS if args.bus else None) as rig:
         for e in rig.endpoints:
             console.print(f"[bold]{escape(e.robot)}[/]: fake P2OS robot on {e.p2os}, fake SICK "
                           f"LMS200 on {e.sicklms200}, fake ACTS server on {e.acts}",
@@ -124,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
                           highlight=False)
         if args.serve:
             return _serve(rig, args, console)
+        if args.bus:
+            return _run_bus(rig, args, console)
         controllers = rig.build_controllers(args.controller, options)
         console.print(f"running {args.controller!r} on {len(controllers)} robot(s) through the "
                       f"drivers for {args.duration:g} s; Ctrl-C stops the robots",
@@ -141,6 +149,23 @@ def run(args: argparse.Namespace) -> int:
                   f"{result.overruns} overrun(s); world: {len(result.times_s) - 1} ticks, "
                   f"{result.late_ticks} dropped; robots stopped", highlight=False)
     return 0
+
+
+def _run_bus(rig: HilRig, args: argparse.Namespace, console: Console) -> int:
+    """Every robot in its own process over the fleet bus (tools.fleet_hil); no comparison
+    run (the processes' seed streams are the same, their timing is not)."""
+    from pshal.tools import fleet_hil
+    from pshal.tools.output import stderr_console
+
+    err = stderr_console()
+    robots, interrupt = fleet_hil.run_fleet_on_rig(
+        rig, args.controller, args.overrides, args.options, seed=args.seed,
+        duration_s=args.duration,
+        rate_hz=args.rate, console=err, live=err.is_terminal)
+    console.print(fleet_hil.table(robots))
+    if interrupt is not None:
+        raise interrupt
+    return 0 if all(not rp.crashed and rp.proc.returncode == 0 for rp in robots) else 1
 
 
 def _serve(rig: HilRig, args: argparse.Namespace, console: Console) -> int:

@@ -309,8 +309,12 @@ class HilRig:
 
     def __init__(self, world: str | Path | None = None, seed: int = 0,
                  robots: int | Sequence[str] = 1, *, template: str | Path = PIONEER2DX,
-                 sick_rate_hz: float = 5.0, on_sim_step: SimStepHook | None = None) -> None:
+                 sick_rate_hz: float = 5.0, on_sim_step: SimStepHook | None = None,
+                 bus: Mapping[str, Any] | None = None) -> None:
         self.world = world
+        #: The generated fleet file's ``bus`` section (None: none; ``pshal hil --bus``).
+        self.bus = dict(bus) if bus is not None else None
+        self.robot_file_path: Path | None = None
         self.seed = seed
         self.robots_wanted = robots
         self.template = Path(template)
@@ -378,9 +382,11 @@ class HilRig:
         path = directory / "hil-fleet.yaml"
         self.robot_file = (f"# pshal hil: {len(fleet)} simulated robot(s) behind fake devices, "
                            f"from {self.template.name}\n"
-                           + yaml.safe_dump({"arena": self._arena(), "robots": fleet},
+                           + yaml.safe_dump({"arena": self._arena(), "robots": fleet,
+                                             **({"bus": self.bus} if self.bus else {})},
                                             sort_keys=False))
         path.write_text(self.robot_file, encoding="utf-8")
+        self.robot_file_path = path
         self.backend = load_robot_file(path)
         log.info("hil rig ready", robots=[e.robot for e in self.endpoints])
 
