@@ -57,3 +57,30 @@ def test_stop_without_the_key_says_where_the_key_should_be(
     err = capsys.readouterr().err.strip()
     assert err.endswith("bus key_env PSHAL_NO_SUCH_KEY_VAR: the environment variable is not "
                         "set (it holds the fleet's key)")
+
+
+def test_a_robot_of_a_fleet_with_a_bus_gets_comms_on_it(tmp_path: Path) -> None:
+    from pshal.hal.robotfile import load_fleet
+    from pshal.tools.fleet_robot import pick, with_bus_comms
+
+    text = FLEET + ("  - name: beta\n    id: 7\n    devices:\n"
+                    '      position2d:0: {driver: p2os, port: "socket://127.0.0.1:9"}\n'
+                    "bus: {key_file: fleet.key, multicast: false, "
+                    'connect: ["tcp/127.0.0.1:7447"]}\n')
+    fleet = load_fleet(write(tmp_path, text))
+    spec = with_bus_comms(fleet, pick(fleet, "beta"))
+    entry = spec.devices[-1]
+    assert (entry.addresses, entry.driver) == (("comms:0",), "zenohbus")
+    assert entry.options.value == {"driver": "zenohbus", "id": 7, "pose": "position2d:0",
+                                   "key_file": "fleet.key", "multicast": False,
+                                   "connect": ["tcp/127.0.0.1:7447"]}
+    assert entry.options.source == str(tmp_path / "fleet.yaml")   # key_file beside it
+
+
+def test_a_fleet_without_a_bus_adds_no_comms(tmp_path: Path) -> None:
+    from pshal.hal.robotfile import load_fleet
+    from pshal.tools.fleet_robot import pick, with_bus_comms
+
+    fleet = load_fleet(write(tmp_path, FLEET))
+    spec = pick(fleet, "alpha")
+    assert with_bus_comms(fleet, spec) is spec
