@@ -37,8 +37,9 @@ Failure behaviour:
 * The writer dies or fails (disk full): the next hand-over, flush or close in the recording
   process raises :class:`~hal.errors.LogError` naming the log and the writer's error; nothing
   waits for a dead writer.
-* SIGINT (Ctrl-C reaches the whole process group) is ignored by the writer: the recording
-  process decides, flushes and closes. SIGTERM makes the writer finish the file and exit.
+* SIGINT and SIGHUP (Ctrl-C and a closed terminal reach the whole process group) are ignored
+  by the writer: the recording process decides, flushes and closes. SIGTERM makes the writer
+  finish the file and exit.
 * No crash leaves the ring in ``/dev/shm``: its name is unlinked as soon as the writer has
   mapped it (see :class:`FrameRing`).
 
@@ -71,12 +72,13 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-import numpy as np
 import structlog
 
 from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
+from pshal.hal.interfaces.blobfinder import BLOB_FIELDS
+from pshal.hal.sink import McapSink, pshal_version, run_record
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -95,7 +97,7 @@ OP_DEVICE = 1       # (op, key, topic, schema, meta, robot, interface, address, 
 OP_SAMPLE = 2       # (op, key, payload, log_ns, publish_ns, view)
 OP_COMMAND_CH = 3   # (op, key, topic, schema, meta, command)
 OP_COMMAND = 4      # (op, key, log_ns, args)
-OP_TICK = 5         # (op, t)
+OP_TICK = 5         # (op, t) or (op, t, [stepped per robot])
 OP_METADATA = 6     # (op, name, data)
 OP_FLUSH = 7        # (op,)              answered ("flushed", messages, ticks)
 OP_CLOSE = 8        # (op,)              answered ("closed", messages, ticks, CPU s)
@@ -106,6 +108,7 @@ OP_FRAME = 10       # (op, publish_ns or None, ring position, length): a FrameSo
 OP_CMD_VEL = 11     # (op, key, log_ns, vx, va, vy): OP_COMMAND of a cmd_vel, flat
 OP_TICK_FRAME = 12  # (op, t, ring position, length, commands): OP_CMDS of the commands,
 #                     OP_TICK, then that tick's frame (in the FrameRing), observed at the tick
+OP_ATTACHMENT = 16  # (op, name, data, media type, log_ns)
 OP_CMDS = 15        # (op, [(robot index, vx, va, vy)] or their journal's bytes, see
 #                     hal.frames.journal_commands): cmd_vels of a backend's command
 #                     journal, at the last tick, on the robots' "cmd_vel" keys of OP_LAYOUT
@@ -307,6 +310,7 @@ class WriterProcess:
                  method: str | None = None, ring_bytes: int | None = None) -> None:
         self.path = Path(path)
         ctx = multiprocessing.get_context(method or start_method())
+        self._method = ctx.get_start_method()
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["pshal.hal.logwriter", "pshal.hal.recorder"])
         self.ring: FrameRing | None = None
@@ -468,7 +472,7 @@ class WriterProcess:
                 raise LogError(f"cannot write log {str(self.path)!r}: {self._dead}")
             if now - checked > _POLL_S:
                 checked = now
-                if not self._process.is_alive() or self._conn.poll(0):
+                if not self._alive() or self._conn.poll(0):
                     raise self._failure("write")
             time.sleep(_WAIT_S)
 
@@ -513,8 +517,24 @@ class WriterProcess:
                     continue
             except (EOFError, OSError):
                 raise self._failure("write") from None
-            if not self._process.is_alive():
+            if not self._alive():
                 raise self._failure("write")
+
+    def _alive(self) -> bool:
+        """Whether the writer still runs, asked of the OS: a forkserver's child is not ours,
+        and multiprocessing takes it for dead once the forkserver has gone (a closed
+        terminal's SIGHUP ends it while the writer, which ignores it, goes on)."""
+        if self._process.is_alive():
+            return True
+        if not self._pid or self._method != "forkserver":
+            return False
+        try:
+            os.kill(self._pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:       # pragma: no cover - a pid taken by another user's
+            return False
+        return True
 
     def flush(self) -> None:
         """Return once everything sent so far is written and handed to the OS."""
@@ -579,9 +599,12 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
            shm: SharedMemory | None, capacity: int) -> None:
     from pshal.hal import logschema as ls
     from pshal.hal.geometry import Pose2d
-    from pshal.hal.recorder import Recorder, Views
+    from pshal.hal.views import Views
 
+    # Ctrl-C and a terminal's hang-up reach the whole process group: the recording process
+    # decides (it stops the robots, then closes the log), not the writer.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     stop = threading.Event()
     busy = [False]                   # applying a batch: finish it before stopping
 
@@ -592,12 +615,10 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     signal.signal(signal.SIGTERM, on_term)
     try:
-        rec = Recorder(path, metadata, writer="inline", **options)
+        rec = DirectWriter(path, metadata, **options)
     except Exception as exc:
         _reply(conn, "error", str(exc))
         return
-    rec.quiet = True                 # the recording process logs the closing line
-    rec.direct()                     # one thread here: writes go straight to the chunk
     started_cpu = time.process_time()
     _reply(conn, "ready", multiprocessing.current_process().pid)
     devices: dict[int, tuple[str, str, dict[str, str], Views, str, str]] = {}
@@ -610,18 +631,23 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     header = FrameRing.HEADER
     batches = consumed = 0
     idle_s = rec.flush_interval_s / 4
-    add = rec._writer.add_message
+    sink = rec.sink
+    add = sink.write
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
 
-    def tick(t: float) -> int:
-        """What ``rec.tick(t)`` does, without its drain; returns the tick's time in ns."""
+    def tick(t: float, stepped: list[bool] | None = None) -> int:
+        """What ``rec.tick(t, stepped)`` does, without its drain; returns the tick's time in
+        ns."""
         nonlocal tick_channel
         ns = ls.to_ns(t)
         rec.now = t
         rec.ticks += 1
-        if tick_channel:
-            add(tick_channel, ns, _orjson_dumps({"t": t}, option=_OPTS), ns)
+        if stepped is not None:
+            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t, "stepped": stepped}, ns)
+            tick_channel = rec._channels[ls.TICK_TOPIC]
+        elif tick_channel:
+            add(tick_channel, _orjson_dumps({"t": t}, option=_OPTS), ns, ns)
             rec.messages += 1
         else:
             rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
@@ -634,7 +660,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     def cmd_vel(channel: int, ns: int, vx: float, va: float, vy: float) -> None:
         """A cmd_vel on its known channel."""
-        add(channel, ns, cmd_vel_payload(vx, va, vy), ns)
+        add(channel, cmd_vel_payload(vx, va, vy), ns, ns)
         rec.messages += 1
 
     cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
@@ -673,7 +699,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
     def add_pending(ns: int, pending: list[tuple[int, bytes]]) -> None:
         if pending:
-            rec._writer.add_messages(ns, ns, pending)
+            sink.write_many(ns, ns, pending)
             rec.messages += len(pending)
 
     try:
@@ -730,7 +756,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     else:                 # a cmd_vel on its known channel
                         cmd_vel(channel, ns, *args)
                 elif code == OP_TICK:
-                    tick(op[1])
+                    tick(*op[1:])
                 elif code == OP_SAMPLE:
                     _, key, payload, ns, seen, view = op
                     topic, schema, meta, robot_views, interface, address = devices[key]
@@ -758,6 +784,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     commands[key] = (topic, schema, meta, command)
                 elif code == OP_METADATA:
                     rec.add_metadata(op[1], op[2])
+                elif code == OP_ATTACHMENT:
+                    _, name, blob, media_type, ns = op
+                    sink.attachment(name, blob, media_type, ns)
                 elif code == OP_FLUSH:
                     rec.flush()
                     _reply(conn, "flushed", rec.messages, rec.ticks)
@@ -785,6 +814,72 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         finally:
             raise SystemExit(1) from None
     rec.close()
+
+
+class DirectWriter:
+    """The writer process's file: every write goes straight into the open chunk of a
+    :class:`~hal.sink.McapSink` (no queue, no thread: the one thread writing calls
+    :meth:`flush_if_due` between batches and when idle). The options are the recorder's
+    (see :class:`hal.recorder.Recorder`)."""
+
+    def __init__(self, path: str | Path, metadata: Mapping[str, Any] | None, *,
+                 flush_interval_s: float = 0.5, chunk_size: int = 1 << 20,
+                 foxglove: bool = True, foxglove_hz: float | None = 1.0, zstd_level: int = -5,
+                 time_offset_ns: int = 0, overwrite: bool = False) -> None:
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
+        self.sink = McapSink(path, overwrite=overwrite, chunk_size=chunk_size,
+                             zstd_level=zstd_level, time_offset_ns=time_offset_ns,
+                             library=f"pshal/{pshal_version()}")
+        self.flush_interval_s = float(flush_interval_s)
+        self.view_period_s: float | None = (
+            None if not foxglove else 0.0 if foxglove_hz is None else 1.0 / foxglove_hz)
+        self._channels: dict[str, int] = {}
+        self.now: float | None = None
+        self.ticks = 0
+        self.messages = 0
+        self._dirty = False
+        self._last_flush = time.monotonic()
+        self.sink.metadata(_ls.RUN_METADATA, run_record(metadata, time_offset_ns))
+        self.sink.flush()
+
+    @property
+    def now_ns(self) -> int:
+        return 0 if self.now is None else _ls.to_ns(self.now)
+
+    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
+        channel = self._channels[topic] = self.sink.channel(topic, schema, metadata)
+        return channel
+
+    def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
+              publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
+              ) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channel(topic, schema, channel_metadata)
+        self.sink.write(channel, payload, log_ns, log_ns if publish_ns is None else publish_ns)
+        self.messages += 1
+        self._dirty = True
+
+    def write_json(self, topic: str, schema: str, message: Any, log_ns: int,
+                   publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
+                   ) -> None:
+        self.write(topic, schema, _ls.dumps(message), log_ns, publish_ns, channel_metadata)
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self.sink.metadata(name, data)
+
+    def flush(self) -> None:
+        self.sink.flush()
+        self._dirty = False
+        self._last_flush = time.monotonic()
+
+    def flush_if_due(self) -> None:
+        if self._dirty and time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def close(self) -> None:
+        self.sink.close()
 
 
 class FrameSink:
@@ -830,11 +925,6 @@ class FrameSink:
         slot.channel = self._channel(slot.topic, slot.schema, slot.meta)
         return slot.channel
 
-    def _view_channels(self, slot: _Slot, topics: Sequence[tuple[str, str]]) -> list[int]:
-        slot.view_channels = [self._channel(topic, schema, slot.meta)
-                              for topic, schema in topics]
-        return slot.view_channels
-
     def write(self, packed: bytes, seen: int | None) -> None:
         ls = self._ls
         frame = self._codec.decode(self._layout, packed)
@@ -850,7 +940,6 @@ class FrameSink:
         pending: list[tuple[int, bytes]] = []
         add = pending.append
         slots = self._slots
-        stamp: dict[str, int] | None = None      # the views' timestamp, made once
         if truth is not None:
             for slot, (x, y, yaw) in zip(slots["groundtruth"], truth, strict=False):
                 if slot is None or slot.t == t:
@@ -860,13 +949,7 @@ class FrameSink:
                      pack_groundtruth(cdr, t, x, y, yaw)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
-                    stamp = stamp or ls.fox_time(ns)
-                    pose = ls.Pose2d(x, y, yaw)
-                    slot.views._truth = pose
-                    channel = (slot.view_channels or self._view_channels(
-                        slot, ((slot.topic + "/pose", "foxglove.PoseInFrame"),)))[0]
-                    add((channel, dumps({"timestamp": stamp, "frame_id": ls.WORLD_FRAME,
-                                         "pose": ls.fox_pose(pose)}, option=opts)))
+                    self._view(slot, "groundtruth", pending, ns, at)
         if odometry is not None:
             for slot, (x, y, yaw), (vx, vy, va), st in zip(
                     slots["position2d"], odometry, velocity, stall, strict=True):
@@ -877,8 +960,7 @@ class FrameSink:
                     cdr, t, x, y, yaw, vx, vy, va, st != 0)))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
-                    stamp = stamp or ls.fox_time(ns)
-                    self._odometry_views(slot, ls.Pose2d(x, y, yaw), stamp, add)
+                    self._view(slot, "position2d", pending, ns, at)
         lasers = self._lasers
         if ranges is not None and intensity is not None and lasers is not None:
             n = self._count
@@ -896,9 +978,7 @@ class FrameSink:
                     rv[step * i: step * (i + 1)], iv[m * i: m * (i + 1)]))))
                 if slot.next_view <= due:
                     slot.next_view = t + ahead
-                    stamp = stamp or ls.fox_time(ns)
-                    self._scan_view(slot, lo, res, np.frombuffer(ranges, "<f4", beams, step * i),
-                                    np.frombuffer(intensity, "u1", m, m * i), stamp, add)
+                    self._view(slot, "laser", pending, ns, at)
         cameras = self._cameras
         if blobs is not None and cameras is not None:
             for slot, config, rows in zip(slots["blobfinder"], cameras, blobs, strict=False):
@@ -907,7 +987,9 @@ class FrameSink:
                 slot.t = t
                 width, height = config
                 add((slot.channel or self._sample_channel(slot), dumps(
-                    {"t": t, "width": width, "height": height, "blobs": rows}, option=opts)))
+                    {"t": t, "width": width, "height": height,
+                     "blobs": [dict(zip(BLOB_FIELDS, row, strict=True)) for row in rows]},
+                    option=opts)))
         if fiducials is not None:
             for slot, items in zip(slots["fiducial"], fiducials, strict=False):
                 if slot is None or slot.t == t:
@@ -918,69 +1000,29 @@ class FrameSink:
                     option=opts)))
         if pending:
             rec = self._rec
-            rec._writer.add_messages(ns, at, pending)
+            rec.sink.write_many(ns, at, pending)
             rec.messages += len(pending)
             rec._dirty = True
 
-    # The views: exactly what hal.recorder.Views.write writes for these samples.
-    def _odometry_views(self, slot: _Slot, odom: Any, stamp: dict[str, int],
-                        add: Any) -> None:
-        ls, views = self._ls, slot.views
-        if slot.address != "position2d:0":
-            return
-        name = views.robot
-        odom_frame = f"{name}/odom"
-        channels = slot.view_channels or self._view_channels(slot, (
-            (slot.topic + "/pose", "foxglove.PoseInFrame"),
-            (f"/{name}/tf", "foxglove.FrameTransform")))
-        pose_channel, tf_channel = channels
-        dumps, opts = _orjson_dumps, _OPTS
-        add((pose_channel, dumps({"timestamp": stamp, "frame_id": odom_frame,
-                                  "pose": ls.fox_pose(odom)}, option=opts)))
-        world_odom = None
-        if views._truth is not None:
-            world_odom = views._truth.compose(ls.inverse(odom))
-        elif not views._world_odom_sent:
-            world_odom = ls.Pose2d()
-            views._world_odom_sent = True
-        if world_odom is not None:
-            add((tf_channel, dumps(_transform(ls.WORLD_FRAME, odom_frame, world_odom, stamp),
-                                   option=opts)))
-        add((tf_channel, dumps(_transform(odom_frame, f"{name}/base_link", odom, stamp),
-                               option=opts)))
-
-    def _scan_view(self, slot: _Slot, lo: float, res: float, ranges: np.ndarray,
-                   intensity: np.ndarray, stamp: dict[str, int], add: Any) -> None:
-        ls, views = self._ls, slot.views
-        if slot.scan is None:
-            mount = views.mounts.get(slot.address, ls.Pose2d())
-            slot.scan = (f"{views.robot}/base_link", ls.fox_pose(mount, 0.0))
-            self._view_channels(slot, ((slot.topic + "/scan", "foxglove.LaserScan"),))
-        frame_id, mount_pose = slot.scan
-        if not np.isfinite(ranges).all():
-            ranges = np.where(np.isfinite(ranges), ranges, np.float32(0.0))
-        add((slot.view_channels[0], _orjson_dumps(
-            {"timestamp": stamp, "frame_id": frame_id, "pose": mount_pose,
-             "start_angle": lo, "end_angle": lo + max(ranges.size - 1, 0) * res,
-             "ranges": ranges, "intensities": intensity}, option=_OPTS)))
-
-
-def _transform(parent: str, child: str, p: Any, stamp: dict[str, int]) -> dict[str, Any]:
-    """:func:`hal.logschema.fox_transform` with the timestamp made once per frame."""
-    x, y, yaw = p.x, p.y, p.yaw
-    yaw = yaw if math.isfinite(yaw) else 0.0
-    return {"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
-            "translation": {"x": x if math.isfinite(x) else 0.0,
-                            "y": y if math.isfinite(y) else 0.0, "z": 0.0},
-            "rotation": {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0),
-                         "w": math.cos(yaw / 2.0)}}
+    def _view(self, slot: _Slot, interface: str, pending: list[tuple[int, bytes]], ns: int,
+              at: int) -> None:
+        """The Foxglove views of the sample just added (the last of ``pending``), drawn by
+        the one implementation of them (:class:`hal.recorder.Views`), after the messages
+        before them: a view is due about once a second per device, so decoding its sample
+        again costs nothing that shows."""
+        payload = pending[-1][1]
+        rec = self._rec
+        rec.sink.write_many(ns, at, pending)
+        rec.messages += len(pending)
+        pending.clear()
+        slot.views.write(interface, slot.address, slot.topic, slot.meta,
+                         self._ls.DECODERS[interface](payload), ns, at)
 
 
 class _Slot:
     """One framed device in the writer: its channel and where its samples and views are."""
 
-    __slots__ = ("address", "channel", "meta", "next_view", "scan", "schema", "t", "topic",
-                 "view_channels", "views")
+    __slots__ = ("address", "channel", "meta", "next_view", "schema", "t", "topic", "views")
 
     def __init__(self, key: int, device: tuple[str, str, dict[str, str], Any, str, str]
                  ) -> None:
@@ -988,5 +1030,3 @@ class _Slot:
         self.channel = 0                  # 0: not registered yet
         self.t: float | None = None       # time of the last sample written
         self.next_view = -1.0             # sample time (s) of the next view
-        self.view_channels: list[int] = []
-        self.scan: tuple[str, dict[str, Any]] | None = None

@@ -85,9 +85,9 @@ def test_a_full_inbox_drops_the_oldest_and_counts_it(prefix: str) -> None:
     a, b = connected_pair(prefix, (1.0, 0.0), inbox_size=3)
     try:
         assert send_until_heard(a, b)
-        assert wait_for(lambda: b.delivered >= 1)
+        time.sleep(0.3)          # the pings still in flight arrive
         b.device.receive()
-        before = b.delivered
+        before, dropped_before = b.delivered, b.device.dropped
         for n in range(5):
             a.device.send(bytes([n]))
         assert wait_for(lambda: b.delivered >= before + 5)
@@ -95,7 +95,7 @@ def test_a_full_inbox_drops_the_oldest_and_counts_it(prefix: str) -> None:
         a.close()
         b.close()
     assert [m.payload for m in b.device.receive()] == [b"\x02", b"\x03", b"\x04"]
-    assert b.device.dropped == 2
+    assert b.device.dropped - dropped_before == 2
 
 
 @pytest.mark.usefixtures("fleet_key")
