@@ -84,3 +84,11 @@ def test_a_fleet_without_a_bus_adds_no_comms(tmp_path: Path) -> None:
     fleet = load_fleet(write(tmp_path, FLEET))
     spec = pick(fleet, "alpha")
     assert with_bus_comms(fleet, spec) is spec
+
+
+@pytest.mark.parametrize("other", [["--serve"], ["--record", "run.mcap"]])
+def test_hil_bus_refuses_serve_and_record(capsys: pytest.CaptureFixture[str],
+                                          other: list[str]) -> None:
+    assert main(["hil", "--bus", *other]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--bus runs the robot processes here: not with {other[0]}" in err[0]
