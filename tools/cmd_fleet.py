@@ -3,6 +3,7 @@ resume them over the fleet bus.
 
     pshal fleet run lab-fleet.yaml --controller transport --set condition=ebe
     pshal fleet run lab-fleet.yaml --only pioneer3 …   # one robot, e.g. on its own computer
+    pshal fleet run lab-fleet.yaml --record 'logs/{robot}.mcap' …   # one log per robot
     pshal fleet stop lab-fleet.yaml                     # every robot stops (authenticated)
     pshal fleet resume lab-fleet.yaml pioneer3          # a held robot goes on
 
@@ -54,7 +55,11 @@ def register(sub: Any) -> None:
     r.add_argument("--rate", type=positive_float, default=None, metavar="HZ",
                    help="controller rate (default: the file's rate_hz, else 10 Hz)")
     r.add_argument("--record", metavar="FILE.mcap", default=None,
-                   help="record each robot (passed to each robot's process)")
+                   help="record each robot to its own log, as pshal run --robot --record "
+                   "does; {robot} stands for the robot's name (default: the fleet file's "
+                   "record: path, if any)")
+    r.add_argument("--force", action="store_true",
+                   help="let --record overwrite existing logs")
     r.add_argument("--logs", metavar="DIR", default=None,
                    help="write each robot process's log to DIR/NAME.log")
     r.add_argument("--status-every", type=positive_float, default=None, metavar="S",
@@ -82,10 +87,9 @@ def run(args: argparse.Namespace) -> int:
     from pshal.hal.robotfile import load_fleet
     from pshal.tools import session
 
-    if args.record:
-        raise PshalError("--record: recording real robots is not available yet (each robot's "
-                         "process will record with pshal run's --record once it is)")
     fleet = load_fleet(args.fleet)
+    template = args.record or (fleet.record.path if fleet.record is not None else None)
+    logs = _check_records(args, fleet, template)
     name = args.controller or session.default_controller()
     session.controller_factory(name)
     options = session.load_options(args.options, args.overrides)
@@ -94,11 +98,33 @@ def run(args: argparse.Namespace) -> int:
 
         return run_one(args.fleet, args.only, name, options, seed=args.seed,
                        duration_s=args.duration, rate_hz=args.rate,
-                       status_every_s=args.status_every)
-    return _supervise(args, fleet, name)
+                       status_every_s=args.status_every,
+                       record=logs.get(args.only), force=args.force)
+    return _supervise(args, fleet, name, template)
 
 
-def _supervise(args: argparse.Namespace, fleet: Any, name: str) -> int:
+def _check_records(args: argparse.Namespace, fleet: Any, template: str | None) -> dict[str, str]:
+    """Each robot's log (robot name → path) of the robots this command runs, every one
+    checked before anything starts: an MCAP path, one per robot ({robot} in it when more
+    than one robot records), never an input, never an existing file without --force."""
+    from pshal.tools.files import check_output
+    from pshal.tools.fleet_robot import pick, record_path
+
+    if template is None:
+        return {}
+    if not template.endswith(".mcap"):
+        raise PshalError(f"--record {template}: expected an MCAP file's path (….mcap)")
+    names = ([pick(fleet, args.only).name] if args.only is not None
+             else [spec.name for spec in fleet.robots])
+    if len(names) > 1 and "{robot}" not in template:
+        raise PshalError(f"--record {template}: {len(names)} robots record, each its own log: "
+                         "put {robot} (the robot's name) in the path")
+    inputs = [p for p in (args.fleet, args.options) if p]
+    return {n: str(check_output(record_path(template, n), force=args.force, inputs=inputs,
+                                option="--record")) for n in names}
+
+
+def _supervise(args: argparse.Namespace, fleet: Any, name: str, template: str | None) -> int:
     from pathlib import Path
 
     from pshal.tools import fleet_supervisor as sup
@@ -119,6 +145,8 @@ def _supervise(args: argparse.Namespace, fleet: Any, name: str) -> int:
         child += ["--set", item]
     if args.rate is not None:
         child += ["--rate", str(args.rate)]
+    if template is not None:   # each process puts its robot's name in for {robot}
+        child += ["--record", template, *(["--force"] if args.force else [])]
     console = stderr_console()
     names = [spec.name for spec in fleet.robots]
     title = f"fleet {args.fleet}: controller {name}, seed {args.seed}, {args.duration:g} s"

@@ -7,6 +7,11 @@ the same file runs the robot on the base station or on the robot's own computer 
 the same bus either way. The controller's random stream is ``robot_rng(seed, id)``, exactly
 the stream the robot draws in a whole-fleet ``pshal run --robot``.
 
+With ``record`` the process records its robot as ``pshal run --robot --record`` does
+(:func:`tools.session.start_recording`: Unix-epoch stamps, the fleet file, without secrets,
+and the resolved options attached), to the path given, ``{robot}`` standing for its name
+(:func:`record_path`); ``pshal replay`` checks that log bit for bit.
+
 With ``status_every_s`` the process prints a status line, one JSON object, every so often
 (``{"status": {...}}``) and ends with ``{"summary": {...}}``: what the supervisor reads. A
 fleet stop from the bus holds the robot (its comms device's ``check()`` fails: the fault
@@ -52,6 +57,17 @@ def with_bus_comms(fleet: Fleet, spec: RobotSpec) -> RobotSpec:
     node = ConfigNode({"driver": "zenohbus", "id": spec.id, "pose": "position2d:0",
                        **options}, fleet.source, bus.path)
     return replace(spec, devices=(*spec.devices, DeviceEntry(("comms:0",), "zenohbus", node)))
+
+
+def record_path(template: str, name: str) -> str:
+    """The log of robot ``name``: ``template`` (``--record`` or the fleet file's ``record:``
+    path) with ``{robot}`` standing for the name. A path with any other ``{…}`` is a
+    :class:`PshalError`."""
+    try:
+        return template.format(robot=name)
+    except (KeyError, IndexError, ValueError):
+        raise PshalError(f"--record {template}: the only {{…}} a path may have is {{robot}} "
+                         "(the robot's name)") from None
 
 
 def comms_driver(backend: Any) -> Any:
@@ -101,9 +117,11 @@ def emit(record: Mapping[str, Any]) -> None:
 
 def run_one(fleet_path: str, name: str, controller_name: str, options: Mapping[str, Any], *,
             seed: int, duration_s: float, rate_hz: float | None,
-            status_every_s: float | None) -> int:
+            status_every_s: float | None, record: str | None = None,
+            force: bool = False) -> int:
     """Run robot ``name`` of the fleet file until ``duration_s`` or a stop signal; the exit
-    status (0, or 1 when the robot was given up)."""
+    status (0, or 1 when the robot was given up). ``record``: the robot's log (already
+    resolved and checked, :func:`record_path`); ``force``: it may replace an existing file."""
     from pshal.hal.backend import running
     from pshal.hal.hardware import build_fleet
     from pshal.hal.runner import FixedRateRunner
@@ -115,21 +133,41 @@ def run_one(fleet_path: str, name: str, controller_name: str, options: Mapping[s
     backend = build_fleet(one)
     rate = rate_hz if rate_hz is not None else one.rate_hz() or DEFAULT_RATE_HZ
     robot_options = {**backend.context(), "dt_s": 1.0 / rate, **spec.options, **options}
-    (controller,) = session.build_controllers(backend.robots, controller_name, seed,
-                                              [robot_options], seeds=[spec.seed],
-                                              ids=[spec.id])
     comms = comms_driver(backend)
+    inner = backend   # status, health and resume read the robot itself, not the recording
+    recorder: Any = None
+    if record is not None:
+        # As pshal run --robot records: Unix-epoch time (the robots' logs line up), the
+        # robot's options and random stream kept for the replay; the key is never in them.
+        backend, recorder = session.start_recording(backend, record, {
+            "command": "fleet run", "robot_file": fleet_path, "robot": spec.name,
+            "seed": seed, "controller": controller_name, "rate_hz": rate,
+            "controllers": session.controller_specs(backend.robots, seed, [robot_options],
+                                                    [spec.seed], [spec.id]),
+        }, overwrite=force, wall_time=True, attachments=session.run_attachments(
+            robot_file=fleet_path, options=[robot_options]))
+    try:
+        (controller,) = session.build_controllers(backend.robots, controller_name, seed,
+                                                  [robot_options], seeds=[spec.seed],
+                                                  ids=[spec.id])
+    except BaseException:
+        if recorder is not None and record is not None:
+            backend.close()
+            Path(record).unlink(missing_ok=True)
+        raise
+    if recorder is not None:
+        session.record_decisions([controller], recorder)
     t0 = time.monotonic()
     next_status = [0.0]
 
     def on_tick(now: float) -> bool:
         # A resume over the bus also resumes a robot held for the operator (motors off);
         # one that is not held just goes on once the stop's hold ends.
-        if comms is not None and comms.take_resume() and backend.health()[0].state == "held":
-            backend.resume(spec.name)
+        if comms is not None and comms.take_resume() and inner.health()[0].state == "held":
+            inner.resume(spec.name)
         if status_every_s is not None and now >= next_status[0]:
             next_status[0] = now + status_every_s
-            emit({"status": status(backend, controller, t0)})
+            emit({"status": status(inner, controller, t0)})
         return False
 
     interrupt: BaseException | None = None
@@ -143,15 +181,16 @@ def run_one(fleet_path: str, name: str, controller_name: str, options: Mapping[s
                 except KeyboardInterrupt as exc:
                     interrupt, ticks = exc, -1
                 except PshalError as exc:
-                    if backend.health()[0].state != "given_up":
+                    if inner.health()[0].state != "given_up":
                         raise
                     gave_up, ticks = str(exc), -1
         finally:
-            final = status(backend, controller, t0)
+            final = status(inner, controller, t0)
     own = dict(controller.summary()) if hasattr(controller, "summary") else {}
     emit({"summary": {**final, "controller": own, "ticks": ticks,
                       "overruns": runner.overruns, "seed": seed,
-                      "interrupted": interrupt is not None, "gave_up": gave_up}})
+                      "interrupted": interrupt is not None, "gave_up": gave_up,
+                      "recorded": record}})
     if interrupt is not None:
         raise interrupt
     return 1 if gave_up is not None else 0
