@@ -118,14 +118,17 @@ def test_the_fleet_files_record_path_is_honoured_and_never_overwritten(
         tmp_path: Path, fakes: list[FakeP2osRobot], monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str]) -> None:
     fleet = fleet_file(tmp_path, fakes, "record: {path: 'rec-{robot}.mcap'}")
+    (tmp_path / "lab").mkdir()
+    fleet = fleet.rename(tmp_path / "lab" / "fleet.yaml")   # the path is relative to it
     monkeypatch.setenv(KEY_ENV, KEY)
     monkeypatch.chdir(tmp_path)
     monkeypatch.syspath_prepend(str(tmp_path))
     args = ["fleet", "run", str(fleet), "--only", "robot2", "--controller",
             "jitter:make_jitter", "--duration", "0.5"]
     assert main(args) == 0
-    log = tmp_path / "rec-robot2.mcap"
-    assert log.exists() and not (tmp_path / "rec-robot0.mcap").exists()
+    log = tmp_path / "lab" / "rec-robot2.mcap"
+    assert log.exists() and not list(tmp_path.glob("*.mcap"))
+    assert not (tmp_path / "lab" / "rec-robot0.mcap").exists()
     stamp = log.stat().st_mtime_ns
     capsys.readouterr()
     assert main(args) == 2                               # an existing log: refused
