@@ -172,10 +172,12 @@ def run_one(fleet_path: str, name: str, controller_name: str, options: Mapping[s
 
     interrupt: BaseException | None = None
     gave_up: str | None = None
-    with session.stop_on_signals():
+    with session.stop_on_signals() as stop:
         try:
             with running(backend):
-                runner = FixedRateRunner(backend, [controller], rate_hz=rate, on_tick=on_tick)
+                # A signal stops the run at the end of its tick: a log holds whole ticks.
+                runner = FixedRateRunner(backend, [controller], rate_hz=rate, on_tick=on_tick,
+                                         observers=[stop])
                 try:
                     ticks = runner.run(duration_s=duration_s)
                 except KeyboardInterrupt as exc:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -112,6 +113,37 @@ def test_each_robot_records_its_own_log_that_replays_and_holds_no_key(
     assert replay.returncode == 0, replay.stdout + replay.stderr
     assert "match the log bit for bit" in replay.stdout, replay.stdout
     print(replay.stdout)
+
+
+def test_a_fleet_stopped_by_sigterm_leaves_finished_logs_that_replay(
+        tmp_path: Path, fakes: list[FakeP2osRobot]) -> None:
+    fleet = fleet_file(tmp_path, fakes)
+    supervisor = subprocess.Popen(
+        [sys.executable, "-m", "pshal", "fleet", "run", str(fleet), "--controller",
+         "jitter:make_jitter", "--duration", "60", "--seed", "9", "--no-progress", "--json",
+         "--record", "{robot}.mcap"],
+        cwd=tmp_path, env={**os.environ, KEY_ENV: KEY}, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30
+        while not all(f.wheel_speeds_mm_s[0] > 0 for f in fakes):   # every robot driving
+            assert supervisor.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(0.5)
+    finally:
+        supervisor.send_signal(signal.SIGTERM)
+        _, err = supervisor.communicate(timeout=30)
+    assert supervisor.returncode == 128 + signal.SIGTERM, err
+    for i in range(N):
+        with open(tmp_path / f"robot{i}.mcap", "rb") as f:
+            summary = make_reader(f).get_summary()       # a finished file: summary and index
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count > 10
+    replay = subprocess.run([sys.executable, "-m", "pshal", "replay",
+                             str(tmp_path / "robot2.mcap")],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    assert "match the log bit for bit" in replay.stdout, replay.stdout
 
 
 def test_the_fleet_files_record_path_is_honoured_and_never_overwritten(
