@@ -78,7 +78,7 @@ from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
 from pshal.hal.interfaces.blobfinder import BLOB_FIELDS
-from pshal.hal.sink import McapSink, pshal_version, run_record
+from pshal.hal.sink import LogSink, McapSink, pshal_version, run_record
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -632,6 +632,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     batches = consumed = 0
     idle_s = rec.flush_interval_s / 4
     sink = rec.sink
+    assert isinstance(sink, McapSink)
     add = sink.write
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
@@ -658,22 +659,19 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         """What ``ls.encode_command`` gives for a cmd_vel, directly."""
         return _orjson_dumps({"vx": vx, "va": va, "vy": vy}, option=_OPTS)
 
-    def cmd_vel(channel: int, ns: int, vx: float, va: float, vy: float) -> None:
-        """A cmd_vel on its known channel."""
-        add(channel, cmd_vel_payload(vx, va, vy), ns, ns)
-        rec.messages += 1
-
     cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
 
-    def keyed_cmd_vel(key: int, ns: int, vx: float, va: float, vy: float) -> None:
-        """OP_CMD_VEL: a cmd_vel on the channel of writer key ``key``."""
+    def put_command(key: int, ns: int, args: tuple[Any, ...]) -> None:
+        """OP_COMMAND: a command on the channel of writer key ``key``."""
         channel = command_channels.get(key)
         if channel is None:      # the first on its channel: the ordinary path
-            topic, schema, meta, command = commands[key]
-            write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns, ns, meta)
-            command_channels[key] = rec._channels[topic]
-        else:
-            cmd_vel(channel, ns, vx, va, vy)
+            topic, schema, meta, name = commands[key]
+            write(topic, schema, dumps(encode_command(name, args)), ns, ns, meta)
+            if name == "cmd_vel":
+                command_channels[key] = rec._channels[topic]
+        else:                    # a cmd_vel on its known channel
+            add(channel, cmd_vel_payload(*args), ns, ns)
+            rec.messages += 1
 
     def journaled(journal: Any) -> None:
         """OP_CMDS: each command (tuples, or a journal's bytes: see
@@ -692,7 +690,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             if channel is None:      # the first on its channel, in order after the others
                 add_pending(ns, pending)
                 pending = []
-                keyed_cmd_vel(key, ns, vx, va, vy)
+                put_command(key, ns, (vx, va, vy))
             else:
                 pending.append((channel, cmd_vel_payload(vx, va, vy)))
         add_pending(ns, pending)
@@ -743,18 +741,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(block, seen)
                 elif code == OP_CMD_VEL:
-                    keyed_cmd_vel(*op[1:])
+                    put_command(op[1], op[2], op[3:])
                 elif code == OP_COMMAND:
-                    _, key, ns, args = op
-                    channel = command_channels.get(key)
-                    if channel is None:   # the first on its channel: the ordinary path
-                        topic, schema, meta, command = commands[key]
-                        write(topic, schema, dumps(encode_command(command, args)), ns, ns,
-                              meta)
-                        if command == "cmd_vel":
-                            command_channels[key] = rec._channels[topic]
-                    else:                 # a cmd_vel on its known channel
-                        cmd_vel(channel, ns, *args)
+                    put_command(*op[1:])
                 elif code == OP_TICK:
                     tick(*op[1:])
                 elif code == OP_SAMPLE:
@@ -817,20 +806,22 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
 
 class DirectWriter:
-    """The writer process's file: every write goes straight into the open chunk of a
-    :class:`~hal.sink.McapSink` (no queue, no thread: the one thread writing calls
-    :meth:`flush_if_due` between batches and when idle). The options are the recorder's
-    (see :class:`hal.recorder.Recorder`)."""
+    """A log written straight into a :class:`~hal.sink.LogSink` (an
+    :class:`~hal.sink.McapSink` unless ``sink`` is given): the writer process's, and the
+    inline recorder's (under its lock). No queue, no thread: the caller calls
+    :meth:`flush_if_due`. The options are the recorder's (see :class:`hal.recorder.Recorder`)."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Any] | None, *,
                  flush_interval_s: float = 0.5, chunk_size: int = 1 << 20,
                  foxglove: bool = True, foxglove_hz: float | None = 1.0, zstd_level: int = -5,
-                 time_offset_ns: int = 0, overwrite: bool = False) -> None:
+                 time_offset_ns: int = 0, overwrite: bool = False, background: bool = False,
+                 sink: LogSink | None = None) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
-        self.sink = McapSink(path, overwrite=overwrite, chunk_size=chunk_size,
-                             zstd_level=zstd_level, time_offset_ns=time_offset_ns,
-                             library=f"pshal/{pshal_version()}")
+        self.sink: LogSink = sink if sink is not None else McapSink(
+            path, overwrite=overwrite, chunk_size=chunk_size, zstd_level=zstd_level,
+            background=background, time_offset_ns=time_offset_ns,
+            library=f"pshal/{pshal_version()}")
         self.flush_interval_s = float(flush_interval_s)
         self.view_period_s: float | None = (
             None if not foxglove else 0.0 if foxglove_hz is None else 1.0 / foxglove_hz)

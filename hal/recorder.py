@@ -82,11 +82,12 @@ from pshal.hal.logwriter import (
     OP_TICK,
     OP_TICK_FRAME,
     OP_WRITE,
+    DirectWriter,
     FrameRing,
     WriterProcess,
 )
 from pshal.hal.robot import Robot, parse_address
-from pshal.hal.sink import LogSink, McapSink, create_log, metadata_value, pshal_version, run_record
+from pshal.hal.sink import LogSink, create_log, metadata_value
 from pshal.hal.views import Views
 
 log = structlog.get_logger(__name__)
@@ -178,11 +179,10 @@ class Recorder:
         self.hot = False
         """Commands go straight into the writer process's batch at ``now_ns`` (a tick has
         been marked, the log is open)."""
-        self.messages = 0
-        """Messages written (with the writer process: as of its last flush or close)."""
+        self._messages = 0
         self.ticks = 0
         self.quiet = False
-        """No "log closed" line (the writer process's own recorder)."""
+        """No "log closed" line (``add_views``' temporary file)."""
         self._keys = 0
         self._decision_channels: dict[str, tuple[str, dict[str, str]]] = {}
         """Per robot: the topic and channel metadata of its decisions."""
@@ -214,17 +214,12 @@ class Recorder:
                                              daemon=True)
             self._flusher.start()
             return
-        self.sink: LogSink = sink if sink is not None else McapSink(
-            self.path, overwrite=overwrite, chunk_size=chunk_size, zstd_level=zstd_level,
-            background=background_writer, time_offset_ns=time_offset_ns,
-            library=f"pshal/{pshal_version()}")
-        """Where the messages go (inline): an MCAP file here, or the sink given."""
-        self._channels: dict[str, int] = {}
-        self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
-        self._dirty = False
-        self._last_flush = time.monotonic()
-        self.add_metadata(ls.RUN_METADATA, run_record(metadata, time_offset_ns))
-        self.sink.flush()                    # a valid MCAP prefix on disk from the start
+        self._direct = DirectWriter(
+            self.path, metadata, flush_interval_s=flush_interval_s, chunk_size=chunk_size,
+            foxglove=foxglove, foxglove_hz=foxglove_hz, zstd_level=zstd_level,
+            time_offset_ns=time_offset_ns, overwrite=overwrite, background=background_writer,
+            sink=sink)
+        """The inline writer (under ``_lock``): an MCAP file at ``path``, or the sink given."""
         self._stop = threading.Event()
         self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
                                          daemon=True)
@@ -238,49 +233,33 @@ class Recorder:
                 raise LogError(f"log {str(self.path)!r} is closed")
             yield
 
-    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
-        channel_id = self._channels[topic] = self.sink.channel(topic, schema, metadata)
-        return channel_id
+    @property
+    def sink(self) -> LogSink:
+        """Where the inline writer writes: an MCAP file at ``path``, or the sink given."""
+        return self._direct.sink
+
+    @property
+    def messages(self) -> int:
+        """Messages written (with the writer process: as of its last flush or close)."""
+        return self._direct.messages if self._batch is None else self._messages
 
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        """Append one message (already encoded for ``schema``) on ``topic``.
-
-        The hot path: the message is only queued (a deque append is atomic, so no lock);
-        the queue is handed to the writer at every tick, every 512 messages and by every
-        flush, in order."""
+        """Append one message (already encoded for ``schema``) on ``topic``: into the writer
+        process's batch (handed over every ``SEND_INTERVAL_S`` or 4096 operations), or
+        written at once (inline)."""
+        batch = self._batch
+        if batch is None:
+            with self._critical():
+                self._direct.write(topic, schema, payload, log_ns, publish_ns, channel_metadata)
+            return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        batch = self._batch
-        if batch is not None:
-            batch.append((OP_WRITE, topic, schema, payload, log_ns,
-                          log_ns if publish_ns is None else publish_ns, channel_metadata))
-            if len(batch) >= 4096:
-                self.drain()
-            return
-        queue = self._queue
-        queue.append((topic, schema, payload, log_ns,
+        batch.append((OP_WRITE, topic, schema, payload, log_ns,
                       log_ns if publish_ns is None else publish_ns, channel_metadata))
-        if len(queue) >= 512:
+        if len(batch) >= 4096:
             self.drain()
-
-    def _drain_locked(self) -> None:
-        queue, channels, write = self._queue, self._channels, self.sink.write
-        popleft = queue.popleft
-        n = 0
-        while queue:
-            topic, schema, payload, log_ns, publish_ns, meta = popleft()
-            channel_id = channels.get(topic)
-            if channel_id is None:
-                channel_id = self._channel(topic, schema, meta)
-            write(channel_id, payload, log_ns, publish_ns)
-            n += 1
-        if n:
-            self.messages += n
-            self._dirty = True
-        if self._dirty and _monotonic() - self._last_flush >= self.flush_interval_s:
-            self._flush_locked()
 
     def _send_locked(self) -> None:
         batch = self._batch
@@ -305,14 +284,14 @@ class Recorder:
             self._proc.send(ops, frames)
 
     def drain(self) -> None:
-        """Hand the queued messages to the writer (and flush if the interval is over)."""
+        """Hand the batch to the writer process (inline: flush if the interval is over)."""
         with self._lock:
             if self._closed:
                 pass
             elif self._batch is not None:
                 self._send_locked()
             else:
-                self._drain_locked()
+                self._direct.flush_if_due()
 
     def _key(self, op: tuple[Any, ...]) -> int:
         """A new channel key for the writer process, announced by ``op`` (with ``op[1]``
@@ -428,7 +407,7 @@ class Recorder:
             if self._batch is not None:
                 self._batch.append((OP_METADATA, name, values))
             else:
-                self.sink.metadata(name, values)
+                self._direct.add_metadata(name, values)
 
     def add_attachment(self, name: str, data: bytes, media_type: str = "text/plain") -> None:
         """Store a file in the log (an MCAP attachment: the world or robot file, the
@@ -438,19 +417,15 @@ class Recorder:
             if self._batch is not None:
                 self._batch.append((OP_ATTACHMENT, name, bytes(data), media_type, ns))
             else:
-                self.sink.attachment(name, bytes(data), media_type, ns)
+                self._direct.sink.attachment(name, bytes(data), media_type, ns)
 
     def _flush_locked(self) -> None:
         if self._proc is not None:
             self._send_locked()
             self._proc.flush()
-            self.messages = self._proc.messages
-            return
-        if self._queue:
-            self._drain_locked()
-        self.sink.flush()
-        self._dirty = False
-        self._last_flush = time.monotonic()
+            self._messages = self._proc.messages
+        else:
+            self._direct.flush()
 
     def _flush_now(self) -> None:
         with self._lock:
@@ -483,10 +458,9 @@ class Recorder:
     def _flush_loop(self) -> None:
         while not self._stop.wait(self.flush_interval_s / 4):
             with self._lock:
-                if (not self._closed and (self._dirty or self._queue)
-                        and _monotonic() - self._last_flush >= self.flush_interval_s):
+                if not self._closed:
                     try:
-                        self._flush_locked()
+                        self._direct.flush_if_due()
                     except Exception as exc:   # the next write or close raises it too
                         log.error("log flush failed", path=str(self.path), error=str(exc))
                         return
@@ -506,7 +480,7 @@ class Recorder:
                     self._send_locked()
                 finally:
                     self._proc.close()
-                    self.messages = self._proc.messages
+                    self._messages = self._proc.messages
             if self._flusher is not threading.current_thread():
                 self._flusher.join(timeout=2.0)
             log.debug("log closed", path=str(self.path), messages=self.messages,
@@ -518,10 +492,7 @@ class Recorder:
             if self._closed:
                 return
             self._closed = True
-            try:
-                self._drain_locked()
-            finally:
-                self.sink.close()
+            self._direct.close()
         if self._flusher is not threading.current_thread():
             self._flusher.join(timeout=2.0)
         if not self.quiet:
