@@ -644,14 +644,12 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         ns = ls.to_ns(t)
         rec.now = t
         rec.ticks += 1
-        if stepped is not None:
-            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t, "stepped": stepped}, ns)
-            tick_channel = rec._channels[ls.TICK_TOPIC]
-        elif tick_channel:
+        if stepped is None and tick_channel:
             add(tick_channel, _orjson_dumps({"t": t}, option=_OPTS), ns, ns)
             rec.messages += 1
         else:
-            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+            rec.write_json(ls.TICK_TOPIC, "pshal.Tick",
+                           {"t": t} if stepped is None else {"t": t, "stepped": stepped}, ns)
             tick_channel = rec._channels[ls.TICK_TOPIC]
         return ns
 

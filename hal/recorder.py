@@ -25,20 +25,9 @@ every sample is logged (as with ``complete=True``) for a fraction of what wrappi
 tick's frame, in the order given and at the tick they were given in, instead of through a
 wrapper per call; other commands and comms are always recorded by the wrappers.
 
-By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
-in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
-each frame into a shared-memory ring and hands over batches of plain values every 50 ms of
-wall time. ``writer="inline"`` does it all here, through a :class:`~hal.sink.LogSink` (the
-MCAP file, or a sink of one's own).
-Scripts that record with the writer process need the usual multiprocessing
-``if __name__ == "__main__":`` guard.
-
-What goes where (topics, schemas, exact encodings, times) is documented in
-:mod:`hal.logschema`. The log is a valid MCAP file from the first second on: chunks are zstd
-compressed and cut at least every ``flush_interval_s`` (0.5 s) of wall time and handed to the
-OS, so a process killed with ``kill -9`` loses less than a second (``pshal log recover``
-rebuilds the index; with the writer process, killing only the recording process leaves a
-finished log). ``close()`` writes the summary and index.
+Where the work happens and what a crash loses: :class:`Recorder`, :mod:`hal.logwriter`
+(scripts that record with the writer process need the usual ``if __name__ == "__main__":``
+guard). What goes where (topics, schemas, encodings, times): :mod:`hal.logschema`.
 
 Thread safety: writes may come from any thread (a lock guards the writer). Signals are the
 tools' (``tools.session.stop_on_signals``): a run stops at a tick boundary, and closing the
@@ -119,14 +108,13 @@ class Recorder:
     scene. The exact pshal channels always get every sample.
 
     ``writer="process"`` (the default) hands each tick's samples and commands to a writer
-    process (:mod:`hal.logwriter`) that encodes them, draws the views, compresses and writes:
-    the recording process keeps only a few µs per tick of it (``benchmarks/bench_mcap.py``).
-    Where the recording thread may use two or more CPUs, the writer process is kept on the
-    last of them and the recording thread off it while the log is open
-    (:func:`hal.logwriter.place_writer`: left to the scheduler they often shared a core).
-    ``writer="inline"`` does everything in this process (no child process; what the writer
-    process itself runs). ``start_method`` picks the multiprocessing start method of the
-    writer process (default: forkserver where available, else spawn).
+    process (:mod:`hal.logwriter`, on a CPU of its own where there are two: ``place_writer``)
+    that encodes them, draws the views, compresses and writes; ``start_method`` is its
+    multiprocessing start method (default: forkserver where available, else spawn).
+    ``writer="inline"`` does it all here, through a :class:`~hal.logwriter.DirectWriter`
+    (what the writer process runs). The log is a valid MCAP file from the start: chunks are
+    cut every ``flush_interval_s`` (0.5 s) of wall time, so a ``kill -9`` loses less than a
+    second (``pshal log recover`` rebuilds the index).
     ``background_writer=True`` (inline only) compresses and writes closed chunks in a worker
     thread (see :mod:`hal.mcapwrite`); off by default because on a busy machine the thread
     hand-over cost more than it saved. ``zstd_level`` (default -5, one of zstd's fast levels):
@@ -427,11 +415,6 @@ class Recorder:
         else:
             self._direct.flush()
 
-    def _flush_now(self) -> None:
-        with self._lock:
-            if not self._closed:
-                self._flush_locked()
-
     def flush(self) -> None:
         """Cut the current chunk and hand everything to the OS (survives ``kill -9``)."""
         with self._critical():
@@ -469,35 +452,27 @@ class Recorder:
         """Write the summary and index and close the file. Safe to call more than once."""
         if self._closed:
             return
-        if self._proc is not None:
-            self._stop.set()
-            with self._lock:
-                if self._closed:
-                    return
-                self._closed = True
-                self.hot = False
-                try:
-                    self._send_locked()
-                finally:
-                    self._proc.close()
-                    self._messages = self._proc.messages
-            if self._flusher is not threading.current_thread():
-                self._flusher.join(timeout=2.0)
-            log.debug("log closed", path=str(self.path), messages=self.messages,
-                      ticks=self.ticks, writer_pid=self._proc.pid,
-                      writer_cpu_s=round(self._proc.cpu_s, 3))
-            return
         self._stop.set()
+        proc = self._proc
         with self._lock:
             if self._closed:
                 return
             self._closed = True
-            self._direct.close()
+            self.hot = False
+            if proc is None:
+                self._direct.close()
+            else:
+                try:
+                    self._send_locked()
+                finally:
+                    proc.close()
+                    self._messages = proc.messages
         if self._flusher is not threading.current_thread():
             self._flusher.join(timeout=2.0)
         if not self.quiet:
             log.debug("log closed", path=str(self.path), messages=self.messages,
-                      ticks=self.ticks)
+                      ticks=self.ticks, writer_pid=proc and proc.pid,
+                      writer_cpu_s=proc and round(proc.cpu_s, 3))
 
     @property
     def closed(self) -> bool:
