@@ -8,18 +8,14 @@ for a :class:`~hal.frames.FrameSource` (the simulator) — one *recording frame*
 every robot's newest samples as one block of bytes, which the writer decodes with the codec
 the frame layout names (:func:`hal.frames.frame_codec`).
 
-A frame (~10 KB for five robots with 361-beam lasers) is copied with one slice assignment
-into a shared-memory ring (:class:`FrameRing`) as the backend filled it (the simulator's: the
-packed block of its sensing kernel); the batch only says where it is. A backend that journals its
-velocity commands (the simulator) hands them over with each tick's frame instead of one
-operation per command. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
-batch is serialised (:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a
-child process (:func:`serve`), which reads the frames out of the ring, writes their samples
-and due views (:class:`FrameSink`) and every other operation into an in-process recorder
-writing straight into the open chunk, and compresses and writes the chunks; after each batch
-it stores in the ring how far it has read. The file holds what the inline writer writes.
-Without shared memory (or for a frame larger than the ring) frames follow the batch in a
-second pipe message instead.
+A frame (~10 KB for five robots with 361-beam lasers) is copied into a shared-memory ring
+(:class:`FrameRing`); the batch only says where it is (without shared memory, or for a frame
+larger than the ring, frames follow the batch in a second pipe message). A backend that
+journals its velocity commands hands them over with each tick's frame. Every
+``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the batch is serialised
+(:mod:`marshal`; pickle if a value needs it) and piped to the child (:func:`serve`), which
+writes the frames' samples and due views (:class:`FrameSink`) and every other operation
+through a :class:`DirectWriter`: the file holds what the inline writer writes.
 
 The recording process never blocks while the writer keeps up. It waits only when the ring
 is full, or when a batch it sent has been waiting in the writer for more than
@@ -43,11 +39,9 @@ Failure behaviour:
 * No crash leaves the ring in ``/dev/shm``: its name is unlinked as soon as the writer has
   mapped it (see :class:`FrameRing`).
 
-The child is started with ``forkserver`` where the platform has it (a fork of a small clean
-server: tens of ms instead of the ~0.5 s of ``spawn``), else ``spawn``; both need only what is
-pickled here, never state inherited from the recording process. The start happens in the
-background (:class:`WriterProcess`): the first one in a process also starts the server
-(~0.4 s here), which overlaps with the rest of the run's set-up instead of delaying it.
+The child is started with ``forkserver`` (tens of ms instead of the ~0.5 s of ``spawn``; see
+:func:`start_method`), in the background (:class:`WriterProcess`); it inherits no state of
+the recording process.
 """
 
 from __future__ import annotations
@@ -836,16 +830,17 @@ class DirectWriter:
     def now_ns(self) -> int:
         return 0 if self.now is None else _ls.to_ns(self.now)
 
-    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
-        channel = self._channels[topic] = self.sink.channel(topic, schema, metadata)
+    def channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
+        """``topic``'s channel id, registered with the sink the first time."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channels[topic] = self.sink.channel(topic, schema, metadata)
         return channel
 
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        channel = self._channels.get(topic)
-        if channel is None:
-            channel = self._channel(topic, schema, channel_metadata)
+        channel = self.channel(topic, schema, channel_metadata)
         self.sink.write(channel, payload, log_ns, log_ns if publish_ns is None else publish_ns)
         self.messages += 1
         self._dirty = True
@@ -903,15 +898,8 @@ class FrameSink:
                         for i in range(self._count)]
             for interface in FRAME_INTERFACES}
 
-    def _channel(self, topic: str, schema: str, meta: Mapping[str, str]) -> int:
-        rec = self._rec
-        channel_id: int | None = rec._channels.get(topic)
-        if channel_id is None:
-            channel_id = rec._channel(topic, schema, meta)
-        return channel_id
-
     def _sample_channel(self, slot: _Slot) -> int:
-        slot.channel = self._channel(slot.topic, slot.schema, slot.meta)
+        slot.channel = self._rec.channel(slot.topic, slot.schema, slot.meta)
         return slot.channel
 
     def write(self, packed: bytes, seen: int | None) -> None:
