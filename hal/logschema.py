@@ -51,13 +51,8 @@ import numpy as np
 
 from pshal.hal.errors import LogError
 from pshal.hal.geometry import Pose2d, Size2d
-from pshal.hal.interfaces import (
-    SPECS,
-    LaserData,
-)
+from pshal.hal.interfaces import SPECS, LaserData
 from pshal.hal.interfaces import codec as _codec
-from pshal.hal.interfaces.blobfinder import decode_blobfinder as decode_blobfinder
-from pshal.hal.interfaces.blobfinder import encode_blobfinder as encode_blobfinder
 from pshal.hal.interfaces.codec import (
     B64,
     BINARY_ENCODING,
@@ -68,34 +63,18 @@ from pshal.hal.interfaces.codec import (
 )
 from pshal.hal.interfaces.codec import CDR_LE as CDR_LE
 from pshal.hal.interfaces.codec import JSON_LIBRARY as JSON_LIBRARY
-from pshal.hal.interfaces.codec import b64 as b64
 from pshal.hal.interfaces.codec import dumps as dumps
 from pshal.hal.interfaces.codec import loads as loads
-from pshal.hal.interfaces.codec import unb64 as unb64
 from pshal.hal.interfaces.comms import decode_comms as decode_comms
 from pshal.hal.interfaces.comms import encode_comms as encode_comms
-from pshal.hal.interfaces.fiducial import decode_fiducial as decode_fiducial
-from pshal.hal.interfaces.fiducial import encode_fiducial as encode_fiducial
-from pshal.hal.interfaces.groundtruth import GROUNDTRUTH_CDR as GROUNDTRUTH_CDR
-from pshal.hal.interfaces.groundtruth import decode_groundtruth as decode_groundtruth
-from pshal.hal.interfaces.groundtruth import (
-    decode_groundtruth_message as decode_groundtruth_message,
-)
 from pshal.hal.interfaces.groundtruth import encode_groundtruth as encode_groundtruth
-from pshal.hal.interfaces.groundtruth import encode_groundtruth_cdr as encode_groundtruth_cdr
 from pshal.hal.interfaces.groundtruth import pack_groundtruth as pack_groundtruth
 from pshal.hal.interfaces.laser import LASER_HEAD as LASER_HEAD
 from pshal.hal.interfaces.laser import LASER_LAYOUT as LASER_LAYOUT
 from pshal.hal.interfaces.laser import decode_laser as decode_laser
 from pshal.hal.interfaces.laser import encode_laser as encode_laser
 from pshal.hal.interfaces.position2d import GEOMETRY_SCHEMA as GEOMETRY_SCHEMA
-from pshal.hal.interfaces.position2d import POSITION2D_CDR as POSITION2D_CDR
-from pshal.hal.interfaces.position2d import decode_geometry as decode_geometry
-from pshal.hal.interfaces.position2d import decode_position2d as decode_position2d
-from pshal.hal.interfaces.position2d import decode_position2d_message as decode_position2d_message
-from pshal.hal.interfaces.position2d import encode_geometry as encode_geometry
 from pshal.hal.interfaces.position2d import encode_position2d as encode_position2d
-from pshal.hal.interfaces.position2d import encode_position2d_cdr as encode_position2d_cdr
 from pshal.hal.interfaces.position2d import pack_position2d as pack_position2d
 from pshal.hal.interfaces.spec import Codec, CommandSpec, Schema
 
