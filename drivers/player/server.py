@@ -53,14 +53,14 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import structlog
 
 from pshal.drivers.player import codec as c
 from pshal.drivers.player import xdr
 from pshal.hal.errors import CommandError, PshalError
-from pshal.hal.geometry import Size2d
+from pshal.hal.geometry import Pose2d, Size2d
 from pshal.hal.interfaces.laser import LaserConfig
 from pshal.hal.robot import Robot
 
@@ -151,7 +151,8 @@ def shared_layout(robots: Sequence[Robot], port: int = xdr.DEFAULT_PORT, *,
 
 #: (type, subtype) each interface accepts from a client: what the capability request says.
 ACCEPTS: dict[str, frozenset[tuple[int, int]]] = {
-    "position2d": frozenset({(xdr.CMD, c.POSITION2D_CMD_VEL), (xdr.REQ, c.POSITION2D_REQ_GET_GEOM),
+    "position2d": frozenset({(xdr.CMD, c.POSITION2D_CMD_VEL), (xdr.CMD, c.POSITION2D_CMD_CAR),
+                             (xdr.REQ, c.POSITION2D_REQ_GET_GEOM),
                              (xdr.REQ, c.POSITION2D_REQ_MOTOR_POWER),
                              (xdr.REQ, c.POSITION2D_REQ_SET_ODOM),
                              (xdr.REQ, c.POSITION2D_REQ_RESET_ODOM)}),
@@ -160,12 +161,22 @@ ACCEPTS: dict[str, frozenset[tuple[int, int]]] = {
     "sonar": frozenset({(xdr.REQ, c.SONAR_REQ_GET_GEOM)}),
     "bumper": frozenset({(xdr.REQ, c.BUMPER_REQ_GET_GEOM)}),
     "opaque": frozenset({(xdr.CMD, c.OPAQUE_CMD_DATA)}),
-    "simulation": frozenset({(xdr.REQ, c.SIMULATION_REQ_GET_POSE2D)}),
+    "simulation": frozenset({(xdr.REQ, c.SIMULATION_REQ_GET_POSE2D),
+                             (xdr.REQ, c.SIMULATION_REQ_SET_POSE2D)}),
     "blobfinder": frozenset(), "fiducial": frozenset(), "power": frozenset(),
     "player": frozenset({(xdr.REQ, s) for s in (
         c.PLAYER_REQ_DEVLIST, c.PLAYER_REQ_DRIVERINFO, c.PLAYER_REQ_DEV, c.PLAYER_REQ_DATA,
         c.PLAYER_REQ_DATAMODE, c.PLAYER_REQ_ADD_REPLACE_RULE)}),
 }
+
+
+@runtime_checkable
+class Placing(Protocol):
+    """A backend that can put a named robot at a pose at once (the simulator's
+    ``SimWorld.place``): what ``simulation:0`` SET_POSE2D needs. It raises a
+    :class:`~pshal.hal.errors.PshalError` (one line) for a pose it refuses."""
+
+    def place(self, name: str, pose: Pose2d) -> None: ...
 
 
 class Refused(Exception):
@@ -697,6 +708,10 @@ class PlayerServer:
             cmd = c.decode_cmd_vel(body)
             served.device.set_cmd_vel(cmd.vx, cmd.va, cmd.vy)
             self.commander[i] = client
+        elif served.interface == "position2d" and header.subtype == c.POSITION2D_CMD_CAR:
+            car = c.decode_cmd_car(body)     # as Stage's plugin: the angle is the turn rate
+            served.device.set_cmd_vel(car.velocity, car.angle)
+            self.commander[i] = client
         elif served.interface == "opaque" and header.subtype == c.OPAQUE_CMD_DATA:
             served.device.send(c.decode_opaque(body))
         else:
@@ -781,6 +796,18 @@ def _sim_get_pose(server: PlayerServer, s: Served, body: bytes) -> bytes:
     raise Refused(f"no model {name!r}")
 
 
+def _sim_set_pose(server: PlayerServer, s: Served, body: bytes) -> bytes:
+    name, pose = c.decode_sim_pose2d(body)
+    backend = server.backend
+    if not isinstance(backend, Placing):
+        raise Refused(f"this world cannot place {name!r}")
+    try:
+        backend.place(name, pose)
+    except PshalError as exc:
+        raise Refused(str(exc)) from exc
+    return b""
+
+
 _REQUESTS: dict[tuple[str, int], Callable[[PlayerServer, Served, bytes], bytes]] = {
     ("position2d", c.POSITION2D_REQ_GET_GEOM): _pos_geom,
     ("position2d", c.POSITION2D_REQ_MOTOR_POWER): _pos_motor,
@@ -793,9 +820,10 @@ _REQUESTS: dict[tuple[str, int], Callable[[PlayerServer, Served, bytes], bytes]]
     ("sonar", c.SONAR_REQ_GET_GEOM): _sonar_geom,
     ("bumper", c.BUMPER_REQ_GET_GEOM): _bumper_geom,
     ("simulation", c.SIMULATION_REQ_GET_POSE2D): _sim_get_pose,
+    ("simulation", c.SIMULATION_REQ_SET_POSE2D): _sim_set_pose,
 }
 
-__all__ = ["ACCEPTS", "Connection", "PlayerServer", "Served", "device_table",
+__all__ = ["ACCEPTS", "Connection", "Placing", "PlayerServer", "Served", "device_table",
            "per_robot_layout", "shared_layout"]
 
 
