@@ -8,18 +8,14 @@ for a :class:`~hal.frames.FrameSource` (the simulator) — one *recording frame*
 every robot's newest samples as one block of bytes, which the writer decodes with the codec
 the frame layout names (:func:`hal.frames.frame_codec`).
 
-A frame (~10 KB for five robots with 361-beam lasers) is copied with one slice assignment
-into a shared-memory ring (:class:`FrameRing`) as the backend filled it (the simulator's: the
-packed block of its sensing kernel); the batch only says where it is. A backend that journals its
-velocity commands (the simulator) hands them over with each tick's frame instead of one
-operation per command. Every ``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the
-batch is serialised (:mod:`marshal`; pickle if a value needs it) and sent over a pipe to a
-child process (:func:`serve`), which reads the frames out of the ring, writes their samples
-and due views (:class:`FrameSink`) and every other operation into an in-process recorder
-writing straight into the open chunk, and compresses and writes the chunks; after each batch
-it stores in the ring how far it has read. The file holds what the inline writer writes.
-Without shared memory (or for a frame larger than the ring) frames follow the batch in a
-second pipe message instead.
+A frame (~10 KB for five robots with 361-beam lasers) is copied into a shared-memory ring
+(:class:`FrameRing`); the batch only says where it is (without shared memory, or for a frame
+larger than the ring, frames follow the batch in a second pipe message). A backend that
+journals its velocity commands hands them over with each tick's frame. Every
+``SEND_INTERVAL_S`` (50 ms) of wall time, or 4096 operations, the batch is serialised
+(:mod:`marshal`; pickle if a value needs it) and piped to the child (:func:`serve`), which
+writes the frames' samples and due views (:class:`FrameSink`) and every other operation
+through a :class:`DirectWriter`: the file holds what the inline writer writes.
 
 The recording process never blocks while the writer keeps up. It waits only when the ring
 is full, or when a batch it sent has been waiting in the writer for more than
@@ -43,11 +39,9 @@ Failure behaviour:
 * No crash leaves the ring in ``/dev/shm``: its name is unlinked as soon as the writer has
   mapped it (see :class:`FrameRing`).
 
-The child is started with ``forkserver`` where the platform has it (a fork of a small clean
-server: tens of ms instead of the ~0.5 s of ``spawn``), else ``spawn``; both need only what is
-pickled here, never state inherited from the recording process. The start happens in the
-background (:class:`WriterProcess`): the first one in a process also starts the server
-(~0.4 s here), which overlaps with the rest of the run's set-up instead of delaying it.
+The child is started with ``forkserver`` (tens of ms instead of the ~0.5 s of ``spawn``; see
+:func:`start_method`), in the background (:class:`WriterProcess`); it inherits no state of
+the recording process.
 """
 
 from __future__ import annotations
@@ -78,7 +72,7 @@ from pshal.hal import logschema as _ls
 from pshal.hal.errors import LogError
 from pshal.hal.frames import FRAME_INTERFACES, frame_codec, journal_commands
 from pshal.hal.interfaces.blobfinder import BLOB_FIELDS
-from pshal.hal.sink import McapSink, pshal_version, run_record
+from pshal.hal.sink import LogSink, McapSink, pshal_version, run_record
 
 if _ls._orjson is not None:          # orjson's own call: no wrapper per message
     _orjson_dumps: Any = _ls._orjson.dumps
@@ -632,6 +626,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
     batches = consumed = 0
     idle_s = rec.flush_interval_s / 4
     sink = rec.sink
+    assert isinstance(sink, McapSink)
     add = sink.write
     command_channels: dict[int, int] = {}    # cmd_vel key → channel id, once it has one
     tick_channel = 0
@@ -643,14 +638,12 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         ns = ls.to_ns(t)
         rec.now = t
         rec.ticks += 1
-        if stepped is not None:
-            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t, "stepped": stepped}, ns)
-            tick_channel = rec._channels[ls.TICK_TOPIC]
-        elif tick_channel:
+        if stepped is None and tick_channel:
             add(tick_channel, _orjson_dumps({"t": t}, option=_OPTS), ns, ns)
             rec.messages += 1
         else:
-            rec.write_json(ls.TICK_TOPIC, "pshal.Tick", {"t": t}, ns)
+            rec.write_json(ls.TICK_TOPIC, "pshal.Tick",
+                           {"t": t} if stepped is None else {"t": t, "stepped": stepped}, ns)
             tick_channel = rec._channels[ls.TICK_TOPIC]
         return ns
 
@@ -658,22 +651,19 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
         """What ``ls.encode_command`` gives for a cmd_vel, directly."""
         return _orjson_dumps({"vx": vx, "va": va, "vy": vy}, option=_OPTS)
 
-    def cmd_vel(channel: int, ns: int, vx: float, va: float, vy: float) -> None:
-        """A cmd_vel on its known channel."""
-        add(channel, cmd_vel_payload(vx, va, vy), ns, ns)
-        rec.messages += 1
-
     cmd_keys: list[int] = []              # per robot index: its cmd_vel key (OP_LAYOUT)
 
-    def keyed_cmd_vel(key: int, ns: int, vx: float, va: float, vy: float) -> None:
-        """OP_CMD_VEL: a cmd_vel on the channel of writer key ``key``."""
+    def put_command(key: int, ns: int, args: tuple[Any, ...]) -> None:
+        """OP_COMMAND: a command on the channel of writer key ``key``."""
         channel = command_channels.get(key)
         if channel is None:      # the first on its channel: the ordinary path
-            topic, schema, meta, command = commands[key]
-            write(topic, schema, dumps(encode_command(command, (vx, va, vy))), ns, ns, meta)
-            command_channels[key] = rec._channels[topic]
-        else:
-            cmd_vel(channel, ns, vx, va, vy)
+            topic, schema, meta, name = commands[key]
+            write(topic, schema, dumps(encode_command(name, args)), ns, ns, meta)
+            if name == "cmd_vel":
+                command_channels[key] = rec._channels[topic]
+        else:                    # a cmd_vel on its known channel
+            add(channel, cmd_vel_payload(*args), ns, ns)
+            rec.messages += 1
 
     def journaled(journal: Any) -> None:
         """OP_CMDS: each command (tuples, or a journal's bytes: see
@@ -692,7 +682,7 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
             if channel is None:      # the first on its channel, in order after the others
                 add_pending(ns, pending)
                 pending = []
-                keyed_cmd_vel(key, ns, vx, va, vy)
+                put_command(key, ns, (vx, va, vy))
             else:
                 pending.append((channel, cmd_vel_payload(vx, va, vy)))
         add_pending(ns, pending)
@@ -743,18 +733,9 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
                     assert frames_in is not None, "a recording frame before its layout"
                     frames_in.write(block, seen)
                 elif code == OP_CMD_VEL:
-                    keyed_cmd_vel(*op[1:])
+                    put_command(op[1], op[2], op[3:])
                 elif code == OP_COMMAND:
-                    _, key, ns, args = op
-                    channel = command_channels.get(key)
-                    if channel is None:   # the first on its channel: the ordinary path
-                        topic, schema, meta, command = commands[key]
-                        write(topic, schema, dumps(encode_command(command, args)), ns, ns,
-                              meta)
-                        if command == "cmd_vel":
-                            command_channels[key] = rec._channels[topic]
-                    else:                 # a cmd_vel on its known channel
-                        cmd_vel(channel, ns, *args)
+                    put_command(*op[1:])
                 elif code == OP_TICK:
                     tick(*op[1:])
                 elif code == OP_SAMPLE:
@@ -817,20 +798,22 @@ def _serve(conn: Connection, path: str, metadata: dict[str, Any], options: dict[
 
 
 class DirectWriter:
-    """The writer process's file: every write goes straight into the open chunk of a
-    :class:`~hal.sink.McapSink` (no queue, no thread: the one thread writing calls
-    :meth:`flush_if_due` between batches and when idle). The options are the recorder's
-    (see :class:`hal.recorder.Recorder`)."""
+    """A log written straight into a :class:`~hal.sink.LogSink` (an
+    :class:`~hal.sink.McapSink` unless ``sink`` is given): the writer process's, and the
+    inline recorder's (under its lock). No queue, no thread: the caller calls
+    :meth:`flush_if_due`. The options are the recorder's (see :class:`hal.recorder.Recorder`)."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, Any] | None, *,
                  flush_interval_s: float = 0.5, chunk_size: int = 1 << 20,
                  foxglove: bool = True, foxglove_hz: float | None = 1.0, zstd_level: int = -5,
-                 time_offset_ns: int = 0, overwrite: bool = False) -> None:
+                 time_offset_ns: int = 0, overwrite: bool = False, background: bool = False,
+                 sink: LogSink | None = None) -> None:
         if not flush_interval_s > 0:
             raise ValueError(f"flush interval must be positive; got {flush_interval_s!r} s")
-        self.sink = McapSink(path, overwrite=overwrite, chunk_size=chunk_size,
-                             zstd_level=zstd_level, time_offset_ns=time_offset_ns,
-                             library=f"pshal/{pshal_version()}")
+        self.sink: LogSink = sink if sink is not None else McapSink(
+            path, overwrite=overwrite, chunk_size=chunk_size, zstd_level=zstd_level,
+            background=background, time_offset_ns=time_offset_ns,
+            library=f"pshal/{pshal_version()}")
         self.flush_interval_s = float(flush_interval_s)
         self.view_period_s: float | None = (
             None if not foxglove else 0.0 if foxglove_hz is None else 1.0 / foxglove_hz)
@@ -847,16 +830,17 @@ class DirectWriter:
     def now_ns(self) -> int:
         return 0 if self.now is None else _ls.to_ns(self.now)
 
-    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
-        channel = self._channels[topic] = self.sink.channel(topic, schema, metadata)
+    def channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
+        """``topic``'s channel id, registered with the sink the first time."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channels[topic] = self.sink.channel(topic, schema, metadata)
         return channel
 
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        channel = self._channels.get(topic)
-        if channel is None:
-            channel = self._channel(topic, schema, channel_metadata)
+        channel = self.channel(topic, schema, channel_metadata)
         self.sink.write(channel, payload, log_ns, log_ns if publish_ns is None else publish_ns)
         self.messages += 1
         self._dirty = True
@@ -914,15 +898,8 @@ class FrameSink:
                         for i in range(self._count)]
             for interface in FRAME_INTERFACES}
 
-    def _channel(self, topic: str, schema: str, meta: Mapping[str, str]) -> int:
-        rec = self._rec
-        channel_id: int | None = rec._channels.get(topic)
-        if channel_id is None:
-            channel_id = rec._channel(topic, schema, meta)
-        return channel_id
-
     def _sample_channel(self, slot: _Slot) -> int:
-        slot.channel = self._channel(slot.topic, slot.schema, slot.meta)
+        slot.channel = self._rec.channel(slot.topic, slot.schema, slot.meta)
         return slot.channel
 
     def write(self, packed: bytes, seen: int | None) -> None:

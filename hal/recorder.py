@@ -25,20 +25,9 @@ every sample is logged (as with ``complete=True``) for a fraction of what wrappi
 tick's frame, in the order given and at the tick they were given in, instead of through a
 wrapper per call; other commands and comms are always recorded by the wrappers.
 
-By default (``writer="process"``) encoding, Foxglove views, compression and file writes happen
-in a writer process (:mod:`hal.logwriter`) on another core; the recording process only copies
-each frame into a shared-memory ring and hands over batches of plain values every 50 ms of
-wall time. ``writer="inline"`` does it all here, through a :class:`~hal.sink.LogSink` (the
-MCAP file, or a sink of one's own).
-Scripts that record with the writer process need the usual multiprocessing
-``if __name__ == "__main__":`` guard.
-
-What goes where (topics, schemas, exact encodings, times) is documented in
-:mod:`hal.logschema`. The log is a valid MCAP file from the first second on: chunks are zstd
-compressed and cut at least every ``flush_interval_s`` (0.5 s) of wall time and handed to the
-OS, so a process killed with ``kill -9`` loses less than a second (``pshal log recover``
-rebuilds the index; with the writer process, killing only the recording process leaves a
-finished log). ``close()`` writes the summary and index.
+Where the work happens and what a crash loses: :class:`Recorder`, :mod:`hal.logwriter`
+(scripts that record with the writer process need the usual ``if __name__ == "__main__":``
+guard). What goes where (topics, schemas, encodings, times): :mod:`hal.logschema`.
 
 Thread safety: writes may come from any thread (a lock guards the writer). Signals are the
 tools' (``tools.session.stop_on_signals``): a run stops at a tick boundary, and closing the
@@ -82,11 +71,12 @@ from pshal.hal.logwriter import (
     OP_TICK,
     OP_TICK_FRAME,
     OP_WRITE,
+    DirectWriter,
     FrameRing,
     WriterProcess,
 )
 from pshal.hal.robot import Robot, parse_address
-from pshal.hal.sink import LogSink, McapSink, create_log, metadata_value, pshal_version, run_record
+from pshal.hal.sink import LogSink, create_log, metadata_value
 from pshal.hal.views import Views
 
 log = structlog.get_logger(__name__)
@@ -118,14 +108,13 @@ class Recorder:
     scene. The exact pshal channels always get every sample.
 
     ``writer="process"`` (the default) hands each tick's samples and commands to a writer
-    process (:mod:`hal.logwriter`) that encodes them, draws the views, compresses and writes:
-    the recording process keeps only a few µs per tick of it (``benchmarks/bench_mcap.py``).
-    Where the recording thread may use two or more CPUs, the writer process is kept on the
-    last of them and the recording thread off it while the log is open
-    (:func:`hal.logwriter.place_writer`: left to the scheduler they often shared a core).
-    ``writer="inline"`` does everything in this process (no child process; what the writer
-    process itself runs). ``start_method`` picks the multiprocessing start method of the
-    writer process (default: forkserver where available, else spawn).
+    process (:mod:`hal.logwriter`, on a CPU of its own where there are two: ``place_writer``)
+    that encodes them, draws the views, compresses and writes; ``start_method`` is its
+    multiprocessing start method (default: forkserver where available, else spawn).
+    ``writer="inline"`` does it all here, through a :class:`~hal.logwriter.DirectWriter`
+    (what the writer process runs). The log is a valid MCAP file from the start: chunks are
+    cut every ``flush_interval_s`` (0.5 s) of wall time, so a ``kill -9`` loses less than a
+    second (``pshal log recover`` rebuilds the index).
     ``background_writer=True`` (inline only) compresses and writes closed chunks in a worker
     thread (see :mod:`hal.mcapwrite`); off by default because on a busy machine the thread
     hand-over cost more than it saved. ``zstd_level`` (default -5, one of zstd's fast levels):
@@ -178,11 +167,10 @@ class Recorder:
         self.hot = False
         """Commands go straight into the writer process's batch at ``now_ns`` (a tick has
         been marked, the log is open)."""
-        self.messages = 0
-        """Messages written (with the writer process: as of its last flush or close)."""
+        self._messages = 0
         self.ticks = 0
         self.quiet = False
-        """No "log closed" line (the writer process's own recorder)."""
+        """No "log closed" line (``add_views``' temporary file)."""
         self._keys = 0
         self._decision_channels: dict[str, tuple[str, dict[str, str]]] = {}
         """Per robot: the topic and channel metadata of its decisions."""
@@ -214,17 +202,12 @@ class Recorder:
                                              daemon=True)
             self._flusher.start()
             return
-        self.sink: LogSink = sink if sink is not None else McapSink(
-            self.path, overwrite=overwrite, chunk_size=chunk_size, zstd_level=zstd_level,
-            background=background_writer, time_offset_ns=time_offset_ns,
-            library=f"pshal/{pshal_version()}")
-        """Where the messages go (inline): an MCAP file here, or the sink given."""
-        self._channels: dict[str, int] = {}
-        self._queue: deque[tuple[str, str, bytes, int, int, Mapping[str, str]]] = deque()
-        self._dirty = False
-        self._last_flush = time.monotonic()
-        self.add_metadata(ls.RUN_METADATA, run_record(metadata, time_offset_ns))
-        self.sink.flush()                    # a valid MCAP prefix on disk from the start
+        self._direct = DirectWriter(
+            self.path, metadata, flush_interval_s=flush_interval_s, chunk_size=chunk_size,
+            foxglove=foxglove, foxglove_hz=foxglove_hz, zstd_level=zstd_level,
+            time_offset_ns=time_offset_ns, overwrite=overwrite, background=background_writer,
+            sink=sink)
+        """The inline writer (under ``_lock``): an MCAP file at ``path``, or the sink given."""
         self._stop = threading.Event()
         self._flusher = threading.Thread(target=self._flush_loop, name="pshal-log-flush",
                                          daemon=True)
@@ -238,49 +221,33 @@ class Recorder:
                 raise LogError(f"log {str(self.path)!r} is closed")
             yield
 
-    def _channel(self, topic: str, schema: str, metadata: Mapping[str, str]) -> int:
-        channel_id = self._channels[topic] = self.sink.channel(topic, schema, metadata)
-        return channel_id
+    @property
+    def sink(self) -> LogSink:
+        """Where the inline writer writes: an MCAP file at ``path``, or the sink given."""
+        return self._direct.sink
+
+    @property
+    def messages(self) -> int:
+        """Messages written (with the writer process: as of its last flush or close)."""
+        return self._direct.messages if self._batch is None else self._messages
 
     def write(self, topic: str, schema: str, payload: bytes, log_ns: int,
               publish_ns: int | None = None, channel_metadata: Mapping[str, str] = {}
               ) -> None:
-        """Append one message (already encoded for ``schema``) on ``topic``.
-
-        The hot path: the message is only queued (a deque append is atomic, so no lock);
-        the queue is handed to the writer at every tick, every 512 messages and by every
-        flush, in order."""
+        """Append one message (already encoded for ``schema``) on ``topic``: into the writer
+        process's batch (handed over every ``SEND_INTERVAL_S`` or 4096 operations), or
+        written at once (inline)."""
+        batch = self._batch
+        if batch is None:
+            with self._critical():
+                self._direct.write(topic, schema, payload, log_ns, publish_ns, channel_metadata)
+            return
         if self._closed:
             raise LogError(f"log {str(self.path)!r} is closed")
-        batch = self._batch
-        if batch is not None:
-            batch.append((OP_WRITE, topic, schema, payload, log_ns,
-                          log_ns if publish_ns is None else publish_ns, channel_metadata))
-            if len(batch) >= 4096:
-                self.drain()
-            return
-        queue = self._queue
-        queue.append((topic, schema, payload, log_ns,
+        batch.append((OP_WRITE, topic, schema, payload, log_ns,
                       log_ns if publish_ns is None else publish_ns, channel_metadata))
-        if len(queue) >= 512:
+        if len(batch) >= 4096:
             self.drain()
-
-    def _drain_locked(self) -> None:
-        queue, channels, write = self._queue, self._channels, self.sink.write
-        popleft = queue.popleft
-        n = 0
-        while queue:
-            topic, schema, payload, log_ns, publish_ns, meta = popleft()
-            channel_id = channels.get(topic)
-            if channel_id is None:
-                channel_id = self._channel(topic, schema, meta)
-            write(channel_id, payload, log_ns, publish_ns)
-            n += 1
-        if n:
-            self.messages += n
-            self._dirty = True
-        if self._dirty and _monotonic() - self._last_flush >= self.flush_interval_s:
-            self._flush_locked()
 
     def _send_locked(self) -> None:
         batch = self._batch
@@ -305,14 +272,14 @@ class Recorder:
             self._proc.send(ops, frames)
 
     def drain(self) -> None:
-        """Hand the queued messages to the writer (and flush if the interval is over)."""
+        """Hand the batch to the writer process (inline: flush if the interval is over)."""
         with self._lock:
             if self._closed:
                 pass
             elif self._batch is not None:
                 self._send_locked()
             else:
-                self._drain_locked()
+                self._direct.flush_if_due()
 
     def _key(self, op: tuple[Any, ...]) -> int:
         """A new channel key for the writer process, announced by ``op`` (with ``op[1]``
@@ -428,7 +395,7 @@ class Recorder:
             if self._batch is not None:
                 self._batch.append((OP_METADATA, name, values))
             else:
-                self.sink.metadata(name, values)
+                self._direct.add_metadata(name, values)
 
     def add_attachment(self, name: str, data: bytes, media_type: str = "text/plain") -> None:
         """Store a file in the log (an MCAP attachment: the world or robot file, the
@@ -438,24 +405,15 @@ class Recorder:
             if self._batch is not None:
                 self._batch.append((OP_ATTACHMENT, name, bytes(data), media_type, ns))
             else:
-                self.sink.attachment(name, bytes(data), media_type, ns)
+                self._direct.sink.attachment(name, bytes(data), media_type, ns)
 
     def _flush_locked(self) -> None:
         if self._proc is not None:
             self._send_locked()
             self._proc.flush()
-            self.messages = self._proc.messages
-            return
-        if self._queue:
-            self._drain_locked()
-        self.sink.flush()
-        self._dirty = False
-        self._last_flush = time.monotonic()
-
-    def _flush_now(self) -> None:
-        with self._lock:
-            if not self._closed:
-                self._flush_locked()
+            self._messages = self._proc.messages
+        else:
+            self._direct.flush()
 
     def flush(self) -> None:
         """Cut the current chunk and hand everything to the OS (survives ``kill -9``)."""
@@ -483,10 +441,9 @@ class Recorder:
     def _flush_loop(self) -> None:
         while not self._stop.wait(self.flush_interval_s / 4):
             with self._lock:
-                if (not self._closed and (self._dirty or self._queue)
-                        and _monotonic() - self._last_flush >= self.flush_interval_s):
+                if not self._closed:
                     try:
-                        self._flush_locked()
+                        self._direct.flush_if_due()
                     except Exception as exc:   # the next write or close raises it too
                         log.error("log flush failed", path=str(self.path), error=str(exc))
                         return
@@ -495,38 +452,27 @@ class Recorder:
         """Write the summary and index and close the file. Safe to call more than once."""
         if self._closed:
             return
-        if self._proc is not None:
-            self._stop.set()
-            with self._lock:
-                if self._closed:
-                    return
-                self._closed = True
-                self.hot = False
-                try:
-                    self._send_locked()
-                finally:
-                    self._proc.close()
-                    self.messages = self._proc.messages
-            if self._flusher is not threading.current_thread():
-                self._flusher.join(timeout=2.0)
-            log.debug("log closed", path=str(self.path), messages=self.messages,
-                      ticks=self.ticks, writer_pid=self._proc.pid,
-                      writer_cpu_s=round(self._proc.cpu_s, 3))
-            return
         self._stop.set()
+        proc = self._proc
         with self._lock:
             if self._closed:
                 return
             self._closed = True
-            try:
-                self._drain_locked()
-            finally:
-                self.sink.close()
+            self.hot = False
+            if proc is None:
+                self._direct.close()
+            else:
+                try:
+                    self._send_locked()
+                finally:
+                    proc.close()
+                    self._messages = proc.messages
         if self._flusher is not threading.current_thread():
             self._flusher.join(timeout=2.0)
         if not self.quiet:
             log.debug("log closed", path=str(self.path), messages=self.messages,
-                      ticks=self.ticks)
+                      ticks=self.ticks, writer_pid=proc and proc.pid,
+                      writer_cpu_s=proc and round(proc.cpu_s, 3))
 
     @property
     def closed(self) -> bool:
