@@ -171,6 +171,20 @@ def test_the_fleet_files_record_path_is_honoured_and_never_overwritten(
     assert log.stat().st_mtime_ns != stamp
 
 
+def test_a_key_from_a_key_file_is_in_no_log(tmp_path: Path, fakes: list[FakeP2osRobot],
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    fleet = fleet_file(tmp_path, fakes)
+    fleet.write_text(fleet.read_text().replace(f"key_env: {KEY_ENV}", "key_file: fleet.key"))
+    (tmp_path / "fleet.key").write_text(KEY + "\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["fleet", "run", str(fleet), "--only", "robot1", "--controller",
+                 "jitter:make_jitter", "--duration", "0.5", "--record", "one.mcap"]) == 0
+    logged = everything_logged(tmp_path / "one.mcap")
+    assert b"fleet.key" in logged                          # where the key is: fine
+    assert KEY.encode() not in logged and b"7f3a9c" not in logged
+
+
 @pytest.mark.parametrize("record, said", [
     ("all.mcap", "put {robot}"), ("r-{robot}.txt", "MCAP file"),
     ("r-{robot}-{name}.mcap", "only {…} a path may have is {robot}")])
