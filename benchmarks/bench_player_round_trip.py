@@ -37,25 +37,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bench_player import free_base_port  # the same free ports, beside this script
+
 WORLD_POSES = [(-2.0, -1.5, 0), (-1.0, 1.5, 0), (0.0, -1.5, 180), (1.0, 1.5, 180),
                (2.0, -1.5, 90)]   # sim_backend/worlds/default.yaml's robots
-
-
-def free_base_port(n: int) -> int:
-    for _ in range(100):
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            base = s.getsockname()[1]
-        if base + n > 65535:
-            continue
-        try:
-            for p in range(base, base + n):
-                with socket.socket() as t:
-                    t.bind(("127.0.0.1", p))
-        except OSError:
-            continue
-        return base
-    raise RuntimeError("no free ports")
 
 
 def fleet_file(folder: Path, base: int, mode: str = "push") -> Path:

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from fleet_fakes import serve_fakes
 from mcap.reader import make_reader
 
 from pshal.drivers.p2os.fake import FakeP2osRobot
@@ -44,15 +45,8 @@ def make_jitter(robot, rng, options):
 
 @pytest.fixture
 def fakes() -> Iterator[list[FakeP2osRobot]]:
-    robots = [FakeP2osRobot(name=f"fake{i}", watchdog_s=1.0) for i in range(N)]
-    for fake in robots:
-        fake.tcp_port = fake.serve_tcp(0)  # type: ignore[attr-defined]
-        fake.start()
-    try:
+    with serve_fakes(N) as robots:
         yield robots
-    finally:
-        for fake in robots:
-            fake.stop()
 
 
 def fleet_file(tmp_path: Path, fakes: list[FakeP2osRobot], extra: str = "") -> Path:

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from fleet_fakes import serve_fakes
 
 from pshal.drivers.p2os.fake import FakeP2osRobot
 from pshal.tools.cmd_fleet import send_control
@@ -69,15 +70,8 @@ def children(pid: int) -> dict[str, int]:
 
 @pytest.fixture
 def fakes() -> Iterator[list[FakeP2osRobot]]:
-    robots = [FakeP2osRobot(name=f"fake{i}", watchdog_s=1.0) for i in range(N)]
-    for fake in robots:
-        fake.tcp_port = fake.serve_tcp(0)  # type: ignore[attr-defined]
-        fake.start()
-    try:
+    with serve_fakes(N) as robots:
         yield robots
-    finally:
-        for fake in robots:
-            fake.stop()
 
 
 def fleet_file(tmp_path: Path, fakes: list[FakeP2osRobot]) -> Path:
