@@ -73,7 +73,9 @@ def test_devices_stream_and_the_base_drives(served: ServerThread, tmp_path: Path
     sim_r1 = served.server.robots[1]
     with running(backend):
         pos = robot.position2d()
-        wait_for(lambda: pos.latest() is not None and robot.laser().latest() is not None)
+        # One tick's messages are read one after another: wait for every device's first.
+        wait_for(lambda: all(d.latest() is not None for d in (
+            pos, robot.laser(), robot.fiducial(), robot.blobfinder())))
         assert pos.connected
         start = pos.latest()
         assert start is not None
