@@ -27,7 +27,9 @@ def experiment(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("full") / "out"
     parser = argparse.ArgumentParser()
     cmd_experiment.register(parser.add_subparsers())
-    args = parser.parse_args(["experiment", "--condition", "all", "--runs", "5",
+    # The first reading (docs/reproduction.md, "The first reading"): `paper` is now the default.
+    args = parser.parse_args(["experiment", "--config", "state-change",
+                              "--condition", "all", "--runs", "5",
                               "--traversals", "200", "--jobs", "2", "--out", str(out),
                               "--no-progress"])
     wall0 = time.perf_counter()
