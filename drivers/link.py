@@ -49,6 +49,7 @@ order its device needs (P2OS starts the thread at configure, the SICK laser at a
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -57,7 +58,14 @@ from typing import Any, ClassVar
 import structlog
 
 from pshal.hal.clock import Clock
-from pshal.hal.errors import ConfigError, DeviceError, DisconnectedError, GaveUpError, PshalError
+from pshal.hal.errors import (
+    ConfigError,
+    DeviceError,
+    DeviceTimeout,
+    DisconnectedError,
+    GaveUpError,
+    PshalError,
+)
 from pshal.hal.robot import format_address, parse_address
 
 log = structlog.get_logger(__name__)
@@ -366,3 +374,17 @@ class LinkDriver:
         with self._lock:
             self._gave_up = error
         self._log.error(f"{self.NAME} gave up reconnecting", error=str(error))
+
+
+def connect_tcp(host: str, port: int, timeout_s: float, device: str, where: str
+                ) -> socket.socket:
+    """A TCP connection to ``device`` (named in errors, e.g. "ACTS") at ``where``: a timeout is
+    a :class:`DeviceTimeout`, a refusal or an unknown host a :class:`DisconnectedError`."""
+    try:
+        return socket.create_connection((host, port), timeout=timeout_s)
+    except TimeoutError:
+        raise DeviceTimeout(f"{device} at {where} did not accept a connection within "
+                            f"{timeout_s:g} s") from None
+    except OSError as exc:
+        raise DisconnectedError(f"cannot connect to {device} at {where}: "
+                                f"{exc.strerror or exc}") from None

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from pshal.drivers.acts import protocol as a
-from pshal.drivers.link import LinkDevice, LinkDriver
+from pshal.drivers.link import LinkDevice, LinkDriver, connect_tcp
 from pshal.hal.clock import Clock
 from pshal.hal.config import ConfigNode
 from pshal.hal.errors import ConfigError, DeviceError, DeviceTimeout, DisconnectedError, PshalError
@@ -230,14 +230,7 @@ class ActsDriver(LinkDriver):
     # -- the link ---------------------------------------------------------------------------
     def _open(self) -> None:
         s = self.settings
-        try:
-            sock = socket.create_connection((s.host, s.port), timeout=s.timeout_s)
-        except TimeoutError:
-            raise DeviceTimeout(f"ACTS at {s.where} did not accept a connection within "
-                                f"{s.timeout_s:g} s") from None
-        except OSError as exc:
-            raise DisconnectedError(f"cannot connect to ACTS at {s.where}: {exc.strerror or exc}"
-                                    ) from None
+        sock = connect_tcp(s.host, s.port, s.timeout_s, "ACTS", s.where)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         sock.settimeout(s.timeout_s)
         self._sock = sock

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from pshal.drivers.link import LinkDevice, LinkDriver
+from pshal.drivers.link import LinkDevice, LinkDriver, connect_tcp
 from pshal.drivers.player import codec as c
 from pshal.drivers.player import xdr
 from pshal.hal.clock import Clock
@@ -293,14 +293,7 @@ class PlayerDriver(LinkDriver):
     # -- the link ---------------------------------------------------------------------------
     def _open(self) -> None:
         s = self.settings
-        try:
-            sock = socket.create_connection((s.host, s.port), timeout=s.timeout_s)
-        except TimeoutError:
-            raise DeviceTimeout(f"Player server at {s.where} did not accept a connection "
-                                f"within {s.timeout_s:g} s") from None
-        except OSError as exc:
-            raise DisconnectedError(f"cannot connect to the Player server at {s.where}: "
-                                    f"{exc.strerror or exc}") from None
+        sock = connect_tcp(s.host, s.port, s.timeout_s, "the Player server", s.where)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock = sock
         self._buf = bytearray()
